@@ -33,6 +33,17 @@ def yaw_to_quaternion(yaw: float) -> Quaternion:
     return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
 
 
+def _float32_array(values):
+    """(N,) numbers -> ``array.array('f')``, the type rclpy stores float32 sequences in: assigning one is a copy of
+    bytes, where a list is checked and converted element by element (a 181-beam scan every step).
+    """
+    import array
+
+    import numpy as np
+
+    return array.array('f', np.asarray(values, dtype=np.float32).tobytes())
+
+
 def quaternion_to_yaw(q: Quaternion) -> float:
     """Unit quaternion -> yaw [rad] in (-pi, pi] (the rotation about z; roll and pitch ignored)."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
@@ -130,16 +141,12 @@ def vph_histogram_to_msg(result, scan_msg):
     """:class:`~vphmpc_ros.vph.VphResult` of ``scan_msg`` -> ``sensor_msgs/LaserScan`` (/vph/histogram): the scan's
     header and angles, ``ranges`` = D_i [m] (NaN on unknown beams), ``intensities`` = C(i) [m].
     """
-    import array
-
-    import numpy as np
     from sensor_msgs.msg import LaserScan
 
     return LaserScan(header=scan_msg.header, angle_min=scan_msg.angle_min, angle_max=scan_msg.angle_max,
                      angle_increment=scan_msg.angle_increment, time_increment=scan_msg.time_increment,
                      scan_time=scan_msg.scan_time, range_min=0.0, range_max=scan_msg.range_max,
-                     ranges=array.array('f', result.reachable.astype(np.float32).tobytes()),
-                     intensities=array.array('f', result.cost.astype(np.float32).tobytes()))
+                     ranges=_float32_array(result.reachable), intensities=_float32_array(result.cost))
 
 
 VPH_MARKER_BLOCKS = 'vph_blocks'        # one LINE_STRIP per block, at D_i along each beam
@@ -216,19 +223,30 @@ def predicted_path_to_msg(states, stamp: Time, frame_id: str, sample_time: float
     """Predicted states (N+1, 3) (x [m], y [m], yaw [rad]) -> ``nav_msgs/Path``; pose k is stamped
     ``stamp`` + k·``sample_time`` [s], the time the prediction places it at.
     """
-    from geometry_msgs.msg import Point, Pose, PoseStamped
+    import numpy as np
+    from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import Path
 
-    start = stamp_to_sec(stamp)
+    states = np.asarray(states, dtype=float)
+    # vectorised: the stamps in integer nanoseconds (as sec_to_stamp rounds them), the quaternions' z and w; then
+    # plain numbers into the fields (31 poses from nested constructors cost ~0.5 ms per step)
+    total_ns = np.rint((stamp_to_sec(stamp) + np.arange(len(states)) * sample_time) * 1e9).astype(np.int64)
+    half_yaw = 0.5 * states[:, 2]
+    columns = zip(states[:, 0].tolist(), states[:, 1].tolist(), np.sin(half_yaw).tolist(), np.cos(half_yaw).tolist(),
+                  (total_ns // 1_000_000_000).tolist(), (total_ns % 1_000_000_000).tolist())
     msg = Path()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
-    for k, (x, y, yaw) in enumerate(states):
-        pose = PoseStamped(pose=Pose(position=Point(x=float(x), y=float(y), z=0.0),
-                                     orientation=yaw_to_quaternion(float(yaw))))
-        pose.header.stamp = sec_to_stamp(start + k * sample_time)
+    poses = []
+    for x, y, qz, qw, sec, nanosec in columns:
+        pose = PoseStamped()
+        pose.header.stamp.sec, pose.header.stamp.nanosec = sec, nanosec
         pose.header.frame_id = frame_id
-        msg.poses.append(pose)
+        position, orientation = pose.pose.position, pose.pose.orientation
+        position.x, position.y = x, y
+        orientation.z, orientation.w = qz, qw
+        poses.append(pose)
+    msg.poses = poses
     return msg
 
 
@@ -248,7 +266,7 @@ def sim_scan_to_msg(ranges, laser, stamp: Time, frame_id: str):
     msg = LaserScan(angle_min=float(-0.5 * laser.fov), angle_max=float(0.5 * laser.fov),
                     angle_increment=float(laser.angle_increment), time_increment=0.0,
                     scan_time=float(1.0 / laser.rate), range_min=float(laser.range_min),
-                    range_max=float(laser.range_max), ranges=[float(r) for r in ranges])
+                    range_max=float(laser.range_max), ranges=_float32_array(ranges))
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     return msg

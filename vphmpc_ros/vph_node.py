@@ -4,9 +4,10 @@ Subscribes ``scan`` (``sensor_msgs/LaserScan``, sensor-data QoS), ``odom`` (``na
 (``geometry_msgs/PoseStamped`` in the odom frame, reliable + transient local, as RViz's "2D Goal Pose" sends it).
 For each scan it publishes exactly one ``vph/status`` (``diagnostic_msgs/DiagnosticArray``, stamp = the scan's) and,
 only when that status is ``ok``, one ``vph/desired_heading`` (``geometry_msgs/PoseStamped``, same stamp), in that
-order; then ``vph/histogram`` and ``vph/markers`` for RViz. A timer on the node clock (sim time with
-``use_sim_time``) publishes ``scan_stale`` while no scan has arrived for ``scan_timeout``; ``/diagnostics`` reports
-health and compute time every ``diagnostic_period``. Topic names are relative: remap or namespace them.
+order; then ``vph/histogram`` and ``vph/markers`` for RViz (built only while subscribed). A timer on the node clock
+(sim time with ``use_sim_time``) publishes ``scan_stale`` while no scan has arrived for ``scan_timeout``;
+``/diagnostics`` reports health and compute time every ``diagnostic_period``. Topic names are relative: remap or
+namespace them.
 
 The node is a thin shell over :func:`vphmpc_ros.vph.compute_direction`: VPH+ works in the laser frame, the laser
 sitting ``laser_x`` ahead of ``base_link`` on the centre line (from ``config/vehicles/<vehicle>.yaml``); the goal's
@@ -198,8 +199,10 @@ class VphNode(Node):
         self._histogram_pub = self.create_publisher(LaserScan, 'vph/histogram', qos_profile_sensor_data)
         self._markers_pub = self.create_publisher(MarkerArray, 'vph/markers', reliable)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
-        self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
+        # odometry first: the executor takes ready messages in the order their subscriptions were created, so an
+        # odometry and a scan of the same stamp that arrive together pair at once, without an odom_wait timer
         self.create_subscription(Odometry, 'odom', self._on_odom, reliable)
+        self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, latched)
         self._stale_timer = None
         self._diagnostics_timer = None
@@ -319,9 +322,12 @@ class VphNode(Node):
                                                              odom.frame_id or 'odom'))
         self._count_scan(state, result, scan.ranges.size)
         if result is not None and settings.publish_visualization:
-            self._histogram_pub.publish(vph_histogram_to_msg(result, msg))
-            self._markers_pub.publish(vph_markers_to_msg(result, result.angles, msg.header,
-                                                         settings.vph.window_radius))
+            # built only for a subscriber (RViz, a recorder): unsubscribed they would cost each scan for nothing
+            if self._histogram_pub.get_subscription_count() > 0:
+                self._histogram_pub.publish(vph_histogram_to_msg(result, msg))
+            if self._markers_pub.get_subscription_count() > 0:
+                self._markers_pub.publish(vph_markers_to_msg(result, result.angles, msg.header,
+                                                             settings.vph.window_radius))
 
     def _fresh_odometry(self, scan_stamp: float) -> _Odometry | None:
         """The newest odometry stamped at or before the scan, unless older than ``odom_timeout`` relative to it."""

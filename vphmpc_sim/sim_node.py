@@ -42,6 +42,7 @@ from vphmpc_sim.simulator import LaserConfig, SimConfig, Simulator, SimulatorErr
 
 ODOM_FRAME, BASE_FRAME, LASER_FRAME = 'odom', 'base_link', 'laser'
 STARTUP_SETTLE = 0.3      # [s] wall time from seeing the peers (and sending them the pose) to the first scan
+STARTUP_POLL = 0.01       # [s] wall time between looks for the peers before the first scan
 DIAGNOSTICS_PERIOD = 1.0  # [s] wall time between /diagnostics reports
 
 SPECS = (
@@ -164,7 +165,8 @@ class SimNode(Node):
         self._report = {'sim_time': 0.0, 'wall': time.monotonic(), 'ignored': 0, 'missed': 0}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._step_timer = None
-        self.create_timer(0.01, self._on_watchdog, clock=self._steady)
+        # polls for the peers until the start; then, in lock-step, fires only when a scan's deadline passes
+        self._watchdog = self.create_timer(STARTUP_POLL, self._on_watchdog, clock=self._steady)
         self.create_timer(DIAGNOSTICS_PERIOD, self._on_diagnostics, clock=self._steady)
         self._peers_seen_at: float | None = None
         self.get_logger().info(
@@ -178,9 +180,12 @@ class SimNode(Node):
     def _apply_config(self, cfg: SimNodeConfig) -> None:
         """Run-time changes (only the non-read-only parameters can differ)."""
         rtf_changed = cfg.real_time_factor != self.cfg.real_time_factor
+        timeout_changed = cfg.lockstep_timeout != self.cfg.lockstep_timeout
         self.cfg = cfg
         if rtf_changed and self._started:
             self._start_stepping()
+        elif timeout_changed and self._awaiting is not None:
+            self._arm_deadline()
 
     # --- the loop ---------------------------------------------------------------------------------------------
 
@@ -194,11 +199,24 @@ class SimNode(Node):
             self.destroy_timer(self._step_timer)
             self._step_timer = None
         if self.cfg.real_time_factor > 0.0:
+            self._awaiting = None
+            self._watchdog.cancel()
             period = 1.0 / (self.cfg.sim.laser.rate * self.cfg.real_time_factor)
             self._step_timer = self.create_timer(period, self._advance, clock=self._steady)
         else:
-            self._awaiting = (self._stamp().sec, self._stamp().nanosec)
-            self._published_at = time.monotonic()
+            self._arm_deadline()
+
+    def _arm_deadline(self) -> None:
+        """Lock-step: wait for the /drive answering the scan just published, at most ``lockstep_timeout``. The
+        watchdog timer is re-armed to fire once at the deadline rather than polling: a timer firing every few ms
+        would cost each step an executor wake-up.
+        """
+        self._awaiting = (self._stamp().sec, self._stamp().nanosec)
+        self._published_at = time.monotonic()
+        period_ns = int(self.cfg.lockstep_timeout * 1e9)
+        if self._watchdog.timer_period_ns != period_ns:
+            self._watchdog.timer_period_ns = period_ns
+        self._watchdog.reset()
 
     def _stamp(self):
         from vphmpc_ros.conversions import sec_to_stamp
@@ -225,7 +243,7 @@ class SimNode(Node):
                 self._start()
             return
         if self._awaiting is not None and self.cfg.real_time_factor == 0.0 \
-                and now - self._published_at > self.cfg.lockstep_timeout:
+                and now - self._published_at >= self.cfg.lockstep_timeout:
             self.missed_deadlines += 1
             self._advance()
 
@@ -253,8 +271,7 @@ class SimNode(Node):
         if self.sim.episode.done:
             self._finish()
         elif self.cfg.real_time_factor == 0.0:
-            self._awaiting = (self._stamp().sec, self._stamp().nanosec)
-            self._published_at = time.monotonic()
+            self._arm_deadline()
 
     def _publish_state(self) -> None:
         """Clock, odometry and tf, stamped with the simulated time now."""
@@ -305,6 +322,7 @@ class SimNode(Node):
     def _finish(self) -> None:
         self._done = True
         self._awaiting = None
+        self._watchdog.cancel()
         if self._step_timer is not None:
             self.destroy_timer(self._step_timer)
             self._step_timer = None
