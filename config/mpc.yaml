@@ -18,6 +18,14 @@ mpc_node:
     reference_speed: 1.0           # [m/s] v_r, reduced to stop within the free distance and near the goal
     stop_margin: 0.3               # [m] kept free when stopping along the chosen direction
     goal_deceleration: 0.5         # [m/s^2] v <= sqrt(2 * goal_deceleration * goal_distance)
+    min_turning_speed: 0.3         # [m/s] v <= max(this, v_r cos(m - theta)): slow while turning (beyond the paper)
+    path_check: true               # check the predicted path (at v_r) against /scan, stop before contact (beyond the paper)
+    path_deceleration: 0.5         # [m/s^2] planned stop before a predicted contact: v <= sqrt(2 a s)
+    path_clearance: 0.05           # [m] added to the three body discs of the path check
+    path_memory: 3.0               # [s] the path check remembers the points of the scans of this last time
+    recovery_delay: 1.0            # [s] at rest with no way forward (blocked, or contact now) before reversing
+    recovery_speed: 0.3            # [m/s] reversing speed of the recovery
+    recovery_distance: 0.5         # [m] reversed per recovery (blind: the laser looks forward); 0 = never reverse
     fallback_speed_factor: 0.5     # [-] speed factor while the QP does not solve
     max_iterations: 4000           # [-] OSQP iterations per step
     solver_tolerance: 1.0e-4       # [-] OSQP eps_abs = eps_rel

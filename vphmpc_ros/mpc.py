@@ -46,6 +46,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from vphmpc_ros.path_safety import BodyDiscs, RecoveryParams, ReverseRecovery, path_free_length, path_speed
+
 NX = 3  # state dimension (x, y, θ)
 CONTROLLERS = ('vphmpc', 'vph_only')
 
@@ -78,15 +80,24 @@ class MpcParams:
     reference_speed: float = 1.0                # [m/s] v_r before the reductions of the speed law
     stop_margin: float = 0.3                    # [m] kept free ahead when stopping along the chosen direction
     goal_deceleration: float = 0.5              # [m/s^2] deceleration planned for arriving at the goal
+    min_turning_speed: float = 0.3              # [m/s] floor of the turning reduction v_r·cos(m − θ)
+    path_check: bool = True                     # vphmpc: check the predicted path against the scan (path_safety)
+    path_deceleration: float = 0.5              # [m/s^2] planned stop before a predicted contact: v <= sqrt(2 a s)
+    path_clearance: float = 0.05                # [m] added to the body discs of the path check
+    path_memory: float = 3.0                    # [s] scans whose points the path check remembers
+    recovery_delay: float = 1.0                 # [s] at rest with no way forward before reversing (vphmpc)
+    recovery_speed: float = 0.3                 # [m/s] reversing speed of the recovery
+    recovery_distance: float = 0.5              # [m] reversed per recovery; 0 = no recovery
     fallback_speed_factor: float = 0.5          # [-] speed factor while the solver fails
     max_iterations: int = 4000                  # [-] OSQP iteration limit per step
     solver_tolerance: float = 1e-4              # [-] OSQP eps_abs = eps_rel
 
     def __post_init__(self) -> None:
         positive = ('wheelbase', 'max_steering_angle', 'max_steering_rate', 'max_speed', 'max_acceleration',
-                    'max_deceleration', 'sample_time', 'goal_deceleration', 'solver_tolerance')
+                    'max_deceleration', 'sample_time', 'goal_deceleration', 'solver_tolerance', 'path_deceleration')
         non_negative = ('q_along', 'q_cross', 'q_heading', 'r_steering_rate', 's_steering', 'terminal_weight',
-                        'reference_speed', 'stop_margin', 'fallback_speed_factor')
+                        'reference_speed', 'stop_margin', 'fallback_speed_factor', 'min_turning_speed',
+                        'path_clearance', 'path_memory', 'recovery_delay', 'recovery_speed', 'recovery_distance')
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name in positive + non_negative and (isinstance(value, bool) or not isinstance(value, (int, float))
@@ -105,8 +116,9 @@ class MpcParams:
                              f'({self.prediction_horizon}), got {self.control_horizon}')
         if self.controller not in CONTROLLERS:
             raise ValueError(f"parameter 'controller': must be one of {CONTROLLERS}, got {self.controller!r}")
-        if not isinstance(self.relinearize, bool):
-            raise ValueError(f"parameter 'relinearize': must be a bool, got {self.relinearize!r}")
+        for name in ('relinearize', 'path_check'):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f'parameter {name!r}: must be a bool, got {getattr(self, name)!r}')
         if self.max_steering_angle >= math.pi / 2:
             raise ValueError(f"parameter 'max_steering_angle': must be < pi/2 rad, got {self.max_steering_angle}")
         if self.reference_speed > self.max_speed:
@@ -227,17 +239,31 @@ def stopping_speed(distance: float, deceleration: float, reaction_time: float) -
     return deceleration * (math.sqrt(reaction_time ** 2 + 2.0 * distance / deceleration) - reaction_time)
 
 
-def commanded_speed(params: MpcParams, free_distance: float, goal_distance: float) -> float:
+def turning_speed(reference_speed: float, heading_error: float, min_turning_speed: float) -> float:
+    """Speed [m/s] while the UGV still has to turn by ``heading_error`` = m − θ [rad] (beyond the paper):
+    v_r·cos(m − θ), not below ``min_turning_speed`` (a car-like UGV must roll to turn; also for |m − θ| ≥ 90°).
+
+    Why: the steering needs δ_max/δ̇_max (0.43 s on the manta) to swing to full lock, and until the heading has
+    turned the UGV runs on along θ, not along m, where VPH+ guarantees nothing. Slowing with the heading error
+    shortens that distance; it is what keeps the UGV off the trees when m jumps between gaps in a forest.
+    """
+    return max(min_turning_speed, reference_speed * math.cos(heading_error))
+
+
+def commanded_speed(params: MpcParams, free_distance: float, goal_distance: float,
+                    heading_error: float = 0.0) -> float:
     """The speed law [m/s]: v_r = reference_speed, reduced so that the UGV can stop within the free distance
-    along the chosen direction (minus ``stop_margin``; NaN -> 0), and so that it arrives at the goal decelerating at
-    ``goal_deceleration`` (v ≤ √(2·a_goal·d_goal); NaN or inf goal distance: no reduction). Within [0, max_speed].
+    along the chosen direction (minus ``stop_margin``; NaN -> 0), so that it arrives at the goal decelerating at
+    ``goal_deceleration`` (v ≤ √(2·a_goal·d_goal); NaN or inf goal distance: no reduction), and while it turns
+    (:func:`turning_speed` of the heading error m − θ [rad]). Within [0, max_speed].
     """
     v_stop = stopping_speed(free_distance - params.stop_margin, params.max_deceleration, params.sample_time)
     if math.isnan(goal_distance):
         v_goal = math.inf
     else:
         v_goal = math.sqrt(2.0 * params.goal_deceleration * max(goal_distance, 0.0))
-    return float(min(params.reference_speed, params.max_speed, v_stop, v_goal))
+    v_turn = turning_speed(params.reference_speed, heading_error, params.min_turning_speed)
+    return float(min(params.reference_speed, params.max_speed, v_stop, v_goal, v_turn))
 
 
 def vph_only_steering(heading: float, desired_heading: float, max_steering_angle: float) -> float:
@@ -384,6 +410,7 @@ class CommandSource(enum.Enum):
     FTG = 'ftg'              # the follow-the-gap baseline (vphmpc_ros.baselines)
     DWA = 'dwa'              # the dynamic-window baseline (vphmpc_ros.baselines)
     BRAKE = 'brake'          # speed 0, steering held
+    RECOVERY = 'recovery'    # reversing out of a spot with no way forward (vphmpc_ros.path_safety)
 
 
 @dataclass(frozen=True)
@@ -392,13 +419,14 @@ class MpcCommand:
 
     steering_angle: float             # [rad]
     steering_angle_velocity: float    # [rad/s] >= 0
-    speed: float                      # [m/s] >= 0
+    speed: float                      # [m/s] >= 0, negative only while the recovery reverses
     acceleration: float               # [m/s^2] >= 0, magnitude allowed to reach ``speed``
     source: CommandSource
     solver_status: str = ''           # OSQP status text, or why the command is a brake
     solve_time: float = 0.0           # [s] linearisation, QP update and solve
     iterations: int = 0
     predicted: np.ndarray | None = None  # (N_p+1, 3) predicted states in the world frame [m, m, rad]
+    path_free_length: float = math.inf   # [m] along the predicted path (at v_r) before the body touches the scan
 
 
 def brake_command(applied_steering: float, reason: str, max_steering_angle: float, max_steering_rate: float,
@@ -439,14 +467,23 @@ class MpcStats:
 class MpcController:
     """Turns the desired direction m (from VPH+) into steering and speed: MPC (eq. 16) or the VPH-only baseline.
 
-    Build once per parameter set; call :meth:`step` once per scan and :meth:`brake` when the vehicle must stop.
+    Build once per parameter set; call :meth:`step` once per scan with a direction, :meth:`no_direction` once per
+    scan without one (VPH+ ``blocked``), and :meth:`brake` when the vehicle must stop.
+
+    With ``controller='vphmpc'`` and a ``body`` (discs of :func:`~vphmpc_ros.path_safety.body_discs`), two guards
+    beyond the paper (see :mod:`vphmpc_ros.path_safety`): the predicted path, rolled out at v_r, is checked against
+    the scan's points and the speed limited to stop before the first contact; and a UGV with no way forward for
+    ``recovery_delay`` reverses ``recovery_distance``. ``vph_only`` stays the paper's baseline without them.
     """
 
-    def __init__(self, params: MpcParams) -> None:
+    def __init__(self, params: MpcParams, body: BodyDiscs | None = None) -> None:
         self.params = params
         self.stats = MpcStats()
         self._qp = SteeringQp(params) if params.controller == 'vphmpc' else None
         self._previous_inputs: np.ndarray | None = None
+        self._body = body if params.path_check else None
+        self.recovery = ReverseRecovery(RecoveryParams(params.recovery_delay, params.recovery_speed,
+                                                       params.recovery_distance if self._qp is not None else 0.0))
 
     @property
     def plan(self) -> np.ndarray | None:
@@ -489,14 +526,52 @@ class MpcController:
             return self.params.max_deceleration
         return self.params.max_acceleration
 
+    def _reverse(self, state: np.ndarray, applied: float, obstacles: np.ndarray | None) -> MpcCommand:
+        """The recovery's command: −recovery_speed, steering towards full lock opposite to the wanted turn, or
+        straight back when that swept the body (its front swings sideways) into one of ``obstacles`` (K, 2) [m]
+        within ``recovery_distance``; a brake (and the recovery given up) when both would.
+        """
+        p = self.params
+        self.reset()
+        steps = max(1, math.ceil(p.recovery_distance / (p.recovery_speed * p.sample_time)))
+        for target in (self.recovery.reverse_steering_target(p.max_steering_angle), 0.0):
+            inputs = np.empty(steps)
+            steering = applied
+            for k in range(steps):  # the steering servo's ramp towards the target
+                inputs[k] = steering = rate_limited_steering(target, steering, p)
+            if obstacles is None or self._body is None or math.isinf(path_free_length(
+                    rollout(state, inputs, -p.recovery_speed, p.wheelbase, p.sample_time), obstacles, self._body,
+                    receding=True)):
+                return MpcCommand(float(inputs[0]), p.max_steering_rate, -p.recovery_speed, p.max_acceleration,
+                                  CommandSource.RECOVERY, f'reversing ({self.recovery.count})')
+        self.recovery.reset()
+        return self.brake(applied, 'no_way_back')
+
+    def no_direction(self, stamp: float, state, applied_steering: float, goal_bearing: float = math.nan,
+                     obstacles: np.ndarray | None = None) -> MpcCommand:
+        """A scan on which VPH+ found no direction (``blocked``), stamped ``stamp`` [s]: a brake, or, once the UGV
+        has been stuck for ``recovery_delay``, the recovery's reverse. ``state`` (3,) as in :meth:`step`;
+        ``goal_bearing`` [rad] (vehicle frame) sets the side to turn to while no direction was ever chosen;
+        ``obstacles`` (K, 2) [m] world points the reverse must not touch.
+        """
+        applied = self._clip_applied(applied_steering)
+        state = np.asarray(state, dtype=float)
+        if math.isfinite(stamp) and state.shape == (NX,) and np.all(np.isfinite(state)):
+            side = 0.0 if self.recovery.turn_side or not math.isfinite(goal_bearing) else goal_bearing
+            if self.recovery.update(stamp, state[:2], True, side):
+                return self._reverse(state, applied, obstacles)
+        return self.brake(applied, 'blocked')
+
     def step(self, state, desired_heading: float, applied_steering: float, free_distance: float,
-             goal_distance: float = math.inf, measured_speed: float = math.nan) -> MpcCommand:
+             goal_distance: float = math.inf, measured_speed: float = math.nan, obstacles: np.ndarray | None = None,
+             stamp: float = math.nan) -> MpcCommand:
         """One control step.
 
         state (3,) world pose of base_link (x [m], y [m], θ [rad]); desired_heading m [rad] (world); applied_steering
         δ now [rad]; free_distance along m [m] and goal_distance [m] from VPH+; measured_speed [m/s] (sets only the
-        acceleration field). Non-finite state or heading -> a brake. The command always satisfies |δ| ≤ δ_max and,
-        except with ``controller='vph_only'``, |δ − δ_now| ≤ δ̇_max·T.
+        acceleration field); obstacles (K, 2) [m] the scan's points in the world frame (None: no path check);
+        stamp [s] of the scan (NaN: no recovery). Non-finite state or heading -> a brake. The command always
+        satisfies |δ| ≤ δ_max and, except with ``controller='vph_only'``, |δ − δ_now| ≤ δ̇_max·T.
         """
         p = self.params
         started = time.perf_counter()
@@ -506,7 +581,7 @@ class MpcController:
         if state.shape != (NX,) or not np.all(np.isfinite(state)) or not math.isfinite(desired_heading):
             self.stats.invalid_inputs += 1
             return self.brake(applied, 'invalid_input')
-        speed = commanded_speed(p, free_distance, goal_distance)
+        speed = commanded_speed(p, free_distance, goal_distance, float(wrap_angle(desired_heading - state[2])))
         acceleration = self._acceleration(speed, measured_speed)
         if self._qp is None:
             steering = vph_only_steering(state[2], desired_heading, p.max_steering_angle)
@@ -532,5 +607,16 @@ class MpcController:
         held = inputs[np.minimum(np.arange(p.prediction_horizon), p.control_horizon - 1)]
         predicted = from_reference_frame(rollout(lin.start, held, speed, p.wheelbase, p.sample_time), state,
                                          desired_heading)
+        free_length = math.inf
+        if obstacles is not None and self._body is not None:
+            # at v_r, not at the (possibly reduced) speed: the checked length must not shrink with the speed
+            checked = from_reference_frame(rollout(lin.start, held, p.reference_speed, p.wheelbase, p.sample_time),
+                                           state, desired_heading)
+            free_length = path_free_length(checked, obstacles, self._body)
+            speed = min(speed, path_speed(free_length, p.path_deceleration))
+            acceleration = self._acceleration(speed, measured_speed)
+        if math.isfinite(stamp) and self.recovery.update(stamp, state[:2], speed <= 0.0,
+                                                         float(wrap_angle(desired_heading - state[2]))):
+            return self._reverse(state, applied, obstacles)
         return MpcCommand(float(inputs[0]), p.max_steering_rate, speed, acceleration, CommandSource.MPC, status,
-                          solve_time, result.info.iter, predicted)
+                          solve_time, result.info.iter, predicted, free_length)

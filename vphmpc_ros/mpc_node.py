@@ -2,7 +2,9 @@
 
 Subscribes ``/vph/desired_heading`` (``geometry_msgs/PoseStamped``), ``/vph/status``
 (``diagnostic_msgs/DiagnosticArray``) and ``/odom`` (``nav_msgs/Odometry``); publishes ``/drive``
-(``ackermann_msgs/AckermannDriveStamped``), ``/mpc/predicted_path`` (``nav_msgs/Path``) and ``/diagnostics``.
+(``ackermann_msgs/AckermannDriveStamped``), ``/mpc/predicted_path`` (``nav_msgs/Path``, built only while
+subscribed) and ``/diagnostics`` (the last command, compute and solve times since start: at once when the command's
+source or state changes, else every second of wall time).
 
 Controller modes (parameter ``controller``), each a small strategy object (:class:`HeadingMode`,
 :class:`ScanMode`) that says which message a status pairs with and turns the pair into a command:
@@ -71,6 +73,7 @@ from vphmpc_ros.conversions import (
 )
 from vphmpc_ros.mpc import CONTROLLERS as MPC_CONTROLLERS
 from vphmpc_ros.mpc import CommandSource, MpcCommand, MpcController, MpcParams, params_for_vehicle
+from vphmpc_ros.path_safety import PointMemory, body_discs, scan_points_world
 from vphmpc_ros.ros_params import ParamSpec, declare_params, install_validating_callback
 from vphmpc_ros.stamp_sync import OdometryBuffer
 from vphmpc_ros.status import VphState
@@ -78,10 +81,13 @@ from vphmpc_ros.vehicle import load_vehicle
 
 NODE_NAME = 'mpc_node'
 QOS_DEPTH = 10
+POINT_MEMORY_RESOLUTION = 0.05  # [m] grid of the remembered scan points (one per cell)
+PATH_CHECK_MARGIN = 2.0  # [m] beyond the checked path's length: covers the body's length and discs
 MAX_PENDING = 20  # headings (scans) kept waiting for their status; older ones are dropped
 GOAL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 NODE_CONTROLLERS = MPC_CONTROLLERS + SCAN_CONTROLLERS
 PERIOD_WINDOW = 20  # statuses over which the scan period is measured
+DIAGNOSTIC_PERIOD = 1.0  # [s] wall (steady clock, so that reports go on while sim time stands still)
 DEFAULTS = MpcParams()
 
 #: Controller settings (``config/mpc.yaml``); defaults are those of :class:`~vphmpc_ros.mpc.MpcParams`.
@@ -118,6 +124,26 @@ CONTROLLER_SPECS = (
               'm', 0.0, 10.0),
     ParamSpec('goal_deceleration', DEFAULTS.goal_deceleration,
               'deceleration planned for arriving at the goal: v <= sqrt(2 a d_goal)', 'm/s^2', 0.01, 10.0),
+    ParamSpec('min_turning_speed', DEFAULTS.min_turning_speed,
+              'floor of the turning reduction v <= v_r cos(m - theta) (beyond the paper); >= reference_speed: off',
+              'm/s', 0.0, 10.0),
+    ParamSpec('path_check', DEFAULTS.path_check,
+              'vphmpc: check the predicted path (at v_r) against the scan and stop before a contact (beyond the '
+              'paper; needs /scan)'),
+    ParamSpec('path_deceleration', DEFAULTS.path_deceleration,
+              'vphmpc: planned deceleration before a predicted contact, v <= sqrt(2 a s)', 'm/s^2', 0.01, 10.0),
+    ParamSpec('path_clearance', DEFAULTS.path_clearance,
+              'vphmpc: clearance added to the three body discs of the path check', 'm', 0.0, 1.0),
+    ParamSpec('path_memory', DEFAULTS.path_memory,
+              'vphmpc: the path check also uses the points of the scans of this last time (beside the body, out of '
+              'the laser view)', 's', 0.0, 30.0),
+    ParamSpec('recovery_delay', DEFAULTS.recovery_delay,
+              'vphmpc: time at rest with no way forward before the recovery reverses', 's', 0.0, 60.0),
+    ParamSpec('recovery_speed', DEFAULTS.recovery_speed, 'vphmpc: reversing speed of the recovery', 'm/s', 0.0,
+              5.0),
+    ParamSpec('recovery_distance', DEFAULTS.recovery_distance,
+              'vphmpc: distance reversed per recovery, blind (the laser looks forward); 0 = no recovery', 'm', 0.0,
+              5.0),
     ParamSpec('fallback_speed_factor', DEFAULTS.fallback_speed_factor,
               'speed factor of the fallback command when the QP does not solve', '', 0.0, 1.0),
     ParamSpec('max_iterations', DEFAULTS.max_iterations, 'OSQP iteration limit per step (deterministic, unlike a '
@@ -179,27 +205,74 @@ InputCallback = Callable[[object, object], None]  # (stamp, the paired input)
 
 class HeadingMode:
     """``vphmpc``, ``vph_only``: an ``ok`` status pairs with the desired heading of its stamp, which the
-    :class:`~vphmpc_ros.mpc.MpcController` follows.
+    :class:`~vphmpc_ros.mpc.MpcController` follows; a ``blocked`` status is answered without one
+    (:meth:`~vphmpc_ros.mpc.MpcController.no_direction`: a brake, or the recovery's reverse). For the path check
+    the heading also waits for the scan of its stamp (``/scan``, sensor-data QoS), joined here by stamp: the two
+    arrive in either order, and lock-step runs stay deterministic.
     """
 
     controllers = MPC_CONTROLLERS
-    drives = frozenset({VphState.OK})   # statuses answered with the controller's command; the others brake
+    drives = frozenset({VphState.OK, VphState.BLOCKED})  # statuses answered with the controller's command
+    unpaired = frozenset({VphState.BLOCKED})             # ... of these without a heading
     from_vph = True                     # its input comes from vph_node (feeds the watchdog)
     missing = 'heading_missing'         # brake reason when the input of a status never comes
 
     def __init__(self, node: Node, on_input: InputCallback) -> None:
-        node.create_subscription(PoseStamped, '/vph/desired_heading',
-                                 lambda msg: on_input(msg.header.stamp, quaternion_to_yaw(msg.pose.orientation)),
-                                 QOS_DEPTH)
+        self._on_input = on_input
+        self._headings: dict[tuple[int, int], float] = {}   # stamp key -> desired heading [rad], waiting for its scan
+        self._scans: dict[tuple[int, int], tuple] = {}      # stamp key -> (ranges, angles), waiting for its heading
+        self._laser_x = 0.0                                  # [m] set by controller()
+        self._memory: PointMemory | None = None              # recent scan points, set by controller()
+        node.create_subscription(PoseStamped, '/vph/desired_heading', self._on_heading, QOS_DEPTH)
+        node.create_subscription(LaserScan, '/scan', self._on_scan, qos_profile_sensor_data)
+
+    def _on_heading(self, msg: PoseStamped) -> None:
+        key = stamp_key(msg.header.stamp)
+        heading = quaternion_to_yaw(msg.pose.orientation)
+        scan = self._scans.pop(key, None)
+        if scan is None:
+            _keep(self._headings, key, heading)
+        else:
+            self._on_input(msg.header.stamp, (heading, scan))
+
+    def _on_scan(self, msg: LaserScan) -> None:
+        key = stamp_key(msg.header.stamp)
+        heading = self._headings.pop(key, None)
+        if heading is None:
+            _keep(self._scans, key, laser_scan_to_arrays(msg))
+        else:
+            self._on_input(msg.header.stamp, (heading, laser_scan_to_arrays(msg)))
 
     def controller(self, config: MpcNodeConfig, vehicle) -> MpcController:
-        """The controller of ``config``."""
-        return MpcController(config.mpc)
+        """The controller of ``config``, with the vehicle's body for the path check."""
+        self._laser_x = vehicle.laser_x
+        self._memory = PointMemory(config.mpc.path_memory, POINT_MEMORY_RESOLUTION)
+        body = body_discs(vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang,
+                          config.mpc.path_clearance)
+        return MpcController(config.mpc, body)
 
-    def command(self, controller: MpcController, report, heading: float, odom: Odom, steering: float) -> MpcCommand:
-        """The MPC's (or vph_only's) command for a status ``report`` and its desired heading [rad]."""
+    def command(self, controller: MpcController, report, paired, odom: Odom, steering: float) -> MpcCommand:
+        """The MPC's (or vph_only's) command for a status ``report`` and its (desired heading [rad], scan); the
+        recovery's or a brake for a status without a direction (``paired`` None).
+        """
         pose, speed = odom[0], odom[1]
-        return controller.step(np.array(pose), heading, steering, report.free_distance, report.goal_distance, speed)
+        if paired is None:
+            return controller.no_direction(report.stamp, np.array(pose), steering, report.goal_bearing,
+                                           self._memory.recall(report.stamp))
+        heading, (ranges, angles) = paired
+        p = controller.params
+        reach = p.reference_speed * p.prediction_horizon * p.sample_time + PATH_CHECK_MARGIN  # [m] farther: no contact
+        obstacles = self._memory.add(report.stamp, scan_points_world(ranges, angles, pose, self._laser_x, reach))
+        near = np.hypot(obstacles[:, 0] - pose[0], obstacles[:, 1] - pose[1]) <= reach
+        return controller.step(np.array(pose), heading, steering, report.free_distance, report.goal_distance, speed,
+                               obstacles[near], report.stamp)
+
+
+def _keep(waiting: dict, key, value) -> None:
+    """Keep ``value`` under ``key``, dropping the oldest beyond MAX_PENDING."""
+    waiting[key] = value
+    for old in sorted(waiting)[:-MAX_PENDING]:
+        del waiting[old]
 
 
 class ScanMode:
@@ -210,6 +283,7 @@ class ScanMode:
 
     controllers = SCAN_CONTROLLERS
     drives = frozenset({VphState.OK, VphState.BLOCKED})
+    unpaired = frozenset()
     from_vph = False   # scans come from the laser: they must not hide a dead vph_node from the watchdog
     missing = 'scan_missing'
 
@@ -256,6 +330,9 @@ class MpcNode(Node):
         except ValueError as exc:
             raise ValueError(f"parameter 'vehicle': {exc}") from exc
         config = build_config(values, self._vehicle)
+        # odometry first: the executor takes ready messages in the order their subscriptions were created, so the
+        # odometry of a stamp that arrives with its status is there when the status is answered (no odom_wait timer)
+        self.create_subscription(Odometry, '/odom', self._on_odom, QOS_DEPTH)
         self._mode = mode_for(config.controller)(self, self._on_input)
         self._apply(config)
         install_validating_callback(self, SPECS, lambda v: self._same_mode(build_config(v, self._vehicle)),
@@ -265,7 +342,6 @@ class MpcNode(Node):
         self._path_pub = self.create_publisher(Path, '/mpc/predicted_path', QOS_DEPTH)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', QOS_DEPTH)
         self.create_subscription(DiagnosticArray, '/vph/status', self._on_status, QOS_DEPTH)
-        self.create_subscription(Odometry, '/odom', self._on_odom, QOS_DEPTH)
 
         self._steering = 0.0                       # [rad] the last commanded steering angle (held when braking)
         self._odom = None                          # ((x, y, yaw), speed, frame_id, child_frame_id), the newest
@@ -283,7 +359,13 @@ class MpcNode(Node):
         self._watchdog_reason = ''
         self._last_status_stamp: float | None = None  # [s] stamp of the previous status
         self._scan_periods: deque[float] = deque(maxlen=PERIOD_WINDOW)  # [s] between consecutive statuses
+        self._last_command: MpcCommand | None = None
+        self._compute_times: list[float] = []      # [ms] status (or watchdog) -> command published, since start
+        self._reported = None                      # (source, level, message) of the last /diagnostics report
         self._timer = self.create_timer(self._config.mpc.sample_time, self._on_timer)
+        # a report on each change and a heartbeat, not one per command: that cost every step a message and its
+        # readers' work
+        self.create_timer(DIAGNOSTIC_PERIOD, self._publish_diagnostics, clock=self._steady_clock)
         self.get_logger().info(f'{self._config.controller} controller for vehicle {self._vehicle.name!r}, '
                                f'T = {self._config.mpc.sample_time} s, N_p = {self._config.mpc.prediction_horizon}, '
                                f'N_c = {self._config.mpc.control_horizon}')
@@ -353,6 +435,9 @@ class MpcNode(Node):
         if report.state not in self._mode.drives:
             self._inputs.pop(key, None)
             self._brake_answer(pending, report.state.value)
+        elif report.state in self._mode.unpaired:
+            self._inputs.pop(key, None)
+            self._answer(pending, None)
         elif key in self._inputs:
             self._answer(pending, self._inputs.pop(key))
         else:
@@ -411,7 +496,7 @@ class MpcNode(Node):
         frame_id = odom[2]
         command = self._mode.command(self._controller, pending.report, paired, odom, self._steering)
         self._publish(command, pending.stamp, started)
-        if command.predicted is not None:
+        if command.predicted is not None and self._path_pub.get_subscription_count() > 0:  # built only for a reader
             self._path_pub.publish(predicted_path_to_msg(command.predicted, pending.stamp, frame_id,
                                                          self._config.mpc.sample_time))
 
@@ -433,7 +518,10 @@ class MpcNode(Node):
             self._answered = key if self._answered is None else max(self._answered, key)
             for old in [k for k in self._inputs if k <= self._answered]:
                 del self._inputs[old]
-        self._publish_diagnostics(command, 1e3 * (time.perf_counter() - started))
+        self._last_command = command
+        self._compute_times.append(1e3 * (time.perf_counter() - started))
+        if (command.source, *self._health(command)) != self._reported:
+            self._publish_diagnostics()
 
     def _missing_data(self, now: float) -> str:
         """Why the watchdog brakes ('' when the data is fresh)."""
@@ -465,20 +553,32 @@ class MpcNode(Node):
             self._publish(self._controller.brake(self._steering, 'watchdog'), clock_now.to_msg(), time.perf_counter(),
                           answers_status=False)
 
-    def _publish_diagnostics(self, command: MpcCommand, compute_time_ms: float) -> None:
+    def _health(self, command: MpcCommand) -> tuple[str, str]:
+        """(level, message) of the /diagnostics report after ``command``."""
+        if self._watchdog_reason:
+            return 'warn', f'watchdog: {self._watchdog_reason}'
+        if command.source is CommandSource.FALLBACK:
+            return 'warn', f'fallback: solver {command.solver_status}'
+        if command.source is CommandSource.BRAKE:
+            return 'ok', f'braking: {command.solver_status}'
+        return 'ok', 'ok'
+
+    def _publish_diagnostics(self) -> None:
+        """The last command, and the compute and solve times since start (p50, p99) [ms]."""
+        command = self._last_command
+        if command is None:  # nothing commanded yet: the vehicle stays at rest (see the module docstring)
+            return
         stats = self._controller.stats
         times = np.array(stats.solve_times) * 1e3 if stats.solve_times else np.array([math.nan])
-        if self._watchdog_reason:
-            level, message = 'warn', f'watchdog: {self._watchdog_reason}'
-        elif command.source is CommandSource.FALLBACK:
-            level, message = 'warn', f'fallback: solver {command.solver_status}'
-        elif command.source is CommandSource.BRAKE:
-            level, message = 'ok', f'braking: {command.solver_status}'
-        else:
-            level, message = 'ok', 'ok'
+        compute = np.array(self._compute_times)
+        level, message = self._health(command)
+        self._reported = (command.source, level, message)
         values = [('controller', self._config.controller), ('vehicle', self._vehicle.name),
                   ('command_source', command.source.value), ('solver_status', command.solver_status or '-'),
-                  ('compute_time_ms', compute_time_ms), ('solve_time_ms', command.solve_time * 1e3),
+                  ('compute_time_ms', float(compute[-1])),
+                  ('compute_time_p50_ms', float(np.percentile(compute, 50))),
+                  ('compute_time_p99_ms', float(np.percentile(compute, 99))),
+                  ('solve_time_ms', command.solve_time * 1e3),
                   ('solve_time_p50_ms', float(np.percentile(times, 50))),
                   ('solve_time_p99_ms', float(np.percentile(times, 99))), ('iterations', command.iterations),
                   ('steps', stats.steps), ('solved', stats.solved), ('fallbacks', stats.fallbacks),

@@ -42,7 +42,8 @@ class Harness:
         self.scan_pub = self.io.create_publisher(LaserScan, '/scan', qos_profile_sensor_data)
         self.goal_pub = self.io.create_publisher(PoseStamped, '/goal_pose', GOAL_QOS)
         scan_mode = overrides.get('controller') in ('ftg', 'dwa')   # these pair statuses with scans, not headings
-        inputs = (self.scan_pub, self.goal_pub) if scan_mode else (self.heading_pub,)
+        # the heading modes pair a heading with the scan of its stamp too (the path check)
+        inputs = (self.scan_pub, self.goal_pub) if scan_mode else (self.heading_pub, self.scan_pub)
         self.drives: list[AckermannDriveStamped] = []
         self.paths: list[Path] = []
         self.diagnostics: list[dict] = []
@@ -70,11 +71,15 @@ class Harness:
     def status(self, stamp, state=VphState.OK, free_distance=10.0, goal_distance=20.0):
         self.status_pub.publish(vph_status_to_msg(VphStatusReport(state, 0.0, free_distance, goal_distance), stamp))
 
-    def heading(self, stamp, yaw):
+    def heading(self, stamp, yaw, scan_ranges=(math.inf,) * 181):
+        """The desired heading stamped ``stamp`` and, as the simulator sends it, the scan of that stamp (free
+        unless ``scan_ranges`` says otherwise; None: no scan)."""
         msg = PoseStamped()
         msg.header.stamp, msg.header.frame_id = stamp, 'odom'
         msg.pose.orientation = yaw_to_quaternion(yaw)
         self.heading_pub.publish(msg)
+        if scan_ranges is not None:
+            self.scan(stamp, scan_ranges)
 
     def scan(self, stamp, ranges):
         """A 181-beam scan, -90..90 degrees, 1 degree apart (the simulator's), stamped ``stamp``."""
@@ -107,6 +112,25 @@ def harness(ros_context, executor):
     return Harness(ros_context, executor)
 
 
+def test_heading_waits_for_its_scan_and_the_path_check_limits_the_speed(harness):
+    # One beam straight ahead at 0.3 m: a point 0.75 + 0.3 = 1.05 m ahead of base_link. The front body disc
+    # (centre 0.6 m, radius hypot(0.15, 0.225) + 0.05 = 0.3204 m) reaches it once base_link has moved 0.1296 m;
+    # the straight checked path has poses every 0.05 m (v_r = 1 m/s, T = 0.05 s): last free 0.10 m, so
+    # v = sqrt(2 * 0.5 m/s^2 * 0.10 m) = 0.3162 m/s.
+    ranges = [math.inf] * 181
+    ranges[90] = 0.3
+    harness.odom(yaw=0.0)
+    harness.spin_for(0.1)
+    stamp = scan_stamp(1)
+    harness.status(stamp)
+    harness.heading(stamp, 0.0, scan_ranges=None)
+    harness.spin_for(0.1)
+    assert not harness.answers(stamp)  # the scan of its stamp is still missing
+    harness.scan(stamp, ranges)
+    drive = harness.wait_answer(stamp)
+    assert drive.drive.speed == pytest.approx(math.sqrt(0.1), abs=1e-6)
+
+
 def scan_stamp(k):
     """Scan stamps far from the wall clock, so no watchdog brake (stamped 'now') can be taken for an answer."""
     return Time(sec=1000 + k, nanosec=250_000_000)
@@ -131,8 +155,8 @@ def test_heading_status_and_odometry_give_one_stamped_command(harness, heading_f
     assert drive.header.frame_id == 'base_link'
     # 0.5 rad to the left from δ = 0: the first move is one rate step (70°/s · 0.05 s), to the solver's tolerance
     assert drive.drive.steering_angle == pytest.approx(RATE_STEP, abs=1e-4)
-    # free 10 m, goal 20 m: nothing reduces the reference speed of config defaults (1 m/s)
-    assert drive.drive.speed == pytest.approx(1.0)
+    # free 10 m, goal 20 m, a free scan: only the turning law reduces v_r = 1 m/s, to cos(0.5 rad) = 0.87758
+    assert drive.drive.speed == pytest.approx(math.cos(0.5), abs=1e-6)
     spin_until(harness.executor, lambda: any(stamp_key(p.header.stamp) == stamp_key(stamp) for p in harness.paths),
                5.0, 'the predicted path')
     path = next(p for p in harness.paths if stamp_key(p.header.stamp) == stamp_key(stamp))

@@ -22,6 +22,7 @@ from vphmpc_ros.mpc import (
     vph_only_steering,
     wrap_angle,
 )
+from vphmpc_ros.path_safety import body_discs
 from vphmpc_ros.vehicle import load_vehicle
 
 MANTA = load_vehicle('manta')
@@ -224,7 +225,8 @@ def heading_step_response(params, heading_error, steps):
 @pytest.mark.parametrize('vehicle', [MANTA, F1TENTH], ids=lambda v: v.name)
 @pytest.mark.parametrize('error_deg', [10, -10, 45, -45, 90, -90])
 def test_heading_converges_from_a_heading_error(vehicle, error_deg):
-    params = params_for_vehicle(vehicle)
+    # the bound assumes the UGV at v_r throughout: the turning slow-down (tested on its own) is off here
+    params = params_for_vehicle(vehicle, min_turning_speed=MpcParams().reference_speed)
     error = math.radians(error_deg)
     errors, commands = heading_step_response(params, error, int(5.0 / params.sample_time))
     outside = np.nonzero(np.abs(errors) > SETTLE_BAND)[0]
@@ -279,7 +281,9 @@ def test_predicted_path_starts_at_the_vehicle_and_advances_v_t_per_step():
     path = command.predicted
     assert path.shape == (params.prediction_horizon + 1, 3)
     np.testing.assert_allclose(path[0], state)
-    np.testing.assert_allclose(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1), 1.2 * 0.05, rtol=1e-9)
+    # heading error 0.5 rad: the turning law slows to 1.2 · cos(0.5) = 1.0531 m/s, the path's speed
+    assert command.speed == pytest.approx(1.2 * math.cos(0.5))
+    np.testing.assert_allclose(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1), command.speed * 0.05, rtol=1e-9)
     # the plan turns toward the desired heading: it ends closer to it than it started
     assert abs(wrap_angle(path[-1, 2] - 1.5)) < abs(wrap_angle(1.0 - 1.5))
 
@@ -310,6 +314,53 @@ def test_commanded_speed_is_reduced_by_free_distance_and_goal():
     assert commanded_speed(params, math.inf, 0.0) == 0.0
 
 
+def test_turning_speed_is_v_r_cos_of_the_heading_error_with_a_floor():
+    params = params_for_vehicle(MANTA, reference_speed=1.0, min_turning_speed=0.3)
+    assert commanded_speed(params, math.inf, math.inf, 0.0) == 1.0
+    assert commanded_speed(params, math.inf, math.inf, math.radians(60)) == pytest.approx(0.5)   # cos 60° = 1/2
+    assert commanded_speed(params, math.inf, math.inf, math.radians(-60)) == pytest.approx(0.5)
+    assert commanded_speed(params, math.inf, math.inf, math.radians(80)) == pytest.approx(0.3)   # 0.174 < floor
+    assert commanded_speed(params, math.inf, math.inf, math.radians(150)) == pytest.approx(0.3)  # behind: floor
+    # the stopping law still wins: free distance at the margin -> 0
+    assert commanded_speed(params, 0.3, math.inf, math.radians(80)) == 0.0
+
+
+def test_predicted_contact_stops_the_ugv_before_it_and_then_it_reverses():
+    # A wall of points across x = 1.5 m, straight ahead; desired direction straight ahead. Body discs of the manta
+    # (0.9 m x 0.45 m, 0.15 m behind the axle) + 0.05 m: centres at x = 0, 0.3, 0.6 m, radius hypot(0.15, 0.225)
+    # + 0.05 = 0.3204 m, so the front disc touches the wall when base_link is at 1.5 - 0.6 - 0.3204 = 0.5796 m.
+    params = params_for_vehicle(MANTA, path_deceleration=0.5, recovery_delay=0.5, recovery_speed=0.3,
+                                recovery_distance=0.4)
+    body = body_discs(MANTA.body_length, MANTA.body_width, MANTA.body_rear_overhang, params.path_clearance)
+    wall = np.column_stack((np.full(41, 1.5), np.linspace(-2.0, 2.0, 41)))
+    controller = MpcController(params, body)
+    command = controller.step(np.zeros(3), 0.0, 0.0, math.inf, obstacles=wall, stamp=0.0)
+    # the checked path runs straight at v_r = 1 m/s: poses every 0.05 m, the last free one at 0.55 m
+    assert command.path_free_length == pytest.approx(0.55, abs=1e-6)
+    assert command.speed == pytest.approx(math.sqrt(2 * 0.5 * 0.55), abs=1e-6)
+    # base_link at 0.58 m: already touching -> speed 0; stuck for 0.5 s of stamps -> reverse
+    at_wall = np.array([0.58, 0.0, 0.0])
+    stamps = np.arange(0.0, 0.55, 0.05)
+    commands = [controller.step(at_wall, 0.3, 0.0, math.inf, obstacles=wall, stamp=t) for t in stamps]
+    assert all(c.speed == 0.0 for c in commands[:-1])
+    assert commands[-1].source is CommandSource.RECOVERY and commands[-1].speed == -0.3
+    # the wanted turn is to the left (m = +0.3 rad): reverse with the steering moving to the right, one rate step
+    assert commands[-1].steering_angle == pytest.approx(-params.max_steering_step)
+    # it keeps reversing until 0.4 m from where it started, even with a free path, then drives forward again
+    assert controller.step(np.array([0.3, 0.0, 0.0]), 0.0, 0.0, math.inf, obstacles=wall[:0], stamp=0.6).speed < 0
+    assert controller.step(np.array([0.17, 0.0, 0.0]), 0.0, 0.0, math.inf, obstacles=wall[:0], stamp=0.65).speed > 0
+
+
+def test_blocked_scans_brake_then_reverse_but_never_in_vph_only():
+    params = params_for_vehicle(MANTA, recovery_delay=0.2)
+    controller = MpcController(params)
+    results = [controller.no_direction(t, np.zeros(3), 0.0, goal_bearing=-1.0) for t in (0.0, 0.1, 0.2)]
+    assert [r.source for r in results] == [CommandSource.BRAKE, CommandSource.BRAKE, CommandSource.RECOVERY]
+    assert results[-1].steering_angle > 0.0  # goal to the right: reverse steering left
+    baseline = MpcController(params_for_vehicle(MANTA, controller='vph_only', recovery_delay=0.2))
+    assert all(baseline.no_direction(t, np.zeros(3), 0.0).source is CommandSource.BRAKE for t in (0.0, 0.2, 5.0))
+
+
 def test_speed_command_follows_the_speed_law_and_acceleration_its_sign():
     params = params_for_vehicle(MANTA)
     controller = MpcController(params)
@@ -337,9 +388,9 @@ def test_forced_solver_failure_takes_the_fallback():
     assert command.source is CommandSource.FALLBACK
     assert command.solver_status != 'solved'
     assert controller.stats.fallbacks == 1
-    # rate-limited toward the heading: 0.1 rad + 70°/s · 0.05 s; half the reference speed
+    # rate-limited toward the heading: 0.1 rad + 70°/s · 0.05 s; half the speed law's v_r·cos 45°
     assert command.steering_angle == pytest.approx(0.1 + params.max_steering_step)
-    assert command.speed == pytest.approx(0.5 * params.reference_speed)
+    assert command.speed == pytest.approx(0.5 * params.reference_speed * math.cos(math.radians(45)))
     assert command.predicted is None
     near = controller.step(np.array([0.0, 0.0, 0.0]), 0.01, 0.0, math.inf)
     assert near.source is CommandSource.FALLBACK and near.steering_angle == pytest.approx(0.01)

@@ -87,4 +87,4 @@ def test_steering_does_not_depend_on_the_world_frame(heading, desired, applied, 
     reference = MpcController(params).step(np.array([0.0, 0.0, heading]), desired, applied, 10.0)
     moved = MpcController(params).step(np.array([*shift, heading + alpha]), desired + alpha, applied, 10.0)
     assert moved.steering_angle == pytest.approx(reference.steering_angle, abs=1e-5)
-    assert moved.speed == reference.speed
+    assert moved.speed == pytest.approx(reference.speed, abs=1e-12)  # cos of the wrapped heading error
