@@ -1,40 +1,49 @@
 """Benchmark of the whole stack over DDS (prints figures, asserts nothing).
 
-For several lock-step episodes with every node a separate process: the end-to-end latency from a scan's arrival
-(at the runner's own subscriber, next to vph_node's) to the /drive command stamped with it, p50/p99, and the
-real-time factor of the episode (sim time / wall time of the episode, start-up excluded and included).
+For several lock-step episodes with every node a separate process:
+
+- scan->drive: the wall time from a scan's publication to the arrival of the /drive answering it, both at
+  sim_node (one process, one clock: ``scan_to_drive_ms`` of its result), p50/p99; and, as the runner sees it, from
+  the scan's arrival at the runner's own subscriber (next to vph_node's) to the /drive stamped with it;
+- the real-time factor: sim time / wall time of the episode, from its first scan to its end, and of the whole run
+  with the start-up of the processes included.
 
     .venv/bin/python tools/bench_stack.py [--scenario empty] [--runs 3]
 """
 
 import argparse
+import os
 import statistics
 
 from vphmpc_ros.runner import EpisodeConfig, run_episode
 
 
 def main() -> None:
-    """Run the episodes and print one line each, then the medians."""
+    """Run the episodes and print one line each, then the medians and the load."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--scenario', default='empty')
     parser.add_argument('--controller', default='vphmpc')
     parser.add_argument('--runs', type=int, default=3)
     args = parser.parse_args()
-    p50s, p99s, rtfs, sim_rtfs = [], [], [], []
+    figures: dict[str, list[float]] = {}
     for k in range(args.runs):
         r = run_episode(EpisodeConfig(scenario=args.scenario, controller=args.controller))
-        lat = r.scan_to_drive_ms
-        sim_rtf = r.sim.get('real_time_factor_achieved') or (r.time / r.sim['wall_time'] if r.sim.get('wall_time')
-                                                              else float('nan'))
-        p50s.append(lat['p50'])
-        p99s.append(lat['p99'])
-        rtfs.append(r.real_time_factor)
-        sim_rtfs.append(sim_rtf)
-        print(f'run {k}: {r.outcome} {r.time:.2f} s sim; scan->drive p50 {lat["p50"]:.2f} ms p99 {lat["p99"]:.2f} ms '
-              f'(n={lat["n"]}); real-time factor {sim_rtf:.1f}x (episode), {r.real_time_factor:.1f}x (with start-up)')
-    print(f'median over {args.runs} runs: scan->drive p50 {statistics.median(p50s):.2f} ms, '
-          f'p99 {statistics.median(p99s):.2f} ms; real-time factor {statistics.median(sim_rtfs):.1f}x '
-          f'(episode), {statistics.median(rtfs):.1f}x (with start-up)')
+        sim_lat = r.sim.get('scan_to_drive_ms') or {}
+        runner_lat = r.scan_to_drive_ms
+        episode_wall = r.sim.get('episode_wall_time')
+        row = {'p50': sim_lat.get('p50', float('nan')), 'p99': sim_lat.get('p99', float('nan')),
+               'runner p50': runner_lat.get('p50', float('nan')), 'runner p99': runner_lat.get('p99', float('nan')),
+               'rtf': r.time / episode_wall if episode_wall else float('nan'), 'rtf all': r.real_time_factor}
+        for key, value in row.items():
+            figures.setdefault(key, []).append(value)
+        print(f'run {k}: {r.outcome} {r.time:.2f} s sim, {r.missed_deadlines} missed deadlines; scan->drive p50 '
+              f'{row["p50"]:.2f} ms p99 {row["p99"]:.2f} ms (n={sim_lat.get("n")}, at sim_node); at the runner p50 '
+              f'{row["runner p50"]:.2f} ms p99 {row["runner p99"]:.2f} ms (n={runner_lat.get("n")}); real-time '
+              f'factor {row["rtf"]:.1f}x (episode), {row["rtf all"]:.1f}x (with start-up)', flush=True)
+    m = {key: statistics.median(values) for key, values in figures.items()}
+    print(f'median over {args.runs} runs: scan->drive p50 {m["p50"]:.2f} ms, p99 {m["p99"]:.2f} ms (at the runner: '
+          f'p50 {m["runner p50"]:.2f} ms, p99 {m["runner p99"]:.2f} ms); real-time factor {m["rtf"]:.1f}x (episode), '
+          f'{m["rtf all"]:.1f}x (with start-up); load average {os.getloadavg()[0]:.2f} (1 min)')
 
 
 if __name__ == '__main__':

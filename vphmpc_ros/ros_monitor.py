@@ -39,15 +39,18 @@ class EpisodeMonitor:
         self.sim_time = 0.0
         self.drive_stamps: list[float] = []
         self.drive_steering: list[float] = []
-        self.latency_samples: dict[str, list[float]] = {}
+        self.latency_samples: dict[str, list[float]] = {}             # node -> compute times [s], one per report
+        self.latency_percentiles: dict[str, dict[str, float]] = {}   # node -> its own {p50, p99} [ms] since start
+        # scans are only timed (raw: not deserialised); subscribing lets the simulator wait for the monitor. Created
+        # before /drive: the executor takes ready messages in subscription order, and a scan taken after its own
+        # /drive would lose its latency sample
+        self.scan_arrivals: dict[tuple[int, int], float] = {}   # stamp -> wall time [s] the scan reached the monitor
+        self.scan_to_drive: list[float] = []                    # [s] wall, scan arrival -> the /drive stamped with it
+        self.node.create_subscription(LaserScan, '/scan', self._on_scan, qos_profile_sensor_data, raw=True)
         self.node.create_subscription(DiagnosticArray, '/sim/episode', self._on_episode, latched)
         self.node.create_subscription(Clock, '/clock', self._on_clock, 10)
         self.node.create_subscription(AckermannDriveStamped, '/drive', self._on_drive, 100)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
-        # scans are only counted (raw: not deserialised); subscribing lets the simulator wait for the monitor
-        self.scan_arrivals: dict[tuple[int, int], float] = {}   # stamp -> wall time [s] the scan reached the monitor
-        self.scan_to_drive: list[float] = []                    # [s] wall, scan arrival -> the /drive stamped with it
-        self.node.create_subscription(LaserScan, '/scan', self._on_scan, qos_profile_sensor_data, raw=True)
 
     def _on_episode(self, msg) -> None:
         for status in msg.status:
@@ -77,7 +80,12 @@ class EpisodeMonitor:
                 continue
             node = status.hardware_id or status.name.split(':')[0].strip()
             with contextlib.suppress(ValueError):
-                self.latency_samples.setdefault(node, []).append(float(sample) * 1e-3)
+                if 'compute_time_p99_ms' in values:  # percentiles over every command (mpc_node): the newest wins
+                    self.latency_percentiles[node] = {'p50': float(values['compute_time_p50_ms']),
+                                                      'p99': float(values['compute_time_p99_ms']),
+                                                      'n': int(values.get('commands', 0))}
+                else:
+                    self.latency_samples.setdefault(node, []).append(float(sample) * 1e-3)
 
     def spin_for(self, seconds: float) -> None:
         """Process callbacks for about ``seconds`` of wall time."""

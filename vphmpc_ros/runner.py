@@ -260,6 +260,7 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
         result.steering = steering_statistics(np.array(monitor.drive_stamps), np.array(monitor.drive_steering),
                                               vehicle.max_steering_rate)
         result.latency_ms = {node: percentiles_ms(samples) for node, samples in monitor.latency_samples.items()}
+        result.latency_ms.update(monitor.latency_percentiles)
         result.scan_to_drive_ms = percentiles_ms(monitor.scan_to_drive)
         monitor.close()
         reservation.release()

@@ -11,7 +11,8 @@ arrives (or ``lockstep_timeout`` of wall time passes: a missed deadline), then a
 the first scan it waits (up to ``startup_timeout``) for a ``/scan`` subscriber and a ``/drive`` publisher. Commands
 act ``actuation_delay`` after they arrive (in simulated time). A non-finite command still answers its scan but is
 ignored (the previous command stays in force) and counted. When the episode ends the simulation stops; the result
-JSON (``result_path``) is written then and again at exit.
+JSON (``result_path``) is written then and again at exit, with the episode's wall time (first scan to end) and, in
+lock-step, the wall time from each scan's publication to the arrival of its /drive (p50, p99).
 """
 
 from __future__ import annotations
@@ -157,6 +158,9 @@ class SimNode(Node):
         self.scans_published = 0
         self._awaiting: tuple[int, int] | None = None  # stamp key of the scan waiting for its /drive
         self._published_at = 0.0                        # [s] wall (monotonic) time of the last scan
+        self._scan_sent_at = 0.0                        # [s] wall (monotonic) time the last scan left publish()
+        self._answer_times: list[float] = []            # [s] wall, lock-step: scan sent -> its /drive received
+        self._episode_wall: tuple[float, float | None] | None = None  # [s] monotonic: first scan, end
         self._goal_index = -1
         self._started = False
         self._done = False
@@ -191,6 +195,7 @@ class SimNode(Node):
 
     def _start(self) -> None:
         self._started = True
+        self._episode_wall = (time.monotonic(), None)
         self._publish_cycle()
         self._start_stepping()
 
@@ -257,6 +262,7 @@ class SimNode(Node):
             self.get_logger().warning('ignored a /drive command with a non-finite field', throttle_duration_sec=5.0)
         if self._awaiting is not None and self.cfg.real_time_factor == 0.0 \
                 and stamp_key(msg.header.stamp) >= self._awaiting:
+            self._answer_times.append(time.monotonic() - self._scan_sent_at)
             self._advance()
 
     def _advance(self) -> None:
@@ -302,6 +308,7 @@ class SimNode(Node):
         if self._compute_times:
             self._compute_times[-1] += time.perf_counter() - began
         self._scan_pub.publish(sim_scan_to_msg(ranges, self.sim.config.laser, stamp, LASER_FRAME))
+        self._scan_sent_at = time.monotonic()
         self.scans_published += 1
         self._publish_goal()
         self._publish_episode()
@@ -323,6 +330,8 @@ class SimNode(Node):
         self._done = True
         self._awaiting = None
         self._watchdog.cancel()
+        if self._episode_wall is not None:
+            self._episode_wall = (self._episode_wall[0], time.monotonic())
         if self._step_timer is not None:
             self.destroy_timer(self._step_timer)
             self._step_timer = None
@@ -368,9 +377,27 @@ class SimNode(Node):
             'commands_ignored_nonfinite': self.sim.commands_ignored,
             'commands_saturated': self.sim.commands_saturated, 'real_time_factor': self.cfg.real_time_factor,
             'wall_time': time.monotonic() - self._wall_start,
+            'episode_wall_time': self._episode_wall_time(),
+            'scan_to_drive_ms': self._answer_percentiles_ms(),
             'trajectory': {'columns': ['t', 'x', 'y', 'yaw', 'speed_setpoint', 'steering_angle'],
                            'rows': [list(row) for row in self.sim.trajectory]},
         }
+
+    def _episode_wall_time(self) -> float | None:
+        """Wall time [s] from the first scan to the end of the episode (to now while it runs; None before it)."""
+        if self._episode_wall is None:
+            return None
+        began, ended = self._episode_wall
+        return (time.monotonic() if ended is None else ended) - began
+
+    def _answer_percentiles_ms(self) -> dict[str, float]:
+        """Lock-step: p50 and p99 [ms] of the wall time from a scan's publication to the arrival of the /drive
+        answering it, measured here, in one process on one clock (empty without answers).
+        """
+        if not self._answer_times:
+            return {}
+        ms = np.asarray(self._answer_times) * 1e3
+        return {'p50': float(np.percentile(ms, 50)), 'p99': float(np.percentile(ms, 99)), 'n': int(ms.size)}
 
     def write_result(self) -> None:
         """Write :meth:`result` to ``result_path`` (atomically), if one is set."""
