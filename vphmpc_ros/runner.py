@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-from vphmpc_ros.baselines import SCAN_CONTROLLERS
 from vphmpc_ros.paths import config_dir
 from vphmpc_ros.ros_env import isolated_env, reserve_domain
 from vphmpc_ros.ros_monitor import EpisodeMonitor
@@ -149,9 +148,12 @@ def percentiles_ms(samples_s: list[float]) -> dict[str, float]:
 
 def scan_subscribers(cfg: EpisodeConfig) -> int:
     """How many ``/scan`` subscribers the simulator waits for before its first scan: vph_node, the runner's monitor,
-    the recorder when recording, and mpc_node in the scan modes (ftg, dwa), so that no node misses the first scans.
+    mpc_node (every mode: the scan baselines decide on it, vphmpc checks its predicted path against it) and the
+    recorder when recording, so that no node misses the first scans. Counting one too few let the first scan go out
+    before vph_node matched: it was lost, the simulator waited a whole ``lockstep_timeout`` (a missed deadline) and
+    the run differed from the next one.
     """
-    return 2 + bool(cfg.record) + (cfg.controller in SCAN_CONTROLLERS)
+    return 3 + bool(cfg.record)
 
 
 def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:

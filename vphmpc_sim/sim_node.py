@@ -68,8 +68,8 @@ SPECS = (
     ParamSpec('startup_timeout', 10.0, 'lock-step: wall time to wait for a /scan subscriber and a /drive '
               'publisher before the first scan (0 = do not wait)', 's', 0.0, 600.0, read_only=True),
     ParamSpec('min_scan_subscribers', 1, 'lock-step: /scan subscribers to wait for before the first scan (the '
-              'episode runner counts vph_node, itself and the recorder, so that none misses the start)', '-', 0, 100,
-              read_only=True),
+              'episode runner counts vph_node, mpc_node, itself and the recorder, so that none misses the start)',
+              '-', 0, 100, read_only=True),
     ParamSpec('actuation_delay', 0.0, 'simulated time from receiving a command to acting on it (whole physics '
               'steps)', 's', 0.0, 1.0, read_only=True),
     ParamSpec('result_path', '', 'JSON file written when the episode ends and at exit; empty = none'),

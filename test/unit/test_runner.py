@@ -63,8 +63,9 @@ def test_node_command_carries_the_overrides():
 
 
 def test_the_simulator_waits_for_every_scan_subscriber():
-    # vph_node and the runner's monitor always; the recorder when recording; mpc_node in the scan modes
-    for controller, record, expected in (('vphmpc', '', 2), ('vph_only', '/tmp/bag', 3), ('ftg', '', 3),
+    # vph_node, mpc_node (the path check and the scan baselines read /scan) and the runner's monitor always; the
+    # recorder when recording
+    for controller, record, expected in (('vphmpc', '', 3), ('vph_only', '/tmp/bag', 4), ('ftg', '', 3),
                                          ('dwa', '/tmp/bag', 4)):
         cfg = EpisodeConfig(scenario='/x/s.yaml', controller=controller, vehicle='manta', record=record)
         assert f'min_scan_subscribers:={expected}' in node_command('sim_node', cfg, sim_result_path='/tmp/r.json')
