@@ -1,7 +1,8 @@
 """``sim_node``: the PyBullet simulator on ROS 2. A thin node over :class:`vphmpc_sim.simulator.Simulator`.
 
 Publishes ``/clock``, ``/odom``, ``/tf`` (odom -> base_link, base_link -> laser), ``/scan`` (sensor-data QoS), the
-current goal on ``/goal_pose`` and the episode on ``/sim/episode`` (both reliable, transient local, depth 1), and
+current goal on ``/goal_pose`` and the episode on ``/sim/episode`` (both reliable, transient local, depth 1; the
+episode when its status or waypoint changes and every second of sim time), and
 its health on ``/diagnostics``; subscribes ``/drive``. Every laser period it publishes clock, odometry and tf, then
 the scan, all stamped with the same simulated time t.
 
@@ -45,6 +46,7 @@ ODOM_FRAME, BASE_FRAME, LASER_FRAME = 'odom', 'base_link', 'laser'
 STARTUP_SETTLE = 0.3      # [s] wall time from seeing the peers (and sending them the pose) to the first scan
 STARTUP_POLL = 0.01       # [s] wall time between looks for the peers before the first scan
 DIAGNOSTICS_PERIOD = 1.0  # [s] wall time between /diagnostics reports
+EPISODE_PERIOD = 1.0      # [s] sim time between /sim/episode messages while nothing but time and path change
 
 SPECS = (
     ParamSpec('scenario', 'paper_like', 'scenario name in config/scenarios, or a path to a scenario YAML',
@@ -162,6 +164,7 @@ class SimNode(Node):
         self._answer_times: list[float] = []            # [s] wall, lock-step: scan sent -> its /drive received
         self._episode_wall: tuple[float, float | None] | None = None  # [s] monotonic: first scan, end
         self._goal_index = -1
+        self._episode_sent: tuple[str, int, float] | None = None  # (status, waypoint, sim time [s]) last published
         self._started = False
         self._done = False
         self._wall_start = time.monotonic()
@@ -322,9 +325,17 @@ class SimNode(Node):
             self._goal_pub.publish(goal_to_msg(goal.x, goal.y, self._stamp(), ODOM_FRAME))
 
     def _publish_episode(self) -> None:
+        """The episode, when its status or waypoint changes and every EPISODE_PERIOD of sim time: at every scan it
+        cost each step a message for a reader (the runner) that needs only the changes and the end.
+        """
         from vphmpc_ros.conversions import episode_to_msg
 
-        self._episode_pub.publish(episode_to_msg(self.sim.episode, self._stamp()))
+        episode, sent = self.sim.episode, self._episode_sent
+        if sent is not None and (episode.status.value, episode.waypoint) == sent[:2] \
+                and self.sim.time - sent[2] < EPISODE_PERIOD - 1e-9:
+            return
+        self._episode_sent = (episode.status.value, episode.waypoint, self.sim.time)
+        self._episode_pub.publish(episode_to_msg(episode, self._stamp()))
 
     def _finish(self) -> None:
         self._done = True

@@ -139,6 +139,10 @@ def test_goal_waypoints_episode_and_result(ros_context, executor, tmp_path):
     # the body's front (0.75 m ahead of base_link) comes within 0.5 m of (6, 0) when base_link is at 4.75 m:
     # 1 s of ramp to 1 m/s (0.5 m), then 4.25 m at 1 m/s
     assert episode['time'] == pytest.approx(5.25, abs=0.03) and episode['waypoint'] == 1
+    # /sim/episode on each change and every second of sim time, not with each of the ~106 scans: the first (t = 0),
+    # t = 1..5 s, the switch to the second waypoint and the end; each change is seen
+    assert len(driver.episodes) <= 8
+    assert [msg_to_episode(m)['waypoint'] for m in driver.episodes].count(1) >= 2
     result = json.loads(result_path.read_text())
     assert result['outcome'] == 'reached' and result['time'] == pytest.approx(episode['time'])
     assert result['path_length'] == pytest.approx(4.75, abs=0.03) and result['missed_deadlines'] == 0
