@@ -62,7 +62,8 @@ Input (REP 117).
     edges of the scan and unknown beams count as L too. A block is concave when *both* its first point is nearer
     than its left neighbour and its last point is nearer than its right neighbour (strictly): it stands in front of
     its surroundings, a dip in the polar histogram. B(i) = 0 for every beam of the index range of a concave block
-    (merged gap beams included), B(i) = 1 everywhere else.
+    (merged gap beams included), B(i) = 1 everywhere else. Beyond the paper, beams whose D reaches the goal's
+    distance keep B(i) = 1 (a goal in front of a concave block is not behind the trap).
 §D, eq. (12).
     D_safe = v²/(2·a_brake) + |v|·t_react + margin with v the UGV's current speed (its magnitude: VPH+ only plans
     forward); H(i) = 1 where D_i > D_safe (strictly), 0 elsewhere and on unknown beams.
@@ -499,10 +500,15 @@ def merge_blocks(blocks: np.ndarray, reachable: np.ndarray, angles: np.ndarray,
 
 # --- §C: symbol function -----------------------------------------------------------------------------------------
 
-def symbol_function(reachable: np.ndarray, blocks: np.ndarray, window_radius: float) -> np.ndarray:
+def symbol_function(reachable: np.ndarray, blocks: np.ndarray, window_radius: float,
+                    goal_distance: float = math.inf) -> np.ndarray:
     """§C: B(i) (n,) uint8, 0 on the obstacle points of concave blocks, 1 elsewhere.
 
-    ``reachable`` (n,) D [m], ``blocks`` (k, 2) merged blocks, ``window_radius`` L [m]. A block is concave when its
+    ``reachable`` (n,) D [m], ``blocks`` (k, 2) merged blocks, ``window_radius`` L [m], ``goal_distance`` [m] from
+    P_r. Beyond the paper: a beam with D_i ≥ the goal distance keeps B(i) = 1 too, since its strip is clear up to
+    the goal, so the obstacle behind the goal cannot be the trap the concave rule avoids (measured: a goal 1.5 m
+    before the closed end of a corridor made the whole scan one concave block, ``blocked`` in front of the goal).
+    A block is concave when its
     first point is nearer than the beam before it and its last point nearer than the beam after it, a neighbour
     beam with D ≥ L, an unknown beam or the scan's edge counting as L (see the module docstring).
     As the paper says, B(i) = 0 "if obstacle point belongs to a concave block": a beam inside a merged block's index
@@ -527,7 +533,7 @@ def symbol_function(reachable: np.ndarray, blocks: np.ndarray, window_radius: fl
         edges[first[concave]] = 1
         edges[last[concave] + 1] -= 1
         in_concave = np.cumsum(edges[:-1]) > 0
-        symbol[in_concave & obstacle_points(reachable, window_radius)] = 0
+        symbol[in_concave & obstacle_points(reachable, window_radius) & ~(reachable >= goal_distance)] = 0
     return symbol
 
 
@@ -635,7 +641,7 @@ def compute_direction(ranges, angles, goal_bearing: float | None, goal_distance:
     reachable = reachable_distances(d, is_hit, angles, params.robot_radius)
     blocks = merge_blocks(cluster_blocks(reachable, angles, params.window_radius, params.cluster_threshold),
                           reachable, angles, params.cluster_threshold)
-    symbol = symbol_function(reachable, blocks, params.window_radius)
+    symbol = symbol_function(reachable, blocks, params.window_radius, goal_distance if has_goal else math.inf)
     d_safe = safe_distance(speed, params.brake_deceleration, params.reaction_time, params.safety_margin)
     threshold = threshold_function(reachable, d_safe)
 

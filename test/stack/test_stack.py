@@ -44,7 +44,7 @@ def assert_within_steering_limits(result):
     assert s.rate_limit_violations == 0
 
 
-@pytest.mark.parametrize('scenario', ['empty', 'wall_gap', 'paper_like'])
+@pytest.mark.parametrize('scenario', ['empty', 'wall_gap', 'forest', 'paper_like'])
 def test_vphmpc_reaches_the_goal_without_collision_within_the_steering_limits(episodes, scenario):
     result = episodes(scenario, record=scenario == 'paper_like')
     assert result.outcome == 'reached', result.error or result.sim.get('collision')

@@ -322,6 +322,17 @@ def test_c_isolated_block_is_concave_a_recessed_one_is_not():
     assert symbol[:20].tolist() == [1] * 20          # beams outside every block
 
 
+def test_c_beams_reaching_a_goal_before_a_concave_block_stay_admissible():
+    # a closed corridor end: every beam hits a wall (D = 3 m < L = 5 m, 2.5 m on the side beams): one concave block
+    d_reach = np.full(181, 3.0)
+    d_reach[:40] = d_reach[141:] = 1.0
+    blocks = np.array([[0, 180]])
+    assert symbol_function(d_reach, blocks, 5.0).sum() == 0               # the paper's rule: all of it a trap
+    symbol = symbol_function(d_reach, blocks, 5.0, goal_distance=2.0)     # the goal 2 m ahead, before the wall
+    assert np.flatnonzero(symbol).tolist() == list(range(40, 141))         # D = 3 m >= 2 m: the goal is reachable
+    assert symbol_function(d_reach, blocks, 5.0, goal_distance=3.5).sum() == 0  # the goal behind the wall
+
+
 # --- §D: threshold function ---------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize('speed, d_safe', [(0.0, 0.2), (1.0, 0.65), (2.0, 1.6), (-2.0, 1.6), (3.0, 3.05)])
