@@ -146,6 +146,11 @@ def test_goal_waypoints_episode_and_result(ros_context, executor, tmp_path):
     result = json.loads(result_path.read_text())
     assert result['outcome'] == 'reached' and result['time'] == pytest.approx(episode['time'])
     assert result['path_length'] == pytest.approx(4.75, abs=0.03) and result['missed_deadlines'] == 0
+    # lock-step with no missed deadline: every advance of a 0.05 s laser period began with a scan answered by a
+    # /drive; the last one stops at the physics step that reaches the goal
+    answers = result['scan_to_drive_ms']
+    assert answers['n'] == math.ceil(round(result['time'] / 0.05, 6)) and 0.0 < answers['p50'] <= answers['p99']
+    assert 0.0 < result['episode_wall_time'] < result['wall_time']
     late = rclpy.create_node('late_listener', context=ros_context)
     executor.add_node(late)
     latched = []
