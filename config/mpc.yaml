@@ -22,7 +22,7 @@ mpc_node:
     path_check: true               # check the predicted path (at v_r) against /scan, stop before contact (beyond the paper)
     path_deceleration: 0.5         # [m/s^2] planned stop before a predicted contact: v <= sqrt(2 a s)
     path_clearance: 0.05           # [m] added to the three body discs of the path check
-    path_memory: 3.0               # [s] the path check remembers the points of the scans of this last time
+    path_memory: 3.0               # [m] the path check remembers the scan points of the last metres travelled
     recovery_delay: 1.0            # [s] at rest with no way forward (blocked, or contact now) before reversing
     recovery_speed: 0.3            # [m/s] reversing speed of the recovery
     recovery_distance: 0.5         # [m] reversed per recovery (blind: the laser looks forward); 0 = never reverse

@@ -84,7 +84,7 @@ class MpcParams:
     path_check: bool = True                     # vphmpc: check the predicted path against the scan (path_safety)
     path_deceleration: float = 0.5              # [m/s^2] planned stop before a predicted contact: v <= sqrt(2 a s)
     path_clearance: float = 0.05                # [m] added to the body discs of the path check
-    path_memory: float = 3.0                    # [s] scans whose points the path check remembers
+    path_memory: float = 3.0                    # [m] travel over which the path check remembers scan points
     recovery_delay: float = 1.0                 # [s] at rest with no way forward before reversing (vphmpc)
     recovery_speed: float = 0.3                 # [m/s] reversing speed of the recovery
     recovery_distance: float = 0.5              # [m] reversed per recovery; 0 = no recovery
@@ -527,14 +527,16 @@ class MpcController:
         return self.params.max_acceleration
 
     def _reverse(self, state: np.ndarray, applied: float, obstacles: np.ndarray | None) -> MpcCommand:
-        """The recovery's command: −recovery_speed, steering towards full lock opposite to the wanted turn, or
-        straight back when that swept the body (its front swings sideways) into one of ``obstacles`` (K, 2) [m]
-        within ``recovery_distance``; a brake (and the recovery given up) when both would.
+        """The recovery's command: −recovery_speed, steering towards full lock opposite to the wanted turn (the nose
+        swings towards it). When that would sweep the body into one of ``obstacles`` (K, 2) [m] within
+        ``recovery_distance``: the steering held (back along the arc it came), straight back, full lock the other
+        way, in that order; a brake (and the recovery given up) when every one would.
         """
         p = self.params
         self.reset()
         steps = max(1, math.ceil(p.recovery_distance / (p.recovery_speed * p.sample_time)))
-        for target in (self.recovery.reverse_steering_target(p.max_steering_angle), 0.0):
+        opposite = self.recovery.reverse_steering_target(p.max_steering_angle)
+        for target in dict.fromkeys((opposite, applied, 0.0, -opposite)):  # in order, without repeats
             inputs = np.empty(steps)
             steering = applied
             for k in range(steps):  # the steering servo's ramp towards the target

@@ -135,8 +135,8 @@ CONTROLLER_SPECS = (
     ParamSpec('path_clearance', DEFAULTS.path_clearance,
               'vphmpc: clearance added to the three body discs of the path check', 'm', 0.0, 1.0),
     ParamSpec('path_memory', DEFAULTS.path_memory,
-              'vphmpc: the path check also uses the points of the scans of this last time (beside the body, out of '
-              'the laser view)', 's', 0.0, 30.0),
+              'vphmpc: the path check also uses the points of the scans of the last metres travelled (beside the '
+              'body, out of the laser view)', 'm', 0.0, 30.0),
     ParamSpec('recovery_delay', DEFAULTS.recovery_delay,
               'vphmpc: time at rest with no way forward before the recovery reverses', 's', 0.0, 60.0),
     ParamSpec('recovery_speed', DEFAULTS.recovery_speed, 'vphmpc: reversing speed of the recovery', 'm/s', 0.0,
@@ -223,6 +223,8 @@ class HeadingMode:
         self._scans: dict[tuple[int, int], tuple] = {}      # stamp key -> (ranges, angles), waiting for its heading
         self._laser_x = 0.0                                  # [m] set by controller()
         self._memory: PointMemory | None = None              # recent scan points, set by controller()
+        self._odometer = 0.0                                 # [m] distance travelled, for the memory
+        self._last_position: tuple[float, float] | None = None
         node.create_subscription(PoseStamped, '/vph/desired_heading', self._on_heading, QOS_DEPTH)
         node.create_subscription(LaserScan, '/scan', self._on_scan, qos_profile_sensor_data)
 
@@ -256,13 +258,16 @@ class HeadingMode:
         recovery's or a brake for a status without a direction (``paired`` None).
         """
         pose, speed = odom[0], odom[1]
+        if self._last_position is not None:
+            self._odometer += math.dist(self._last_position, pose[:2])
+        self._last_position = tuple(pose[:2])
         if paired is None:
             return controller.no_direction(report.stamp, np.array(pose), steering, report.goal_bearing,
-                                           self._memory.recall(report.stamp))
+                                           self._memory.recall(self._odometer))
         heading, (ranges, angles) = paired
         p = controller.params
         reach = p.reference_speed * p.prediction_horizon * p.sample_time + PATH_CHECK_MARGIN  # [m] farther: no contact
-        obstacles = self._memory.add(report.stamp, scan_points_world(ranges, angles, pose, self._laser_x, reach))
+        obstacles = self._memory.add(self._odometer, scan_points_world(ranges, angles, pose, self._laser_x, reach))
         near = np.hypot(obstacles[:, 0] - pose[0], obstacles[:, 1] - pose[1]) <= reach
         return controller.step(np.array(pose), heading, steering, report.free_distance, report.goal_distance, speed,
                                obstacles[near], report.stamp)

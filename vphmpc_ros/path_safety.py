@@ -62,40 +62,59 @@ def scan_points_world(ranges: np.ndarray, angles: np.ndarray, pose, laser_x: flo
 
 
 class PointMemory:
-    """The obstacle points of the last ``duration`` [s] of scans, in the world frame, at most one per grid cell
-    of ``resolution`` [m] (the newest point of the cell, as measured, not moved to the cell's centre): a 180°
-    laser at the front no longer sees what is beside the body's rear, and a turning car sweeps exactly there
-    (measured: the office run's rear side hit a door post seen a second earlier). Assumes a static world.
+    """The obstacle points of the scans of the last ``distance`` [m] travelled, in the world frame, at most one per
+    grid cell of ``resolution`` [m] (the newest point of the cell, as measured, not moved to the cell's centre).
+
+    Why: a 180° laser at the front no longer sees what is beside the body's rear, and a turning car sweeps exactly
+    there (measured: the office run's rear side hit a door post seen a second earlier). Forgetting by distance, not
+    by time, keeps what a UGV at rest has beside it (measured: after 3 s at rest a time-limited memory had dropped the
+    corridor corner the UGV then drove into). Scans are merged into slots of ``slot_length`` [m] of travel, so the
+    memory stays ~distance/slot_length scans deep however long the UGV stands. Assumes a static world.
     """
 
-    def __init__(self, duration: float, resolution: float) -> None:
-        if not (duration >= 0.0 and resolution > 0.0):
-            raise ValueError(f'point memory: duration >= 0 and resolution > 0 needed, got {duration}, {resolution}')
-        self.duration, self.resolution = duration, resolution
-        self._scans: list[tuple[float, np.ndarray]] = []  # (stamp [s], points (K, 2) [m]), oldest first
+    def __init__(self, distance: float, resolution: float, slot_length: float = 0.1) -> None:
+        if not (distance >= 0.0 and resolution > 0.0 and slot_length > 0.0):
+            raise ValueError(f'point memory: distance >= 0, resolution > 0 and slot_length > 0 needed, got '
+                             f'{distance}, {resolution}, {slot_length}')
+        self.distance, self.resolution, self.slot_length = distance, resolution, slot_length
+        self._slots: list[tuple[float, np.ndarray]] = []  # (odometer at the slot's start [m], points (K, 2) [m])
 
-    def add(self, stamp: float, points: np.ndarray) -> np.ndarray:
-        """Remember ``points`` (K, 2) [m] of the scan stamped ``stamp`` [s], forget scans older than
-        ``duration`` before it (and any newer than it: time went back); returns the remembered points (M, 2) [m].
+    def add(self, odometer: float, points: np.ndarray) -> np.ndarray:
+        """Remember ``points`` (K, 2) [m] of a scan taken at ``odometer`` [m] (distance travelled), forget the
+        slots more than ``distance`` behind it (all of them if the odometer went back); returns the remembered
+        points (M, 2) [m].
         """
-        self._forget(stamp, inclusive=False)
-        self._scans.append((stamp, np.asarray(points, dtype=float).reshape(-1, 2)))
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        self._forget(odometer)
+        if self._slots and odometer - self._slots[-1][0] < self.slot_length:
+            start, previous = self._slots.pop()
+            self._slots.append((start, self._unique(np.concatenate((points, previous)))))
+        else:
+            self._slots.append((odometer, self._unique(points)))
         return self._union()
 
-    def recall(self, stamp: float) -> np.ndarray:
-        """The points remembered at ``stamp`` [s] (no new scan), (M, 2) [m]."""
-        self._forget(stamp, inclusive=True)
-        return self._union() if self._scans else np.empty((0, 2))
+    def recall(self, odometer: float) -> np.ndarray:
+        """The points remembered at ``odometer`` [m] (no new scan), (M, 2) [m]."""
+        self._forget(odometer)
+        return self._union()
 
-    def _forget(self, stamp: float, inclusive: bool) -> None:
-        self._scans = [(t, p) for t, p in self._scans
-                       if stamp - self.duration <= t and (t <= stamp if inclusive else t < stamp)]
+    def _forget(self, odometer: float) -> None:
+        self._slots = [(o, p) for o, p in self._slots if 0.0 <= odometer - o <= self.distance + self.slot_length]
+
+    def _unique(self, points: np.ndarray) -> np.ndarray:
+        """One point per cell, the first given (callers put the newest first)."""
+        cells = np.floor(points / self.resolution).astype(np.int64)
+        keys = cells[:, 0] * CELL_KEY_SPAN + cells[:, 1]   # one int64 per cell: a 1-D unique is fast
+        _, first = np.unique(keys, return_index=True)
+        return points[np.sort(first)]
 
     def _union(self) -> np.ndarray:
-        every = np.concatenate([p for _, p in reversed(self._scans)])  # newest first: np.unique keeps the first
-        cells = np.floor(every / self.resolution).astype(np.int64)
-        _, first = np.unique(cells, axis=0, return_index=True)
-        return every[np.sort(first)]
+        if not self._slots:
+            return np.empty((0, 2))
+        return self._unique(np.concatenate([p for _, p in reversed(self._slots)]))
+
+
+CELL_KEY_SPAN = 1 << 32  # cells per grid row in the key: |y| / resolution < 2^31 (100 000 km at 5 cm)
 
 
 def path_free_length(poses: np.ndarray, points: np.ndarray, discs: BodyDiscs, receding: bool = False) -> float:

@@ -78,8 +78,12 @@ def test_the_bag_holds_every_topic_at_its_rate_and_agrees_with_the_result(episod
     # lock-step: every scan answered by exactly one status and one command; odometry and tf with every scan
     for topic in ('/vph/status', '/drive', '/odom', '/tf', '/clock', '/vph/histogram', '/vph/markers'):
         assert abs(len(_bag(result, topic)) - scans) <= 2, topic
-    headings = len(_bag(result, '/vph/desired_heading'))
-    assert 0 < headings <= scans and len(_bag(result, '/mpc/predicted_path')) == headings
+    headings = {stamp_to_sec(m.msg.header.stamp) for m in _bag(result, '/vph/desired_heading')}
+    assert 0 < len(headings) <= scans
+    # one predicted path per MPC solve: every heading's, except where the recovery reversed (speed < 0, no plan)
+    reversing = {stamp_to_sec(m.msg.header.stamp) for m in _bag(result, '/drive') if m.msg.drive.speed < 0.0}
+    paths = {stamp_to_sec(m.msg.header.stamp) for m in _bag(result, '/mpc/predicted_path')}
+    assert paths == headings - reversing
     assert len(_bag(result, '/goal_pose')) >= 1 and len(_bag(result, '/diagnostics')) > 0
     episode = [m.msg.status[0] for m in _bag(result, '/sim/episode')]
     final = episode[-1]
