@@ -100,6 +100,8 @@ def test_the_bag_holds_every_topic_at_its_rate_and_agrees_with_the_result(episod
 def test_lock_step_runs_are_reproducible(episodes):
     recorded = episodes('paper_like', record=True)
     again = episodes('paper_like')
+    # a missed lock-step deadline (a step over lockstep_timeout of wall time: a starved machine) changes the run
+    assert (again.missed_deadlines, recorded.missed_deadlines) == (0, 0)
     assert (again.outcome, again.time, again.path_length) == (recorded.outcome, recorded.time, recorded.path_length)
     assert again.steering == recorded.steering
 
