@@ -1,9 +1,11 @@
 """``mpc_node``: the desired heading of VPH+ in, steering and speed commands out (paper §III.F).
 
 Subscribes ``/vph/desired_heading`` (``geometry_msgs/PoseStamped``), ``/vph/status``
-(``diagnostic_msgs/DiagnosticArray``) and ``/odom`` (``nav_msgs/Odometry``); publishes ``/drive``
+(``diagnostic_msgs/DiagnosticArray``), ``/odom`` (``nav_msgs/Odometry``) and ``/scan`` (``sensor_msgs/LaserScan``,
+sensor-data QoS, for the path check of :mod:`vphmpc_ros.path_safety`); publishes ``/drive``
 (``ackermann_msgs/AckermannDriveStamped``), ``/mpc/predicted_path`` (``nav_msgs/Path``, built only while
-subscribed) and ``/diagnostics`` (the last command, compute and solve times since start: at once when the command's
+subscribed) and ``/diagnostics`` (the last command, compute times of the last commands and solve times of the last
+solves: at once when the command's
 source or state changes, else every second of wall time).
 
 Controller modes (parameter ``controller``), each a small strategy object (:class:`HeadingMode`,
@@ -87,6 +89,7 @@ MAX_PENDING = 20  # headings (scans) kept waiting for their status; older ones a
 GOAL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 NODE_CONTROLLERS = MPC_CONTROLLERS + SCAN_CONTROLLERS
 PERIOD_WINDOW = 20  # statuses over which the scan period is measured
+COMPUTE_WINDOW = 20000  # commands over which /diagnostics gives the compute-time percentiles (16 min at 20 Hz)
 DIAGNOSTIC_PERIOD = 1.0  # [s] wall (steady clock, so that reports go on while sim time stands still)
 DEFAULTS = MpcParams()
 
@@ -365,7 +368,8 @@ class MpcNode(Node):
         self._last_status_stamp: float | None = None  # [s] stamp of the previous status
         self._scan_periods: deque[float] = deque(maxlen=PERIOD_WINDOW)  # [s] between consecutive statuses
         self._last_command: MpcCommand | None = None
-        self._compute_times: list[float] = []      # [ms] status (or watchdog) -> command published, since start
+        # [ms] status (or watchdog) -> command published, the last COMPUTE_WINDOW (bounded: nodes run for hours)
+        self._compute_times: deque[float] = deque(maxlen=COMPUTE_WINDOW)
         self._reported = None                      # (source, level, message) of the last /diagnostics report
         self._timer = self.create_timer(self._config.mpc.sample_time, self._on_timer)
         # a report on each change and a heartbeat, not one per command: that cost every step a message and its
@@ -569,7 +573,9 @@ class MpcNode(Node):
         return 'ok', 'ok'
 
     def _publish_diagnostics(self) -> None:
-        """The last command, and the compute and solve times since start (p50, p99) [ms]."""
+        """The last command, and the compute times of the last ``COMPUTE_WINDOW`` commands and the solve times of the
+        last 1000 solves (p50, p99) [ms].
+        """
         command = self._last_command
         if command is None:  # nothing commanded yet: the vehicle stays at rest (see the module docstring)
             return
