@@ -266,14 +266,14 @@ class HeadingMode:
         self._last_position = tuple(pose[:2])
         if paired is None:
             return controller.no_direction(report.stamp, np.array(pose), steering, report.goal_bearing,
-                                           self._memory.recall(self._odometer))
+                                           self._memory.recall(self._odometer, pose[:2], PATH_CHECK_MARGIN))
         heading, (ranges, angles) = paired
         p = controller.params
         reach = p.reference_speed * p.prediction_horizon * p.sample_time + PATH_CHECK_MARGIN  # [m] farther: no contact
-        obstacles = self._memory.add(self._odometer, scan_points_world(ranges, angles, pose, self._laser_x, reach))
-        near = np.hypot(obstacles[:, 0] - pose[0], obstacles[:, 1] - pose[1]) <= reach
+        self._memory.add(self._odometer, scan_points_world(ranges, angles, pose, self._laser_x, reach))
+        obstacles = self._memory.recall(self._odometer, pose[:2], reach)
         return controller.step(np.array(pose), heading, steering, report.free_distance, report.goal_distance, speed,
-                               obstacles[near], report.stamp)
+                               obstacles, report.stamp)
 
 
 def _keep(waiting: dict, key, value) -> None:

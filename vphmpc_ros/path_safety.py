@@ -79,10 +79,9 @@ class PointMemory:
         self.distance, self.resolution, self.slot_length = distance, resolution, slot_length
         self._slots: list[tuple[float, np.ndarray]] = []  # (odometer at the slot's start [m], points (K, 2) [m])
 
-    def add(self, odometer: float, points: np.ndarray) -> np.ndarray:
+    def add(self, odometer: float, points: np.ndarray) -> None:
         """Remember ``points`` (K, 2) [m] of a scan taken at ``odometer`` [m] (distance travelled), forget the
-        slots more than ``distance`` behind it (all of them if the odometer went back); returns the remembered
-        points (M, 2) [m].
+        slots more than ``distance`` behind it (all of them if the odometer went back).
         """
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         self._forget(odometer)
@@ -91,12 +90,17 @@ class PointMemory:
             self._slots.append((start, self._unique(np.concatenate((points, previous)))))
         else:
             self._slots.append((odometer, self._unique(points)))
-        return self._union()
 
-    def recall(self, odometer: float) -> np.ndarray:
-        """The points remembered at ``odometer`` [m] (no new scan), (M, 2) [m]."""
+    def recall(self, odometer: float, centre, radius: float) -> np.ndarray:
+        """The points remembered at ``odometer`` [m] within ``radius`` [m] of ``centre`` (x, y) [m], (M, 2) [m]:
+        selecting first keeps the union (and the path check after it) small.
+        """
         self._forget(odometer)
-        return self._union()
+        if not self._slots:
+            return np.empty((0, 2))
+        every = np.concatenate([p for _, p in reversed(self._slots)])  # newest first: _unique keeps the first
+        near = (every[:, 0] - centre[0]) ** 2 + (every[:, 1] - centre[1]) ** 2 <= radius * radius
+        return self._unique(every[near])
 
     def _forget(self, odometer: float) -> None:
         self._slots = [(o, p) for o, p in self._slots if 0.0 <= odometer - o <= self.distance + self.slot_length]
@@ -107,11 +111,6 @@ class PointMemory:
         keys = cells[:, 0] * CELL_KEY_SPAN + cells[:, 1]   # one int64 per cell: a 1-D unique is fast
         _, first = np.unique(keys, return_index=True)
         return points[np.sort(first)]
-
-    def _union(self) -> np.ndarray:
-        if not self._slots:
-            return np.empty((0, 2))
-        return self._unique(np.concatenate([p for _, p in reversed(self._slots)]))
 
 
 CELL_KEY_SPAN = 1 << 32  # cells per grid row in the key: |y| / resolution < 2^31 (100 000 km at 5 cm)
@@ -125,6 +124,10 @@ def path_free_length(poses: np.ndarray, points: np.ndarray, discs: BodyDiscs, re
     back away from what it touches.
     """
     poses = np.asarray(poses, dtype=float)
+    # only points within reach of some disc can touch: a box around the path first (cheap), then the pairs
+    reach = float(np.max(np.abs(discs.offsets))) + discs.radius
+    low, high = poses[:, :2].min(axis=0) - reach, poses[:, :2].max(axis=0) + reach
+    points = points[np.all((points >= low) & (points <= high), axis=1)]
     if points.size == 0:
         return math.inf
     cx = poses[:, None, 0] + np.cos(poses[:, None, 2]) * discs.offsets[None, :]  # (N+1, k) disc centres

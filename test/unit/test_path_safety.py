@@ -81,18 +81,21 @@ def test_recovery_waits_reverses_its_distance_and_can_be_disabled():
 
 def test_point_memory_keeps_the_last_metres_one_point_per_cell():
     memory = PointMemory(distance=1.0, resolution=0.1, slot_length=0.1)
-    first = memory.add(0.0, np.array([[1.01, 2.02], [1.03, 2.04], [5.0, 5.0]]))  # the first two share a cell
-    assert len(first) == 2
-    later = memory.add(0.5, np.array([[1.06, 2.07], [3.0, 3.0]]))
+    everywhere = ((0.0, 0.0), 100.0)  # centre [m], radius [m] of a recall that selects every point
+    memory.add(0.0, np.array([[1.01, 2.02], [1.03, 2.04], [5.0, 5.0]]))  # the first two share a cell
+    assert len(memory.recall(0.0, *everywhere)) == 2
+    memory.add(0.5, np.array([[1.06, 2.07], [3.0, 3.0]]))
     # the cell of (1.0x, 2.0x) holds the newest point; (5, 5) is still remembered
-    assert sorted(map(tuple, later)) == [(1.06, 2.07), (3.0, 3.0), (5.0, 5.0)]
+    assert sorted(map(tuple, memory.recall(0.5, *everywhere))) == [(1.06, 2.07), (3.0, 3.0), (5.0, 5.0)]
+    assert sorted(map(tuple, memory.recall(0.5, (3.0, 2.0), 1.5))) == [(3.0, 3.0)]  # only within 1.5 m of (3, 2)
     # at rest nothing is forgotten, however many scans come (they merge into one slot)
     for _ in range(100):
         memory.add(0.5, np.array([[3.0, 3.0]]))
-    assert len(memory.recall(0.5)) == 3
-    after = memory.add(1.2, np.empty((0, 2)))  # 1.2 m travelled: the scan at 0 m is more than 1 m + a slot back
-    assert sorted(map(tuple, after)) == [(1.06, 2.07), (3.0, 3.0)]
-    assert len(memory.add(0.1, np.empty((0, 2)))) == 0  # the odometer went back (a restart): forget all
+    assert len(memory.recall(0.5, *everywhere)) == 3
+    memory.add(1.2, np.empty((0, 2)))  # 1.2 m travelled: the scan at 0 m is more than 1 m + a slot back
+    assert sorted(map(tuple, memory.recall(1.2, *everywhere))) == [(1.06, 2.07), (3.0, 3.0)]
+    memory.add(0.1, np.empty((0, 2)))
+    assert len(memory.recall(0.1, *everywhere)) == 0  # the odometer went back (a restart): forget all
     with pytest.raises(ValueError):
         PointMemory(distance=1.0, resolution=0.0)
 
