@@ -35,6 +35,7 @@ demo: $(STAMP)
 	$(PY) -m vphmpc_ros.demo
 
 bench: $(STAMP)
+	rm -rf out/bench  # a fresh report of this commit: the CLI would resume the rows of an earlier one
 	$(PY) -m vphmpc_ros.bench.cli --suite smoke --controllers vphmpc,vph_only,ftg,dwa --jobs 2 --out out/bench
 
 bench-vph: $(STAMP)
