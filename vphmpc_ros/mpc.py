@@ -607,8 +607,6 @@ class MpcController:
         inputs = np.array([rate_limited_steering(float(inputs[0]), applied, p), *inputs[1:]])
         self._previous_inputs = inputs
         held = inputs[np.minimum(np.arange(p.prediction_horizon), p.control_horizon - 1)]
-        predicted = from_reference_frame(rollout(lin.start, held, speed, p.wheelbase, p.sample_time), state,
-                                         desired_heading)
         free_length = math.inf
         if obstacles is not None and self._body is not None:
             # at v_r, not at the (possibly reduced) speed: the checked length must not shrink with the speed
@@ -620,5 +618,8 @@ class MpcController:
         if math.isfinite(stamp) and self.recovery.update(stamp, state[:2], speed <= 0.0,
                                                          float(wrap_angle(desired_heading - state[2]))):
             return self._reverse(state, applied, obstacles)
+        # the path the UGV is predicted to drive: the plan at the speed commanded (after the path check's limit)
+        predicted = from_reference_frame(rollout(lin.start, held, speed, p.wheelbase, p.sample_time), state,
+                                         desired_heading)
         return MpcCommand(float(inputs[0]), p.max_steering_rate, speed, acceleration, CommandSource.MPC, status,
                           solve_time, result.info.iter, predicted, free_length)
