@@ -423,9 +423,7 @@ class MpcNode(Node):
         if pending is not None:
             self._answer(pending, value)
         elif self._answered is None or key > self._answered:
-            self._inputs[key] = value
-            for old in sorted(self._inputs)[:-MAX_PENDING]:
-                del self._inputs[old]
+            _keep(self._inputs, key, value)
 
     def _on_status(self, msg: DiagnosticArray) -> None:
         key = stamp_key(msg.header.stamp)
