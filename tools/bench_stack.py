@@ -3,8 +3,7 @@
 For several lock-step episodes with every node a separate process:
 
 - scan->drive: the wall time from a scan's publication to the arrival of the /drive answering it, both at
-  sim_node (one process, one clock: ``scan_to_drive_ms`` of its result), p50/p99; and, as the runner sees it, from
-  the scan's arrival at the runner's own subscriber (next to vph_node's) to the /drive stamped with it;
+  sim_node (one process, one clock: ``scan_to_drive_ms`` of the result), p50/p99 per run and their medians;
 - the real-time factor: sim time / wall time of the episode, from its first scan to its end; of sim_node's
   lifetime (its start-up included: loading the world, waiting for its peers); and of the whole run (every process
   started and stopped).
@@ -29,26 +28,22 @@ def main() -> None:
     figures: dict[str, list[float]] = {}
     for k in range(args.runs):
         r = run_episode(EpisodeConfig(scenario=args.scenario, controller=args.controller))
-        sim_lat = r.sim.get('scan_to_drive_ms') or {}
-        runner_lat = r.scan_to_drive_ms
+        latency = r.scan_to_drive_ms
         episode_wall = r.sim.get('episode_wall_time')
-        row = {'p50': sim_lat.get('p50', float('nan')), 'p99': sim_lat.get('p99', float('nan')),
-               'runner p50': runner_lat.get('p50', float('nan')), 'runner p99': runner_lat.get('p99', float('nan')),
+        row = {'p50': latency.get('p50', float('nan')), 'p99': latency.get('p99', float('nan')),
                'rtf': r.time / episode_wall if episode_wall else float('nan'),
                'rtf sim': r.time / r.sim['wall_time'] if r.sim.get('wall_time') else float('nan'),
                'rtf all': r.real_time_factor}
         for key, value in row.items():
             figures.setdefault(key, []).append(value)
         print(f'run {k}: {r.outcome} {r.time:.2f} s sim, {r.missed_deadlines} missed deadlines; scan->drive p50 '
-              f'{row["p50"]:.2f} ms p99 {row["p99"]:.2f} ms (n={sim_lat.get("n")}, at sim_node); at the runner p50 '
-              f'{row["runner p50"]:.2f} ms p99 {row["runner p99"]:.2f} ms (n={runner_lat.get("n")}); real-time '
-              f'factor {row["rtf"]:.1f}x (episode), {row["rtf sim"]:.1f}x (sim_node lifetime), {row["rtf all"]:.1f}x '
-              '(whole run)', flush=True)
+              f'{row["p50"]:.2f} ms p99 {row["p99"]:.2f} ms (n={latency.get("n")}); real-time factor '
+              f'{row["rtf"]:.1f}x (episode), {row["rtf sim"]:.1f}x (sim_node lifetime), {row["rtf all"]:.1f}x '
+              f'(whole run); load average {os.getloadavg()[0]:.2f}', flush=True)
     m = {key: statistics.median(values) for key, values in figures.items()}
-    print(f'median over {args.runs} runs: scan->drive p50 {m["p50"]:.2f} ms, p99 {m["p99"]:.2f} ms (at the runner: '
-          f'p50 {m["runner p50"]:.2f} ms, p99 {m["runner p99"]:.2f} ms); real-time factor {m["rtf"]:.1f}x (episode), '
-          f'{m["rtf sim"]:.1f}x (sim_node lifetime), {m["rtf all"]:.1f}x (whole run); load average '
-          f'{os.getloadavg()[0]:.2f} (1 min)')
+    print(f'median over {args.runs} runs: scan->drive p50 {m["p50"]:.2f} ms, p99 {m["p99"]:.2f} ms; real-time factor '
+          f'{m["rtf"]:.1f}x (episode), {m["rtf sim"]:.1f}x (sim_node lifetime), {m["rtf all"]:.1f}x (whole run); '
+          f'load average {os.getloadavg()[0]:.2f} (1 min)')
 
 
 if __name__ == '__main__':

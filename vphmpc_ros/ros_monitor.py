@@ -1,28 +1,29 @@
-"""The episode runner's own rclpy node: episode state, clock, commands, scan-to-drive latency and diagnostics.
+"""The episode runner's own rclpy node: episode state, clock and diagnostics.
 
 It runs in the runner's process, in its own rclpy context on the run's isolated domain (``vphmpc_ros/runner.py``).
+It polls: it sleeps, then takes what came meanwhile, rather than waking at every message. The runner shares the
+machine's cores with the nodes, and each wake-up of an rclpy executor costs about 0.3 ms of CPU: woken by the clock,
+the scans and the commands, the monitor cost the stack 1.1 ms of CPU per lock-step cycle, a sixth of a cycle. The
+commands and the scan-to-drive latency come from the simulator's result instead, which receives every command.
 """
 
 from __future__ import annotations
 
 import contextlib
-import struct
 import time
 
 
 class EpisodeMonitor:
-    """The runner's own rclpy node (own context): episode state, clock, commands and node diagnostics."""
+    """The runner's own rclpy node (own context): episode state, sim time and node diagnostics."""
 
     def __init__(self, domain_id: int) -> None:
         import rclpy
-        from ackermann_msgs.msg import AckermannDriveStamped
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
-        from sensor_msgs.msg import LaserScan
 
         from vphmpc_ros.conversions import stamp_to_sec
 
@@ -37,42 +38,26 @@ class EpisodeMonitor:
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.episode: dict[str, str] = {}
         self.sim_time = 0.0
-        self.drive_stamps: list[float] = []
-        self.drive_steering: list[float] = []
         self.latency_samples: dict[str, list[float]] = {}             # node -> compute times [s], one per report
         self.latency_percentiles: dict[str, dict[str, float]] = {}   # node -> its own {p50, p99} [ms] since start
-        # scans are only timed (raw: not deserialised); subscribing lets the simulator wait for the monitor. Created
-        # before /drive: the executor takes ready messages in subscription order, and a scan taken after its own
-        # /drive would lose its latency sample
-        self.scan_arrivals: dict[tuple[int, int], float] = {}   # stamp -> wall time [s] the scan reached the monitor
-        self.scan_to_drive: list[float] = []                    # [s] wall, scan arrival -> the /drive stamped with it
-        self.node.create_subscription(LaserScan, '/scan', self._on_scan, qos_profile_sensor_data, raw=True)
+        self._taken = 0  # messages taken, so that a poll knows when it has taken all
         self.node.create_subscription(DiagnosticArray, '/sim/episode', self._on_episode, latched)
-        self.node.create_subscription(Clock, '/clock', self._on_clock, 10)
-        self.node.create_subscription(AckermannDriveStamped, '/drive', self._on_drive, 100)
+        self.node.create_subscription(Clock, '/clock', self._on_clock, 1)  # only the newest time counts
+        # a report a second from each node: the depth covers many polls
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
 
     def _on_episode(self, msg) -> None:
+        self._taken += 1
         for status in msg.status:
             if status.name == 'episode':
                 self.episode = {'state': status.message, **{kv.key: kv.value for kv in status.values}}
 
-    def _on_scan(self, raw: bytes) -> None:
-        # the stamp is the first field of the CDR body (after the 4-byte encapsulation header): no deserialisation
-        sec, nanosec = struct.unpack_from('<iI' if raw[1] == 1 else '>iI', raw, 4)
-        self.scan_arrivals[(sec, nanosec)] = time.monotonic()
-
     def _on_clock(self, msg) -> None:
+        self._taken += 1
         self.sim_time = self._stamp_to_sec(msg.clock)
 
-    def _on_drive(self, msg) -> None:
-        sent = self.scan_arrivals.pop((msg.header.stamp.sec, msg.header.stamp.nanosec), None)
-        if sent is not None:
-            self.scan_to_drive.append(time.monotonic() - sent)
-        self.drive_stamps.append(self._stamp_to_sec(msg.header.stamp))
-        self.drive_steering.append(float(msg.drive.steering_angle))
-
     def _on_diagnostics(self, msg) -> None:
+        self._taken += 1
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
             sample = values.get('compute_time_ms')
@@ -88,13 +73,14 @@ class EpisodeMonitor:
                     self.latency_samples.setdefault(node, []).append(float(sample) * 1e-3)
 
     def spin_for(self, seconds: float) -> None:
-        """Process callbacks for about ``seconds`` of wall time."""
-        end = time.monotonic() + seconds
+        """Sleep ``seconds`` of wall time, then take every message that came meanwhile (see the module docstring)."""
+        time.sleep(seconds)
+        # each spin_once(0) takes at most one message of each ready subscription: go on until one takes none
         while True:
-            remaining = end - time.monotonic()
-            if remaining <= 0:
+            taken = self._taken
+            self.executor.spin_once(timeout_sec=0.0)
+            if self._taken == taken:
                 return
-            self.executor.spin_once(timeout_sec=min(remaining, 0.05))
 
     def close(self) -> None:
         """Destroy the node and shut its context down."""

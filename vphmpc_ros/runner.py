@@ -2,7 +2,7 @@
 
 The runner reserves an isolated DDS domain (localhost only), starts ``sim_node``, ``vph_node``, ``mpc_node`` and
 (on request) ``recorder_node`` with the parameter files from ``config/``, watches the episode on ``/sim/episode``
-and the commands on ``/drive``, and stops every process when the episode ends, when a node dies, on a wall-clock
+and the sim time on ``/clock``, and stops every process when the episode ends, when a node dies, on a wall-clock
 timeout or on Ctrl-C. It writes a JSON result (see :class:`EpisodeResult`). The process handling and the
 statistics are plain Python; only :class:`~vphmpc_ros.ros_monitor.EpisodeMonitor` touches rclpy (in its own context).
 
@@ -90,7 +90,7 @@ class EpisodeResult:
     min_clearance: float = math.nan   # [m] smallest distance between the body and an obstacle
     steering: SteeringStats = field(default_factory=SteeringStats)
     latency_ms: dict[str, dict[str, float]] = field(default_factory=dict)  # node -> {p50, p99} [ms]
-    scan_to_drive_ms: dict[str, float] = field(default_factory=dict)  # {p50, p99} [ms] wall, over DDS, at the runner
+    scan_to_drive_ms: dict[str, float] = field(default_factory=dict)  # {p50, p99, n} [ms] wall, at sim_node
     missed_deadlines: int = 0
     dead_nodes: list[dict] = field(default_factory=list)  # [{node, exit_code, sim_time}]
     error: str = ''
@@ -147,13 +147,13 @@ def percentiles_ms(samples_s: list[float]) -> dict[str, float]:
 
 
 def scan_subscribers(cfg: EpisodeConfig) -> int:
-    """How many ``/scan`` subscribers the simulator waits for before its first scan: vph_node, the runner's monitor,
-    mpc_node (every mode: the scan baselines decide on it, vphmpc checks its predicted path against it) and the
-    recorder when recording, so that no node misses the first scans. Counting one too few let the first scan go out
-    before vph_node matched: it was lost, the simulator waited a whole ``lockstep_timeout`` (a missed deadline) and
-    the run differed from the next one.
+    """How many ``/scan`` subscribers the simulator waits for before its first scan: vph_node, mpc_node (every mode:
+    the scan baselines decide on it, vphmpc checks its predicted path against it) and the recorder when recording,
+    so that no node misses the first scans. Counting one too few let the first scan go out before vph_node matched:
+    it was lost, the simulator waited a whole ``lockstep_timeout`` (a missed deadline) and the run differed from the
+    next one.
     """
-    return 3 + bool(cfg.record)
+    return 2 + bool(cfg.record)
 
 
 def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
@@ -259,16 +259,13 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
                 procs[name].stop(grace=10.0)
         monitor.spin_for(0.2)
         result.wall_time = time.monotonic() - wall_start
-        result.steering = steering_statistics(np.array(monitor.drive_stamps), np.array(monitor.drive_steering),
-                                              vehicle.max_steering_rate)
         result.latency_ms = {node: percentiles_ms(samples) for node, samples in monitor.latency_samples.items()}
         result.latency_ms.update(monitor.latency_percentiles)
-        result.scan_to_drive_ms = percentiles_ms(monitor.scan_to_drive)
         monitor.close()
         reservation.release()
         for s, handler in previous.items():
             signal.signal(s, handler)
-    _merge_sim_result(result, sim_result_path)
+    _merge_sim_result(result, sim_result_path, vehicle.max_steering_rate)
     if cfg.record:
         (Path(cfg.record) / 'episode.json').write_text(json.dumps(_nan_to_none(
             {'scenario': cfg.scenario, 'controller': cfg.controller, 'seed': cfg.seed, 'vehicle': vehicle.name,
@@ -329,8 +326,10 @@ def _watch(cfg: EpisodeConfig, monitor: EpisodeMonitor, procs: dict[str, NodePro
     result.error = 'interrupted'
 
 
-def _merge_sim_result(result: EpisodeResult, path: Path) -> None:
-    """Take time, path length, clearance and deadlines from the simulator's result file."""
+def _merge_sim_result(result: EpisodeResult, path: Path, max_steering_rate: float) -> None:
+    """Take time, path length, clearance, deadlines, the scan-to-drive latency and the steering statistics (of the
+    commands the simulator acted on; ``max_steering_rate`` [rad/s]) from the simulator's result file.
+    """
     try:
         sim = json.loads(path.read_text())
     except (OSError, ValueError):
@@ -339,6 +338,9 @@ def _merge_sim_result(result: EpisodeResult, path: Path) -> None:
     for key in ('time', 'path_length', 'min_clearance', 'missed_deadlines'):
         if sim.get(key) is not None:
             setattr(result, key, type(getattr(result, key))(sim[key]))
+    result.scan_to_drive_ms = sim.get('scan_to_drive_ms') or {}
+    commands = np.array(sim.get('commands', {}).get('rows') or np.empty((0, 3)), dtype=float).reshape(-1, 3)
+    result.steering = steering_statistics(commands[:, 0], commands[:, 1], max_steering_rate)
     if result.outcome == 'error' and not result.error and sim.get('outcome') in TERMINAL_STATES:
         result.outcome = sim['outcome']
     if result.wall_time > 0 and math.isfinite(result.time):

@@ -162,6 +162,7 @@ class SimNode(Node):
         self._published_at = 0.0                        # [s] wall (monotonic) time of the last scan
         self._scan_sent_at = 0.0                        # [s] wall (monotonic) time the last scan left publish()
         self._answer_times: list[float] = []            # [s] wall, lock-step: scan sent -> its /drive received
+        self._commands: list[tuple[float, float, float]] = []  # (stamp [s], steering [rad], speed [m/s]) acted on
         self._episode_wall: tuple[float, float | None] | None = None  # [s] monotonic: first scan, end
         self._goal_index = -1
         self._episode_sent: tuple[str, int, float] | None = None  # (status, waypoint, sim time [s]) last published
@@ -256,12 +257,15 @@ class SimNode(Node):
             self._advance()
 
     def _on_drive(self, msg) -> None:
-        from vphmpc_ros.conversions import drive_msg_to_command, stamp_key
+        from vphmpc_ros.conversions import drive_msg_to_command, stamp_key, stamp_to_sec
 
         self.commands_received += 1
         if self._done:
             return
-        if not self.sim.command(drive_msg_to_command(msg)):
+        command = drive_msg_to_command(msg)
+        if self.sim.command(command):
+            self._commands.append((stamp_to_sec(msg.header.stamp), command.steering_angle, command.speed))
+        else:
             self.get_logger().warning('ignored a /drive command with a non-finite field', throttle_duration_sec=5.0)
         if self._awaiting is not None and self.cfg.real_time_factor == 0.0 \
                 and stamp_key(msg.header.stamp) >= self._awaiting:
@@ -392,6 +396,7 @@ class SimNode(Node):
             'scan_to_drive_ms': self._answer_percentiles_ms(),
             'trajectory': {'columns': ['t', 'x', 'y', 'yaw', 'speed_setpoint', 'steering_angle'],
                            'rows': [list(row) for row in self.sim.trajectory]},
+            'commands': {'columns': ['stamp', 'steering_angle', 'speed'], 'rows': [list(c) for c in self._commands]},
         }
 
     def _episode_wall_time(self) -> float | None:

@@ -150,6 +150,11 @@ def test_goal_waypoints_episode_and_result(ros_context, executor, tmp_path):
     # /drive; the last one stops at the physics step that reaches the goal
     answers = result['scan_to_drive_ms']
     assert answers['n'] == math.ceil(round(result['time'] / 0.05, 6)) and 0.0 < answers['p50'] <= answers['p99']
+    # the commands acted on, one per answered scan, as the driver sent them (the runner's steering statistics)
+    commands = np.array(result['commands']['rows'])
+    assert result['commands']['columns'] == ['stamp', 'steering_angle', 'speed']
+    assert np.allclose(commands[:, 0], PERIOD * np.arange(answers['n']), atol=1e-9)
+    assert np.all(commands[:, 1:] == (0.0, 1.0))
     assert 0.0 < result['episode_wall_time'] < result['wall_time']
     late = rclpy.create_node('late_listener', context=ros_context)
     executor.add_node(late)

@@ -63,10 +63,9 @@ def test_node_command_carries_the_overrides():
 
 
 def test_the_simulator_waits_for_every_scan_subscriber():
-    # vph_node, mpc_node (the path check and the scan baselines read /scan) and the runner's monitor always; the
-    # recorder when recording
-    for controller, record, expected in (('vphmpc', '', 3), ('vph_only', '/tmp/bag', 4), ('ftg', '', 3),
-                                         ('dwa', '/tmp/bag', 4)):
+    # vph_node and mpc_node (the path check and the scan baselines read /scan) always; the recorder when recording
+    for controller, record, expected in (('vphmpc', '', 2), ('vph_only', '/tmp/bag', 3), ('ftg', '', 2),
+                                         ('dwa', '/tmp/bag', 3)):
         cfg = EpisodeConfig(scenario='/x/s.yaml', controller=controller, vehicle='manta', record=record)
         assert f'min_scan_subscribers:={expected}' in node_command('sim_node', cfg, sim_result_path='/tmp/r.json')
 
