@@ -28,10 +28,12 @@ def ros_context():
 
 @pytest.fixture
 def executor(ros_context):
-    """A ``SingleThreadedExecutor`` on the test's own context; its nodes are destroyed afterwards."""
-    from rclpy.executors import SingleThreadedExecutor
+    """The nodes' executor (:class:`~vphmpc_ros.ros_executor.SingleThreadedNoWakeExecutor`) on the test's own
+    context; its nodes are destroyed afterwards.
+    """
+    from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
 
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = SingleThreadedNoWakeExecutor(context=ros_context)
     try:
         yield ex
     finally:

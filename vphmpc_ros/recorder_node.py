@@ -43,6 +43,8 @@ from vphmpc_ros.bag_io import (
 )
 from vphmpc_ros.conversions import diagnostics_to_msg
 from vphmpc_ros.recording import BagRecorder, RecorderReport
+from vphmpc_ros.ros_events import publisher_events
+from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
 from vphmpc_ros.ros_params import ParameterError, ParamSpec, declare_params
 
 #: History kept per subscription between executor turns; deep enough for bursts of a lock-step run at many
@@ -133,7 +135,8 @@ class RecorderNode(Node):
         try:
             for spec in contract:
                 self._subscribe(spec)
-            self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10,
+                                                     event_callbacks=publisher_events())
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(self.config.diagnostic_period, self._publish_diagnostics, clock=steady)
             self._discovery_timer = (self.create_timer(DISCOVERY_PERIOD, self._discover, clock=steady)
@@ -160,7 +163,8 @@ class RecorderNode(Node):
         def on_lost(event, topic: str = spec.name) -> None:  # samples DDS reports lost before they reached us
             self._recorder.count_lost(topic, event.total_count_change)
 
-        events = SubscriptionEventCallbacks(incompatible_qos=on_incompatible_qos, message_lost=on_lost)
+        events = SubscriptionEventCallbacks(incompatible_qos=on_incompatible_qos, message_lost=on_lost,
+                                            use_default_callbacks=False)  # see vphmpc_ros/ros_events.py
         self.create_subscription(message_class(spec.msgtype), spec.name, on_message, subscription_qos(spec.qos),
                                  raw=True, event_callbacks=events)
 
@@ -229,7 +233,7 @@ def main(args: list[str] | None = None) -> int:
         except (ValueError, ParameterException) as exc:  # ParameterError and BagError are ValueErrors
             get_logger('recorder_node').fatal(f'invalid configuration: {exc}')
             return 2
-        rclpy.spin(node)
+        rclpy.spin(node, executor=SingleThreadedNoWakeExecutor())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:

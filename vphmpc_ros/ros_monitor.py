@@ -20,19 +20,20 @@ class EpisodeMonitor:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
 
         from vphmpc_ros.conversions import stamp_to_sec
+        from vphmpc_ros.ros_events import subscription_events
+        from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
 
         self._stamp_to_sec = stamp_to_sec
         self.context = Context()
         # the runner handles SIGINT itself (it must stop the nodes first), so rclpy installs no handler
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('episode_runner', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = SingleThreadedNoWakeExecutor(context=self.context)
         self.executor.add_node(self.node)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -41,10 +42,12 @@ class EpisodeMonitor:
         self.latency_samples: dict[str, list[float]] = {}             # node -> compute times [s], one per report
         self.latency_percentiles: dict[str, dict[str, float]] = {}   # node -> its own {p50, p99} [ms] since start
         self._taken = 0  # messages taken, so that a poll knows when it has taken all
-        self.node.create_subscription(DiagnosticArray, '/sim/episode', self._on_episode, latched)
-        self.node.create_subscription(Clock, '/clock', self._on_clock, 1)  # only the newest time counts
-        # a report a second from each node: the depth covers many polls
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
+        for msg_type, topic, callback, qos in (
+                (DiagnosticArray, '/sim/episode', self._on_episode, latched),
+                (Clock, '/clock', self._on_clock, 1),  # only the newest time counts
+                (DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)):  # a report a second a node: many polls
+            self.node.create_subscription(msg_type, topic, callback, qos,
+                                          event_callbacks=subscription_events(self.node, topic, qos))
 
     def _on_episode(self, msg) -> None:
         self._taken += 1

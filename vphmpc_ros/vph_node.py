@@ -49,6 +49,8 @@ from vphmpc_ros.conversions import (
     vph_markers_to_msg,
     vph_status_to_msg,
 )
+from vphmpc_ros.ros_events import publisher_events, subscription_events
+from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
 from vphmpc_ros.ros_params import ParamSpec, declare_params, install_validating_callback
 from vphmpc_ros.stamp_sync import OdometryBuffer
 from vphmpc_ros.status import VphState, VphStatusReport
@@ -194,16 +196,21 @@ class VphNode(Node):
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._status_pub = self.create_publisher(DiagnosticArray, 'vph/status', reliable)
-        self._heading_pub = self.create_publisher(PoseStamped, 'vph/desired_heading', reliable)
-        self._histogram_pub = self.create_publisher(LaserScan, 'vph/histogram', qos_profile_sensor_data)
-        self._markers_pub = self.create_publisher(MarkerArray, 'vph/markers', reliable)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
+        none = publisher_events()
+        self._status_pub = self.create_publisher(DiagnosticArray, 'vph/status', reliable, event_callbacks=none)
+        self._heading_pub = self.create_publisher(PoseStamped, 'vph/desired_heading', reliable, event_callbacks=none)
+        self._histogram_pub = self.create_publisher(LaserScan, 'vph/histogram', qos_profile_sensor_data,
+                                                    event_callbacks=none)
+        self._markers_pub = self.create_publisher(MarkerArray, 'vph/markers', reliable, event_callbacks=none)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable, event_callbacks=none)
         # odometry first: the executor takes ready messages in the order their subscriptions were created, so an
         # odometry and a scan of the same stamp that arrive together pair at once, without an odom_wait timer
-        self.create_subscription(Odometry, 'odom', self._on_odom, reliable)
-        self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, latched)
+        self.create_subscription(Odometry, 'odom', self._on_odom, reliable,
+                                 event_callbacks=subscription_events(self, 'odom', reliable))
+        self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data,
+                                 event_callbacks=subscription_events(self, 'scan', qos_profile_sensor_data))
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, latched,
+                                 event_callbacks=subscription_events(self, 'goal_pose', latched))
         self._stale_timer = None
         self._diagnostics_timer = None
         self._start_timers()
@@ -407,7 +414,7 @@ def main(args: list[str] | None = None) -> int:
         except (ValueError, ParameterException) as exc:
             rclpy.logging.get_logger(NODE_NAME).fatal(f'invalid configuration: {exc}')
             return 1
-        rclpy.spin(node)
+        rclpy.spin(node, executor=SingleThreadedNoWakeExecutor())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
