@@ -290,8 +290,8 @@ class SimNode(Node):
         elif self.cfg.real_time_factor == 0.0:
             self._arm_deadline()
 
-    def _publish_state(self) -> None:
-        """Clock, odometry and tf, stamped with the simulated time now."""
+    def _state_messages(self) -> list[tuple[Any, Any]]:
+        """(publisher, message) of clock, odometry and tf, stamped with the simulated time now."""
         from vphmpc_ros.conversions import (
             clock_to_msg,
             planar_transform_to_msg,
@@ -301,24 +301,37 @@ class SimNode(Node):
 
         stamp, state = self._stamp(), self.sim.state()
         laser = self.sim.layout.laser
-        self._clock_pub.publish(clock_to_msg(self.sim.time))
-        self._odom_pub.publish(vehicle_state_to_odometry(state, stamp, ODOM_FRAME, BASE_FRAME))
-        self._tf_pub.publish(transforms_to_tf_message([
-            planar_transform_to_msg(state.pose.x, state.pose.y, state.z, state.pose.yaw, stamp, ODOM_FRAME,
-                                    BASE_FRAME),
-            planar_transform_to_msg(laser[0], laser[1], laser[2], 0.0, stamp, BASE_FRAME, LASER_FRAME)]))
+        return [(self._clock_pub, clock_to_msg(self.sim.time)),
+                (self._odom_pub, vehicle_state_to_odometry(state, stamp, ODOM_FRAME, BASE_FRAME)),
+                (self._tf_pub, transforms_to_tf_message([
+                    planar_transform_to_msg(state.pose.x, state.pose.y, state.z, state.pose.yaw, stamp, ODOM_FRAME,
+                                            BASE_FRAME),
+                    planar_transform_to_msg(laser[0], laser[1], laser[2], 0.0, stamp, BASE_FRAME, LASER_FRAME)]))]
+
+    def _publish_state(self) -> None:
+        """Clock, odometry and tf, stamped with the simulated time now."""
+        for publisher, msg in self._state_messages():
+            publisher.publish(msg)
 
     def _publish_cycle(self) -> None:
-        """Clock, odometry and tf, then the scan, all stamped with the simulated time now; then the episode."""
+        """Clock, odometry and tf, then the scan, all stamped with the simulated time now; then the episode. Every
+        message is built (the scan cast) before the first is sent: sent as they were built, the first woke the
+        controller's nodes, on the other core or preempting this one, while the scan was still being cast, and they
+        woke again for each message (a wake-up costs an rclpy executor ~0.15 ms); sent in a burst, they find them
+        together.
+        """
         from vphmpc_ros.conversions import sim_scan_to_msg
 
         stamp = self._stamp()
-        self._publish_state()
         began = time.perf_counter()
         ranges = self.sim.scan()
         if self._compute_times:
             self._compute_times[-1] += time.perf_counter() - began
-        self._scan_pub.publish(sim_scan_to_msg(ranges, self.sim.config.laser, stamp, LASER_FRAME))
+        messages = self._state_messages()
+        scan = sim_scan_to_msg(ranges, self.sim.config.laser, stamp, LASER_FRAME)
+        for publisher, msg in messages:
+            publisher.publish(msg)
+        self._scan_pub.publish(scan)
         self._scan_sent_at = time.monotonic()
         self.scans_published += 1
         self._publish_goal()
