@@ -48,7 +48,7 @@ bench-sim: $(STAMP)
 	$(PY) tools/bench_sim.py
 
 bench-stack: $(STAMP)
-	$(PY) tools/bench_stack.py
+	$(PY) tools/bench_stack.py --runs 5
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache out
