@@ -156,6 +156,14 @@ def scan_subscribers(cfg: EpisodeConfig) -> int:
     return 2 + bool(cfg.record)
 
 
+def goal_subscribers(cfg: EpisodeConfig) -> int:
+    """How many ``/goal_pose`` subscribers the simulator waits for before its first scan: vph_node, mpc_node in the
+    scan baselines (they steer towards the goal) and the recorder when recording. Each topic is matched on its own:
+    waiting for the scan's subscribers alone can let the first scans reach vph_node before the latched goal.
+    """
+    return 1 + (cfg.controller in ('ftg', 'dwa')) + bool(cfg.record)
+
+
 def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
     """The command line of one node: its module, its parameter file from ``config/``, and the overrides."""
     conf = config_dir()
@@ -164,7 +172,7 @@ def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[s
     if name == 'sim_node':
         overrides.update(scenario=cfg.scenario, seed=cfg.seed, real_time_factor=float(cfg.real_time_factor),
                          result_path=str(sim_result_path), startup_timeout=float(cfg.startup_timeout),
-                         min_scan_subscribers=scan_subscribers(cfg))
+                         min_scan_subscribers=scan_subscribers(cfg), min_goal_subscribers=goal_subscribers(cfg))
         if cfg.vehicle:
             overrides['vehicle'] = cfg.vehicle
     elif name == 'mpc_node':

@@ -74,6 +74,10 @@ SPECS = (
     ParamSpec('min_scan_subscribers', 1, 'lock-step: /scan subscribers to wait for before the first scan (the '
               'episode runner counts vph_node, mpc_node, itself and the recorder, so that none misses the start)',
               '-', 0, 100, read_only=True),
+    ParamSpec('min_goal_subscribers', 0, 'lock-step: /goal_pose subscribers to wait for before the first scan (the '
+              'episode runner counts vph_node, the scan baselines and the recorder: a first scan before vph_node '
+              'had the goal was answered with a brake, and the run differed from the next one)', '-', 0, 100,
+              read_only=True),
     ParamSpec('actuation_delay', 0.0, 'simulated time from receiving a command to acting on it (whole physics '
               'steps)', 's', 0.0, 1.0, read_only=True),
     ParamSpec('result_path', '', 'JSON file written when the episode ends and at exit; empty = none'),
@@ -94,6 +98,7 @@ class SimNodeConfig:
     lockstep_timeout: float     # [s] wall
     startup_timeout: float      # [s] wall
     min_scan_subscribers: int
+    min_goal_subscribers: int
     result_path: str
     shutdown_on_done: bool
 
@@ -116,6 +121,7 @@ def build_config(v: dict[str, Any]) -> SimNodeConfig:
     return SimNodeConfig(scenario=v['scenario'], vehicle=v['vehicle'], seed=v['seed'],
                          real_time_factor=v['real_time_factor'], sim=sim, lockstep_timeout=v['lockstep_timeout'],
                          startup_timeout=v['startup_timeout'], min_scan_subscribers=v['min_scan_subscribers'],
+                         min_goal_subscribers=v['min_goal_subscribers'],
                          result_path=v['result_path'],
                          shutdown_on_done=v['shutdown_on_done'])
 
@@ -244,6 +250,7 @@ class SimNode(Node):
             if self.cfg.real_time_factor > 0.0 or self.cfg.startup_timeout == 0.0:
                 self._start()
             elif self._scan_pub.get_subscription_count() >= max(1, self.cfg.min_scan_subscribers) \
+                    and self._goal_pub.get_subscription_count() >= self.cfg.min_goal_subscribers \
                     and self.count_publishers('/drive') > 0:
                 if self._peers_seen_at is None:
                     self._peers_seen_at = now

@@ -70,6 +70,14 @@ def test_the_simulator_waits_for_every_scan_subscriber():
         assert f'min_scan_subscribers:={expected}' in node_command('sim_node', cfg, sim_result_path='/tmp/r.json')
 
 
+def test_the_simulator_waits_for_every_goal_subscriber():
+    # vph_node always; mpc_node in the scan baselines, which steer towards the goal; the recorder when recording
+    for controller, record, expected in (('vphmpc', '', 1), ('vph_only', '/tmp/bag', 2), ('ftg', '', 2),
+                                         ('dwa', '/tmp/bag', 3)):
+        cfg = EpisodeConfig(scenario='/x/s.yaml', controller=controller, vehicle='manta', record=record)
+        assert f'min_goal_subscribers:={expected}' in node_command('sim_node', cfg, sim_result_path='/tmp/r.json')
+
+
 def test_kill_option_is_parsed_and_checked():
     args = build_parser().parse_args(['--scenario', 'x', '--kill', 'vph_node@5.5'])
     assert config_from_args(args).kill == {'vph_node': 5.5}
