@@ -354,10 +354,10 @@ class MpcNode(Node):
         install_validating_callback(self, SPECS, lambda v: self._same_mode(build_config(v, self._vehicle)),
                                     self._apply)
 
-        none = publisher_events()
-        self._drive_pub = self.create_publisher(AckermannDriveStamped, '/drive', QOS_DEPTH, event_callbacks=none)
-        self._path_pub = self.create_publisher(Path, '/mpc/predicted_path', QOS_DEPTH, event_callbacks=none)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', QOS_DEPTH, event_callbacks=none)
+        no_events = publisher_events()
+        self._drive_pub = self.create_publisher(AckermannDriveStamped, '/drive', QOS_DEPTH, event_callbacks=no_events)
+        self._path_pub = self.create_publisher(Path, '/mpc/predicted_path', QOS_DEPTH, event_callbacks=no_events)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', QOS_DEPTH, event_callbacks=no_events)
         self.create_subscription(DiagnosticArray, '/vph/status', self._on_status, QOS_DEPTH,
                                  event_callbacks=subscription_events(self, '/vph/status', QOS_DEPTH))
 

@@ -196,13 +196,15 @@ class VphNode(Node):
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        none = publisher_events()
-        self._status_pub = self.create_publisher(DiagnosticArray, 'vph/status', reliable, event_callbacks=none)
-        self._heading_pub = self.create_publisher(PoseStamped, 'vph/desired_heading', reliable, event_callbacks=none)
+        no_events = publisher_events()
+        self._status_pub = self.create_publisher(DiagnosticArray, 'vph/status', reliable, event_callbacks=no_events)
+        self._heading_pub = self.create_publisher(PoseStamped, 'vph/desired_heading', reliable,
+                                                  event_callbacks=no_events)
         self._histogram_pub = self.create_publisher(LaserScan, 'vph/histogram', qos_profile_sensor_data,
-                                                    event_callbacks=none)
-        self._markers_pub = self.create_publisher(MarkerArray, 'vph/markers', reliable, event_callbacks=none)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable, event_callbacks=none)
+                                                    event_callbacks=no_events)
+        self._markers_pub = self.create_publisher(MarkerArray, 'vph/markers', reliable, event_callbacks=no_events)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable,
+                                                      event_callbacks=no_events)
         # odometry first: the executor takes ready messages in the order their subscriptions were created, so an
         # odometry and a scan of the same stamp that arrive together pair at once, without an odom_wait timer
         self.create_subscription(Odometry, 'odom', self._on_odom, reliable,
