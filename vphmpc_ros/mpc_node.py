@@ -303,11 +303,12 @@ class ScanMode:
     def __init__(self, node: Node, on_input: InputCallback) -> None:
         self._goal: tuple[float, float] | None = None   # [m] in the odometry's frame
         self._logger = node.get_logger()
+        # the goal before the scans: of a goal and a scan ready together the executor takes the first-created first
+        node.create_subscription(PoseStamped, '/goal_pose', self._on_goal, GOAL_QOS,
+                                 event_callbacks=subscription_events(node, '/goal_pose', GOAL_QOS))
         node.create_subscription(LaserScan, '/scan', lambda msg: on_input(msg.header.stamp, laser_scan_to_arrays(msg)),
                                  qos_profile_sensor_data,
                                  event_callbacks=subscription_events(node, '/scan', qos_profile_sensor_data))
-        node.create_subscription(PoseStamped, '/goal_pose', self._on_goal, GOAL_QOS,
-                                 event_callbacks=subscription_events(node, '/goal_pose', GOAL_QOS))
 
     def _on_goal(self, msg: PoseStamped) -> None:
         goal = pose_stamped_to_xy(msg)

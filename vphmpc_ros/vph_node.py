@@ -205,14 +205,16 @@ class VphNode(Node):
         self._markers_pub = self.create_publisher(MarkerArray, 'vph/markers', reliable, event_callbacks=no_events)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable,
                                                       event_callbacks=no_events)
-        # odometry first: the executor takes ready messages in the order their subscriptions were created, so an
-        # odometry and a scan of the same stamp that arrive together pair at once, without an odom_wait timer
+        # goal, then odometry, then scans: the executor takes ready messages in the order their subscriptions were
+        # created, so a goal and the first scan that arrive together (a loaded machine at the start of a lock-step
+        # run) give a direction instead of no_goal, and an odometry and a scan of the same stamp pair at once,
+        # without an odom_wait timer
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, latched,
+                                 event_callbacks=subscription_events(self, 'goal_pose', latched))
         self.create_subscription(Odometry, 'odom', self._on_odom, reliable,
                                  event_callbacks=subscription_events(self, 'odom', reliable))
         self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data,
                                  event_callbacks=subscription_events(self, 'scan', qos_profile_sensor_data))
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, latched,
-                                 event_callbacks=subscription_events(self, 'goal_pose', latched))
         self._stale_timer = None
         self._diagnostics_timer = None
         self._start_timers()

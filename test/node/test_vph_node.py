@@ -201,6 +201,18 @@ def test_free_scan_gives_the_goal_heading_with_the_scan_stamp(harness):
     assert math.hypot(tip.x, tip.y) == pytest.approx(5.0)        # min(D, L)
 
 
+def test_a_goal_that_arrives_with_the_first_scan_is_used_for_it(harness):
+    # a loaded machine at the start of a lock-step run: the latched goal and the first scan are both waiting when
+    # vph_node wakes; it takes the goal first (subscription order), so the scan gets a direction, not no_goal
+    t = T0 + 0.05
+    harness.send_odom(t=t)
+    harness.goal_pub.publish(goal_msg(*goal_at(0.0, 6.0)))
+    harness.scan_pub.publish(scan_msg(t, FREE))
+    time.sleep(0.3)  # both delivered before the executor looks
+    harness.spin(lambda: harness.statuses_at(t), 'the status of the first scan')
+    assert harness.statuses_at(t)[0].state is VphState.OK
+
+
 def test_no_goal_no_odometry_blocked_and_goal_reached_publish_no_heading(harness):
     harness.send_odom(t=T0)
     assert harness.scan(T0 + 0.01).state is VphState.NO_GOAL
