@@ -9,9 +9,10 @@ the scan, all stamped with the same simulated time t.
 Time: ``real_time_factor`` > 0 advances one laser period every period / factor of wall time. 0 is lock-step, as
 fast as the controller answers: after the scan stamped t the simulation waits until a ``/drive`` stamped >= t
 arrives (or ``lockstep_timeout`` of wall time passes: a missed deadline), then advances one laser period. Before
-the first scan it waits (up to ``startup_timeout``) for a ``/scan`` subscriber and a ``/drive`` publisher. Commands
-act ``actuation_delay`` after they arrive (in simulated time). A non-finite command still answers its scan but is
-ignored (the previous command stays in force) and counted. When the episode ends the simulation stops; the result
+the first scan it waits (up to ``startup_timeout``) for ``/scan`` subscribers, a ``/drive`` publisher and
+``/goal_pose`` subscribers that have acknowledged the goal (``min_scan_subscribers``, ``min_goal_subscribers``).
+Commands act ``actuation_delay`` after they arrive (in simulated time). A non-finite command still answers its scan
+but is ignored (the previous command stays in force) and counted. When the episode ends the simulation stops; the result
 JSON (``result_path``) is written then and again at exit, with the episode's wall time (first scan to end) and, in
 lock-step, the wall time from each scan's publication to the arrival of its /drive (p50, p99).
 """
@@ -30,6 +31,7 @@ from typing import Any
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -74,10 +76,11 @@ SPECS = (
     ParamSpec('min_scan_subscribers', 1, 'lock-step: /scan subscribers to wait for before the first scan (the '
               'episode runner counts vph_node, mpc_node, itself and the recorder, so that none misses the start)',
               '-', 0, 100, read_only=True),
-    ParamSpec('min_goal_subscribers', 0, 'lock-step: /goal_pose subscribers to wait for before the first scan (the '
-              'episode runner counts vph_node, the scan baselines and the recorder: a first scan before vph_node '
-              'had the goal was answered with a brake, and the run differed from the next one)', '-', 0, 100,
-              read_only=True),
+    ParamSpec('min_goal_subscribers', 0, 'lock-step: /goal_pose subscribers to wait for, and to have acknowledged the '
+              'goal, before the first scan (the episode runner counts vph_node, the scan baselines and the '
+              'recorder: a first scan before vph_node had the goal was answered with a brake, and the run differed '
+              'from the next one; a latched sample missed at the match is resent only at the next DDS heartbeat, '
+              'seen 3 s later)', '-', 0, 100, read_only=True),
     ParamSpec('actuation_delay', 0.0, 'simulated time from receiving a command to acting on it (whole physics '
               'steps)', 's', 0.0, 1.0, read_only=True),
     ParamSpec('result_path', '', 'JSON file written when the episode ends and at exit; empty = none'),
@@ -251,6 +254,7 @@ class SimNode(Node):
                 self._start()
             elif self._scan_pub.get_subscription_count() >= max(1, self.cfg.min_scan_subscribers) \
                     and self._goal_pub.get_subscription_count() >= self.cfg.min_goal_subscribers \
+                    and self._goal_pub.wait_for_all_acked(Duration(seconds=0)) \
                     and self.count_publishers('/drive') > 0:
                 if self._peers_seen_at is None:
                     self._peers_seen_at = now
