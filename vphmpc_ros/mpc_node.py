@@ -77,7 +77,7 @@ from vphmpc_ros.conversions import (
 from vphmpc_ros.mpc import CONTROLLERS as MPC_CONTROLLERS
 from vphmpc_ros.mpc import CommandSource, MpcCommand, MpcController, MpcParams, params_for_vehicle
 from vphmpc_ros.path_safety import PointMemory, body_discs, scan_points_world
-from vphmpc_ros.ros_events import publisher_events, subscription_events
+from vphmpc_ros.ros_events import advertise, subscribe
 from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
 from vphmpc_ros.ros_params import ParamSpec, declare_params, install_validating_callback
 from vphmpc_ros.stamp_sync import OdometryBuffer
@@ -231,10 +231,8 @@ class HeadingMode:
         self._memory: PointMemory | None = None              # recent scan points, set by controller()
         self._odometer = 0.0                                 # [m] distance travelled, for the memory
         self._last_position: tuple[float, float] | None = None
-        node.create_subscription(PoseStamped, '/vph/desired_heading', self._on_heading, QOS_DEPTH,
-                                 event_callbacks=subscription_events(node, '/vph/desired_heading', QOS_DEPTH))
-        node.create_subscription(LaserScan, '/scan', self._on_scan, qos_profile_sensor_data,
-                                 event_callbacks=subscription_events(node, '/scan', qos_profile_sensor_data))
+        subscribe(node, PoseStamped, '/vph/desired_heading', self._on_heading, QOS_DEPTH)
+        subscribe(node, LaserScan, '/scan', self._on_scan, qos_profile_sensor_data)
 
     def _on_heading(self, msg: PoseStamped) -> None:
         key = stamp_key(msg.header.stamp)
@@ -304,11 +302,9 @@ class ScanMode:
         self._goal: tuple[float, float] | None = None   # [m] in the odometry's frame
         self._logger = node.get_logger()
         # the goal before the scans: of a goal and a scan ready together the executor takes the first-created first
-        node.create_subscription(PoseStamped, '/goal_pose', self._on_goal, GOAL_QOS,
-                                 event_callbacks=subscription_events(node, '/goal_pose', GOAL_QOS))
-        node.create_subscription(LaserScan, '/scan', lambda msg: on_input(msg.header.stamp, laser_scan_to_arrays(msg)),
-                                 qos_profile_sensor_data,
-                                 event_callbacks=subscription_events(node, '/scan', qos_profile_sensor_data))
+        subscribe(node, PoseStamped, '/goal_pose', self._on_goal, GOAL_QOS)
+        subscribe(node, LaserScan, '/scan', lambda msg: on_input(msg.header.stamp, laser_scan_to_arrays(msg)),
+                  qos_profile_sensor_data)
 
     def _on_goal(self, msg: PoseStamped) -> None:
         goal = pose_stamped_to_xy(msg)
@@ -348,19 +344,15 @@ class MpcNode(Node):
         config = build_config(values, self._vehicle)
         # odometry first: the executor takes ready messages in the order their subscriptions were created, so the
         # odometry of a stamp that arrives with its status is there when the status is answered (no odom_wait timer)
-        self.create_subscription(Odometry, '/odom', self._on_odom, QOS_DEPTH,
-                                 event_callbacks=subscription_events(self, '/odom', QOS_DEPTH))
+        subscribe(self, Odometry, '/odom', self._on_odom, QOS_DEPTH)
         self._mode = mode_for(config.controller)(self, self._on_input)
         self._apply(config)
         install_validating_callback(self, SPECS, lambda v: self._same_mode(build_config(v, self._vehicle)),
                                     self._apply)
-
-        no_events = publisher_events()
-        self._drive_pub = self.create_publisher(AckermannDriveStamped, '/drive', QOS_DEPTH, event_callbacks=no_events)
-        self._path_pub = self.create_publisher(Path, '/mpc/predicted_path', QOS_DEPTH, event_callbacks=no_events)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', QOS_DEPTH, event_callbacks=no_events)
-        self.create_subscription(DiagnosticArray, '/vph/status', self._on_status, QOS_DEPTH,
-                                 event_callbacks=subscription_events(self, '/vph/status', QOS_DEPTH))
+        self._drive_pub = advertise(self, AckermannDriveStamped, '/drive', QOS_DEPTH)
+        self._path_pub = advertise(self, Path, '/mpc/predicted_path', QOS_DEPTH)
+        self._diag_pub = advertise(self, DiagnosticArray, '/diagnostics', QOS_DEPTH)
+        subscribe(self, DiagnosticArray, '/vph/status', self._on_status, QOS_DEPTH)
 
         self._steering = 0.0                       # [rad] the last commanded steering angle (held when braking)
         self._odom = None                          # ((x, y, yaw), speed, frame_id, child_frame_id), the newest
@@ -471,10 +463,11 @@ class MpcNode(Node):
         """
         if self._last_status_stamp is not None and stamp > self._last_status_stamp:
             self._scan_periods.append(stamp - self._last_status_stamp)
-            sample_time = self._config.mpc.sample_time
-            if len(self._scan_periods) == PERIOD_WINDOW and abs(self._scan_period() - sample_time) > 0.25 * sample_time:
-                self.get_logger().warn(f'scans arrive every {self._scan_period():.3f} s (median) but sample_time is '
-                                       f'{sample_time} s: the predictions are off', throttle_duration_sec=30.0)
+            if len(self._scan_periods) == PERIOD_WINDOW:
+                sample_time, period = self._config.mpc.sample_time, self._scan_period()
+                if abs(period - sample_time) > 0.25 * sample_time:
+                    self.get_logger().warn(f'scans arrive every {period:.3f} s (median) but sample_time is '
+                                           f'{sample_time} s: the predictions are off', throttle_duration_sec=30.0)
         self._last_status_stamp = stamp
 
     # --- outputs ---------------------------------------------------------------------------------------------

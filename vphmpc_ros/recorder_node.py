@@ -43,7 +43,7 @@ from vphmpc_ros.bag_io import (
 )
 from vphmpc_ros.conversions import diagnostics_to_msg
 from vphmpc_ros.recording import BagRecorder, RecorderReport
-from vphmpc_ros.ros_events import publisher_events
+from vphmpc_ros.ros_events import advertise
 from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
 from vphmpc_ros.ros_params import ParameterError, ParamSpec, declare_params
 
@@ -135,8 +135,7 @@ class RecorderNode(Node):
         try:
             for spec in contract:
                 self._subscribe(spec)
-            self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10,
-                                                     event_callbacks=publisher_events())
+            self._diagnostics = advertise(self, DiagnosticArray, '/diagnostics', 10)
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(self.config.diagnostic_period, self._publish_diagnostics, clock=steady)
             self._discovery_timer = (self.create_timer(DISCOVERY_PERIOD, self._discover, clock=steady)

@@ -46,3 +46,14 @@ def subscription_events(node, topic: str, qos: QoSProfile | int) -> Subscription
 def publisher_events() -> PublisherEventCallbacks:
     """The event callbacks of the project's publishers: none (see the module docstring)."""
     return PublisherEventCallbacks(use_default_callbacks=False)
+
+
+def subscribe(node, msg_type, topic: str, callback, qos: QoSProfile | int, **kwargs):
+    """``node.create_subscription`` with the event callbacks of :func:`subscription_events`; ``kwargs`` go through."""
+    return node.create_subscription(msg_type, topic, callback, qos,
+                                    event_callbacks=subscription_events(node, topic, qos), **kwargs)
+
+
+def advertise(node, msg_type, topic: str, qos: QoSProfile | int):
+    """``node.create_publisher`` with the event callbacks of :func:`publisher_events` (none)."""
+    return node.create_publisher(msg_type, topic, qos, event_callbacks=publisher_events())

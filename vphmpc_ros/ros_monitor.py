@@ -25,7 +25,7 @@ class EpisodeMonitor:
         from rosgraph_msgs.msg import Clock
 
         from vphmpc_ros.conversions import stamp_to_sec
-        from vphmpc_ros.ros_events import subscription_events
+        from vphmpc_ros.ros_events import subscribe
         from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
 
         self._stamp_to_sec = stamp_to_sec
@@ -46,8 +46,7 @@ class EpisodeMonitor:
                 (DiagnosticArray, '/sim/episode', self._on_episode, latched),
                 (Clock, '/clock', self._on_clock, 1),  # only the newest time counts
                 (DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)):  # a report a second a node: many polls
-            self.node.create_subscription(msg_type, topic, callback, qos,
-                                          event_callbacks=subscription_events(self.node, topic, qos))
+            subscribe(self.node, msg_type, topic, callback, qos)
 
     def _on_episode(self, msg) -> None:
         self._taken += 1

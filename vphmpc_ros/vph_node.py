@@ -49,7 +49,7 @@ from vphmpc_ros.conversions import (
     vph_markers_to_msg,
     vph_status_to_msg,
 )
-from vphmpc_ros.ros_events import publisher_events, subscription_events
+from vphmpc_ros.ros_events import advertise, subscribe
 from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
 from vphmpc_ros.ros_params import ParamSpec, declare_params, install_validating_callback
 from vphmpc_ros.stamp_sync import OdometryBuffer
@@ -196,25 +196,18 @@ class VphNode(Node):
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        no_events = publisher_events()
-        self._status_pub = self.create_publisher(DiagnosticArray, 'vph/status', reliable, event_callbacks=no_events)
-        self._heading_pub = self.create_publisher(PoseStamped, 'vph/desired_heading', reliable,
-                                                  event_callbacks=no_events)
-        self._histogram_pub = self.create_publisher(LaserScan, 'vph/histogram', qos_profile_sensor_data,
-                                                    event_callbacks=no_events)
-        self._markers_pub = self.create_publisher(MarkerArray, 'vph/markers', reliable, event_callbacks=no_events)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable,
-                                                      event_callbacks=no_events)
+        self._status_pub = advertise(self, DiagnosticArray, 'vph/status', reliable)
+        self._heading_pub = advertise(self, PoseStamped, 'vph/desired_heading', reliable)
+        self._histogram_pub = advertise(self, LaserScan, 'vph/histogram', qos_profile_sensor_data)
+        self._markers_pub = advertise(self, MarkerArray, 'vph/markers', reliable)
+        self._diagnostics_pub = advertise(self, DiagnosticArray, '/diagnostics', reliable)
         # goal, then odometry, then scans: the executor takes ready messages in the order their subscriptions were
         # created, so a goal and the first scan that arrive together (a loaded machine at the start of a lock-step
         # run) give a direction instead of no_goal, and an odometry and a scan of the same stamp pair at once,
         # without an odom_wait timer
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, latched,
-                                 event_callbacks=subscription_events(self, 'goal_pose', latched))
-        self.create_subscription(Odometry, 'odom', self._on_odom, reliable,
-                                 event_callbacks=subscription_events(self, 'odom', reliable))
-        self.create_subscription(LaserScan, 'scan', self._on_scan, qos_profile_sensor_data,
-                                 event_callbacks=subscription_events(self, 'scan', qos_profile_sensor_data))
+        subscribe(self, PoseStamped, 'goal_pose', self._on_goal, latched)
+        subscribe(self, Odometry, 'odom', self._on_odom, reliable)
+        subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         self._stale_timer = None
         self._diagnostics_timer = None
         self._start_timers()

@@ -38,7 +38,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.task import Future
 
-from vphmpc_ros.ros_events import publisher_events, subscription_events
+from vphmpc_ros.ros_events import advertise, subscribe
 from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
 from vphmpc_ros.ros_params import ParameterError, ParamSpec, declare_params, install_validating_callback
 from vphmpc_ros.vehicle import VehicleConfigError, load_vehicle
@@ -157,16 +157,14 @@ class SimNode(Node):
         self.sim = Simulator(scenario, vehicle, self.cfg.sim, np.random.default_rng(self.cfg.seed))
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        no_events = publisher_events()
-        self._scan_pub = self.create_publisher(LaserScan, '/scan', qos_profile_sensor_data, event_callbacks=no_events)
-        self._odom_pub = self.create_publisher(Odometry, '/odom', 10, event_callbacks=no_events)
-        self._tf_pub = self.create_publisher(TFMessage, '/tf', 100, event_callbacks=no_events)
-        self._clock_pub = self.create_publisher(ClockMsg, '/clock', 10, event_callbacks=no_events)
-        self._goal_pub = self.create_publisher(PoseStamped, '/goal_pose', latched, event_callbacks=no_events)
-        self._episode_pub = self.create_publisher(DiagnosticArray, '/sim/episode', latched, event_callbacks=no_events)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10, event_callbacks=no_events)
-        self.create_subscription(AckermannDriveStamped, '/drive', self._on_drive, 10,
-                                 event_callbacks=subscription_events(self, '/drive', 10))
+        self._scan_pub = advertise(self, LaserScan, '/scan', qos_profile_sensor_data)
+        self._odom_pub = advertise(self, Odometry, '/odom', 10)
+        self._tf_pub = advertise(self, TFMessage, '/tf', 100)
+        self._clock_pub = advertise(self, ClockMsg, '/clock', 10)
+        self._goal_pub = advertise(self, PoseStamped, '/goal_pose', latched)
+        self._episode_pub = advertise(self, DiagnosticArray, '/sim/episode', latched)
+        self._diag_pub = advertise(self, DiagnosticArray, '/diagnostics', 10)
+        subscribe(self, AckermannDriveStamped, '/drive', self._on_drive, 10)
         self.finished = Future()
         self.missed_deadlines = 0
         self.commands_received = 0
