@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 PYTEST_ARGS ?=
 
 # DDS stays on this machine unless the user says otherwise; ROS_DOMAIN_ID is reserved per run by the tools
-# themselves (vphmpc_ros/ros_env.py) when it is not set, and always by the test suite.
+# themselves (vphmpc_ros/ros/env.py) when it is not set, and always by the test suite.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONUNBUFFERED := 1
 
@@ -32,7 +32,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 demo: $(STAMP)
-	$(PY) -m vphmpc_ros.demo
+	$(PY) -m vphmpc_ros.apps.demo
 
 bench: $(STAMP)
 	rm -rf out/bench  # a fresh report of this commit: the CLI would resume the rows of an earlier one

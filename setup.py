@@ -37,12 +37,12 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'vph_node = vphmpc_ros.vph_node:main',
-            'mpc_node = vphmpc_ros.mpc_node:main',
+            'vph_node = vphmpc_ros.nodes.vph_node:main',
+            'mpc_node = vphmpc_ros.nodes.mpc_node:main',
             'sim_node = vphmpc_sim.sim_node:main',
-            'recorder_node = vphmpc_ros.recorder_node:main',
-            'vphmpc-run = vphmpc_ros.runner:main',
-            'vphmpc-plot = vphmpc_ros.plots:main',
+            'recorder_node = vphmpc_ros.nodes.recorder_node:main',
+            'vphmpc-run = vphmpc_ros.apps.runner:main',
+            'vphmpc-plot = vphmpc_ros.apps.plots:main',
             'vphmpc-bench = vphmpc_ros.bench.cli:main',
         ],
     },

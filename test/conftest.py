@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from vphmpc_ros.ros_env import isolated_env, reserve_domain
+from vphmpc_ros.ros.env import isolated_env, reserve_domain
 
 _RESERVATION = reserve_domain()
 os.environ.update(isolated_env(_RESERVATION.domain_id))
@@ -28,10 +28,10 @@ def ros_context():
 
 @pytest.fixture
 def executor(ros_context):
-    """The nodes' executor (:class:`~vphmpc_ros.ros_executor.SingleThreadedNoWakeExecutor`) on the test's own
+    """The nodes' executor (:class:`~vphmpc_ros.ros.executor.SingleThreadedNoWakeExecutor`) on the test's own
     context; its nodes are destroyed afterwards.
     """
-    from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
+    from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
 
     ex = SingleThreadedNoWakeExecutor(context=ros_context)
     try:
@@ -46,7 +46,7 @@ def executor(ros_context):
 @pytest.fixture
 def node_processes(tmp_path):
     """Start processes with ``start(name, argv)`` in the isolated DDS environment; all are reaped afterwards."""
-    from vphmpc_ros.ros_testing import NodeProcess
+    from vphmpc_ros.ros.processes import NodeProcess
 
     started: list[NodeProcess] = []
 

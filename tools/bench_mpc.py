@@ -30,7 +30,7 @@ import cvxpy as cp
 import numpy as np
 from mpc_option_study import arc_step, vph_like_sequence
 
-from vphmpc_ros.mpc import (
+from vphmpc_ros.core.mpc import (
     CommandSource,
     MpcController,
     discrete_error_model,
@@ -38,7 +38,7 @@ from vphmpc_ros.mpc import (
     params_for_vehicle,
     wrap_angle,
 )
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.vehicle import load_vehicle
 
 
 class CvxpyMpc:

@@ -15,7 +15,7 @@ import argparse
 import os
 import statistics
 
-from vphmpc_ros.runner import EpisodeConfig, run_episode
+from vphmpc_ros.apps.runner import EpisodeConfig, run_episode
 
 
 def main() -> None:

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Benchmark of VPH+: the core's compute time per scan, and vph_node's scan-to-heading latency over DDS.
 
-Core (:func:`vphmpc_ros.vph.compute_direction`, in this process): ``--scans`` scans per repetition, ``--repetitions``
-repetitions, for the paper's laser (181 beams, −90°…+90°) and a 1081-beam 270° scanner, on two scan families:
+Core (:func:`vphmpc_ros.core.vph.compute_direction`, in this process): ``--scans`` scans per repetition,
+``--repetitions`` repetitions, for the paper's laser (181 beams, −90°…+90°) and a 1081-beam 270° scanner, on two scan
+families:
 
 - ``scenes``: ray-cast synthetic worlds (a forest of cylinders, a corridor with boxes, a room with pillars; 80 m
   range, 1 cm Gaussian noise, 1 % NaN beams), seen from random poses;
@@ -11,7 +12,7 @@ repetitions, for the paper's laser (181 beams, −90°…+90°) and a 1081-beam 
 Per scan it times the whole ``compute_direction`` call, wall clock and thread CPU time (CPU time leaves out the
 time the process waits for a core on this shared machine). Prints p50/p99 per repetition and pooled.
 
-Node: starts ``python -m vphmpc_ros.vph_node`` as a separate process in an isolated DDS domain (localhost only),
+Node: starts ``python -m vphmpc_ros.nodes.vph_node`` as a separate process in an isolated DDS domain (localhost only),
 sends it odometry, a goal and then ``--node-scans`` scans from the ``scenes`` family at ``--rate`` Hz from a
 publisher node in this process, and times each scan from just before ``publish`` to the arrival of the
 ``/vph/desired_heading`` with the scan's stamp (scans that are not ``ok`` are counted, not timed), with the
@@ -31,8 +32,8 @@ import time
 
 import numpy as np
 
-from vphmpc_ros.status import VphState
-from vphmpc_ros.vph import VphParams, compute_direction
+from vphmpc_ros.core.status import VphState
+from vphmpc_ros.core.vph import VphParams, compute_direction
 
 SCANNERS = {181: math.radians(180.0), 1081: math.radians(270.0)}   # beams -> field of view [rad]
 RANGE_MAX = 80.0        # [m] the paper's laser
@@ -172,12 +173,12 @@ def bench_node(n_beams: int, count: int, rate: float, visualization: bool, seed:
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
     from sensor_msgs.msg import LaserScan
 
-    from vphmpc_ros.conversions import msg_to_vph_status, stamp_key
-    from vphmpc_ros.ros_testing import NodeProcess, python_module_command, spin_until
+    from vphmpc_ros.ros.conversions import msg_to_vph_status, stamp_key
+    from vphmpc_ros.ros.processes import NodeProcess, python_module_command, spin_until
 
     log_dir = tempfile.TemporaryDirectory(prefix='bench_vph_')
     args = ['--ros-args', '-p', f'publish_visualization:={"true" if visualization else "false"}']
-    proc = NodeProcess('vph_node', python_module_command('vphmpc_ros.vph_node', *args), env, log_dir.name)
+    proc = NodeProcess('vph_node', python_module_command('vphmpc_ros.nodes.vph_node', *args), env, log_dir.name)
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node('bench_vph', context=context)
@@ -278,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.no_node:
         return 0
 
-    from vphmpc_ros.ros_env import isolated_env, reserve_domain
+    from vphmpc_ros.ros.env import isolated_env, reserve_domain
 
     reservation = reserve_domain()
     env = isolated_env(reservation.domain_id)

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Closed-loop study of the two MPC options beyond the paper: re-linearisation and the terminal cost.
 
-Runs the controller of ``vphmpc_ros.mpc`` against the nonlinear kinematic bicycle model (eq. 1, integrated exactly
+Runs the controller of ``vphmpc_ros.core.mpc`` against the nonlinear kinematic bicycle model (eq. 1, integrated exactly
 over each sampling period: a circular arc at constant δ and v), with the steering actuator rate-limited as on the
 vehicle, for every combination of ``relinearize`` and ``terminal_weight`` given, and prints figures:
 
@@ -26,8 +26,8 @@ import math
 
 import numpy as np
 
-from vphmpc_ros.mpc import MpcController, MpcParams, params_for_vehicle, wrap_angle
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.mpc import MpcController, MpcParams, params_for_vehicle, wrap_angle
+from vphmpc_ros.core.vehicle import load_vehicle
 
 SETTLE_BAND = math.radians(2.0)  # [rad]
 STEP_RUN = 12.0  # [s] per heading step

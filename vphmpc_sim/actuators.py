@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vphmpc_ros.vehicle import VehicleParams
+from vphmpc_ros.core.vehicle import VehicleParams
 
 
 @dataclass(frozen=True)

@@ -28,8 +28,8 @@ from pathlib import Path
 
 import yaml
 
-from vphmpc_ros.paths import resolve_config_file
-from vphmpc_ros.vehicle import VehicleConfigError, VehicleParams, load_vehicle
+from vphmpc_ros.core.paths import resolve_config_file
+from vphmpc_ros.core.vehicle import VehicleConfigError, VehicleParams, load_vehicle
 from vphmpc_sim.geometry import (
     Box,
     Cylinder,
@@ -264,6 +264,6 @@ def load_scenario(name_or_path: str | Path, check_vehicle: bool = True) -> Scena
 
 def shipped_scenarios() -> list[str]:
     """Names of the scenarios in ``config/scenarios/``."""
-    from vphmpc_ros.paths import config_dir
+    from vphmpc_ros.core.paths import config_dir
 
     return sorted(p.stem for p in (config_dir() / 'scenarios').glob('*.yaml'))

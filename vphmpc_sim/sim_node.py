@@ -38,10 +38,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.task import Future
 
-from vphmpc_ros.ros_events import advertise, subscribe
-from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
-from vphmpc_ros.ros_params import ParameterError, ParamSpec, declare_params, install_validating_callback
-from vphmpc_ros.vehicle import VehicleConfigError, load_vehicle
+from vphmpc_ros.core.vehicle import VehicleConfigError, load_vehicle
+from vphmpc_ros.ros.events import advertise, subscribe
+from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+from vphmpc_ros.ros.params import ParameterError, ParamSpec, declare_params, install_validating_callback
 from vphmpc_sim.maps import MapError
 from vphmpc_sim.scenario import ScenarioError, load_scenario
 from vphmpc_sim.simulator import LaserConfig, SimConfig, Simulator, SimulatorError
@@ -239,7 +239,7 @@ class SimNode(Node):
         self._watchdog.reset()
 
     def _stamp(self):
-        from vphmpc_ros.conversions import sec_to_stamp
+        from vphmpc_ros.ros.conversions import sec_to_stamp
 
         return sec_to_stamp(self.sim.time)
 
@@ -270,7 +270,7 @@ class SimNode(Node):
             self._advance()
 
     def _on_drive(self, msg) -> None:
-        from vphmpc_ros.conversions import drive_msg_to_command, stamp_key, stamp_to_sec
+        from vphmpc_ros.ros.conversions import drive_msg_to_command, stamp_key, stamp_to_sec
 
         self.commands_received += 1
         if self._done:
@@ -301,7 +301,7 @@ class SimNode(Node):
 
     def _state_messages(self) -> list[tuple[Any, Any]]:
         """(publisher, message) of clock, odometry and tf, stamped with the simulated time now."""
-        from vphmpc_ros.conversions import (
+        from vphmpc_ros.ros.conversions import (
             clock_to_msg,
             planar_transform_to_msg,
             transforms_to_tf_message,
@@ -329,7 +329,7 @@ class SimNode(Node):
         woke again for each message (a wake-up costs an rclpy executor ~0.15 ms); sent in a burst, they find them
         together.
         """
-        from vphmpc_ros.conversions import sim_scan_to_msg
+        from vphmpc_ros.ros.conversions import sim_scan_to_msg
 
         stamp = self._stamp()
         began = time.perf_counter()
@@ -347,7 +347,7 @@ class SimNode(Node):
         self._publish_episode()
 
     def _publish_goal(self) -> None:
-        from vphmpc_ros.conversions import goal_to_msg
+        from vphmpc_ros.ros.conversions import goal_to_msg
 
         if self.sim.episode.waypoint != self._goal_index:
             self._goal_index = self.sim.episode.waypoint
@@ -358,7 +358,7 @@ class SimNode(Node):
         """The episode, when its status or waypoint changes and every EPISODE_PERIOD of sim time: at every scan it
         cost each step a message for a reader (the runner) that needs only the changes and the end.
         """
-        from vphmpc_ros.conversions import episode_to_msg
+        from vphmpc_ros.ros.conversions import episode_to_msg
 
         episode, sent = self.sim.episode, self._episode_sent
         if sent is not None and (episode.status.value, episode.waypoint) == sent[:2] \
@@ -386,7 +386,7 @@ class SimNode(Node):
     # --- reporting --------------------------------------------------------------------------------------------
 
     def _on_diagnostics(self) -> None:
-        from vphmpc_ros.conversions import diagnostics_to_msg
+        from vphmpc_ros.ros.conversions import diagnostics_to_msg
 
         now, rep = time.monotonic(), self._report
         rtf = (self.sim.time - rep['sim_time']) / max(now - rep['wall'], 1e-9)

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
-from vphmpc_ros.vehicle import VehicleParams
+from vphmpc_ros.core.vehicle import VehicleParams
 from vphmpc_sim.actuators import (
     DriveCommand,
     SpeedRamp,

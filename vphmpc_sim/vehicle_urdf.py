@@ -1,4 +1,4 @@
-"""A URDF of a car-like vehicle generated from :class:`~vphmpc_ros.vehicle.VehicleParams`.
+"""A URDF of a car-like vehicle generated from :class:`~vphmpc_ros.core.vehicle.VehicleParams`.
 
 Links: ``base_link`` (at the rear-axle centre, carrying the chassis box), two driven rear wheels, two steering
 knuckles with the front wheels, and ``laser``. Assumptions beyond the vehicle file (the paper gives none):
@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vphmpc_ros.vehicle import VehicleParams
+from vphmpc_ros.core.vehicle import VehicleParams
 
 WHEEL_MASS_FRACTION = 0.04        # [-] wheel mass / chassis mass (manta: 1 kg per wheel)
 KNUCKLE_MASS_FRACTION = 0.1       # [-] knuckle mass / wheel mass

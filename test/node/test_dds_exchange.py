@@ -10,7 +10,7 @@ from ackermann_msgs.msg import AckermannDriveStamped
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
-from vphmpc_ros.ros_testing import spin_until
+from vphmpc_ros.ros.processes import spin_until
 
 RELAY = Path(__file__).with_name('echo_relay.py')
 

@@ -16,11 +16,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
-from vphmpc_ros.conversions import stamp_key, vph_status_to_msg, yaw_to_quaternion
-from vphmpc_ros.mpc_node import GOAL_QOS, SPECS, MpcNode, build_config
-from vphmpc_ros.paths import config_dir
-from vphmpc_ros.ros_testing import python_module_command, spin_until
-from vphmpc_ros.status import VphState, VphStatusReport
+from vphmpc_ros.core.paths import config_dir
+from vphmpc_ros.core.status import VphState, VphStatusReport
+from vphmpc_ros.nodes.mpc_node import GOAL_QOS, SPECS, MpcNode, build_config
+from vphmpc_ros.ros.conversions import stamp_key, vph_status_to_msg, yaw_to_quaternion
+from vphmpc_ros.ros.processes import python_module_command, spin_until
 
 RATE_STEP = math.radians(70.0) * 0.05  # [rad] manta: 70°/s over T = 0.05 s
 TIMEOUT = 0.3                           # [s] watchdog_timeout used here
@@ -286,7 +286,7 @@ def test_config_file_declares_every_parameter_with_a_valid_value():
 
 
 def test_bad_parameters_make_the_node_exit_with_a_clear_message(node_processes):
-    proc = node_processes('mpc_bad', python_module_command('vphmpc_ros.mpc_node', '--ros-args', '-p',
+    proc = node_processes('mpc_bad', python_module_command('vphmpc_ros.nodes.mpc_node', '--ros-args', '-p',
                                                            'control_horizon:=45'))
     proc.popen.wait(timeout=20)
     assert proc.returncode == 2

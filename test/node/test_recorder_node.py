@@ -20,11 +20,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
-from vphmpc_ros.bag_io import DEFAULT_TOPICS, BagError, read_messages
-from vphmpc_ros.paths import config_dir
-from vphmpc_ros.recorder_node import RecorderNode
-from vphmpc_ros.ros_params import ParameterError
-from vphmpc_ros.ros_testing import python_module_command, spin_until
+from vphmpc_ros.core.paths import config_dir
+from vphmpc_ros.nodes.recorder_node import RecorderNode
+from vphmpc_ros.recording.bag_io import DEFAULT_TOPICS, BagError, read_messages
+from vphmpc_ros.ros.params import ParameterError
+from vphmpc_ros.ros.processes import python_module_command, spin_until
 
 LATCHED = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 PROBE = 1_000_000  # header.stamp.sec of the messages that establish the connection before the counted ones
@@ -117,7 +117,7 @@ def start_recorder(node_processes, bag, storage, *params):
     argv = ['--ros-args', '-p', f'output:={bag}', '-p', f'storage:={storage}', '-p', 'diagnostic_period:=0.2']
     for p in params:
         argv += ['-p', p]
-    return node_processes('recorder', python_module_command('vphmpc_ros.recorder_node', *argv))
+    return node_processes('recorder', python_module_command('vphmpc_ros.nodes.recorder_node', *argv))
 
 
 def final_log(recorder) -> str:

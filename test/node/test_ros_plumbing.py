@@ -1,5 +1,5 @@
-"""The nodes' rclpy plumbing: the executor without a wasted wake-up per callback (vphmpc_ros/ros_executor.py) and the
-QoS event handlers kept only where they can tell something (vphmpc_ros/ros_events.py)."""
+"""The nodes' rclpy plumbing: the executor without a wasted wake-up per callback (vphmpc_ros/ros/executor.py) and the
+QoS event handlers kept only where they can tell something (vphmpc_ros/ros/events.py)."""
 
 import rclpy
 import rclpy.executors
@@ -7,8 +7,8 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from std_msgs.msg import Header
 
-from vphmpc_ros.ros_events import can_meet_incompatible_publisher, publisher_events, subscription_events
-from vphmpc_ros.ros_testing import spin_until
+from vphmpc_ros.ros.events import can_meet_incompatible_publisher, publisher_events, subscription_events
+from vphmpc_ros.ros.processes import spin_until
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)

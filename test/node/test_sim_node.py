@@ -20,10 +20,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from tf2_msgs.msg import TFMessage
 
-from vphmpc_ros.conversions import msg_to_episode, quaternion_to_yaw, stamp_key, stamp_to_sec
-from vphmpc_ros.ros_params import ParameterError
-from vphmpc_ros.ros_testing import python_module_command, spin_until
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.vehicle import load_vehicle
+from vphmpc_ros.ros.conversions import msg_to_episode, quaternion_to_yaw, stamp_key, stamp_to_sec
+from vphmpc_ros.ros.params import ParameterError
+from vphmpc_ros.ros.processes import python_module_command, spin_until
 from vphmpc_sim.sim_node import SimNode
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

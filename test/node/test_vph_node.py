@@ -20,11 +20,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
-from vphmpc_ros.conversions import msg_to_vph_status, quaternion_to_yaw, sec_to_stamp, stamp_key, yaw_to_quaternion
-from vphmpc_ros.ros_testing import python_module_command, spin_until
-from vphmpc_ros.status import VphState
-from vphmpc_ros.vph import wrap_angle
-from vphmpc_ros.vph_node import VEHICLE_SPEC, VphNode, param_specs
+from vphmpc_ros.core.status import VphState
+from vphmpc_ros.core.vph import wrap_angle
+from vphmpc_ros.nodes.vph_node import VEHICLE_SPEC, VphNode, param_specs
+from vphmpc_ros.ros.conversions import msg_to_vph_status, quaternion_to_yaw, sec_to_stamp, stamp_key, yaw_to_quaternion
+from vphmpc_ros.ros.processes import python_module_command, spin_until
 
 ROOT = Path(__file__).resolve().parents[2]
 LASER_X = 0.75           # [m] manta.yaml
@@ -340,7 +340,7 @@ def test_vehicle_gives_laser_position_and_defaults(ros_context, executor):
 
 
 def test_invalid_parameter_at_start_up_exits_with_a_message(node_processes):
-    proc = node_processes('vph_bad', python_module_command('vphmpc_ros.vph_node', '--ros-args', '-p', 'k2:=2.0'))
+    proc = node_processes('vph_bad', python_module_command('vphmpc_ros.nodes.vph_node', '--ros-args', '-p', 'k2:=2.0'))
     assert proc.popen.wait(timeout=30) == 1
     log = proc.log()
     assert "'k1' must be greater than 'k2'" in log
@@ -348,7 +348,7 @@ def test_invalid_parameter_at_start_up_exits_with_a_message(node_processes):
 
 
 def test_node_process_stops_cleanly_on_sigint(node_processes):
-    proc = node_processes('vph', python_module_command('vphmpc_ros.vph_node'))
+    proc = node_processes('vph', python_module_command('vphmpc_ros.nodes.vph_node'))
     end = time.monotonic() + 30.0
     while 'vehicle manta' not in proc.log():
         assert proc.returncode is None, proc.log()
@@ -359,8 +359,8 @@ def test_node_process_stops_cleanly_on_sigint(node_processes):
 
 
 def test_scan_conversion_and_histogram_keep_unknown_beams():
-    from vphmpc_ros.conversions import laser_scan_to_polar, vph_histogram_to_msg, vph_markers_to_msg
-    from vphmpc_ros.vph import VphParams, compute_direction
+    from vphmpc_ros.core.vph import VphParams, compute_direction
+    from vphmpc_ros.ros.conversions import laser_scan_to_polar, vph_histogram_to_msg, vph_markers_to_msg
 
     ranges = np.full(181, np.inf)
     ranges[90] = np.nan

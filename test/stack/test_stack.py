@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vphmpc_ros.bag_io import read_messages
-from vphmpc_ros.conversions import stamp_to_sec
-from vphmpc_ros.runner import EpisodeConfig, run_episode
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.apps.runner import EpisodeConfig, run_episode
+from vphmpc_ros.core.vehicle import load_vehicle
+from vphmpc_ros.recording.bag_io import read_messages
+from vphmpc_ros.ros.conversions import stamp_to_sec
 
 pytestmark = pytest.mark.stack
 MANTA = load_vehicle('manta')

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_sim.scenario import scenario_from_dict
 from vphmpc_sim.simulator import LaserConfig, SimConfig, Simulator
 

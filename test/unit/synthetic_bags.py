@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vphmpc_ros.bag_io import CONTRACT_BY_NAME, add_topic, open_writer, typestore
+from vphmpc_ros.recording.bag_io import CONTRACT_BY_NAME, add_topic, open_writer, typestore
 
 ODOM = 'nav_msgs/msg/Odometry'
 DRIVE = 'ackermann_msgs/msg/AckermannDriveStamped'

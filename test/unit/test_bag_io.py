@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from vphmpc_ros.bag_io import (
+from vphmpc_ros.recording.bag_io import (
     CONTRACT_TOPICS,
     SENSOR_DATA_QOS,
     BagError,
@@ -131,7 +131,7 @@ def test_episode_info_is_read_when_present(tmp_path):
 
 def test_installed_interfaces_stand_in_for_the_vendored_ones(monkeypatch, tmp_path):
     """In a colcon install there is no interfaces/ folder: the .msg files come from share/ackermann_msgs."""
-    import vphmpc_ros.bag_io as bag_io
+    import vphmpc_ros.recording.bag_io as bag_io
 
     monkeypatch.setattr(bag_io, 'VENDORED_INTERFACES', tmp_path / 'not_there')
     bag_io.typestore.cache_clear()

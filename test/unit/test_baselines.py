@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from vphmpc_ros.baselines import ScanController, body_to_world, goal_in_base_link
-from vphmpc_ros.mpc import CommandSource
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.baselines import ScanController, body_to_world, goal_in_base_link
+from vphmpc_ros.core.mpc import CommandSource
+from vphmpc_ros.core.vehicle import load_vehicle
 
 ANGLES = np.radians(np.arange(-90.0, 91.0, 1.0))
 F1TENTH = load_vehicle('f1tenth')   # laser_x 0.275 m, delta_max 0.4189 rad, 3.2 rad/s

@@ -393,7 +393,7 @@ def test_episode_command_runs_vphmpc_run_with_the_episode_files(tmp_path):
     assert files.result == tmp_path / 'episodes' / 'my_barn' / 'barn_7__dwa__s3.json'
     assert files.bag == tmp_path / 'bags' / 'my_barn' / 'barn_7__dwa__s3'
     cmd = episode_command(s, files)
-    assert cmd[1:3] == ['-m', 'vphmpc_ros.runner']
+    assert cmd[1:3] == ['-m', 'vphmpc_ros.apps.runner']
     args = dict(zip(cmd[3::2], cmd[4::2]))
     assert args == {'--scenario': '/nowhere/barn_7.yaml', '--controller': 'dwa', '--seed': '3',
                     '--out': str(files.result), '--log-dir': str(files.logs), '--timeout': '150',

@@ -11,7 +11,7 @@ from vphmpc_ros.bench.astar import reference_path
 from vphmpc_ros.bench.generate import FAMILIES, candidate, generate_family, generate_suite, keep_if_feasible
 from vphmpc_ros.bench.rasterize import parse_scenario
 from vphmpc_ros.bench.scenarios import BENCHMARK_KEY, make_scenario, reference_length
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.vehicle import load_vehicle
 
 RES = 0.1         # [m] coarse grid keeps the tests fast
 MARGIN = 0.05     # [m]

@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from vphmpc_ros.dwa import DWA_BLOCKED, DWA_OK, DwaParams, dwa_command, dynamic_window, rollout
-from vphmpc_ros.scan_arrays import scan_points
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.dwa import DWA_BLOCKED, DWA_OK, DwaParams, dwa_command, dynamic_window, rollout
+from vphmpc_ros.core.scan_arrays import scan_points
+from vphmpc_ros.core.vehicle import load_vehicle
 
 ANGLES = np.radians(np.arange(-90.0, 91.0, 1.0))
 LASER_X = 0.275   # [m]

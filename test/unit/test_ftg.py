@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from vphmpc_ros.ftg import FTG_BLOCKED, FTG_OK, FtgParams, ftg_command, preprocess_ranges
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.ftg import FTG_BLOCKED, FTG_OK, FtgParams, ftg_command, preprocess_ranges
+from vphmpc_ros.core.vehicle import load_vehicle
 
 ANGLES = np.radians(np.arange(-90.0, 91.0, 1.0))
 DELTA_MAX = 0.4189     # [rad]

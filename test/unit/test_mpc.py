@@ -1,4 +1,4 @@
-"""The MPC core (vphmpc_ros/mpc.py) without ROS. Expected values come from the kinematic model written out here,
+"""The MPC core (vphmpc_ros/core/mpc.py) without ROS. Expected values come from the kinematic model written out here,
 finite differences, an independent solver, geometry and hand calculation."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from vphmpc_ros.mpc import (
+from vphmpc_ros.core.mpc import (
     CommandSource,
     MpcController,
     MpcParams,
@@ -22,8 +22,8 @@ from vphmpc_ros.mpc import (
     vph_only_steering,
     wrap_angle,
 )
-from vphmpc_ros.path_safety import body_discs
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.path_safety import body_discs
+from vphmpc_ros.core.vehicle import load_vehicle
 
 MANTA = load_vehicle('manta')
 F1TENTH = load_vehicle('f1tenth')

@@ -1,18 +1,18 @@
-"""The conversions mpc_node uses (vphmpc_ros/conversions.py): command -> AckermannDriveStamped (and back, through
+"""The conversions mpc_node uses (vphmpc_ros/ros/conversions.py): command -> AckermannDriveStamped (and back, through
 the simulator's reader), predicted states -> nav_msgs/Path. Message types only; no rclpy context."""
 
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 
-from vphmpc_ros.conversions import (
+from vphmpc_ros.core.mpc import CommandSource, MpcCommand
+from vphmpc_ros.ros.conversions import (
     drive_command_to_msg,
     drive_msg_to_command,
     predicted_path_to_msg,
     quaternion_to_yaw,
     stamp_to_sec,
 )
-from vphmpc_ros.mpc import CommandSource, MpcCommand
 
 
 def test_drive_command_to_msg_copies_every_field():
@@ -46,7 +46,7 @@ def test_predicted_path_to_msg_places_each_pose_at_its_time():
 def test_laser_scan_to_arrays_reads_out_of_limit_values_as_vph_does():
     from sensor_msgs.msg import LaserScan
 
-    from vphmpc_ros.conversions import laser_scan_to_arrays
+    from vphmpc_ros.ros.conversions import laser_scan_to_arrays
 
     msg = LaserScan(angle_min=-0.5, angle_increment=0.5, range_min=0.1, range_max=10.0,
                     ranges=[0.05, 2.0, 12.0, float('inf'), float('-inf')])
@@ -58,7 +58,7 @@ def test_laser_scan_to_arrays_reads_out_of_limit_values_as_vph_does():
 
 
 def test_unusable_scanner_limits_are_not_applied():
-    from vphmpc_ros.scan_arrays import limited_ranges
+    from vphmpc_ros.core.scan_arrays import limited_ranges
 
     assert list(limited_ranges([0.05, 50.0], 0.0, 0.0)) == [0.05, 50.0]          # range_max <= range_min
     assert list(limited_ranges([0.05, 50.0], float('nan'), 10.0)) == [0.05, 50.0]

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from vphmpc_ros.mpc import CommandSource, MpcController, params_for_vehicle
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.mpc import CommandSource, MpcController, params_for_vehicle
+from vphmpc_ros.core.vehicle import load_vehicle
 
 MANTA = load_vehicle('manta')
 F1TENTH = load_vehicle('f1tenth')

@@ -46,7 +46,7 @@ def test_share_holds_manifest_config_and_index_marker(installed_prefix):
 def test_installed_package_finds_its_config_through_the_ament_index(installed_prefix):
     site = next((installed_prefix / 'lib').glob('python3*/site-packages'))
     env = dict(os.environ, PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(installed_prefix))
-    code = ('import vphmpc_ros.paths as p, vphmpc_ros.vehicle as v; print(p.config_dir()); '
+    code = ('import vphmpc_ros.core.paths as p, vphmpc_ros.core.vehicle as v; print(p.config_dir()); '
             'print(v.load_vehicle("manta").wheelbase)')
     result = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
                             cwd=installed_prefix)

@@ -1,11 +1,11 @@
-"""The predicted-path check and the reversing recovery (vphmpc_ros.path_safety), against hand geometry."""
+"""The predicted-path check and the reversing recovery (vphmpc_ros.core.path_safety), against hand geometry."""
 
 import math
 
 import numpy as np
 import pytest
 
-from vphmpc_ros.path_safety import (
+from vphmpc_ros.core.path_safety import (
     PointMemory,
     RecoveryParams,
     ReverseRecovery,

@@ -9,8 +9,7 @@ import pytest
 from matplotlib.patches import Circle, Polygon
 from synthetic_bags import write_bag
 
-from vphmpc_ros.bag_io import BagError
-from vphmpc_ros.plots import (
+from vphmpc_ros.apps.plots import (
     FIGURE_FILES,
     load_scene,
     main,
@@ -21,6 +20,7 @@ from vphmpc_ros.plots import (
     steering_figure,
     trajectory_figure,
 )
+from vphmpc_ros.recording.bag_io import BagError
 
 # 10 odometry samples every 0.05 s: x = 0.5 k, y = 0.1 k^2 [m]; received 1 s later than stamped.
 ODOM = [(1_000_000_000 + 50_000_000 * k, 0.05 * k, 0.5 * k, 0.1 * k * k) for k in range(10)]

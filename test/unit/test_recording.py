@@ -5,8 +5,8 @@ import threading
 import pytest
 from rosbags.rosbag2 import Reader
 
-from vphmpc_ros.bag_io import CONTRACT_BY_NAME, RELIABLE_QOS, BagError, TopicSpec
-from vphmpc_ros.recording import BagRecorder
+from vphmpc_ros.recording.bag_io import CONTRACT_BY_NAME, RELIABLE_QOS, BagError, TopicSpec
+from vphmpc_ros.recording.bag_recorder import BagRecorder
 
 SCAN, DRIVE = CONTRACT_BY_NAME['/scan'], CONTRACT_BY_NAME['/drive']
 

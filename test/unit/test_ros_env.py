@@ -2,7 +2,7 @@ import fcntl
 
 import pytest
 
-from vphmpc_ros.ros_env import DOMAIN_RANGE, isolated_env, lock_path, reserve_domain
+from vphmpc_ros.ros.env import DOMAIN_RANGE, isolated_env, lock_path, reserve_domain
 
 
 def test_reservations_never_share_a_domain():

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from vphmpc_ros.runner import (
+from vphmpc_ros.apps.runner import (
     EpisodeConfig,
     EpisodeResult,
     RunnerError,
@@ -55,7 +55,7 @@ def test_result_json_writes_nan_as_null():
 def test_node_command_carries_the_overrides():
     cfg = EpisodeConfig(scenario='/x/paper_like.yaml', controller='vph_only', vehicle='manta', seed=3)
     cmd = node_command('mpc_node', cfg, sim_result_path=None)
-    assert cmd[1:3] == ['-m', 'vphmpc_ros.mpc_node']
+    assert cmd[1:3] == ['-m', 'vphmpc_ros.nodes.mpc_node']
     assert cmd[cmd.index('--params-file') + 1].endswith('config/mpc.yaml')
     assert 'controller:="vph_only"' in cmd and 'use_sim_time:=true' in cmd
     sim = node_command('sim_node', cfg, sim_result_path='/tmp/r.json')

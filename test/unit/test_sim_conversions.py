@@ -1,4 +1,4 @@
-"""The simulator's message conversions (vphmpc_ros/conversions.py): fields, frames and round trips."""
+"""The simulator's message conversions (vphmpc_ros/ros/conversions.py): fields, frames and round trips."""
 
 import math
 
@@ -7,7 +7,7 @@ import pytest
 from ackermann_msgs.msg import AckermannDriveStamped
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from vphmpc_ros.conversions import (
+from vphmpc_ros.ros.conversions import (
     clock_to_msg,
     drive_msg_to_command,
     episode_to_msg,

@@ -7,7 +7,7 @@ import pytest
 from sim_worlds import make_sim, wall
 
 import vphmpc_sim.simulator as simulator_module
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_sim.scenario import load_scenario
 from vphmpc_sim.simulator import LaserConfig, Simulator
 from vphmpc_sim.world_mesh import CYLINDER_TOLERANCE

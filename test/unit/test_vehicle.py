@@ -3,7 +3,7 @@ import math
 import pytest
 import yaml
 
-from vphmpc_ros.vehicle import VehicleConfigError, load_vehicle, vehicle_from_dict, vehicle_path
+from vphmpc_ros.core.vehicle import VehicleConfigError, load_vehicle, vehicle_from_dict, vehicle_path
 
 
 def test_manta_matches_table_one_of_the_paper():

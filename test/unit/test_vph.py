@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from vphmpc_ros.status import VphState
-from vphmpc_ros.vph import (
+from vphmpc_ros.core.status import VphState
+from vphmpc_ros.core.vph import (
     VphParams,
     cluster_blocks,
     compute_direction,
@@ -524,7 +524,7 @@ def test_reachable_matches_eq8_pair_by_pair_on_random_scans():
 # --- P_r behind the laser (recentre) --------------------------------------------------------------------------
 
 def test_recentre_moves_points_to_the_body_centre_by_hand():
-    from vphmpc_ros.vph import recentre, recentre_goal
+    from vphmpc_ros.core.vph import recentre, recentre_goal
 
     # offset 0.5 m: a hit 2 m straight ahead is 2.5 m ahead; one 2 m to the left is at hypot(2, 0.5) = 2.0616 m,
     # atan2(2, 0.5) = 75.96 deg; a miss at infinity keeps its angle; NaN stays NaN

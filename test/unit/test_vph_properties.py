@@ -8,8 +8,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vphmpc_ros.status import VphState
-from vphmpc_ros.vph import VphParams, compute_direction, interpret_ranges, reachable_distances
+from vphmpc_ros.core.status import VphState
+from vphmpc_ros.core.vph import VphParams, compute_direction, interpret_ranges, reachable_distances
 
 PROPERTY_SETTINGS = settings(max_examples=60, deadline=None)
 

@@ -1,6 +1,6 @@
 """``vphmpc-bench``: run every (scenario, controller) episode of benchmark suites and report on them.
 
-Each episode is one ``vphmpc-run`` (``python -m vphmpc_ros.runner``) in its own process: the same lock-step runner
+Each episode is one ``vphmpc-run`` (``python -m vphmpc_ros.apps.runner``) in its own process: the same lock-step runner
 and nodes as a single run, its own DDS domain (localhost only), ``--jobs`` at a time. A crashed or failed runner
 gives a row with outcome ``error`` and its message; the other episodes go on. Every finished episode is appended to
 ``<out>/results.csv`` at once, so an interrupted run (Ctrl-C, SIGTERM, a reboot) is resumed by running the same
@@ -32,6 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from vphmpc_ros.apps.runner import CONTROLLERS
 from vphmpc_ros.bench import BenchmarkDataError
 from vphmpc_ros.bench.figures import write_figures
 from vphmpc_ros.bench.results import (
@@ -48,8 +49,7 @@ from vphmpc_ros.bench.results import (
 )
 from vphmpc_ros.bench.suites import SCENARIO_DIR, SUITE_NAMES, load_suites, plan_episodes, safe_name
 from vphmpc_ros.bench.summary import RunInfo, summary_markdown
-from vphmpc_ros.ros_testing import NodeProcess, python_module_command
-from vphmpc_ros.runner import CONTROLLERS
+from vphmpc_ros.ros.processes import NodeProcess, python_module_command
 
 SUMMARY_FILE = 'summary.md'
 EPISODE_TIMEOUT_BASE = 60.0     # [s] wall clock granted to every episode (start-up and shut-down of four processes)
@@ -166,7 +166,7 @@ def episode_command(spec: EpisodeSpec, files: EpisodeFiles) -> list[str]:
             '--out', str(files.result), '--log-dir', str(files.logs), '--timeout', f'{episode_timeout(spec):g}']
     if files.bag is not None:
         args += ['--record', str(files.bag)]
-    return python_module_command('vphmpc_ros.runner', *args)
+    return python_module_command('vphmpc_ros.apps.runner', *args)
 
 
 def last_message(log: str) -> str:

@@ -25,7 +25,7 @@ import numpy as np
 from vphmpc_ros.bench.astar import reference_path
 from vphmpc_ros.bench.rasterize import parse_scenario
 from vphmpc_ros.bench.scenarios import BENCHMARK_KEY, make_scenario, time_limit_for
-from vphmpc_ros.vehicle import VehicleParams, load_vehicle
+from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
 from vphmpc_sim.scenario import ScenarioError
 
 WALL_THICKNESS = 0.2          # [m] arena and corridor walls

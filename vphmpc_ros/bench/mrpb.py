@@ -23,7 +23,7 @@ from pathlib import Path
 from vphmpc_ros.bench import BenchmarkDataError, benchmarks_dir
 from vphmpc_ros.bench.astar import reference_path
 from vphmpc_ros.bench.scenarios import BENCHMARK_KEY, make_scenario, time_limit_for
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.core.vehicle import load_vehicle
 
 MRPB_VEHICLE = 'f1tenth'
 PARTIALLY_UNKNOWN_SUFFIX = '_partially_unknown'

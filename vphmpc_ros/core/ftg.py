@@ -38,7 +38,8 @@ Choices where the descriptions are loose (each is a parameter or documented here
   (``v <= sqrt(2 * max_deceleration * d)``). The steering-rate limit is left to the actuator, as in the lab.
 
 Angles are in the laser frame (vehicle orientation, counter-clockwise positive) [rad]; the goal bearing and distance
-are measured from ``base_link``. See :func:`ftg_command` for the call shared with :func:`vphmpc_ros.dwa.dwa_command`.
+are measured from ``base_link``. See :func:`ftg_command` for the call shared with
+:func:`vphmpc_ros.core.dwa.dwa_command`.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from vphmpc_ros.scan_arrays import validated_scan
+from vphmpc_ros.core.scan_arrays import validated_scan
 
 FTG_OK = 'ok'            # a gap was found; the command drives
 FTG_BLOCKED = 'blocked'  # no free beam: the command brakes
@@ -102,7 +103,7 @@ class FtgParams:
 
     @classmethod
     def from_vehicle(cls, vehicle, margin: float = 0.1, **overrides) -> FtgParams:
-        """Settings for a :class:`vphmpc_ros.vehicle.VehicleParams`: its steering, speed and braking limits, its
+        """Settings for a :class:`vphmpc_ros.core.vehicle.VehicleParams`: its steering, speed and braking limits, its
         laser position and a bubble of half its width plus ``margin`` [m]; ``overrides`` replace any field.
         """
         base = cls(max_steering_angle=vehicle.max_steering_angle, max_speed=vehicle.max_speed,
@@ -244,7 +245,7 @@ def ftg_command(ranges, angles, *, goal_bearing: float, goal_distance: float, sp
                 params: FtgParams) -> FtgCommand:
     """One follow-the-gap step: scan -> steering angle [rad] and speed [m/s].
 
-    ``ranges`` (N,) [m] and ``angles`` (N,) [rad, laser frame] as :func:`vphmpc_ros.scan_arrays.validated_scan`;
+    ``ranges`` (N,) [m] and ``angles`` (N,) [rad, laser frame] as :func:`vphmpc_ros.core.scan_arrays.validated_scan`;
     ``goal_bearing`` [rad] and ``goal_distance`` [m] of the goal from ``base_link`` in the vehicle frame (NaN
     bearing: no goal, the gap centre is followed; ``inf`` distance: no goal-approach speed cap); ``speed`` [m/s] and
     ``steering_angle`` [rad] now (FTG is memoryless: only a blocked scan uses them, holding the steering angle while

@@ -46,7 +46,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from vphmpc_ros.path_safety import BodyDiscs, RecoveryParams, ReverseRecovery, path_free_length, path_speed
+from vphmpc_ros.core.path_safety import BodyDiscs, RecoveryParams, ReverseRecovery, path_free_length, path_speed
 
 NX = 3  # state dimension (x, y, θ)
 CONTROLLERS = ('vphmpc', 'vph_only')
@@ -135,7 +135,7 @@ class MpcParams:
         return self.max_steering_rate * self.sample_time
 
 
-#: The vehicle-file fields (``vphmpc_ros.vehicle.VehicleParams``) that :class:`MpcParams` takes over.
+#: The vehicle-file fields (``vphmpc_ros.core.vehicle.VehicleParams``) that :class:`MpcParams` takes over.
 VEHICLE_FIELDS = ('wheelbase', 'max_steering_angle', 'max_steering_rate', 'max_speed', 'max_acceleration',
                   'max_deceleration')
 
@@ -407,10 +407,10 @@ class CommandSource(enum.Enum):
     MPC = 'mpc'              # the QP solved
     FALLBACK = 'fallback'    # the QP did not solve: rate-limited steer toward m at reduced speed
     VPH_ONLY = 'vph_only'    # the paper's baseline
-    FTG = 'ftg'              # the follow-the-gap baseline (vphmpc_ros.baselines)
-    DWA = 'dwa'              # the dynamic-window baseline (vphmpc_ros.baselines)
+    FTG = 'ftg'              # the follow-the-gap baseline (vphmpc_ros.core.baselines)
+    DWA = 'dwa'              # the dynamic-window baseline (vphmpc_ros.core.baselines)
     BRAKE = 'brake'          # speed 0, steering held
-    RECOVERY = 'recovery'    # reversing out of a spot with no way forward (vphmpc_ros.path_safety)
+    RECOVERY = 'recovery'    # reversing out of a spot with no way forward (vphmpc_ros.core.path_safety)
 
 
 @dataclass(frozen=True)
@@ -470,8 +470,8 @@ class MpcController:
     Build once per parameter set; call :meth:`step` once per scan with a direction, :meth:`no_direction` once per
     scan without one (VPH+ ``blocked``), and :meth:`brake` when the vehicle must stop.
 
-    With ``controller='vphmpc'`` and a ``body`` (discs of :func:`~vphmpc_ros.path_safety.body_discs`), two guards
-    beyond the paper (see :mod:`vphmpc_ros.path_safety`): the predicted path, rolled out at v_r, is checked against
+    With ``controller='vphmpc'`` and a ``body`` (discs of :func:`~vphmpc_ros.core.path_safety.body_discs`), two guards
+    beyond the paper (see :mod:`vphmpc_ros.core.path_safety`): the predicted path, rolled out at v_r, is checked against
     the scan's points and the speed limited to stop before the first contact; and a UGV with no way forward for
     ``recovery_delay`` reverses ``recovery_distance``. ``vph_only`` stays the paper's baseline without them.
     """

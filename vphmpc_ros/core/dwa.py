@@ -42,8 +42,9 @@ Car-like adaptation (our choices, each documented and tested):
   trajectory is the rollout at the chosen speed (what the vehicle drives in the horizon).
 - No admissible sample: speed 0 (brake) with the steering angle held, status ``blocked``.
 
-Scan points: as :func:`vphmpc_ros.scan_arrays.scan_points` (``NaN`` and ``+inf`` beams give no point, ``-inf`` a point
-at the laser). See :func:`dwa_command` for the call shared with :func:`vphmpc_ros.ftg.ftg_command`.
+Scan points: as :func:`vphmpc_ros.core.scan_arrays.scan_points` (``NaN`` and ``+inf`` beams give no
+point, ``-inf`` a point at the laser). See :func:`dwa_command` for the call shared
+with :func:`vphmpc_ros.core.ftg.ftg_command`.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from vphmpc_ros.scan_arrays import scan_points, validated_scan
+from vphmpc_ros.core.scan_arrays import scan_points, validated_scan
 
 DWA_OK = 'ok'            # an admissible sample was chosen
 DWA_BLOCKED = 'blocked'  # no admissible sample: the command brakes
@@ -122,7 +123,7 @@ class DwaParams:
 
     @classmethod
     def from_vehicle(cls, vehicle, margin: float = 0.05, **overrides) -> DwaParams:
-        """Settings for a :class:`vphmpc_ros.vehicle.VehicleParams`: its limits and laser position, and two
+        """Settings for a :class:`vphmpc_ros.core.vehicle.VehicleParams`: its limits and laser position, and two
         footprint circles that cover its chassis rectangle (centred at the front and rear quarter of the body, of
         radius ``hypot(length/4, width/2)``) grown by ``margin`` [m]; ``overrides`` replace any field.
         """
@@ -249,7 +250,7 @@ def dwa_command(ranges, angles, *, goal_bearing: float, goal_distance: float, sp
                 params: DwaParams) -> DwaCommand:
     """One dynamic-window step: scan, goal and current state -> steering angle [rad] and speed [m/s].
 
-    ``ranges`` (N,) [m] and ``angles`` (N,) [rad, laser frame] as :func:`vphmpc_ros.scan_arrays.validated_scan`;
+    ``ranges`` (N,) [m] and ``angles`` (N,) [rad, laser frame] as :func:`vphmpc_ros.core.scan_arrays.validated_scan`;
     ``goal_bearing`` [rad] and ``goal_distance`` [m] of the goal from ``base_link`` in the vehicle frame;
     ``speed`` [m/s] and ``steering_angle`` [rad] now, the centre of the dynamic window. Raises ``ValueError`` for a
     malformed scan or a non-finite goal or state.

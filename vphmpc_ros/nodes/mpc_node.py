@@ -2,7 +2,7 @@
 
 Subscribes ``/vph/desired_heading`` (``geometry_msgs/PoseStamped``), ``/vph/status``
 (``diagnostic_msgs/DiagnosticArray``), ``/odom`` (``nav_msgs/Odometry``) and ``/scan`` (``sensor_msgs/LaserScan``,
-sensor-data QoS, for the path check of :mod:`vphmpc_ros.path_safety`); publishes ``/drive``
+sensor-data QoS, for the path check of :mod:`vphmpc_ros.core.path_safety`); publishes ``/drive``
 (``ackermann_msgs/AckermannDriveStamped``), ``/mpc/predicted_path`` (``nav_msgs/Path``, built only while
 subscribed) and ``/diagnostics`` (the last command, compute times of the last commands and solve times of the last
 solves: at once when the command's
@@ -13,7 +13,7 @@ Controller modes (parameter ``controller``), each a small strategy object (:clas
 
 - ``vphmpc`` (the MPC of eq. 16) and ``vph_only`` (the paper's baseline) follow the desired heading of VPH+;
 - ``ftg`` (follow-the-gap) and ``dwa`` (dynamic window) are benchmark baselines that decide on the scan itself
-  (:mod:`vphmpc_ros.baselines`): they subscribe ``/scan`` (``sensor_msgs/LaserScan``, ``qos_profile_sensor_data``)
+  (:mod:`vphmpc_ros.core.baselines`): they subscribe ``/scan`` (``sensor_msgs/LaserScan``, ``qos_profile_sensor_data``)
   instead of the heading, and ``/goal_pose`` (``geometry_msgs/PoseStamped``, transient local) for the goal, which
   they see from base_link with the odometry of the scan's stamp. They still answer every ``/vph/status``, with the
   scan of the same stamp (vph_node stamps its status with its scan's): a ``blocked`` status is driven like an
@@ -35,7 +35,7 @@ first scan in a lock-step simulator (which would make lock-step runs non-determi
 (sim time with ``use_sim_time``), so a lock-step simulator that waits for a command never trips it.
 
 Run: ``ros2 run vphmpc_ros mpc_node --ros-args --params-file config/mpc.yaml`` or
-``python -m vphmpc_ros.mpc_node``.
+``python -m vphmpc_ros.nodes.mpc_node``.
 """
 
 from __future__ import annotations
@@ -61,8 +61,14 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
-from vphmpc_ros.baselines import SCAN_CONTROLLERS, ScanController, goal_in_base_link
-from vphmpc_ros.conversions import (
+from vphmpc_ros.core.baselines import SCAN_CONTROLLERS, ScanController, goal_in_base_link
+from vphmpc_ros.core.mpc import CONTROLLERS as MPC_CONTROLLERS
+from vphmpc_ros.core.mpc import CommandSource, MpcCommand, MpcController, MpcParams, params_for_vehicle
+from vphmpc_ros.core.path_safety import PointMemory, body_discs, scan_points_world
+from vphmpc_ros.core.stamp_sync import OdometryBuffer
+from vphmpc_ros.core.status import VphState
+from vphmpc_ros.core.vehicle import load_vehicle
+from vphmpc_ros.ros.conversions import (
     diagnostics_to_msg,
     drive_command_to_msg,
     laser_scan_to_arrays,
@@ -74,15 +80,9 @@ from vphmpc_ros.conversions import (
     stamp_key,
     stamp_to_sec,
 )
-from vphmpc_ros.mpc import CONTROLLERS as MPC_CONTROLLERS
-from vphmpc_ros.mpc import CommandSource, MpcCommand, MpcController, MpcParams, params_for_vehicle
-from vphmpc_ros.path_safety import PointMemory, body_discs, scan_points_world
-from vphmpc_ros.ros_events import advertise, subscribe
-from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
-from vphmpc_ros.ros_params import ParamSpec, declare_params, install_validating_callback
-from vphmpc_ros.stamp_sync import OdometryBuffer
-from vphmpc_ros.status import VphState
-from vphmpc_ros.vehicle import load_vehicle
+from vphmpc_ros.ros.events import advertise, subscribe
+from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_callback
 
 NODE_NAME = 'mpc_node'
 QOS_DEPTH = 10
@@ -96,7 +96,7 @@ COMPUTE_WINDOW = 20000  # commands over which /diagnostics gives the compute-tim
 DIAGNOSTIC_PERIOD = 1.0  # [s] wall (steady clock, so that reports go on while sim time stands still)
 DEFAULTS = MpcParams()
 
-#: Controller settings (``config/mpc.yaml``); defaults are those of :class:`~vphmpc_ros.mpc.MpcParams`.
+#: Controller settings (``config/mpc.yaml``); defaults are those of :class:`~vphmpc_ros.core.mpc.MpcParams`.
 CONTROLLER_SPECS = (
     ParamSpec('controller', DEFAULTS.controller,
               "'vphmpc': the MPC of eq. (16); 'vph_only': the paper's baseline, steering = desired heading minus "
@@ -211,8 +211,8 @@ InputCallback = Callable[[object, object], None]  # (stamp, the paired input)
 
 class HeadingMode:
     """``vphmpc``, ``vph_only``: an ``ok`` status pairs with the desired heading of its stamp, which the
-    :class:`~vphmpc_ros.mpc.MpcController` follows; a ``blocked`` status is answered without one
-    (:meth:`~vphmpc_ros.mpc.MpcController.no_direction`: a brake, or the recovery's reverse). For the path check
+    :class:`~vphmpc_ros.core.mpc.MpcController` follows; a ``blocked`` status is answered without one
+    (:meth:`~vphmpc_ros.core.mpc.MpcController.no_direction`: a brake, or the recovery's reverse). For the path check
     the heading also waits for the scan of its stamp (``/scan``, sensor-data QoS), joined here by stamp: the two
     arrive in either order, and lock-step runs stay deterministic.
     """
@@ -288,7 +288,7 @@ def _keep(waiting: dict, key, value) -> None:
 
 class ScanMode:
     """``ftg``, ``dwa``: an ``ok`` or ``blocked`` status pairs with the scan of its stamp, on which the
-    :class:`~vphmpc_ros.baselines.ScanController` decides, towards the goal of ``/goal_pose`` seen from base_link
+    :class:`~vphmpc_ros.core.baselines.ScanController` decides, towards the goal of ``/goal_pose`` seen from base_link
     with the odometry of that stamp.
     """
 
@@ -332,7 +332,7 @@ def mode_for(controller: str) -> type[HeadingMode] | type[ScanMode]:
 
 
 class MpcNode(Node):
-    """The thin ROS wrapper of :class:`~vphmpc_ros.mpc.MpcController` and of the scan baselines."""
+    """The thin ROS wrapper of :class:`~vphmpc_ros.core.mpc.MpcController` and of the scan baselines."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)

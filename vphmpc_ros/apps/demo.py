@@ -9,7 +9,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from vphmpc_ros.runner import EpisodeConfig, EpisodeResult, RunnerError, run_episode
+from vphmpc_ros.apps.runner import EpisodeConfig, EpisodeResult, RunnerError, run_episode
 
 CONTROLLERS = ('vph_only', 'vphmpc')
 
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         (out / f'result_{controller}.json').write_text(result.to_json() + '\n')
         results.append(result)
-    from vphmpc_ros.plots import write_figures
+    from vphmpc_ros.apps.plots import write_figures
 
     figures = write_figures([out / f'bag_{c}' for c in CONTROLLERS], out)
     table = format_table(results)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import yaml
 
-from vphmpc_ros.paths import resolve_config_file
+from vphmpc_ros.core.paths import resolve_config_file
 
 
 class VehicleConfigError(ValueError):

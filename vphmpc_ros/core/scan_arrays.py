@@ -50,9 +50,9 @@ def scan_points(ranges: np.ndarray, angles: np.ndarray, laser_x: float) -> np.nd
 
 def limited_ranges(ranges, range_min: float, range_max: float) -> np.ndarray:
     """Finite readings outside the scanner's limits given their meaning, as VPH+ reads them
-    (``vphmpc_ros.vph.interpret_ranges``): above ``range_max`` [m] no return (``+inf``, REP 117), below ``range_min``
-    [m] invalid (``NaN``, no information). (N,) [m] -> a new float array (N,). A limit that cannot be used (not
-    finite, or ``range_max <= range_min``) is not applied.
+    (``vphmpc_ros.core.vph.interpret_ranges``): above ``range_max`` [m] no return (``+inf``, REP 117), below
+    ``range_min`` [m] invalid (``NaN``, no information). (N,) [m] -> a new float array (N,). A limit that cannot be
+    used (not finite, or ``range_max <= range_min``) is not applied.
     """
     r = np.array(ranges, dtype=float)
     usable = np.isfinite(range_min) and range_min >= 0.0 and range_max > range_min

@@ -1,9 +1,9 @@
 """The scan-driven baselines ``ftg`` and ``dwa`` behind one small controller interface, for mpc_node's modes.
 
-Pure core (numpy): :class:`ScanController` wraps :func:`vphmpc_ros.ftg.ftg_command` or
-:func:`vphmpc_ros.dwa.dwa_command` and answers like :class:`vphmpc_ros.mpc.MpcController`: one
-:class:`~vphmpc_ros.mpc.MpcCommand` per :meth:`ScanController.step`, :meth:`ScanController.brake`, and
-:class:`~vphmpc_ros.mpc.MpcStats` counters, so the node publishes and reports them the same way.
+Pure core (numpy): :class:`ScanController` wraps :func:`vphmpc_ros.core.ftg.ftg_command` or
+:func:`vphmpc_ros.core.dwa.dwa_command` and answers like :class:`vphmpc_ros.core.mpc.MpcController`: one
+:class:`~vphmpc_ros.core.mpc.MpcCommand` per :meth:`ScanController.step`, :meth:`ScanController.brake`, and
+:class:`~vphmpc_ros.core.mpc.MpcStats` counters, so the node publishes and reports them the same way.
 
 Choices:
 
@@ -26,9 +26,9 @@ import time
 
 import numpy as np
 
-from vphmpc_ros.dwa import DWA_OK, DwaParams, dwa_command
-from vphmpc_ros.ftg import FTG_OK, FtgParams, ftg_command
-from vphmpc_ros.mpc import CommandSource, MpcCommand, MpcStats, brake_command
+from vphmpc_ros.core.dwa import DWA_OK, DwaParams, dwa_command
+from vphmpc_ros.core.ftg import FTG_OK, FtgParams, ftg_command
+from vphmpc_ros.core.mpc import CommandSource, MpcCommand, MpcStats, brake_command
 
 SCAN_CONTROLLERS = ('ftg', 'dwa')
 
@@ -54,7 +54,7 @@ class ScanController:
     """``ftg`` or ``dwa`` with the vehicle's limits: one scan and the goal in, one command out."""
 
     def __init__(self, controller: str, vehicle, sample_time: float, max_speed: float) -> None:
-        """``vehicle``: a :class:`~vphmpc_ros.vehicle.VehicleParams`; ``sample_time`` [s] the scan period;
+        """``vehicle``: a :class:`~vphmpc_ros.core.vehicle.VehicleParams`; ``sample_time`` [s] the scan period;
         ``max_speed`` [m/s] the top speed (at most the vehicle's). ``ValueError`` naming the parameter when invalid.
         """
         if controller not in SCAN_CONTROLLERS:
@@ -72,7 +72,7 @@ class ScanController:
         self._source = CommandSource(controller)
 
     def brake(self, applied_steering: float, reason: str) -> MpcCommand:
-        """Speed 0 with the steering angle held (as :meth:`vphmpc_ros.mpc.MpcController.brake`)."""
+        """Speed 0 with the steering angle held (as :meth:`vphmpc_ros.core.mpc.MpcController.brake`)."""
         self.stats.brakes += 1
         return brake_command(applied_steering, reason, self.vehicle.max_steering_angle,
                              self.vehicle.max_steering_rate, self.vehicle.max_deceleration)

@@ -30,7 +30,7 @@ DEFAULT_STORAGE = 'mcap'
 #: The sidecar file the episode runner writes into the bag folder once the recorder has closed the bag.
 EPISODE_FILE = 'episode.json'
 #: Interface packages vendored in the source tree because the PyPI wheels lack them (not installed by colcon).
-VENDORED_INTERFACES = Path(__file__).resolve().parent.parent / 'interfaces'
+VENDORED_INTERFACES = Path(__file__).resolve().parents[2] / 'interfaces'
 
 
 class BagError(ValueError):

@@ -56,10 +56,10 @@ _VPH_STATUS_FLOATS = ('free_distance', 'goal_distance', 'desired_heading', 'goal
 
 
 def vph_status_to_msg(report, stamp: Time):
-    """:class:`~vphmpc_ros.status.VphStatusReport` -> ``DiagnosticArray`` with one status named ``vph``."""
+    """:class:`~vphmpc_ros.core.status.VphStatusReport` -> ``DiagnosticArray`` with one status named ``vph``."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-    from vphmpc_ros.status import VphState
+    from vphmpc_ros.core.status import VphState
 
     level = DiagnosticStatus.OK if report.state in (VphState.OK, VphState.GOAL_REACHED) else DiagnosticStatus.WARN
     status = DiagnosticStatus(level=level, name=VPH_STATUS_NAME, message=report.state.value, hardware_id='vph',
@@ -71,11 +71,11 @@ def vph_status_to_msg(report, stamp: Time):
 
 
 def msg_to_vph_status(msg):
-    """``DiagnosticArray`` from ``/vph/status`` -> :class:`~vphmpc_ros.status.VphStatusReport`.
+    """``DiagnosticArray`` from ``/vph/status`` -> :class:`~vphmpc_ros.core.status.VphStatusReport`.
 
     Raises ``ValueError`` for a message without a ``vph`` status, an unknown state or an unparsable value.
     """
-    from vphmpc_ros.status import VphState, VphStatusReport
+    from vphmpc_ros.core.status import VphState, VphStatusReport
 
     for status in msg.status:
         if status.name == VPH_STATUS_NAME:
@@ -88,12 +88,12 @@ def msg_to_vph_status(msg):
 # --- vph_node: /scan, /odom, /goal_pose in; /vph/desired_heading, /vph/histogram, /vph/markers out ------------
 
 def laser_scan_to_polar(msg):
-    """``sensor_msgs/LaserScan`` -> :class:`~vphmpc_ros.vph.PolarScan`: float64 ranges [m] as sent (REP 117) and
+    """``sensor_msgs/LaserScan`` -> :class:`~vphmpc_ros.core.vph.PolarScan`: float64 ranges [m] as sent (REP 117) and
     beam angles [rad] ``angle_min + i * angle_increment``, with ``range_min``/``range_max`` [m].
     """
     import numpy as np
 
-    from vphmpc_ros.vph import PolarScan
+    from vphmpc_ros.core.vph import PolarScan
 
     ranges = np.asarray(msg.ranges, dtype=np.float32).astype(np.float64)
     angles = msg.angle_min + np.arange(ranges.size) * msg.angle_increment
@@ -103,9 +103,9 @@ def laser_scan_to_polar(msg):
 def laser_scan_to_arrays(msg):
     """``sensor_msgs/LaserScan`` -> (ranges (N,) [m], angles (N,) [rad]) for the scan baselines (ftg, dwa): as
     :func:`laser_scan_to_polar`, with finite readings beyond the scanner's limits read as VPH+ reads them
-    (:func:`vphmpc_ros.scan_arrays.limited_ranges`: above ``range_max`` +inf, below ``range_min`` NaN).
+    (:func:`vphmpc_ros.core.scan_arrays.limited_ranges`: above ``range_max`` +inf, below ``range_min`` NaN).
     """
-    from vphmpc_ros.scan_arrays import limited_ranges
+    from vphmpc_ros.core.scan_arrays import limited_ranges
 
     scan = laser_scan_to_polar(msg)
     return limited_ranges(scan.ranges, scan.range_min, scan.range_max), scan.angles
@@ -138,7 +138,7 @@ def desired_heading_to_msg(x: float, y: float, heading: float, stamp: Time, fram
 
 
 def vph_histogram_to_msg(result, scan_msg):
-    """:class:`~vphmpc_ros.vph.VphResult` of ``scan_msg`` -> ``sensor_msgs/LaserScan`` (/vph/histogram): the scan's
+    """:class:`~vphmpc_ros.core.vph.VphResult` of ``scan_msg`` -> ``sensor_msgs/LaserScan`` (/vph/histogram): the scan's
     header and angles, ``ranges`` = D_i [m] (NaN on unknown beams), ``intensities`` = C(i) [m].
     """
     from sensor_msgs.msg import LaserScan
@@ -154,7 +154,7 @@ VPH_MARKER_DIRECTION = 'vph_direction'  # one ARROW along the chosen direction, 
 
 
 def vph_markers_to_msg(result, angles, header, window_radius: float):
-    """:class:`~vphmpc_ros.vph.VphResult` -> ``visualization_msgs/MarkerArray`` (/vph/markers) in the scan's frame.
+    """:class:`~vphmpc_ros.core.vph.VphResult` -> ``visualization_msgs/MarkerArray`` (/vph/markers) in the scan's frame.
 
     A DELETEALL first (so blocks of the previous scan vanish), then each block as a line through its points at the
     reachable distance D_i (capped at ``window_radius`` L [m]), red when concave (B = 0), amber otherwise, and the
@@ -206,7 +206,7 @@ def diagnostics_to_msg(name: str, level: str, message: str, values, stamp: Time,
 
 
 def drive_command_to_msg(command, stamp: Time, frame_id: str):
-    """:class:`~vphmpc_ros.mpc.MpcCommand` -> ``ackermann_msgs/AckermannDriveStamped`` (steering angle [rad],
+    """:class:`~vphmpc_ros.core.mpc.MpcCommand` -> ``ackermann_msgs/AckermannDriveStamped`` (steering angle [rad],
     steering angle velocity [rad/s], speed [m/s], acceleration [m/s^2]; jerk 0 = as fast as possible).
     """
     from ackermann_msgs.msg import AckermannDrive, AckermannDriveStamped

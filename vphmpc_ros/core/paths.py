@@ -9,7 +9,7 @@ def config_dir() -> Path:
     """The ``config/`` folder: the source tree's when running from a checkout (editable install), else the
     installed ``share/vphmpc_ros/config``.
     """
-    source = Path(__file__).resolve().parent.parent / 'config'
+    source = Path(__file__).resolve().parents[2] / 'config'
     if source.is_dir():
         return source
     from ament_index_python.packages import get_package_share_directory

@@ -1,6 +1,6 @@
 """The episode runner's own rclpy node: episode state, clock and diagnostics.
 
-It runs in the runner's process, in its own rclpy context on the run's isolated domain (``vphmpc_ros/runner.py``).
+It runs in the runner's process, in its own rclpy context on the run's isolated domain (``vphmpc_ros/apps/runner.py``).
 It polls: it sleeps, then takes what came meanwhile, rather than waking at every message. The runner shares the
 machine's cores with the nodes, and each wake-up of an rclpy executor costs about 0.3 ms of CPU: woken by the clock,
 the scans and the commands, the monitor cost the stack 1.1 ms of CPU per lock-step cycle, a sixth of a cycle. The
@@ -24,9 +24,9 @@ class EpisodeMonitor:
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
 
-        from vphmpc_ros.conversions import stamp_to_sec
-        from vphmpc_ros.ros_events import subscribe
-        from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
+        from vphmpc_ros.ros.conversions import stamp_to_sec
+        from vphmpc_ros.ros.events import subscribe
+        from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
 
         self._stamp_to_sec = stamp_to_sec
         self.context = Context()

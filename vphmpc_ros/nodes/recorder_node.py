@@ -1,11 +1,11 @@
 """recorder_node: records the stack's topics to a rosbag2 bag (MCAP or sqlite3) with ``rosbags``.
 
 Subscriptions take the serialised CDR bytes (``raw=True``) and hand them, stamped with the receive time on the
-node's clock (sim time with ``use_sim_time``), to :class:`~vphmpc_ros.recording.BagRecorder`, which writes them on
-its own thread. Topics of the README's contract get its types and QoS; any other topic is subscribed once
-discovery shows a publisher, with the type and a QoS compatible with the publishers it finds. On shutdown
-(SIGINT, SIGTERM, Ctrl-C) the queue is drained and the bag closed, so it is always readable; the counts
-(received vs written, per topic) are logged then and reported on ``/diagnostics`` every ``diagnostic_period``.
+node's clock (sim time with ``use_sim_time``), to :class:`~vphmpc_ros.recording.bag_recorder.BagRecorder`, which
+writes them on its own thread. Topics of the README's contract get its types and QoS; any other topic is subscribed
+once discovery shows a publisher, with the type and a QoS compatible with the publishers it finds. On shutdown
+(SIGINT, SIGTERM, Ctrl-C) the queue is drained and the bag closed, so it is always readable; the counts (received vs
+written, per topic) are logged then and reported on ``/diagnostics`` every ``diagnostic_period``.
 
 Parameters (read-only; config/recorder.yaml): ``output`` (bag folder to create), ``storage`` (``mcap`` |
 ``sqlite3``), ``topics``, ``diagnostic_period`` [s].
@@ -31,7 +31,7 @@ from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
-from vphmpc_ros.bag_io import (
+from vphmpc_ros.recording.bag_io import (
     CONTRACT_BY_NAME,
     DEFAULT_STORAGE,
     DEFAULT_TOPICS,
@@ -41,11 +41,11 @@ from vphmpc_ros.bag_io import (
     TopicSpec,
     check_recordable,
 )
-from vphmpc_ros.conversions import diagnostics_to_msg
-from vphmpc_ros.recording import BagRecorder, RecorderReport
-from vphmpc_ros.ros_events import advertise
-from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
-from vphmpc_ros.ros_params import ParameterError, ParamSpec, declare_params
+from vphmpc_ros.recording.bag_recorder import BagRecorder, RecorderReport
+from vphmpc_ros.ros.conversions import diagnostics_to_msg
+from vphmpc_ros.ros.events import advertise
+from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+from vphmpc_ros.ros.params import ParameterError, ParamSpec, declare_params
 
 #: History kept per subscription between executor turns; deep enough for bursts of a lock-step run at many
 #: times real time. The recorder's QoS stays compatible: depth does not take part in QoS matching.
@@ -163,7 +163,7 @@ class RecorderNode(Node):
             self._recorder.count_lost(topic, event.total_count_change)
 
         events = SubscriptionEventCallbacks(incompatible_qos=on_incompatible_qos, message_lost=on_lost,
-                                            use_default_callbacks=False)  # see vphmpc_ros/ros_events.py
+                                            use_default_callbacks=False)  # see vphmpc_ros/ros/events.py
         self.create_subscription(message_class(spec.msgtype), spec.name, on_message, subscription_qos(spec.qos),
                                  raw=True, event_callbacks=events)
 

@@ -9,12 +9,12 @@ order; then ``vph/histogram`` and ``vph/markers`` for RViz (built only while sub
 ``/diagnostics`` reports health and compute time every ``diagnostic_period``. Topic names are relative: remap or
 namespace them.
 
-The node is a thin shell over :func:`vphmpc_ros.vph.compute_direction`: VPH+ works in the laser frame, the laser
+The node is a thin shell over :func:`vphmpc_ros.core.vph.compute_direction`: VPH+ works in the laser frame, the laser
 sitting ``laser_x`` ahead of ``base_link`` on the centre line (from ``config/vehicles/<vehicle>.yaml``); the goal's
 bearing and distance are taken from the laser position, with the latest odometry.
 
     ros2 run vphmpc_ros vph_node --ros-args --params-file config/vph.yaml
-    python -m vphmpc_ros.vph_node --ros-args -p vehicle:=f1tenth
+    python -m vphmpc_ros.nodes.vph_node --ros-args -p vehicle:=f1tenth
 """
 
 from __future__ import annotations
@@ -38,7 +38,18 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profi
 from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import MarkerArray
 
-from vphmpc_ros.conversions import (
+from vphmpc_ros.core.stamp_sync import OdometryBuffer
+from vphmpc_ros.core.status import VphState, VphStatusReport
+from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
+from vphmpc_ros.core.vph import (
+    VphParams,
+    VphResult,
+    compute_direction,
+    goal_in_laser_frame,
+    heading_free_distance,
+    wrap_angle,
+)
+from vphmpc_ros.ros.conversions import (
     desired_heading_to_msg,
     diagnostics_to_msg,
     laser_scan_to_polar,
@@ -49,20 +60,9 @@ from vphmpc_ros.conversions import (
     vph_markers_to_msg,
     vph_status_to_msg,
 )
-from vphmpc_ros.ros_events import advertise, subscribe
-from vphmpc_ros.ros_executor import SingleThreadedNoWakeExecutor
-from vphmpc_ros.ros_params import ParamSpec, declare_params, install_validating_callback
-from vphmpc_ros.stamp_sync import OdometryBuffer
-from vphmpc_ros.status import VphState, VphStatusReport
-from vphmpc_ros.vehicle import VehicleParams, load_vehicle
-from vphmpc_ros.vph import (
-    VphParams,
-    VphResult,
-    compute_direction,
-    goal_in_laser_frame,
-    heading_free_distance,
-    wrap_angle,
-)
+from vphmpc_ros.ros.events import advertise, subscribe
+from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_callback
 
 NODE_NAME = 'vph_node'
 _LOG_THROTTLE = 5.0  # [s] (steady clock) at most one repeated warning per this long

@@ -103,7 +103,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vphmpc_ros.status import VphState
+from vphmpc_ros.core.status import VphState
 
 _TIE_RTOL = 1e-9        # [1] relative tolerance under which two costs are a tie (eq. 15)
 _ANGLE_TOL = 1e-6       # [rad] slack on max_direction_angle, so a +-90 deg beam built as angle_min + i*inc counts

@@ -4,7 +4,7 @@ The runner reserves an isolated DDS domain (localhost only), starts ``sim_node``
 (on request) ``recorder_node`` with the parameter files from ``config/``, watches the episode on ``/sim/episode``
 and the sim time on ``/clock``, and stops every process when the episode ends, when a node dies, on a wall-clock
 timeout or on Ctrl-C. It writes a JSON result (see :class:`EpisodeResult`). The process handling and the
-statistics are plain Python; only :class:`~vphmpc_ros.ros_monitor.EpisodeMonitor` touches rclpy (in its own context).
+statistics are plain Python; only :class:`~vphmpc_ros.apps.monitor.EpisodeMonitor` touches rclpy (in its own context).
 
 Exit code 0 when the episode ran, whatever its outcome; 2 when it could not run (bad scenario, nodes that never
 came up), with a message naming the cause.
@@ -26,17 +26,17 @@ from pathlib import Path
 
 import numpy as np
 
-from vphmpc_ros.paths import config_dir
-from vphmpc_ros.ros_env import isolated_env, reserve_domain
-from vphmpc_ros.ros_monitor import EpisodeMonitor
-from vphmpc_ros.ros_testing import NodeProcess, python_module_command
+from vphmpc_ros.apps.monitor import EpisodeMonitor
+from vphmpc_ros.core.paths import config_dir
+from vphmpc_ros.ros.env import isolated_env, reserve_domain
+from vphmpc_ros.ros.processes import NodeProcess, python_module_command
 
 CONTROLLERS = ('vphmpc', 'vph_only', 'ftg', 'dwa')
 NODE_MODULES = {
     'sim_node': 'vphmpc_sim.sim_node',
-    'vph_node': 'vphmpc_ros.vph_node',
-    'mpc_node': 'vphmpc_ros.mpc_node',
-    'recorder_node': 'vphmpc_ros.recorder_node',
+    'vph_node': 'vphmpc_ros.nodes.vph_node',
+    'mpc_node': 'vphmpc_ros.nodes.mpc_node',
+    'recorder_node': 'vphmpc_ros.nodes.recorder_node',
 }
 TERMINAL_STATES = ('reached', 'collision', 'timeout')
 LOCKSTEP_ODOM_WAIT = 1.0  # [s] wall, see node_command
@@ -229,7 +229,7 @@ def resolve_config(cfg: EpisodeConfig) -> EpisodeConfig:
 def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
     """Run one episode; never leaves a process behind. Raises :class:`RunnerError` when it cannot run."""
     cfg = resolve_config(cfg)
-    from vphmpc_ros.vehicle import load_vehicle
+    from vphmpc_ros.core.vehicle import load_vehicle
 
     vehicle_name = cfg.vehicle or _scenario_vehicle(cfg.scenario)
     vehicle = load_vehicle(vehicle_name)

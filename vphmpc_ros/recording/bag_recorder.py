@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from vphmpc_ros.bag_io import BagError, TopicSpec, add_topic, check_recordable, open_writer
+from vphmpc_ros.recording.bag_io import BagError, TopicSpec, add_topic, check_recordable, open_writer
 
 #: A backlog of more queued messages than this makes the recorder's diagnostics WARN.
 BACKLOG_WARN = 1000  # [messages]

@@ -29,8 +29,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 from matplotlib.transforms import Affine2D
 
-from vphmpc_ros.bag_io import BagError, EpisodeInfo, read_episode_info, read_messages, stamp_seconds
-from vphmpc_ros.vehicle import VehicleConfigError, VehicleParams, load_vehicle
+from vphmpc_ros.core.vehicle import VehicleConfigError, VehicleParams, load_vehicle
+from vphmpc_ros.recording.bag_io import BagError, EpisodeInfo, read_episode_info, read_messages, stamp_seconds
 from vphmpc_sim.scenario import Scenario, ScenarioError, load_scenario
 
 FIGURE_FILES = ('fig7_trajectories.png', 'fig8_steering.png', 'fig9_steering_change.png')

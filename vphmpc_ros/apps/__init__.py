@@ -1,0 +1,1 @@
+"""Applications: the episode runner and its monitor, plots, the demo."""

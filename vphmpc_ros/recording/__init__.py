@@ -1,0 +1,1 @@
+"""Recording: rosbag2 bag reading and writing."""

@@ -1,0 +1,1 @@
+"""ROS plumbing: message conversion, parameters, QoS events, executor, DDS environment, process helpers."""
