@@ -28,23 +28,48 @@ def generate_launch_description():
     record = LaunchConfiguration('record')
     seed = LaunchConfiguration('seed')
     real_time_factor = LaunchConfiguration('real_time_factor')
-    return LaunchDescription([
-        DeclareLaunchArgument('scenario', default_value='paper_like', description='scenario name or YAML path'),
-        DeclareLaunchArgument('controller', default_value='vphmpc', description='vphmpc | vph_only | ftg | dwa'),
-        DeclareLaunchArgument('vehicle', default_value='manta', description='vehicle name or YAML path'),
-        DeclareLaunchArgument('record', default_value='', description='rosbag2 output folder; empty: none'),
-        DeclareLaunchArgument('seed', default_value='0', description='random seed of the simulator'),
-        DeclareLaunchArgument('real_time_factor', default_value='1.0', description='0 = lock-step'),
-        Node(package=PACKAGE, executable='sim_node', name='sim_node', output='screen',
-             parameters=[os.path.join(config, 'sim.yaml'),
-                         {'scenario': scenario, 'vehicle': vehicle, 'seed': seed,
-                          'real_time_factor': real_time_factor}]),
-        Node(package=PACKAGE, executable='vph_node', name='vph_node', output='screen',
-             parameters=[os.path.join(config, 'vph.yaml'), {'use_sim_time': True, 'vehicle': vehicle}]),
-        Node(package=PACKAGE, executable='mpc_node', name='mpc_node', output='screen',
-             parameters=[os.path.join(config, 'mpc.yaml'),
-                         {'use_sim_time': True, 'controller': controller, 'vehicle': vehicle}]),
-        Node(package=PACKAGE, executable='recorder_node', name='recorder_node', output='screen',
-             parameters=[os.path.join(config, 'recorder.yaml'), {'use_sim_time': True, 'output': record}],
-             condition=IfCondition(PythonExpression(["'", record, "' != ''"]))),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument('scenario', default_value='paper_like', description='scenario name or YAML path'),
+            DeclareLaunchArgument('controller', default_value='vphmpc', description='vphmpc | vph_only | ftg | dwa'),
+            DeclareLaunchArgument('vehicle', default_value='manta', description='vehicle name or YAML path'),
+            DeclareLaunchArgument('record', default_value='', description='rosbag2 output folder; empty: none'),
+            DeclareLaunchArgument('seed', default_value='0', description='random seed of the simulator'),
+            DeclareLaunchArgument('real_time_factor', default_value='1.0', description='0 = lock-step'),
+            Node(
+                package=PACKAGE,
+                executable='sim_node',
+                name='sim_node',
+                output='screen',
+                parameters=[
+                    os.path.join(config, 'sim.yaml'),
+                    {'scenario': scenario, 'vehicle': vehicle, 'seed': seed, 'real_time_factor': real_time_factor},
+                ],
+            ),
+            Node(
+                package=PACKAGE,
+                executable='vph_node',
+                name='vph_node',
+                output='screen',
+                parameters=[os.path.join(config, 'vph.yaml'), {'use_sim_time': True, 'vehicle': vehicle}],
+            ),
+            Node(
+                package=PACKAGE,
+                executable='mpc_node',
+                name='mpc_node',
+                output='screen',
+                parameters=[
+                    os.path.join(config, 'mpc.yaml'),
+                    {'use_sim_time': True, 'controller': controller, 'vehicle': vehicle},
+                ],
+            ),
+            Node(
+                package=PACKAGE,
+                executable='recorder_node',
+                name='recorder_node',
+                output='screen',
+                parameters=[os.path.join(config, 'recorder.yaml'), {'use_sim_time': True, 'output': record}],
+                condition=IfCondition(PythonExpression(["'", record, "' != ''"])),
+            ),
+        ]
+    )

@@ -55,8 +55,9 @@ class CvxpyMpc:
         self.a02, self.a12, self.b = (cp.Parameter(n_p) for _ in range(3))
         self.e0, self.offset = cp.Parameter(3), cp.Parameter((n_p, 3))
         self.b_nominal, self.applied = cp.Parameter(n_p), cp.Parameter()  # b_nominal = B_k·δ̄_k keeps it DPP
-        self.problem, self.u = self._problem(self.a02, self.a12, self.b, self.e0, self.offset, self.b_nominal,
-                                             self.applied)
+        self.problem, self.u = self._problem(
+            self.a02, self.a12, self.b, self.e0, self.offset, self.b_nominal, self.applied
+        )
 
     def _problem(self, a02, a12, b, e0, offset, b_nominal, applied):
         p = self.params
@@ -72,8 +73,11 @@ class CvxpyMpc:
             cp.abs(u) <= p.max_steering_angle,
             cp.abs(moves) <= p.max_steering_step,
         ]
-        cost = (cp.sum(cp.multiply(self.weights, cp.square(e[1:] + offset)))
-                + p.r_steering_rate * cp.sum_squares(moves) + p.s_steering * cp.sum_squares(self.hold @ u))
+        cost = (
+            cp.sum(cp.multiply(self.weights, cp.square(e[1:] + offset)))
+            + p.r_steering_rate * cp.sum_squares(moves)
+            + p.s_steering * cp.sum_squares(self.hold @ u)
+        )
         return cp.Problem(cp.Minimize(cost), constraints), u
 
     def data(self, lin, speed: float) -> dict:
@@ -82,8 +86,14 @@ class CvxpyMpc:
         a, b = discrete_error_model(lin.nominal[:-1, 2], lin.nominal_inputs, speed, p.wheelbase, p.sample_time)
         offset = lin.nominal[1:] - lin.reference[1:]
         offset[:, 2] = wrap_angle(offset[:, 2])
-        return dict(a02=a[:, 0, 2], a12=a[:, 1, 2], b=b[:, 2], e0=lin.start - lin.nominal[0], offset=offset,
-                    b_nominal=b[:, 2] * lin.nominal_inputs)
+        return dict(
+            a02=a[:, 0, 2],
+            a12=a[:, 1, 2],
+            b=b[:, 2],
+            e0=lin.start - lin.nominal[0],
+            offset=offset,
+            b_nominal=b[:, 2] * lin.nominal_inputs,
+        )
 
     def solve_parameterised(self, data: dict, applied: float) -> np.ndarray:
         """Set the parameters and solve the problem compiled once (warm start); the steering angles (N_c,)."""
@@ -119,8 +129,7 @@ def repetition(params, cvx: CvxpyMpc, steps: int, seed: int, rebuilt_every: int)
     controller = MpcController(params)
     desired = vph_like_sequence(np.random.default_rng(seed), steps, params.sample_time)
     state, steering = np.zeros(3), 0.0
-    out = {k: [] for k in ('qp', 'step_wall', 'step_cpu', 'param', 'rebuilt', 'iterations', 'difference',
-                           'fallbacks')}
+    out = {k: [] for k in ('qp', 'step_wall', 'step_cpu', 'param', 'rebuilt', 'iterations', 'difference', 'fallbacks')}
     recorded = []  # (QP data, applied steering, our solution)
     speed = params.reference_speed  # the speed law gives v_r: no obstacle and no goal in this run
     for m in desired:
@@ -158,16 +167,22 @@ def main() -> None:
     warnings.filterwarnings('ignore', message='Solution may be inaccurate')  # counted instead
 
     vehicle = load_vehicle('manta')
-    print(f'MPC step benchmark: manta, v_r = 1 m/s, N_p = 30, N_c = 10, {args.steps} steps x {args.repetitions} '
-          f'repetitions, VPH-like desired headings; times in µs (wall clock unless "cpu")')
+    print(
+        f'MPC step benchmark: manta, v_r = 1 m/s, N_p = 30, N_c = 10, {args.steps} steps x {args.repetitions} '
+        f'repetitions, VPH-like desired headings; times in µs (wall clock unless "cpu")'
+    )
     for relinearize in (True, False):
         params = params_for_vehicle(vehicle, prediction_horizon=30, control_horizon=10, relinearize=relinearize)
         cvx = CvxpyMpc(params)
-        print(f'\nrelinearize={relinearize} (terminal_weight={params.terminal_weight}, '
-              f'tolerance {params.solver_tolerance})')
-        header = (f'{"rep":>4} {"QP p50":>8} {"QP p99":>8} {"step p50":>8} {"step p99":>8} {"cpu p50":>8} '
-                  f'{"cpu p99":>8} {"iter p50":>8} {"iter p99":>8} {"cvx-param p50":>13} {"p99":>8} '
-                  f'{"cvx-rebuilt p50":>15} {"p99":>8} {"max |Δu|":>9}')
+        print(
+            f'\nrelinearize={relinearize} (terminal_weight={params.terminal_weight}, '
+            f'tolerance {params.solver_tolerance})'
+        )
+        header = (
+            f'{"rep":>4} {"QP p50":>8} {"QP p99":>8} {"step p50":>8} {"step p99":>8} {"cpu p50":>8} '
+            f'{"cpu p99":>8} {"iter p50":>8} {"iter p99":>8} {"cvx-param p50":>13} {"p99":>8} '
+            f'{"cvx-rebuilt p50":>15} {"p99":>8} {"max |Δu|":>9}'
+        )
         print(header)
         pooled = {}
         for rep in range(args.repetitions):
@@ -179,10 +194,12 @@ def main() -> None:
         qp50, qp99 = percentiles(pooled['qp'])
         par50, par99 = percentiles(pooled['param'])
         reb50, reb99 = percentiles(pooled['rebuilt'])
-        print(f'ratio cvxpy-parameterised / ours (QP): p50 {par50 / qp50:.1f}x, p99 {par99 / qp99:.1f}x; '
-              f'cvxpy-rebuilt / ours: p50 {reb50 / qp50:.1f}x, p99 {reb99 / qp99:.1f}x '
-              f'({len(pooled["qp"])} steps ours and cvxpy-param, {len(pooled["rebuilt"])} cvxpy-rebuilt); '
-              f'cvxpy solves not "optimal": {cvx.inaccurate}, our fallbacks: {sum(pooled["fallbacks"])}')
+        print(
+            f'ratio cvxpy-parameterised / ours (QP): p50 {par50 / qp50:.1f}x, p99 {par99 / qp99:.1f}x; '
+            f'cvxpy-rebuilt / ours: p50 {reb50 / qp50:.1f}x, p99 {reb99 / qp99:.1f}x '
+            f'({len(pooled["qp"])} steps ours and cvxpy-param, {len(pooled["rebuilt"])} cvxpy-rebuilt); '
+            f'cvxpy solves not "optimal": {cvx.inaccurate}, our fallbacks: {sum(pooled["fallbacks"])}'
+        )
 
 
 def _row(name: str, out: dict) -> str:
@@ -190,9 +207,11 @@ def _row(name: str, out: dict) -> str:
     par, reb = percentiles(out['param']), percentiles(out['rebuilt'])
     iters = np.percentile(out['iterations'], [50, 99])
     diff = max(out['difference']) if out['difference'] else math.nan
-    return (f'{name:>4} {qp[0]:8.0f} {qp[1]:8.0f} {step[0]:8.0f} {step[1]:8.0f} {cpu[0]:8.0f} {cpu[1]:8.0f} '
-            f'{iters[0]:8.0f} {iters[1]:8.0f} {par[0]:13.0f} {par[1]:8.0f} {reb[0]:15.0f} {reb[1]:8.0f} '
-            f'{diff:9.1e}')
+    return (
+        f'{name:>4} {qp[0]:8.0f} {qp[1]:8.0f} {step[0]:8.0f} {step[1]:8.0f} {cpu[0]:8.0f} {cpu[1]:8.0f} '
+        f'{iters[0]:8.0f} {iters[1]:8.0f} {par[0]:13.0f} {par[1]:8.0f} {reb[0]:15.0f} {reb[1]:8.0f} '
+        f'{diff:9.1e}'
+    )
 
 
 if __name__ == '__main__':

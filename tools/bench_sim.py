@@ -93,8 +93,9 @@ def naive_scan_costs(runs: int, scans: int) -> list[float]:
     client = pybullet.connect(pybullet.DIRECT)
     try:
         for c in scenario.world.cylinders:
-            shape = pybullet.createCollisionShape(pybullet.GEOM_CYLINDER, radius=c.radius, height=1.0,
-                                                  physicsClientId=client)
+            shape = pybullet.createCollisionShape(
+                pybullet.GEOM_CYLINDER, radius=c.radius, height=1.0, physicsClientId=client
+            )
             pybullet.createMultiBody(0.0, shape, basePosition=[c.x, c.y, 0.5], physicsClientId=client)
         angles = SimConfig().laser.angles()
         costs = []
@@ -119,20 +120,28 @@ def main() -> None:
     parser.add_argument('--seconds', type=float, default=20.0, help='simulated seconds per real-time-factor run')
     parser.add_argument('--scans', type=int, default=200, help='scans per forest pose')
     args = parser.parse_args()
-    print(f'simulator alone, fixed command {COMMAND.speed} m/s / {COMMAND.steering_angle} rad, laser 20 Hz, '
-          f'physics dt {SimConfig().physics_dt} s, {args.runs} runs x {args.seconds} s')
+    print(
+        f'simulator alone, fixed command {COMMAND.speed} m/s / {COMMAND.steering_angle} rad, laser 20 Hz, '
+        f'physics dt {SimConfig().physics_dt} s, {args.runs} runs x {args.seconds} s'
+    )
     for name in RTF_SCENARIOS:
         cycles, totals, cpu = real_time_factor(name, args.runs, args.seconds)
         # a slow cycle (the 99th percentile of cycle time) is the 1st percentile of the factor
         slow = float(np.percentile(cycles, 1))
-        print(f'  {name:<11} real-time factor: median of runs {np.median(totals):6.1f}x (CPU time '
-              f'{np.median(cpu):6.1f}x)   per cycle p50 {np.percentile(cycles, 50):6.1f}x   p99 (slow cycles) '
-              f'{slow:6.1f}x')
-    print(f'one scan, {SimConfig().laser.num_beams} beams of {SimConfig().laser.range_max:.0f} m, forest of 200 '
-          f'cylinders, {args.runs} poses x {args.scans} scans')
-    for label, costs in (('static mesh, 1 thread ', scan_costs(args.runs, args.scans, 1)),
-                         ('static mesh, 2 threads', scan_costs(args.runs, args.scans, 2)),
-                         ('200 separate bodies   ', naive_scan_costs(args.runs, args.scans))):
+        print(
+            f'  {name:<11} real-time factor: median of runs {np.median(totals):6.1f}x (CPU time '
+            f'{np.median(cpu):6.1f}x)   per cycle p50 {np.percentile(cycles, 50):6.1f}x   p99 (slow cycles) '
+            f'{slow:6.1f}x'
+        )
+    print(
+        f'one scan, {SimConfig().laser.num_beams} beams of {SimConfig().laser.range_max:.0f} m, forest of 200 '
+        f'cylinders, {args.runs} poses x {args.scans} scans'
+    )
+    for label, costs in (
+        ('static mesh, 1 thread ', scan_costs(args.runs, args.scans, 1)),
+        ('static mesh, 2 threads', scan_costs(args.runs, args.scans, 2)),
+        ('200 separate bodies   ', naive_scan_costs(args.runs, args.scans)),
+    ):
         p50, p99 = percentiles(costs)
         print(f'  {label}: p50 {p50 * 1e3:6.3f} ms   p99 {p99 * 1e3:6.3f} ms')
 

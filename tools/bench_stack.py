@@ -30,20 +30,28 @@ def main() -> None:
         r = run_episode(EpisodeConfig(scenario=args.scenario, controller=args.controller))
         latency = r.scan_to_drive_ms
         episode_wall = r.sim.get('episode_wall_time')
-        row = {'p50': latency.get('p50', float('nan')), 'p99': latency.get('p99', float('nan')),
-               'rtf': r.time / episode_wall if episode_wall else float('nan'),
-               'rtf sim': r.time / r.sim['wall_time'] if r.sim.get('wall_time') else float('nan'),
-               'rtf all': r.real_time_factor}
+        row = {
+            'p50': latency.get('p50', float('nan')),
+            'p99': latency.get('p99', float('nan')),
+            'rtf': r.time / episode_wall if episode_wall else float('nan'),
+            'rtf sim': r.time / r.sim['wall_time'] if r.sim.get('wall_time') else float('nan'),
+            'rtf all': r.real_time_factor,
+        }
         for key, value in row.items():
             figures.setdefault(key, []).append(value)
-        print(f'run {k}: {r.outcome} {r.time:.2f} s sim, {r.missed_deadlines} missed deadlines; scan->drive p50 '
-              f'{row["p50"]:.2f} ms p99 {row["p99"]:.2f} ms (n={latency.get("n")}); real-time factor '
-              f'{row["rtf"]:.1f}x (episode), {row["rtf sim"]:.1f}x (sim_node lifetime), {row["rtf all"]:.1f}x '
-              f'(whole run); load average {os.getloadavg()[0]:.2f}', flush=True)
+        print(
+            f'run {k}: {r.outcome} {r.time:.2f} s sim, {r.missed_deadlines} missed deadlines; scan->drive p50 '
+            f'{row["p50"]:.2f} ms p99 {row["p99"]:.2f} ms (n={latency.get("n")}); real-time factor '
+            f'{row["rtf"]:.1f}x (episode), {row["rtf sim"]:.1f}x (sim_node lifetime), {row["rtf all"]:.1f}x '
+            f'(whole run); load average {os.getloadavg()[0]:.2f}',
+            flush=True,
+        )
     m = {key: statistics.median(values) for key, values in figures.items()}
-    print(f'median over {args.runs} runs: scan->drive p50 {m["p50"]:.2f} ms, p99 {m["p99"]:.2f} ms; real-time factor '
-          f'{m["rtf"]:.1f}x (episode), {m["rtf sim"]:.1f}x (sim_node lifetime), {m["rtf all"]:.1f}x (whole run); '
-          f'load average {os.getloadavg()[0]:.2f} (1 min)')
+    print(
+        f'median over {args.runs} runs: scan->drive p50 {m["p50"]:.2f} ms, p99 {m["p99"]:.2f} ms; real-time factor '
+        f'{m["rtf"]:.1f}x (episode), {m["rtf sim"]:.1f}x (sim_node lifetime), {m["rtf all"]:.1f}x (whole run); '
+        f'load average {os.getloadavg()[0]:.2f} (1 min)'
+    )
 
 
 if __name__ == '__main__':

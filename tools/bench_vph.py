@@ -35,13 +35,14 @@ import numpy as np
 from vphmpc_ros.core.status import VphState
 from vphmpc_ros.core.vph import VphParams, compute_direction
 
-SCANNERS = {181: math.radians(180.0), 1081: math.radians(270.0)}   # beams -> field of view [rad]
-RANGE_MAX = 80.0        # [m] the paper's laser
-NOISE = 0.01            # [m] range noise, standard deviation
-NAN_SHARE = 0.01        # share of NaN beams
+SCANNERS = {181: math.radians(180.0), 1081: math.radians(270.0)}  # beams -> field of view [rad]
+RANGE_MAX = 80.0  # [m] the paper's laser
+NOISE = 0.01  # [m] range noise, standard deviation
+NAN_SHARE = 0.01  # share of NaN beams
 
 
 # --- synthetic scans ---------------------------------------------------------------------------------------------
+
 
 def ray_cast(angles: np.ndarray, circles: np.ndarray, segments: np.ndarray) -> np.ndarray:
     """Range [m] along each ray from the origin to the nearest circle (cx, cy, r) or segment (x1, y1, x2, y2)."""
@@ -50,7 +51,7 @@ def ray_cast(angles: np.ndarray, circles: np.ndarray, segments: np.ndarray) -> n
     if len(circles):
         cx, cy, r = circles.T
         along = ux * cx + uy * cy
-        disc = along ** 2 - (cx ** 2 + cy ** 2 - r ** 2)
+        disc = along**2 - (cx**2 + cy**2 - r**2)
         with np.errstate(invalid='ignore'):
             t = along - np.sqrt(disc)
         t = np.where((disc >= 0.0) & (t > 0.0), t, np.inf)
@@ -77,16 +78,16 @@ def random_world(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Circles (k, 3) and segments (m, 4) [m] of one world around the origin, kept clear within 0.6 m."""
     kind = rng.integers(3)
     circles, segments = [], []
-    if kind == 0:                                   # forest
+    if kind == 0:  # forest
         for _ in range(rng.integers(10, 60)):
             circles.append((rng.uniform(-2.0, 25.0), rng.uniform(-15.0, 15.0), rng.uniform(0.1, 0.6)))
-    elif kind == 1:                                 # corridor with boxes
+    elif kind == 1:  # corridor with boxes
         half = rng.uniform(0.8, 3.0)
         length = rng.uniform(5.0, 40.0)
         segments += [(-1.0, half, length, half), (-1.0, -half, length, -half), (length, -half, length, half)]
         for _ in range(rng.integers(0, 6)):
             segments += box_segments(rng.uniform(1.0, length), rng.uniform(-half, half), 0.4, 0.4)
-    else:                                           # room with pillars
+    else:  # room with pillars
         w, h = rng.uniform(4.0, 20.0), rng.uniform(4.0, 20.0)
         x0, y0 = -rng.uniform(0.6, w - 0.6), -rng.uniform(0.6, h - 0.6)
         segments += box_segments(x0 + w / 2, y0 + h / 2, w, h)
@@ -127,6 +128,7 @@ def beam_angles(n_beams: int) -> np.ndarray:
 
 # --- the core ----------------------------------------------------------------------------------------------------
 
+
 def percentiles_ms(samples_s) -> str:
     """'p50 … ms  p99 … ms' of durations [s]."""
     values = np.asarray(samples_s) * 1e3
@@ -154,13 +156,18 @@ def bench_core(n_beams: int, family: str, scans_per_rep: int, repetitions: int, 
             statuses[result.status.value] = statuses.get(result.status.value, 0) + 1
         pooled_wall += wall
         pooled_cpu += cpu
-        print(f'  core {n_beams:5d} beams {family:6s} rep {rep + 1}: wall {percentiles_ms(wall)} | '
-              f'cpu {percentiles_ms(cpu)}')
-    print(f'  core {n_beams:5d} beams {family:6s} pooled ({len(pooled_wall)} scans): wall '
-          f'{percentiles_ms(pooled_wall)} | cpu {percentiles_ms(pooled_cpu)} | {statuses}')
+        print(
+            f'  core {n_beams:5d} beams {family:6s} rep {rep + 1}: wall {percentiles_ms(wall)} | '
+            f'cpu {percentiles_ms(cpu)}'
+        )
+    print(
+        f'  core {n_beams:5d} beams {family:6s} pooled ({len(pooled_wall)} scans): wall '
+        f'{percentiles_ms(pooled_wall)} | cpu {percentiles_ms(pooled_cpu)} | {statuses}'
+    )
 
 
 # --- the node over DDS -------------------------------------------------------------------------------------------
+
 
 def bench_node(n_beams: int, count: int, rate: float, visualization: bool, seed: int, env: dict) -> None:
     """Time vph_node (a separate process in ``env``) from scan to heading over DDS; print the figures."""
@@ -185,23 +192,34 @@ def bench_node(n_beams: int, count: int, rate: float, visualization: bool, seed:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        latched = QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
         scan_pub = node.create_publisher(LaserScan, '/scan', qos_profile_sensor_data)
         odom_pub = node.create_publisher(Odometry, '/odom', 10)
         goal_pub = node.create_publisher(PoseStamped, '/goal_pose', latched)
         arrivals, states = {}, {}
-        node.create_subscription(PoseStamped, '/vph/desired_heading',
-                                 lambda m: arrivals.setdefault(stamp_key(m.header.stamp), time.perf_counter()), 10)
+        node.create_subscription(
+            PoseStamped,
+            '/vph/desired_heading',
+            lambda m: arrivals.setdefault(stamp_key(m.header.stamp), time.perf_counter()),
+            10,
+        )
 
         def on_status(msg):
             report = msg_to_vph_status(msg)
             states[stamp_key(msg.header.stamp)] = report.state
 
         node.create_subscription(DiagnosticArray, '/vph/status', on_status, 10)
-        spin_until(executor, lambda: scan_pub.get_subscription_count() > 0 and odom_pub.get_subscription_count() > 0
-                   and node.count_subscribers('/goal_pose') > 0 and node.count_publishers('/vph/status') > 0,
-                   60.0, 'vph_node to start')
+        spin_until(
+            executor,
+            lambda: scan_pub.get_subscription_count() > 0
+            and odom_pub.get_subscription_count() > 0
+            and node.count_subscribers('/goal_pose') > 0
+            and node.count_publishers('/vph/status') > 0,
+            60.0,
+            'vph_node to start',
+        )
         goal = PoseStamped()
         goal.header.frame_id = 'odom'
         goal.pose.position.x = 20.0
@@ -213,7 +231,7 @@ def bench_node(n_beams: int, count: int, rate: float, visualization: bool, seed:
         fov = SCANNERS[n_beams]
         sent, lost = {}, 0
         period = 1.0 / rate
-        warm_up = 10           # scans sent before timing starts (the first ones may meet an unmatched reader)
+        warm_up = 10  # scans sent before timing starts (the first ones may meet an unmatched reader)
         next_time = time.perf_counter()
         for k, ranges in enumerate([scans[0]] * warm_up + scans):
             stamp = node.get_clock().now().to_msg()
@@ -231,12 +249,16 @@ def bench_node(n_beams: int, count: int, rate: float, visualization: bool, seed:
             start = time.perf_counter()
             scan_pub.publish(msg)
             try:
-                spin_until(executor, lambda key=key: key in states
-                           and (states[key] is not VphState.OK or key in arrivals), 1.0, 'the answer to a scan')
+                spin_until(
+                    executor,
+                    lambda key=key: key in states and (states[key] is not VphState.OK or key in arrivals),
+                    1.0,
+                    'the answer to a scan',
+                )
                 if k >= warm_up:
                     sent[key] = start
             except AssertionError:
-                lost += k >= warm_up     # best-effort scan QoS: a scan may be dropped
+                lost += k >= warm_up  # best-effort scan QoS: a scan may be dropped
             next_time += period
             while time.perf_counter() < next_time:
                 executor.spin_once(timeout_sec=max(0.0, next_time - time.perf_counter()))
@@ -246,8 +268,10 @@ def bench_node(n_beams: int, count: int, rate: float, visualization: bool, seed:
             counts[states[k].value] = counts.get(states[k].value, 0) + 1
         label = 'on ' if visualization else 'off'
         if latencies:
-            print(f'  node {n_beams:5d} beams, visualisation {label}: scan -> heading {percentiles_ms(latencies)} '
-                  f'over {len(latencies)} headings | statuses {counts}, lost {lost}')
+            print(
+                f'  node {n_beams:5d} beams, visualisation {label}: scan -> heading {percentiles_ms(latencies)} '
+                f'over {len(latencies)} headings | statuses {counts}, lost {lost}'
+            )
         else:
             print(f'  node {n_beams:5d} beams, visualisation {label}: no heading | statuses {counts}, lost {lost}')
     except AssertionError:
@@ -283,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
 
     reservation = reserve_domain()
     env = isolated_env(reservation.domain_id)
-    os.environ.update(env)      # this process too, before rclpy loads
+    os.environ.update(env)  # this process too, before rclpy loads
     print(f'vph_node over DDS (domain {reservation.domain_id}, localhost only), scans at {args.rate} Hz:')
     for n_beams in SCANNERS:
         for visualization in (True, False):

@@ -41,8 +41,9 @@ def arc_step(state: np.ndarray, steering: float, speed: float, wheelbase: float,
         return np.array([x + speed * duration * math.cos(theta), y + speed * duration * math.sin(theta), theta])
     end = theta + yaw_rate * duration
     radius = speed / yaw_rate
-    return np.array([x + radius * (math.sin(end) - math.sin(theta)), y - radius * (math.cos(end) - math.cos(theta)),
-                     end])
+    return np.array(
+        [x + radius * (math.sin(end) - math.sin(theta)), y - radius * (math.cos(end) - math.cos(theta)), end]
+    )
 
 
 def closed_loop(params: MpcParams, desired: np.ndarray, initial_heading: float, speed: float) -> dict:
@@ -55,16 +56,20 @@ def closed_loop(params: MpcParams, desired: np.ndarray, initial_heading: float, 
         command = controller.step(state, float(m), steering, free_distance=math.inf)
         commanded.append(command.steering_angle)
         # the steering actuator moves no faster than its rate limit (a no-op for MPC commands, which respect it)
-        steering = float(np.clip(command.steering_angle, steering - params.max_steering_step,
-                                 steering + params.max_steering_step))
+        steering = float(
+            np.clip(command.steering_angle, steering - params.max_steering_step, steering + params.max_steering_step)
+        )
         state = arc_step(state, steering, speed, params.wheelbase, params.sample_time)
         errors.append(float(wrap_angle(state[2] - m)))
         steerings.append(steering)
     errors, steerings = np.array(errors), np.array(steerings)
-    return {'errors': errors, 'fallbacks': controller.stats.fallbacks,
-            'steering_travel': float(np.sum(np.abs(np.diff(np.concatenate(([0.0], steerings)))))),
-            'command_travel': float(np.sum(np.abs(np.diff(np.concatenate(([0.0], commanded)))))),
-            'solve_times': list(controller.stats.solve_times)}
+    return {
+        'errors': errors,
+        'fallbacks': controller.stats.fallbacks,
+        'steering_travel': float(np.sum(np.abs(np.diff(np.concatenate(([0.0], steerings)))))),
+        'command_travel': float(np.sum(np.abs(np.diff(np.concatenate(([0.0], commanded)))))),
+        'solve_times': list(controller.stats.solve_times),
+    }
 
 
 def step_metrics(errors: np.ndarray, initial_error: float, sample_time: float) -> tuple[float, float]:
@@ -83,7 +88,7 @@ def vph_like_sequence(rng: np.random.Generator, steps: int, sample_time: float) 
     heading, k = 0.0, 0
     while k < steps:
         length = int(rng.uniform(0.5, 2.0) / sample_time)
-        desired[k:k + length] = heading
+        desired[k : k + length] = heading
         heading += float(np.clip(rng.normal(0.0, math.radians(45.0)), -math.radians(120), math.radians(120)))
         k += length
     return desired + rng.normal(0.0, math.radians(1.0), steps)
@@ -124,13 +129,21 @@ def study(configs: list[dict], args) -> list[dict]:
                 times += run['solve_times']
                 fallbacks += run['fallbacks']
         times = times or [math.nan]
-        rows.append(dict(config=config, settle_mean=float(np.mean(settles)), settle_max=float(np.max(settles)),
-                         overshoot_max=math.degrees(float(np.max(overshoots))),
-                         step_rms=math.degrees(_rms(step_errors_all)), seq_rms=math.degrees(_rms(seq_errors)),
-                         seq_travel=math.degrees(float(np.mean(seq_moves))),
-                         seq_command=math.degrees(float(np.mean(seq_commands))),
-                         qp_p50=1e6 * float(np.percentile(times, 50)), qp_p99=1e6 * float(np.percentile(times, 99)),
-                         fallbacks=fallbacks))
+        rows.append(
+            dict(
+                config=config,
+                settle_mean=float(np.mean(settles)),
+                settle_max=float(np.max(settles)),
+                overshoot_max=math.degrees(float(np.max(overshoots))),
+                step_rms=math.degrees(_rms(step_errors_all)),
+                seq_rms=math.degrees(_rms(seq_errors)),
+                seq_travel=math.degrees(float(np.mean(seq_moves))),
+                seq_command=math.degrees(float(np.mean(seq_commands))),
+                qp_p50=1e6 * float(np.percentile(times, 50)),
+                qp_p99=1e6 * float(np.percentile(times, 99)),
+                fallbacks=fallbacks,
+            )
+        )
     return rows
 
 
@@ -144,20 +157,27 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=20.0, help='[s] of each sequence')
     args = parser.parse_args()
 
-    configs = [dict(relinearize=r, terminal_weight=w) for r, w in itertools.product([False, True],
-                                                                                   args.terminal_weights)]
+    configs = [
+        dict(relinearize=r, terminal_weight=w) for r, w in itertools.product([False, True], args.terminal_weights)
+    ]
     rows = study(configs + [dict(controller='vph_only')], args)
-    print(f'N_p = {args.horizon}, N_c = {args.control_horizon}; other settings: MpcParams defaults. '
-          f'30 heading steps of {STEP_RUN:.0f} s and {2 * args.seeds} VPH-like sequences of {args.duration:.0f} s '
-          f'per configuration')
-    print(f'{"configuration":>40} {"settle mean":>11} {"settle max":>10} {"overshoot":>9} {"step RMS":>8} '
-          f'{"seq RMS":>8} {"seq steer":>9} {"seq cmd":>9} {"QP p50":>8} {"QP p99":>8} {"fallbacks":>9}')
+    print(
+        f'N_p = {args.horizon}, N_c = {args.control_horizon}; other settings: MpcParams defaults. '
+        f'30 heading steps of {STEP_RUN:.0f} s and {2 * args.seeds} VPH-like sequences of {args.duration:.0f} s '
+        f'per configuration'
+    )
+    print(
+        f'{"configuration":>40} {"settle mean":>11} {"settle max":>10} {"overshoot":>9} {"step RMS":>8} '
+        f'{"seq RMS":>8} {"seq steer":>9} {"seq cmd":>9} {"QP p50":>8} {"QP p99":>8} {"fallbacks":>9}'
+    )
     for r in rows:
         name = ', '.join(f'{k}={v}' for k, v in r['config'].items())
-        print(f'{name:>40} {r["settle_mean"]:9.3f} s {r["settle_max"]:8.2f} s {r["overshoot_max"]:7.2f}° '
-              f'{r["step_rms"]:7.3f}° {r["seq_rms"]:7.3f}° {r["seq_travel"]:6.1f}°/s {r["seq_command"]:6.1f}°/s '
-              f'{r["qp_p50"]:6.0f}µs '
-              f'{r["qp_p99"]:6.0f}µs {r["fallbacks"]:9d}')
+        print(
+            f'{name:>40} {r["settle_mean"]:9.3f} s {r["settle_max"]:8.2f} s {r["overshoot_max"]:7.2f}° '
+            f'{r["step_rms"]:7.3f}° {r["seq_rms"]:7.3f}° {r["seq_travel"]:6.1f}°/s {r["seq_command"]:6.1f}°/s '
+            f'{r["qp_p50"]:6.0f}µs '
+            f'{r["qp_p99"]:6.0f}µs {r["fallbacks"]:9d}'
+        )
 
 
 if __name__ == '__main__':

@@ -21,15 +21,16 @@ class DriveCommand:
     the actuator can" (the ackermann_msgs convention).
     """
 
-    speed: float                          # [m/s] forward (negative: reverse)
-    steering_angle: float                 # [rad] bicycle-equivalent, positive to the left
+    speed: float  # [m/s] forward (negative: reverse)
+    steering_angle: float  # [rad] bicycle-equivalent, positive to the left
     steering_angle_velocity: float = 0.0  # [rad/s]
-    acceleration: float = 0.0             # [m/s^2]
+    acceleration: float = 0.0  # [m/s^2]
 
     def is_finite(self) -> bool:
         """True when every field is a finite number."""
-        return all(math.isfinite(v) for v in (self.speed, self.steering_angle,
-                                              self.steering_angle_velocity, self.acceleration))
+        return all(
+            math.isfinite(v) for v in (self.speed, self.steering_angle, self.steering_angle_velocity, self.acceleration)
+        )
 
 
 def saturate(command: DriveCommand, vehicle: VehicleParams) -> tuple[DriveCommand, bool]:
@@ -50,7 +51,7 @@ def ackermann_wheel_angles(delta: float, wheelbase: float, track: float) -> tupl
     """
     if delta == 0.0:
         return 0.0, 0.0
-    cot = 1.0 / math.tan(delta)                      # R / L
+    cot = 1.0 / math.tan(delta)  # R / L
     half = 0.5 * track / wheelbase
     return math.atan(1.0 / (cot - half)), math.atan(1.0 / (cot + half))
 
@@ -65,8 +66,9 @@ def bicycle_angle(left: float, right: float) -> float:
     return math.atan(2.0 * tl * tr / (tl + tr))
 
 
-def differential_wheel_speeds(speed: float, delta: float, wheelbase: float, track: float,
-                              wheel_radius: float) -> tuple[float, float]:
+def differential_wheel_speeds(
+    speed: float, delta: float, wheelbase: float, track: float, wheel_radius: float
+) -> tuple[float, float]:
     """Rear wheel angular speeds (left, right) [rad/s] for rear-axle speed ``speed`` [m/s] on a turn ``delta``.
 
     On a circle of radius R = L / tan(delta) the rear wheels travel on R -/+ t/2: omega = v (1 -/+ t tan(delta)
@@ -86,9 +88,9 @@ class SteeringServo:
 
     def __init__(self, vehicle: VehicleParams) -> None:
         self.max_rate = vehicle.max_steering_rate  # [rad/s]
-        self.angle = 0.0                            # [rad] current bicycle-equivalent angle
-        self.target = 0.0                           # [rad]
-        self.rate = self.max_rate                   # [rad/s] limit in force for the current command
+        self.angle = 0.0  # [rad] current bicycle-equivalent angle
+        self.target = 0.0  # [rad]
+        self.rate = self.max_rate  # [rad/s] limit in force for the current command
 
     def command(self, angle: float, rate: float = 0.0) -> None:
         """Set the target angle [rad] (already saturated) and optional rate limit [rad/s] (0 = max)."""
@@ -109,9 +111,9 @@ class SpeedRamp:
     def __init__(self, vehicle: VehicleParams) -> None:
         self.max_acceleration = vehicle.max_acceleration  # [m/s^2]
         self.max_deceleration = vehicle.max_deceleration  # [m/s^2]
-        self.speed = 0.0                                  # [m/s] current set-point
-        self.target = 0.0                                 # [m/s]
-        self.acceleration = 0.0                           # [m/s^2] commanded limit, 0 = vehicle's
+        self.speed = 0.0  # [m/s] current set-point
+        self.target = 0.0  # [m/s]
+        self.acceleration = 0.0  # [m/s^2] commanded limit, 0 = vehicle's
 
     def command(self, speed: float, acceleration: float = 0.0) -> None:
         """Set the target speed [m/s] (already saturated) and optional acceleration magnitude [m/s^2]."""

@@ -58,9 +58,9 @@ def cylinders_array(cylinders) -> np.ndarray:
 
 def boxes_corners(boxes: np.ndarray) -> np.ndarray:
     """Corners of boxes (N, 5) -> (N, 4, 2), counter-clockwise starting at (-x, -y) [m]."""
-    half = 0.5 * boxes[:, 3:5]                                                  # (N, 2)
-    signs = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])      # (4, 2)
-    local = signs[None, :, :] * half[:, None, :]                                # (N, 4, 2)
+    half = 0.5 * boxes[:, 3:5]  # (N, 2)
+    signs = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])  # (4, 2)
+    local = signs[None, :, :] * half[:, None, :]  # (N, 4, 2)
     c, s = np.cos(boxes[:, 2])[:, None], np.sin(boxes[:, 2])[:, None]
     x = boxes[:, 0:1] + c * local[..., 0] - s * local[..., 1]
     y = boxes[:, 1:2] + s * local[..., 0] + c * local[..., 1]
@@ -74,8 +74,9 @@ def vehicle_footprint(pose: Pose2D, body_length: float, body_width: float, rear_
     ``±body_width/2`` across it [m].
     """
     ahead = 0.5 * body_length - rear_overhang  # [m] chassis centre ahead of base_link
-    return Box(pose.x + ahead * math.cos(pose.yaw), pose.y + ahead * math.sin(pose.yaw), pose.yaw,
-               body_length, body_width)
+    return Box(
+        pose.x + ahead * math.cos(pose.yaw), pose.y + ahead * math.sin(pose.yaw), pose.yaw, body_length, body_width
+    )
 
 
 def _points_to_boxes_distance(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
@@ -96,9 +97,9 @@ def _boxes_overlap(box: np.ndarray, corners_a: np.ndarray, boxes: np.ndarray, co
     """
     axes_a = np.array([[math.cos(box[2]), math.sin(box[2])], [-math.sin(box[2]), math.cos(box[2])]])
     c, s = np.cos(boxes[:, 2]), np.sin(boxes[:, 2])
-    axes_b = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], axis=1)                # (N, 2, 2)
-    axes = np.concatenate([np.broadcast_to(axes_a, (len(boxes), 2, 2)), axes_b], axis=1)   # (N, 4, 2)
-    proj_a = np.einsum('kd,nad->nak', corners_a, axes)                          # (N, 4 axes, 4 corners)
+    axes_b = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], axis=1)  # (N, 2, 2)
+    axes = np.concatenate([np.broadcast_to(axes_a, (len(boxes), 2, 2)), axes_b], axis=1)  # (N, 4, 2)
+    proj_a = np.einsum('kd,nad->nak', corners_a, axes)  # (N, 4 axes, 4 corners)
     proj_b = np.einsum('nkd,nad->nak', corners_b, axes)
     separated = (proj_a.max(-1) < proj_b.min(-1)) | (proj_b.max(-1) < proj_a.min(-1))
     return ~separated.any(axis=1)
@@ -118,8 +119,7 @@ def box_clearance(box: Box, boxes: np.ndarray, cylinders: np.ndarray, below: flo
     if math.isfinite(below):
         reach = below + 0.5 * math.hypot(box.size_x, box.size_y)  # [m] centre distance that could matter
         if len(cylinders):
-            cylinders = cylinders[np.hypot(cylinders[:, 0] - box.x, cylinders[:, 1] - box.y)
-                                  - cylinders[:, 2] < reach]
+            cylinders = cylinders[np.hypot(cylinders[:, 0] - box.x, cylinders[:, 1] - box.y) - cylinders[:, 2] < reach]
         if len(boxes):
             centre = np.broadcast_to(a[0:2], (len(boxes), 1, 2))
             boxes = boxes[_points_to_boxes_distance(centre, boxes)[:, 0] < reach]

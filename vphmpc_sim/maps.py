@@ -28,9 +28,9 @@ class OccupancyGrid:
     (the image flipped so that +y is up); the cell spans ``[ix, ix+1) * resolution`` along the map's x axis.
     """
 
-    blocked: np.ndarray   # (H, W) bool: occupied or unknown
-    resolution: float     # [m/cell]
-    origin: Pose2D        # pose of the lower-left corner of cell (0, 0) in the world [m, m, rad]
+    blocked: np.ndarray  # (H, W) bool: occupied or unknown
+    resolution: float  # [m/cell]
+    origin: Pose2D  # pose of the lower-left corner of cell (0, 0) in the world [m, m, rad]
     source: str = '<grid>'
 
 
@@ -40,13 +40,13 @@ def read_pgm(path: Path) -> np.ndarray:
     tokens: list[bytes] = []
     pos = 0
     while len(tokens) < 4:  # magic, width, height, maxval; comments start with '#'
-        while pos < len(data) and data[pos:pos + 1].isspace():
+        while pos < len(data) and data[pos : pos + 1].isspace():
             pos += 1
-        if data[pos:pos + 1] == b'#':
+        if data[pos : pos + 1] == b'#':
             pos = data.index(b'\n', pos) + 1
             continue
         start = pos
-        while pos < len(data) and not data[pos:pos + 1].isspace():
+        while pos < len(data) and not data[pos : pos + 1].isspace():
             pos += 1
         if start == pos:
             raise ValueError('truncated PGM header')
@@ -58,7 +58,7 @@ def read_pgm(path: Path) -> np.ndarray:
         dtype = np.dtype('>u2') if maxval > 255 else np.dtype('u1')
         raw = np.frombuffer(data, dtype=dtype, count=width * height, offset=pos + 1)
     else:
-        raw = np.array(data[pos:].split()[:width * height], dtype=np.int64)
+        raw = np.array(data[pos:].split()[: width * height], dtype=np.int64)
     if raw.size != width * height:
         raise ValueError(f'PGM image has {raw.size} pixels, header says {width}x{height}')
     return raw.reshape(height, width).astype(float) / maxval
@@ -81,8 +81,9 @@ def read_map_image(path: Path) -> np.ndarray:
     return img
 
 
-def blocked_cells(grey: np.ndarray, negate: bool, occupied_thresh: float, free_thresh: float,
-                  mode: str = 'trinary') -> np.ndarray:
+def blocked_cells(
+    grey: np.ndarray, negate: bool, occupied_thresh: float, free_thresh: float, mode: str = 'trinary'
+) -> np.ndarray:
     """Grey image (H, W) in [0, 1] -> blocked mask (H, W), True for occupied or unknown (map_server semantics).
 
     ``trinary``/``scale``: occupancy p = (1 - grey) (or grey when ``negate``); free iff p < free_thresh.
@@ -112,9 +113,9 @@ def merge_cells(blocked: np.ndarray) -> list[tuple[int, int, int, int]]:
             run = row[ix:]
             nx = int(np.argmin(run)) if not run.all() else len(run)
             ny = 1
-            while iy + ny < h and todo[iy + ny, ix:ix + nx].all():
+            while iy + ny < h and todo[iy + ny, ix : ix + nx].all():
                 ny += 1
-            todo[iy:iy + ny, ix:ix + nx] = False
+            todo[iy : iy + ny, ix : ix + nx] = False
             rects.append((ix, iy, nx, ny))
     return rects
 
@@ -161,8 +162,11 @@ def load_map(path: str | Path) -> OccupancyGrid:
     if resolution <= 0.0:
         raise MapError(f"{source}: field 'resolution' must be > 0, got {resolution}")
     origin = data.get('origin')
-    if (not isinstance(origin, list) or len(origin) != 3
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in origin)):
+    if (
+        not isinstance(origin, list)
+        or len(origin) != 3
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in origin)
+    ):
         raise MapError(f"{source}: field 'origin' must be [x, y, yaw], got {origin!r}")
     negate = data.get('negate', 0)
     if negate not in (0, 1, True, False):
@@ -170,8 +174,9 @@ def load_map(path: str | Path) -> OccupancyGrid:
     occupied = _number(data, 'occupied_thresh', source, 0.65)
     free = _number(data, 'free_thresh', source, 0.25)
     if not 0.0 <= free <= occupied <= 1.0:
-        raise MapError(f"{source}: fields 'free_thresh' <= 'occupied_thresh' must lie in [0, 1], "
-                       f'got {free} and {occupied}')
+        raise MapError(
+            f"{source}: fields 'free_thresh' <= 'occupied_thresh' must lie in [0, 1], got {free} and {occupied}"
+        )
     mode = data.get('mode', 'trinary')
     if mode not in _MAP_MODES:
         raise MapError(f"{source}: field 'mode' must be one of {_MAP_MODES}, got {mode!r}")
@@ -181,5 +186,9 @@ def load_map(path: str | Path) -> OccupancyGrid:
     except (OSError, ValueError, SyntaxError) as exc:
         raise MapError(f"{source}: field 'image': cannot read {image_path}: {exc}") from exc
     blocked = blocked_cells(grey, bool(negate), occupied, free, mode)[::-1]  # image row 0 is the top
-    return OccupancyGrid(blocked=np.ascontiguousarray(blocked), resolution=resolution,
-                         origin=Pose2D(*(float(v) for v in origin)), source=source)
+    return OccupancyGrid(
+        blocked=np.ascontiguousarray(blocked),
+        resolution=resolution,
+        origin=Pose2D(*(float(v) for v in origin)),
+        source=source,
+    )

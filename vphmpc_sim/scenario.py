@@ -59,10 +59,10 @@ class Waypoint:
 class World:
     """Static obstacles: primitives and, optionally, a map whose blocked cells are merged into ``map_boxes``."""
 
-    boxes: tuple[Box, ...] = ()           # boxes and walls
+    boxes: tuple[Box, ...] = ()  # boxes and walls
     cylinders: tuple[Cylinder, ...] = ()
     grid: OccupancyGrid | None = None
-    map_boxes: tuple[Box, ...] = ()       # the grid's blocked cells as few large boxes
+    map_boxes: tuple[Box, ...] = ()  # the grid's blocked cells as few large boxes
 
     @classmethod
     def with_grid(cls, boxes=(), cylinders=(), grid: OccupancyGrid | None = None) -> World:
@@ -84,10 +84,10 @@ class Scenario:
     """A validated scenario. ``source`` is the file it came from (or a label), used in error messages."""
 
     name: str
-    time_limit: float                  # [s] simulated time
-    vehicle: str                       # vehicle name or resolved path
+    time_limit: float  # [s] simulated time
+    vehicle: str  # vehicle name or resolved path
     start: Pose2D
-    waypoints: tuple[Waypoint, ...]    # reached in order; the last is the goal
+    waypoints: tuple[Waypoint, ...]  # reached in order; the last is the goal
     world: World = field(default_factory=World)
     description: str = ''
     source: str = '<dict>'
@@ -122,8 +122,10 @@ class _Reader:
             raise self.fail(path, f'expected a mapping, got {type(value).__name__}')
         unknown = sorted(set(value) - allowed, key=str)
         if unknown:
-            raise self.fail(f'{path}.{unknown[0]}' if path else str(unknown[0]),
-                            f'unknown field (allowed: {", ".join(sorted(allowed))})')
+            raise self.fail(
+                f'{path}.{unknown[0]}' if path else str(unknown[0]),
+                f'unknown field (allowed: {", ".join(sorted(allowed))})',
+            )
         return value
 
     def number(self, data: dict, key: str, path: str, default: float | None = None) -> float:
@@ -152,8 +154,9 @@ class _Reader:
 
     def waypoint(self, value, path: str) -> Waypoint:
         data = self.mapping(value, path, {'x', 'y', 'tolerance'})
-        return Waypoint(self.number(data, 'x', path), self.number(data, 'y', path),
-                        self.number(data, 'tolerance', path, 1.0))
+        return Waypoint(
+            self.number(data, 'x', path), self.number(data, 'y', path), self.number(data, 'tolerance', path, 1.0)
+        )
 
     def obstacle(self, value, path: str) -> Box | Cylinder:
         if not isinstance(value, dict):
@@ -170,8 +173,13 @@ class _Reader:
         length = math.hypot(v['x2'] - v['x1'], v['y2'] - v['y1'])
         if length == 0.0:
             raise self.fail(path, 'a wall needs two distinct end points')
-        return Box(0.5 * (v['x1'] + v['x2']), 0.5 * (v['y1'] + v['y2']),
-                   math.atan2(v['y2'] - v['y1'], v['x2'] - v['x1']), length + v['thickness'], v['thickness'])
+        return Box(
+            0.5 * (v['x1'] + v['x2']),
+            0.5 * (v['y1'] + v['y2']),
+            math.atan2(v['y2'] - v['y1'], v['x2'] - v['x1']),
+            length + v['thickness'],
+            v['thickness'],
+        )
 
 
 def _resolve_relative(value: str, base_dir: Path | None) -> Path:
@@ -179,8 +187,9 @@ def _resolve_relative(value: str, base_dir: Path | None) -> Path:
     return p if p.is_absolute() or base_dir is None else (base_dir / p)
 
 
-def scenario_from_dict(data, source: str = '<dict>', base_dir: str | Path | None = None,
-                       check_vehicle: bool = True) -> Scenario:
+def scenario_from_dict(
+    data, source: str = '<dict>', base_dir: str | Path | None = None, check_vehicle: bool = True
+) -> Scenario:
     """Validate a scenario mapping (the parsed YAML) into a :class:`Scenario`.
 
     Relative paths (``world.map``, a vehicle path) resolve against ``base_dir``, by default the folder of
@@ -202,8 +211,11 @@ def scenario_from_dict(data, source: str = '<dict>', base_dir: str | Path | None
     start_data = r.mapping(top.get('start'), 'start', {'x', 'y', 'yaw'}) if 'start' in top else None
     if start_data is None:
         raise r.fail('start', 'missing')
-    start = Pose2D(r.number(start_data, 'x', 'start'), r.number(start_data, 'y', 'start'),
-                   r.number(start_data, 'yaw', 'start', 0.0))
+    start = Pose2D(
+        r.number(start_data, 'x', 'start'),
+        r.number(start_data, 'y', 'start'),
+        r.number(start_data, 'yaw', 'start', 0.0),
+    )
     if ('goal' in top) == ('waypoints' in top):
         raise r.fail('goal', "give exactly one of 'goal' and 'waypoints'")
     if 'goal' in top:
@@ -224,10 +236,19 @@ def scenario_from_dict(data, source: str = '<dict>', base_dir: str | Path | None
             grid = load_map(map_path)
         except MapError as exc:
             raise r.fail('world.map', str(exc)) from exc
-    world = World.with_grid([s for s in shapes if isinstance(s, Box)],
-                            [s for s in shapes if isinstance(s, Cylinder)], grid)
-    scenario = Scenario(name=name, time_limit=time_limit, vehicle=vehicle, start=start, waypoints=waypoints,
-                        world=world, description=description, source=source)
+    world = World.with_grid(
+        [s for s in shapes if isinstance(s, Box)], [s for s in shapes if isinstance(s, Cylinder)], grid
+    )
+    scenario = Scenario(
+        name=name,
+        time_limit=time_limit,
+        vehicle=vehicle,
+        start=start,
+        waypoints=waypoints,
+        world=world,
+        description=description,
+        source=source,
+    )
     if check_vehicle:
         try:
             params = load_vehicle(vehicle)
@@ -240,11 +261,14 @@ def scenario_from_dict(data, source: str = '<dict>', base_dir: str | Path | None
 def check_start_clear(scenario: Scenario, vehicle: VehicleParams) -> None:
     """Raise :class:`ScenarioError` (field ``start``) if the vehicle's footprint at the start touches an obstacle."""
     footprint = vehicle_footprint(scenario.start, vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang)
-    clearance = box_clearance(footprint, boxes_array(scenario.world.all_boxes),
-                              cylinders_array(scenario.world.cylinders))
+    clearance = box_clearance(
+        footprint, boxes_array(scenario.world.all_boxes), cylinders_array(scenario.world.cylinders)
+    )
     if clearance <= 0.0:
-        raise ScenarioError(f"{scenario.source}: field 'start': the {vehicle.name} footprint at the start "
-                            f'({scenario.start.x}, {scenario.start.y}) touches an obstacle')
+        raise ScenarioError(
+            f"{scenario.source}: field 'start': the {vehicle.name} footprint at the start "
+            f'({scenario.start.x}, {scenario.start.y}) touches an obstacle'
+        )
 
 
 def scenario_path(name_or_path: str | Path) -> Path:

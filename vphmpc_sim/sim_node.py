@@ -47,42 +47,88 @@ from vphmpc_sim.scenario import ScenarioError, load_scenario
 from vphmpc_sim.simulator import LaserConfig, SimConfig, Simulator, SimulatorError
 
 ODOM_FRAME, BASE_FRAME, LASER_FRAME = 'odom', 'base_link', 'laser'
-STARTUP_SETTLE = 0.3      # [s] wall time from seeing the peers (and sending them the pose) to the first scan
-STARTUP_POLL = 0.01       # [s] wall time between looks for the peers before the first scan
+STARTUP_SETTLE = 0.3  # [s] wall time from seeing the peers (and sending them the pose) to the first scan
+STARTUP_POLL = 0.01  # [s] wall time between looks for the peers before the first scan
 DIAGNOSTICS_PERIOD = 1.0  # [s] wall time between /diagnostics reports
-EPISODE_PERIOD = 1.0      # [s] sim time between /sim/episode messages while nothing but time and path change
+EPISODE_PERIOD = 1.0  # [s] sim time between /sim/episode messages while nothing but time and path change
 
 SPECS = (
-    ParamSpec('scenario', 'paper_like', 'scenario name in config/scenarios, or a path to a scenario YAML',
-              read_only=True),
+    ParamSpec(
+        'scenario', 'paper_like', 'scenario name in config/scenarios, or a path to a scenario YAML', read_only=True
+    ),
     ParamSpec('vehicle', '', "vehicle name in config/vehicles or a YAML path; empty: the scenario's", read_only=True),
     ParamSpec('seed', 0, 'seed of the laser-noise generator', low=0, high=2**31 - 1, read_only=True),
-    ParamSpec('real_time_factor', 0.0, 'simulated time per wall time; 0 = lock-step with the controller', '-',
-              0.0, 1000.0),
+    ParamSpec(
+        'real_time_factor', 0.0, 'simulated time per wall time; 0 = lock-step with the controller', '-', 0.0, 1000.0
+    ),
     ParamSpec('physics_dt', 0.01, 'fixed physics time step', 's', 1e-4, 0.05, read_only=True),
-    ParamSpec('laser_rate', 20.0, 'scans per simulated second (the period must be whole physics steps)', 'Hz',
-              0.1, 1000.0, read_only=True),
+    ParamSpec(
+        'laser_rate',
+        20.0,
+        'scans per simulated second (the period must be whole physics steps)',
+        'Hz',
+        0.1,
+        1000.0,
+        read_only=True,
+    ),
     ParamSpec('laser_beams', 181, 'number of beams', '-', 1, 10000, read_only=True),
-    ParamSpec('laser_fov', math.pi, 'angle from the first to the last beam, centred on the heading', 'rad',
-              1e-3, 2.0 * math.pi, read_only=True),
+    ParamSpec(
+        'laser_fov',
+        math.pi,
+        'angle from the first to the last beam, centred on the heading',
+        'rad',
+        1e-3,
+        2.0 * math.pi,
+        read_only=True,
+    ),
     ParamSpec('laser_range_min', 0.0, 'closer hits are reported as -inf', 'm', 0.0, 10.0, read_only=True),
     ParamSpec('laser_range_max', 80.0, 'no hit within it is reported as +inf', 'm', 0.1, 1000.0, read_only=True),
-    ParamSpec('laser_noise_std', 0.01, 'standard deviation of the Gaussian range noise', 'm', 0.0, 1.0,
-              read_only=True),
-    ParamSpec('lockstep_timeout', 1.0, 'lock-step: wall time to wait for a /drive before advancing anyway', 's',
-              1e-3, 60.0),
-    ParamSpec('startup_timeout', 10.0, 'lock-step: wall time to wait for a /scan subscriber and a /drive '
-              'publisher before the first scan (0 = do not wait)', 's', 0.0, 600.0, read_only=True),
-    ParamSpec('min_scan_subscribers', 1, 'lock-step: /scan subscribers to wait for before the first scan (the '
-              'episode runner counts vph_node, mpc_node, itself and the recorder, so that none misses the start)',
-              '-', 0, 100, read_only=True),
-    ParamSpec('min_goal_subscribers', 0, 'lock-step: /goal_pose subscribers to wait for, and to have acknowledged the '
-              'goal, before the first scan (the episode runner counts vph_node, the scan baselines and the '
-              'recorder: a first scan before vph_node had the goal was answered with a brake, and the run differed '
-              'from the next one; a latched sample missed at the match is resent only at the next DDS heartbeat, '
-              'seen 3 s later)', '-', 0, 100, read_only=True),
-    ParamSpec('actuation_delay', 0.0, 'simulated time from receiving a command to acting on it (whole physics '
-              'steps)', 's', 0.0, 1.0, read_only=True),
+    ParamSpec('laser_noise_std', 0.01, 'standard deviation of the Gaussian range noise', 'm', 0.0, 1.0, read_only=True),
+    ParamSpec(
+        'lockstep_timeout', 1.0, 'lock-step: wall time to wait for a /drive before advancing anyway', 's', 1e-3, 60.0
+    ),
+    ParamSpec(
+        'startup_timeout',
+        10.0,
+        'lock-step: wall time to wait for a /scan subscriber and a /drive '
+        'publisher before the first scan (0 = do not wait)',
+        's',
+        0.0,
+        600.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'min_scan_subscribers',
+        1,
+        'lock-step: /scan subscribers to wait for before the first scan (the '
+        'episode runner counts vph_node, mpc_node, itself and the recorder, so that none misses the start)',
+        '-',
+        0,
+        100,
+        read_only=True,
+    ),
+    ParamSpec(
+        'min_goal_subscribers',
+        0,
+        'lock-step: /goal_pose subscribers to wait for, and to have acknowledged the '
+        'goal, before the first scan (the episode runner counts vph_node, the scan baselines and the '
+        'recorder: a first scan before vph_node had the goal was answered with a brake, and the run differed '
+        'from the next one; a latched sample missed at the match is resent only at the next DDS heartbeat, '
+        'seen 3 s later)',
+        '-',
+        0,
+        100,
+        read_only=True,
+    ),
+    ParamSpec(
+        'actuation_delay',
+        0.0,
+        'simulated time from receiving a command to acting on it (whole physics steps)',
+        's',
+        0.0,
+        1.0,
+        read_only=True,
+    ),
     ParamSpec('result_path', '', 'JSON file written when the episode ends and at exit; empty = none'),
     ParamSpec('shutdown_on_done', False, 'exit once the episode has ended (after writing the result)'),
     ParamSpec('gui', False, 'open the PyBullet GUI (needs a display)', read_only=True),
@@ -96,10 +142,10 @@ class SimNodeConfig:
     scenario: str
     vehicle: str
     seed: int
-    real_time_factor: float     # [-]
+    real_time_factor: float  # [-]
     sim: SimConfig
-    lockstep_timeout: float     # [s] wall
-    startup_timeout: float      # [s] wall
+    lockstep_timeout: float  # [s] wall
+    startup_timeout: float  # [s] wall
     min_scan_subscribers: int
     min_goal_subscribers: int
     result_path: str
@@ -112,21 +158,36 @@ def build_config(v: dict[str, Any]) -> SimNodeConfig:
     """
     steps = 1.0 / (v['laser_rate'] * v['physics_dt'])
     if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
-        raise ParameterError(f"parameters 'laser_rate' ({v['laser_rate']} Hz) and 'physics_dt' ({v['physics_dt']} s):"
-                             ' the laser period must be a whole number of physics steps')
+        raise ParameterError(
+            f"parameters 'laser_rate' ({v['laser_rate']} Hz) and 'physics_dt' ({v['physics_dt']} s):"
+            ' the laser period must be a whole number of physics steps'
+        )
     if v['laser_range_min'] >= v['laser_range_max']:
         raise ParameterError("parameters 'laser_range_min' and 'laser_range_max': need range_min < range_max")
     if not v['scenario']:
         raise ParameterError("parameter 'scenario': must name a scenario")
-    laser = LaserConfig(num_beams=v['laser_beams'], fov=v['laser_fov'], range_min=v['laser_range_min'],
-                        range_max=v['laser_range_max'], rate=v['laser_rate'], noise_std=v['laser_noise_std'])
+    laser = LaserConfig(
+        num_beams=v['laser_beams'],
+        fov=v['laser_fov'],
+        range_min=v['laser_range_min'],
+        range_max=v['laser_range_max'],
+        rate=v['laser_rate'],
+        noise_std=v['laser_noise_std'],
+    )
     sim = SimConfig(physics_dt=v['physics_dt'], laser=laser, actuation_delay=v['actuation_delay'], gui=v['gui'])
-    return SimNodeConfig(scenario=v['scenario'], vehicle=v['vehicle'], seed=v['seed'],
-                         real_time_factor=v['real_time_factor'], sim=sim, lockstep_timeout=v['lockstep_timeout'],
-                         startup_timeout=v['startup_timeout'], min_scan_subscribers=v['min_scan_subscribers'],
-                         min_goal_subscribers=v['min_goal_subscribers'],
-                         result_path=v['result_path'],
-                         shutdown_on_done=v['shutdown_on_done'])
+    return SimNodeConfig(
+        scenario=v['scenario'],
+        vehicle=v['vehicle'],
+        seed=v['seed'],
+        real_time_factor=v['real_time_factor'],
+        sim=sim,
+        lockstep_timeout=v['lockstep_timeout'],
+        startup_timeout=v['startup_timeout'],
+        min_scan_subscribers=v['min_scan_subscribers'],
+        min_goal_subscribers=v['min_goal_subscribers'],
+        result_path=v['result_path'],
+        shutdown_on_done=v['shutdown_on_done'],
+    )
 
 
 class SimNode(Node):
@@ -155,8 +216,9 @@ class SimNode(Node):
         scenario = load_scenario(self.cfg.scenario)
         vehicle = load_vehicle(self.cfg.vehicle or scenario.vehicle)
         self.sim = Simulator(scenario, vehicle, self.cfg.sim, np.random.default_rng(self.cfg.seed))
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        latched = QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
         self._scan_pub = advertise(self, LaserScan, '/scan', qos_profile_sensor_data)
         self._odom_pub = advertise(self, Odometry, '/odom', 10)
         self._tf_pub = advertise(self, TFMessage, '/tf', 100)
@@ -170,9 +232,9 @@ class SimNode(Node):
         self.commands_received = 0
         self.scans_published = 0
         self._awaiting: tuple[int, int] | None = None  # stamp key of the scan waiting for its /drive
-        self._published_at = 0.0                        # [s] wall (monotonic) time of the last scan
-        self._scan_sent_at = 0.0                        # [s] wall (monotonic) time the last scan left publish()
-        self._answer_times: list[float] = []            # [s] wall, lock-step: scan sent -> its /drive received
+        self._published_at = 0.0  # [s] wall (monotonic) time of the last scan
+        self._scan_sent_at = 0.0  # [s] wall (monotonic) time the last scan left publish()
+        self._answer_times: list[float] = []  # [s] wall, lock-step: scan sent -> its /drive received
         self._commands: list[tuple[float, float, float]] = []  # (stamp [s], steering [rad], speed [m/s]) acted on
         self._episode_wall: tuple[float, float | None] | None = None  # [s] monotonic: first scan, end
         self._goal_index = -1
@@ -180,7 +242,7 @@ class SimNode(Node):
         self._started = False
         self._done = False
         self._wall_start = time.monotonic()
-        self._compute_times: list[float] = []           # [s] per cycle since the last report
+        self._compute_times: list[float] = []  # [s] per cycle since the last report
         self._report = {'sim_time': 0.0, 'wall': time.monotonic(), 'ignored': 0, 'missed': 0}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._step_timer = None
@@ -190,7 +252,8 @@ class SimNode(Node):
         self._peers_seen_at: float | None = None
         self.get_logger().info(
             f'scenario {scenario.name!r} ({scenario.source}), vehicle {vehicle.name}, seed {self.cfg.seed}, '
-            + ('lock-step' if self.cfg.real_time_factor == 0.0 else f'real-time factor {self.cfg.real_time_factor}'))
+            + ('lock-step' if self.cfg.real_time_factor == 0.0 else f'real-time factor {self.cfg.real_time_factor}')
+        )
         self._publish_goal()
         self._publish_episode()
 
@@ -250,22 +313,28 @@ class SimNode(Node):
         if not self._started:
             if self.cfg.real_time_factor > 0.0 or self.cfg.startup_timeout == 0.0:
                 self._start()
-            elif self._scan_pub.get_subscription_count() >= max(1, self.cfg.min_scan_subscribers) \
-                    and self._goal_pub.get_subscription_count() >= self.cfg.min_goal_subscribers \
-                    and self._goal_pub.wait_for_all_acked(Duration(seconds=0)) \
-                    and self.count_publishers('/drive') > 0:
+            elif (
+                self._scan_pub.get_subscription_count() >= max(1, self.cfg.min_scan_subscribers)
+                and self._goal_pub.get_subscription_count() >= self.cfg.min_goal_subscribers
+                and self._goal_pub.wait_for_all_acked(Duration(seconds=0))
+                and self.count_publishers('/drive') > 0
+            ):
                 if self._peers_seen_at is None:
                     self._peers_seen_at = now
                     self._publish_state()  # so that the controller knows the pose before the first scan
                 if now - self._peers_seen_at >= STARTUP_SETTLE:
                     self._start()
             elif now - self._wall_start > self.cfg.startup_timeout:
-                self.get_logger().warning(f'no /scan subscriber and /drive publisher after '
-                                          f'{self.cfg.startup_timeout} s; starting anyway')
+                self.get_logger().warning(
+                    f'no /scan subscriber and /drive publisher after {self.cfg.startup_timeout} s; starting anyway'
+                )
                 self._start()
             return
-        if self._awaiting is not None and self.cfg.real_time_factor == 0.0 \
-                and now - self._published_at >= self.cfg.lockstep_timeout:
+        if (
+            self._awaiting is not None
+            and self.cfg.real_time_factor == 0.0
+            and now - self._published_at >= self.cfg.lockstep_timeout
+        ):
             self.missed_deadlines += 1
             self._advance()
 
@@ -280,8 +349,11 @@ class SimNode(Node):
             self._commands.append((stamp_to_sec(msg.header.stamp), command.steering_angle, command.speed))
         else:
             self.get_logger().warning('ignored a /drive command with a non-finite field', throttle_duration_sec=5.0)
-        if self._awaiting is not None and self.cfg.real_time_factor == 0.0 \
-                and stamp_key(msg.header.stamp) >= self._awaiting:
+        if (
+            self._awaiting is not None
+            and self.cfg.real_time_factor == 0.0
+            and stamp_key(msg.header.stamp) >= self._awaiting
+        ):
             self._answer_times.append(time.monotonic() - self._scan_sent_at)
             self._advance()
 
@@ -310,12 +382,21 @@ class SimNode(Node):
 
         stamp, state = self._stamp(), self.sim.state()
         laser = self.sim.layout.laser
-        return [(self._clock_pub, clock_to_msg(self.sim.time)),
-                (self._odom_pub, vehicle_state_to_odometry(state, stamp, ODOM_FRAME, BASE_FRAME)),
-                (self._tf_pub, transforms_to_tf_message([
-                    planar_transform_to_msg(state.pose.x, state.pose.y, state.z, state.pose.yaw, stamp, ODOM_FRAME,
-                                            BASE_FRAME),
-                    planar_transform_to_msg(laser[0], laser[1], laser[2], 0.0, stamp, BASE_FRAME, LASER_FRAME)]))]
+        return [
+            (self._clock_pub, clock_to_msg(self.sim.time)),
+            (self._odom_pub, vehicle_state_to_odometry(state, stamp, ODOM_FRAME, BASE_FRAME)),
+            (
+                self._tf_pub,
+                transforms_to_tf_message(
+                    [
+                        planar_transform_to_msg(
+                            state.pose.x, state.pose.y, state.z, state.pose.yaw, stamp, ODOM_FRAME, BASE_FRAME
+                        ),
+                        planar_transform_to_msg(laser[0], laser[1], laser[2], 0.0, stamp, BASE_FRAME, LASER_FRAME),
+                    ]
+                ),
+            ),
+        ]
 
     def _publish_state(self) -> None:
         """Clock, odometry and tf, stamped with the simulated time now."""
@@ -361,8 +442,11 @@ class SimNode(Node):
         from vphmpc_ros.ros.conversions import episode_to_msg
 
         episode, sent = self.sim.episode, self._episode_sent
-        if sent is not None and (episode.status.value, episode.waypoint) == sent[:2] \
-                and self.sim.time - sent[2] < EPISODE_PERIOD - 1e-9:
+        if (
+            sent is not None
+            and (episode.status.value, episode.waypoint) == sent[:2]
+            and self.sim.time - sent[2] < EPISODE_PERIOD - 1e-9
+        ):
             return
         self._episode_sent = (episode.status.value, episode.waypoint, self.sim.time)
         self._episode_pub.publish(episode_to_msg(episode, self._stamp()))
@@ -377,8 +461,10 @@ class SimNode(Node):
             self.destroy_timer(self._step_timer)
             self._step_timer = None
         episode = self.sim.episode
-        self.get_logger().info(f'episode {episode.status.value} at t = {episode.time:.2f} s, path '
-                               f'{episode.path_length:.2f} m, min clearance {episode.min_clearance:.3f} m')
+        self.get_logger().info(
+            f'episode {episode.status.value} at t = {episode.time:.2f} s, path '
+            f'{episode.path_length:.2f} m, min clearance {episode.min_clearance:.3f} m'
+        )
         self.write_result()
         if self.cfg.shutdown_on_done and not self.finished.done():
             self.finished.set_result(episode.status.value)
@@ -393,35 +479,53 @@ class SimNode(Node):
         ignored, missed = self.sim.commands_ignored, self.missed_deadlines
         level = 'warn' if ignored > rep['ignored'] or missed > rep['missed'] else 'ok'
         message = 'done' if self._done else ('running' if self._started else 'waiting for the controller')
-        values = [('sim_time', float(self.sim.time)), ('real_time_factor', float(rtf)),
-                  ('missed_deadlines', missed), ('commands_received', self.commands_received),
-                  ('commands_ignored_nonfinite', ignored), ('commands_saturated', self.sim.commands_saturated),
-                  ('scans_published', self.scans_published)]
+        values = [
+            ('sim_time', float(self.sim.time)),
+            ('real_time_factor', float(rtf)),
+            ('missed_deadlines', missed),
+            ('commands_received', self.commands_received),
+            ('commands_ignored_nonfinite', ignored),
+            ('commands_saturated', self.sim.commands_saturated),
+            ('scans_published', self.scans_published),
+        ]
         if self._compute_times:
             values.append(('compute_time_ms', float(np.mean(self._compute_times) * 1e3)))
         self._compute_times = []
         self._report = {'sim_time': self.sim.time, 'wall': now, 'ignored': ignored, 'missed': missed}
-        self._diag_pub.publish(diagnostics_to_msg('sim_node: simulator', level, message, values,
-                                                  self.get_clock().now().to_msg(), 'sim_node'))
+        self._diag_pub.publish(
+            diagnostics_to_msg(
+                'sim_node: simulator', level, message, values, self.get_clock().now().to_msg(), 'sim_node'
+            )
+        )
 
     def result(self) -> dict[str, Any]:
         """The episode's result as written to ``result_path`` (infinities as null)."""
         episode, scenario = self.sim.episode, self.sim.scenario
         collision = episode.collision
         return {
-            'scenario': scenario.name, 'scenario_file': scenario.source, 'vehicle': self.sim.vehicle.name,
-            'seed': self.cfg.seed, 'outcome': episode.status.value, 'time': episode.time,
-            'path_length': episode.path_length, 'waypoint': episode.waypoint, 'waypoints': len(scenario.waypoints),
+            'scenario': scenario.name,
+            'scenario_file': scenario.source,
+            'vehicle': self.sim.vehicle.name,
+            'seed': self.cfg.seed,
+            'outcome': episode.status.value,
+            'time': episode.time,
+            'path_length': episode.path_length,
+            'waypoint': episode.waypoint,
+            'waypoints': len(scenario.waypoints),
             'min_clearance': episode.min_clearance if math.isfinite(episode.min_clearance) else None,
             'collision': None if collision is None else {'time': collision.time, 'x': collision.x, 'y': collision.y},
-            'missed_deadlines': self.missed_deadlines, 'commands_received': self.commands_received,
+            'missed_deadlines': self.missed_deadlines,
+            'commands_received': self.commands_received,
             'commands_ignored_nonfinite': self.sim.commands_ignored,
-            'commands_saturated': self.sim.commands_saturated, 'real_time_factor': self.cfg.real_time_factor,
+            'commands_saturated': self.sim.commands_saturated,
+            'real_time_factor': self.cfg.real_time_factor,
             'wall_time': time.monotonic() - self._wall_start,
             'episode_wall_time': self._episode_wall_time(),
             'scan_to_drive_ms': self._answer_percentiles_ms(),
-            'trajectory': {'columns': ['t', 'x', 'y', 'yaw', 'speed_setpoint', 'steering_angle'],
-                           'rows': [list(row) for row in self.sim.trajectory]},
+            'trajectory': {
+                'columns': ['t', 'x', 'y', 'yaw', 'speed_setpoint', 'steering_angle'],
+                'rows': [list(row) for row in self.sim.trajectory],
+            },
             'commands': {'columns': ['stamp', 'steering_angle', 'speed'], 'rows': [list(c) for c in self._commands]},
         }
 
@@ -473,8 +577,15 @@ def main(args=None) -> int:
         rclpy.spin_until_future_complete(node, node.finished, executor=SingleThreadedNoWakeExecutor())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ParameterError, InvalidParameterValueException, InvalidParameterTypeException, ScenarioError,
-            VehicleConfigError, MapError, SimulatorError) as exc:
+    except (
+        ParameterError,
+        InvalidParameterValueException,
+        InvalidParameterTypeException,
+        ScenarioError,
+        VehicleConfigError,
+        MapError,
+        SimulatorError,
+    ) as exc:
         print(f'sim_node: {exc}', file=sys.stderr, flush=True)
         code = 2
     finally:

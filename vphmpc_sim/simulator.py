@@ -46,13 +46,13 @@ from vphmpc_sim.scenario import Scenario, check_start_clear
 from vphmpc_sim.vehicle_urdf import FRONT_WHEELS, REAR_WHEELS, STEERING, vehicle_layout, vehicle_urdf
 from vphmpc_sim.world_mesh import OBSTACLE_HEIGHT, obstacle_mesh
 
-GRAVITY = 9.81            # [m/s^2]
-TYRE_FRICTION = 1.0       # [-] Coulomb friction of wheels on the ground (rubber on asphalt)
-STEERING_TORQUE = 50.0    # [N*m] steering servo torque limit: enough to turn the wheels at standstill
+GRAVITY = 9.81  # [m/s^2]
+TYRE_FRICTION = 1.0  # [-] Coulomb friction of wheels on the ground (rubber on asphalt)
+STEERING_TORQUE = 50.0  # [N*m] steering servo torque limit: enough to turn the wheels at standstill
 STEERING_POSITION_GAIN = 1.0  # [-] Bullet's position gain: 1 = reach the servo's angle within one step
-SOLVER_ITERATIONS = 20    # [-] constraint solver iterations per step (PyBullet's 50 cost 2x for < 0.3 % in speed)
-CLEARANCE_SLACK = 0.5     # [m] measure obstacles up to this much beyond the minimum clearance, then skip steps
-RAY_MARGIN = 1.0          # [m] rays reach this far past the farthest obstacle (shorter rays, same answer)
+SOLVER_ITERATIONS = 20  # [-] constraint solver iterations per step (PyBullet's 50 cost 2x for < 0.3 % in speed)
+CLEARANCE_SLACK = 0.5  # [m] measure obstacles up to this much beyond the minimum clearance, then skip steps
+RAY_MARGIN = 1.0  # [m] rays reach this far past the farthest obstacle (shorter rays, same answer)
 # Collision filter groups: rays test only obstacles, never the ground or the vehicle itself. Bullet's ray
 # callbacks carry group 1 (btBroadphaseProxy::DefaultFilter), so obstacles must accept that group.
 _RAY_QUERY_GROUP, _GROUND_GROUP, _OBSTACLE_GROUP, _VEHICLE_GROUP = 1, 2, 4, 8
@@ -62,12 +62,12 @@ _RAY_QUERY_GROUP, _GROUND_GROUP, _OBSTACLE_GROUP, _VEHICLE_GROUP = 1, 2, 4, 8
 class LaserConfig:
     """A planar laser scanner centred on the vehicle's heading (paper §IV: 181 beams, 0..180°, 80 m)."""
 
-    num_beams: int = 181        # [-]
-    fov: float = math.pi        # [rad] from the first to the last beam
-    range_min: float = 0.0      # [m] closer hits are reported as -inf (REP 117)
-    range_max: float = 80.0     # [m] no hit within it: +inf (REP 117)
-    rate: float = 20.0          # [Hz]
-    noise_std: float = 0.01     # [m] standard deviation of the Gaussian range noise
+    num_beams: int = 181  # [-]
+    fov: float = math.pi  # [rad] from the first to the last beam
+    range_min: float = 0.0  # [m] closer hits are reported as -inf (REP 117)
+    range_max: float = 80.0  # [m] no hit within it: +inf (REP 117)
+    rate: float = 20.0  # [Hz]
+    noise_std: float = 0.01  # [m] standard deviation of the Gaussian range noise
 
     @property
     def angle_increment(self) -> float:
@@ -83,11 +83,11 @@ class LaserConfig:
 class SimConfig:
     """How the world is simulated (the vehicle and the world come from the scenario)."""
 
-    physics_dt: float = 0.01          # [s] fixed physics step
+    physics_dt: float = 0.01  # [s] fixed physics step
     laser: LaserConfig = field(default_factory=LaserConfig)
-    actuation_delay: float = 0.0      # [s] from receiving a command to acting on it (rounded to physics steps)
+    actuation_delay: float = 0.0  # [s] from receiving a command to acting on it (rounded to physics steps)
     gui: bool = False
-    ray_threads: int = 1              # [-] rayTestBatch threads; 1: the machine's cores are for the controllers
+    ray_threads: int = 1  # [-] rayTestBatch threads; 1: the machine's cores are for the controllers
 
     def __post_init__(self) -> None:
         laser = self.laser
@@ -99,8 +99,9 @@ class SimConfig:
             raise ValueError('laser: need 0 <= range_min < range_max, rate > 0 and noise_std >= 0')
         steps = 1.0 / (laser.rate * self.physics_dt)
         if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
-            raise ValueError(f'laser period 1/{laser.rate} s must be a whole number of physics steps of '
-                             f'{self.physics_dt} s')
+            raise ValueError(
+                f'laser period 1/{laser.rate} s must be a whole number of physics steps of {self.physics_dt} s'
+            )
         if not self.actuation_delay >= 0.0:
             raise ValueError(f'actuation_delay must be >= 0, got {self.actuation_delay}')
 
@@ -142,10 +143,10 @@ class EpisodeState:
     """The episode so far."""
 
     status: EpisodeStatus
-    time: float               # [s] simulated time
-    path_length: float        # [m] distance travelled by base_link
-    waypoint: int             # index of the current goal (the last index once reached)
-    min_clearance: float      # [m] smallest distance seen between the vehicle body and an obstacle
+    time: float  # [s] simulated time
+    path_length: float  # [m] distance travelled by base_link
+    waypoint: int  # index of the current goal (the last index once reached)
+    min_clearance: float  # [m] smallest distance seen between the vehicle body and an obstacle
     collision: Collision | None = None
 
     @property
@@ -158,13 +159,13 @@ class EpisodeState:
 class VehicleState:
     """The vehicle at one instant (ground truth)."""
 
-    time: float               # [s]
-    pose: Pose2D              # base_link in the world (odom) frame [m, m, rad]
-    z: float                  # [m] base_link height above the ground
-    v_x: float                # [m/s] base_link velocity, body frame, forward
-    v_y: float                # [m/s] base_link velocity, body frame, to the left
-    yaw_rate: float           # [rad/s]
-    steering_angle: float     # [rad] bicycle-equivalent angle of the two front wheels' joints
+    time: float  # [s]
+    pose: Pose2D  # base_link in the world (odom) frame [m, m, rad]
+    z: float  # [m] base_link height above the ground
+    v_x: float  # [m/s] base_link velocity, body frame, forward
+    v_y: float  # [m/s] base_link velocity, body frame, to the left
+    yaw_rate: float  # [rad/s]
+    steering_angle: float  # [rad] bicycle-equivalent angle of the two front wheels' joints
 
 
 def _yaw_of(q) -> float:
@@ -175,8 +176,13 @@ def _yaw_of(q) -> float:
 class Simulator:
     """One simulated world. Use as a context manager, or call :meth:`close`."""
 
-    def __init__(self, scenario: Scenario, vehicle: VehicleParams, config: SimConfig | None = None,
-                 rng: np.random.Generator | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        vehicle: VehicleParams,
+        config: SimConfig | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> None:
         check_start_clear(scenario, vehicle)
         self.scenario = scenario
         self.vehicle = vehicle
@@ -204,8 +210,8 @@ class Simulator:
         self._arrivals = 0
         self._motor_targets: tuple[float, float] | None = None  # (delta [rad], speed [m/s]) last sent
         self.step_count = 0
-        self.commands_ignored = 0      # non-finite commands
-        self.commands_saturated = 0    # commands clipped to the actuator limits
+        self.commands_ignored = 0  # non-finite commands
+        self.commands_saturated = 0  # commands clipped to the actuator limits
         self._waypoint = 0
         self._status = EpisodeStatus.RUNNING
         self._path_length = 0.0
@@ -216,8 +222,9 @@ class Simulator:
         # clearance is re-measured only once the body may have moved close enough to beat the minimum
         self._clearance_floor, self._clearance_pose = self._min_clearance, self._pose
         v = vehicle
-        self._body_reach = math.hypot(max(v.body_length - v.body_rear_overhang, v.body_rear_overhang),
-                                      v.half_width)  # [m] farthest body point from base_link
+        self._body_reach = math.hypot(
+            max(v.body_length - v.body_rear_overhang, v.body_rear_overhang), v.half_width
+        )  # [m] farthest body point from base_link
         self.trajectory: list[tuple[float, float, float, float, float, float]] = []  # per laser period
         self._record()
         self._update_goal(self._pose)
@@ -226,34 +233,50 @@ class Simulator:
 
     def _build_world(self) -> None:
         c = self._client
-        pybullet.setPhysicsEngineParameter(fixedTimeStep=self.config.physics_dt, numSubSteps=0,
-                                           numSolverIterations=SOLVER_ITERATIONS, deterministicOverlappingPairs=1,
-                                           enableConeFriction=0, physicsClientId=c)  # pyramid friction: -25 % time
+        pybullet.setPhysicsEngineParameter(
+            fixedTimeStep=self.config.physics_dt,
+            numSubSteps=0,
+            numSolverIterations=SOLVER_ITERATIONS,
+            deterministicOverlappingPairs=1,
+            enableConeFriction=0,
+            physicsClientId=c,
+        )  # pyramid friction: -25 % time
         pybullet.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=c)
-        ground = pybullet.createMultiBody(0.0, pybullet.createCollisionShape(pybullet.GEOM_PLANE, physicsClientId=c),
-                                          physicsClientId=c)
+        ground = pybullet.createMultiBody(
+            0.0, pybullet.createCollisionShape(pybullet.GEOM_PLANE, physicsClientId=c), physicsClientId=c
+        )
         pybullet.changeDynamics(ground, -1, lateralFriction=TYRE_FRICTION, physicsClientId=c)
         pybullet.setCollisionFilterGroupMask(ground, -1, _GROUND_GROUP, _VEHICLE_GROUP, physicsClientId=c)
         self._obstacles = -1
-        verts, tris = obstacle_mesh(boxes_corners(self._boxes) if len(self._boxes) else np.zeros((0, 4, 2)),
-                                    self._cylinders)
+        verts, tris = obstacle_mesh(
+            boxes_corners(self._boxes) if len(self._boxes) else np.zeros((0, 4, 2)), self._cylinders
+        )
         if len(tris):
-            mesh = dict(shapeType=pybullet.GEOM_MESH, vertices=verts.tolist(), indices=tris.ravel().tolist(),
-                        physicsClientId=c)
+            mesh = dict(
+                shapeType=pybullet.GEOM_MESH, vertices=verts.tolist(), indices=tris.ravel().tolist(), physicsClientId=c
+            )
             visual = pybullet.createVisualShape(rgbaColor=[0.5, 0.5, 0.55, 1.0], **mesh) if self.config.gui else -1
-            self._obstacles = pybullet.createMultiBody(0.0, pybullet.createCollisionShape(**mesh), visual,
-                                                       physicsClientId=c)
-            pybullet.setCollisionFilterGroupMask(self._obstacles, -1, _OBSTACLE_GROUP,
-                                                 _VEHICLE_GROUP | _RAY_QUERY_GROUP, physicsClientId=c)
+            self._obstacles = pybullet.createMultiBody(
+                0.0, pybullet.createCollisionShape(**mesh), visual, physicsClientId=c
+            )
+            pybullet.setCollisionFilterGroupMask(
+                self._obstacles, -1, _OBSTACLE_GROUP, _VEHICLE_GROUP | _RAY_QUERY_GROUP, physicsClientId=c
+            )
         with tempfile.TemporaryDirectory(prefix='vphmpc_sim_') as tmp:
             urdf = Path(tmp) / f'{self.vehicle.name}.urdf'
             urdf.write_text(vehicle_urdf(self.vehicle))
             s = self.scenario.start
-            self._body = pybullet.loadURDF(str(urdf), [s.x, s.y, self.vehicle.wheel_radius],
-                                           pybullet.getQuaternionFromEuler([0.0, 0.0, s.yaw]),
-                                           flags=pybullet.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
-        joints = {pybullet.getJointInfo(self._body, j, physicsClientId=c)[1].decode(): j
-                  for j in range(pybullet.getNumJoints(self._body, physicsClientId=c))}
+            self._body = pybullet.loadURDF(
+                str(urdf),
+                [s.x, s.y, self.vehicle.wheel_radius],
+                pybullet.getQuaternionFromEuler([0.0, 0.0, s.yaw]),
+                flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                physicsClientId=c,
+            )
+        joints = {
+            pybullet.getJointInfo(self._body, j, physicsClientId=c)[1].decode(): j
+            for j in range(pybullet.getNumJoints(self._body, physicsClientId=c))
+        }
         self._rear = [joints[n] for n in REAR_WHEELS]
         self._steer = [joints[n] for n in STEERING]
         front = [joints[n] for n in FRONT_WHEELS]
@@ -267,8 +290,9 @@ class Simulator:
         for j in self._rear + front:
             pybullet.changeDynamics(self._body, j, lateralFriction=TYRE_FRICTION, physicsClientId=c)
         # free-rolling front wheels: switch off PyBullet's default velocity motor
-        pybullet.setJointMotorControlArray(self._body, front, pybullet.VELOCITY_CONTROL, forces=[0.0, 0.0],
-                                           physicsClientId=c)
+        pybullet.setJointMotorControlArray(
+            self._body, front, pybullet.VELOCITY_CONTROL, forces=[0.0, 0.0], physicsClientId=c
+        )
         self._inertial_offset = tuple(pybullet.getDynamicsInfo(self._body, -1, physicsClientId=c)[3])
 
     # --- commands and time ---------------------------------------------------------------------------------
@@ -335,20 +359,35 @@ class Simulator:
         stopped (a velocity motor's residual lets a vehicle at rest creep ~0.2 mm/s): the motors act as brakes.
         """
         c, v = self._client, self.vehicle
-        pybullet.setJointMotorControlArray(self._body, self._steer, pybullet.POSITION_CONTROL,
-                                           targetPositions=ackermann_wheel_angles(delta, v.wheelbase, v.track),
-                                           forces=[STEERING_TORQUE, STEERING_TORQUE],
-                                           positionGains=[STEERING_POSITION_GAIN] * 2, physicsClientId=c)
+        pybullet.setJointMotorControlArray(
+            self._body,
+            self._steer,
+            pybullet.POSITION_CONTROL,
+            targetPositions=ackermann_wheel_angles(delta, v.wheelbase, v.track),
+            forces=[STEERING_TORQUE, STEERING_TORQUE],
+            positionGains=[STEERING_POSITION_GAIN] * 2,
+            physicsClientId=c,
+        )
         torques = [v.max_motor_torque, v.max_motor_torque]
         if speed == 0.0:
             held = [state[0] for state in pybullet.getJointStates(self._body, self._rear, physicsClientId=c)]
-            pybullet.setJointMotorControlArray(self._body, self._rear, pybullet.POSITION_CONTROL,
-                                               targetPositions=held, forces=torques, physicsClientId=c)
+            pybullet.setJointMotorControlArray(
+                self._body,
+                self._rear,
+                pybullet.POSITION_CONTROL,
+                targetPositions=held,
+                forces=torques,
+                physicsClientId=c,
+            )
         else:
-            pybullet.setJointMotorControlArray(self._body, self._rear, pybullet.VELOCITY_CONTROL,
-                                               targetVelocities=differential_wheel_speeds(speed, delta, v.wheelbase,
-                                                                                          v.track, v.wheel_radius),
-                                               forces=torques, physicsClientId=c)
+            pybullet.setJointMotorControlArray(
+                self._body,
+                self._rear,
+                pybullet.VELOCITY_CONTROL,
+                targetVelocities=differential_wheel_speeds(speed, delta, v.wheelbase, v.track, v.wheel_radius),
+                forces=torques,
+                physicsClientId=c,
+            )
 
     def _add_path(self, pose: Pose2D) -> None:
         """Path length in chords of one laser period: summing every physics step would add up the contact jitter
@@ -370,8 +409,11 @@ class Simulator:
 
     def _update_episode(self, pose: Pose2D) -> None:
         if self._obstacles >= 0:
-            contacts = [pt for pt in pybullet.getContactPoints(self._body, self._obstacles,
-                                                               physicsClientId=self._client) if pt[8] <= 0.0]
+            contacts = [
+                pt
+                for pt in pybullet.getContactPoints(self._body, self._obstacles, physicsClientId=self._client)
+                if pt[8] <= 0.0
+            ]
             if contacts:
                 where = contacts[0][6]  # position on the obstacle
                 self._collision = Collision(self.time, float(where[0]), float(where[1]))
@@ -419,8 +461,7 @@ class Simulator:
     def episode(self) -> EpisodeState:
         """The episode so far (frozen at the time it ended)."""
         t = self._end_time if self._end_time is not None else self.time
-        return EpisodeState(self._status, t, self._path_length, self._waypoint, self._min_clearance,
-                            self._collision)
+        return EpisodeState(self._status, t, self._path_length, self._waypoint, self._min_clearance, self._collision)
 
     @property
     def current_goal(self):
@@ -459,15 +500,20 @@ class Simulator:
         yaw = self._pose.yaw
         cy, sy = math.cos(yaw), math.sin(yaw)
         left, right = (s[0] for s in pybullet.getJointStates(self._body, self._steer, physicsClientId=c))
-        return VehicleState(self.time, self._pose, self._base_z,
-                            float(cy * v_base[0] + sy * v_base[1]), float(-sy * v_base[0] + cy * v_base[1]),
-                            float(ang[2]), bicycle_angle(left, right))
+        return VehicleState(
+            self.time,
+            self._pose,
+            self._base_z,
+            float(cy * v_base[0] + sy * v_base[1]),
+            float(-sy * v_base[0] + cy * v_base[1]),
+            float(ang[2]),
+            bicycle_angle(left, right),
+        )
 
     def laser_pose(self) -> Pose2D:
         """The laser's planar pose in the world [m, m, rad]."""
         p = self._pose
-        return Pose2D(p.x + self.vehicle.laser_x * math.cos(p.yaw), p.y + self.vehicle.laser_x * math.sin(p.yaw),
-                      p.yaw)
+        return Pose2D(p.x + self.vehicle.laser_x * math.cos(p.yaw), p.y + self.vehicle.laser_x * math.sin(p.yaw), p.yaw)
 
     def scan(self) -> np.ndarray:
         """One scan now: ranges (num_beams,) [m], beams at :meth:`LaserConfig.angles`; +inf for no hit within
@@ -487,8 +533,13 @@ class Simulator:
         starts = np.empty((len(a), 3))
         starts[:] = (origin.x, origin.y, z)
         ends = np.column_stack([origin.x + lengths * cos, origin.y + lengths * sin, np.full(len(a), z)])
-        hits = pybullet.rayTestBatch(starts, ends, numThreads=self.config.ray_threads,
-                                     collisionFilterMask=_OBSTACLE_GROUP, physicsClientId=self._client)
+        hits = pybullet.rayTestBatch(
+            starts,
+            ends,
+            numThreads=self.config.ray_threads,
+            collisionFilterMask=_OBSTACLE_GROUP,
+            physicsClientId=self._client,
+        )
         true = np.array([h[2] if h[0] >= 0 else math.inf for h in hits]) * lengths
         noise = self.rng.normal(0.0, laser.noise_std, len(a)) if laser.noise_std > 0.0 else 0.0
         ranges = np.clip(true + noise, laser.range_min, laser.range_max)
@@ -506,10 +557,16 @@ class Simulator:
             return np.full(len(cos), range_max)
         x0, y0, x1, y1 = self._extent
         with np.errstate(divide='ignore', invalid='ignore'):
-            tx = np.where(cos > 0, (x1 + RAY_MARGIN - origin.x) / cos,
-                          np.where(cos < 0, (x0 - RAY_MARGIN - origin.x) / cos, np.inf))
-            ty = np.where(sin > 0, (y1 + RAY_MARGIN - origin.y) / sin,
-                          np.where(sin < 0, (y0 - RAY_MARGIN - origin.y) / sin, np.inf))
+            tx = np.where(
+                cos > 0,
+                (x1 + RAY_MARGIN - origin.x) / cos,
+                np.where(cos < 0, (x0 - RAY_MARGIN - origin.x) / cos, np.inf),
+            )
+            ty = np.where(
+                sin > 0,
+                (y1 + RAY_MARGIN - origin.y) / sin,
+                np.where(sin < 0, (y0 - RAY_MARGIN - origin.y) / sin, np.inf),
+            )
         return np.clip(np.minimum(tx, ty), 1e-3, range_max)
 
     # --- bookkeeping ---------------------------------------------------------------------------------------

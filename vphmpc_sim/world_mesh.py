@@ -15,8 +15,8 @@ import math
 
 import numpy as np
 
-OBSTACLE_HEIGHT = 1.0         # [m] every obstacle is this tall (well above any laser in config/vehicles)
-CYLINDER_TOLERANCE = 0.001    # [m] largest radial deviation of a cylinder's prism from the true circle
+OBSTACLE_HEIGHT = 1.0  # [m] every obstacle is this tall (well above any laser in config/vehicles)
+CYLINDER_TOLERANCE = 0.001  # [m] largest radial deviation of a cylinder's prism from the true circle
 _MIN_SEGMENTS, _MAX_SEGMENTS = 12, 256
 
 
@@ -45,8 +45,12 @@ def _prism_sides(outline: np.ndarray, height: float) -> tuple[np.ndarray, np.nda
     return verts, np.concatenate([np.stack([i, j, k + j], 1), np.stack([i, k + j, k + i], 1)])
 
 
-def obstacle_mesh(box_corners: np.ndarray, cylinders: np.ndarray, height: float = OBSTACLE_HEIGHT,
-                  tolerance: float = CYLINDER_TOLERANCE) -> tuple[np.ndarray, np.ndarray]:
+def obstacle_mesh(
+    box_corners: np.ndarray,
+    cylinders: np.ndarray,
+    height: float = OBSTACLE_HEIGHT,
+    tolerance: float = CYLINDER_TOLERANCE,
+) -> tuple[np.ndarray, np.ndarray]:
     """All obstacles as one mesh: ``box_corners`` (N, 4, 2) counter-clockwise, ``cylinders`` (M, 3) of
     (x, y, r) [m] -> vertices (V, 3) [m] and triangle indices (T, 3).
     """

@@ -49,10 +49,10 @@ def test_scan_and_drive_round_trip_through_another_process(ros_context, executor
     node = rclpy.create_node('dds_probe', context=ros_context)
     executor.add_node(node)
     received: dict[str, object] = {}
-    node.create_subscription(LaserScan, '/probe/scan_echo', lambda m: received.setdefault('scan', m),
-                             qos_profile_sensor_data)
-    node.create_subscription(AckermannDriveStamped, '/probe/drive_echo', lambda m: received.setdefault('drive', m),
-                             10)
+    node.create_subscription(
+        LaserScan, '/probe/scan_echo', lambda m: received.setdefault('scan', m), qos_profile_sensor_data
+    )
+    node.create_subscription(AckermannDriveStamped, '/probe/drive_echo', lambda m: received.setdefault('drive', m), 10)
     scan_pub = node.create_publisher(LaserScan, '/probe/scan', qos_profile_sensor_data)
     drive_pub = node.create_publisher(AckermannDriveStamped, '/probe/drive', 10)
     sent_scan, sent_drive = make_scan(), make_drive()

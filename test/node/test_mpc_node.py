@@ -23,7 +23,7 @@ from vphmpc_ros.ros.conversions import stamp_key, vph_status_to_msg, yaw_to_quat
 from vphmpc_ros.ros.processes import python_module_command, spin_until
 
 RATE_STEP = math.radians(70.0) * 0.05  # [rad] manta: 70°/s over T = 0.05 s
-TIMEOUT = 0.3                           # [s] watchdog_timeout used here
+TIMEOUT = 0.3  # [s] watchdog_timeout used here
 
 
 class Harness:
@@ -41,7 +41,7 @@ class Harness:
         self.heading_pub = self.io.create_publisher(PoseStamped, '/vph/desired_heading', 10)
         self.scan_pub = self.io.create_publisher(LaserScan, '/scan', qos_profile_sensor_data)
         self.goal_pub = self.io.create_publisher(PoseStamped, '/goal_pose', GOAL_QOS)
-        scan_mode = overrides.get('controller') in ('ftg', 'dwa')   # these pair statuses with scans, not headings
+        scan_mode = overrides.get('controller') in ('ftg', 'dwa')  # these pair statuses with scans, not headings
         # the heading modes pair a heading with the scan of its stamp too (the path check)
         inputs = (self.scan_pub, self.goal_pub) if scan_mode else (self.heading_pub, self.scan_pub)
         self.drives: list[AckermannDriveStamped] = []
@@ -50,9 +50,13 @@ class Harness:
         self.io.create_subscription(AckermannDriveStamped, '/drive', self.drives.append, 100)
         self.io.create_subscription(Path, '/mpc/predicted_path', self.paths.append, 100)
         self.io.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
-        spin_until(executor, lambda: all(p.get_subscription_count() > 0 for p in
-                                         (self.odom_pub, self.status_pub, *inputs))
-                   and self.mpc.count_subscribers('/drive') > 0, 5.0, 'discovery')
+        spin_until(
+            executor,
+            lambda: all(p.get_subscription_count() > 0 for p in (self.odom_pub, self.status_pub, *inputs))
+            and self.mpc.count_subscribers('/drive') > 0,
+            5.0,
+            'discovery',
+        )
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
@@ -83,8 +87,14 @@ class Harness:
 
     def scan(self, stamp, ranges):
         """A 181-beam scan, -90..90 degrees, 1 degree apart (the simulator's), stamped ``stamp``."""
-        msg = LaserScan(angle_min=-math.pi / 2, angle_max=math.pi / 2, angle_increment=math.radians(1.0),
-                        range_min=0.0, range_max=30.0, ranges=[float(r) for r in ranges])
+        msg = LaserScan(
+            angle_min=-math.pi / 2,
+            angle_max=math.pi / 2,
+            angle_increment=math.radians(1.0),
+            range_min=0.0,
+            range_max=30.0,
+            ranges=[float(r) for r in ranges],
+        )
         msg.header.stamp, msg.header.frame_id = stamp, 'laser'
         self.scan_pub.publish(msg)
 
@@ -157,13 +167,21 @@ def test_heading_status_and_odometry_give_one_stamped_command(harness, heading_f
     assert drive.drive.steering_angle == pytest.approx(RATE_STEP, abs=1e-4)
     # free 10 m, goal 20 m, a free scan: only the turning law reduces v_r = 1 m/s, to cos(0.5 rad) = 0.87758
     assert drive.drive.speed == pytest.approx(math.cos(0.5), abs=1e-6)
-    spin_until(harness.executor, lambda: any(stamp_key(p.header.stamp) == stamp_key(stamp) for p in harness.paths),
-               5.0, 'the predicted path')
+    spin_until(
+        harness.executor,
+        lambda: any(stamp_key(p.header.stamp) == stamp_key(stamp) for p in harness.paths),
+        5.0,
+        'the predicted path',
+    )
     path = next(p for p in harness.paths if stamp_key(p.header.stamp) == stamp_key(stamp))
     assert path.header.frame_id == 'odom' and len(path.poses) == 31
     assert (path.poses[0].pose.position.x, path.poses[0].pose.position.y) == pytest.approx((1.0, 2.0))
-    spin_until(harness.executor, lambda: any(d['command_source'] == 'mpc' for d in harness.diagnostics), 5.0,
-               'diagnostics of the solve')
+    spin_until(
+        harness.executor,
+        lambda: any(d['command_source'] == 'mpc' for d in harness.diagnostics),
+        5.0,
+        'diagnostics of the solve',
+    )
     report = next(d for d in harness.diagnostics if d['command_source'] == 'mpc')
     assert report['solver_status'] == 'solved' and float(report['compute_time_ms']) > 0.0
     harness.spin_for(0.2)
@@ -235,8 +253,12 @@ def test_watchdog_brakes_when_the_heading_stops_and_releases_when_it_returns(har
     assert all(d.drive.speed == 0.0 for d in later)
     assert all(d.drive.steering_angle == pytest.approx(moving.drive.steering_angle) for d in later)
     assert harness.mpc.counters['watchdog_brakes'] >= 3
-    spin_until(harness.executor, lambda: any(d['message'].startswith('watchdog') for d in harness.diagnostics), 2.0,
-               'a watchdog diagnostic')
+    spin_until(
+        harness.executor,
+        lambda: any(d['message'].startswith('watchdog') for d in harness.diagnostics),
+        2.0,
+        'a watchdog diagnostic',
+    )
     # data returns: a command again, and the timer stops braking
     stamp = scan_stamp(2)
     harness.heading(stamp, 0.4)
@@ -268,8 +290,10 @@ def test_invalid_parameter_changes_are_rejected_and_valid_ones_rebuild_the_contr
     assert result.successful and harness.mpc.config.mpc.q_heading == 2.0
 
 
-@pytest.mark.parametrize('name, value', [('control_horizon', 40), ('controller', 'pid'), ('reference_speed', 3.0),
-                                         ('vehicle', 'no_such_vehicle')])
+@pytest.mark.parametrize(
+    'name, value',
+    [('control_horizon', 40), ('controller', 'pid'), ('reference_speed', 3.0), ('vehicle', 'no_such_vehicle')],
+)
 def test_invalid_parameters_at_start_raise_naming_them(ros_context, name, value):
     with pytest.raises(ValueError, match=name):
         MpcNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
@@ -286,8 +310,9 @@ def test_config_file_declares_every_parameter_with_a_valid_value():
 
 
 def test_bad_parameters_make_the_node_exit_with_a_clear_message(node_processes):
-    proc = node_processes('mpc_bad', python_module_command('vphmpc_ros.nodes.mpc_node', '--ros-args', '-p',
-                                                           'control_horizon:=45'))
+    proc = node_processes(
+        'mpc_bad', python_module_command('vphmpc_ros.nodes.mpc_node', '--ros-args', '-p', 'control_horizon:=45')
+    )
     proc.popen.wait(timeout=20)
     assert proc.returncode == 2
     log = proc.log()
@@ -325,7 +350,7 @@ def wall_on_the_left(distance=1.0):
 def scan_harness(ros_context, executor, controller):
     harness = Harness(ros_context, executor, controller=controller)
     harness.odom()
-    harness.goal(20.0, 0.0)      # straight ahead
+    harness.goal(20.0, 0.0)  # straight ahead
     harness.spin_for(0.1)
     return harness
 
@@ -336,8 +361,8 @@ def test_ftg_steers_away_from_a_wall_on_the_left_and_drives_a_blocked_status_too
     harness.scan(ok, wall_on_the_left())
     harness.status(ok)
     drive = harness.wait_answer(ok)
-    assert drive.drive.steering_angle < 0.0 and drive.drive.speed > 0.0          # to the right, moving
-    assert drive.drive.speed <= 1.0                                              # at most reference_speed
+    assert drive.drive.steering_angle < 0.0 and drive.drive.speed > 0.0  # to the right, moving
+    assert drive.drive.speed <= 1.0  # at most reference_speed
     # VPH+ found no direction, but the baseline decides on the scan itself; the status comes before its scan here
     harness.status(blocked, VphState.BLOCKED, free_distance=0.0)
     harness.spin_for(0.1)
@@ -356,7 +381,7 @@ def test_ftg_steers_away_from_a_wall_on_the_left_and_drives_a_blocked_status_too
 
 def test_dwa_turns_towards_a_goal_on_the_right_by_one_rate_step_and_publishes_its_trajectory(ros_context, executor):
     harness = scan_harness(ros_context, executor, 'dwa')
-    harness.goal(0.0, -5.0)      # 90 deg to the right of the vehicle at the origin facing +x
+    harness.goal(0.0, -5.0)  # 90 deg to the right of the vehicle at the origin facing +x
     harness.spin_for(0.1)
     stamp = scan_stamp(1)
     harness.scan(stamp, [math.inf] * len(SCAN_ANGLES))
@@ -364,11 +389,15 @@ def test_dwa_turns_towards_a_goal_on_the_right_by_one_rate_step_and_publishes_it
     drive = harness.wait_answer(stamp)
     # nothing in sight: the sample nearest the goal's heading is the rightmost of the window, one rate step
     assert drive.drive.steering_angle == pytest.approx(-MANTA_RATE_STEP, abs=1e-6)
-    spin_until(executor, lambda: any(stamp_key(p.header.stamp) == stamp_key(stamp) for p in harness.paths), 5.0,
-               'the chosen trajectory')
+    spin_until(
+        executor,
+        lambda: any(stamp_key(p.header.stamp) == stamp_key(stamp) for p in harness.paths),
+        5.0,
+        'the chosen trajectory',
+    )
     path = next(p for p in harness.paths if stamp_key(p.header.stamp) == stamp_key(stamp))
-    assert len(path.poses) == 41                        # 2 s horizon at the 0.05 s scan period, and the start
-    assert path.poses[-1].pose.position.y < 0.0         # bending right
+    assert len(path.poses) == 41  # 2 s horizon at the 0.05 s scan period, and the start
+    assert path.poses[-1].pose.position.y < 0.0  # bending right
 
 
 def test_scan_mode_brakes_without_goal_or_scan_and_when_statuses_stop(ros_context, executor):
@@ -377,10 +406,10 @@ def test_scan_mode_brakes_without_goal_or_scan_and_when_statuses_stop(ros_contex
     harness.spin_for(0.1)
     no_goal_yet, lost, after = scan_stamp(1), scan_stamp(2), scan_stamp(3)
     harness.scan(no_goal_yet, [math.inf] * len(SCAN_ANGLES))
-    harness.status(no_goal_yet)                        # vph_node says ok, but mpc_node has no goal yet
+    harness.status(no_goal_yet)  # vph_node says ok, but mpc_node has no goal yet
     assert harness.wait_answer(no_goal_yet).drive.speed == 0.0
     harness.goal(20.0, 0.0)
-    harness.status(lost)                               # its scan never comes: a brake once a newer status is here
+    harness.status(lost)  # its scan never comes: a brake once a newer status is here
     harness.spin_for(0.05)
     harness.scan(after, [math.inf] * len(SCAN_ANGLES))
     harness.status(after)

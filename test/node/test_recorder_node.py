@@ -56,8 +56,9 @@ def odom(k: int) -> Odometry:
 
 
 def episode_state(state: str) -> DiagnosticArray:
-    return DiagnosticArray(status=[DiagnosticStatus(name='episode', message=state,
-                                                    values=[KeyValue(key='time', value='0.0')])])
+    return DiagnosticArray(
+        status=[DiagnosticStatus(name='episode', message=state, values=[KeyValue(key='time', value='0.0')])]
+    )
 
 
 class Stack:
@@ -137,8 +138,7 @@ def counted(bag, topic):
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
-def test_every_published_message_is_in_the_bag_with_its_value(ros_context, executor, node_processes, tmp_path,
-                                                               storage):
+def test_every_published_message_is_in_the_bag_with_its_value(ros_context, executor, node_processes, tmp_path, storage):
     stack = Stack(ros_context, executor)
     goal = PoseStamped()
     goal.pose.position.x = 40.0
@@ -160,9 +160,10 @@ def test_every_published_message_is_in_the_bag_with_its_value(ros_context, execu
                 sent[topic] += 1
 
     stack.node.create_timer(0.005, tick)
-    stack.wait_for_report(lambda: sent == counts and all(stack.received(t) == probes[t] + n
-                                                         for t, n in counts.items()),
-                          'the recorder to report every message received')
+    stack.wait_for_report(
+        lambda: sent == counts and all(stack.received(t) == probes[t] + n for t, n in counts.items()),
+        'the recorder to report every message received',
+    )
     wall_after = time.time_ns()
     assert recorder.stop() == 0, final_log(recorder)
 
@@ -177,8 +178,9 @@ def test_every_published_message_is_in_the_bag_with_its_value(ros_context, execu
     assert [m.msg.drive.steering_angle for m in drives] == [np.float32(0.01 * k - 0.2) for k in range(45)]
     assert all(m.msg.drive.speed == 1.5 for m in drives)
     odoms = counted(bag, '/odom')
-    assert [(m.msg.pose.pose.position.x, m.msg.pose.pose.position.y) for m in odoms] == \
-        [(0.25 * k, -0.5 * k) for k in range(30)]
+    assert [(m.msg.pose.pose.position.x, m.msg.pose.pose.position.y) for m in odoms] == [
+        (0.25 * k, -0.5 * k) for k in range(30)
+    ]
     assert [m.msg.pose.position.x for m in by_topic(bag, '/goal_pose')] == [40.0]
     assert [m.msg.status[0].message for m in by_topic(bag, '/sim/episode')] == ['running']
     # receive time on the node clock (system time here: no use_sim_time)
@@ -197,10 +199,12 @@ def test_every_published_message_is_in_the_bag_with_its_value(ros_context, execu
     assert stack.reports[-1]['level'] == DiagnosticStatus.OK
 
 
-@pytest.mark.parametrize(('sig', 'storage'), [(signal.SIGINT, 'mcap'), (signal.SIGTERM, 'sqlite3')],
-                         ids=['SIGINT-mcap', 'SIGTERM-sqlite3'])
-def test_a_bag_stopped_mid_stream_is_complete_up_to_the_stop(ros_context, executor, node_processes, tmp_path, sig,
-                                                             storage):
+@pytest.mark.parametrize(
+    ('sig', 'storage'), [(signal.SIGINT, 'mcap'), (signal.SIGTERM, 'sqlite3')], ids=['SIGINT-mcap', 'SIGTERM-sqlite3']
+)
+def test_a_bag_stopped_mid_stream_is_complete_up_to_the_stop(
+    ros_context, executor, node_processes, tmp_path, sig, storage
+):
     stack = Stack(ros_context, executor)
     bag = tmp_path / 'bag'
     recorder = start_recorder(node_processes, bag, storage)
@@ -236,17 +240,26 @@ def test_a_bag_stopped_mid_stream_is_complete_up_to_the_stop(ros_context, execut
 
 def test_bag_timestamps_are_sim_time_with_use_sim_time(ros_context, executor, tmp_path):
     bag = tmp_path / 'bag'
-    recorder = RecorderNode(context=ros_context, parameter_overrides=[
-        Parameter('use_sim_time', value=True), Parameter('output', value=str(bag)),
-        Parameter('topics', value=['/drive'])])
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter('use_sim_time', value=True),
+            Parameter('output', value=str(bag)),
+            Parameter('topics', value=['/drive']),
+        ],
+    )
     executor.add_node(recorder)
     stack = Stack(ros_context, executor)
     clock = stack.node.create_publisher(Clock, '/clock', 10)
     now = Clock()
     now.clock.sec, now.clock.nanosec = 5, 250_000_000
     timer = stack.node.create_timer(0.02, lambda: clock.publish(now))  # until the recorder's clock follows
-    spin_until(executor, lambda: recorder.get_clock().now().nanoseconds == 5_250_000_000, 10.0,
-               "the recorder's clock to follow /clock")
+    spin_until(
+        executor,
+        lambda: recorder.get_clock().now().nanoseconds == 5_250_000_000,
+        10.0,
+        "the recorder's clock to follow /clock",
+    )
     stack.node.destroy_timer(timer)
     timer = stack.node.create_timer(0.02, lambda: stack.drive.publish(drive(3)))  # until one is written
     spin_until(executor, lambda: recorder.report().written['/drive'] >= 1, 10.0, 'a command written')
@@ -258,19 +271,24 @@ def test_bag_timestamps_are_sim_time_with_use_sim_time(ros_context, executor, tm
 
 def test_topics_outside_the_contract_are_discovered(ros_context, executor, tmp_path):
     bag = tmp_path / 'bag'
-    recorder = RecorderNode(context=ros_context, parameter_overrides=[
-        Parameter('output', value=str(bag)), Parameter('storage', value='sqlite3'),
-        Parameter('topics', value=['/drive', '/extra/text'])])
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter('output', value=str(bag)),
+            Parameter('storage', value='sqlite3'),
+            Parameter('topics', value=['/drive', '/extra/text']),
+        ],
+    )
     executor.add_node(recorder)
     stack = Stack(ros_context, executor)
     # after the recorder started; transient local with room for all three, whenever the recorder matches
-    text = stack.node.create_publisher(String, '/extra/text',
-                                       QoSProfile(depth=10, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL))
+    text = stack.node.create_publisher(
+        String, '/extra/text', QoSProfile(depth=10, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+    )
     spin_until(executor, lambda: text.get_subscription_count() >= 1, 10.0, 'the recorder to discover /extra/text')
     for word in ('alpha', 'beta', 'gamma'):
         text.publish(String(data=word))
-    spin_until(executor, lambda: recorder.report().written.get('/extra/text') == 3, 10.0,
-               'three strings written')
+    spin_until(executor, lambda: recorder.report().written.get('/extra/text') == 3, 10.0, 'three strings written')
     recorder.close_bag()
     assert [m.msg.data for m in by_topic(bag, '/extra/text')] == ['alpha', 'beta', 'gamma']
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
@@ -280,23 +298,31 @@ def test_topics_outside_the_contract_are_discovered(ros_context, executor, tmp_p
 
 
 def test_a_publisher_with_incompatible_qos_is_reported_not_silently_lost(ros_context, executor, tmp_path):
-    recorder = RecorderNode(context=ros_context, parameter_overrides=[
-        Parameter('output', value=str(tmp_path / 'bag')), Parameter('topics', value=['/goal_pose', '/drive'])])
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter('output', value=str(tmp_path / 'bag')),
+            Parameter('topics', value=['/goal_pose', '/drive']),
+        ],
+    )
     executor.add_node(recorder)
     node = rclpy.create_node('volatile_goal', context=ros_context)
     executor.add_node(node)
     node.create_publisher(PoseStamped, '/goal_pose', 10)  # volatile: the contract says transient local
-    spin_until(executor, lambda: recorder.report().incompatible == {'/goal_pose': 1}, 10.0,
-               'the incompatible-QoS event')
+    spin_until(
+        executor, lambda: recorder.report().incompatible == {'/goal_pose': 1}, 10.0, 'the incompatible-QoS event'
+    )
     report = recorder.close_bag()
     assert report.level == 'warn' and '/goal_pose' in report.summary()
     assert ('incompatible /goal_pose', '1') in report.values()
 
 
 def test_the_shipped_parameter_file_records_the_contract_in_mcap(ros_context, tmp_path):
-    recorder = RecorderNode(context=ros_context,
-                            cli_args=['--ros-args', '--params-file', str(config_dir() / 'recorder.yaml')],
-                            parameter_overrides=[Parameter('output', value=str(tmp_path / 'bag'))])
+    recorder = RecorderNode(
+        context=ros_context,
+        cli_args=['--ros-args', '--params-file', str(config_dir() / 'recorder.yaml')],
+        parameter_overrides=[Parameter('output', value=str(tmp_path / 'bag'))],
+    )
     try:
         assert recorder.config.topics == DEFAULT_TOPICS  # the README's table (test_bag_io checks that)
         assert (recorder.config.storage, recorder.config.diagnostic_period) == ('mcap', 1.0)
@@ -305,12 +331,15 @@ def test_the_shipped_parameter_file_records_the_contract_in_mcap(ros_context, tm
         recorder.destroy_node()
 
 
-@pytest.mark.parametrize(('overrides', 'error', 'match'), [
-    ({'storage': 'zip'}, ParameterError, "'storage'"),
-    ({'topics': ['scan']}, ParameterError, 'not an absolute topic name'),
-    ({'topics': ['/scan', '/scan']}, ParameterError, 'listed twice'),
-    ({'diagnostic_period': 0.0}, ParameterException, 'diagnostic_period'),  # rclpy checks the declared range
-])
+@pytest.mark.parametrize(
+    ('overrides', 'error', 'match'),
+    [
+        ({'storage': 'zip'}, ParameterError, "'storage'"),
+        ({'topics': ['scan']}, ParameterError, 'not an absolute topic name'),
+        ({'topics': ['/scan', '/scan']}, ParameterError, 'listed twice'),
+        ({'diagnostic_period': 0.0}, ParameterException, 'diagnostic_period'),  # rclpy checks the declared range
+    ],
+)
 def test_invalid_parameters_are_refused_by_name(ros_context, tmp_path, overrides, error, match):
     params = [Parameter('output', value=str(tmp_path / 'bag'))] + [Parameter(k, value=v) for k, v in overrides.items()]
     with pytest.raises(error, match=match):

@@ -23,8 +23,9 @@ def counting_wait_sets(monkeypatch):
     class CountingWaitSet(base):
         def wait(self, timeout):
             result = super().wait(timeout)
-            waits.append(tuple(len(self.get_ready_entities(kind)) for kind in ('subscription', 'guard_condition',
-                                                                                 'timer')))
+            waits.append(
+                tuple(len(self.get_ready_entities(kind)) for kind in ('subscription', 'guard_condition', 'timer'))
+            )
             return result
 
     monkeypatch.setattr(rclpy.executors._rclpy, 'WaitSet', CountingWaitSet)
@@ -65,15 +66,17 @@ def test_a_message_wakes_the_executor_once_and_timers_and_services_still_run(ros
 def test_only_subscriptions_that_can_meet_an_incompatible_publisher_get_an_event_handler(ros_context):
     assert can_meet_incompatible_publisher(10)  # a depth: reliable, volatile
     assert can_meet_incompatible_publisher(RELIABLE) and can_meet_incompatible_publisher(LATCHED)
-    assert can_meet_incompatible_publisher(QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
-                                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    assert can_meet_incompatible_publisher(
+        QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    )
     assert not can_meet_incompatible_publisher(qos_profile_sensor_data)
     node = rclpy.create_node('plumbing_handlers', context=ros_context)
     try:
         before = len(list(node.waitables))  # rclpy's own (the parameter-events publisher's)
         for topic, qos in (('/a', RELIABLE), ('/b', qos_profile_sensor_data), ('/c', LATCHED)):
-            node.create_subscription(Header, topic, lambda msg: None, qos,
-                                     event_callbacks=subscription_events(node, topic, qos))
+            node.create_subscription(
+                Header, topic, lambda msg: None, qos, event_callbacks=subscription_events(node, topic, qos)
+            )
         node.create_publisher(Header, '/d', RELIABLE, event_callbacks=publisher_events())
         assert len(list(node.waitables)) - before == 2  # /a and /c; none for the best-effort /b and the publisher
     finally:
@@ -102,8 +105,13 @@ def test_an_incompatible_publisher_is_warned_about(ros_context, executor):
     executor.add_node(node)
     executor.add_node(talker)
     reporter = _NodeWithRecordingLogger()
-    node.create_subscription(Header, '/qos_probe', lambda msg: None, RELIABLE,
-                             event_callbacks=subscription_events(reporter, '/qos_probe', RELIABLE))
+    node.create_subscription(
+        Header,
+        '/qos_probe',
+        lambda msg: None,
+        RELIABLE,
+        event_callbacks=subscription_events(reporter, '/qos_probe', RELIABLE),
+    )
     talker.create_publisher(Header, '/qos_probe', BEST_EFFORT)  # a reliable reader cannot match it
     spin_until(executor, lambda: reporter.logger.warnings, 5.0, 'the incompatible-QoS warning')
     assert "'/qos_probe'" in reporter.logger.warnings[0] and 'RELIABILITY' in reporter.logger.warnings[0]

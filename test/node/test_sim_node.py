@@ -39,8 +39,15 @@ class Driver:
         self.node = rclpy.create_node('test_driver', context=context)
         executor.add_node(self.node)
         self.policy, self.answer = policy, answer
-        self.scans, self.odoms, self.clocks, self.tfs, self.goals, self.episodes, self.diagnostics = \
-            [], [], [], [], [], [], []
+        self.scans, self.odoms, self.clocks, self.tfs, self.goals, self.episodes, self.diagnostics = (
+            [],
+            [],
+            [],
+            [],
+            [],
+            [],
+            [],
+        )
         n = self.node
         n.create_subscription(LaserScan, '/scan', self.on_scan, qos_profile_sensor_data)
         n.create_subscription(Odometry, '/odom', self.odoms.append, 100)
@@ -77,9 +84,14 @@ def start_sim(context, executor, **params):
 
 
 def write_scenario(tmp_path, **changes):
-    data = {'name': 'node_test', 'time_limit': 30.0, 'vehicle': 'manta', 'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
-            'goal': {'x': 50.0, 'y': 0.0, 'tolerance': 1.0},
-            'world': {'obstacles': [{'type': 'wall', 'x1': 8.0, 'y1': -3.0, 'x2': 8.0, 'y2': 3.0, 'thickness': 0.2}]}}
+    data = {
+        'name': 'node_test',
+        'time_limit': 30.0,
+        'vehicle': 'manta',
+        'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
+        'goal': {'x': 50.0, 'y': 0.0, 'tolerance': 1.0},
+        'world': {'obstacles': [{'type': 'wall', 'x1': 8.0, 'y1': -3.0, 'x2': 8.0, 'y2': 3.0, 'thickness': 0.2}]},
+    }
     data.update(changes)
     data = {k: v for k, v in data.items() if v is not None}
     path = tmp_path / 'scenario.yaml'
@@ -96,9 +108,11 @@ def test_lockstep_streams_share_stamps_and_frames(ros_context, executor, tmp_pat
     keys = {stamp_key(s.header.stamp) for s in driver.scans[:20]}
 
     def all_streams_have_the_scan_stamps():
-        return keys <= ({stamp_key(o.header.stamp) for o in driver.odoms}
-                        & {stamp_key(c.clock) for c in driver.clocks}
-                        & {stamp_key(t.transforms[0].header.stamp) for t in driver.tfs})
+        return keys <= (
+            {stamp_key(o.header.stamp) for o in driver.odoms}
+            & {stamp_key(c.clock) for c in driver.clocks}
+            & {stamp_key(t.transforms[0].header.stamp) for t in driver.tfs}
+        )
 
     spin_until(executor, all_streams_have_the_scan_stamps, 5.0, 'odom, tf and clock stamped like the scans')
     odom_by_stamp = {stamp_key(o.header.stamp): o for o in driver.odoms}
@@ -112,11 +126,16 @@ def test_lockstep_streams_share_stamps_and_frames(ros_context, executor, tmp_pat
         odom = odom_by_stamp[key]
         assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
         base, laser = tf_by_stamp[key].transforms
-        assert (base.header.frame_id, base.child_frame_id, laser.header.frame_id, laser.child_frame_id) == \
-            ('odom', 'base_link', 'base_link', 'laser')
+        assert (base.header.frame_id, base.child_frame_id, laser.header.frame_id, laser.child_frame_id) == (
+            'odom',
+            'base_link',
+            'base_link',
+            'laser',
+        )
         assert base.transform.translation.x == odom.pose.pose.position.x
-        assert (laser.transform.translation.x, laser.transform.translation.z) == \
-            pytest.approx((MANTA.laser_x, MANTA.laser_z - MANTA.wheel_radius))
+        assert (laser.transform.translation.x, laser.transform.translation.z) == pytest.approx(
+            (MANTA.laser_x, MANTA.laser_z - MANTA.wheel_radius)
+        )
         # the beam along the heading from the laser (laser_x ahead of base_link) to the wall's face at x = 7.9
         yaw = quaternion_to_yaw(odom.pose.pose.orientation)
         laser_world_x = odom.pose.pose.position.x + MANTA.laser_x * math.cos(yaw)
@@ -167,8 +186,12 @@ def test_goal_waypoints_episode_and_result(ros_context, executor, tmp_path):
 def test_nonfinite_commands_are_ignored_and_counted(ros_context, executor, tmp_path):
     driver = Driver(ros_context, executor, policy=lambda scan: (math.nan, math.inf))
     start_sim(ros_context, executor, scenario=write_scenario(tmp_path))
-    spin_until(executor, lambda: int(driver.sim_values().get('commands_ignored_nonfinite', 0)) >= 10, 5.0,
-               'ignored commands in /diagnostics')
+    spin_until(
+        executor,
+        lambda: int(driver.sim_values().get('commands_ignored_nonfinite', 0)) >= 10,
+        5.0,
+        'ignored commands in /diagnostics',
+    )
     assert int(driver.sim_values()['missed_deadlines']) == 0  # an ignored command still answers its scan
     assert all(abs(o.pose.pose.position.x) < 1e-3 for o in driver.odoms)  # and the vehicle stays put
 
@@ -200,8 +223,10 @@ def deterministic_run(context, executor, scenario):
     driver = Driver(context, executor, policy=policy)
     sim = start_sim(context, executor, scenario=scenario, laser_noise_std=0.05, seed=5)
     spin_until(executor, lambda: len(driver.odoms) >= 60, 15.0, '60 cycles')
-    poses = [(stamp_to_sec(o.header.stamp), o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.orientation.z)
-             for o in driver.odoms[:60]]
+    poses = [
+        (stamp_to_sec(o.header.stamp), o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.orientation.z)
+        for o in driver.odoms[:60]
+    ]
     for node in (sim, driver.node):
         executor.remove_node(node)
         node.destroy_node()
@@ -232,8 +257,9 @@ def test_invalid_parameters_are_rejected_naming_them(ros_context, executor, tmp_
 
 def test_broken_scenario_file_exits_nonzero_naming_file_and_field(node_processes, tmp_path):
     path = write_scenario(tmp_path, time_limit='soon')
-    proc = node_processes('sim_node', python_module_command('vphmpc_sim.sim_node', '--ros-args',
-                                                            '-p', f'scenario:={path}'))
+    proc = node_processes(
+        'sim_node', python_module_command('vphmpc_sim.sim_node', '--ros-args', '-p', f'scenario:={path}')
+    )
     deadline = time.monotonic() + 20.0
     while proc.returncode is None and time.monotonic() < deadline:
         time.sleep(0.05)

@@ -27,11 +27,11 @@ from vphmpc_ros.ros.conversions import msg_to_vph_status, quaternion_to_yaw, sec
 from vphmpc_ros.ros.processes import python_module_command, spin_until
 
 ROOT = Path(__file__).resolve().parents[2]
-LASER_X = 0.75           # [m] manta.yaml
-RADIUS = 0.503           # [m] default R for the manta: √(0.9² + 0.45²)/2
-RANGE_MAX = 30.0         # [m]
-BASE = (1.0, 2.0, 0.5)   # [m, m, rad] base_link in odom
-T0 = 100.0               # [s] sim time of the scene
+LASER_X = 0.75  # [m] manta.yaml
+RADIUS = 0.503  # [m] default R for the manta: √(0.9² + 0.45²)/2
+RANGE_MAX = 30.0  # [m]
+BASE = (1.0, 2.0, 0.5)  # [m, m, rad] base_link in odom
+T0 = 100.0  # [s] sim time of the scene
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
@@ -106,17 +106,24 @@ class Harness:
         for kind, pub in (('status', self.vph._status_pub), ('heading', self.vph._heading_pub)):
             original = pub.publish
             pub.publish = lambda msg, kind=kind, original=original: (
-                self.published.append((kind, stamp_key(msg.header.stamp))), original(msg))
+                self.published.append((kind, stamp_key(msg.header.stamp))),
+                original(msg),
+            )
         self.set_time(T0)
-        spin_until(executor, lambda: self.scan_pub.get_subscription_count() > 0
-                   and self.odom_pub.get_subscription_count() > 0
-                   and self.node.count_publishers('/vph/status') > 0, 5.0, 'discovery')
+        spin_until(
+            executor,
+            lambda: self.scan_pub.get_subscription_count() > 0
+            and self.odom_pub.get_subscription_count() > 0
+            and self.node.count_publishers('/vph/status') > 0,
+            5.0,
+            'discovery',
+        )
 
     def spin(self, predicate, what, timeout=5.0):
         spin_until(self.executor, predicate, timeout, what)
 
     def spin_for(self, seconds):
-        deadline = self.node.get_clock().now().nanoseconds + int(seconds * 1e9)   # fake_sim runs on wall time
+        deadline = self.node.get_clock().now().nanoseconds + int(seconds * 1e9)  # fake_sim runs on wall time
         spin_until(self.executor, lambda: self.node.get_clock().now().nanoseconds > deadline, seconds + 5.0)
 
     def set_time(self, t):
@@ -132,8 +139,9 @@ class Harness:
     def send_odom(self, **kwargs):
         before, bad = self.vph._odoms.newest, self.vph._counters.bad_odometry
         self.odom_pub.publish(odom_msg(**kwargs))
-        self.spin(lambda: self.vph._odoms.newest is not before or self.vph._counters.bad_odometry > bad,
-                  'odometry received')
+        self.spin(
+            lambda: self.vph._odoms.newest is not before or self.vph._counters.bad_odometry > bad, 'odometry received'
+        )
 
     def send_goal(self, x, y, frame='odom'):
         before = self.vph._goal
@@ -148,7 +156,7 @@ class Harness:
         """Send one scan stamped ``t`` and return the one status that answers it."""
         self.scan_pub.publish(scan_msg(t, ranges, **kwargs))
         self.spin(lambda: self.statuses_at(t), f'the status of the scan at {t} s')
-        self.spin_for(0.2)                    # anything else it would have sent (a heading) arrives by then
+        self.spin_for(0.2)  # anything else it would have sent (a heading) arrives by then
         reports = self.statuses_at(t)
         assert len(reports) == 1
         return reports[0]
@@ -198,7 +206,7 @@ def test_free_scan_gives_the_goal_heading_with_the_scan_stamp(harness):
     assert arrow.type == Marker.ARROW and arrow.header.frame_id == 'laser'
     tip = arrow.points[1]
     assert math.atan2(tip.y, tip.x) == pytest.approx(bearing, abs=1e-6)
-    assert math.hypot(tip.x, tip.y) == pytest.approx(5.0)        # min(D, L)
+    assert math.hypot(tip.x, tip.y) == pytest.approx(5.0)  # min(D, L)
 
 
 def test_a_goal_that_arrives_with_the_first_scan_is_used_for_it(harness):
@@ -221,7 +229,7 @@ def test_no_goal_no_odometry_blocked_and_goal_reached_publish_no_heading(harness
     report = harness.scan(T0 + 0.02, ranges=np.full(181, 0.4))
     assert report.state is VphState.BLOCKED and report.free_distance == 0.0
     assert report.goal_distance == pytest.approx(5.0)
-    harness.send_goal(*goal_at(0.0, 0.1))                 # within the 0.25 m goal tolerance
+    harness.send_goal(*goal_at(0.0, 0.1))  # within the 0.25 m goal tolerance
     reached = harness.scan(T0 + 0.03)
     assert reached.state is VphState.GOAL_REACHED
     assert harness.statuses[-1].status[0].level == DiagnosticStatus.OK
@@ -246,14 +254,14 @@ def test_bad_odometry_and_goals_in_another_frame_are_not_used(harness):
     harness.send_goal(*goal_at(0.0, 5.0), frame='map')
     assert harness.scan(T0).state is VphState.NO_ODOM
     harness.send_odom(t=T0)
-    assert harness.scan(T0 + 0.01).state is VphState.NO_GOAL         # the goal is in 'map', odometry in 'odom'
+    assert harness.scan(T0 + 0.01).state is VphState.NO_GOAL  # the goal is in 'map', odometry in 'odom'
     assert harness.headings == []
 
 
 def test_stale_scan_gets_scan_stale_with_its_own_stamp(harness):
     harness.send_odom(t=T0)
     harness.send_goal(*goal_at(0.0, 5.0))
-    report = harness.scan(T0 - 0.6)                        # 0.6 s old on arrival, scan_timeout 0.5 s
+    report = harness.scan(T0 - 0.6)  # 0.6 s old on arrival, scan_timeout 0.5 s
     assert report.state is VphState.SCAN_STALE
     assert harness.headings == []
 
@@ -263,11 +271,11 @@ def test_no_scan_for_scan_timeout_of_sim_time_publishes_scan_stale(harness):
     harness.send_goal(*goal_at(0.0, 5.0))
     assert harness.scan(T0).state is VphState.OK
     count = len(harness.statuses)
-    harness.spin_for(0.6)                                  # wall time passes, sim time stands still: not stale
+    harness.spin_for(0.6)  # wall time passes, sim time stands still: not stale
     harness.set_time(T0 + 0.3)
     harness.spin_for(0.3)
     assert len(harness.statuses) == count
-    harness.set_time(T0 + 0.6)                             # 0.6 s of sim time without a scan > scan_timeout
+    harness.set_time(T0 + 0.6)  # 0.6 s of sim time without a scan > scan_timeout
     harness.spin(lambda: len(harness.statuses) > count, 'a scan_stale status')
     stale = msg_to_vph_status(harness.statuses[-1])
     assert stale.state is VphState.SCAN_STALE
@@ -277,10 +285,10 @@ def test_no_scan_for_scan_timeout_of_sim_time_publishes_scan_stale(harness):
 def test_malformed_scan_brakes_and_is_counted(harness):
     harness.send_odom(t=T0)
     harness.send_goal(*goal_at(0.0, 5.0))
-    report = harness.scan(T0, range_min=5.0, range_max=1.0)     # range_max below range_min
+    report = harness.scan(T0, range_min=5.0, range_max=1.0)  # range_max below range_min
     assert report.state is VphState.BLOCKED
     assert harness.vph._counters.bad_scans == 1
-    assert harness.scan(T0 + 0.01).state is VphState.OK            # and the next good scan is used
+    assert harness.scan(T0 + 0.01).state is VphState.OK  # and the next good scan is used
 
 
 def test_diagnostics_report_state_and_compute_time(ros_context, executor):
@@ -307,7 +315,7 @@ def test_run_time_parameters_are_validated_and_applied(harness):
     assert harness.vph.set_parameters([Parameter('robot_radius', value=0.8)])[0].successful
     harness.send_odom(t=T0)
     harness.send_goal(*goal_at(0.0, 5.0))
-    assert harness.scan(T0).free_distance == pytest.approx(RANGE_MAX - 0.8, abs=1e-4)   # D = range_max − R
+    assert harness.scan(T0).free_distance == pytest.approx(RANGE_MAX - 0.8, abs=1e-4)  # D = range_max − R
 
 
 def test_config_file_is_read_and_complete(ros_context, executor):
@@ -364,13 +372,14 @@ def test_scan_conversion_and_histogram_keep_unknown_beams():
 
     ranges = np.full(181, np.inf)
     ranges[90] = np.nan
-    ranges[20:30] = 2.0                                   # an isolated block, free on both sides: concave
+    ranges[20:30] = 2.0  # an isolated block, free on both sides: concave
     msg = scan_msg(T0, ranges, range_min=0.1)
     scan = laser_scan_to_polar(msg)
     np.testing.assert_allclose(scan.angles, np.radians(np.arange(-90.0, 91.0)), atol=1e-6)
     assert (scan.range_min, scan.range_max) == (pytest.approx(0.1), RANGE_MAX)
-    result = compute_direction(scan.ranges, scan.angles, 0.0, 10.0, 0.0, VphParams(),
-                               range_min=scan.range_min, range_max=scan.range_max)
+    result = compute_direction(
+        scan.ranges, scan.angles, 0.0, 10.0, 0.0, VphParams(), range_min=scan.range_min, range_max=scan.range_max
+    )
     histogram = vph_histogram_to_msg(result, msg)
     assert math.isnan(histogram.ranges[90]) and histogram.intensities[90] == 0.0
     assert histogram.angle_increment == msg.angle_increment and histogram.header.frame_id == 'laser'
@@ -378,7 +387,7 @@ def test_scan_conversion_and_histogram_keep_unknown_beams():
     blocks = [m for m in markers if m.ns == 'vph_blocks']
     assert len(blocks) == len(result.blocks) >= 1
     block = next(m for m, (first, _) in zip(blocks, result.blocks) if first <= 25)
-    assert (block.color.r, block.color.g) == (pytest.approx(0.9), pytest.approx(0.1))   # concave: red
+    assert (block.color.r, block.color.g) == (pytest.approx(0.9), pytest.approx(0.1))  # concave: red
 
 
 def test_a_scan_that_overtakes_its_odometry_waits_for_it(ros_context, executor):

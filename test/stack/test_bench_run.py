@@ -16,15 +16,28 @@ from vphmpc_ros.bench.results import read_rows
 
 pytestmark = pytest.mark.stack
 
-CONTROLLERS = ('vphmpc', 'ftg')   # the MPC and a scan baseline: both kinds of mpc_node mode
+CONTROLLERS = ('vphmpc', 'ftg')  # the MPC and a scan baseline: both kinds of mpc_node mode
 # A wall of touching poles (radius 0.075 m, 0.15 m apart) across x = 2.5 m with one gap at y = 0.53 ... 2.43 m.
-WALL = ([[2.5, round(-3.0 + 0.15 * i, 3), 0.075] for i in range(24)]
-        + [[2.5, round(2.5 + 0.15 * i, 3), 0.075] for i in range(17)])
+WALL = [[2.5, round(-3.0 + 0.15 * i, 3), 0.075] for i in range(24)] + [
+    [2.5, round(2.5 + 0.15 * i, 3), 0.075] for i in range(17)
+]
 WORLDS = {  # BARN format: start/goal [m, rad], time limit [s], L [m]
-    'barn_1': {'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0}, 'goal': {'x': 4.0, 'y': 0.0, 'tolerance': 0.5},
-               'cylinders': [], 'time_limit': 15.0, 'optimal_path_length': 4.0, 'source': 'empty field'},
-    'barn_2': {'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0}, 'goal': {'x': 5.0, 'y': 0.0, 'tolerance': 0.5},
-               'cylinders': WALL, 'time_limit': 25.0, 'optimal_path_length': 6.0, 'source': 'wall with a gap'},
+    'barn_1': {
+        'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
+        'goal': {'x': 4.0, 'y': 0.0, 'tolerance': 0.5},
+        'cylinders': [],
+        'time_limit': 15.0,
+        'optimal_path_length': 4.0,
+        'source': 'empty field',
+    },
+    'barn_2': {
+        'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
+        'goal': {'x': 5.0, 'y': 0.0, 'tolerance': 0.5},
+        'cylinders': WALL,
+        'time_limit': 25.0,
+        'optimal_path_length': 6.0,
+        'source': 'wall with a gap',
+    },
 }
 
 
@@ -38,8 +51,19 @@ def tiny_suite(tmp_path):
 
 
 def bench(suite: Path, out: Path, jobs: int) -> subprocess.Popen:
-    argv = [sys.executable, '-m', 'vphmpc_ros.bench.cli', '--suite', str(suite), '--controllers',
-            ','.join(CONTROLLERS), '--jobs', str(jobs), '--out', str(out)]
+    argv = [
+        sys.executable,
+        '-m',
+        'vphmpc_ros.bench.cli',
+        '--suite',
+        str(suite),
+        '--controllers',
+        ','.join(CONTROLLERS),
+        '--jobs',
+        str(jobs),
+        '--out',
+        str(out),
+    ]
     return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -75,9 +99,9 @@ def test_bench_runs_every_episode_once_and_resumes_after_an_interrupt(tiny_suite
     _, stderr = first.communicate(timeout=60.0)
     assert first.returncode == 130, stderr
     assert 'run the same command again to resume' in stderr
-    assert processes_mentioning(str(out)) == []          # the running episode's runner and nodes are gone
+    assert processes_mentioning(str(out)) == []  # the running episode's runner and nodes are gone
     done = rows_in(out)
-    assert len(done) == 1                                # the interrupted episode left no row
+    assert len(done) == 1  # the interrupted episode left no row
     (finished,) = done
     finished_line = (out / 'results.csv').read_text().splitlines()[1]
     finished_json = out / 'episodes' / 'tiny' / f'{finished.scenario}__{finished.controller}__s0.json'
@@ -90,9 +114,9 @@ def test_bench_runs_every_episode_once_and_resumes_after_an_interrupt(tiny_suite
     assert '1 already in' in stderr and '3 to run' in stderr
     rows = rows_in(out)
     keys = sorted((r.suite, r.scenario, r.controller, r.seed) for r in rows)
-    assert keys == sorted(('tiny', s, c, 0) for s in WORLDS for c in CONTROLLERS)   # exactly these, once each
-    assert (out / 'results.csv').read_text().splitlines()[1] == finished_line   # the first row untouched
-    assert finished_json.stat().st_mtime_ns == stamp     # and that episode not run again
+    assert keys == sorted(('tiny', s, c, 0) for s in WORLDS for c in CONTROLLERS)  # exactly these, once each
+    assert (out / 'results.csv').read_text().splitlines()[1] == finished_line  # the first row untouched
+    assert finished_json.stat().st_mtime_ns == stamp  # and that episode not run again
     assert processes_mentioning(str(out)) == []
 
     # both tiny worlds are easy: every controller reaches the goal without collision
@@ -105,7 +129,9 @@ def test_bench_runs_every_episode_once_and_resumes_after_an_interrupt(tiny_suite
     summary = (out / 'summary.md').read_text()
     assert '## tiny (2 scenarios)' in summary
     for controller in CONTROLLERS:
-        assert f'| {controller} | 2 | 1.00 | 0.00 | 0.00 | 0.00 |' in summary   # episodes, success, ..., error
+        assert f'| {controller} | 2 | 1.00 | 0.00 | 0.00 | 0.00 |' in summary  # episodes, success, ..., error
     assert 'published ROS DWA' in summary and 'did not reach the goal (0)' in summary
-    assert all((out / name).stat().st_size > 0 for name in
-               ('success_per_family.png', 'time_distribution.png', 'path_length_ratio.png'))
+    assert all(
+        (out / name).stat().st_size > 0
+        for name in ('success_per_family.png', 'time_distribution.png', 'path_length_ratio.png')
+    )

@@ -27,9 +27,14 @@ def episodes(tmp_path_factory):
         key = (scenario, controller, record, tuple(sorted((kill or {}).items())))
         if key not in cache:
             folder = tmp_path_factory.mktemp(f'{scenario}_{controller}')
-            cfg = EpisodeConfig(scenario=scenario, controller=controller, log_dir=str(folder / 'logs'),
-                                record=str(folder / 'bag') if record else '', kill=dict(kill or {}),
-                                wall_timeout=240.0)
+            cfg = EpisodeConfig(
+                scenario=scenario,
+                controller=controller,
+                log_dir=str(folder / 'logs'),
+                record=str(folder / 'bag') if record else '',
+                kill=dict(kill or {}),
+                wall_timeout=240.0,
+            )
             cache[key] = run_episode(cfg)
         return cache[key]
 
@@ -115,8 +120,11 @@ def test_killing_vph_node_brakes_the_vehicle_and_the_runner_names_the_dead_node(
     odom = [(stamp_to_sec(m.msg.header.stamp), m.msg.twist.twist.linear.x) for m in _bag(result, '/odom')]
     speed_at_death = max(v for t, v in odom if t <= death)
     assert speed_at_death > 0.5, 'the vehicle was driving when vph_node died'
-    brakes = [stamp_to_sec(m.msg.header.stamp) for m in _bag(result, '/drive')
-              if stamp_to_sec(m.msg.header.stamp) > death and m.msg.drive.speed == 0.0]
+    brakes = [
+        stamp_to_sec(m.msg.header.stamp)
+        for m in _bag(result, '/drive')
+        if stamp_to_sec(m.msg.header.stamp) > death and m.msg.drive.speed == 0.0
+    ]
     assert brakes and brakes[0] - death <= 0.5, 'the watchdog commands a stop within 0.5 s of sim time'
     # then the vehicle stops at its deceleration limit: v / a_max later, plus a scan period of slack
     stop_by = brakes[0] + speed_at_death / MANTA.max_deceleration + SCAN_PERIOD

@@ -9,19 +9,37 @@ from vphmpc_sim.scenario import scenario_from_dict
 from vphmpc_sim.simulator import LaserConfig, SimConfig, Simulator
 
 
-def make_sim(obstacles=(), vehicle='manta', start=(0.0, 0.0, 0.0), goal=(1000.0, 0.0, 1.0), waypoints=None,
-             time_limit=100.0, noise_std=0.0, seed=0, params=None, **config) -> Simulator:
+def make_sim(
+    obstacles=(),
+    vehicle='manta',
+    start=(0.0, 0.0, 0.0),
+    goal=(1000.0, 0.0, 1.0),
+    waypoints=None,
+    time_limit=100.0,
+    noise_std=0.0,
+    seed=0,
+    params=None,
+    **config,
+) -> Simulator:
     """A simulator on a scenario built in code; ``params`` overrides the loaded VehicleParams."""
-    data = {'name': 'test', 'time_limit': time_limit, 'vehicle': vehicle,
-            'start': {'x': start[0], 'y': start[1], 'yaw': start[2]},
-            'world': {'obstacles': list(obstacles)}}
+    data = {
+        'name': 'test',
+        'time_limit': time_limit,
+        'vehicle': vehicle,
+        'start': {'x': start[0], 'y': start[1], 'yaw': start[2]},
+        'world': {'obstacles': list(obstacles)},
+    }
     if waypoints is None:
         data['goal'] = {'x': goal[0], 'y': goal[1], 'tolerance': goal[2]}
     else:
         data['waypoints'] = [{'x': x, 'y': y, 'tolerance': t} for x, y, t in waypoints]
     laser = LaserConfig(noise_std=noise_std, **config.pop('laser', {}))
-    return Simulator(scenario_from_dict(data), params or load_vehicle(vehicle), SimConfig(laser=laser, **config),
-                     np.random.default_rng(seed))
+    return Simulator(
+        scenario_from_dict(data),
+        params or load_vehicle(vehicle),
+        SimConfig(laser=laser, **config),
+        np.random.default_rng(seed),
+    )
 
 
 def wall(x1, y1, x2, y2, thickness=0.2):

@@ -33,24 +33,32 @@ def _vector(x=0.0, y=0.0, z=0.0):
 
 
 def _pose(x: float, y: float):
-    return _t('geometry_msgs/msg/Pose')(position=_t('geometry_msgs/msg/Point')(x=x, y=y, z=0.0),
-                                        orientation=_t('geometry_msgs/msg/Quaternion')(x=0.0, y=0.0, z=0.0, w=1.0))
+    return _t('geometry_msgs/msg/Pose')(
+        position=_t('geometry_msgs/msg/Point')(x=x, y=y, z=0.0),
+        orientation=_t('geometry_msgs/msg/Quaternion')(x=0.0, y=0.0, z=0.0, w=1.0),
+    )
 
 
 def odom_msg(stamp: float, x: float, y: float):
     """A nav_msgs/Odometry at (x, y) [m] stamped ``stamp`` [s]."""
-    return _t(ODOM)(header=_header(stamp, 'odom'), child_frame_id='base_link',
-                    pose=_t('geometry_msgs/msg/PoseWithCovariance')(pose=_pose(x, y), covariance=np.zeros(36)),
-                    twist=_t('geometry_msgs/msg/TwistWithCovariance')(
-                        twist=_t('geometry_msgs/msg/Twist')(linear=_vector(), angular=_vector()),
-                        covariance=np.zeros(36)))
+    return _t(ODOM)(
+        header=_header(stamp, 'odom'),
+        child_frame_id='base_link',
+        pose=_t('geometry_msgs/msg/PoseWithCovariance')(pose=_pose(x, y), covariance=np.zeros(36)),
+        twist=_t('geometry_msgs/msg/TwistWithCovariance')(
+            twist=_t('geometry_msgs/msg/Twist')(linear=_vector(), angular=_vector()), covariance=np.zeros(36)
+        ),
+    )
 
 
 def drive_msg(stamp: float, steering: float, speed: float = 1.0):
     """An AckermannDriveStamped commanding ``steering`` [rad] at ``speed`` [m/s], stamped ``stamp`` [s]."""
-    return _t(DRIVE)(header=_header(stamp, 'base_link'),
-                     drive=_t('ackermann_msgs/msg/AckermannDrive')(steering_angle=steering, steering_angle_velocity=0.0,
-                                                                   speed=speed, acceleration=0.0, jerk=0.0))
+    return _t(DRIVE)(
+        header=_header(stamp, 'base_link'),
+        drive=_t('ackermann_msgs/msg/AckermannDrive')(
+            steering_angle=steering, steering_angle_velocity=0.0, speed=speed, acceleration=0.0, jerk=0.0
+        ),
+    )
 
 
 def goal_msg(stamp: float, x: float, y: float):
@@ -58,16 +66,23 @@ def goal_msg(stamp: float, x: float, y: float):
     return _t(GOAL)(header=_header(stamp, 'odom'), pose=_pose(x, y))
 
 
-def write_bag(path: Path, storage: str, odom: Sequence[tuple[int, float, float, float]] = (),
-              drive: Sequence[tuple[int, float, float]] = (), goals: Sequence[tuple[int, float, float]] = (),
-              episode: dict | None = None) -> Path:
+def write_bag(
+    path: Path,
+    storage: str,
+    odom: Sequence[tuple[int, float, float, float]] = (),
+    drive: Sequence[tuple[int, float, float]] = (),
+    goals: Sequence[tuple[int, float, float]] = (),
+    episode: dict | None = None,
+) -> Path:
     """A bag at ``path`` with ``odom`` (receive ns, stamp s, x, y), ``drive`` (receive ns, stamp s, steering rad)
     and ``goals`` (receive ns, x, y), written in the order given; ``episode`` becomes ``episode.json``.
     """
     store = typestore()
     writer = open_writer(path, storage)
-    connections = {topic: add_topic(writer, topic, CONTRACT_BY_NAME[topic].msgtype, CONTRACT_BY_NAME[topic].qos)
-                   for topic in ('/odom', '/drive', '/goal_pose')}
+    connections = {
+        topic: add_topic(writer, topic, CONTRACT_BY_NAME[topic].msgtype, CONTRACT_BY_NAME[topic].qos)
+        for topic in ('/odom', '/drive', '/goal_pose')
+    }
     for receive_ns, stamp, x, y in odom:
         writer.write(connections['/odom'], receive_ns, store.serialize_cdr(odom_msg(stamp, x, y), ODOM))
     for receive_ns, stamp, steering in drive:

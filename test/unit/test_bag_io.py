@@ -89,8 +89,12 @@ def test_metadata_is_rosbag2_version_9_with_the_contracts_qos_and_hashes(tmp_pat
         assert meta['type_description_hash'] == installed_type_hash(spec.msgtype)
     # version 9 writes the profiles as a YAML list with rmw's policy names (rmw_qos_*_from_str)
     (scan,) = topics['/scan']['offered_qos_profiles']
-    assert (scan['reliability'], scan['durability'], scan['history'], scan['depth']) == \
-        ('best_effort', 'volatile', 'keep_last', 5)  # qos_profile_sensor_data
+    assert (scan['reliability'], scan['durability'], scan['history'], scan['depth']) == (
+        'best_effort',
+        'volatile',
+        'keep_last',
+        5,
+    )  # qos_profile_sensor_data
     for latched in ('/goal_pose', '/sim/episode'):
         (qos,) = topics[latched]['offered_qos_profiles']
         assert (qos['reliability'], qos['durability'], qos['depth']) == ('reliable', 'transient_local', 1)
@@ -118,12 +122,25 @@ def test_a_bag_is_never_overwritten_and_storages_are_checked(tmp_path):
 
 def test_episode_info_is_read_when_present(tmp_path):
     assert read_episode_info(tmp_path) is None
-    (tmp_path / 'episode.json').write_text(json.dumps({'scenario': '/abs/paper_like.yaml', 'controller': 'vph_only',
-                                                       'seed': 4, 'vehicle': 'manta',
-                                                       'result': {'outcome': 'timeout'}}))
+    (tmp_path / 'episode.json').write_text(
+        json.dumps(
+            {
+                'scenario': '/abs/paper_like.yaml',
+                'controller': 'vph_only',
+                'seed': 4,
+                'vehicle': 'manta',
+                'result': {'outcome': 'timeout'},
+            }
+        )
+    )
     info = read_episode_info(tmp_path)
-    assert (info.scenario, info.controller, info.seed, info.vehicle, info.result) == \
-        (Path('/abs/paper_like.yaml'), 'vph_only', 4, 'manta', {'outcome': 'timeout'})
+    assert (info.scenario, info.controller, info.seed, info.vehicle, info.result) == (
+        Path('/abs/paper_like.yaml'),
+        'vph_only',
+        4,
+        'manta',
+        {'outcome': 'timeout'},
+    )
     (tmp_path / 'episode.json').write_text('{not json')
     with pytest.raises(BagError, match='episode.json: unreadable'):
         read_episode_info(tmp_path)

@@ -26,13 +26,13 @@ def centre(iy, ix, resolution=0.1):
     return ((ix + 0.5) * resolution, (iy + 0.5) * resolution)
 
 
-CORRIDOR = grid(['#' * 21, '.' * 21, '.' * 21, '.' * 21, '#' * 21])   # 3 free rows: 0.3 m wide
+CORRIDOR = grid(['#' * 21, '.' * 21, '.' * 21, '.' * 21, '#' * 21])  # 3 free rows: 0.3 m wide
 
 
 def test_straight_corridor_is_its_length():
     result = plan_path(CORRIDOR, centre(2, 1), centre(2, 19), radius=0.0)
     assert result.feasible
-    assert result.grid_length == pytest.approx(1.8)       # 18 cells of 0.1 m
+    assert result.grid_length == pytest.approx(1.8)  # 18 cells of 0.1 m
     assert result.length == pytest.approx(1.8)
     assert result.path[0] == pytest.approx(centre(2, 1)) and result.path[-1] == pytest.approx(centre(2, 19))
 
@@ -49,10 +49,10 @@ def test_inflation_of_a_wall_gap():
     rows = ['.' * 21] * 10 + ['#' * 8 + '.' * 5 + '#' * 8] + ['.' * 21] * 10
     g = grid(rows)
     start, goal = centre(2, 10), centre(18, 10)
-    assert plan_path(g, start, goal, radius=0.25).length == pytest.approx(1.6)   # straight through the gap
+    assert plan_path(g, start, goal, radius=0.25).length == pytest.approx(1.6)  # straight through the gap
     assert plan_path(g, start, goal, radius=0.26).reason == 'no path'
     blocked = inflate(g, 0.25)
-    assert not blocked[10, 10] and blocked[10, 9] and blocked[10, 11]            # only the middle cell stays free
+    assert not blocked[10, 10] and blocked[10, 9] and blocked[10, 11]  # only the middle cell stays free
 
 
 def test_detour_around_a_wall():
@@ -93,14 +93,14 @@ def test_start_inside_an_obstacle_or_outside_the_map():
 
 def test_no_corner_cutting_between_diagonal_obstacles():
     # two blocked cells touching at a corner: the diagonal between them is closed, the way round is 2 cells longer
-    rows = ['...', '.#.', '#..']   # top row first: cells (iy, ix) = (0, 0) and (1, 1) blocked
+    rows = ['...', '.#.', '#..']  # top row first: cells (iy, ix) = (0, 0) and (1, 1) blocked
     g = grid(rows, resolution=1.0)
     # (1, 0) -> (0, 1) is one diagonal step between the two blocked cells: closed. Round the top instead:
     # (1,0) (2,0) (2,1) (2,2) (1,2) (0,2) (0,1), six straight steps (every diagonal there touches (1, 1))
     found = astar(g.blocked, (1, 0), (0, 1))
     assert found is not None and found[1] == pytest.approx(6.0)
     found = astar(g.blocked, (2, 0), (0, 2))
-    assert found is not None and found[1] == pytest.approx(4.0)   # (2,0)->(2,1)->(2,2)->(1,2)->(0,2)
+    assert found is not None and found[1] == pytest.approx(4.0)  # (2,0)->(2,1)->(2,2)->(1,2)->(0,2)
 
 
 def eight_connected_dijkstra(blocked, start, goal):
@@ -143,22 +143,41 @@ def test_astar_is_optimal_on_random_maps(seed):
 def test_reference_path_of_a_scenario_around_a_cylinder():
     # a cylinder of radius 0.5 m between start (0, 0) and goal (6, 0); half width 0.2 + margin 0.05 m: the taut path
     # wraps a circle of radius 0.75 m: 2 * sqrt(3^2 - 0.75^2) + 0.75 * (pi - 2 acos(0.75 / 3)) = 6.1885 m
-    scenario = make_scenario('around', vehicle='manta', time_limit=30.0, start=(0.0, 0.0, 0.0), goal=(6.0, 0.0, 0.5),
-                             suite='test', family='test',
-                             obstacles=[{'type': 'cylinder', 'x': 3.0, 'y': 0.0, 'radius': 0.5}])
+    scenario = make_scenario(
+        'around',
+        vehicle='manta',
+        time_limit=30.0,
+        start=(0.0, 0.0, 0.0),
+        goal=(6.0, 0.0, 0.5),
+        suite='test',
+        family='test',
+        obstacles=[{'type': 'cylinder', 'x': 3.0, 'y': 0.0, 'radius': 0.5}],
+    )
     result = reference_path(scenario, half_width=0.2, margin=0.05, resolution=0.05, padding=1.5)
-    expected = 2 * math.sqrt(9 - 0.75 ** 2) + 0.75 * (math.pi - 2 * math.acos(0.75 / 3))
+    expected = 2 * math.sqrt(9 - 0.75**2) + 0.75 * (math.pi - 2 * math.acos(0.75 / 3))
     assert result.feasible
     assert expected - 0.03 <= result.length <= expected + 0.1
     assert np.hypot(result.path[:, 0] - 3.0, result.path[:, 1]).min() >= 0.75 - 0.05
 
 
 def test_rasterised_wall_is_lengthened_by_half_its_thickness_like_the_simulator():
-    scenario = make_scenario('wall', vehicle='manta', time_limit=30.0, start=(0.0, 0.0, 0.0), goal=(4.0, 0.0, 0.5),
-                             suite='test', family='test',
-                             obstacles=[{'type': 'wall', 'x1': 1.0, 'y1': 1.0, 'x2': 3.0, 'y2': 1.0,
-                                         'thickness': 0.2}])
+    scenario = make_scenario(
+        'wall',
+        vehicle='manta',
+        time_limit=30.0,
+        start=(0.0, 0.0, 0.0),
+        goal=(4.0, 0.0, 0.5),
+        suite='test',
+        family='test',
+        obstacles=[{'type': 'wall', 'x1': 1.0, 'y1': 1.0, 'x2': 3.0, 'y2': 1.0, 'thickness': 0.2}],
+    )
     g = rasterize(parse_scenario(scenario), resolution=0.1, padding=1.0)
-    for (x, y), blocked in [((0.95, 1.05), True), ((0.85, 1.05), False), ((3.05, 0.95), True),
-                            ((3.15, 0.95), False), ((2.0, 1.15), False), ((2.0, 0.95), True)]:
+    for (x, y), blocked in [
+        ((0.95, 1.05), True),
+        ((0.85, 1.05), False),
+        ((3.05, 0.95), True),
+        ((3.15, 0.95), False),
+        ((2.0, 1.15), False),
+        ((2.0, 0.95), True),
+    ]:
         assert g.blocked[world_to_cell(g, x, y)] == blocked, (x, y)

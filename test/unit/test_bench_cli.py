@@ -51,15 +51,26 @@ from vphmpc_sim.scenario import load_scenario
 DATA = Path(__file__).resolve().parents[3] / 'shared' / 'benchmarks'
 
 
-def spec(scenario='s1', controller='vphmpc', suite='builtin', kind='builtin', reference=12.0, seed=0,
-         family='wall_gap'):
-    return EpisodeSpec(suite=suite, kind=kind, family=family, scenario=scenario, controller=controller, seed=seed,
-                       scenario_file=f'/nowhere/{scenario}.yaml', reference_path_length=reference, time_limit=30.0)
+def spec(
+    scenario='s1', controller='vphmpc', suite='builtin', kind='builtin', reference=12.0, seed=0, family='wall_gap'
+):
+    return EpisodeSpec(
+        suite=suite,
+        kind=kind,
+        family=family,
+        scenario=scenario,
+        controller=controller,
+        seed=seed,
+        scenario_file=f'/nowhere/{scenario}.yaml',
+        reference_path_length=reference,
+        time_limit=30.0,
+    )
 
 
 def row(controller='vphmpc', outcome='reached', suite='builtin', family='forest', scenario='s', **values):
-    return EpisodeRow(suite=suite, family=family, scenario=scenario, controller=controller, seed=0, outcome=outcome,
-                      **values)
+    return EpisodeRow(
+        suite=suite, family=family, scenario=scenario, controller=controller, seed=0, outcome=outcome, **values
+    )
 
 
 def same(a: EpisodeRow, b: EpisodeRow) -> bool:
@@ -76,10 +87,15 @@ def same(a: EpisodeRow, b: EpisodeRow) -> bool:
 # --- rows and results.csv --------------------------------------------------------------------------------------
 
 RESULT = {  # what vphmpc-run writes (NaN as null), trimmed to the fields the row reads
-    'outcome': 'reached', 'time': 12.0, 'path_length': 15.0, 'min_clearance': 0.42, 'missed_deadlines': 1,
+    'outcome': 'reached',
+    'time': 12.0,
+    'path_length': 15.0,
+    'min_clearance': 0.42,
+    'missed_deadlines': 1,
     'steering': {'rms_delta_steering_deg': 0.8, 'rate_limit_violations': 3, 'max_abs_steering_rate_deg_s': 65.0},
     'latency_ms': {'mpc_node': {'p50': 1.0, 'p99': 4.5}, 'sim_node': {'p50': 9.0, 'p99': 99.0}},
-    'error': '', 'wall_time': 7.5,
+    'error': '',
+    'wall_time': 7.5,
 }
 
 
@@ -87,9 +103,9 @@ def test_row_from_result_takes_the_controller_latency_and_the_path_ratio():
     r = row_from_result(spec(reference=12.0), RESULT)
     assert (r.outcome, r.time, r.path_length, r.min_clearance) == ('reached', 12.0, 15.0, 0.42)
     assert r.path_length_ratio == pytest.approx(15.0 / 12.0)
-    assert r.latency_p99_ms == 4.5           # mpc_node's, not the simulator's
+    assert r.latency_p99_ms == 4.5  # mpc_node's, not the simulator's
     assert (r.rate_limit_violations, r.missed_deadlines, r.rms_delta_steering_deg) == (3, 1, 0.8)
-    assert math.isnan(r.barn_score)          # not a BARN suite
+    assert math.isnan(r.barn_score)  # not a BARN suite
 
 
 def test_barn_rows_carry_the_challenge_score():
@@ -114,8 +130,11 @@ def test_a_runner_error_without_message_still_says_so():
 
 
 def test_csv_round_trip_keeps_nan_inf_and_missing_counts(tmp_path):
-    rows = [row_from_result(spec(), RESULT), row_from_result(spec('s2'), {**RESULT, 'min_clearance': None}),
-            error_row(spec('s3'), 'runner exit code 2: scenario: bad\nfile', 3.0)]
+    rows = [
+        row_from_result(spec(), RESULT),
+        row_from_result(spec('s2'), {**RESULT, 'min_clearance': None}),
+        error_row(spec('s3'), 'runner exit code 2: scenario: bad\nfile', 3.0),
+    ]
     path = tmp_path / 'results.csv'
     for r in rows:
         append_row(path, r)
@@ -125,7 +144,7 @@ def test_csv_round_trip_keeps_nan_inf_and_missing_counts(tmp_path):
     # one line per row: a message's line breaks become spaces
     assert back[2].rate_limit_violations is None and back[2].error == 'runner exit code 2: scenario: bad file'
     assert same(back[2], error_row(spec('s3'), 'runner exit code 2: scenario: bad file', 3.0))
-    assert path.read_text().splitlines()[0] == ','.join(FIELDS)   # one header
+    assert path.read_text().splitlines()[0] == ','.join(FIELDS)  # one header
 
 
 def test_results_of_another_format_are_refused_with_the_file_named(tmp_path):
@@ -153,7 +172,7 @@ def test_finished_row_of_a_crashed_or_silent_runner(tmp_path):
     files = EpisodeFiles(tmp_path / 'r.json', tmp_path, None)
     crashed = finished_row(spec(), -11, files, 'starting\nSegmentation fault\n\n', 2.0)
     assert crashed.outcome == 'error' and crashed.error == 'runner exit code -11: Segmentation fault'
-    silent = finished_row(spec(), 0, files, '', 2.0)       # exit 0 but no result file
+    silent = finished_row(spec(), 0, files, '', 2.0)  # exit 0 but no result file
     assert silent.outcome == 'error' and 'unreadable' in silent.error
     files.result.write_text(json.dumps(RESULT))
     assert finished_row(spec(), 0, files, '', 2.0).outcome == 'reached'
@@ -161,25 +180,75 @@ def test_finished_row_of_a_crashed_or_silent_runner(tmp_path):
 
 # --- aggregation and summary -----------------------------------------------------------------------------------
 
+
 def hand_rows():
     """vphmpc: 2 reached, 1 collision, 1 error; dwa: 1 timeout. Values chosen for easy hand sums."""
     return [
-        row('vphmpc', 'reached', family='forest', scenario='a', time=10.0, path_length_ratio=1.2, min_clearance=0.5,
-            rms_delta_steering_deg=1.0, rate_limit_violations=0, latency_p99_ms=2.0, missed_deadlines=0),
-        row('vphmpc', 'reached', family='gap', scenario='b', time=20.0, path_length_ratio=1.4, min_clearance=0.3,
-            rms_delta_steering_deg=3.0, rate_limit_violations=2, latency_p99_ms=4.0, missed_deadlines=1),
-        row('vphmpc', 'collision', family='gap', scenario='c', time=5.0, path_length_ratio=0.4, min_clearance=0.0,
-            rms_delta_steering_deg=2.0, rate_limit_violations=1, latency_p99_ms=3.0, missed_deadlines=0),
+        row(
+            'vphmpc',
+            'reached',
+            family='forest',
+            scenario='a',
+            time=10.0,
+            path_length_ratio=1.2,
+            min_clearance=0.5,
+            rms_delta_steering_deg=1.0,
+            rate_limit_violations=0,
+            latency_p99_ms=2.0,
+            missed_deadlines=0,
+        ),
+        row(
+            'vphmpc',
+            'reached',
+            family='gap',
+            scenario='b',
+            time=20.0,
+            path_length_ratio=1.4,
+            min_clearance=0.3,
+            rms_delta_steering_deg=3.0,
+            rate_limit_violations=2,
+            latency_p99_ms=4.0,
+            missed_deadlines=1,
+        ),
+        row(
+            'vphmpc',
+            'collision',
+            family='gap',
+            scenario='c',
+            time=5.0,
+            path_length_ratio=0.4,
+            min_clearance=0.0,
+            rms_delta_steering_deg=2.0,
+            rate_limit_violations=1,
+            latency_p99_ms=3.0,
+            missed_deadlines=0,
+        ),
         row('vphmpc', 'error', family='forest', scenario='d', error='runner exit code 2: boom'),
-        row('dwa', 'timeout', family='forest', scenario='a', time=30.0, min_clearance=math.inf,
-            rms_delta_steering_deg=0.5, rate_limit_violations=0, latency_p99_ms=9.0, missed_deadlines=0),
+        row(
+            'dwa',
+            'timeout',
+            family='forest',
+            scenario='a',
+            time=30.0,
+            min_clearance=math.inf,
+            rms_delta_steering_deg=0.5,
+            rate_limit_violations=0,
+            latency_p99_ms=9.0,
+            missed_deadlines=0,
+        ),
     ]
 
 
 def test_aggregate_by_hand():
     vphmpc, dwa = aggregate(hand_rows())
-    assert (vphmpc.controller, vphmpc.episodes, vphmpc.reached, vphmpc.collision, vphmpc.timeout, vphmpc.error) == \
-        ('vphmpc', 4, 2, 1, 0, 1)
+    assert (vphmpc.controller, vphmpc.episodes, vphmpc.reached, vphmpc.collision, vphmpc.timeout, vphmpc.error) == (
+        'vphmpc',
+        4,
+        2,
+        1,
+        0,
+        1,
+    )
     assert vphmpc.success_rate == 0.5 and vphmpc.rate(vphmpc.error) == 0.25
     # time and ratio over the reached episodes only: (10 + 20) / 2, (1.2 + 1.4) / 2
     assert (vphmpc.time_mean, vphmpc.time_median) == (15.0, 15.0)
@@ -200,27 +269,37 @@ def test_family_success_counts():
     assert table[('builtin', 'gap')] == {'vphmpc': (1, 2)}
 
 
-INFO = RunInfo(command='vphmpc-bench --suite x', commit='abc123', date='2025-01-01T00:00:00+00:00', jobs=2, cpus=2,
-               wall_time=90.0, ran=5, skipped=0)
+INFO = RunInfo(
+    command='vphmpc-bench --suite x',
+    commit='abc123',
+    date='2025-01-01T00:00:00+00:00',
+    jobs=2,
+    cpus=2,
+    wall_time=90.0,
+    ran=5,
+    skipped=0,
+)
 
 
 def test_summary_holds_the_numbers_and_the_replay_commands():
     text = summary_markdown(hand_rows(), INFO)
     assert '`abc123`' in text and '`vphmpc-bench --suite x`' in text
     # controller, episodes, success, collision, timeout, error, time, ratio, clearance, RMS, violations, latency
-    assert ('| vphmpc | 4 | 0.50 | 0.25 | 0.00 | 0.25 | 15.0 / 15.0 | 1.30 / 1.30 | 0.00 / 0.30 | 2.000 | 3 | '
-            '3.00 / 4.00 |') in text
+    assert (
+        '| vphmpc | 4 | 0.50 | 0.25 | 0.00 | 0.25 | 15.0 / 15.0 | 1.30 / 1.30 | 0.00 / 0.30 | 2.000 | 3 | 3.00 / 4.00 |'
+    ) in text
     assert '| dwa | 1 | 0.00 | 0.00 | 1.00 | 0.00 | - | - | inf / inf | 0.500 | 0 | 9.00 / 9.00 |' in text
     assert '| forest | 1/2 | 0/1 |' in text and '| gap | 1/2 | - |' in text
     assert 'BARN' not in text
     assert 'did not reach the goal (3)' in text
-    assert ('`vphmpc-run --scenario scenarios/builtin/c.yaml --controller vphmpc --seed 0 --record bag`'
-            in text)
+    assert '`vphmpc-run --scenario scenarios/builtin/c.yaml --controller vphmpc --seed 0 --record bag`' in text
 
 
 def test_barn_summary_compares_with_the_published_dwa():
-    rows = [row('vphmpc', 'reached', suite='barn', family='barn', scenario='barn_1', time=10.0, barn_score=0.25),
-            row('vphmpc', 'collision', suite='barn', family='barn', scenario='barn_2', time=3.0, barn_score=0.0)]
+    rows = [
+        row('vphmpc', 'reached', suite='barn', family='barn', scenario='barn_1', time=10.0, barn_score=0.25),
+        row('vphmpc', 'collision', suite='barn', family='barn', scenario='barn_2', time=3.0, barn_score=0.0),
+    ]
     text = summary_markdown(rows, INFO)
     assert f'| {PUBLISHED_DWA["success"]:.2f} | {PUBLISHED_DWA["collision"]:.3f} |' in text
     assert '0.169' in text
@@ -235,6 +314,7 @@ def test_figures_are_written(tmp_path):
 
 
 # --- suites ------------------------------------------------------------------------------------------------------
+
 
 def test_spread_picks_evenly_and_always_the_first():
     assert spread(250, 10) == [0, 25, 50, 75, 100, 125, 150, 175, 200, 225]
@@ -263,7 +343,7 @@ def test_a_barn_folder_loads_like_the_data_set(tmp_path):
         shutil.copy(DATA / 'barn' / f'barn_{index}.json', folder)
     suite = folder_suite(folder, limit=2)
     assert (suite.label, suite.kind) == ('my_worlds', 'barn')
-    assert [s['name'] for s in suite.scenarios] == ['barn_1', 'barn_3']   # by world index, spread
+    assert [s['name'] for s in suite.scenarios] == ['barn_1', 'barn_3']  # by world index, spread
     expected = json.loads((folder / 'barn_1.json').read_text())
     first = suite.scenarios[0]
     assert first['benchmark']['reference_path_length'] == expected['optimal_path_length']
@@ -282,8 +362,9 @@ def test_an_mrpb_folder_loads_like_the_data_set(tmp_path):
     assert scenario['start']['x'] == entries[0]['start']['x']
     assert scenario['world']['map'] == str((folder / 'room02' / 'map.yaml').resolve())
     # L* is at least the straight line from start to goal
-    straight = math.hypot(entries[0]['goal']['x'] - entries[0]['start']['x'],
-                          entries[0]['goal']['y'] - entries[0]['start']['y'])
+    straight = math.hypot(
+        entries[0]['goal']['x'] - entries[0]['start']['x'], entries[0]['goal']['y'] - entries[0]['start']['y']
+    )
     assert scenario['benchmark']['reference_path_length'] >= straight
 
 
@@ -295,26 +376,36 @@ def test_builtin_suite_interleaves_families_so_a_limit_keeps_them_balanced():
 
 def test_plan_is_scenario_major_and_writes_loadable_scenarios(tmp_path):
     suite = builtin_suite(seed=0, limit=2, families=('wall_gap', 'u_dead_end'))
-    plan = plan_episodes([suite, suite], ['vphmpc', 'dwa'], seed=4, out=tmp_path)   # the suite twice: once
+    plan = plan_episodes([suite, suite], ['vphmpc', 'dwa'], seed=4, out=tmp_path)  # the suite twice: once
     assert [(s.scenario, s.controller) for s in plan] == [
-        (suite.scenarios[0]['name'], 'vphmpc'), (suite.scenarios[0]['name'], 'dwa'),
-        (suite.scenarios[1]['name'], 'vphmpc'), (suite.scenarios[1]['name'], 'dwa')]
+        (suite.scenarios[0]['name'], 'vphmpc'),
+        (suite.scenarios[0]['name'], 'dwa'),
+        (suite.scenarios[1]['name'], 'vphmpc'),
+        (suite.scenarios[1]['name'], 'dwa'),
+    ]
     first = plan[0]
     assert first.seed == 4 and first.suite == 'builtin' and first.family == 'wall_gap'
     assert first.reference_path_length == suite.scenarios[0]['benchmark']['reference_path_length']
-    loaded = load_scenario(first.scenario_file)                 # the simulator reads it (no benchmark entry)
+    loaded = load_scenario(first.scenario_file)  # the simulator reads it (no benchmark entry)
     assert loaded.name == first.scenario and loaded.time_limit == first.time_limit
 
 
 def test_plan_without_reference_gives_nan(tmp_path):
-    scenario = {'name': 'x y', 'time_limit': 5.0, 'vehicle': 'manta', 'start': {'x': 0, 'y': 0, 'yaw': 0},
-                'goal': {'x': 3, 'y': 0, 'tolerance': 1}, 'world': {}}
+    scenario = {
+        'name': 'x y',
+        'time_limit': 5.0,
+        'vehicle': 'manta',
+        'start': {'x': 0, 'y': 0, 'yaw': 0},
+        'goal': {'x': 3, 'y': 0, 'tolerance': 1},
+        'world': {},
+    }
     assert safe_name('x y') == 'x_y'
     (plan,) = plan_episodes([Suite('mine', 'builtin', (scenario,))], ['vphmpc'], 0, tmp_path)
     assert math.isnan(plan.reference_path_length) and plan.scenario_file.endswith('mine/x_y.yaml')
 
 
 # --- command line and progress -----------------------------------------------------------------------------------
+
 
 def test_controllers_are_checked():
     assert parse_controllers('vphmpc, dwa,vphmpc') == ['vphmpc', 'dwa']
@@ -344,11 +435,13 @@ class FakeClock:
 def fake_runner(results: dict):
     """A command builder standing in for vphmpc-run: per scenario, write a JSON result and exit 0, or exit with
     the given code (a crash)."""
+
     def command(spec_, files):
         what = results[spec_.scenario]
         if isinstance(what, int):
             return [sys.executable, '-c', f'import sys; print("Fatal Python error: boom"); sys.exit({what})']
         return [sys.executable, '-c', f'import pathlib; pathlib.Path({str(files.result)!r}).write_text({what!r})']
+
     return command
 
 
@@ -363,7 +456,7 @@ def test_scheduler_survives_a_crashed_episode_and_writes_every_row(tmp_path):
     assert by_name['crash'].outcome == 'error'
     assert by_name['crash'].error == 'runner exit code 134: Fatal Python error: boom'
     assert sorted(r.scenario for r in read_rows(tmp_path / 'results.csv')) == ['crash', 'ok1', 'ok2']
-    assert stream.getvalue().count('\n') == 6       # not a terminal: a line per episode and a progress line
+    assert stream.getvalue().count('\n') == 6  # not a terminal: a line per episode and a progress line
     assert '3/3 100%' in stream.getvalue()
     assert (tmp_path / 'logs' / 'builtin' / 'crash__vphmpc__s0' / 'runner.log').read_text().startswith('Fatal')
 
@@ -395,8 +488,14 @@ def test_episode_command_runs_vphmpc_run_with_the_episode_files(tmp_path):
     cmd = episode_command(s, files)
     assert cmd[1:3] == ['-m', 'vphmpc_ros.apps.runner']
     args = dict(zip(cmd[3::2], cmd[4::2]))
-    assert args == {'--scenario': '/nowhere/barn_7.yaml', '--controller': 'dwa', '--seed': '3',
-                    '--out': str(files.result), '--log-dir': str(files.logs), '--timeout': '150',
-                    '--record': str(files.bag)}
-    assert episode_timeout(s) == 60.0 + 3.0 * 30.0      # 60 s plus 3 wall seconds per simulated second
+    assert args == {
+        '--scenario': '/nowhere/barn_7.yaml',
+        '--controller': 'dwa',
+        '--seed': '3',
+        '--out': str(files.result),
+        '--log-dir': str(files.logs),
+        '--timeout': '150',
+        '--record': str(files.bag),
+    }
+    assert episode_timeout(s) == 60.0 + 3.0 * 30.0  # 60 s plus 3 wall seconds per simulated second
     assert EpisodeFiles.of(s, tmp_path, record=False).bag is None

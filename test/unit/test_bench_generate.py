@@ -13,8 +13,8 @@ from vphmpc_ros.bench.rasterize import parse_scenario
 from vphmpc_ros.bench.scenarios import BENCHMARK_KEY, make_scenario, reference_length
 from vphmpc_ros.core.vehicle import load_vehicle
 
-RES = 0.1         # [m] coarse grid keeps the tests fast
-MARGIN = 0.05     # [m]
+RES = 0.1  # [m] coarse grid keeps the tests fast
+MARGIN = 0.05  # [m]
 MANTA = load_vehicle('manta')
 
 
@@ -54,12 +54,12 @@ def _distance_to_obstacle(points, obstacle):
     c, s = math.cos(yaw), math.sin(yaw)
     u = np.abs(c * (points[:, 0] - cx) + s * (points[:, 1] - cy)) - sx / 2
     v = np.abs(-s * (points[:, 0] - cx) + c * (points[:, 1] - cy)) - sy / 2
-    return np.hypot(np.maximum(u, 0), np.maximum(v, 0))       # 0 inside
+    return np.hypot(np.maximum(u, 0), np.maximum(v, 0))  # 0 inside
 
 
 def test_generated_scenarios_are_feasible(suite):
     for scenario in suite:
-        parse_scenario(scenario, check_vehicle=True)          # the simulator accepts it, start clear
+        parse_scenario(scenario, check_vehicle=True)  # the simulator accepts it, start clear
         length = reference_length(scenario)
         start, goal = scenario['start'], scenario['goal']
         assert length >= math.hypot(goal['x'] - start['x'], goal['y'] - start['y']) - 1e-9, scenario['name']
@@ -67,8 +67,9 @@ def test_generated_scenarios_are_feasible(suite):
         # the reference path keeps the vehicle's half width plus margin from every obstacle, up to a grid cell
         path = reference_path(scenario, MANTA.half_width, MARGIN, RES).path
         assert reference_path(scenario, MANTA.half_width, MARGIN, RES).length == pytest.approx(length)
-        samples = np.concatenate([np.linspace(a, b, max(2, int(np.linalg.norm(b - a) / 0.02)))
-                                  for a, b in zip(path[:-1], path[1:])])
+        samples = np.concatenate(
+            [np.linspace(a, b, max(2, int(np.linalg.norm(b - a) / 0.02))) for a, b in zip(path[:-1], path[1:])]
+        )
         clearance = min(_distance_to_obstacle(samples, o).min() for o in scenario['world']['obstacles'])
         assert clearance >= MANTA.half_width + MARGIN - RES, scenario['name']
 
@@ -86,22 +87,33 @@ def _two_rooms(gap_width):
     """A 10 m x 6 m arena split by a wall at x = 5 m with a centred gap of ``gap_width`` m (0: closed)."""
     half = gap_width / 2
     obstacles = generate.arena(-1.0, -3.0, 9.0, 3.0)
-    obstacles += [generate.box(4.9, -3.0, 5.1, -half), generate.box(4.9, half, 5.1, 3.0)] if gap_width else [
-        generate.box(4.9, -3.0, 5.1, 3.0)]
-    return make_scenario('rooms', vehicle='manta', time_limit=1.0, start=(0.0, 0.0, 0.0), goal=(8.0, 0.0, 1.0),
-                         suite='generated', family='test', obstacles=obstacles)
+    obstacles += (
+        [generate.box(4.9, -3.0, 5.1, -half), generate.box(4.9, half, 5.1, 3.0)]
+        if gap_width
+        else [generate.box(4.9, -3.0, 5.1, 3.0)]
+    )
+    return make_scenario(
+        'rooms',
+        vehicle='manta',
+        time_limit=1.0,
+        start=(0.0, 0.0, 0.0),
+        goal=(8.0, 0.0, 1.0),
+        suite='generated',
+        family='test',
+        obstacles=obstacles,
+    )
 
 
 def test_keep_if_feasible_by_geometry():
     closed = keep_if_feasible(_two_rooms(0.0), resolution=RES)
     assert closed is None
-    narrow = keep_if_feasible(_two_rooms(0.4), resolution=RES)      # 0.4 m < 2 * (0.225 + 0.05) m
+    narrow = keep_if_feasible(_two_rooms(0.4), resolution=RES)  # 0.4 m < 2 * (0.225 + 0.05) m
     assert narrow is None
     scenario = _two_rooms(1.2)
     original = copy.deepcopy(scenario)
     kept = keep_if_feasible(scenario, resolution=RES)
-    assert scenario == original                                      # input untouched
-    assert reference_length(kept) == pytest.approx(8.0)              # straight through the centred gap
+    assert scenario == original  # input untouched
+    assert reference_length(kept) == pytest.approx(8.0)  # straight through the centred gap
     assert kept['time_limit'] == math.ceil(20.0 + 8.0 / 0.5)
 
 

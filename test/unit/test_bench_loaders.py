@@ -32,13 +32,17 @@ def default_location(monkeypatch):
 
 # --- BARN score: score = success * OT / clip(AT, 2 OT, 8 OT), OT = L / 2 --------------------------------------
 
-@pytest.mark.parametrize('time, expected', [
-    (20.0, 6.2156 / 20.0),      # L = 12.4312 m: OT = 6.2156 s; 2 OT = 12.4312 s <= 20 s <= 8 OT = 49.7248 s
-    (30.0, 6.2156 / 30.0),      # 0.20719
-    (5.0, 0.5),                 # faster than 2 OT: clipped to 2 OT
-    (12.4312, 0.5),
-    (60.0, 0.125),              # slower than 8 OT: clipped to 8 OT
-])
+
+@pytest.mark.parametrize(
+    'time, expected',
+    [
+        (20.0, 6.2156 / 20.0),  # L = 12.4312 m: OT = 6.2156 s; 2 OT = 12.4312 s <= 20 s <= 8 OT = 49.7248 s
+        (30.0, 6.2156 / 30.0),  # 0.20719
+        (5.0, 0.5),  # faster than 2 OT: clipped to 2 OT
+        (12.4312, 0.5),
+        (60.0, 0.125),  # slower than 8 OT: clipped to 8 OT
+    ],
+)
 def test_barn_score_by_hand(time, expected):
     assert barn_score(True, time, 12.4312) == pytest.approx(expected)
 
@@ -53,6 +57,7 @@ def test_barn_score_of_a_failure_is_zero_and_bad_input_raises():
 
 
 # --- where the data lives ----------------------------------------------------------------------------------------
+
 
 def test_data_folder_defaults_next_to_the_repository_and_follows_the_env_var(monkeypatch, tmp_path):
     assert benchmarks_dir() == REPO.parent / 'shared' / 'benchmarks'
@@ -69,6 +74,7 @@ def test_a_missing_data_folder_is_named(monkeypatch, tmp_path):
 
 
 # --- BARN loader -----------------------------------------------------------------------------------------------
+
 
 @needs_data
 def test_barn_world_1_as_read_by_hand():
@@ -99,8 +105,14 @@ def test_barn_world_10_as_read_by_hand():
 def test_barn_suite_is_the_250_worlds_in_index_order_without_the_evaluation_worlds():
     files = barn_files()
     assert len(files) == 250
-    assert [f.name for f in files[:6]] == ['barn_1.json', 'barn_2.json', 'barn_3.json', 'barn_4.json', 'barn_5.json',
-                                          'barn_7.json']
+    assert [f.name for f in files[:6]] == [
+        'barn_1.json',
+        'barn_2.json',
+        'barn_3.json',
+        'barn_4.json',
+        'barn_5.json',
+        'barn_7.json',
+    ]
     assert not any(int(f.stem.split('_')[1]) % 6 == 0 for f in files)
     assert [s['name'] for s in load_barn_suite(limit=3)] == ['barn_1', 'barn_2', 'barn_3']
 
@@ -108,18 +120,25 @@ def test_barn_suite_is_the_250_worlds_in_index_order_without_the_evaluation_worl
 @needs_data
 def test_barn_scenario_is_accepted_by_the_simulator_reader():
     scenario = load_barn_world(DATA / 'barn' / 'barn_1.json')
-    parsed = parse_scenario(scenario, check_vehicle=True)       # also: the F1TENTH footprint is clear at the start
+    parsed = parse_scenario(scenario, check_vehicle=True)  # also: the F1TENTH footprint is clear at the start
     assert len(parsed.world.cylinders) == 237
     assert BENCHMARK_KEY not in sim_scenario(scenario) and BENCHMARK_KEY in scenario
 
 
 def test_broken_barn_files_name_the_file_and_the_field(tmp_path):
-    good = {'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0}, 'goal': {'x': 5.0, 'y': 0.0, 'tolerance': 1.0},
-            'time_limit': 100.0, 'optimal_path_length': 5.0, 'cylinders': [[1.0, 2.0, 0.075]]}
-    cases = {'no_goal': ({k: v for k, v in good.items() if k != 'goal'}, 'goal'),
-             'bad_radius': ({**good, 'cylinders': [[1.0, 2.0, -1.0]]}, r'cylinders\[0\]'),
-             'bad_length': ({**good, 'optimal_path_length': 'long'}, 'optimal_path_length'),
-             'bad_start': ({**good, 'start': {'x': 0.0, 'y': None, 'yaw': 0.0}}, 'y')}
+    good = {
+        'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
+        'goal': {'x': 5.0, 'y': 0.0, 'tolerance': 1.0},
+        'time_limit': 100.0,
+        'optimal_path_length': 5.0,
+        'cylinders': [[1.0, 2.0, 0.075]],
+    }
+    cases = {
+        'no_goal': ({k: v for k, v in good.items() if k != 'goal'}, 'goal'),
+        'bad_radius': ({**good, 'cylinders': [[1.0, 2.0, -1.0]]}, r'cylinders\[0\]'),
+        'bad_length': ({**good, 'optimal_path_length': 'long'}, 'optimal_path_length'),
+        'bad_start': ({**good, 'start': {'x': 0.0, 'y': None, 'yaw': 0.0}}, 'y'),
+    }
     for name, (data, field) in cases.items():
         path = tmp_path / f'{name}.json'
         path.write_text(json.dumps(data))
@@ -133,6 +152,7 @@ def test_broken_barn_files_name_the_file_and_the_field(tmp_path):
 
 # --- MRPB loader -----------------------------------------------------------------------------------------------
 
+
 def test_partially_unknown_tests_run_in_the_full_scene():
     assert world_scene('office02_partially_unknown', True) == 'office02'
     assert world_scene('office02', False) == 'office02'
@@ -145,7 +165,7 @@ def test_mrpb_entries_as_read_by_hand():
     maze = scenarios[0]
     assert maze['name'] == 'mrpb_maze_1'
     assert maze['start'] == {'x': 8.671, 'y': -12.264, 'yaw': 1.571}
-    assert maze['goal'] == {'x': 2.881, 'y': 10.824, 'tolerance': 0.5}          # the goal's yaw is dropped
+    assert maze['goal'] == {'x': 2.881, 'y': 10.824, 'tolerance': 0.5}  # the goal's yaw is dropped
     assert maze['world'] == {'map': str((DATA / 'mrpb' / 'maze' / 'map.yaml').resolve())}
     assert Path(maze['world']['map']).is_absolute()
     unknown = next(s for s in scenarios if s['name'] == 'mrpb_office02_partially_unknown_1')
@@ -153,7 +173,8 @@ def test_mrpb_entries_as_read_by_hand():
     assert unknown['goal'] == {'x': 4.052, 'y': -2.671, 'tolerance': 0.5}
     assert unknown['world']['map'] == str((DATA / 'mrpb' / 'office02' / 'map.yaml').resolve())
     assert unknown[BENCHMARK_KEY]['test_map'] == str(
-        (DATA / 'mrpb' / 'office02_partially_unknown' / 'map.yaml').resolve())
+        (DATA / 'mrpb' / 'office02_partially_unknown' / 'map.yaml').resolve()
+    )
     assert unknown[BENCHMARK_KEY]['family'] == 'office02'
     # without a reference path: twice the straight line sets the time limit, 20 s + 2 * 23.79 m / 0.5 m/s
     assert reference_length(maze) is None
@@ -166,7 +187,7 @@ def test_mrpb_reference_path_is_at_least_the_straight_line():
     narrow = load_mrpb_tests(limit=6)[5]
     assert narrow['name'] == 'mrpb_narrow_graph_3'
     length = reference_length(narrow)
-    straight = math.hypot(4.55 - 3.986, -0.402 - 3.975)       # start and goal of the entry, by hand: 4.41 m
+    straight = math.hypot(4.55 - 3.986, -0.402 - 3.975)  # start and goal of the entry, by hand: 4.41 m
     assert length is not None and length >= straight
     assert narrow['time_limit'] == math.ceil(20.0 + length / 0.5)
     parsed = parse_scenario(narrow, check_vehicle=True)
@@ -176,11 +197,19 @@ def test_mrpb_reference_path_is_at_least_the_straight_line():
 def test_broken_mrpb_tests_name_the_field(tmp_path):
     (tmp_path / 'room').mkdir()
     (tmp_path / 'room' / 'map.yaml').write_text('image: map.pgm\n')
-    entry = {'name': 't1', 'scene': 'room', 'map': 'room/map.yaml', 'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
-             'goal': {'x': 1.0, 'y': 0.0, 'yaw': 0.0, 'tolerance': 0.5}, 'partially_unknown': False}
-    cases = [({**entry, 'goal': {'x': 1.0, 'tolerance': 0.5}}, 'goal.y'),
-             ({**entry, 'scene': 'hall'}, 'scene'),
-             ({k: v for k, v in entry.items() if k != 'partially_unknown'}, 'partially_unknown')]
+    entry = {
+        'name': 't1',
+        'scene': 'room',
+        'map': 'room/map.yaml',
+        'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
+        'goal': {'x': 1.0, 'y': 0.0, 'yaw': 0.0, 'tolerance': 0.5},
+        'partially_unknown': False,
+    }
+    cases = [
+        ({**entry, 'goal': {'x': 1.0, 'tolerance': 0.5}}, 'goal.y'),
+        ({**entry, 'scene': 'hall'}, 'scene'),
+        ({k: v for k, v in entry.items() if k != 'partially_unknown'}, 'partially_unknown'),
+    ]
     for data, field in cases:
         (tmp_path / 'tests.json').write_text(json.dumps([data]))
         with pytest.raises(BenchmarkDataError, match=field):

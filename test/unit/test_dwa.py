@@ -15,21 +15,44 @@ from vphmpc_ros.core.scan_arrays import scan_points
 from vphmpc_ros.core.vehicle import load_vehicle
 
 ANGLES = np.radians(np.arange(-90.0, 91.0, 1.0))
-LASER_X = 0.275   # [m]
+LASER_X = 0.275  # [m]
 
 
 def params(**overrides):
-    base = dict(wheelbase=0.3302, max_steering_angle=0.4189, max_steering_rate=3.2, max_speed=2.0,
-                max_acceleration=3.0, max_deceleration=4.0, laser_x=LASER_X, vehicle_radius=0.262,
-                footprint_offsets=(0.02, 0.31), control_period=0.1, horizon=2.0, rollout_step=0.05, n_steering=11,
-                n_speed=5, heading_weight=1.0, clearance_weight=0.5, speed_weight=0.3, clearance_cap=1.0)
+    base = dict(
+        wheelbase=0.3302,
+        max_steering_angle=0.4189,
+        max_steering_rate=3.2,
+        max_speed=2.0,
+        max_acceleration=3.0,
+        max_deceleration=4.0,
+        laser_x=LASER_X,
+        vehicle_radius=0.262,
+        footprint_offsets=(0.02, 0.31),
+        control_period=0.1,
+        horizon=2.0,
+        rollout_step=0.05,
+        n_steering=11,
+        n_speed=5,
+        heading_weight=1.0,
+        clearance_weight=0.5,
+        speed_weight=0.3,
+        clearance_cap=1.0,
+    )
     base.update(overrides)
     return DwaParams(**base)
 
 
 def run(ranges, goal_bearing=0.0, goal_distance=8.0, speed=1.0, steering_angle=0.0, **overrides):
-    return dwa_command(ranges, ANGLES, goal_bearing=goal_bearing, goal_distance=goal_distance, speed=speed,
-                       steering_angle=steering_angle, params=params(**overrides))
+    return dwa_command(
+        ranges,
+        ANGLES,
+        goal_bearing=goal_bearing,
+        goal_distance=goal_distance,
+        speed=speed,
+        steering_angle=steering_angle,
+        params=params(**overrides),
+    )
 
 
 def free_scan():
@@ -51,7 +74,7 @@ def test_window_is_what_one_period_reaches():
     assert speeds.min() == pytest.approx(0.6) and speeds.max() == pytest.approx(1.3)
     assert deltas.size == speeds.size == 55
     _, speeds = dynamic_window(0.0, 0.0, p)
-    assert speeds.min() == 0.0 and speeds.max() == pytest.approx(0.3)       # no reversing
+    assert speeds.min() == 0.0 and speeds.max() == pytest.approx(0.3)  # no reversing
     _, speeds = dynamic_window(0.0, 2.0, p)
     assert speeds.min() == pytest.approx(1.6) and speeds.max() == pytest.approx(2.0)
 
@@ -70,10 +93,10 @@ def test_open_space_goal_ahead_goes_straight_at_the_fastest_reachable_speed():
     cmd = run(free_scan(), speed=1.0)
     assert cmd.status == DWA_OK
     assert cmd.steering_angle == 0.0
-    assert cmd.speed == pytest.approx(1.3)            # 1.0 + 3 m/s^2 * 0.1 s
+    assert cmd.speed == pytest.approx(1.3)  # 1.0 + 3 m/s^2 * 0.1 s
     assert cmd.admissible_count == cmd.sample_count == 55
     assert cmd.min_clearance == math.inf
-    assert cmd.trajectory[-1] == pytest.approx([2.6, 0.0, 0.0])   # 1.3 m/s for 2 s, straight
+    assert cmd.trajectory[-1] == pytest.approx([2.6, 0.0, 0.0])  # 1.3 m/s for 2 s, straight
 
 
 def test_steers_towards_the_goal_side_and_mirrors():
@@ -91,13 +114,13 @@ def test_clearance_term_turns_away_from_a_post_right_of_the_path():
     # clearance > 0.3 m. Every right sample is the mirror q' = (q_x, -q_y) of a left one and passes closer to each
     # point p with p_y < 0 (|q' - p|^2 - |q - p|^2 = 4 q_y p_y < 0): with clearance alone scored, it must turn left.
     ranges = free_scan()
-    ranges[90 - 8:90 - 5 + 1] = 0.93
+    ranges[90 - 8 : 90 - 5 + 1] = 0.93
     cmd = run(ranges, heading_weight=0.0, speed_weight=0.0, clearance_weight=1.0)
     assert cmd.status == DWA_OK
     assert cmd.steering_angle > 0.0
     assert cmd.min_clearance > 0.0
     straight = run(ranges, heading_weight=1.0, speed_weight=0.0, clearance_weight=0.0)
-    assert straight.steering_angle == 0.0 and straight.min_clearance < 0.0   # heading alone drives at it
+    assert straight.steering_angle == 0.0 and straight.min_clearance < 0.0  # heading alone drives at it
 
 
 def test_cannot_stop_before_a_wall_so_brakes():
@@ -123,10 +146,10 @@ def test_only_speeds_that_can_stop_are_admissible():
 
 def test_object_below_minimum_range_stops_without_nan():
     ranges = free_scan()
-    ranges[90] = -math.inf       # REP 117: closer than the minimum range, i.e. at the laser, inside the footprint
-    ranges[10:20] = math.nan     # no information: no points
+    ranges[90] = -math.inf  # REP 117: closer than the minimum range, i.e. at the laser, inside the footprint
+    ranges[10:20] = math.nan  # no information: no points
     cmd = run(ranges, speed=0.0)
-    assert cmd.status == DWA_OK and cmd.speed == 0.0      # only standing still is admissible (nothing to stop)
+    assert cmd.status == DWA_OK and cmd.speed == 0.0  # only standing still is admissible (nothing to stop)
     assert math.isfinite(cmd.steering_angle)
 
 
@@ -141,13 +164,23 @@ def test_bad_inputs_raise():
     with pytest.raises(ValueError, match='goal_distance'):
         run(free_scan(), goal_distance=math.nan)
     with pytest.raises(ValueError, match='ranges but'):
-        dwa_command(np.ones(3), ANGLES, goal_bearing=0.0, goal_distance=1.0, speed=0.0, steering_angle=0.0,
-                    params=params())
+        dwa_command(
+            np.ones(3), ANGLES, goal_bearing=0.0, goal_distance=1.0, speed=0.0, steering_angle=0.0, params=params()
+        )
 
 
-@pytest.mark.parametrize('name, value', [('horizon', 0.3), ('n_speed', 0), ('footprint_offsets', ()),
-                                         ('vehicle_radius', -0.1), ('rollout_step', 3.0),
-                                         ('heading_weight', math.inf), ('n_steering', 2.5)])
+@pytest.mark.parametrize(
+    'name, value',
+    [
+        ('horizon', 0.3),
+        ('n_speed', 0),
+        ('footprint_offsets', ()),
+        ('vehicle_radius', -0.1),
+        ('rollout_step', 3.0),
+        ('heading_weight', math.inf),
+        ('n_steering', 2.5),
+    ],
+)
 def test_invalid_parameters_name_themselves(name, value):
     # horizon 0.3 s < 0.1 s + 2 m/s / (2 * 4 m/s^2) = 0.35 s cannot cover the stopping distance
     with pytest.raises(ValueError, match=name):

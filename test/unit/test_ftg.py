@@ -12,15 +12,27 @@ from vphmpc_ros.core.ftg import FTG_BLOCKED, FTG_OK, FtgParams, ftg_command, pre
 from vphmpc_ros.core.vehicle import load_vehicle
 
 ANGLES = np.radians(np.arange(-90.0, 91.0, 1.0))
-DELTA_MAX = 0.4189     # [rad]
-LASER_X = 0.275        # [m]
-MAX_RANGE = 3.0        # [m]
+DELTA_MAX = 0.4189  # [rad]
+LASER_X = 0.275  # [m]
+MAX_RANGE = 3.0  # [m]
 
 
 def params(**overrides):
-    base = dict(max_steering_angle=DELTA_MAX, max_speed=2.0, min_speed=0.5, max_deceleration=4.0, laser_x=LASER_X,
-                bubble_radius=0.2, max_range=MAX_RANGE, gap_threshold=1.2, smoothing_window=1, use_goal=True,
-                gap_weight=1.0, goal_weight=1.0, stop_margin=0.3)
+    base = dict(
+        max_steering_angle=DELTA_MAX,
+        max_speed=2.0,
+        min_speed=0.5,
+        max_deceleration=4.0,
+        laser_x=LASER_X,
+        bubble_radius=0.2,
+        max_range=MAX_RANGE,
+        gap_threshold=1.2,
+        smoothing_window=1,
+        use_goal=True,
+        gap_weight=1.0,
+        goal_weight=1.0,
+        stop_margin=0.3,
+    )
     base.update(overrides)
     return FtgParams(**base)
 
@@ -33,13 +45,20 @@ def scan(default, *spans):
     """``default`` range everywhere, then (lo_deg, hi_deg, range) spans, inclusive."""
     r = np.full(ANGLES.size, default, dtype=float)
     for lo, hi, value in spans:
-        r[beam(lo):beam(hi) + 1] = value
+        r[beam(lo) : beam(hi) + 1] = value
     return r
 
 
 def run(ranges, goal_bearing=0.0, goal_distance=math.inf, steering_angle=0.0, **overrides):
-    return ftg_command(ranges, ANGLES, goal_bearing=goal_bearing, goal_distance=goal_distance, speed=1.0,
-                       steering_angle=steering_angle, params=params(**overrides))
+    return ftg_command(
+        ranges,
+        ANGLES,
+        goal_bearing=goal_bearing,
+        goal_distance=goal_distance,
+        speed=1.0,
+        steering_angle=steering_angle,
+        params=params(**overrides),
+    )
 
 
 def bearing_from_base_link(aim_deg, r=MAX_RANGE):
@@ -61,12 +80,12 @@ def test_classic_steers_at_the_centre_of_the_only_gap():
 
 
 def test_classic_takes_the_largest_gap_whatever_the_goal():
-    ranges = scan(1.0, (10, 60, math.inf), (-50, -20, math.inf))   # 51 beams left, 31 right
+    ranges = scan(1.0, (10, 60, math.inf), (-50, -20, math.inf))  # 51 beams left, 31 right
     cmd = run(ranges, goal_bearing=math.radians(-35.0), use_goal=False)
     assert (cmd.gap_start, cmd.gap_end) == (beam(10), beam(60))
     assert cmd.gap_count == 2
     assert cmd.aim_angle == pytest.approx(math.radians(35.0))
-    assert cmd.steering_angle == pytest.approx(DELTA_MAX)       # 35 deg aim saturates at 24 deg
+    assert cmd.steering_angle == pytest.approx(DELTA_MAX)  # 35 deg aim saturates at 24 deg
 
 
 def test_goal_mode_takes_the_wide_gap_holding_the_goal_and_blends_by_sezer_eq8():
@@ -86,7 +105,7 @@ def test_goal_mode_skips_a_gap_too_narrow_for_the_vehicle():
     assert (cmd.gap_start, cmd.gap_end) == (beam(10), beam(60))
     # blend (1 * 35 + 1 * -35) / 2 = 0 deg, clipped into the gap: its first beam, 10 deg
     assert cmd.aim_angle == pytest.approx(math.radians(10.0))
-    assert cmd.steering_angle == pytest.approx(bearing_from_base_link(10.0), abs=1e-9)   # 0.15994 rad
+    assert cmd.steering_angle == pytest.approx(bearing_from_base_link(10.0), abs=1e-9)  # 0.15994 rad
     assert cmd.steering_angle == pytest.approx(0.15994, abs=1e-5)
 
 
@@ -96,7 +115,7 @@ def test_bubble_blanks_every_beam_passing_within_its_radius():
     cmd = run(ranges, bubble_radius=0.3)
     assert cmd.nearest_index == beam(-1) and cmd.nearest_range == pytest.approx(0.5)
     blank = cmd.free_ranges == 0.0
-    assert blank[beam(-37):beam(35) + 1].all()
+    assert blank[beam(-37) : beam(35) + 1].all()
     assert not blank[beam(-38)] and not blank[beam(36)]
     assert cmd.gap_count == 2
     # goal straight ahead: the left gap (36..90) is 36 deg away, the right one (-90..-38) 38 deg
@@ -109,9 +128,9 @@ def test_bubble_blanks_every_beam_passing_within_its_radius():
 def test_free_space_aims_at_the_goal_and_drives_full_speed():
     cmd = run(scan(math.inf), goal_bearing=0.3)
     assert cmd.status == FTG_OK
-    assert cmd.nearest_index == -1 and cmd.nearest_range == math.inf        # nothing to put a bubble around
+    assert cmd.nearest_index == -1 and cmd.nearest_range == math.inf  # nothing to put a bubble around
     assert (cmd.gap_start, cmd.gap_end) == (0, 180)
-    assert cmd.aim_angle == pytest.approx(0.3)                               # no obstacle: eq. 8 gives the goal
+    assert cmd.aim_angle == pytest.approx(0.3)  # no obstacle: eq. 8 gives the goal
     expected = math.atan2(3.0 * math.sin(0.3), 0.275 + 3.0 * math.cos(0.3))  # 0.27532 rad
     assert cmd.steering_angle == pytest.approx(expected)
     assert cmd.speed == pytest.approx(2.0 - 1.5 * expected / DELTA_MAX)
@@ -120,7 +139,7 @@ def test_free_space_aims_at_the_goal_and_drives_full_speed():
 def test_speed_is_capped_to_stop_at_the_goal():
     cmd = run(scan(math.inf), goal_bearing=0.0, goal_distance=0.2)
     assert cmd.steering_angle == pytest.approx(0.0)
-    assert cmd.speed == pytest.approx(math.sqrt(2.0 * 4.0 * 0.2))    # 1.265 m/s < max_speed
+    assert cmd.speed == pytest.approx(math.sqrt(2.0 * 4.0 * 0.2))  # 1.265 m/s < max_speed
 
 
 def test_speed_is_capped_by_the_free_range_along_the_aim():
@@ -134,7 +153,7 @@ def test_speed_is_capped_by_the_free_range_along_the_aim():
 
 def test_an_object_below_minimum_range_blocks_and_brakes_holding_the_steering():
     ranges = scan(math.inf)
-    ranges[beam(40)] = -math.inf          # REP 117: closer than the minimum range
+    ranges[beam(40)] = -math.inf  # REP 117: closer than the minimum range
     cmd = run(ranges, steering_angle=0.1)
     assert cmd.status == FTG_BLOCKED
     assert cmd.speed == 0.0 and cmd.steering_angle == pytest.approx(0.1)
@@ -164,18 +183,34 @@ def test_moving_mean_of_the_lab_with_repeated_edges():
 
 def test_malformed_scans_raise():
     with pytest.raises(ValueError, match='ranges but'):
-        ftg_command(np.ones(3), np.radians([0.0, 1.0]), goal_bearing=0.0, goal_distance=1.0, speed=0.0,
-                    steering_angle=0.0, params=params())
+        ftg_command(
+            np.ones(3),
+            np.radians([0.0, 1.0]),
+            goal_bearing=0.0,
+            goal_distance=1.0,
+            speed=0.0,
+            steering_angle=0.0,
+            params=params(),
+        )
     with pytest.raises(ValueError, match='no beams'):
         ftg_command([], [], goal_bearing=0.0, goal_distance=1.0, speed=0.0, steering_angle=0.0, params=params())
     with pytest.raises(ValueError, match='increase'):
-        ftg_command(np.ones(2), [0.1, 0.0], goal_bearing=0.0, goal_distance=1.0, speed=0.0, steering_angle=0.0,
-                    params=params())
+        ftg_command(
+            np.ones(2), [0.1, 0.0], goal_bearing=0.0, goal_distance=1.0, speed=0.0, steering_angle=0.0, params=params()
+        )
 
 
-@pytest.mark.parametrize('name, value', [('bubble_radius', 0.0), ('smoothing_window', 2), ('min_speed', 3.0),
-                                         ('gap_threshold', 3.5), ('max_steering_angle', math.nan),
-                                         ('use_goal', 1)])
+@pytest.mark.parametrize(
+    'name, value',
+    [
+        ('bubble_radius', 0.0),
+        ('smoothing_window', 2),
+        ('min_speed', 3.0),
+        ('gap_threshold', 3.5),
+        ('max_steering_angle', math.nan),
+        ('use_goal', 1),
+    ],
+)
 def test_invalid_parameters_name_themselves(name, value):
     with pytest.raises(ValueError, match=name):
         params(**{name: value})

@@ -13,8 +13,9 @@ ROOT = Path(__file__).resolve().parents[2]
 # RIHS01 hashes of the upstream Jazzy packages (ros-drivers/ackermann_msgs and ros2/geometry2), as published in
 # the upstream generated code and golden-hash tests.
 UPSTREAM_HASHES = {
-    'ackermann_msgs/msg/AckermannDriveStamped':
-        'RIHS01_48ca7612a08d3bb72744fd98b71b7cf2ea24c6ad50fa4e1aa0bbad963c90d8cf',
+    'ackermann_msgs/msg/AckermannDriveStamped': (
+        'RIHS01_48ca7612a08d3bb72744fd98b71b7cf2ea24c6ad50fa4e1aa0bbad963c90d8cf'
+    ),
     'tf2_msgs/msg/TFMessage': 'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087',
 }
 
@@ -27,8 +28,10 @@ def test_vendored_sources_hash_like_upstream():
         text = (ROOT / 'interfaces' / 'ackermann_msgs' / 'msg' / f'{name}.msg').read_text()
         types.update(get_types_from_msg(text, f'ackermann_msgs/msg/{name}'))
     store.register(types)
-    assert store.hash_rihs01('ackermann_msgs/msg/AckermannDriveStamped') == \
-        UPSTREAM_HASHES['ackermann_msgs/msg/AckermannDriveStamped']
+    assert (
+        store.hash_rihs01('ackermann_msgs/msg/AckermannDriveStamped')
+        == UPSTREAM_HASHES['ackermann_msgs/msg/AckermannDriveStamped']
+    )
     text = (ROOT / 'interfaces' / 'tf2_msgs' / 'msg' / 'TFMessage.msg').read_text()
     fresh = get_typestore(Stores.EMPTY)
     fresh.register(get_typestore(Stores.ROS2_JAZZY).fielddefs | get_types_from_msg(text, 'tf2_msgs/msg/TFMessage'))
@@ -56,13 +59,17 @@ def test_importable_packages_carry_upstream_hashes(module):
 
 def test_fields_as_upstream():
     drive = ackermann_msgs.msg.AckermannDriveStamped()
-    assert drive.get_fields_and_field_types() == {'header': 'std_msgs/Header',
-                                                  'drive': 'ackermann_msgs/AckermannDrive'}
+    assert drive.get_fields_and_field_types() == {'header': 'std_msgs/Header', 'drive': 'ackermann_msgs/AckermannDrive'}
     assert ackermann_msgs.msg.AckermannDrive.get_fields_and_field_types() == {
-        'steering_angle': 'float', 'steering_angle_velocity': 'float', 'speed': 'float', 'acceleration': 'float',
-        'jerk': 'float'}
+        'steering_angle': 'float',
+        'steering_angle_velocity': 'float',
+        'speed': 'float',
+        'acceleration': 'float',
+        'jerk': 'float',
+    }
     assert tf2_msgs.msg.TFMessage.get_fields_and_field_types() == {
-        'transforms': 'sequence<geometry_msgs/TransformStamped>'}
+        'transforms': 'sequence<geometry_msgs/TransformStamped>'
+    }
 
 
 def test_vendored_sources_are_hidden_from_colcon():

@@ -31,9 +31,15 @@ def test_every_executable_it_names_is_a_console_script():
 
 def test_every_parameter_file_it_names_is_shipped():
     tree = ast.parse(LAUNCH.read_text())
-    names = [c.args[1].value for c in ast.walk(tree)
-             if isinstance(c, ast.Call) and getattr(c.func, 'attr', '') == 'join' and len(c.args) == 2
-             and isinstance(c.args[1], ast.Constant) and c.args[1].value.endswith('.yaml')]
+    names = [
+        c.args[1].value
+        for c in ast.walk(tree)
+        if isinstance(c, ast.Call)
+        and getattr(c.func, 'attr', '') == 'join'
+        and len(c.args) == 2
+        and isinstance(c.args[1], ast.Constant)
+        and c.args[1].value.endswith('.yaml')
+    ]
     assert sorted(names) == ['mpc.yaml', 'recorder.yaml', 'sim.yaml', 'vph.yaml']
     for name in names:
         assert (ROOT / 'config' / name).is_file(), name

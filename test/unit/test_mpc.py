@@ -32,14 +32,21 @@ F1TENTH = load_vehicle('f1tenth')
 def bicycle_euler(state, steering, speed, wheelbase, dt):
     """Eq. (1) with one forward-Euler step, written out independently of the module under test."""
     x, y, theta = state
-    return np.array([x + dt * speed * math.cos(theta), y + dt * speed * math.sin(theta),
-                     theta + dt * speed * math.tan(steering) / wheelbase])
+    return np.array(
+        [
+            x + dt * speed * math.cos(theta),
+            y + dt * speed * math.sin(theta),
+            theta + dt * speed * math.tan(steering) / wheelbase,
+        ]
+    )
 
 
 def bicycle_rk4(state, steering, speed, wheelbase, duration, substeps=20):
     """The continuous plant of eq. (1) at constant steering and speed, integrated with RK4."""
+
     def f(s):
         return np.array([speed * math.cos(s[2]), speed * math.sin(s[2]), speed * math.tan(steering) / wheelbase])
+
     h = duration / substeps
     s = np.array(state, dtype=float)
     for _ in range(substeps):
@@ -52,6 +59,7 @@ def bicycle_rk4(state, steering, speed, wheelbase, duration, substeps=20):
 
 
 # --- model ---------------------------------------------------------------------------------------------------
+
 
 def test_discrete_matrices_equal_finite_differences_of_the_nonlinear_model():
     rng = np.random.default_rng(4)
@@ -67,10 +75,14 @@ def test_discrete_matrices_equal_finite_differences_of_the_nonlinear_model():
         for j in range(3):
             step = np.zeros(3)
             step[j] = h
-            a_fd[:, j] = (bicycle_euler(point + step, delta_r, speed, wheelbase, dt)
-                          - bicycle_euler(point - step, delta_r, speed, wheelbase, dt)) / (2 * h)
-        b_fd = (bicycle_euler(point, delta_r + h, speed, wheelbase, dt)
-                - bicycle_euler(point, delta_r - h, speed, wheelbase, dt)) / (2 * h)
+            a_fd[:, j] = (
+                bicycle_euler(point + step, delta_r, speed, wheelbase, dt)
+                - bicycle_euler(point - step, delta_r, speed, wheelbase, dt)
+            ) / (2 * h)
+        b_fd = (
+            bicycle_euler(point, delta_r + h, speed, wheelbase, dt)
+            - bicycle_euler(point, delta_r - h, speed, wheelbase, dt)
+        ) / (2 * h)
         a, b = discrete_error_model(theta_r, delta_r, speed, wheelbase, dt)
         np.testing.assert_allclose(a, a_fd, atol=1e-8)
         np.testing.assert_allclose(b, b_fd, atol=1e-8)
@@ -141,11 +153,15 @@ def test_relinearisation_uses_the_previous_plan_shifted_by_one_step():
 
 
 def test_wrap_angle_maps_to_minus_pi_exclusive_pi_inclusive():
-    np.testing.assert_allclose(wrap_angle([math.pi, -math.pi, 3 * math.pi, 0.5, -0.5 - 2 * math.pi]),
-                               [math.pi, math.pi, math.pi, 0.5, -0.5], atol=1e-12)
+    np.testing.assert_allclose(
+        wrap_angle([math.pi, -math.pi, 3 * math.pi, 0.5, -0.5 - 2 * math.pi]),
+        [math.pi, math.pi, math.pi, 0.5, -0.5],
+        atol=1e-12,
+    )
 
 
 # --- the QP against an independent solution of eq. (16) -----------------------------------------------------
+
 
 def eq16_cost(u, params, heading_error, applied):
     """Eq. (16) written out directly, with the paper's linear model about the straight reference (eqs. 5-7)."""
@@ -157,36 +173,53 @@ def eq16_cost(u, params, heading_error, applied):
         delta = u[min(k, params.control_horizon - 1)]
         e = a @ e + b * delta
         weight = q * (1 + params.terminal_weight) if k == params.prediction_horizon - 1 else q
-        cost += weight @ e ** 2 + params.s_steering * delta ** 2
+        cost += weight @ e**2 + params.s_steering * delta**2
         if k < params.control_horizon:
             cost += params.r_steering_rate * (delta - previous) ** 2
             previous = delta
     return cost
 
 
-@pytest.mark.parametrize('heading_error, applied, terminal_weight', [
-    (0.05, 0.0, 0.0),   # small error: no constraint active
-    (0.04, 0.02, 0.0),  # no constraint active, the first move measured from a non-zero angle
-    (0.04, -0.01, 5.0),  # and with a terminal cost
-    (0.8, 0.1, 0.0),    # large error: angle and rate limits active
-    (-1.2, -0.2, 5.0),  # and with a terminal cost
-])
+@pytest.mark.parametrize(
+    'heading_error, applied, terminal_weight',
+    [
+        (0.05, 0.0, 0.0),  # small error: no constraint active
+        (0.04, 0.02, 0.0),  # no constraint active, the first move measured from a non-zero angle
+        (0.04, -0.01, 5.0),  # and with a terminal cost
+        (0.8, 0.1, 0.0),  # large error: angle and rate limits active
+        (-1.2, -0.2, 5.0),  # and with a terminal cost
+    ],
+)
 def test_qp_solution_minimises_eq16(heading_error, applied, terminal_weight):
-    params = MpcParams(prediction_horizon=15, control_horizon=5, terminal_weight=terminal_weight, relinearize=False,
-                       solver_tolerance=1e-7)
+    params = MpcParams(
+        prediction_horizon=15,
+        control_horizon=5,
+        terminal_weight=terminal_weight,
+        relinearize=False,
+        solver_tolerance=1e-7,
+    )
     qp = SteeringQp(params)
     n_p = params.prediction_horizon
     reference = np.zeros((n_p + 1, 3))
     reference[:, 0] = params.reference_speed * params.sample_time * np.arange(n_p + 1)
-    result, u = qp.solve(reference, np.zeros(n_p), reference, np.array([0.0, 0.0, heading_error]),
-                         params.reference_speed, applied)
+    result, u = qp.solve(
+        reference, np.zeros(n_p), reference, np.array([0.0, 0.0, heading_error]), params.reference_speed, applied
+    )
     assert result.info.status == 'solved'
     step = params.max_steering_step
-    constraints = [{'type': 'ineq', 'fun': lambda v: params.max_steering_angle - np.abs(v)},
-                   {'type': 'ineq', 'fun': lambda v: step - np.abs(np.diff(np.concatenate(([applied], v))))}]
+    constraints = [
+        {'type': 'ineq', 'fun': lambda v: params.max_steering_angle - np.abs(v)},
+        {'type': 'ineq', 'fun': lambda v: step - np.abs(np.diff(np.concatenate(([applied], v))))},
+    ]
     start = np.clip(applied + step * np.sign(-heading_error) * np.arange(1, 6), -0.5, 0.5)
-    reference_solution = minimize(eq16_cost, start, args=(params, heading_error, applied), method='SLSQP',
-                                  constraints=constraints, options={'ftol': 1e-12, 'maxiter': 500})
+    reference_solution = minimize(
+        eq16_cost,
+        start,
+        args=(params, heading_error, applied),
+        method='SLSQP',
+        constraints=constraints,
+        options={'ftol': 1e-12, 'maxiter': 500},
+    )
     assert reference_solution.success
     np.testing.assert_allclose(u, reference_solution.x, atol=2e-4)
     assert eq16_cost(u, params, heading_error, applied) == pytest.approx(reference_solution.fun, rel=1e-4, abs=1e-8)
@@ -194,9 +227,9 @@ def test_qp_solution_minimises_eq16(heading_error, applied, terminal_weight):
 
 # --- closed loop on the nonlinear model -------------------------------------------------------------------------
 
-SETTLE_BAND = math.radians(2.0)       # [rad] settled: within ±2° of the desired direction, and staying there
-MAX_OVERSHOOT = math.radians(2.0)     # [rad] an overshoot smaller than the settle band
-SETTLE_SLACK = 0.25                   # [s] five scans
+SETTLE_BAND = math.radians(2.0)  # [rad] settled: within ±2° of the desired direction, and staying there
+MAX_OVERSHOOT = math.radians(2.0)  # [rad] an overshoot smaller than the settle band
+SETTLE_SLACK = 0.25  # [s] five scans
 
 
 def settle_time_bound(heading_error, vehicle, speed):
@@ -250,8 +283,9 @@ def test_mpc_moves_one_rate_step_where_vph_only_jumps_to_the_limit():
     params = params_for_vehicle(MANTA)
     state = np.array([0.0, 0.0, 0.0])
     mpc = MpcController(params).step(state, math.radians(45), 0.0, math.inf)
-    baseline = MpcController(params_for_vehicle(MANTA, controller='vph_only')).step(state, math.radians(45), 0.0,
-                                                                                     math.inf)
+    baseline = MpcController(params_for_vehicle(MANTA, controller='vph_only')).step(
+        state, math.radians(45), 0.0, math.inf
+    )
     # 70°/s · 0.05 s = 3.5°, to the solver's tolerance (1e-4)
     assert mpc.steering_angle == pytest.approx(params.max_steering_step, abs=1e-4)
     assert mpc.steering_angle <= params.max_steering_step
@@ -290,6 +324,7 @@ def test_predicted_path_starts_at_the_vehicle_and_advances_v_t_per_step():
 
 # --- speed law ----------------------------------------------------------------------------------------------
 
+
 def test_stopping_speed_stops_within_the_distance():
     # v·t + v²/(2a) = d: d = 1 m, a = 2 m/s², t = 0.05 s -> v = 2·(sqrt(0.0025 + 1) − 0.05) = 1.902498 m/s
     assert stopping_speed(1.0, 2.0, 0.05) == pytest.approx(1.9024984, abs=1e-6)
@@ -317,9 +352,9 @@ def test_commanded_speed_is_reduced_by_free_distance_and_goal():
 def test_turning_speed_is_v_r_cos_of_the_heading_error_with_a_floor():
     params = params_for_vehicle(MANTA, reference_speed=1.0, min_turning_speed=0.3)
     assert commanded_speed(params, math.inf, math.inf, 0.0) == 1.0
-    assert commanded_speed(params, math.inf, math.inf, math.radians(60)) == pytest.approx(0.5)   # cos 60° = 1/2
+    assert commanded_speed(params, math.inf, math.inf, math.radians(60)) == pytest.approx(0.5)  # cos 60° = 1/2
     assert commanded_speed(params, math.inf, math.inf, math.radians(-60)) == pytest.approx(0.5)
-    assert commanded_speed(params, math.inf, math.inf, math.radians(80)) == pytest.approx(0.3)   # 0.174 < floor
+    assert commanded_speed(params, math.inf, math.inf, math.radians(80)) == pytest.approx(0.3)  # 0.174 < floor
     assert commanded_speed(params, math.inf, math.inf, math.radians(150)) == pytest.approx(0.3)  # behind: floor
     # the stopping law still wins: free distance at the margin -> 0
     assert commanded_speed(params, 0.3, math.inf, math.radians(80)) == 0.0
@@ -329,8 +364,9 @@ def test_predicted_contact_stops_the_ugv_before_it_and_then_it_reverses():
     # A wall of points across x = 1.5 m, straight ahead; desired direction straight ahead. Body discs of the manta
     # (0.9 m x 0.45 m, 0.15 m behind the axle) + 0.05 m: centres at x = 0, 0.3, 0.6 m, radius hypot(0.15, 0.225)
     # + 0.05 = 0.3204 m, so the front disc touches the wall when base_link is at 1.5 - 0.6 - 0.3204 = 0.5796 m.
-    params = params_for_vehicle(MANTA, path_deceleration=0.5, recovery_delay=0.5, recovery_speed=0.3,
-                                recovery_distance=0.4)
+    params = params_for_vehicle(
+        MANTA, path_deceleration=0.5, recovery_delay=0.5, recovery_speed=0.3, recovery_distance=0.4
+    )
     body = body_discs(MANTA.body_length, MANTA.body_width, MANTA.body_rear_overhang, params.path_clearance)
     wall = np.column_stack((np.full(41, 1.5), np.linspace(-2.0, 2.0, 41)))
     controller = MpcController(params, body)
@@ -371,6 +407,7 @@ def test_speed_command_follows_the_speed_law_and_acceleration_its_sign():
 
 
 # --- vph_only, fallback, brake, bad input -----------------------------------------------------------------------
+
 
 def test_vph_only_steers_the_heading_error_clipped():
     limit = math.radians(30)
@@ -414,12 +451,26 @@ def test_brake_holds_the_steering_within_its_limit():
     assert controller.brake(2.0, 'blocked').steering_angle == pytest.approx(math.radians(30))
 
 
-@pytest.mark.parametrize('name, value', [
-    ('sample_time', 0.0), ('sample_time', math.nan), ('prediction_horizon', 0), ('control_horizon', 31),
-    ('control_horizon', 2.5), ('q_heading', -1.0), ('r_steering_rate', math.inf), ('controller', 'ftg'),
-    ('reference_speed', 2.5), ('fallback_speed_factor', 1.5), ('max_iterations', 0), ('wheelbase', -0.6),
-    ('max_steering_angle', 1.6), ('relinearize', 1), ('solver_tolerance', 0.0),
-])
+@pytest.mark.parametrize(
+    'name, value',
+    [
+        ('sample_time', 0.0),
+        ('sample_time', math.nan),
+        ('prediction_horizon', 0),
+        ('control_horizon', 31),
+        ('control_horizon', 2.5),
+        ('q_heading', -1.0),
+        ('r_steering_rate', math.inf),
+        ('controller', 'ftg'),
+        ('reference_speed', 2.5),
+        ('fallback_speed_factor', 1.5),
+        ('max_iterations', 0),
+        ('wheelbase', -0.6),
+        ('max_steering_angle', 1.6),
+        ('relinearize', 1),
+        ('solver_tolerance', 0.0),
+    ],
+)
 def test_invalid_parameters_are_rejected_naming_them(name, value):
     with pytest.raises(ValueError, match=repr(name)):
         MpcParams(**{name: value})

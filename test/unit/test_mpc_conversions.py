@@ -16,18 +16,25 @@ from vphmpc_ros.ros.conversions import (
 
 
 def test_drive_command_to_msg_copies_every_field():
-    command = MpcCommand(steering_angle=-0.25, steering_angle_velocity=1.2, speed=0.75, acceleration=2.0,
-                         source=CommandSource.MPC)
+    command = MpcCommand(
+        steering_angle=-0.25, steering_angle_velocity=1.2, speed=0.75, acceleration=2.0, source=CommandSource.MPC
+    )
     msg = drive_command_to_msg(command, Time(sec=12, nanosec=500), 'base_link')
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (12, 500, 'base_link')
     drive = msg.drive
-    assert (drive.steering_angle, drive.steering_angle_velocity, drive.speed, drive.acceleration, drive.jerk) == \
-        pytest.approx((-0.25, 1.2, 0.75, 2.0, 0.0))  # float32 fields
+    assert (
+        drive.steering_angle,
+        drive.steering_angle_velocity,
+        drive.speed,
+        drive.acceleration,
+        drive.jerk,
+    ) == pytest.approx((-0.25, 1.2, 0.75, 2.0, 0.0))  # float32 fields
 
 
 def test_drive_command_round_trips_through_the_simulators_reader():
-    command = MpcCommand(steering_angle=0.125, steering_angle_velocity=0.0, speed=1.5, acceleration=1.0,
-                         source=CommandSource.VPH_ONLY)
+    command = MpcCommand(
+        steering_angle=0.125, steering_angle_velocity=0.0, speed=1.5, acceleration=1.0, source=CommandSource.VPH_ONLY
+    )
     back = drive_msg_to_command(drive_command_to_msg(command, Time(sec=1), 'base_link'))
     assert (back.steering_angle, back.steering_angle_velocity, back.speed, back.acceleration) == (0.125, 0.0, 1.5, 1.0)
 
@@ -48,8 +55,13 @@ def test_laser_scan_to_arrays_reads_out_of_limit_values_as_vph_does():
 
     from vphmpc_ros.ros.conversions import laser_scan_to_arrays
 
-    msg = LaserScan(angle_min=-0.5, angle_increment=0.5, range_min=0.1, range_max=10.0,
-                    ranges=[0.05, 2.0, 12.0, float('inf'), float('-inf')])
+    msg = LaserScan(
+        angle_min=-0.5,
+        angle_increment=0.5,
+        range_min=0.1,
+        range_max=10.0,
+        ranges=[0.05, 2.0, 12.0, float('inf'), float('-inf')],
+    )
     ranges, angles = laser_scan_to_arrays(msg)
     assert angles == pytest.approx([-0.5, 0.0, 0.5, 1.0, 1.5])
     # below range_min: invalid (NaN); in range: as is; above range_max: no return (+inf); inf values stay
@@ -60,5 +72,5 @@ def test_laser_scan_to_arrays_reads_out_of_limit_values_as_vph_does():
 def test_unusable_scanner_limits_are_not_applied():
     from vphmpc_ros.core.scan_arrays import limited_ranges
 
-    assert list(limited_ranges([0.05, 50.0], 0.0, 0.0)) == [0.05, 50.0]          # range_max <= range_min
+    assert list(limited_ranges([0.05, 50.0], 0.0, 0.0)) == [0.05, 50.0]  # range_max <= range_min
     assert list(limited_ranges([0.05, 50.0], float('nan'), 10.0)) == [0.05, 50.0]

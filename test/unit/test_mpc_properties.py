@@ -20,10 +20,12 @@ SETTINGS = settings(max_examples=300, deadline=None)
 # from unrelated earlier examples, which is the hard case.
 CONTROLLERS = {
     (vehicle.name, relinearize): MpcController(params_for_vehicle(vehicle, relinearize=relinearize))
-    for vehicle in (MANTA, F1TENTH) for relinearize in (False, True)
+    for vehicle in (MANTA, F1TENTH)
+    for relinearize in (False, True)
 }
-BASELINES = {vehicle.name: MpcController(params_for_vehicle(vehicle, controller='vph_only'))
-             for vehicle in (MANTA, F1TENTH)}
+BASELINES = {
+    vehicle.name: MpcController(params_for_vehicle(vehicle, controller='vph_only')) for vehicle in (MANTA, F1TENTH)
+}
 
 angles = st.floats(-20.0, 20.0, allow_nan=False)
 positions = st.floats(-1e4, 1e4, allow_nan=False)
@@ -36,11 +38,19 @@ def heading_error(desired, heading):
 
 
 @SETTINGS
-@given(vehicle=st.sampled_from(['manta', 'f1tenth']), relinearize=st.booleans(), x=positions, y=positions,
-       heading=angles, desired=angles, applied=st.floats(-1.0, 1.0, allow_nan=False), free=distances,
-       goal=distances, measured=st.floats(-1.0, 5.0, allow_nan=False))
-def test_mpc_command_respects_both_limits(vehicle, relinearize, x, y, heading, desired, applied, free, goal,
-                                          measured):
+@given(
+    vehicle=st.sampled_from(['manta', 'f1tenth']),
+    relinearize=st.booleans(),
+    x=positions,
+    y=positions,
+    heading=angles,
+    desired=angles,
+    applied=st.floats(-1.0, 1.0, allow_nan=False),
+    free=distances,
+    goal=distances,
+    measured=st.floats(-1.0, 5.0, allow_nan=False),
+)
+def test_mpc_command_respects_both_limits(vehicle, relinearize, x, y, heading, desired, applied, free, goal, measured):
     controller = CONTROLLERS[(vehicle, relinearize)]
     p = controller.params
     command = controller.step(np.array([x, y, heading]), desired, applied, free, goal, measured)
@@ -56,8 +66,13 @@ def test_mpc_command_respects_both_limits(vehicle, relinearize, x, y, heading, d
 
 
 @SETTINGS
-@given(vehicle=st.sampled_from(['manta', 'f1tenth']), heading=angles, desired=angles,
-       applied=st.floats(-1.0, 1.0, allow_nan=False), free=distances)
+@given(
+    vehicle=st.sampled_from(['manta', 'f1tenth']),
+    heading=angles,
+    desired=angles,
+    applied=st.floats(-1.0, 1.0, allow_nan=False),
+    free=distances,
+)
 def test_vph_only_saturates_and_ignores_the_rate_limit(vehicle, heading, desired, applied, free):
     controller = BASELINES[vehicle]
     p = controller.params
@@ -78,9 +93,13 @@ def test_vph_only_jumps_by_more_than_the_rate_limit_allows():
 
 
 @settings(max_examples=40, deadline=None)
-@given(heading=st.floats(-math.pi, math.pi), desired=st.floats(-math.pi, math.pi),
-       applied=st.floats(-0.5, 0.5), alpha=st.floats(-math.pi, math.pi),
-       shift=st.tuples(st.floats(-100, 100), st.floats(-100, 100)))
+@given(
+    heading=st.floats(-math.pi, math.pi),
+    desired=st.floats(-math.pi, math.pi),
+    applied=st.floats(-0.5, 0.5),
+    alpha=st.floats(-math.pi, math.pi),
+    shift=st.tuples(st.floats(-100, 100), st.floats(-100, 100)),
+)
 def test_steering_does_not_depend_on_the_world_frame(heading, desired, applied, alpha, shift):
     assume(abs(abs(heading_error(desired, heading)) - math.pi) > 1e-6)  # at ±π either turn is right
     params = params_for_vehicle(MANTA)

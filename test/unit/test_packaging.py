@@ -18,10 +18,27 @@ def installed_prefix(tmp_path_factory):
     work = tmp_path_factory.mktemp('colcon_like')
     prefix = work / 'install'
     result = subprocess.run(
-        [sys.executable, 'setup.py', '-q', 'egg_info', '--egg-base', str(work), 'build', '--build-base',
-         str(work / 'build'), 'install', '--prefix', str(prefix), '--single-version-externally-managed',
-         '--record', str(work / 'record.txt')],
-        cwd=ROOT, capture_output=True, text=True)
+        [
+            sys.executable,
+            'setup.py',
+            '-q',
+            'egg_info',
+            '--egg-base',
+            str(work),
+            'build',
+            '--build-base',
+            str(work / 'build'),
+            'install',
+            '--prefix',
+            str(prefix),
+            '--single-version-externally-managed',
+            '--record',
+            str(work / 'record.txt'),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     return prefix
 
@@ -46,10 +63,11 @@ def test_share_holds_manifest_config_and_index_marker(installed_prefix):
 def test_installed_package_finds_its_config_through_the_ament_index(installed_prefix):
     site = next((installed_prefix / 'lib').glob('python3*/site-packages'))
     env = dict(os.environ, PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(installed_prefix))
-    code = ('import vphmpc_ros.core.paths as p, vphmpc_ros.core.vehicle as v; print(p.config_dir()); '
-            'print(v.load_vehicle("manta").wheelbase)')
-    result = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
-                            cwd=installed_prefix)
+    code = (
+        'import vphmpc_ros.core.paths as p, vphmpc_ros.core.vehicle as v; print(p.config_dir()); '
+        'print(v.load_vehicle("manta").wheelbase)'
+    )
+    result = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True, cwd=installed_prefix)
     assert result.returncode == 0, result.stderr
     config, wheelbase = result.stdout.split()
     assert Path(config) == installed_prefix / 'share' / 'vphmpc_ros' / 'config'
@@ -61,9 +79,24 @@ def test_manifest_declares_every_runtime_dependency():
     assert root.get('format') == '3'
     assert root.find('export/build_type').text == 'ament_python'
     exec_depends = {e.text for e in root.findall('exec_depend')}
-    for dep in ['rclpy', 'sensor_msgs', 'nav_msgs', 'geometry_msgs', 'std_msgs', 'visualization_msgs',
-                'diagnostic_msgs', 'rosgraph_msgs', 'ackermann_msgs', 'tf2_msgs', 'python3-numpy', 'python3-scipy',
-                'python3-osqp-pip', 'python3-pybullet-pip', 'python3-rosbags-pip', 'python3-matplotlib',
-                'python3-yaml']:
+    for dep in [
+        'rclpy',
+        'sensor_msgs',
+        'nav_msgs',
+        'geometry_msgs',
+        'std_msgs',
+        'visualization_msgs',
+        'diagnostic_msgs',
+        'rosgraph_msgs',
+        'ackermann_msgs',
+        'tf2_msgs',
+        'python3-numpy',
+        'python3-scipy',
+        'python3-osqp-pip',
+        'python3-pybullet-pip',
+        'python3-rosbags-pip',
+        'python3-matplotlib',
+        'python3-yaml',
+    ]:
         assert dep in exec_depends, dep
     assert 'python3-pytest' in {e.text for e in root.findall('test_depend')}

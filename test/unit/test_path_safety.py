@@ -43,9 +43,9 @@ def test_path_free_length_on_a_straight_path_and_a_circle():
     point = np.array([[2.0, 0.0]])
     # contact when x + 0.6 + 0.2704 >= 2.0, i.e. x >= 1.1296: first touching pose x = 1.2, last free 1.1
     assert path_free_length(path, point, discs) == pytest.approx(1.1)
-    assert path_free_length(path, np.array([[2.0, 1.0]]), discs) == math.inf     # 1 m to the side: free
+    assert path_free_length(path, np.array([[2.0, 1.0]]), discs) == math.inf  # 1 m to the side: free
     assert path_free_length(path, np.empty((0, 2)), discs) == math.inf
-    assert path_free_length(path, np.array([[0.3, 0.1]]), discs) == 0.0          # inside the body now
+    assert path_free_length(path, np.array([[0.3, 0.1]]), discs) == 0.0  # inside the body now
     # a quarter circle of radius 1 m to the left (heading tangent); a point at its centre (0, 1) is 1 m from the
     # rear-axle track but the discs' centres lie ahead on the tangent: distance from the centre of the circle to a
     # disc centre at offset a is sqrt(1 + a^2) >= 1 > radius, so no contact
@@ -69,9 +69,9 @@ def test_recovery_waits_reverses_its_distance_and_can_be_disabled():
     assert not recovery.update(0.5, (0.0, 0.0), False, 0.0)  # a way forward resets the clock
     assert not recovery.update(1.0, (0.0, 0.0), True, 0.0)
     assert not recovery.update(1.9, (0.0, 0.0), True, 0.0)
-    assert recovery.update(2.0, (0.0, 0.0), True, 0.0)      # 1 s stuck
+    assert recovery.update(2.0, (0.0, 0.0), True, 0.0)  # 1 s stuck
     assert recovery.count == 1
-    assert recovery.reverse_steering_target(0.5) == -0.5     # wanted turn left (+1): steer right
+    assert recovery.reverse_steering_target(0.5) == -0.5  # wanted turn left (+1): steer right
     assert recovery.update(2.1, (-0.3, -0.4), False, 0.0) is False  # 0.5 m travelled: done
     disabled = ReverseRecovery(RecoveryParams(delay=0.0, speed=0.3, distance=0.0))
     assert not any(disabled.update(t, (0.0, 0.0), True, 1.0) for t in (0.0, 1.0, 10.0))
@@ -102,7 +102,7 @@ def test_point_memory_keeps_the_last_metres_one_point_per_cell():
 
 def test_a_receding_path_may_back_away_from_what_it_touches():
     discs = body_discs(0.9, 0.45, 0.15, clearance=0.0)  # front disc: centre 0.6 m ahead, radius 0.2704 m
-    wall = np.array([[0.8, 0.0]])                        # 0.2 m from the front disc's centre: touching now
+    wall = np.array([[0.8, 0.0]])  # 0.2 m from the front disc's centre: touching now
     back = np.column_stack((-np.arange(0.0, 0.51, 0.05), np.zeros(11), np.zeros(11)))
     assert path_free_length(back, wall, discs) == 0.0
     assert path_free_length(back, wall, discs, receding=True) == math.inf

@@ -48,8 +48,13 @@ def f32(values):
 
 
 def episode(scenario, controller, outcome='reached', time=12.25):
-    return {'scenario': str(scenario), 'controller': controller, 'seed': 3, 'vehicle': 'manta',
-            'result': {'outcome': outcome, 'time': time}}
+    return {
+        'scenario': str(scenario),
+        'controller': controller,
+        'seed': 3,
+        'vehicle': 'manta',
+        'result': {'outcome': outcome, 'time': time},
+    }
 
 
 @pytest.fixture
@@ -99,8 +104,13 @@ def _line(ax, label):
 def test_the_figures_draw_the_bags_data_and_the_scenario(tmp_path, scenario_file):
     smooth = write_bag(tmp_path / 'run_a', 'mcap', odom=ODOM, drive=DRIVE, episode=episode(scenario_file, 'vphmpc'))
     shifted = [(r, t, x, y + 1.0) for r, t, x, y in ODOM]
-    other = write_bag(tmp_path / 'run_b', 'sqlite3', odom=shifted, drive=DRIVE[:2],
-                      episode=episode(scenario_file, 'vph_only', outcome='collision', time=3.5))
+    other = write_bag(
+        tmp_path / 'run_b',
+        'sqlite3',
+        odom=shifted,
+        drive=DRIVE[:2],
+        episode=episode(scenario_file, 'vph_only', outcome='collision', time=3.5),
+    )
     runs = [read_run(smooth), read_run(other)]
     labels = run_labels(runs)
     assert labels == ['vphmpc (reached, 12.2 s)', 'vph_only (collision, 3.5 s)']
@@ -115,11 +125,13 @@ def test_the_figures_draw_the_bags_data_and_the_scenario(tmp_path, scenario_file
     assert ax.get_aspect() == 1.0
     polygons = sorted((p.get_xy()[:4] for p in ax.patches if isinstance(p, Polygon)), key=lambda c: c[:, 1].min())
     assert len(polygons) == 2  # the box and the wall
-    np.testing.assert_allclose(sorted(map(tuple, polygons[0])), [(1.5, 2.0), (1.5, 4.0), (2.5, 2.0), (2.5, 4.0)],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        sorted(map(tuple, polygons[0])), [(1.5, 2.0), (1.5, 4.0), (2.5, 2.0), (2.5, 4.0)], atol=1e-12
+    )
     # the wall: 4 m long plus thickness/2 at both ends, 0.2 m thick
-    np.testing.assert_allclose(sorted(map(tuple, polygons[1])), [(-0.1, 4.9), (-0.1, 5.1), (4.1, 4.9), (4.1, 5.1)],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        sorted(map(tuple, polygons[1])), [(-0.1, 4.9), (-0.1, 5.1), (4.1, 4.9), (4.1, 5.1)], atol=1e-12
+    )
     circles = {(c.center, c.radius) for c in ax.patches if isinstance(c, Circle)}
     assert circles == {((3.0, -1.0), 0.5), ((6.0, 2.0), 0.8)}  # the cylinder, the goal's tolerance
     assert tuple(_line(ax, 'start').get_xydata()[0]) == (-1.0, 0.5)
@@ -135,8 +147,7 @@ def test_the_figures_draw_the_bags_data_and_the_scenario(tmp_path, scenario_file
     assert '[s]' in ax.get_xlabel() and '[deg]' in ax.get_ylabel()
 
     ax = steering_change_figure(runs, labels, scene).axes[0]
-    np.testing.assert_allclose(_line(ax, 'vphmpc').get_ydata(), [math.degrees(d) for d in STEERING_CHANGES],
-                               atol=1e-5)
+    np.testing.assert_allclose(_line(ax, 'vphmpc').get_ydata(), [math.degrees(d) for d in STEERING_CHANGES], atol=1e-5)
     rms = math.degrees(math.sqrt(sum(d * d for d in STEERING_CHANGES) / 4))  # 10.69 deg
     assert f'RMS {rms:.2f}°' in _line(ax, 'vphmpc').get_label()
     # the rate limit per step: 70 deg/s over the 0.05 s control period
@@ -147,20 +158,28 @@ def test_labels_fall_back_to_the_bag_name_and_tell_equal_controllers_apart(tmp_p
     plain = write_bag(tmp_path / 'plain_bag', 'mcap', drive=DRIVE)
     first = write_bag(tmp_path / 'seed1', 'mcap', drive=DRIVE, episode={'controller': 'vphmpc'})
     second = write_bag(tmp_path / 'seed2', 'mcap', drive=DRIVE, episode={'controller': 'vphmpc'})
-    assert run_labels([read_run(b) for b in (plain, first, second)]) == ['plain_bag', 'vphmpc [seed1]',
-                                                                         'vphmpc [seed2]']
+    assert run_labels([read_run(b) for b in (plain, first, second)]) == [
+        'plain_bag',
+        'vphmpc [seed1]',
+        'vphmpc [seed2]',
+    ]
 
 
 def test_without_a_loadable_scenario_the_start_and_goals_come_from_the_bag(tmp_path, capsys):
-    bag = write_bag(tmp_path / 'bag', 'mcap', odom=ODOM, goals=[(0, 3.0, 1.0), (1, 7.0, 2.0)],
-                    episode=episode(tmp_path / 'missing.yaml', 'vphmpc'))
+    bag = write_bag(
+        tmp_path / 'bag',
+        'mcap',
+        odom=ODOM,
+        goals=[(0, 3.0, 1.0), (1, 7.0, 2.0)],
+        episode=episode(tmp_path / 'missing.yaml', 'vphmpc'),
+    )
     runs = [read_run(bag)]
     scene = load_scene(runs)
     assert scene.scenario is None
     assert 'obstacles not drawn' in capsys.readouterr().err
     ax = trajectory_figure(runs, run_labels(runs), scene).axes[0]
     assert tuple(_line(ax, 'start').get_xydata()[0]) == (0.0, 0.0)  # the first /odom pose
-    assert tuple(_line(ax, 'goal').get_xydata()[0]) == (7.0, 2.0)    # the last /goal_pose
+    assert tuple(_line(ax, 'goal').get_xydata()[0]) == (7.0, 2.0)  # the last /goal_pose
     assert tuple(_line(ax, 'waypoints').get_xydata()[0]) == (3.0, 1.0)
     assert not [p for p in ax.patches if isinstance(p, Polygon)]
 

@@ -19,8 +19,7 @@ from vphmpc_ros.apps.runner import (
 
 def test_steering_statistics_by_hand():
     # four commands 0.05 s apart: 0, 0.05, 0.15, 0.15 rad; steps 0.05, 0.10, 0 rad
-    stats = steering_statistics(np.array([0.10, 0.15, 0.20, 0.25]), np.array([0.0, 0.05, 0.15, 0.15]),
-                                max_rate=1.5)
+    stats = steering_statistics(np.array([0.10, 0.15, 0.20, 0.25]), np.array([0.0, 0.05, 0.15, 0.15]), max_rate=1.5)
     assert stats.commands == 4
     assert stats.max_abs_steering_deg == pytest.approx(math.degrees(0.15))
     assert stats.max_abs_steering_rate_deg_s == pytest.approx(math.degrees(0.10 / 0.05))
@@ -64,16 +63,24 @@ def test_node_command_carries_the_overrides():
 
 def test_the_simulator_waits_for_every_scan_subscriber():
     # vph_node and mpc_node (the path check and the scan baselines read /scan) always; the recorder when recording
-    for controller, record, expected in (('vphmpc', '', 2), ('vph_only', '/tmp/bag', 3), ('ftg', '', 2),
-                                         ('dwa', '/tmp/bag', 3)):
+    for controller, record, expected in (
+        ('vphmpc', '', 2),
+        ('vph_only', '/tmp/bag', 3),
+        ('ftg', '', 2),
+        ('dwa', '/tmp/bag', 3),
+    ):
         cfg = EpisodeConfig(scenario='/x/s.yaml', controller=controller, vehicle='manta', record=record)
         assert f'min_scan_subscribers:={expected}' in node_command('sim_node', cfg, sim_result_path='/tmp/r.json')
 
 
 def test_the_simulator_waits_for_every_goal_subscriber():
     # vph_node always; mpc_node in the scan baselines, which steer towards the goal; the recorder when recording
-    for controller, record, expected in (('vphmpc', '', 1), ('vph_only', '/tmp/bag', 2), ('ftg', '', 2),
-                                         ('dwa', '/tmp/bag', 3)):
+    for controller, record, expected in (
+        ('vphmpc', '', 1),
+        ('vph_only', '/tmp/bag', 2),
+        ('ftg', '', 2),
+        ('dwa', '/tmp/bag', 3),
+    ):
         cfg = EpisodeConfig(scenario='/x/s.yaml', controller=controller, vehicle='manta', record=record)
         assert f'min_goal_subscribers:={expected}' in node_command('sim_node', cfg, sim_result_path='/tmp/r.json')
 

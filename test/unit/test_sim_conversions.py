@@ -41,8 +41,9 @@ def test_scan_keeps_rep117_values_and_the_beam_geometry():
 
 
 def test_odometry_pose_and_body_twist():
-    state = VehicleState(time=2.0, pose=Pose2D(1.0, -2.0, 2.5), z=0.09, v_x=1.2, v_y=-0.01, yaw_rate=0.3,
-                         steering_angle=0.1)
+    state = VehicleState(
+        time=2.0, pose=Pose2D(1.0, -2.0, 2.5), z=0.09, v_x=1.2, v_y=-0.01, yaw_rate=0.3, steering_angle=0.1
+    )
     msg = vehicle_state_to_odometry(state, sec_to_stamp(2.0), 'odom', 'base_link')
     assert (msg.header.frame_id, msg.child_frame_id) == ('odom', 'base_link')
     x, y, yaw, speed = odometry_to_pose2d(msg)  # the reading of vph_node and mpc_node
@@ -64,8 +65,13 @@ def test_episode_round_trip_and_levels():
     state = EpisodeState(EpisodeStatus.COLLISION, 12.5, 10.25, 2, 0.0, Collision(12.5, 3.0, 1.0))
     msg = episode_to_msg(state, sec_to_stamp(12.5))
     assert msg.status[0].name == 'episode' and msg.status[0].level == DiagnosticStatus.ERROR
-    assert msg_to_episode(msg) == {'status': 'collision', 'time': 12.5, 'path_length': 10.25, 'waypoint': 2,
-                                   'min_clearance': 0.0}
+    assert msg_to_episode(msg) == {
+        'status': 'collision',
+        'time': 12.5,
+        'path_length': 10.25,
+        'waypoint': 2,
+        'min_clearance': 0.0,
+    }
     running = EpisodeState(EpisodeStatus.RUNNING, 0.0, 0.0, 0, math.inf)
     running = msg_to_episode(episode_to_msg(running, sec_to_stamp(0.0)))
     assert running['min_clearance'] == math.inf

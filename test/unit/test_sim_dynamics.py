@@ -16,7 +16,7 @@ from vphmpc_sim.vehicle_urdf import vehicle_layout
 def fit_circle(points):
     """Least-squares circle through points (N, 2) -> radius (Kasa fit: x^2 + y^2 = 2ax + 2by + c)."""
     a = np.column_stack([2 * points[:, 0], 2 * points[:, 1], np.ones(len(points))])
-    cx, cy, c = np.linalg.lstsq(a, (points ** 2).sum(axis=1), rcond=None)[0]
+    cx, cy, c = np.linalg.lstsq(a, (points**2).sum(axis=1), rcond=None)[0]
     return math.sqrt(c + cx * cx + cy * cy)
 
 

@@ -15,8 +15,8 @@ from vphmpc_sim.simulator import EpisodeStatus, LaserConfig, SimConfig, Simulato
 
 MANTA = load_vehicle('manta')
 FRONT = MANTA.body_length - MANTA.body_rear_overhang  # [m] body front ahead of base_link (0.75)
-RAMP = 1.0 / MANTA.max_acceleration                   # [s] to reach 1 m/s
-RAMP_DISTANCE = 0.5 * MANTA.max_acceleration * RAMP ** 2  # [m] covered while ramping to 1 m/s
+RAMP = 1.0 / MANTA.max_acceleration  # [s] to reach 1 m/s
+RAMP_DISTANCE = 0.5 * MANTA.max_acceleration * RAMP**2  # [m] covered while ramping to 1 m/s
 
 
 def time_to_travel(distance):
@@ -87,8 +87,11 @@ def test_min_clearance_is_the_body_to_obstacle_distance():
 
 def test_min_clearance_equals_the_minimum_over_every_step():
     """The simulator skips steps on which the minimum cannot change; brute force over every step must agree."""
-    obstacles = [wall(3.0, 1.2, 9.0, 1.2), {'type': 'cylinder', 'x': 6.0, 'y': -2.5, 'radius': 0.4},
-                 {'type': 'box', 'x': 10.0, 'y': 4.0, 'yaw': 0.7, 'size_x': 1.0, 'size_y': 3.0}]
+    obstacles = [
+        wall(3.0, 1.2, 9.0, 1.2),
+        {'type': 'cylinder', 'x': 6.0, 'y': -2.5, 'radius': 0.4},
+        {'type': 'box', 'x': 10.0, 'y': 4.0, 'yaw': 0.7, 'size_x': 1.0, 'size_y': 3.0},
+    ]
     with make_sim(obstacles) as sim:
         boxes, cylinders = boxes_array(sim.world_shapes()[0]), cylinders_array(sim.world_shapes()[1])
         brute = math.inf
@@ -115,8 +118,10 @@ def lockstep_run(seed):
     with Simulator(load_scenario('paper_like'), MANTA, config, np.random.default_rng(seed)) as sim:
         for _ in range(60):  # 3 s at 20 Hz
             ranges = sim.scan()
-            right, left = np.nanmin(np.where(np.isfinite(ranges[:90]), ranges[:90], 80.0)), \
-                np.nanmin(np.where(np.isfinite(ranges[91:]), ranges[91:], 80.0))
+            right, left = (
+                np.nanmin(np.where(np.isfinite(ranges[:90]), ranges[:90], 80.0)),
+                np.nanmin(np.where(np.isfinite(ranges[91:]), ranges[91:], 80.0)),
+            )
             sim.command(DriveCommand(1.0, 0.3 * math.tanh(right - left)))
             sim.advance_scan_period()
         return np.array(sim.trajectory)

@@ -32,7 +32,7 @@ def test_footprint_spans_rear_overhang_to_front():
 
 
 def test_clearance_to_cylinder_side_and_corner():
-    assert clearance(UNIT, cylinders=[Cylinder(3.0, 0.0, 0.5)]) == pytest.approx(1.5)   # 3 - 1 - 0.5
+    assert clearance(UNIT, cylinders=[Cylinder(3.0, 0.0, 0.5)]) == pytest.approx(1.5)  # 3 - 1 - 0.5
     # cylinder beyond the corner (1, 0.5): distance from the centre (4, 4.5) to the corner is 5
     assert clearance(UNIT, cylinders=[Cylinder(4.0, 4.5, 1.0)]) == pytest.approx(4.0)
 

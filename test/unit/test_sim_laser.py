@@ -13,7 +13,7 @@ from vphmpc_sim.simulator import LaserConfig, Simulator
 from vphmpc_sim.world_mesh import CYLINDER_TOLERANCE
 
 LASER_X = load_vehicle('manta').laser_x  # [m] the laser sits this far ahead of base_link
-EXACT = 1e-6                             # [m] boxes are meshed exactly
+EXACT = 1e-6  # [m] boxes are meshed exactly
 
 
 def ray_to_wall(angles, x_face):
@@ -31,17 +31,19 @@ def test_181_beams_one_degree_apart_over_180_degrees():
 
 
 def test_wall_ahead_box_right_cylinder_left_match_geometry():
-    obstacles = [wall(10.75, -3.0, 10.75, 3.0),                                       # face at x = 10.65
-                 {'type': 'box', 'x': LASER_X, 'y': -4.0, 'size_x': 2.0, 'size_y': 1.0},  # face at y = -3.5
-                 {'type': 'cylinder', 'x': LASER_X, 'y': 5.0, 'radius': 0.5}]         # nearest at y = 4.5
+    obstacles = [
+        wall(10.75, -3.0, 10.75, 3.0),  # face at x = 10.65
+        {'type': 'box', 'x': LASER_X, 'y': -4.0, 'size_x': 2.0, 'size_y': 1.0},  # face at y = -3.5
+        {'type': 'cylinder', 'x': LASER_X, 'y': 5.0, 'radius': 0.5},
+    ]  # nearest at y = 4.5
     with make_sim(obstacles) as sim:
         ranges = sim.scan()
     angles = sim.config.laser.angles()
     on_wall = np.abs(np.tan(angles)) * (10.65 - LASER_X) < 3.0 - 0.05  # beams that meet the wall's face
     assert np.allclose(ranges[on_wall], ray_to_wall(angles[on_wall], 10.65), atol=EXACT)
-    assert ranges[0] == pytest.approx(3.5, abs=EXACT)                             # -90 deg: the box
-    assert ranges[180] == pytest.approx(4.5, abs=CYLINDER_TOLERANCE)              # +90 deg: the cylinder
-    assert np.isposinf(ranges[150])                                               # +60 deg: nothing there
+    assert ranges[0] == pytest.approx(3.5, abs=EXACT)  # -90 deg: the box
+    assert ranges[180] == pytest.approx(4.5, abs=CYLINDER_TOLERANCE)  # +90 deg: the cylinder
+    assert np.isposinf(ranges[150])  # +60 deg: nothing there
 
 
 def test_empty_world_is_all_misses_the_body_never_appears():

@@ -31,8 +31,14 @@ def write_pgm(path, pixels, comment=True):
 
 
 def write_map_yaml(path, image='map.pgm', **overrides):
-    fields = {'image': image, 'resolution': 0.5, 'origin': '[1.0, -2.0, 0.0]', 'negate': 0,
-              'occupied_thresh': 0.65, 'free_thresh': 0.196}
+    fields = {
+        'image': image,
+        'resolution': 0.5,
+        'origin': '[1.0, -2.0, 0.0]',
+        'negate': 0,
+        'occupied_thresh': 0.65,
+        'free_thresh': 0.196,
+    }
     fields.update(overrides)
     path.write_text(''.join(f'{k}: {v}\n' for k, v in fields.items() if v is not None))
     return path
@@ -92,18 +98,21 @@ def test_merge_covers_exactly_the_blocked_cells_once(blocked):
     cover = np.zeros(blocked.shape, dtype=int)
     for ix, iy, nx, ny in merge_cells(blocked):
         assert nx >= 1 and ny >= 1
-        cover[iy:iy + ny, ix:ix + nx] += 1
+        cover[iy : iy + ny, ix : ix + nx] += 1
     assert np.array_equal(cover, blocked.astype(int))
 
 
-@pytest.mark.parametrize(('overrides', 'field'), [
-    ({'resolution': None}, 'resolution'),
-    ({'resolution': -1}, 'resolution'),
-    ({'origin': '[0, 0]'}, 'origin'),
-    ({'image': 'missing.pgm'}, 'image'),
-    ({'mode': 'weird'}, 'mode'),
-    ({'free_thresh': 0.9}, 'free_thresh'),
-])
+@pytest.mark.parametrize(
+    ('overrides', 'field'),
+    [
+        ({'resolution': None}, 'resolution'),
+        ({'resolution': -1}, 'resolution'),
+        ({'origin': '[0, 0]'}, 'origin'),
+        ({'image': 'missing.pgm'}, 'image'),
+        ({'mode': 'weird'}, 'mode'),
+        ({'free_thresh': 0.9}, 'free_thresh'),
+    ],
+)
 def test_bad_map_files_name_file_and_field(tmp_path, overrides, field):
     write_pgm(tmp_path / 'map.pgm', np.full((2, 2), FREE))
     path = write_map_yaml(tmp_path / 'map.yaml', **overrides)

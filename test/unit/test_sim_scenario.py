@@ -12,13 +12,18 @@ from vphmpc_sim.geometry import Box, Cylinder
 from vphmpc_sim.scenario import ScenarioError, load_scenario, scenario_from_dict, shipped_scenarios
 
 GOOD = {
-    'name': 'test', 'time_limit': 10.0, 'vehicle': 'manta',
-    'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0}, 'goal': {'x': 10.0, 'y': 0.0, 'tolerance': 0.5},
-    'world': {'obstacles': [
-        {'type': 'box', 'x': 5.0, 'y': 1.0, 'yaw': 0.5, 'size_x': 1.0, 'size_y': 2.0},
-        {'type': 'cylinder', 'x': 8.0, 'y': -1.0, 'radius': 0.5},
-        {'type': 'wall', 'x1': 0.0, 'y1': 3.0, 'x2': 0.0, 'y2': 13.0, 'thickness': 0.2},
-    ]},
+    'name': 'test',
+    'time_limit': 10.0,
+    'vehicle': 'manta',
+    'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
+    'goal': {'x': 10.0, 'y': 0.0, 'tolerance': 0.5},
+    'world': {
+        'obstacles': [
+            {'type': 'box', 'x': 5.0, 'y': 1.0, 'yaw': 0.5, 'size_x': 1.0, 'size_y': 2.0},
+            {'type': 'cylinder', 'x': 8.0, 'y': -1.0, 'radius': 0.5},
+            {'type': 'wall', 'x1': 0.0, 'y1': 3.0, 'x2': 0.0, 'y2': 13.0, 'thickness': 0.2},
+        ]
+    },
 }
 
 
@@ -73,25 +78,28 @@ def test_waypoints_in_order_with_default_tolerance():
     assert s.goal == s.waypoints[-1]
 
 
-@pytest.mark.parametrize(('path', 'value', 'field'), [
-    (('time_limit',), Ellipsis, 'time_limit'),
-    (('time_limit',), 'ten', 'time_limit'),
-    (('time_limit',), -1.0, 'time_limit'),
-    (('start',), Ellipsis, 'start'),
-    (('start', 'x'), None, 'start.x'),
-    (('goal', 'y'), math.nan, 'goal.y'),
-    (('goal', 'tolerance'), 0.0, 'goal.tolerance'),
-    (('vehicle',), 'no_such_vehicle', 'vehicle'),
-    (('vehicle',), 3, 'vehicle'),
-    (('world', 'obstacles', 0, 'type'), 'pyramid', 'world.obstacles[0].type'),
-    (('world', 'obstacles', 1, 'radius'), Ellipsis, 'world.obstacles[1].radius'),
-    (('world', 'obstacles', 1, 'height'), 2.0, 'world.obstacles[1].height'),
-    (('world', 'obstacles', 2, 'y2'), 3.0, 'world.obstacles[2]'),  # a wall of zero length
-    (('world', 'obstacles'), {'type': 'box'}, 'world.obstacles'),
-    (('world', 'map'), 'missing/map.yaml', 'world.map'),
-    (('colour',), 'red', 'colour'),
-    (('start',), {'x': 7.6, 'y': -0.6}, 'start'),  # the body covers (8, -0.6), 0.4 m from the cylinder's centre
-])
+@pytest.mark.parametrize(
+    ('path', 'value', 'field'),
+    [
+        (('time_limit',), Ellipsis, 'time_limit'),
+        (('time_limit',), 'ten', 'time_limit'),
+        (('time_limit',), -1.0, 'time_limit'),
+        (('start',), Ellipsis, 'start'),
+        (('start', 'x'), None, 'start.x'),
+        (('goal', 'y'), math.nan, 'goal.y'),
+        (('goal', 'tolerance'), 0.0, 'goal.tolerance'),
+        (('vehicle',), 'no_such_vehicle', 'vehicle'),
+        (('vehicle',), 3, 'vehicle'),
+        (('world', 'obstacles', 0, 'type'), 'pyramid', 'world.obstacles[0].type'),
+        (('world', 'obstacles', 1, 'radius'), Ellipsis, 'world.obstacles[1].radius'),
+        (('world', 'obstacles', 1, 'height'), 2.0, 'world.obstacles[1].height'),
+        (('world', 'obstacles', 2, 'y2'), 3.0, 'world.obstacles[2]'),  # a wall of zero length
+        (('world', 'obstacles'), {'type': 'box'}, 'world.obstacles'),
+        (('world', 'map'), 'missing/map.yaml', 'world.map'),
+        (('colour',), 'red', 'colour'),
+        (('start',), {'x': 7.6, 'y': -0.6}, 'start'),  # the body covers (8, -0.6), 0.4 m from the cylinder's centre
+    ],
+)
 def test_bad_fields_are_named(path, value, field):
     with pytest.raises(ScenarioError, match=re.escape(f"field '{field}")) as err:
         scenario_from_dict(with_change(path, value), source='bad.yaml')
@@ -110,8 +118,10 @@ def test_file_errors_name_the_file_and_relative_paths_resolve_against_it(tmp_pat
     pixels = np.full((10, 10), 254, np.uint8)
     pixels[:, 9] = 0
     (folder / 'maps' / 'm.pgm').write_bytes(b'P5\n10 10\n255\n' + pixels.tobytes())
-    (folder / 'maps' / 'm.yaml').write_text('image: m.pgm\nresolution: 1.0\norigin: [-5.0, -5.0, 0.0]\nnegate: 0\n'
-                                            'occupied_thresh: 0.65\nfree_thresh: 0.196\n')
+    (folder / 'maps' / 'm.yaml').write_text(
+        'image: m.pgm\nresolution: 1.0\norigin: [-5.0, -5.0, 0.0]\nnegate: 0\n'
+        'occupied_thresh: 0.65\nfree_thresh: 0.196\n'
+    )
     data = with_change(('world', 'map'), 'maps/m.yaml')
     path = folder / 'ok.yaml'
     path.write_text(yaml.safe_dump(data))

@@ -31,14 +31,17 @@ def test_vehicle_path_is_accepted(tmp_path):
     assert load_vehicle(str(path)).wheelbase == 1.2
 
 
-@pytest.mark.parametrize(('field', 'value', 'message'), [
-    ('wheelbase', None, "missing field 'wheelbase'"),
-    ('wheelbase', -1.0, "'wheelbase' must be > 0"),
-    ('max_steering_angle', 'fast', "'max_steering_angle' must be a finite number"),
-    ('max_steering_angle', 2.0, "'max_steering_angle' must be < pi/2"),
-    ('mass', float('nan'), "'mass' must be a finite number"),
-    ('colour', 'red', 'unknown field'),
-])
+@pytest.mark.parametrize(
+    ('field', 'value', 'message'),
+    [
+        ('wheelbase', None, "missing field 'wheelbase'"),
+        ('wheelbase', -1.0, "'wheelbase' must be > 0"),
+        ('max_steering_angle', 'fast', "'max_steering_angle' must be a finite number"),
+        ('max_steering_angle', 2.0, "'max_steering_angle' must be < pi/2"),
+        ('mass', float('nan'), "'mass' must be a finite number"),
+        ('colour', 'red', 'unknown field'),
+    ],
+)
 def test_bad_vehicle_fields_are_named(field, value, message):
     data = yaml.safe_load(vehicle_path('manta').read_text())
     if value is None:

@@ -27,8 +27,8 @@ from vphmpc_ros.core.vph import (
 )
 
 ANGLES = np.radians(np.arange(-90.0, 91.0, 1.0))
-WIDE = np.radians(np.linspace(-135.0, 135.0, 1081))      # a 270 degree, 1081 beam scanner, 0.25 degree apart
-RANGE_MAX = 30.0                                          # [m]
+WIDE = np.radians(np.linspace(-135.0, 135.0, 1081))  # a 270 degree, 1081 beam scanner, 0.25 degree apart
+RANGE_MAX = 30.0  # [m]
 
 
 def beam(deg):
@@ -40,10 +40,26 @@ def params(**overrides):
     return VphParams(**overrides)
 
 
-def run(ranges, goal_bearing=0.0, goal_distance=10.0, speed=0.0, angles=ANGLES, range_min=0.0,
-        range_max=RANGE_MAX, **overrides):
-    return compute_direction(ranges, angles, goal_bearing, goal_distance, speed, params(**overrides),
-                             range_min=range_min, range_max=range_max)
+def run(
+    ranges,
+    goal_bearing=0.0,
+    goal_distance=10.0,
+    speed=0.0,
+    angles=ANGLES,
+    range_min=0.0,
+    range_max=RANGE_MAX,
+    **overrides,
+):
+    return compute_direction(
+        ranges,
+        angles,
+        goal_bearing,
+        goal_distance,
+        speed,
+        params(**overrides),
+        range_min=range_min,
+        range_max=range_max,
+    )
 
 
 def law_of_cosines(r1, r2, dtheta_deg):
@@ -60,8 +76,8 @@ def ray_hits_segments(angles, segments):
             den = dx * ey - dy * ex
             if abs(den) < 1e-12:
                 continue
-            t = (x1 * ey - y1 * ex) / den           # along the ray
-            u = (x1 * dy - y1 * dx) / den           # along the segment
+            t = (x1 * ey - y1 * ex) / den  # along the ray
+            u = (x1 * dy - y1 * dx) / den  # along the segment
             if t > 0.0 and 0.0 <= u <= 1.0:
                 out[i] = min(out[i], t)
     return out
@@ -69,12 +85,25 @@ def ray_hits_segments(angles, segments):
 
 # --- parameters ---------------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize('field, value', [
-    ('robot_radius', 0.0), ('robot_radius', math.nan), ('robot_radius', True), ('puffed_distance', -0.1),
-    ('window_radius', math.inf), ('brake_deceleration', 0.0), ('reaction_time', -1.0), ('safety_margin', -0.01),
-    ('k2', 0.0), ('k3', 0.0), ('max_direction_angle', 0.0), ('max_direction_angle', 3.2),
-    ('goal_tolerance', -1.0),
-])
+
+@pytest.mark.parametrize(
+    'field, value',
+    [
+        ('robot_radius', 0.0),
+        ('robot_radius', math.nan),
+        ('robot_radius', True),
+        ('puffed_distance', -0.1),
+        ('window_radius', math.inf),
+        ('brake_deceleration', 0.0),
+        ('reaction_time', -1.0),
+        ('safety_margin', -0.01),
+        ('k2', 0.0),
+        ('k3', 0.0),
+        ('max_direction_angle', 0.0),
+        ('max_direction_angle', 3.2),
+        ('goal_tolerance', -1.0),
+    ],
+)
 def test_invalid_parameter_is_named(field, value):
     with pytest.raises(ValueError, match=f"'{field}'"):
         VphParams(**{field: value})
@@ -100,9 +129,18 @@ def test_default_radius_is_the_circle_around_the_manta_body():
 
 # --- geometry helpers ---------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize('angle, wrapped', [(0.0, 0.0), (math.pi, math.pi), (-math.pi, math.pi),
-                                            (3 * math.pi, math.pi), (7.0, 7.0 - 2 * math.pi),
-                                            (-7.0, -7.0 + 2 * math.pi)])
+
+@pytest.mark.parametrize(
+    'angle, wrapped',
+    [
+        (0.0, 0.0),
+        (math.pi, math.pi),
+        (-math.pi, math.pi),
+        (3 * math.pi, math.pi),
+        (7.0, 7.0 - 2 * math.pi),
+        (-7.0, -7.0 + 2 * math.pi),
+    ],
+)
 def test_wrap_angle(angle, wrapped):
     assert wrap_angle(angle) == pytest.approx(wrapped)
     assert wrap_angle(np.array([angle]))[0] == pytest.approx(wrapped)
@@ -112,11 +150,12 @@ def test_goal_is_measured_from_the_laser_ahead_of_base_link():
     # base_link at (1, 2) facing +y: the laser 0.75 m ahead is at (1, 2.75)
     bearing, distance = goal_in_laser_frame(1.0, 2.0, math.pi / 2, 0.75, 1.0, 5.75)
     assert (bearing, distance) == (pytest.approx(0.0, abs=1e-12), pytest.approx(3.0))
-    bearing, distance = goal_in_laser_frame(1.0, 2.0, math.pi / 2, 0.75, 0.0, 2.75)   # to the vehicle's left
+    bearing, distance = goal_in_laser_frame(1.0, 2.0, math.pi / 2, 0.75, 0.0, 2.75)  # to the vehicle's left
     assert (bearing, distance) == (pytest.approx(math.pi / 2), pytest.approx(1.0))
 
 
 # --- input: REP 117 -----------------------------------------------------------------------------------------------
+
 
 def test_rep117_infinite_range_max():
     d, is_hit, is_known = interpret_ranges(np.array([np.inf, 5.0]), np.zeros(2), 0.0, math.inf)
@@ -133,6 +172,7 @@ def test_rep117_special_values():
 
 
 # --- §A: eqs. (8)-(10) --------------------------------------------------------------------------------------------
+
 
 def test_a_single_point_casts_its_shadow_on_the_paper_laser():
     # a point 2 m ahead blocks every beam whose strip (half-width R) it lies in: 2 |sin θ| <= R, |θ| <= 14.48 deg
@@ -199,7 +239,7 @@ def test_a_points_behind_a_direction_do_not_block_it():
 
 
 def test_a_reachable_distance_is_never_negative():
-    ranges = np.full(181, 0.2)         # everything closer than R
+    ranges = np.full(181, 0.2)  # everything closer than R
     assert np.all(run(ranges, robot_radius=0.5).reachable == 0.0)
 
 
@@ -214,6 +254,7 @@ def test_a_too_close_return_blocks_the_half_plane_ahead_of_it():
 
 # --- §B: eq. (11) and Fig. 3 --------------------------------------------------------------------------------------
 
+
 def test_b_eq11_is_the_law_of_cosines():
     # two points at 2 m, 30 degrees apart: 2·2·sin 15° = 1.035 m apart
     angles = np.radians([0.0, 30.0])
@@ -224,12 +265,12 @@ def test_b_eq11_is_the_law_of_cosines():
 
 
 def test_b_only_beams_inside_the_window_are_obstacle_points():
-    d_reach = np.full(181, 10.0)                         # L = 5: nothing
+    d_reach = np.full(181, 10.0)  # L = 5: nothing
     assert cluster_blocks(d_reach, ANGLES, 5.0, 1.0).shape == (0, 2)
     d_reach[10:20] = 3.0
-    d_reach[15] = 5.0                                    # D = L is not inside the window: splits the block
+    d_reach[15] = 5.0  # D = L is not inside the window: splits the block
     d_reach[40:50] = 1.0
-    d_reach[50:60] = 3.0                                 # a 2 m step between neighbours > R_Thr: a new block
+    d_reach[50:60] = 3.0  # a 2 m step between neighbours > R_Thr: a new block
     assert cluster_blocks(d_reach, ANGLES, 5.0, 1.0).tolist() == [[10, 14], [16, 19], [40, 49], [50, 59]]
 
 
@@ -244,23 +285,29 @@ def fig3_scan(r1, r2, r3):
     return d_reach
 
 
-@pytest.mark.parametrize('r1, r2, r3, merged', [
-    (1.2, 4.0, 1.2, [[60, 119]]),                      # Δd1 < R_Thr: obs1 and obs3 merge, with obs2 between
-    (3.0, 3.0, 3.0, [[60, 119]]),                      # Δd1 > R_Thr, Δd2 and Δd3 < R_Thr: all merge
-    (3.0, 3.0, 4.5, [[60, 104], [110, 119]]),          # Δd2 < R_Thr < Δd3: through between obs2 and obs3
-    (4.5, 3.0, 3.0, [[60, 69], [75, 119]]),            # Δd3 < R_Thr < Δd2: through between obs1 and obs2
-    (1.5, 3.0, 1.5, [[60, 69], [75, 104], [110, 119]]),  # all > R_Thr: three independent blocks
-])
+@pytest.mark.parametrize(
+    'r1, r2, r3, merged',
+    [
+        (1.2, 4.0, 1.2, [[60, 119]]),  # Δd1 < R_Thr: obs1 and obs3 merge, with obs2 between
+        (3.0, 3.0, 3.0, [[60, 119]]),  # Δd1 > R_Thr, Δd2 and Δd3 < R_Thr: all merge
+        (3.0, 3.0, 4.5, [[60, 104], [110, 119]]),  # Δd2 < R_Thr < Δd3: through between obs2 and obs3
+        (4.5, 3.0, 3.0, [[60, 69], [75, 119]]),  # Δd3 < R_Thr < Δd2: through between obs1 and obs2
+        (1.5, 3.0, 1.5, [[60, 69], [75, 104], [110, 119]]),  # all > R_Thr: three independent blocks
+    ],
+)
 def test_b_fig3_merge_cases(r1, r2, r3, merged):
     dd1, dd2, dd3 = law_of_cosines(r1, r3, 41), law_of_cosines(r1, r2, 6), law_of_cosines(r2, r3, 6)
     expected_merges = {(0, 2): dd1 < 1.0, (0, 1): dd2 < 1.0, (1, 2): dd3 < 1.0}
-    assert expected_merges == {  # the case is the one its comment names
-        (1.2, 4.0, 1.2): {(0, 2): True, (0, 1): False, (1, 2): False},
-        (3.0, 3.0, 3.0): {(0, 2): False, (0, 1): True, (1, 2): True},
-        (3.0, 3.0, 4.5): {(0, 2): False, (0, 1): True, (1, 2): False},
-        (4.5, 3.0, 3.0): {(0, 2): False, (0, 1): False, (1, 2): True},
-        (1.5, 3.0, 1.5): {(0, 2): False, (0, 1): False, (1, 2): False},
-    }[(r1, r2, r3)]
+    assert (
+        expected_merges
+        == {  # the case is the one its comment names
+            (1.2, 4.0, 1.2): {(0, 2): True, (0, 1): False, (1, 2): False},
+            (3.0, 3.0, 3.0): {(0, 2): False, (0, 1): True, (1, 2): True},
+            (3.0, 3.0, 4.5): {(0, 2): False, (0, 1): True, (1, 2): False},
+            (4.5, 3.0, 3.0): {(0, 2): False, (0, 1): False, (1, 2): True},
+            (1.5, 3.0, 1.5): {(0, 2): False, (0, 1): False, (1, 2): False},
+        }[(r1, r2, r3)]
+    )
     d_reach = fig3_scan(r1, r2, r3)
     assert cluster_blocks(d_reach, ANGLES, 5.0, 1.0).tolist() == FIG3_BLOCKS.tolist()
     assert merge_blocks(FIG3_BLOCKS, d_reach, ANGLES, 1.0).tolist() == merged
@@ -287,7 +334,7 @@ FIG4 = [(0, 29, 3.0), (30, 59, 1.5), (60, 89, 2.5), (90, 119, 3.5), (120, 149, 2
 def fig4_reachable():
     d_reach = np.full(181, 10.0)
     for first, last, r in FIG4:
-        d_reach[first:last + 1] = r
+        d_reach[first : last + 1] = r
     return d_reach
 
 
@@ -312,14 +359,14 @@ def test_c_fig4_through_the_whole_pipeline():
 
 def test_c_isolated_block_is_concave_a_recessed_one_is_not():
     d_reach = np.full(181, 10.0)
-    d_reach[20:30] = 2.0                          # free on both sides (L): concave
-    d_reach[80:90], d_reach[90:100], d_reach[100:110] = 1.0, 3.0, 1.0   # the 3 m block is behind its neighbours
+    d_reach[20:30] = 2.0  # free on both sides (L): concave
+    d_reach[80:90], d_reach[90:100], d_reach[100:110] = 1.0, 3.0, 1.0  # the 3 m block is behind its neighbours
     blocks = cluster_blocks(d_reach, ANGLES, 5.0, 1.0)
     assert blocks.tolist() == [[20, 29], [80, 89], [90, 99], [100, 109]]
     symbol = symbol_function(d_reach, blocks, 5.0)
     assert symbol[20:30].sum() == 0 and symbol[80:90].sum() == 0 and symbol[100:110].sum() == 0
     assert symbol[90:100].tolist() == [1] * 10
-    assert symbol[:20].tolist() == [1] * 20          # beams outside every block
+    assert symbol[:20].tolist() == [1] * 20  # beams outside every block
 
 
 def test_c_beams_reaching_a_goal_before_a_concave_block_stay_admissible():
@@ -327,13 +374,14 @@ def test_c_beams_reaching_a_goal_before_a_concave_block_stay_admissible():
     d_reach = np.full(181, 3.0)
     d_reach[:40] = d_reach[141:] = 1.0
     blocks = np.array([[0, 180]])
-    assert symbol_function(d_reach, blocks, 5.0).sum() == 0               # the paper's rule: all of it a trap
-    symbol = symbol_function(d_reach, blocks, 5.0, goal_distance=2.0)     # the goal 2 m ahead, before the wall
-    assert np.flatnonzero(symbol).tolist() == list(range(40, 141))         # D = 3 m >= 2 m: the goal is reachable
+    assert symbol_function(d_reach, blocks, 5.0).sum() == 0  # the paper's rule: all of it a trap
+    symbol = symbol_function(d_reach, blocks, 5.0, goal_distance=2.0)  # the goal 2 m ahead, before the wall
+    assert np.flatnonzero(symbol).tolist() == list(range(40, 141))  # D = 3 m >= 2 m: the goal is reachable
     assert symbol_function(d_reach, blocks, 5.0, goal_distance=3.5).sum() == 0  # the goal behind the wall
 
 
 # --- §D: threshold function ---------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize('speed, d_safe', [(0.0, 0.2), (1.0, 0.65), (2.0, 1.6), (-2.0, 1.6), (3.0, 3.05)])
 def test_d_safe_distance(speed, d_safe):
@@ -343,11 +391,12 @@ def test_d_safe_distance(speed, d_safe):
 
 def test_d_threshold_switches_beams_off_as_the_speed_rises():
     ranges = np.full(181, np.inf)
-    ranges[beam(-30)], ranges[beam(0)], ranges[beam(30)] = 1.5, 2.5, 3.5       # D = range − 0.5
+    ranges[beam(-30)], ranges[beam(0)], ranges[beam(30)] = 1.5, 2.5, 3.5  # D = range − 0.5
     on = {}
-    for speed in (0.0, 1.0, 2.0, 3.0):       # D_safe 0.2, 0.65, 1.6, 3.05 m
-        h = run(ranges, speed=speed, robot_radius=0.5, brake_deceleration=2.0, reaction_time=0.2,
-                safety_margin=0.2).threshold
+    for speed in (0.0, 1.0, 2.0, 3.0):  # D_safe 0.2, 0.65, 1.6, 3.05 m
+        h = run(
+            ranges, speed=speed, robot_radius=0.5, brake_deceleration=2.0, reaction_time=0.2, safety_margin=0.2
+        ).threshold
         on[speed] = [int(h[beam(deg)]) for deg in (-30, 0, 30)]
     assert on == {0.0: [1, 1, 1], 1.0: [1, 1, 1], 2.0: [0, 1, 1], 3.0: [0, 0, 0]}
 
@@ -357,6 +406,7 @@ def test_d_threshold_is_strict_and_off_on_unknown_beams():
 
 
 # --- §E: cost and direction ---------------------------------------------------------------------------------------
+
 
 def test_e_cost_by_hand():
     # k1 = 1, k2 = 0.5, k3 = 0.5, L = 5, goal at +0.5 rad
@@ -368,10 +418,12 @@ def test_e_cost_by_hand():
     # S = 1·1.0 + 0.5·0.5 + 0.5 = 1.75; S = 0.5 + 0 + 0.5 = 1 with D capped at L; S = 0 + 0.25 + 0.5 = 0.75
     np.testing.assert_allclose(cost, [2.0 / 1.75, 5.0 / 1.0, 3.0 / 0.75])
     off = np.array([1, 0, 1], dtype=np.uint8)
-    np.testing.assert_allclose(cost_function(d_reach, angles, off, ones, np.ones(3, bool), 0.5, p),
-                               [2.0 / 1.75, 0.0, 3.0 / 0.75])
-    np.testing.assert_allclose(cost_function(d_reach, angles, ones, off, np.array([False, True, True]), 0.5, p),
-                               [0.0, 0.0, 3.0 / 0.75])
+    np.testing.assert_allclose(
+        cost_function(d_reach, angles, off, ones, np.ones(3, bool), 0.5, p), [2.0 / 1.75, 0.0, 3.0 / 0.75]
+    )
+    np.testing.assert_allclose(
+        cost_function(d_reach, angles, ones, off, np.array([False, True, True]), 0.5, p), [0.0, 0.0, 3.0 / 0.75]
+    )
 
 
 def test_e_goal_deviation_wraps_around():
@@ -405,7 +457,7 @@ def test_e_the_gap_in_a_wall_is_chosen_over_the_wall():
     result = run(ranges, goal_bearing=0.0)
     assert result.status is VphState.OK
     assert math.degrees(result.direction) == pytest.approx(29.0)
-    assert result.free_distance == pytest.approx(RANGE_MAX - r, abs=1e-5)   # through the gap: nothing in the way
+    assert result.free_distance == pytest.approx(RANGE_MAX - r, abs=1e-5)  # through the gap: nothing in the way
 
 
 def test_e_dead_end_is_blocked():
@@ -423,14 +475,14 @@ def test_e_dead_end_is_blocked():
 
 
 def test_e_surrounded_is_blocked():
-    result = run(np.full(181, 0.4))                     # D = 0 everywhere
+    result = run(np.full(181, 0.4))  # D = 0 everywhere
     assert result.status is VphState.BLOCKED and result.direction is None
 
 
 def test_e_ties_go_toward_the_goal():
     cost = np.array([1.0, 2.0, 2.0, 0.5])
     angles = np.array([0.0, 0.1, 0.3, 0.5])
-    assert select_direction(cost, angles, 0.35) == 2      # 0.05 rad from the goal, beam 1 is 0.25 away
+    assert select_direction(cost, angles, 0.35) == 2  # 0.05 rad from the goal, beam 1 is 0.25 away
     assert select_direction(cost, angles, 0.0) == 1
     assert select_direction(np.zeros(4), angles, 0.0) is None
     assert select_direction(np.zeros(0), np.zeros(0), 0.0) is None
@@ -441,27 +493,32 @@ def test_e_directions_beyond_max_direction_angle_are_never_chosen():
     # (S decreases toward +90 deg since k1 > k2; at -90 deg the goal is 120 deg away)
     result = run(np.full(WIDE.size, np.inf), goal_bearing=math.radians(150.0), angles=WIDE)
     assert result.direction == pytest.approx(math.pi / 2, abs=1e-9)
-    result = run(np.full(WIDE.size, np.inf), goal_bearing=math.radians(150.0), angles=WIDE,
-                 max_direction_angle=math.radians(60.0))
+    result = run(
+        np.full(WIDE.size, np.inf),
+        goal_bearing=math.radians(150.0),
+        angles=WIDE,
+        max_direction_angle=math.radians(60.0),
+    )
     assert math.degrees(result.direction) == pytest.approx(60.0)
     assert np.all(result.cost[np.abs(WIDE) > math.radians(60.0) + 1e-6] == 0.0)
 
 
 # --- input semantics in the whole step ----------------------------------------------------------------------------
 
+
 def test_unknown_beam_is_never_chosen_and_not_an_obstacle():
     ranges = np.full(181, np.inf)
-    ranges[beam(0)] = np.nan                  # the goal's own beam is unknown
+    ranges[beam(0)] = np.nan  # the goal's own beam is unknown
     result = run(ranges, goal_bearing=0.0)
-    assert abs(math.degrees(result.direction)) == pytest.approx(1.0)   # a neighbour, equally near the goal
+    assert abs(math.degrees(result.direction)) == pytest.approx(1.0)  # a neighbour, equally near the goal
     assert np.isnan(result.reachable[beam(0)])
     assert result.reachable[beam(1)] == pytest.approx(RANGE_MAX - VphParams().robot_radius, abs=1e-5)
 
 
 def test_out_of_range_values():
     ranges = np.full(181, np.inf)
-    ranges[beam(0)] = 0.01                     # below range_min: unknown, not an obstacle
-    ranges[beam(10)] = 100.0                   # above range_max: free up to range_max
+    ranges[beam(0)] = 0.01  # below range_min: unknown, not an obstacle
+    ranges[beam(10)] = 100.0  # above range_max: free up to range_max
     result = run(ranges, goal_bearing=0.0, range_min=0.05)
     assert np.isnan(result.reachable[beam(0)])
     assert result.reachable[beam(10)] == pytest.approx(RANGE_MAX - VphParams().robot_radius, abs=1e-5)
@@ -485,28 +542,45 @@ def test_empty_and_all_unknown_scans_are_blocked():
     assert run(np.full(181, np.nan)).status is VphState.BLOCKED
 
 
-@pytest.mark.parametrize('kwargs, fragment', [
-    (dict(ranges=np.ones(3), angles=np.zeros(4)), 'one length'),
-    (dict(ranges=np.ones((2, 2)), angles=np.ones((2, 2))), '1-D'),
-    (dict(speed=math.nan), 'speed'),
-    (dict(goal_distance=-1.0), 'goal_distance'),
-    (dict(range_min=-0.1), 'range_min'),
-    (dict(range_min=5.0, range_max=5.0), 'range_max'),
-])
+@pytest.mark.parametrize(
+    'kwargs, fragment',
+    [
+        (dict(ranges=np.ones(3), angles=np.zeros(4)), 'one length'),
+        (dict(ranges=np.ones((2, 2)), angles=np.ones((2, 2))), '1-D'),
+        (dict(speed=math.nan), 'speed'),
+        (dict(goal_distance=-1.0), 'goal_distance'),
+        (dict(range_min=-0.1), 'range_min'),
+        (dict(range_min=5.0, range_max=5.0), 'range_max'),
+    ],
+)
 def test_bad_input_raises_a_clear_error(kwargs, fragment):
-    call = dict(ranges=np.ones(181), angles=ANGLES, goal_bearing=0.0, goal_distance=5.0, speed=0.0,
-                range_min=0.0, range_max=10.0)
+    call = dict(
+        ranges=np.ones(181),
+        angles=ANGLES,
+        goal_bearing=0.0,
+        goal_distance=5.0,
+        speed=0.0,
+        range_min=0.0,
+        range_max=10.0,
+    )
     call.update(kwargs)
     with pytest.raises(ValueError, match=fragment):
-        compute_direction(call.pop('ranges'), call.pop('angles'), call.pop('goal_bearing'), call.pop('goal_distance'),
-                          call.pop('speed'), VphParams(), **call)
+        compute_direction(
+            call.pop('ranges'),
+            call.pop('angles'),
+            call.pop('goal_bearing'),
+            call.pop('goal_distance'),
+            call.pop('speed'),
+            VphParams(),
+            **call,
+        )
 
 
 def test_reachable_matches_eq8_pair_by_pair_on_random_scans():
     # eqs. (8)-(10) written out pair by pair in float64, against the vectorised (banded on even spacing) version
     rng = np.random.default_rng(11)
     scans = [(np.sort(rng.uniform(-2.0, 2.0, 200)), 12.0), (np.radians(np.linspace(-135.0, 135.0, 541)), 12.0)]
-    scans += [(WIDE, far) for far in (3.0, 6.0, 12.0)]    # the nearer the points, the wider each one's strip
+    scans += [(WIDE, far) for far in (3.0, 6.0, 12.0)]  # the nearer the points, the wider each one's strip
     for angles, far in scans:
         ranges = rng.uniform(0.2, far, angles.size)
         ranges[rng.random(angles.size) < 0.25] = np.inf
@@ -522,6 +596,7 @@ def test_reachable_matches_eq8_pair_by_pair_on_random_scans():
 
 
 # --- P_r behind the laser (recentre) --------------------------------------------------------------------------
+
 
 def test_recentre_moves_points_to_the_body_centre_by_hand():
     from vphmpc_ros.core.vph import recentre, recentre_goal
@@ -551,8 +626,9 @@ def test_an_obstacle_beside_the_body_blocks_more_directions_seen_from_the_centre
     ranges = np.full(181, np.inf)
     ranges[0] = 0.35
     from_laser = compute_direction(ranges, angles, -math.pi / 2, 5.0, 0.0, VphParams(robot_radius=0.5))
-    from_centre = compute_direction(ranges, angles, -math.pi / 2, 5.0, 0.0,
-                                    VphParams(robot_radius=0.5, origin_offset=0.45))
+    from_centre = compute_direction(
+        ranges, angles, -math.pi / 2, 5.0, 0.0, VphParams(robot_radius=0.5, origin_offset=0.45)
+    )
     assert math.degrees(from_laser.direction) == pytest.approx(0.0, abs=1e-9)
     assert math.degrees(from_centre.direction) == pytest.approx(24.0, abs=1e-9)
     assert from_centre.goal_bearing == pytest.approx(math.atan2(-5.0, 0.45))
@@ -568,8 +644,15 @@ def test_hysteresis_term_keeps_the_previous_direction_when_two_gaps_cost_nearly_
     ranges = np.full(181, 4.0)
     ranges[[60, 120]] = np.inf  # -30 deg and +30 deg
     plain = compute_direction(ranges, angles, 0.0, 20.0, 0.0, VphParams(robot_radius=0.01, window_radius=5.0))
-    sticky = compute_direction(ranges, angles, 0.0, 20.0, 0.0, VphParams(robot_radius=0.01, k_previous=0.5),
-                               previous_direction=math.radians(30.0))
+    sticky = compute_direction(
+        ranges,
+        angles,
+        0.0,
+        20.0,
+        0.0,
+        VphParams(robot_radius=0.01, k_previous=0.5),
+        previous_direction=math.radians(30.0),
+    )
     assert math.degrees(plain.direction) == pytest.approx(-30.0)
     assert math.degrees(sticky.direction) == pytest.approx(30.0)
     assert sticky.cost[120] == pytest.approx(5.0 / (1.5 * math.radians(30.0) + 0.5))

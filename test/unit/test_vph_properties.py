@@ -32,14 +32,34 @@ def scans(draw, max_beams=120):
 
 vph_params = st.builds(
     lambda r, dd, window, a, t, m, k2, dk, k3, max_angle: VphParams(
-        robot_radius=r, puffed_distance=dd, window_radius=r + window, brake_deceleration=a, reaction_time=t,
-        safety_margin=m, k1=k2 + dk, k2=k2, k3=k3, max_direction_angle=max_angle),
-    st.floats(0.05, 2.0), st.floats(0.0, 1.0), st.floats(0.1, 20.0), st.floats(0.1, 10.0), st.floats(0.0, 1.0),
-    st.floats(0.0, 1.0), st.floats(0.01, 5.0), st.floats(0.01, 5.0), st.floats(0.01, 5.0),
-    st.floats(0.05, math.pi))
+        robot_radius=r,
+        puffed_distance=dd,
+        window_radius=r + window,
+        brake_deceleration=a,
+        reaction_time=t,
+        safety_margin=m,
+        k1=k2 + dk,
+        k2=k2,
+        k3=k3,
+        max_direction_angle=max_angle,
+    ),
+    st.floats(0.05, 2.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.1, 20.0),
+    st.floats(0.1, 10.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.01, 5.0),
+    st.floats(0.01, 5.0),
+    st.floats(0.01, 5.0),
+    st.floats(0.05, math.pi),
+)
 
-goals = st.one_of(st.none(), st.tuples(st.floats(-10.0, 10.0), st.floats(0.0, 100.0)),
-                  st.tuples(any_float, any_float.filter(lambda x: not x < 0)))
+goals = st.one_of(
+    st.none(),
+    st.tuples(st.floats(-10.0, 10.0), st.floats(0.0, 100.0)),
+    st.tuples(any_float, any_float.filter(lambda x: not x < 0)),
+)
 
 
 def check_result(result, ranges, angles, speed, p, range_min):
@@ -75,8 +95,9 @@ def test_never_raises_and_chooses_only_admissible_directions(scan, goal, speed, 
 
 
 @PROPERTY_SETTINGS
-@given(st.integers(0, 2**32 - 1), st.sampled_from([181, 541, 1081]), st.floats(-3.0, 3.0), st.floats(0.0, 3.0),
-       vph_params)
+@given(
+    st.integers(0, 2**32 - 1), st.sampled_from([181, 541, 1081]), st.floats(-3.0, 3.0), st.floats(0.0, 3.0), vph_params
+)
 def test_large_scans_choose_only_admissible_directions(seed, n, goal_bearing, speed, p):
     # the paper's and a 1081 beam scanner: dense enough for the banded evaluation of §A
     rng = np.random.default_rng(seed)

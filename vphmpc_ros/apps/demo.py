@@ -16,13 +16,18 @@ CONTROLLERS = ('vph_only', 'vphmpc')
 
 def format_table(results: list[EpisodeResult]) -> str:
     """A markdown table: outcome, time, path length, max |d delta/dt|, RMS d delta, rate-limit violations."""
-    lines = ['| controller | outcome | time [s] | path [m] | max abs steering rate [deg/s] | RMS d_delta [deg] '
-             '| rate-limit violations |', '|---|---|---|---|---|---|---|']
+    lines = [
+        '| controller | outcome | time [s] | path [m] | max abs steering rate [deg/s] | RMS d_delta [deg] '
+        '| rate-limit violations |',
+        '|---|---|---|---|---|---|---|',
+    ]
     for r in results:
         s = r.steering
-        lines.append(f'| {r.controller} | {r.outcome} | {r.time:.2f} | {r.path_length:.2f} | '
-                     f'{s.max_abs_steering_rate_deg_s:.1f} | {s.rms_delta_steering_deg:.3f} | '
-                     f'{s.rate_limit_violations} |')
+        lines.append(
+            f'| {r.controller} | {r.outcome} | {r.time:.2f} | {r.path_length:.2f} | '
+            f'{s.max_abs_steering_rate_deg_s:.1f} | {s.rms_delta_steering_deg:.3f} | '
+            f'{s.rate_limit_violations} |'
+        )
     return '\n'.join(lines)
 
 
@@ -41,8 +46,14 @@ def main(argv: list[str] | None = None) -> int:
         bag = out / f'bag_{controller}'
         print(f'demo: running {args.scenario} with {controller} ...', flush=True)
         try:
-            result = run_episode(EpisodeConfig(scenario=args.scenario, controller=controller, record=str(bag),
-                                               log_dir=str(out / f'logs_{controller}')))
+            result = run_episode(
+                EpisodeConfig(
+                    scenario=args.scenario,
+                    controller=controller,
+                    record=str(bag),
+                    log_dir=str(out / f'logs_{controller}'),
+                )
+            )
         except RunnerError as exc:
             print(f'demo: {exc}', file=sys.stderr)
             return 2

@@ -35,17 +35,19 @@ class EpisodeMonitor:
         self.node = rclpy.create_node('episode_runner', context=self.context)
         self.executor = SingleThreadedNoWakeExecutor(context=self.context)
         self.executor.add_node(self.node)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        latched = QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
         self.episode: dict[str, str] = {}
         self.sim_time = 0.0
-        self.latency_samples: dict[str, list[float]] = {}             # node -> compute times [s], one per report
-        self.latency_percentiles: dict[str, dict[str, float]] = {}   # node -> its own {p50, p99} [ms] since start
+        self.latency_samples: dict[str, list[float]] = {}  # node -> compute times [s], one per report
+        self.latency_percentiles: dict[str, dict[str, float]] = {}  # node -> its own {p50, p99} [ms] since start
         self._taken = 0  # messages taken, so that a poll knows when it has taken all
         for msg_type, topic, callback, qos in (
-                (DiagnosticArray, '/sim/episode', self._on_episode, latched),
-                (Clock, '/clock', self._on_clock, 1),  # only the newest time counts
-                (DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)):  # a report a second a node: many polls
+            (DiagnosticArray, '/sim/episode', self._on_episode, latched),
+            (Clock, '/clock', self._on_clock, 1),  # only the newest time counts
+            (DiagnosticArray, '/diagnostics', self._on_diagnostics, 100),
+        ):  # a report a second a node: many polls
             subscribe(self.node, msg_type, topic, callback, qos)
 
     def _on_episode(self, msg) -> None:
@@ -68,9 +70,11 @@ class EpisodeMonitor:
             node = status.hardware_id or status.name.split(':')[0].strip()
             with contextlib.suppress(ValueError):
                 if 'compute_time_p99_ms' in values:  # percentiles over every command (mpc_node): the newest wins
-                    self.latency_percentiles[node] = {'p50': float(values['compute_time_p50_ms']),
-                                                      'p99': float(values['compute_time_p99_ms']),
-                                                      'n': int(values.get('commands', 0))}
+                    self.latency_percentiles[node] = {
+                        'p50': float(values['compute_time_p50_ms']),
+                        'p99': float(values['compute_time_p99_ms']),
+                        'n': int(values.get('commands', 0)),
+                    }
                 else:
                     self.latency_samples.setdefault(node, []).append(float(sample) * 1e-3)
 

@@ -51,7 +51,7 @@ class Trajectory:
 class SteeringSeries:
     """Commanded steering angles from ``/drive``, one per control step, stamps strictly increasing."""
 
-    t: np.ndarray      # (N,) [s]
+    t: np.ndarray  # (N,) [s]
     delta: np.ndarray  # (N,) [rad]
 
 
@@ -108,9 +108,13 @@ def read_run(bag: Path | str) -> RunData:
     t_odom = message_times(o[:, 0], o[:, 1])
     order = np.argsort(t_odom, kind='stable')
     d = np.array(drive, dtype=float).reshape(-1, 3)
-    return RunData(bag=bag, trajectory=Trajectory(t=t_odom[order], x=o[order, 2], y=o[order, 3]),
-                   steering=steering_series(message_times(d[:, 0], d[:, 1]), d[:, 2]), goals=tuple(goals),
-                   info=read_episode_info(bag))
+    return RunData(
+        bag=bag,
+        trajectory=Trajectory(t=t_odom[order], x=o[order, 2], y=o[order, 3]),
+        steering=steering_series(message_times(d[:, 0], d[:, 1]), d[:, 2]),
+        goals=tuple(goals),
+        info=read_episode_info(bag),
+    )
 
 
 def run_labels(runs: Sequence[RunData]) -> list[str]:
@@ -184,20 +188,35 @@ def _draw_world(ax, scenario: Scenario) -> list[np.ndarray]:
         ax.add_patch(Polygon(corners, closed=True, label='obstacles' if i == 0 else None, **style))
         bounds.append(corners)
     for i, c in enumerate(world.cylinders):
-        ax.add_patch(Circle((c.x, c.y), c.radius, label='obstacles' if i == 0 and not world.boxes else None,
-                            **style))
+        ax.add_patch(Circle((c.x, c.y), c.radius, label='obstacles' if i == 0 and not world.boxes else None, **style))
         bounds.append(np.array([[c.x - c.radius, c.y - c.radius], [c.x + c.radius, c.y + c.radius]]))
     grid = world.grid
     if grid is not None:
         h, w = grid.blocked.shape
         o = grid.origin
         to_world = Affine2D().rotate(o.yaw).translate(o.x, o.y)
-        ax.imshow(np.ma.masked_where(~grid.blocked, grid.blocked.astype(float)), cmap='Greys', vmin=0.0, vmax=1.4,
-                  origin='lower', extent=(0.0, w * grid.resolution, 0.0, h * grid.resolution),
-                  interpolation='nearest', transform=to_world + ax.transData, zorder=1)
+        ax.imshow(
+            np.ma.masked_where(~grid.blocked, grid.blocked.astype(float)),
+            cmap='Greys',
+            vmin=0.0,
+            vmax=1.4,
+            origin='lower',
+            extent=(0.0, w * grid.resolution, 0.0, h * grid.resolution),
+            interpolation='nearest',
+            transform=to_world + ax.transData,
+            zorder=1,
+        )
         ax.plot([], [], 's', color='0.3', label='map: occupied or unknown')
-        bounds.append(to_world.transform([[0.0, 0.0], [w * grid.resolution, 0.0], [0.0, h * grid.resolution],
-                                          [w * grid.resolution, h * grid.resolution]]))
+        bounds.append(
+            to_world.transform(
+                [
+                    [0.0, 0.0],
+                    [w * grid.resolution, 0.0],
+                    [0.0, h * grid.resolution],
+                    [w * grid.resolution, h * grid.resolution],
+                ]
+            )
+        )
     return bounds
 
 
@@ -223,27 +242,58 @@ def trajectory_figure(runs: Sequence[RunData], labels: Sequence[str], scene: Sce
         color = f'C{i}'
         ax.plot(traj.x, traj.y, color=color, linewidth=1.8, label=label, zorder=4)
         crashed = (run.info.result.get('outcome') if run.info else None) == 'collision'
-        ax.plot(traj.x[-1], traj.y[-1], 'X' if crashed else 'o', color=color, markersize=10 if crashed else 5,
-                markeredgecolor='k', zorder=5)
+        ax.plot(
+            traj.x[-1],
+            traj.y[-1],
+            'X' if crashed else 'o',
+            color=color,
+            markersize=10 if crashed else 5,
+            markeredgecolor='k',
+            zorder=5,
+        )
         bounds.append(np.column_stack([traj.x, traj.y]))
     if start is not None:
-        ax.plot(start[0], start[1], 'o', color='limegreen', markeredgecolor='k', markersize=10, label='start',
-                zorder=6)
+        ax.plot(start[0], start[1], 'o', color='limegreen', markeredgecolor='k', markersize=10, label='start', zorder=6)
         if start[2] is not None:
-            ax.annotate('', xy=(start[0] + math.cos(start[2]), start[1] + math.sin(start[2])), xytext=start[:2],
-                        arrowprops={'arrowstyle': '->', 'color': 'darkgreen', 'linewidth': 1.5}, zorder=6)
+            ax.annotate(
+                '',
+                xy=(start[0] + math.cos(start[2]), start[1] + math.sin(start[2])),
+                xytext=start[:2],
+                arrowprops={'arrowstyle': '->', 'color': 'darkgreen', 'linewidth': 1.5},
+                zorder=6,
+            )
         bounds.append(np.array([start[:2]]))
     for k, (x, y, tolerance) in enumerate(goals):
         last = k == len(goals) - 1
-        ax.plot(x, y, '*' if last else 'D', color='red' if last else 'orange', markeredgecolor='k',
-                markersize=15 if last else 8, label='goal' if last else ('waypoints' if k == 0 else None), zorder=6)
+        ax.plot(
+            x,
+            y,
+            '*' if last else 'D',
+            color='red' if last else 'orange',
+            markeredgecolor='k',
+            markersize=15 if last else 8,
+            label='goal' if last else ('waypoints' if k == 0 else None),
+            zorder=6,
+        )
         if tolerance:
-            ax.add_patch(Circle((x, y), tolerance, fill=False, linestyle='--', edgecolor='red' if last else 'orange',
-                                linewidth=1.0, zorder=3))
+            ax.add_patch(
+                Circle(
+                    (x, y),
+                    tolerance,
+                    fill=False,
+                    linestyle='--',
+                    edgecolor='red' if last else 'orange',
+                    linewidth=1.0,
+                    zorder=3,
+                )
+            )
         if not last:
             ax.annotate(str(k + 1), (x, y), textcoords='offset points', xytext=(6, 6), fontsize=8)
-        bounds.append(np.array([[x - (tolerance or 0.0), y - (tolerance or 0.0)],
-                                [x + (tolerance or 0.0), y + (tolerance or 0.0)]]))
+        bounds.append(
+            np.array(
+                [[x - (tolerance or 0.0), y - (tolerance or 0.0)], [x + (tolerance or 0.0), y + (tolerance or 0.0)]]
+            )
+        )
     if bounds:
         points = np.concatenate(bounds)
         low, high = points.min(axis=0) - MARGIN, points.max(axis=0) + MARGIN
@@ -299,15 +349,27 @@ def steering_change_figure(runs: Sequence[RunData], labels: Sequence[str], scene
         t, d_delta = steering_changes(run.steering)
         if not t.size:
             continue
-        rms = math.degrees(float(np.sqrt(np.mean(d_delta ** 2))))
-        ax.plot(t, np.degrees(d_delta), color=f'C{i}', linewidth=0.9, marker='.', markersize=3,
-                label=f'{label}: RMS {rms:.2f}°')
+        rms = math.degrees(float(np.sqrt(np.mean(d_delta**2))))
+        ax.plot(
+            t,
+            np.degrees(d_delta),
+            color=f'C{i}',
+            linewidth=0.9,
+            marker='.',
+            markersize=3,
+            label=f'{label}: RMS {rms:.2f}°',
+        )
         periods.append(np.diff(run.steering.t))
     if scene.vehicle is not None and periods:
         step = float(np.median(np.concatenate(periods)))  # [s] control period
         rate = math.degrees(scene.vehicle.max_steering_rate)
-        ax.axhline(rate * step, color='k', linestyle='--', linewidth=0.9,
-                   label=rf'$\pm\dot\delta_{{max}}\,\Delta t$ = ±{rate * step:.2f}° ({rate:.0f}°/s × {step:.3f} s)')
+        ax.axhline(
+            rate * step,
+            color='k',
+            linestyle='--',
+            linewidth=0.9,
+            label=rf'$\pm\dot\delta_{{max}}\,\Delta t$ = ±{rate * step:.2f}° ({rate:.0f}°/s × {step:.3f} s)',
+        )
         ax.axhline(-rate * step, color='k', linestyle='--', linewidth=0.9)
     if not periods:
         _no_data(ax, 'two successive /drive commands')
@@ -345,13 +407,19 @@ def write_figures(bags: Sequence[Path | str], out_dir: Path | str, scenario: Pat
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: write the figures, print their paths; exit code 2 for an unreadable bag."""
     parser = argparse.ArgumentParser(
-        prog='vphmpc-plot', description="The paper's Figs. 7-9 from recorded bags, one curve per bag: trajectories "
-                                        'over the obstacles, commanded steering angle, change of the steering per '
-                                        f'control step. Writes {", ".join(FIGURE_FILES)}.')
+        prog='vphmpc-plot',
+        description="The paper's Figs. 7-9 from recorded bags, one curve per bag: trajectories "
+        'over the obstacles, commanded steering angle, change of the steering per '
+        f'control step. Writes {", ".join(FIGURE_FILES)}.',
+    )
     parser.add_argument('bags', nargs='+', type=Path, metavar='BAG', help='rosbag2 folders (MCAP or sqlite3)')
     parser.add_argument('--out', type=Path, default=Path('.'), metavar='DIR', help='folder for the PNGs')
-    parser.add_argument('--scenario', default=None, metavar='FILE',
-                        help="scenario to draw (name or YAML path); default: the one in the bags' episode.json")
+    parser.add_argument(
+        '--scenario',
+        default=None,
+        metavar='FILE',
+        help="scenario to draw (name or YAML path); default: the one in the bags' episode.json",
+    )
     args = parser.parse_args(argv)
     try:
         paths = write_figures(args.bags, args.out, args.scenario)

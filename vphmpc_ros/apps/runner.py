@@ -53,16 +53,16 @@ class EpisodeConfig:
 
     scenario: str
     controller: str = 'vphmpc'
-    vehicle: str = ''                 # empty: the scenario's vehicle
+    vehicle: str = ''  # empty: the scenario's vehicle
     seed: int = 0
-    real_time_factor: float = 0.0     # [-] 0 = lock-step, as fast as possible
-    record: str = ''                  # rosbag2 output folder; empty: no recording
+    real_time_factor: float = 0.0  # [-] 0 = lock-step, as fast as possible
+    record: str = ''  # rosbag2 output folder; empty: no recording
     storage: str = 'mcap'
-    wall_timeout: float = 600.0       # [s] wall clock before the runner gives up
-    crash_grace: float = 2.0          # [s] sim time the episode goes on after a node died (watchdog at work)
+    wall_timeout: float = 600.0  # [s] wall clock before the runner gives up
+    crash_grace: float = 2.0  # [s] sim time the episode goes on after a node died (watchdog at work)
     kill: dict[str, float] = field(default_factory=dict)  # fault injection: node -> sim time [s] to SIGKILL it
-    log_dir: str = ''                 # node logs; empty: a temporary folder
-    startup_timeout: float = 60.0     # [s] wall clock for every node to come up
+    log_dir: str = ''  # node logs; empty: a temporary folder
+    startup_timeout: float = 60.0  # [s] wall clock for every node to come up
 
 
 @dataclass
@@ -70,10 +70,10 @@ class SteeringStats:
     """Statistics of the commanded steering, from ``/drive`` in stamp order."""
 
     commands: int = 0
-    max_abs_steering_deg: float = 0.0        # [deg]
+    max_abs_steering_deg: float = 0.0  # [deg]
     max_abs_steering_rate_deg_s: float = 0.0  # [deg/s] |delta_k - delta_(k-1)| / (t_k - t_(k-1))
-    rms_delta_steering_deg: float = 0.0      # [deg] RMS of the change per control step
-    rate_limit_violations: int = 0           # steps with |d delta / dt| above the vehicle's limit
+    rms_delta_steering_deg: float = 0.0  # [deg] RMS of the change per control step
+    rate_limit_violations: int = 0  # steps with |d delta / dt| above the vehicle's limit
 
 
 @dataclass
@@ -84,17 +84,17 @@ class EpisodeResult:
     controller: str
     vehicle: str
     seed: int
-    outcome: str                      # reached | collision | timeout | error
-    time: float = math.nan            # [s] sim time at the end
-    path_length: float = math.nan     # [m]
-    min_clearance: float = math.nan   # [m] smallest distance between the body and an obstacle
+    outcome: str  # reached | collision | timeout | error
+    time: float = math.nan  # [s] sim time at the end
+    path_length: float = math.nan  # [m]
+    min_clearance: float = math.nan  # [m] smallest distance between the body and an obstacle
     steering: SteeringStats = field(default_factory=SteeringStats)
     latency_ms: dict[str, dict[str, float]] = field(default_factory=dict)  # node -> {p50, p99} [ms]
     scan_to_drive_ms: dict[str, float] = field(default_factory=dict)  # {p50, p99, n} [ms] wall, at sim_node
     missed_deadlines: int = 0
     dead_nodes: list[dict] = field(default_factory=list)  # [{node, exit_code, sim_time}]
     error: str = ''
-    wall_time: float = 0.0            # [s]
+    wall_time: float = 0.0  # [s]
     real_time_factor: float = math.nan  # [-] sim time / wall time of the episode
     bag: str = ''
     sim: dict = field(default_factory=dict)  # the simulator's own result file
@@ -133,7 +133,7 @@ def steering_statistics(stamps: np.ndarray, steering: np.ndarray, max_rate: floa
         d_delta = np.diff(steering)
         rate = np.abs(d_delta) / np.diff(stamps)
         stats.max_abs_steering_rate_deg_s = float(np.degrees(rate.max()))
-        stats.rms_delta_steering_deg = float(np.degrees(np.sqrt(np.mean(d_delta ** 2))))
+        stats.rms_delta_steering_deg = float(np.degrees(np.sqrt(np.mean(d_delta**2))))
         stats.rate_limit_violations = int(np.count_nonzero(rate > max_rate * (1.0 + RATE_LIMIT_TOLERANCE)))
     return stats
 
@@ -170,9 +170,15 @@ def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[s
     args = ['--ros-args', '--params-file', str(conf / f'{name.removesuffix("_node")}.yaml')]
     overrides: dict[str, object] = {'use_sim_time': name != 'sim_node'}
     if name == 'sim_node':
-        overrides.update(scenario=cfg.scenario, seed=cfg.seed, real_time_factor=float(cfg.real_time_factor),
-                         result_path=str(sim_result_path), startup_timeout=float(cfg.startup_timeout),
-                         min_scan_subscribers=scan_subscribers(cfg), min_goal_subscribers=goal_subscribers(cfg))
+        overrides.update(
+            scenario=cfg.scenario,
+            seed=cfg.seed,
+            real_time_factor=float(cfg.real_time_factor),
+            result_path=str(sim_result_path),
+            startup_timeout=float(cfg.startup_timeout),
+            min_scan_subscribers=scan_subscribers(cfg),
+            min_goal_subscribers=goal_subscribers(cfg),
+        )
         if cfg.vehicle:
             overrides['vehicle'] = cfg.vehicle
     elif name == 'mpc_node':
@@ -238,8 +244,14 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
     log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix='vphmpc_run_'))
     log_dir.mkdir(parents=True, exist_ok=True)
     sim_result_path = log_dir / 'sim_result.json'
-    result = EpisodeResult(scenario=cfg.scenario, controller=cfg.controller, vehicle=vehicle.name, seed=cfg.seed,
-                           outcome='error', bag=cfg.record)
+    result = EpisodeResult(
+        scenario=cfg.scenario,
+        controller=cfg.controller,
+        vehicle=vehicle.name,
+        seed=cfg.seed,
+        outcome='error',
+        bag=cfg.record,
+    )
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     interrupted: list[int] = []
 
@@ -275,32 +287,54 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
             signal.signal(s, handler)
     _merge_sim_result(result, sim_result_path, vehicle.max_steering_rate)
     if cfg.record:
-        (Path(cfg.record) / 'episode.json').write_text(json.dumps(_nan_to_none(
-            {'scenario': cfg.scenario, 'controller': cfg.controller, 'seed': cfg.seed, 'vehicle': vehicle.name,
-             'result': asdict(result)}), indent=2))
+        (Path(cfg.record) / 'episode.json').write_text(
+            json.dumps(
+                _nan_to_none(
+                    {
+                        'scenario': cfg.scenario,
+                        'controller': cfg.controller,
+                        'seed': cfg.seed,
+                        'vehicle': vehicle.name,
+                        'result': asdict(result),
+                    }
+                ),
+                indent=2,
+            )
+        )
     if interrupted:
         raise KeyboardInterrupt
     return result
 
 
-def _wait_for_publishers(monitor: EpisodeMonitor, procs: dict[str, NodeProcess], cfg: EpisodeConfig,
-                         topics: list[str]) -> None:
+def _wait_for_publishers(
+    monitor: EpisodeMonitor, procs: dict[str, NodeProcess], cfg: EpisodeConfig, topics: list[str]
+) -> None:
     """Spin until every topic has a publisher; raise :class:`RunnerError` when a node dies or time runs out."""
     deadline = time.monotonic() + cfg.startup_timeout
     while not all(monitor.node.count_publishers(t) > 0 for t in topics):
         for name, proc in procs.items():
             if proc.returncode is not None:
-                raise RunnerError(f'{name} exited with code {proc.returncode} during start-up; its log: '
-                                  f'{proc.log_path}\n{proc.log()[-2000:]}')
+                raise RunnerError(
+                    f'{name} exited with code {proc.returncode} during start-up; its log: '
+                    f'{proc.log_path}\n{proc.log()[-2000:]}'
+                )
         if time.monotonic() > deadline:
-            raise RunnerError(f'nodes did not come up within {cfg.startup_timeout:.0f} s (logs in '
-                              f'{procs[next(iter(procs))].log_path.parent})')
+            raise RunnerError(
+                f'nodes did not come up within {cfg.startup_timeout:.0f} s (logs in '
+                f'{procs[next(iter(procs))].log_path.parent})'
+            )
         monitor.spin_for(0.05)
     monitor.spin_for(0.2)  # let the matching subscriptions settle
 
 
-def _watch(cfg: EpisodeConfig, monitor: EpisodeMonitor, procs: dict[str, NodeProcess], result: EpisodeResult,
-           interrupted: list[int], wall_start: float) -> None:
+def _watch(
+    cfg: EpisodeConfig,
+    monitor: EpisodeMonitor,
+    procs: dict[str, NodeProcess],
+    result: EpisodeResult,
+    interrupted: list[int],
+    wall_start: float,
+) -> None:
     """Wait for the episode to end, a node to die (then ``crash_grace`` more sim seconds), a timeout or a signal."""
     crash_time = None
     pending_kills = dict(cfg.kill)
@@ -323,9 +357,12 @@ def _watch(cfg: EpisodeConfig, monitor: EpisodeMonitor, procs: dict[str, NodePro
                 del pending_kills[name]
         if result.dead_nodes:
             sim_alive = procs['sim_node'].returncode is None
-            if not sim_alive or monitor.sim_time >= crash_time + cfg.crash_grace \
-                    or time.monotonic() - wall_start > cfg.wall_timeout:
-                died = ', '.join(f"{d['node']} (exit code {d['exit_code']})" for d in result.dead_nodes)
+            if (
+                not sim_alive
+                or monitor.sim_time >= crash_time + cfg.crash_grace
+                or time.monotonic() - wall_start > cfg.wall_timeout
+            ):
+                died = ', '.join(f'{d["node"]} (exit code {d["exit_code"]})' for d in result.dead_nodes)
                 result.error = f'node died: {died}'
                 return
         if time.monotonic() - wall_start > cfg.wall_timeout:
@@ -368,8 +405,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--timeout', type=float, default=600.0, help='wall-clock limit [s]')
     p.add_argument('--log-dir', default='', help='folder for the node logs (default: a temporary one)')
-    p.add_argument('--kill', action='append', default=[], metavar='NODE@T',
-                   help='fault injection: SIGKILL NODE at sim time T [s] (e.g. vph_node@5)')
+    p.add_argument(
+        '--kill',
+        action='append',
+        default=[],
+        metavar='NODE@T',
+        help='fault injection: SIGKILL NODE at sim time T [s] (e.g. vph_node@5)',
+    )
     return p
 
 
@@ -382,9 +424,18 @@ def config_from_args(args: argparse.Namespace) -> EpisodeConfig:
             kill[node] = float(at)
         except ValueError:
             raise RunnerError(f'--kill {item!r}: expected NODE@SECONDS') from None
-    return EpisodeConfig(scenario=args.scenario, controller=args.controller, vehicle=args.vehicle, seed=args.seed,
-                         real_time_factor=args.real_time_factor, record=args.record, storage=args.storage,
-                         wall_timeout=args.timeout, kill=kill, log_dir=args.log_dir)
+    return EpisodeConfig(
+        scenario=args.scenario,
+        controller=args.controller,
+        vehicle=args.vehicle,
+        seed=args.seed,
+        real_time_factor=args.real_time_factor,
+        record=args.record,
+        storage=args.storage,
+        wall_timeout=args.timeout,
+        kill=kill,
+        log_dir=args.log_dir,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

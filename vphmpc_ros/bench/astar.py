@@ -30,8 +30,16 @@ from vphmpc_ros.bench.rasterize import parse_scenario, rasterize, world_to_cell
 from vphmpc_sim.maps import OccupancyGrid
 
 SQRT2 = math.sqrt(2.0)
-_MOVES = ((-1, -1, SQRT2), (-1, 0, 1.0), (-1, 1, SQRT2), (0, -1, 1.0), (0, 1, 1.0), (1, -1, SQRT2), (1, 0, 1.0),
-          (1, 1, SQRT2))
+_MOVES = (
+    (-1, -1, SQRT2),
+    (-1, 0, 1.0),
+    (-1, 1, SQRT2),
+    (0, -1, 1.0),
+    (0, 1, 1.0),
+    (1, -1, SQRT2),
+    (1, 0, 1.0),
+    (1, 1, SQRT2),
+)
 
 
 @dataclass(frozen=True)
@@ -39,10 +47,10 @@ class PathResult:
     """A reference path, or why there is none. Lengths [m]; ``path`` (M, 2) world points [m]."""
 
     feasible: bool
-    length: float          # [m] L*, the shortcut polyline from start to goal (inf when infeasible)
-    grid_length: float     # [m] the 8-connected A* path between cell centres (inf when infeasible)
-    path: np.ndarray       # (M, 2) [m] shortcut polyline, start first; (0, 2) when infeasible
-    reason: str = ''       # why infeasible: 'start blocked', 'goal blocked', 'no path', 'outside the grid'
+    length: float  # [m] L*, the shortcut polyline from start to goal (inf when infeasible)
+    grid_length: float  # [m] the 8-connected A* path between cell centres (inf when infeasible)
+    path: np.ndarray  # (M, 2) [m] shortcut polyline, start first; (0, 2) when infeasible
+    reason: str = ''  # why infeasible: 'start blocked', 'goal blocked', 'no path', 'outside the grid'
 
 
 def inflate(grid: OccupancyGrid, radius: float) -> np.ndarray:
@@ -54,7 +62,7 @@ def inflate(grid: OccupancyGrid, radius: float) -> np.ndarray:
     blocked = grid.blocked
     if not blocked.any():
         return blocked.copy()
-    distance = ndimage.distance_transform_edt(~blocked, sampling=grid.resolution)   # [m] to nearest blocked centre
+    distance = ndimage.distance_transform_edt(~blocked, sampling=grid.resolution)  # [m] to nearest blocked centre
     return distance < radius + 0.5 * grid.resolution - 1e-9
 
 
@@ -140,8 +148,9 @@ def shortcut(blocked: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points[kept]
 
 
-def plan_path(grid: OccupancyGrid, start_xy: tuple[float, float], goal_xy: tuple[float, float],
-              radius: float) -> PathResult:
+def plan_path(
+    grid: OccupancyGrid, start_xy: tuple[float, float], goal_xy: tuple[float, float], radius: float
+) -> PathResult:
     """A* from ``start_xy`` to ``goal_xy`` (world [m]) on ``grid`` inflated by ``radius`` [m], then shortcut.
     Infeasible when either end's cell is outside the grid or blocked after inflation, or no path exists.
     """
@@ -163,20 +172,21 @@ def plan_path(grid: OccupancyGrid, start_xy: tuple[float, float], goal_xy: tuple
     res, o = grid.resolution, grid.origin
     c, s = math.cos(o.yaw), math.sin(o.yaw)
 
-    def to_grid(x: float, y: float) -> np.ndarray:   # world [m] -> grid coordinates (y, x) [cells]
+    def to_grid(x: float, y: float) -> np.ndarray:  # world [m] -> grid coordinates (y, x) [cells]
         dx, dy = x - o.x, y - o.y
         return np.array([(-s * dx + c * dy) / res, (c * dx + s * dy) / res])
 
     points = np.array(cells, dtype=float) + 0.5
     points[0], points[-1] = to_grid(*start_xy), to_grid(*goal_xy)
-    taut = shortcut(blocked, points) * res                                    # (K, 2) map frame (y, x) [m]
+    taut = shortcut(blocked, points) * res  # (K, 2) map frame (y, x) [m]
     world = np.column_stack((o.x + c * taut[:, 1] - s * taut[:, 0], o.y + s * taut[:, 1] + c * taut[:, 0]))
     length = float(np.linalg.norm(np.diff(world, axis=0), axis=1).sum())
     return PathResult(True, length, cost * res, world)
 
 
-def reference_path(scenario: dict, half_width: float, margin: float = 0.05, resolution: float = 0.05,
-                   padding: float = 1.0) -> PathResult:
+def reference_path(
+    scenario: dict, half_width: float, margin: float = 0.05, resolution: float = 0.05, padding: float = 1.0
+) -> PathResult:
     """The reference path of a benchmark scenario dict: A* from the start through its goal (or each waypoint in
     turn) on its rasterised world (:func:`vphmpc_ros.bench.rasterize.rasterize`, ``resolution`` and ``padding``
     [m] for worlds without a map) inflated by ``half_width + margin`` [m].

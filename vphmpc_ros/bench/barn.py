@@ -20,11 +20,17 @@ from vphmpc_ros.bench import BenchmarkDataError, benchmarks_dir
 from vphmpc_ros.bench.scenarios import make_scenario
 
 BARN_VEHICLE = 'f1tenth'
-BARN_OPTIMAL_SPEED = 2.0      # [m/s] OT = L / BARN_OPTIMAL_SPEED
+BARN_OPTIMAL_SPEED = 2.0  # [m/s] OT = L / BARN_OPTIMAL_SPEED
 #: The published reference the benchmark compares with (``<benchmarks>/README.md``): ROS DWA on a Clearpath Jackal
 #: at most 0.5 m/s, the 50 evaluation worlds, 10 runs each. Rates [-], score [-], mean time [s].
-PUBLISHED_DWA = {'robot': 'Jackal, 50 evaluation worlds x 10 runs', 'success': 0.88, 'collision': 0.048,
-                 'timeout': 0.072, 'score': 0.169, 'time': 33.5}
+PUBLISHED_DWA = {
+    'robot': 'Jackal, 50 evaluation worlds x 10 runs',
+    'success': 0.88,
+    'collision': 0.048,
+    'timeout': 0.072,
+    'score': 0.169,
+    'time': 33.5,
+}
 _FILE = re.compile(r'barn_(\d+)\.json$')
 
 
@@ -76,17 +82,30 @@ def load_barn_world(path: str | Path, vehicle: str = BARN_VEHICLE) -> dict:
         raise BenchmarkDataError(f"{source}: field 'cylinders' must be a list of [x, y, radius]")
     obstacles = []
     for i, item in enumerate(cylinders):
-        if (not isinstance(item, list) or len(item) != 3
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in item)
-                or item[2] <= 0.0):
+        if (
+            not isinstance(item, list)
+            or len(item) != 3
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in item)
+            or item[2] <= 0.0
+        ):
             raise BenchmarkDataError(f'{source}: field cylinders[{i}] must be [x, y, radius > 0], got {item!r}')
         obstacles.append({'type': 'cylinder', 'x': float(item[0]), 'y': float(item[1]), 'radius': float(item[2])})
     optimal = _number(data, 'optimal_path_length', source)
     time_limit = _number(data, 'time_limit', source)
     name = data.get('name') if isinstance(data.get('name'), str) and data.get('name') else path.stem
-    return make_scenario(name, vehicle=vehicle, time_limit=time_limit, start=start, goal=goal, suite='barn',
-                         family='barn', obstacles=obstacles, description=str(data.get('source', '')),
-                         reference_path_length=optimal, source=source)
+    return make_scenario(
+        name,
+        vehicle=vehicle,
+        time_limit=time_limit,
+        start=start,
+        goal=goal,
+        suite='barn',
+        family='barn',
+        obstacles=obstacles,
+        description=str(data.get('source', '')),
+        reference_path_length=optimal,
+        source=source,
+    )
 
 
 def barn_files(directory: str | Path | None = None) -> list[Path]:
@@ -98,8 +117,9 @@ def barn_files(directory: str | Path | None = None) -> list[Path]:
     return sorted(files, key=lambda p: int(_FILE.search(p.name).group(1)))
 
 
-def load_barn_suite(directory: str | Path | None = None, limit: int | None = None,
-                    vehicle: str = BARN_VEHICLE) -> list[dict]:
+def load_barn_suite(
+    directory: str | Path | None = None, limit: int | None = None, vehicle: str = BARN_VEHICLE
+) -> list[dict]:
     """Every BARN world of ``directory`` (default :func:`barn_dir`) as scenario dicts, by world index; the first
     ``limit`` only when given.
     """

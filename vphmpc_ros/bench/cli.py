@@ -52,15 +52,16 @@ from vphmpc_ros.bench.summary import RunInfo, summary_markdown
 from vphmpc_ros.ros.processes import NodeProcess, python_module_command
 
 SUMMARY_FILE = 'summary.md'
-EPISODE_TIMEOUT_BASE = 60.0     # [s] wall clock granted to every episode (start-up and shut-down of four processes)
-EPISODE_TIMEOUT_FACTOR = 3.0    # [s wall / s sim] on top, per second of the scenario's time limit
-KILL_GRACE = 30.0               # [s] after the runner's own wall-clock timeout, before it is killed
-STOP_GRACE = 20.0               # [s] for a runner to stop its nodes after SIGINT
-POLL_PERIOD = 0.2               # [s]
-PROGRESS_WIDTH = 24             # [characters] of the bar
+EPISODE_TIMEOUT_BASE = 60.0  # [s] wall clock granted to every episode (start-up and shut-down of four processes)
+EPISODE_TIMEOUT_FACTOR = 3.0  # [s wall / s sim] on top, per second of the scenario's time limit
+KILL_GRACE = 30.0  # [s] after the runner's own wall-clock timeout, before it is killed
+STOP_GRACE = 20.0  # [s] for a runner to stop its nodes after SIGINT
+POLL_PERIOD = 0.2  # [s]
+PROGRESS_WIDTH = 24  # [characters] of the bar
 
 
 # --- progress ---------------------------------------------------------------------------------------------------
+
 
 def format_duration(seconds: float) -> str:
     """``m:ss``, or ``h:mm:ss`` from one hour; ``?`` when unknown."""
@@ -85,9 +86,11 @@ def format_progress(done: int, total: int, elapsed: float, running: int, width: 
     """One progress line: ``[#####.....]  12/40  30%  elapsed 1:05  ETA 2:32  (2 running)``."""
     share = done / total if total else 1.0
     filled = int(round(share * width))
-    return (f'[{"#" * filled}{"." * (width - filled)}] {done:>{len(str(total))}}/{total} {100 * share:3.0f}%  '
-            f'elapsed {format_duration(elapsed)}  ETA {format_duration(estimate_remaining(done, total, elapsed))}'
-            f'  ({running} running)')
+    return (
+        f'[{"#" * filled}{"." * (width - filled)}] {done:>{len(str(total))}}/{total} {100 * share:3.0f}%  '
+        f'elapsed {format_duration(elapsed)}  ETA {format_duration(estimate_remaining(done, total, elapsed))}'
+        f'  ({running} running)'
+    )
 
 
 class Progress:
@@ -135,12 +138,13 @@ class Progress:
 
 # --- episodes -------------------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class EpisodeFiles:
     """Where one episode's outputs go, under the output folder."""
 
-    result: Path    # the runner's JSON result
-    logs: Path      # runner and node logs
+    result: Path  # the runner's JSON result
+    logs: Path  # runner and node logs
     bag: Path | None  # rosbag2 folder, with --record
 
     @classmethod
@@ -148,8 +152,11 @@ class EpisodeFiles:
         """The files of ``spec`` under ``out``."""
         suite = safe_name(spec.suite)
         slug = safe_name(spec.slug)
-        return cls(out / 'episodes' / suite / f'{slug}.json', out / 'logs' / suite / slug,
-                   out / 'bags' / suite / slug if record else None)
+        return cls(
+            out / 'episodes' / suite / f'{slug}.json',
+            out / 'logs' / suite / slug,
+            out / 'bags' / suite / slug if record else None,
+        )
 
 
 def episode_timeout(spec: EpisodeSpec) -> float:
@@ -162,8 +169,20 @@ def episode_timeout(spec: EpisodeSpec) -> float:
 
 def episode_command(spec: EpisodeSpec, files: EpisodeFiles) -> list[str]:
     """The ``vphmpc-run`` command line of one episode."""
-    args = ['--scenario', spec.scenario_file, '--controller', spec.controller, '--seed', str(spec.seed),
-            '--out', str(files.result), '--log-dir', str(files.logs), '--timeout', f'{episode_timeout(spec):g}']
+    args = [
+        '--scenario',
+        spec.scenario_file,
+        '--controller',
+        spec.controller,
+        '--seed',
+        str(spec.seed),
+        '--out',
+        str(files.result),
+        '--log-dir',
+        str(files.logs),
+        '--timeout',
+        f'{episode_timeout(spec):g}',
+    ]
     if files.bag is not None:
         args += ['--record', str(files.bag)]
     return python_module_command('vphmpc_ros.apps.runner', *args)
@@ -192,8 +211,8 @@ class _Job:
     spec: EpisodeSpec
     files: EpisodeFiles
     process: NodeProcess
-    started: float      # [s] monotonic
-    deadline: float     # [s] monotonic, when it is killed
+    started: float  # [s] monotonic
+    deadline: float  # [s] monotonic, when it is killed
 
 
 CommandBuilder = Callable[[EpisodeSpec, EpisodeFiles], list[str]]
@@ -201,7 +220,7 @@ CommandBuilder = Callable[[EpisodeSpec, EpisodeFiles], list[str]]
 
 def _start(spec: EpisodeSpec, out: Path, record: bool, command: CommandBuilder) -> _Job:
     files = EpisodeFiles.of(spec, out, record)
-    for stale in (files.logs, files.bag):   # left by an interrupted attempt
+    for stale in (files.logs, files.bag):  # left by an interrupted attempt
         if stale is not None and stale.exists():
             shutil.rmtree(stale)
     files.logs.mkdir(parents=True)
@@ -211,12 +230,24 @@ def _start(spec: EpisodeSpec, out: Path, record: bool, command: CommandBuilder) 
         files.bag.parent.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')  # the runner reserves its own domain
     now = time.monotonic()
-    return _Job(spec, files, NodeProcess('runner', command(spec, files), env, files.logs), now,
-                now + episode_timeout(spec) + KILL_GRACE)
+    return _Job(
+        spec,
+        files,
+        NodeProcess('runner', command(spec, files), env, files.logs),
+        now,
+        now + episode_timeout(spec) + KILL_GRACE,
+    )
 
 
-def run_episodes(todo: list[EpisodeSpec], out: Path, jobs: int, progress: Progress, rows: list[EpisodeRow],
-                 record: bool = False, command: CommandBuilder = episode_command) -> None:
+def run_episodes(
+    todo: list[EpisodeSpec],
+    out: Path,
+    jobs: int,
+    progress: Progress,
+    rows: list[EpisodeRow],
+    record: bool = False,
+    command: CommandBuilder = episode_command,
+) -> None:
     """Run the episodes of ``todo``, ``jobs`` at a time, appending each row to ``out/results.csv`` and to ``rows``
     as it finishes. On ``KeyboardInterrupt`` the running episodes are stopped (SIGINT: the runner stops its nodes)
     and get no row, then the interrupt goes on.
@@ -240,7 +271,7 @@ def run_episodes(todo: list[EpisodeSpec], out: Path, jobs: int, progress: Progre
                 if overdue:
                     row = error_row(job.spec, f'killed after {wall:.0f} s wall clock (runner hung)', wall)
                 else:
-                    job.process.stop()   # reaps anything left in its process group, closes the log
+                    job.process.stop()  # reaps anything left in its process group, closes the log
                     row = finished_row(job.spec, code, job.files, job.process.log(), wall)
                 append_row(out / RESULTS_FILE, row)
                 rows.append(row)
@@ -256,6 +287,7 @@ def run_episodes(todo: list[EpisodeSpec], out: Path, jobs: int, progress: Progre
 
 # --- the command line ------------------------------------------------------------------------------------------
 
+
 def parse_controllers(text: str) -> list[str]:
     """``vphmpc,dwa`` -> the list, each known and once; ``ValueError`` naming an unknown one."""
     names = [name.strip() for name in text.split(',') if name.strip()]
@@ -269,14 +301,25 @@ def parse_controllers(text: str) -> list[str]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``vphmpc-bench`` command line."""
-    p = argparse.ArgumentParser(prog='vphmpc-bench', description=__doc__.split('\n\n')[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter,
-                                epilog=__doc__.split('\n\n', 1)[1])
-    p.add_argument('--suite', action='append', required=True, metavar='NAME_OR_DIR',
-                   help=f'{", ".join(SUITE_NAMES)}, or a folder in BARN (barn_<i>.json) or MRPB (tests.json) '
-                        'format; repeatable')
-    p.add_argument('--controllers', default=','.join(CONTROLLERS), type=parse_controllers,
-                   help=f'comma-separated, of {", ".join(CONTROLLERS)} (default: all)')
+    p = argparse.ArgumentParser(
+        prog='vphmpc-bench',
+        description=__doc__.split('\n\n')[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__.split('\n\n', 1)[1],
+    )
+    p.add_argument(
+        '--suite',
+        action='append',
+        required=True,
+        metavar='NAME_OR_DIR',
+        help=f'{", ".join(SUITE_NAMES)}, or a folder in BARN (barn_<i>.json) or MRPB (tests.json) format; repeatable',
+    )
+    p.add_argument(
+        '--controllers',
+        default=','.join(CONTROLLERS),
+        type=parse_controllers,
+        help=f'comma-separated, of {", ".join(CONTROLLERS)} (default: all)',
+    )
     p.add_argument('--jobs', type=int, default=1, help='episodes in parallel (default 1)')
     p.add_argument('--out', required=True, metavar='DIR', help='output folder; re-use it to resume')
     p.add_argument('--limit', type=int, default=None, metavar='K', help='at most K scenarios per suite')
@@ -294,10 +337,17 @@ def git_commit(repository: Path) -> str:
     if not (repository / 'package.xml').is_file():
         return 'unknown'
     try:
-        head = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=repository, capture_output=True, text=True,
-                              timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'], cwd=repository,
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        head = subprocess.run(
+            ['git', 'rev-parse', 'HEAD'], cwd=repository, capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ['git', 'status', '--porcelain', '--untracked-files=no'],
+            cwd=repository,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return 'unknown'
     return f'{head} (with uncommitted changes)' if dirty else head
@@ -344,16 +394,25 @@ def main(argv: list[str] | None = None) -> int:
             write_rows(out / RESULTS_FILE, kept)
             done = kept
     todo = pending(plan, done)
-    print(f'vphmpc-bench: {len(plan)} episodes planned ({len(plan) // max(len(args.controllers), 1)} scenarios x '
-          f'{len(args.controllers)} controllers), {len(plan) - len(todo)} already in {out / RESULTS_FILE}, '
-          f'{len(todo)} to run with {args.jobs} jobs', file=sys.stderr)
+    print(
+        f'vphmpc-bench: {len(plan)} episodes planned ({len(plan) // max(len(args.controllers), 1)} scenarios x '
+        f'{len(args.controllers)} controllers), {len(plan) - len(todo)} already in {out / RESULTS_FILE}, '
+        f'{len(todo)} to run with {args.jobs} jobs',
+        file=sys.stderr,
+    )
     if args.dry_run:
         for spec in todo:
             print(f'{spec.suite}\t{spec.family}\t{spec.scenario}\t{spec.controller}\t{spec.scenario_file}')
         return 0
-    info = dict(command=shlex.join(['vphmpc-bench', *argv]), commit=git_commit(Path(__file__).resolve().parents[2]),
-                date=datetime.datetime.now().astimezone().isoformat(timespec='seconds'), jobs=args.jobs,
-                cpus=os.cpu_count() or 1, skipped=len(plan) - len(todo), scenario_dir=SCENARIO_DIR)
+    info = dict(
+        command=shlex.join(['vphmpc-bench', *argv]),
+        commit=git_commit(Path(__file__).resolve().parents[2]),
+        date=datetime.datetime.now().astimezone().isoformat(timespec='seconds'),
+        jobs=args.jobs,
+        cpus=os.cpu_count() or 1,
+        skipped=len(plan) - len(todo),
+        scenario_dir=SCENARIO_DIR,
+    )
     barn_suites = {s.label for s in suites if s.kind == 'barn'}
     previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     # a shell starts background jobs with SIGINT ignored, and Python then keeps it ignored: Ctrl-C must always work
@@ -374,8 +433,9 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     errors = sum(row.outcome == 'error' for row in new_rows)
     if errors:
-        print(f'vphmpc-bench: {errors} episodes could not run (outcome error; see results.csv and logs/)',
-              file=sys.stderr)
+        print(
+            f'vphmpc-bench: {errors} episodes could not run (outcome error; see results.csv and logs/)', file=sys.stderr
+        )
         return 1
     return 0
 

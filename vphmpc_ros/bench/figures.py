@@ -41,8 +41,15 @@ def success_per_family_figure(rows: list[EpisodeRow], path: Path) -> Path:
         rates = [reached / total if total else 0.0 for reached, total in cells]
         bars = ax.bar(x + (k - 0.5 * (len(controllers) - 1)) * width, rates, width, label=controller)
         for bar, (_, total) in zip(bars, cells):
-            ax.annotate(str(total), (bar.get_x() + 0.5 * bar.get_width(), bar.get_height()), ha='center',
-                        va='bottom', fontsize=6, xytext=(0, 1), textcoords='offset points')
+            ax.annotate(
+                str(total),
+                (bar.get_x() + 0.5 * bar.get_width(), bar.get_height()),
+                ha='center',
+                va='bottom',
+                fontsize=6,
+                xytext=(0, 1),
+                textcoords='offset points',
+            )
     ax.set_xticks(x, labels, rotation=30, ha='right')
     ax.set_ylim(0.0, 1.1)
     ax.set_ylabel('success rate (reached / episodes) [-]')
@@ -61,13 +68,21 @@ def distribution_figure(rows: list[EpisodeRow], attribute: str, ylabel: str, tit
     fig = Figure(figsize=(max(4.0, 3.2 * len(suites)), 4.0), layout='constrained')
     axes = fig.subplots(1, max(len(suites), 1), squeeze=False)[0]
     for ax, suite in zip(axes, suites):
-        data = [[getattr(r, attribute) for r in rows if r.suite == suite and r.controller == c
-                 and r.outcome == 'reached' and math.isfinite(getattr(r, attribute))] for c in controllers]
+        data = [
+            [
+                getattr(r, attribute)
+                for r in rows
+                if r.suite == suite
+                and r.controller == c
+                and r.outcome == 'reached'
+                and math.isfinite(getattr(r, attribute))
+            ]
+            for c in controllers
+        ]
         positions = [k for k, d in enumerate(data) if d]
         if positions:
             ax.boxplot([data[k] for k in positions], positions=positions, widths=0.6)
-        ax.set_xticks(range(len(controllers)), [f'{c}\n(n={len(d)})' for c, d in zip(controllers, data)],
-                      fontsize=8)
+        ax.set_xticks(range(len(controllers)), [f'{c}\n(n={len(d)})' for c, d in zip(controllers, data)], fontsize=8)
         ax.set_xlim(-0.6, len(controllers) - 0.4)
         ax.set_title(suite)
         ax.set_ylabel(ylabel)
@@ -79,8 +94,16 @@ def distribution_figure(rows: list[EpisodeRow], attribute: str, ylabel: str, tit
 def write_figures(rows: list[EpisodeRow], out: Path) -> list[Path]:
     """The three figures of :data:`FIGURE_FILES` into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
-    return [success_per_family_figure(rows, out / FIGURE_FILES[0]),
-            distribution_figure(rows, 'time', 'time to the goal [s]', 'Time of the reached episodes',
-                                out / FIGURE_FILES[1]),
-            distribution_figure(rows, 'path_length_ratio', 'path length / reference L* [-]',
-                                'Path-length ratio of the reached episodes', out / FIGURE_FILES[2])]
+    return [
+        success_per_family_figure(rows, out / FIGURE_FILES[0]),
+        distribution_figure(
+            rows, 'time', 'time to the goal [s]', 'Time of the reached episodes', out / FIGURE_FILES[1]
+        ),
+        distribution_figure(
+            rows,
+            'path_length_ratio',
+            'path length / reference L* [-]',
+            'Path-length ratio of the reached episodes',
+            out / FIGURE_FILES[2],
+        ),
+    ]

@@ -28,11 +28,11 @@ from vphmpc_ros.bench.scenarios import BENCHMARK_KEY, make_scenario, time_limit_
 from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
 from vphmpc_sim.scenario import ScenarioError
 
-WALL_THICKNESS = 0.2          # [m] arena and corridor walls
-GOAL_TOLERANCE = 1.0          # [m]
+WALL_THICKNESS = 0.2  # [m] arena and corridor walls
+GOAL_TOLERANCE = 1.0  # [m]
 FOREST_DENSITY = {'forest_sparse': 0.05, 'forest_medium': 0.10, 'forest_dense': 0.20}  # [cylinders per m^2]
-GAP_WIDTH_FACTORS = (1.75, 2.5, 4.0)   # [-] wall gap widths as multiples of the vehicle's body width
-CORRIDOR_TURNS = (1, 2, 3)    # [-] turns of the corridor variants
+GAP_WIDTH_FACTORS = (1.75, 2.5, 4.0)  # [-] wall gap widths as multiples of the vehicle's body width
+CORRIDOR_TURNS = (1, 2, 3)  # [-] turns of the corridor variants
 
 #: What a family builder returns: start (x, y, yaw), goal (x, y, tolerance), obstacles, variant description.
 Candidate = tuple[tuple[float, float, float], tuple[float, float, float], list[dict], str]
@@ -42,14 +42,26 @@ Builder = Callable[[np.random.Generator, VehicleParams, int], Candidate]
 
 def wall(x1: float, y1: float, x2: float, y2: float, thickness: float = WALL_THICKNESS) -> dict:
     """A wall primitive from (x1, y1) to (x2, y2) [m] (the simulator lengthens it by ``thickness/2`` at each end)."""
-    return {'type': 'wall', 'x1': float(x1), 'y1': float(y1), 'x2': float(x2), 'y2': float(y2),
-            'thickness': float(thickness)}
+    return {
+        'type': 'wall',
+        'x1': float(x1),
+        'y1': float(y1),
+        'x2': float(x2),
+        'y2': float(y2),
+        'thickness': float(thickness),
+    }
 
 
 def box(x_min: float, y_min: float, x_max: float, y_max: float, yaw: float = 0.0) -> dict:
     """A box primitive spanning [x_min, x_max] x [y_min, y_max] [m] before its rotation by ``yaw`` [rad]."""
-    return {'type': 'box', 'x': 0.5 * (x_min + x_max), 'y': 0.5 * (y_min + y_max), 'yaw': float(yaw),
-            'size_x': float(x_max - x_min), 'size_y': float(y_max - y_min)}
+    return {
+        'type': 'box',
+        'x': 0.5 * (x_min + x_max),
+        'y': 0.5 * (y_min + y_max),
+        'yaw': float(yaw),
+        'size_x': float(x_max - x_min),
+        'size_y': float(y_max - y_min),
+    }
 
 
 def arena(x_min: float, y_min: float, x_max: float, y_max: float) -> list[dict]:
@@ -62,16 +74,23 @@ def forest(density: float) -> Builder:
     """Family builder: cylinders (radius 0.1-0.4 m) at ``density`` [1/m^2], uniformly placed over a 22 m x 13 m
     field between a start and a goal 30 m apart, in a 34 m x 14 m arena.
     """
+
     def build(rng: np.random.Generator, vehicle: VehicleParams, index: int) -> Candidate:
         x0, x1, y0, y1 = 4.0, 26.0, -6.5, 6.5
         count = int(round(density * (x1 - x0) * (y1 - y0)))
         xy = rng.uniform((x0, y0), (x1, y1), size=(count, 2))
         radii = rng.uniform(0.1, 0.4, size=count)
-        cylinders = [{'type': 'cylinder', 'x': float(x), 'y': float(y), 'radius': float(r)}
-                     for (x, y), r in zip(xy, radii)]
+        cylinders = [
+            {'type': 'cylinder', 'x': float(x), 'y': float(y), 'radius': float(r)} for (x, y), r in zip(xy, radii)
+        ]
         goal_y = float(rng.uniform(-3.0, 3.0))
-        return ((0.0, 0.0, 0.0), (30.0, goal_y, GOAL_TOLERANCE), arena(-2.0, -7.0, 32.0, 7.0) + cylinders,
-                f'{count} cylinders')
+        return (
+            (0.0, 0.0, 0.0),
+            (30.0, goal_y, GOAL_TOLERANCE),
+            arena(-2.0, -7.0, 32.0, 7.0) + cylinders,
+            f'{count} cylinders',
+        )
+
     return build
 
 
@@ -85,8 +104,7 @@ def wall_gap(rng: np.random.Generator, vehicle: VehicleParams, index: int) -> Ca
     t = 0.5 * WALL_THICKNESS
     parts = [box(x - t, -6.0, x + t, centre - 0.5 * width), box(x - t, centre + 0.5 * width, x + t, 6.0)]
     goal_y = float(rng.uniform(-3.0, 3.0))
-    return ((0.0, 0.0, 0.0), (20.0, goal_y, GOAL_TOLERANCE), arena(-2.0, -6.0, 22.0, 6.0) + parts,
-            f'gap {width:.2f} m')
+    return ((0.0, 0.0, 0.0), (20.0, goal_y, GOAL_TOLERANCE), arena(-2.0, -6.0, 22.0, 6.0) + parts, f'gap {width:.2f} m')
 
 
 def orthogonal_offset(vertices: np.ndarray, offset: float) -> np.ndarray:
@@ -96,7 +114,7 @@ def orthogonal_offset(vertices: np.ndarray, offset: float) -> np.ndarray:
     """
     d = np.diff(vertices, axis=0)
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    normals = np.column_stack((-d[:, 1], d[:, 0]))                 # (M-1, 2) left normals
+    normals = np.column_stack((-d[:, 1], d[:, 0]))  # (M-1, 2) left normals
     shift = np.zeros_like(vertices)
     shift[:-1] += normals
     shift[1:] += normals
@@ -123,8 +141,12 @@ def corridor(rng: np.random.Generator, vehicle: VehicleParams, index: int) -> Ca
     left, right = orthogonal_offset(centre, 0.5 * width), orthogonal_offset(centre, -0.5 * width)
     walls = [wall(*a, *b) for side in (left, right) for a, b in zip(side[:-1], side[1:])]
     walls += [wall(*left[0], *right[0]), wall(*left[-1], *right[-1])]
-    return ((0.0, 0.0, 0.0), (float(goal[0]), float(goal[1]), GOAL_TOLERANCE), walls,
-            f'{turns} turn{"s" if turns > 1 else ""}, {width:.2f} m wide')
+    return (
+        (0.0, 0.0, 0.0),
+        (float(goal[0]), float(goal[1]), GOAL_TOLERANCE),
+        walls,
+        f'{turns} turn{"s" if turns > 1 else ""}, {width:.2f} m wide',
+    )
 
 
 def u_dead_end(rng: np.random.Generator, vehicle: VehicleParams, index: int) -> Candidate:
@@ -134,8 +156,11 @@ def u_dead_end(rng: np.random.Generator, vehicle: VehicleParams, index: int) -> 
     base_x = float(rng.uniform(10.0, 13.0))
     depth = float(rng.uniform(3.0, 5.0))
     half = float(rng.uniform(1.5, 3.0))
-    walls = [wall(base_x, -half, base_x, half), wall(base_x - depth, half, base_x, half),
-             wall(base_x - depth, -half, base_x, -half)]
+    walls = [
+        wall(base_x, -half, base_x, half),
+        wall(base_x - depth, half, base_x, half),
+        wall(base_x - depth, -half, base_x, -half),
+    ]
     start = (0.0, float(rng.uniform(-0.5, 0.5)), 0.0)
     goal = (base_x + float(rng.uniform(4.0, 7.0)), float(rng.uniform(-1.0, 1.0)), GOAL_TOLERANCE)
     return start, goal, arena(-2.0, -9.0, 24.0, 9.0) + walls, f'{depth:.1f} m deep, {2 * half:.1f} m wide'
@@ -147,11 +172,12 @@ def mixed_boxes(rng: np.random.Generator, vehicle: VehicleParams, index: int) ->
     xy = rng.uniform((4.0, -6.0), (21.0, 6.0), size=(count, 2))
     sizes = rng.uniform(0.4, 2.0, size=(count, 2))
     yaws = rng.uniform(0.0, math.pi, size=count)
-    boxes = [{'type': 'box', 'x': float(x), 'y': float(y), 'yaw': float(a), 'size_x': float(sx), 'size_y': float(sy)}
-             for (x, y), (sx, sy), a in zip(xy, sizes, yaws)]
+    boxes = [
+        {'type': 'box', 'x': float(x), 'y': float(y), 'yaw': float(a), 'size_x': float(sx), 'size_y': float(sy)}
+        for (x, y), (sx, sy), a in zip(xy, sizes, yaws)
+    ]
     goal_y = float(rng.uniform(-3.0, 3.0))
-    return ((0.0, 0.0, 0.0), (25.0, goal_y, GOAL_TOLERANCE), arena(-2.0, -7.0, 27.0, 7.0) + boxes,
-            f'{count} boxes')
+    return ((0.0, 0.0, 0.0), (25.0, goal_y, GOAL_TOLERANCE), arena(-2.0, -7.0, 27.0, 7.0) + boxes, f'{count} boxes')
 
 
 _BUILDERS: dict[str, Builder] = {
@@ -177,9 +203,17 @@ def candidate(family: str, seed: int, index: int, vehicle: str = 'manta') -> dic
     params = load_vehicle(vehicle)
     rng = np.random.default_rng([seed, _FAMILY_IDS[family], index])
     start, goal, obstacles, variant = _BUILDERS[family](rng, params, index)
-    return make_scenario(f'{family}_{seed}_{index:03d}', vehicle=vehicle, time_limit=time_limit_for(0.0),
-                         start=start, goal=goal, suite='generated', family=family, obstacles=obstacles,
-                         variant=variant)
+    return make_scenario(
+        f'{family}_{seed}_{index:03d}',
+        vehicle=vehicle,
+        time_limit=time_limit_for(0.0),
+        start=start,
+        goal=goal,
+        suite='generated',
+        family=family,
+        obstacles=obstacles,
+        variant=variant,
+    )
 
 
 def keep_if_feasible(scenario: dict, margin: float = 0.05, resolution: float = 0.05) -> dict | None:
@@ -194,13 +228,23 @@ def keep_if_feasible(scenario: dict, margin: float = 0.05, resolution: float = 0
     result = reference_path(scenario, load_vehicle(parsed.vehicle).half_width, margin, resolution)
     if not result.feasible:
         return None
-    kept = {**scenario, 'time_limit': time_limit_for(result.length),
-            BENCHMARK_KEY: {**scenario[BENCHMARK_KEY], 'reference_path_length': result.length}}
+    kept = {
+        **scenario,
+        'time_limit': time_limit_for(result.length),
+        BENCHMARK_KEY: {**scenario[BENCHMARK_KEY], 'reference_path_length': result.length},
+    }
     return kept
 
 
-def generate_family(family: str, seed: int, count: int, vehicle: str = 'manta', margin: float = 0.05,
-                    resolution: float = 0.05, max_attempts: int | None = None) -> list[dict]:
+def generate_family(
+    family: str,
+    seed: int,
+    count: int,
+    vehicle: str = 'manta',
+    margin: float = 0.05,
+    resolution: float = 0.05,
+    max_attempts: int | None = None,
+) -> list[dict]:
     """The first ``count`` feasible candidates of ``family`` (candidates 0, 1, ... tried in order, at most
     ``max_attempts``, default ``4 * count``); fewer when the attempts run out.
     """
@@ -217,8 +261,15 @@ def generate_family(family: str, seed: int, count: int, vehicle: str = 'manta', 
     return kept
 
 
-def generate_suite(seed: int = 0, count_per_family: int = 10, families: Sequence[str] = FAMILIES,
-                   vehicle: str = 'manta', margin: float = 0.05, resolution: float = 0.05) -> list[dict]:
+def generate_suite(
+    seed: int = 0,
+    count_per_family: int = 10,
+    families: Sequence[str] = FAMILIES,
+    vehicle: str = 'manta',
+    margin: float = 0.05,
+    resolution: float = 0.05,
+) -> list[dict]:
     """The built-in suite: :func:`generate_family` for each of ``families``, in that order."""
-    return [s for family in families
-            for s in generate_family(family, seed, count_per_family, vehicle, margin, resolution)]
+    return [
+        s for family in families for s in generate_family(family, seed, count_per_family, vehicle, margin, resolution)
+    ]

@@ -37,7 +37,7 @@ def mrpb_dir() -> Path:
 def world_scene(scene: str, partially_unknown: bool) -> str:
     """The scene whose map is the simulated world: ``scene`` without ``_partially_unknown`` for such a test."""
     if partially_unknown and scene.endswith(PARTIALLY_UNKNOWN_SUFFIX):
-        return scene[:-len(PARTIALLY_UNKNOWN_SUFFIX)]
+        return scene[: -len(PARTIALLY_UNKNOWN_SUFFIX)]
     return scene
 
 
@@ -61,8 +61,14 @@ def _pose(entry: dict, key: str, fields: tuple[str, ...], source: str) -> tuple[
     return tuple(values)
 
 
-def mrpb_test_scenario(entry: dict, directory: Path, vehicle: str = MRPB_VEHICLE, with_reference: bool = True,
-                       margin: float = 0.05, source: str = 'tests.json') -> dict:
+def mrpb_test_scenario(
+    entry: dict,
+    directory: Path,
+    vehicle: str = MRPB_VEHICLE,
+    with_reference: bool = True,
+    margin: float = 0.05,
+    source: str = 'tests.json',
+) -> dict:
     """One ``tests.json`` entry -> a benchmark scenario dict (suite ``mrpb``, family = the world scene). With
     ``with_reference`` the A* L* and the time limit are computed (a fraction of a second per test); without, both
     are left out (``reference_path_length`` None, ``time_limit`` from the straight-line distance).
@@ -80,10 +86,19 @@ def mrpb_test_scenario(entry: dict, directory: Path, vehicle: str = MRPB_VEHICLE
     if not map_path.is_file():
         raise BenchmarkDataError(f"{where}: field 'scene': no map {map_path}")
     straight = math.hypot(goal[0] - start[0], goal[1] - start[1])
-    scenario = make_scenario(name, vehicle=vehicle, time_limit=time_limit_for(2.0 * straight), start=start,
-                             goal=goal, suite='mrpb', family=world, map_path=str(map_path),
-                             variant='partially unknown' if partially_unknown else 'known', source=source,
-                             test_map=str((directory / _field(entry, 'map', where, str)).resolve()))
+    scenario = make_scenario(
+        name,
+        vehicle=vehicle,
+        time_limit=time_limit_for(2.0 * straight),
+        start=start,
+        goal=goal,
+        suite='mrpb',
+        family=world,
+        map_path=str(map_path),
+        variant='partially unknown' if partially_unknown else 'known',
+        source=source,
+        test_map=str((directory / _field(entry, 'map', where, str)).resolve()),
+    )
     if with_reference:
         result = reference_path(scenario, load_vehicle(vehicle).half_width, margin)
         if result.feasible:
@@ -92,8 +107,13 @@ def mrpb_test_scenario(entry: dict, directory: Path, vehicle: str = MRPB_VEHICLE
     return scenario
 
 
-def load_mrpb_tests(directory: str | Path | None = None, limit: int | None = None, vehicle: str = MRPB_VEHICLE,
-                    with_reference: bool = True, margin: float = 0.05) -> list[dict]:
+def load_mrpb_tests(
+    directory: str | Path | None = None,
+    limit: int | None = None,
+    vehicle: str = MRPB_VEHICLE,
+    with_reference: bool = True,
+    margin: float = 0.05,
+) -> list[dict]:
     """The tests of ``<directory>/tests.json`` (default :func:`mrpb_dir`) as scenario dicts, in file order; the
     first ``limit`` only when given. Raises :class:`vphmpc_ros.bench.BenchmarkDataError` naming the file and the
     field for missing or broken data.
@@ -107,5 +127,6 @@ def load_mrpb_tests(directory: str | Path | None = None, limit: int | None = Non
     if not isinstance(entries, list):
         raise BenchmarkDataError(f'{path}: expected a JSON list of tests')
     chosen = entries if limit is None else entries[:limit]
-    return [mrpb_test_scenario(e, folder, vehicle, with_reference, margin, f'{path}[{i}]')
-            for i, e in enumerate(chosen)]
+    return [
+        mrpb_test_scenario(e, folder, vehicle, with_reference, margin, f'{path}[{i}]') for i, e in enumerate(chosen)
+    ]

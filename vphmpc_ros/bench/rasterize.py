@@ -29,17 +29,22 @@ def empty_grid(x_min: float, y_min: float, x_max: float, y_max: float, resolutio
         raise ValueError(f'resolution must be > 0 m, got {resolution!r}')
     width = max(1, math.ceil((x_max - x_min) / resolution - 1e-9))
     height = max(1, math.ceil((y_max - y_min) / resolution - 1e-9))
-    return OccupancyGrid(blocked=np.zeros((height, width), dtype=bool), resolution=resolution,
-                         origin=Pose2D(x_min, y_min, 0.0), source='<rasterised>')
+    return OccupancyGrid(
+        blocked=np.zeros((height, width), dtype=bool),
+        resolution=resolution,
+        origin=Pose2D(x_min, y_min, 0.0),
+        source='<rasterised>',
+    )
 
 
-def cell_centres(grid: OccupancyGrid, rows: slice = slice(None), cols: slice = slice(None)) -> tuple[np.ndarray,
-                                                                                                   np.ndarray]:
+def cell_centres(
+    grid: OccupancyGrid, rows: slice = slice(None), cols: slice = slice(None)
+) -> tuple[np.ndarray, np.ndarray]:
     """World coordinates (x, y) [m] of the centres of the cells ``blocked[rows, cols]``, two arrays of that shape."""
     h, w = grid.blocked.shape
     iy = np.arange(h)[rows] + 0.5
     ix = np.arange(w)[cols] + 0.5
-    mx, my = np.meshgrid(ix * grid.resolution, iy * grid.resolution)   # map frame
+    mx, my = np.meshgrid(ix * grid.resolution, iy * grid.resolution)  # map frame
     c, s = math.cos(grid.origin.yaw), math.sin(grid.origin.yaw)
     return grid.origin.x + c * mx - s * my, grid.origin.y + s * mx + c * my
 
@@ -87,8 +92,12 @@ def rasterize(scenario: Scenario, resolution: float = 0.05, padding: float = 1.0
     """
     world = scenario.world
     if world.grid is not None:
-        grid = OccupancyGrid(blocked=world.grid.blocked.copy(), resolution=world.grid.resolution,
-                             origin=world.grid.origin, source=world.grid.source)
+        grid = OccupancyGrid(
+            blocked=world.grid.blocked.copy(),
+            resolution=world.grid.resolution,
+            origin=world.grid.origin,
+            source=world.grid.source,
+        )
     else:
         xs = [scenario.start.x] + [w.x for w in scenario.waypoints]
         ys = [scenario.start.y] + [w.y for w in scenario.waypoints]
@@ -108,5 +117,6 @@ def parse_scenario(scenario: dict, check_vehicle: bool = False) -> Scenario:
     """A benchmark scenario dict read by the simulator's reader (``ScenarioError`` naming the field when broken);
     with ``check_vehicle`` the vehicle file must load and its footprint at the start must be clear.
     """
-    return scenario_from_dict(sim_scenario(scenario), source=str(scenario.get('name', '<scenario>')),
-                              check_vehicle=check_vehicle)
+    return scenario_from_dict(
+        sim_scenario(scenario), source=str(scenario.get('name', '<scenario>')), check_vehicle=check_vehicle
+    )

@@ -21,22 +21,22 @@ from vphmpc_ros.bench.barn import barn_score
 
 RESULTS_FILE = 'results.csv'
 OUTCOMES = ('reached', 'collision', 'timeout', 'error')
-BARN_KIND = 'barn'   # EpisodeSpec.kind of BARN-format suites: their rows carry the challenge score
+BARN_KIND = 'barn'  # EpisodeSpec.kind of BARN-format suites: their rows carry the challenge score
 
 
 @dataclass(frozen=True)
 class EpisodeSpec:
     """One planned episode: which scenario file, which controller, and the metadata its row carries."""
 
-    suite: str                    # suite label: builtin, barn, mrpb or a data folder's name
-    kind: str                     # data format: builtin, barn or mrpb
+    suite: str  # suite label: builtin, barn, mrpb or a data folder's name
+    kind: str  # data format: builtin, barn or mrpb
     family: str
-    scenario: str                 # scenario name, unique within its suite
+    scenario: str  # scenario name, unique within its suite
     controller: str
     seed: int
-    scenario_file: str            # the simulator's YAML (absolute path)
+    scenario_file: str  # the simulator's YAML (absolute path)
     reference_path_length: float  # [m] L*, NaN when the scenario has none
-    time_limit: float             # [s] simulated
+    time_limit: float  # [s] simulated
 
     @property
     def key(self) -> tuple[str, str, str, int]:
@@ -58,20 +58,20 @@ class EpisodeRow:
     scenario: str
     controller: str
     seed: int
-    outcome: str                                  # reached | collision | timeout | error
-    time: float = math.nan                        # [s] sim time at the end of the episode
-    path_length: float = math.nan                 # [m] travelled
-    reference_path_length: float = math.nan       # [m] L*
-    path_length_ratio: float = math.nan           # [-] travelled / L*
-    min_clearance: float = math.nan               # [m] smallest body-obstacle distance (inf: none seen)
-    rms_delta_steering_deg: float = math.nan      # [deg] RMS of the steering change per control step
-    rate_limit_violations: int | None = None      # control steps over the vehicle's steering-rate limit
+    outcome: str  # reached | collision | timeout | error
+    time: float = math.nan  # [s] sim time at the end of the episode
+    path_length: float = math.nan  # [m] travelled
+    reference_path_length: float = math.nan  # [m] L*
+    path_length_ratio: float = math.nan  # [-] travelled / L*
+    min_clearance: float = math.nan  # [m] smallest body-obstacle distance (inf: none seen)
+    rms_delta_steering_deg: float = math.nan  # [deg] RMS of the steering change per control step
+    rate_limit_violations: int | None = None  # control steps over the vehicle's steering-rate limit
     max_abs_steering_rate_deg_s: float = math.nan  # [deg/s]
-    latency_p99_ms: float = math.nan              # [ms] controller (mpc_node) compute time, p99 over the episode
-    missed_deadlines: int | None = None           # lock-step deadlines the simulator saw missed
-    barn_score: float = math.nan                  # [-] BARN challenge score (BARN suites only)
-    error: str = ''                               # why the episode could not run, or what went wrong in it
-    wall_time: float = math.nan                   # [s] wall clock of the episode
+    latency_p99_ms: float = math.nan  # [ms] controller (mpc_node) compute time, p99 over the episode
+    missed_deadlines: int | None = None  # lock-step deadlines the simulator saw missed
+    barn_score: float = math.nan  # [-] BARN challenge score (BARN suites only)
+    error: str = ''  # why the episode could not run, or what went wrong in it
+    wall_time: float = math.nan  # [s] wall clock of the episode
 
     @property
     def key(self) -> tuple[str, str, str, int]:
@@ -125,8 +125,15 @@ def row_from_result(spec: EpisodeSpec, result: dict) -> EpisodeRow:
     if outcome == 'error' and not error:
         error = 'the runner reported no outcome'
     return EpisodeRow(
-        suite=spec.suite, family=spec.family, scenario=spec.scenario, controller=spec.controller, seed=spec.seed,
-        outcome=outcome, time=time, path_length=path, reference_path_length=spec.reference_path_length,
+        suite=spec.suite,
+        family=spec.family,
+        scenario=spec.scenario,
+        controller=spec.controller,
+        seed=spec.seed,
+        outcome=outcome,
+        time=time,
+        path_length=path,
+        reference_path_length=spec.reference_path_length,
         path_length_ratio=path_length_ratio(path, spec.reference_path_length),
         # the simulator writes no clearance (null) when no obstacle was ever within its measuring range
         min_clearance=math.inf if clearance is None and outcome != 'error' else _finite(clearance),
@@ -135,18 +142,30 @@ def row_from_result(spec: EpisodeSpec, result: dict) -> EpisodeRow:
         max_abs_steering_rate_deg_s=_finite(steering.get('max_abs_steering_rate_deg_s')),
         latency_p99_ms=_finite(latency.get('p99')),
         missed_deadlines=None if deadlines is None else int(deadlines),
-        barn_score=episode_barn_score(spec, outcome, time), error=error,
-        wall_time=_finite(result.get('wall_time')))
+        barn_score=episode_barn_score(spec, outcome, time),
+        error=error,
+        wall_time=_finite(result.get('wall_time')),
+    )
 
 
 def error_row(spec: EpisodeSpec, message: str, wall_time: float = math.nan) -> EpisodeRow:
     """The row of an episode that could not run or whose runner crashed: outcome ``error`` and the message."""
-    return EpisodeRow(suite=spec.suite, family=spec.family, scenario=spec.scenario, controller=spec.controller,
-                      seed=spec.seed, outcome='error', reference_path_length=spec.reference_path_length,
-                      barn_score=episode_barn_score(spec, 'error', math.nan), error=message, wall_time=wall_time)
+    return EpisodeRow(
+        suite=spec.suite,
+        family=spec.family,
+        scenario=spec.scenario,
+        controller=spec.controller,
+        seed=spec.seed,
+        outcome='error',
+        reference_path_length=spec.reference_path_length,
+        barn_score=episode_barn_score(spec, 'error', math.nan),
+        error=message,
+        wall_time=wall_time,
+    )
 
 
 # --- the CSV file ---------------------------------------------------------------------------------------------
+
 
 def _cell(value) -> str:
     if value is None:
@@ -200,8 +219,10 @@ def read_rows(path: str | Path) -> list[EpisodeRow]:
             if reader.fieldnames is None:
                 return []
             if tuple(reader.fieldnames) != FIELDS:
-                raise ResultsFileError(f'{path}: its columns are not those of this version of vphmpc-bench '
-                                       f'(expected {",".join(FIELDS)}); use another --out')
+                raise ResultsFileError(
+                    f'{path}: its columns are not those of this version of vphmpc-bench '
+                    f'(expected {",".join(FIELDS)}); use another --out'
+                )
             return [row_from_cells(cells, f'{path}, line {reader.line_num}') for cells in reader]
     except (OSError, csv.Error, UnicodeDecodeError) as exc:
         raise ResultsFileError(f'{path}: cannot read: {exc}') from exc

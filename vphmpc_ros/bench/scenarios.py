@@ -16,8 +16,8 @@ import copy
 import math
 
 BENCHMARK_KEY = 'benchmark'
-TIME_LIMIT_BASE = 20.0     # [s] fixed part of a generated time limit
-TIME_LIMIT_SPEED = 0.5     # [m/s] the reference path must be driven at least this fast on average
+TIME_LIMIT_BASE = 20.0  # [s] fixed part of a generated time limit
+TIME_LIMIT_SPEED = 0.5  # [m/s] the reference path must be driven at least this fast on average
 
 
 def time_limit_for(reference_length: float) -> float:
@@ -29,10 +29,21 @@ def time_limit_for(reference_length: float) -> float:
     return float(math.ceil(TIME_LIMIT_BASE + reference_length / TIME_LIMIT_SPEED))
 
 
-def make_scenario(name: str, *, vehicle: str, time_limit: float, start: tuple[float, float, float],
-                  goal: tuple[float, float, float], suite: str, family: str, obstacles: list[dict] | None = None,
-                  map_path: str | None = None, description: str = '', reference_path_length: float | None = None,
-                  **metadata) -> dict:
+def make_scenario(
+    name: str,
+    *,
+    vehicle: str,
+    time_limit: float,
+    start: tuple[float, float, float],
+    goal: tuple[float, float, float],
+    suite: str,
+    family: str,
+    obstacles: list[dict] | None = None,
+    map_path: str | None = None,
+    description: str = '',
+    reference_path_length: float | None = None,
+    **metadata,
+) -> dict:
     """Build one benchmark scenario dict. ``start`` = (x [m], y [m], yaw [rad]) of base_link, ``goal`` =
     (x [m], y [m], tolerance [m]), ``obstacles`` in the simulator's primitive format, ``map_path`` an absolute
     map_server YAML; ``metadata`` (e.g. ``variant``, ``source``) goes into the ``benchmark`` entry.
@@ -49,8 +60,7 @@ def make_scenario(name: str, *, vehicle: str, time_limit: float, start: tuple[fl
         'start': {'x': float(start[0]), 'y': float(start[1]), 'yaw': float(start[2])},
         'goal': {'x': float(goal[0]), 'y': float(goal[1]), 'tolerance': float(goal[2])},
         'world': world,
-        BENCHMARK_KEY: {'suite': suite, 'family': family, 'reference_path_length': reference_path_length,
-                        **metadata},
+        BENCHMARK_KEY: {'suite': suite, 'family': family, 'reference_path_length': reference_path_length, **metadata},
     }
     if description:
         scenario['description'] = description

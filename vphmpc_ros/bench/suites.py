@@ -36,14 +36,18 @@ from vphmpc_ros.bench.scenarios import BENCHMARK_KEY, reference_length, sim_scen
 
 SUITE_NAMES = ('builtin', 'barn', 'mrpb', 'smoke')
 BUILTIN_KIND, MRPB_KIND = 'builtin', 'mrpb'
-BUILTIN_PER_FAMILY = 10       # feasible scenarios per built-in family without --limit
-SCENARIO_DIR = 'scenarios'    # under --out: the simulator's YAML of every planned scenario, by suite
+BUILTIN_PER_FAMILY = 10  # feasible scenarios per built-in family without --limit
+SCENARIO_DIR = 'scenarios'  # under --out: the simulator's YAML of every planned scenario, by suite
 
 #: ``make bench`` (under 10 minutes with 2 jobs and the four controllers): four built-in families, as (family, k):
 #: the k-th feasible scenario of the family for --seed (the wall gap of the middle width, 2.5 body widths), an easy and
 #: a harder BARN world, and the shortest MRPB test.
-SMOKE_BUILTIN: tuple[tuple[str, int], ...] = (('forest_medium', 0), ('wall_gap', 1), ('corridor_turns', 0),
-                                              ('u_dead_end', 0))
+SMOKE_BUILTIN: tuple[tuple[str, int], ...] = (
+    ('forest_medium', 0),
+    ('wall_gap', 1),
+    ('corridor_turns', 0),
+    ('u_dead_end', 0),
+)
 SMOKE_BARN: tuple[str, ...] = ('barn_10', 'barn_121')
 SMOKE_MRPB: tuple[str, ...] = ('mrpb_room02_3',)
 
@@ -53,7 +57,7 @@ class Suite:
     """The scenarios of one suite: its label (the rows' ``suite``), data format and scenario dicts in order."""
 
     label: str
-    kind: str                 # builtin | barn | mrpb
+    kind: str  # builtin | barn | mrpb
     scenarios: tuple[dict, ...]
 
 
@@ -88,12 +92,12 @@ def detect_format(folder: str | Path) -> str:
             return BARN_KIND
     except BenchmarkDataError:
         pass
-    raise BenchmarkDataError(f'{folder}: neither BARN format (barn_<i>.json files) nor MRPB format '
-                             '(tests.json and scene folders)')
+    raise BenchmarkDataError(
+        f'{folder}: neither BARN format (barn_<i>.json files) nor MRPB format (tests.json and scene folders)'
+    )
 
 
-def barn_suite(folder: str | Path, label: str, limit: int | None = None,
-               names: tuple[str, ...] | None = None) -> Suite:
+def barn_suite(folder: str | Path, label: str, limit: int | None = None, names: tuple[str, ...] | None = None) -> Suite:
     """The BARN worlds of ``folder``: ``limit`` of them spread over the world indices, or those named."""
     files = barn_files(folder)
     if names is not None:
@@ -107,8 +111,7 @@ def barn_suite(folder: str | Path, label: str, limit: int | None = None,
     return Suite(label, BARN_KIND, tuple(load_barn_world(p) for p in chosen))
 
 
-def mrpb_suite(folder: str | Path, label: str, limit: int | None = None,
-               names: tuple[str, ...] | None = None) -> Suite:
+def mrpb_suite(folder: str | Path, label: str, limit: int | None = None, names: tuple[str, ...] | None = None) -> Suite:
     """The MRPB tests of ``folder/tests.json``: ``limit`` of them spread over the file, or those named."""
     folder = Path(folder)
     path = folder / 'tests.json'
@@ -126,8 +129,7 @@ def mrpb_suite(folder: str | Path, label: str, limit: int | None = None,
         chosen = [index[n] for n in names]
     else:
         chosen = spread(len(entries), limit)
-    return Suite(label, MRPB_KIND, tuple(mrpb_test_scenario(entries[i], folder, source=f'{path}[{i}]')
-                                         for i in chosen))
+    return Suite(label, MRPB_KIND, tuple(mrpb_test_scenario(entries[i], folder, source=f'{path}[{i}]') for i in chosen))
 
 
 def folder_suite(folder: str | Path, limit: int | None = None) -> Suite:
@@ -143,9 +145,11 @@ def smoke_suites(seed: int, limit: int | None = None) -> list[Suite]:
     """
     take = slice(None, limit)
     builtin = [generate_family(family, seed, k + 1)[-1] for family, k in SMOKE_BUILTIN[take]]
-    return [Suite('builtin', BUILTIN_KIND, tuple(builtin)),
-            barn_suite(barn_dir(), 'barn', names=SMOKE_BARN[take]),
-            mrpb_suite(mrpb_dir(), 'mrpb', names=SMOKE_MRPB[take])]
+    return [
+        Suite('builtin', BUILTIN_KIND, tuple(builtin)),
+        barn_suite(barn_dir(), 'barn', names=SMOKE_BARN[take]),
+        mrpb_suite(mrpb_dir(), 'mrpb', names=SMOKE_MRPB[take]),
+    ]
 
 
 def load_suites(names_or_dirs: list[str], seed: int, limit: int | None = None) -> list[Suite]:
@@ -198,9 +202,18 @@ def plan_episodes(suites: list[Suite], controllers: list[str], seed: int, out: P
             path = write_scenario(scenario, out / SCENARIO_DIR / safe_name(suite.label) / f'{safe_name(name)}.yaml')
             reference = reference_length(scenario)
             family = str(scenario.get(BENCHMARK_KEY, {}).get('family', suite.kind))
-            plan.extend(EpisodeSpec(suite=suite.label, kind=suite.kind, family=family, scenario=name,
-                                    controller=controller, seed=seed, scenario_file=str(path.resolve()),
-                                    reference_path_length=math.nan if reference is None else reference,
-                                    time_limit=float(scenario['time_limit']))
-                        for controller in controllers)
+            plan.extend(
+                EpisodeSpec(
+                    suite=suite.label,
+                    kind=suite.kind,
+                    family=family,
+                    scenario=name,
+                    controller=controller,
+                    seed=seed,
+                    scenario_file=str(path.resolve()),
+                    reference_path_length=math.nan if reference is None else reference,
+                    time_limit=float(scenario['time_limit']),
+                )
+                for controller in controllers
+            )
     return plan

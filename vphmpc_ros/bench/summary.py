@@ -39,18 +39,18 @@ class GroupStats:
     collision: int
     timeout: int
     error: int
-    time_mean: float             # [s]
-    time_median: float           # [s]
-    ratio_mean: float            # [-]
-    ratio_median: float          # [-]
-    clearance_min: float         # [m]
-    clearance_median: float      # [m]
+    time_mean: float  # [s]
+    time_median: float  # [s]
+    ratio_mean: float  # [-]
+    ratio_median: float  # [-]
+    clearance_min: float  # [m]
+    clearance_median: float  # [m]
     rms_delta_steering_mean: float  # [deg]
     rate_limit_violations: int
-    latency_p99_median: float    # [ms]
-    latency_p99_max: float       # [ms]
+    latency_p99_median: float  # [ms]
+    latency_p99_max: float  # [ms]
     missed_deadlines: int
-    barn_score_mean: float       # [-] NaN outside BARN suites
+    barn_score_mean: float  # [-] NaN outside BARN suites
 
     def rate(self, count: int) -> float:
         """``count`` as a share of the episodes."""
@@ -96,8 +96,12 @@ def group_stats(suite: str, controller: str, rows: list[EpisodeRow]) -> GroupSta
     latency = _finite(r.latency_p99_ms for r in ran)
     scores = _finite(r.barn_score for r in rows)
     return GroupStats(
-        suite=suite, controller=controller, episodes=len(rows), **count,
-        time_mean=_mean(r.time for r in reached), time_median=_median(r.time for r in reached),
+        suite=suite,
+        controller=controller,
+        episodes=len(rows),
+        **count,
+        time_mean=_mean(r.time for r in reached),
+        time_median=_median(r.time for r in reached),
         ratio_mean=_mean(r.path_length_ratio for r in reached),
         ratio_median=_median(r.path_length_ratio for r in reached),
         clearance_min=float(clearance.min()) if clearance.size else math.nan,
@@ -107,7 +111,8 @@ def group_stats(suite: str, controller: str, rows: list[EpisodeRow]) -> GroupSta
         latency_p99_median=float(np.median(latency)) if latency.size else math.nan,
         latency_p99_max=float(latency.max()) if latency.size else math.nan,
         missed_deadlines=sum(r.missed_deadlines or 0 for r in ran),
-        barn_score_mean=float(scores.mean()) if scores.size else math.nan)
+        barn_score_mean=float(scores.mean()) if scores.size else math.nan,
+    )
 
 
 def aggregate(rows: list[EpisodeRow]) -> list[GroupStats]:
@@ -134,6 +139,7 @@ def family_success(rows: list[EpisodeRow]) -> dict[tuple[str, str], dict[str, tu
 
 # --- formatting ------------------------------------------------------------------------------------------------
 
+
 def fmt(value: float, digits: int = 2) -> str:
     """A number for a table: ``-`` when unknown, ``inf`` as such, else ``digits`` decimals."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
@@ -151,20 +157,46 @@ def pair(a: float, b: float, digits: int = 2) -> str:
 
 
 def _table(header: list[str], lines: list[list[str]]) -> list[str]:
-    return ['| ' + ' | '.join(header) + ' |', '|' + '|'.join('---' for _ in header) + '|',
-            *('| ' + ' | '.join(line) + ' |' for line in lines)]
+    return [
+        '| ' + ' | '.join(header) + ' |',
+        '|' + '|'.join('---' for _ in header) + '|',
+        *('| ' + ' | '.join(line) + ' |' for line in lines),
+    ]
 
 
 def suite_table(stats: list[GroupStats]) -> list[str]:
     """The per-controller table of one suite (markdown lines)."""
-    header = ['controller', 'episodes', 'success', 'collision', 'timeout', 'error', 'time mean / median [s]',
-              'path ratio mean / median', 'min clearance min / median [m]', 'RMS Δδ mean [deg]',
-              'rate-limit violations', 'latency p99 median / max [ms]']
-    lines = [[s.controller, str(s.episodes), fmt(s.success_rate), fmt(s.rate(s.collision)),
-              fmt(s.rate(s.timeout)), fmt(s.rate(s.error)), pair(s.time_mean, s.time_median, 1),
-              pair(s.ratio_mean, s.ratio_median), pair(s.clearance_min, s.clearance_median),
-              fmt(s.rms_delta_steering_mean, 3), str(s.rate_limit_violations),
-              pair(s.latency_p99_median, s.latency_p99_max)] for s in stats]
+    header = [
+        'controller',
+        'episodes',
+        'success',
+        'collision',
+        'timeout',
+        'error',
+        'time mean / median [s]',
+        'path ratio mean / median',
+        'min clearance min / median [m]',
+        'RMS Δδ mean [deg]',
+        'rate-limit violations',
+        'latency p99 median / max [ms]',
+    ]
+    lines = [
+        [
+            s.controller,
+            str(s.episodes),
+            fmt(s.success_rate),
+            fmt(s.rate(s.collision)),
+            fmt(s.rate(s.timeout)),
+            fmt(s.rate(s.error)),
+            pair(s.time_mean, s.time_median, 1),
+            pair(s.ratio_mean, s.ratio_median),
+            pair(s.clearance_min, s.clearance_median),
+            fmt(s.rms_delta_steering_mean, 3),
+            str(s.rate_limit_violations),
+            pair(s.latency_p99_median, s.latency_p99_max),
+        ]
+        for s in stats
+    ]
     return _table(header, lines)
 
 
@@ -182,10 +214,27 @@ def family_table(rows: list[EpisodeRow], suite: str) -> list[str]:
 def barn_table(stats: list[GroupStats]) -> list[str]:
     """The BARN suite against the published DWA result (markdown lines)."""
     dwa = PUBLISHED_DWA
-    lines = [[f'published ROS DWA ({dwa["robot"]})', fmt(dwa['success']), fmt(dwa['collision'], 3),
-              fmt(dwa['timeout'], 3), fmt(dwa['score'], 3), fmt(dwa['time'], 1)]]
-    lines += [[s.controller, fmt(s.success_rate), fmt(s.rate(s.collision), 3), fmt(s.rate(s.timeout), 3),
-               fmt(s.barn_score_mean, 3), fmt(s.time_mean, 1)] for s in stats]
+    lines = [
+        [
+            f'published ROS DWA ({dwa["robot"]})',
+            fmt(dwa['success']),
+            fmt(dwa['collision'], 3),
+            fmt(dwa['timeout'], 3),
+            fmt(dwa['score'], 3),
+            fmt(dwa['time'], 1),
+        ]
+    ]
+    lines += [
+        [
+            s.controller,
+            fmt(s.success_rate),
+            fmt(s.rate(s.collision), 3),
+            fmt(s.rate(s.timeout), 3),
+            fmt(s.barn_score_mean, 3),
+            fmt(s.time_mean, 1),
+        ]
+        for s in stats
+    ]
     return _table(['', 'success', 'collision', 'timeout', 'score', 'mean time [s]'], lines)
 
 
@@ -198,8 +247,18 @@ def failure_table(rows: list[EpisodeRow], scenario_dir: str) -> list[str]:
     for r in failed[:MAX_FAILURES_LISTED]:
         scenario = f'{scenario_dir}/{r.suite}/{r.scenario}.yaml'
         command = f'`vphmpc-run --scenario {scenario} --controller {r.controller} --seed {r.seed} --record bag`'
-        lines.append([r.suite, r.family, r.scenario, r.controller, r.outcome, fmt(r.time, 1),
-                      r.error.replace('|', '/')[:120] or '-', command])
+        lines.append(
+            [
+                r.suite,
+                r.family,
+                r.scenario,
+                r.controller,
+                r.outcome,
+                fmt(r.time, 1),
+                r.error.replace('|', '/')[:120] or '-',
+                command,
+            ]
+        )
     out = _table(['suite', 'family', 'scenario', 'controller', 'outcome', 'time [s]', 'error', 'replay'], lines)
     if len(failed) > MAX_FAILURES_LISTED:
         out.append(f'\n... and {len(failed) - MAX_FAILURES_LISTED} more (see results.csv).')
@@ -211,14 +270,14 @@ class RunInfo:
     """What produced a report: the command, the commit, when, where, and how much of it this run did."""
 
     command: str
-    commit: str          # hash, with a note when the tree had uncommitted changes
-    date: str            # ISO 8601
+    commit: str  # hash, with a note when the tree had uncommitted changes
+    date: str  # ISO 8601
     jobs: int
     cpus: int
-    wall_time: float     # [s] of this run
-    ran: int             # episodes run by this invocation
-    skipped: int         # planned episodes already in results.csv
-    scenario_dir: str = 'scenarios'   # where the scenario files are, relative to the report
+    wall_time: float  # [s] of this run
+    ran: int  # episodes run by this invocation
+    skipped: int  # planned episodes already in results.csv
+    scenario_dir: str = 'scenarios'  # where the scenario files are, relative to the report
 
 
 def summary_markdown(rows: list[EpisodeRow], info: RunInfo, barn_suites: set[str] | None = None) -> str:
@@ -228,34 +287,55 @@ def summary_markdown(rows: list[EpisodeRow], info: RunInfo, barn_suites: set[str
     """
     stats = aggregate(rows)
     barn_suites = set(barn_suites or ()) | {s.suite for s in stats if math.isfinite(s.barn_score_mean)}
-    lines = ['# vphmpc-bench report', '',
-             f'- command: `{info.command}`',
-             f'- commit: `{info.commit}`',
-             f'- date: {info.date}; {info.cpus} CPU cores, {info.jobs} parallel episodes',
-             f'- this run: {info.ran} episodes run in {info.wall_time / 60.0:.1f} min, {info.skipped} already in '
-             f'results.csv; the report covers all {len(rows)} rows of results.csv',
-             '',
-             'Success, collision, timeout and error are shares of all episodes. Time and path ratio (travelled / '
-             "L*, the A* reference path or the data set's own) are over reached episodes only. Clearance, RMS Δδ "
-             '(the change of the steering angle per control step), rate-limit violations (control steps faster '
-             "than the vehicle's steering-rate limit) and controller latency (p99 of mpc_node's compute time per "
-             'episode) are over the episodes that ran.', '']
+    lines = [
+        '# vphmpc-bench report',
+        '',
+        f'- command: `{info.command}`',
+        f'- commit: `{info.commit}`',
+        f'- date: {info.date}; {info.cpus} CPU cores, {info.jobs} parallel episodes',
+        f'- this run: {info.ran} episodes run in {info.wall_time / 60.0:.1f} min, {info.skipped} already in '
+        f'results.csv; the report covers all {len(rows)} rows of results.csv',
+        '',
+        'Success, collision, timeout and error are shares of all episodes. Time and path ratio (travelled / '
+        "L*, the A* reference path or the data set's own) are over reached episodes only. Clearance, RMS Δδ "
+        '(the change of the steering angle per control step), rate-limit violations (control steps faster '
+        "than the vehicle's steering-rate limit) and controller latency (p99 of mpc_node's compute time per "
+        'episode) are over the episodes that ran.',
+        '',
+    ]
     for suite in ordered(s.suite for s in stats):
         in_suite = [s for s in stats if s.suite == suite]
         scenarios = len({r.scenario for r in rows if r.suite == suite})
-        lines += [f'## {suite} ({scenarios} scenario{"" if scenarios == 1 else "s"})', '', *suite_table(in_suite), '',
-                  '### Success per family (reached / episodes)', '', *family_table(rows, suite), '']
+        lines += [
+            f'## {suite} ({scenarios} scenario{"" if scenarios == 1 else "s"})',
+            '',
+            *suite_table(in_suite),
+            '',
+            '### Success per family (reached / episodes)',
+            '',
+            *family_table(rows, suite),
+            '',
+        ]
         if suite in barn_suites:
-            lines += ['### BARN challenge score', '', *barn_table(in_suite), '',
-                      'The published result is ROS DWA on a Clearpath Jackal (differential drive, 0.51 m x 0.43 m, '
-                      'at most 0.5 m/s) over the 50 evaluation worlds, 10 runs each; here the F1TENTH car '
-                      '(car-like) drives the other 250 worlds, one run each. '
-                      'Score = success * OT / clip(AT, 2 OT, 8 OT), OT = L / 2 m/s.', '']
+            lines += [
+                '### BARN challenge score',
+                '',
+                *barn_table(in_suite),
+                '',
+                'The published result is ROS DWA on a Clearpath Jackal (differential drive, 0.51 m x 0.43 m, '
+                'at most 0.5 m/s) over the 50 evaluation worlds, 10 runs each; here the F1TENTH car '
+                '(car-like) drives the other 250 worlds, one run each. '
+                'Score = success * OT / clip(AT, 2 OT, 8 OT), OT = L / 2 m/s.',
+                '',
+            ]
     failed = [r for r in rows if r.outcome != 'reached']
     lines += [f'## Episodes that did not reach the goal ({len(failed)})', '']
     if failed:
-        lines += ['Replay one with a rosbag2, from the output folder, with the command in its row.', '',
-                  *failure_table(rows, info.scenario_dir)]
+        lines += [
+            'Replay one with a rosbag2, from the output folder, with the command in its row.',
+            '',
+            *failure_table(rows, info.scenario_dir),
+        ]
     else:
         lines.append('None.')
     return '\n'.join(lines) + '\n'

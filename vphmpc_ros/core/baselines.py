@@ -46,8 +46,9 @@ def body_to_world(poses: np.ndarray, pose) -> np.ndarray:
     """Poses (K, 3) (x [m], y [m], psi [rad]) in the frame of ``pose`` (3,) (world x, y, yaw) -> world (K, 3)."""
     x0, y0, yaw = (float(v) for v in pose)
     c, s = math.cos(yaw), math.sin(yaw)
-    return np.column_stack((x0 + c * poses[:, 0] - s * poses[:, 1], y0 + s * poses[:, 0] + c * poses[:, 1],
-                            yaw + poses[:, 2]))
+    return np.column_stack(
+        (x0 + c * poses[:, 0] - s * poses[:, 1], y0 + s * poses[:, 0] + c * poses[:, 1], yaw + poses[:, 2])
+    )
 
 
 class ScanController:
@@ -58,8 +59,9 @@ class ScanController:
         ``max_speed`` [m/s] the top speed (at most the vehicle's). ``ValueError`` naming the parameter when invalid.
         """
         if controller not in SCAN_CONTROLLERS:
-            raise ValueError(f"parameter 'controller': not a scan baseline ({', '.join(SCAN_CONTROLLERS)}): "
-                             f'{controller!r}')
+            raise ValueError(
+                f"parameter 'controller': not a scan baseline ({', '.join(SCAN_CONTROLLERS)}): {controller!r}"
+            )
         speed = min(float(max_speed), vehicle.max_speed)
         self.controller = controller
         self.vehicle = vehicle
@@ -67,18 +69,32 @@ class ScanController:
         if controller == 'ftg':
             self.params = FtgParams.from_vehicle(vehicle, max_speed=speed, min_speed=min(FtgParams.min_speed, speed))
         else:
-            self.params = DwaParams.from_vehicle(vehicle, max_speed=speed, control_period=sample_time,
-                                                 rollout_step=sample_time)
+            self.params = DwaParams.from_vehicle(
+                vehicle, max_speed=speed, control_period=sample_time, rollout_step=sample_time
+            )
         self._source = CommandSource(controller)
 
     def brake(self, applied_steering: float, reason: str) -> MpcCommand:
         """Speed 0 with the steering angle held (as :meth:`vphmpc_ros.core.mpc.MpcController.brake`)."""
         self.stats.brakes += 1
-        return brake_command(applied_steering, reason, self.vehicle.max_steering_angle,
-                             self.vehicle.max_steering_rate, self.vehicle.max_deceleration)
+        return brake_command(
+            applied_steering,
+            reason,
+            self.vehicle.max_steering_angle,
+            self.vehicle.max_steering_rate,
+            self.vehicle.max_deceleration,
+        )
 
-    def step(self, ranges, angles, goal_bearing: float, goal_distance: float, measured_speed: float,
-             applied_steering: float, pose=None) -> MpcCommand:
+    def step(
+        self,
+        ranges,
+        angles,
+        goal_bearing: float,
+        goal_distance: float,
+        measured_speed: float,
+        applied_steering: float,
+        pose=None,
+    ) -> MpcCommand:
         """One decision on one scan: ``ranges`` (N,) [m] (REP 117) and ``angles`` (N,) [rad, laser frame];
         ``goal_bearing`` [rad] and ``goal_distance`` [m] from base_link (NaN: no goal); the measured speed [m/s] and
         the steering angle commanded last [rad]; ``pose`` (3,) world x [m], y [m], yaw [rad] of base_link, to place
@@ -94,11 +110,18 @@ class ScanController:
             self.stats.invalid_inputs += 1
             return self.brake(steering, 'no_goal_bearing')
         if self.controller == 'ftg' and not math.isfinite(distance):
-            distance = math.inf   # no goal: no goal-approach speed cap
+            distance = math.inf  # no goal: no goal-approach speed cap
         decide = ftg_command if self.controller == 'ftg' else dwa_command
         try:
-            decision = decide(ranges, angles, goal_bearing=bearing, goal_distance=distance, speed=speed,
-                              steering_angle=steering, params=self.params)
+            decision = decide(
+                ranges,
+                angles,
+                goal_bearing=bearing,
+                goal_distance=distance,
+                speed=speed,
+                steering_angle=steering,
+                params=self.params,
+            )
         except ValueError:
             self.stats.invalid_inputs += 1
             return self.brake(steering, 'invalid_input')
@@ -112,7 +135,15 @@ class ScanController:
         predicted = None
         if self.controller == 'dwa' and pose is not None:
             predicted = body_to_world(decision.trajectory, pose)
-        acceleration = (self.vehicle.max_deceleration if decision.speed < speed
-                        else self.vehicle.max_acceleration)
-        return MpcCommand(decision.steering_angle, self.vehicle.max_steering_rate, decision.speed, acceleration,
-                          self._source, decision.status, elapsed, 0, predicted)
+        acceleration = self.vehicle.max_deceleration if decision.speed < speed else self.vehicle.max_acceleration
+        return MpcCommand(
+            decision.steering_angle,
+            self.vehicle.max_steering_rate,
+            decision.speed,
+            acceleration,
+            self._source,
+            decision.status,
+            elapsed,
+            0,
+            predicted,
+        )

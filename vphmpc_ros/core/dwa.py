@@ -56,7 +56,7 @@ import numpy as np
 
 from vphmpc_ros.core.scan_arrays import scan_points, validated_scan
 
-DWA_OK = 'ok'            # an admissible sample was chosen
+DWA_OK = 'ok'  # an admissible sample was chosen
 DWA_BLOCKED = 'blocked'  # no admissible sample: the command brakes
 
 
@@ -66,29 +66,39 @@ class DwaParams:
     the parameter).
     """
 
-    wheelbase: float = 0.3302                 # [m] L
-    max_steering_angle: float = 0.4189        # [rad] delta_max
-    max_steering_rate: float = 3.2            # [rad/s]
-    max_speed: float = 2.0                    # [m/s]
-    max_acceleration: float = 3.0             # [m/s^2]
-    max_deceleration: float = 4.0             # [m/s^2] braking ability, a_dec
-    laser_x: float = 0.275                    # [m] laser ahead of base_link
-    vehicle_radius: float = 0.262             # [m] radius of each footprint circle (margin included)
+    wheelbase: float = 0.3302  # [m] L
+    max_steering_angle: float = 0.4189  # [rad] delta_max
+    max_steering_rate: float = 3.2  # [rad/s]
+    max_speed: float = 2.0  # [m/s]
+    max_acceleration: float = 3.0  # [m/s^2]
+    max_deceleration: float = 4.0  # [m/s^2] braking ability, a_dec
+    laser_x: float = 0.275  # [m] laser ahead of base_link
+    vehicle_radius: float = 0.262  # [m] radius of each footprint circle (margin included)
     footprint_offsets: tuple[float, ...] = (0.02, 0.31)  # [m] circle centres ahead of base_link
-    control_period: float = 0.1               # [s] dt, the time one command is applied
-    horizon: float = 2.0                      # [s] rollout duration
-    rollout_step: float = 0.05                # [s] time between rollout poses
-    n_steering: int = 11                      # [-] steering samples in the window
-    n_speed: int = 5                          # [-] speed samples in the window
-    heading_weight: float = 1.0               # [-] alpha
-    clearance_weight: float = 0.5             # [-] beta
-    speed_weight: float = 0.3                 # [-] gamma
-    clearance_cap: float = 1.0                # [m] clearance counted up to this
+    control_period: float = 0.1  # [s] dt, the time one command is applied
+    horizon: float = 2.0  # [s] rollout duration
+    rollout_step: float = 0.05  # [s] time between rollout poses
+    n_steering: int = 11  # [-] steering samples in the window
+    n_speed: int = 5  # [-] speed samples in the window
+    heading_weight: float = 1.0  # [-] alpha
+    clearance_weight: float = 0.5  # [-] beta
+    speed_weight: float = 0.3  # [-] gamma
+    clearance_cap: float = 1.0  # [m] clearance counted up to this
 
     def __post_init__(self) -> None:
-        positive = ('wheelbase', 'max_steering_angle', 'max_steering_rate', 'max_speed', 'max_acceleration',
-                    'max_deceleration', 'vehicle_radius', 'control_period', 'horizon', 'rollout_step',
-                    'clearance_cap')
+        positive = (
+            'wheelbase',
+            'max_steering_angle',
+            'max_steering_rate',
+            'max_speed',
+            'max_acceleration',
+            'max_deceleration',
+            'vehicle_radius',
+            'control_period',
+            'horizon',
+            'rollout_step',
+            'clearance_cap',
+        )
         non_negative = ('laser_x', 'heading_weight', 'clearance_weight', 'speed_weight')
         for name in positive + non_negative:
             value = getattr(self, name)
@@ -103,21 +113,27 @@ class DwaParams:
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f'parameter {name!r}: must be an integer >= 1, got {value!r}')
         offsets = self.footprint_offsets
-        if (not isinstance(offsets, tuple) or not offsets
-                or not all(isinstance(o, (int, float)) and not isinstance(o, bool) and math.isfinite(o)
-                           for o in offsets)):
-            raise ValueError(f"parameter 'footprint_offsets': must be a non-empty tuple of finite numbers [m], "
-                             f'got {offsets!r}')
+        if (
+            not isinstance(offsets, tuple)
+            or not offsets
+            or not all(isinstance(o, (int, float)) and not isinstance(o, bool) and math.isfinite(o) for o in offsets)
+        ):
+            raise ValueError(
+                f"parameter 'footprint_offsets': must be a non-empty tuple of finite numbers [m], got {offsets!r}"
+            )
         if self.max_steering_angle >= math.pi / 2:
             raise ValueError(f"parameter 'max_steering_angle': must be < pi/2 rad, got {self.max_steering_angle}")
         if self.rollout_step > self.horizon:
-            raise ValueError(f"parameter 'rollout_step': must be <= horizon ({self.horizon} s), "
-                             f'got {self.rollout_step}')
+            raise ValueError(
+                f"parameter 'rollout_step': must be <= horizon ({self.horizon} s), got {self.rollout_step}"
+            )
         stop_time = self.control_period + self.max_speed / (2.0 * self.max_deceleration)
         if self.horizon < stop_time:
-            raise ValueError(f"parameter 'horizon': must cover the stopping distance at max_speed, i.e. be >= "
-                             f'control_period + max_speed / (2 max_deceleration) = {stop_time:.3f} s, '
-                             f'got {self.horizon}')
+            raise ValueError(
+                f"parameter 'horizon': must cover the stopping distance at max_speed, i.e. be >= "
+                f'control_period + max_speed / (2 max_deceleration) = {stop_time:.3f} s, '
+                f'got {self.horizon}'
+            )
         if self.heading_weight + self.clearance_weight + self.speed_weight <= 0.0:
             raise ValueError("parameter 'heading_weight': the weights must not all be zero")
 
@@ -127,13 +143,19 @@ class DwaParams:
         footprint circles that cover its chassis rectangle (centred at the front and rear quarter of the body, of
         radius ``hypot(length/4, width/2)``) grown by ``margin`` [m]; ``overrides`` replace any field.
         """
-        centre = 0.5 * vehicle.body_length - vehicle.body_rear_overhang     # [m] chassis centre ahead of base_link
+        centre = 0.5 * vehicle.body_length - vehicle.body_rear_overhang  # [m] chassis centre ahead of base_link
         quarter = 0.25 * vehicle.body_length
-        base = cls(wheelbase=vehicle.wheelbase, max_steering_angle=vehicle.max_steering_angle,
-                   max_steering_rate=vehicle.max_steering_rate, max_speed=vehicle.max_speed,
-                   max_acceleration=vehicle.max_acceleration, max_deceleration=vehicle.max_deceleration,
-                   laser_x=vehicle.laser_x, vehicle_radius=math.hypot(quarter, vehicle.half_width) + margin,
-                   footprint_offsets=(centre - quarter, centre + quarter))
+        base = cls(
+            wheelbase=vehicle.wheelbase,
+            max_steering_angle=vehicle.max_steering_angle,
+            max_steering_rate=vehicle.max_steering_rate,
+            max_speed=vehicle.max_speed,
+            max_acceleration=vehicle.max_acceleration,
+            max_deceleration=vehicle.max_deceleration,
+            laser_x=vehicle.laser_x,
+            vehicle_radius=math.hypot(quarter, vehicle.half_width) + margin,
+            footprint_offsets=(centre - quarter, centre + quarter),
+        )
         unknown = set(overrides) - {f.name for f in fields(cls)}
         if unknown:
             raise ValueError(f'parameter {sorted(unknown)[0]!r}: unknown DWA parameter')
@@ -144,14 +166,14 @@ class DwaParams:
 class DwaCommand:
     """One dynamic-window decision. Angles [rad], speeds [m/s], lengths [m], frame base_link."""
 
-    steering_angle: float      # [rad] command, within the window
-    speed: float               # [m/s] command, within the window (0 when blocked)
-    status: str                # DWA_OK or DWA_BLOCKED
-    score: float               # [-] objective of the chosen sample (NaN when blocked)
-    trajectory: np.ndarray     # (K+1, 3) chosen rollout (x [m], y [m], psi [rad]); (0, 3) when blocked
-    min_clearance: float       # [m] smallest clearance along its path (inf without obstacle points; NaN when blocked)
-    admissible_count: int      # [-] admissible samples
-    sample_count: int          # [-] samples evaluated
+    steering_angle: float  # [rad] command, within the window
+    speed: float  # [m/s] command, within the window (0 when blocked)
+    status: str  # DWA_OK or DWA_BLOCKED
+    score: float  # [-] objective of the chosen sample (NaN when blocked)
+    trajectory: np.ndarray  # (K+1, 3) chosen rollout (x [m], y [m], psi [rad]); (0, 3) when blocked
+    min_clearance: float  # [m] smallest clearance along its path (inf without obstacle points; NaN when blocked)
+    admissible_count: int  # [-] admissible samples
+    sample_count: int  # [-] samples evaluated
 
 
 def dynamic_window(steering_angle: float, speed: float, params: DwaParams) -> tuple[np.ndarray, np.ndarray]:
@@ -178,9 +200,9 @@ def rollout(deltas: np.ndarray, speeds: np.ndarray, params: DwaParams) -> np.nda
     ``rollout_step``, K = ceil(horizon / h)). (S,) [rad], (S,) [m/s] -> poses (S, K+1, 3): x [m], y [m], psi [rad].
     """
     steps = math.ceil(params.horizon / params.rollout_step - 1e-9)
-    t = np.arange(steps + 1) * params.rollout_step                                 # (K+1,) [s]
-    s = speeds[:, None] * t[None, :]                                               # (S, K+1) [m] arc length
-    kappa = (np.tan(deltas) / params.wheelbase)[:, None]                          # (S, 1) [1/m]
+    t = np.arange(steps + 1) * params.rollout_step  # (K+1,) [s]
+    s = speeds[:, None] * t[None, :]  # (S, K+1) [m] arc length
+    kappa = (np.tan(deltas) / params.wheelbase)[:, None]  # (S, 1) [1/m]
     psi = kappa * s
     straight = np.abs(kappa) < 1e-9
     safe = np.where(straight, 1.0, kappa)
@@ -196,9 +218,9 @@ def footprint_clearance(poses: np.ndarray, points: np.ndarray, params: DwaParams
     """
     if len(points) == 0:
         return np.full(poses.shape[:2], np.inf)
-    offsets = np.asarray(params.footprint_offsets, dtype=float)                   # (C,)
-    cos_psi, sin_psi = np.cos(poses[..., 2:3]), np.sin(poses[..., 2:3])             # (S, K+1, 1)
-    cx = poses[..., 0:1] + offsets * cos_psi                                        # (S, K+1, C)
+    offsets = np.asarray(params.footprint_offsets, dtype=float)  # (C,)
+    cos_psi, sin_psi = np.cos(poses[..., 2:3]), np.sin(poses[..., 2:3])  # (S, K+1, 1)
+    cx = poses[..., 0:1] + offsets * cos_psi  # (S, K+1, C)
     cy = poses[..., 1:2] + offsets * sin_psi
     d2 = (cx[..., None] - points[:, 0]) ** 2 + (cy[..., None] - points[:, 1]) ** 2  # (S, K+1, C, P)
     return np.sqrt(d2.min(axis=(2, 3))) - params.vehicle_radius
@@ -218,7 +240,7 @@ def free_arc_length(clearance: np.ndarray, speeds: np.ndarray, params: DwaParams
     rollout never collides; 0 when it starts in collision). clearance (S, K+1) [m], speeds (S,) [m/s] -> (S,).
     """
     colliding = clearance < 0.0
-    first = np.argmax(colliding, axis=1)                                            # (S,)
+    first = np.argmax(colliding, axis=1)  # (S,)
     s_free = speeds * np.maximum(first - 1, 0) * params.rollout_step
     return np.where(colliding.any(axis=1), s_free, np.inf)
 
@@ -227,12 +249,13 @@ def admissible(speeds: np.ndarray, s_free: np.ndarray, params: DwaParams) -> np.
     """Fox et al. 1997, V_a, with one period of travel before braking: ``v*dt + v^2/(2 a_dec) <= s_free``.
     (S,) [m/s], (S,) [m] -> (S,) bool.
     """
-    stop = speeds * params.control_period + speeds ** 2 / (2.0 * params.max_deceleration)
+    stop = speeds * params.control_period + speeds**2 / (2.0 * params.max_deceleration)
     return stop <= s_free
 
 
-def objective(poses: np.ndarray, clearance: np.ndarray, speeds: np.ndarray, goal_xy: np.ndarray,
-              params: DwaParams) -> np.ndarray:
+def objective(
+    poses: np.ndarray, clearance: np.ndarray, speeds: np.ndarray, goal_xy: np.ndarray, params: DwaParams
+) -> np.ndarray:
     """Fox et al. 1997 eq. 1 with fixed normalisation: ``alpha*heading + beta*clearance + gamma*velocity``, each in
     [0, 1] (see the module docstring). poses (S, K+1, 3) and clearance (S, K+1) [m] along each sample's path
     (:func:`sample_paths`), speeds (S,) [m/s], goal (2,) [m] in base_link -> (S,) [-].
@@ -246,8 +269,9 @@ def objective(poses: np.ndarray, clearance: np.ndarray, speeds: np.ndarray, goal
     return params.heading_weight * heading + params.clearance_weight * clear + params.speed_weight * velocity
 
 
-def dwa_command(ranges, angles, *, goal_bearing: float, goal_distance: float, speed: float, steering_angle: float,
-                params: DwaParams) -> DwaCommand:
+def dwa_command(
+    ranges, angles, *, goal_bearing: float, goal_distance: float, speed: float, steering_angle: float, params: DwaParams
+) -> DwaCommand:
     """One dynamic-window step: scan, goal and current state -> steering angle [rad] and speed [m/s].
 
     ``ranges`` (N,) [m] and ``angles`` (N,) [rad, laser frame] as :func:`vphmpc_ros.core.scan_arrays.validated_scan`;
@@ -256,8 +280,12 @@ def dwa_command(ranges, angles, *, goal_bearing: float, goal_distance: float, sp
     malformed scan or a non-finite goal or state.
     """
     ranges, angles = validated_scan(ranges, angles)
-    for name, value in (('goal_bearing', goal_bearing), ('goal_distance', goal_distance), ('speed', speed),
-                        ('steering_angle', steering_angle)):
+    for name, value in (
+        ('goal_bearing', goal_bearing),
+        ('goal_distance', goal_distance),
+        ('speed', speed),
+        ('steering_angle', steering_angle),
+    ):
         if not math.isfinite(value):
             raise ValueError(f'dwa_command: {name} must be finite, got {value!r}')
     points = scan_points(ranges, angles, params.laser_x)
@@ -276,5 +304,13 @@ def dwa_command(ranges, angles, *, goal_bearing: float, goal_distance: float, sp
     best_score = score.max()
     tied = np.flatnonzero(score >= best_score - 1e-12)
     best = int(tied[np.argmin(np.abs(deltas[tied] - steering_angle))])
-    return DwaCommand(float(deltas[best]), float(speeds[best]), DWA_OK, float(score[best]), poses[best],
-                      float(clearance[best].min()), int(ok.sum()), len(deltas))
+    return DwaCommand(
+        float(deltas[best]),
+        float(speeds[best]),
+        DWA_OK,
+        float(score[best]),
+        poses[best],
+        float(clearance[best].min()),
+        int(ok.sum()),
+        len(deltas),
+    )

@@ -51,7 +51,7 @@ import numpy as np
 
 from vphmpc_ros.core.scan_arrays import validated_scan
 
-FTG_OK = 'ok'            # a gap was found; the command drives
+FTG_OK = 'ok'  # a gap was found; the command drives
 FTG_BLOCKED = 'blocked'  # no free beam: the command brakes
 
 
@@ -61,19 +61,19 @@ class FtgParams:
     the parameter).
     """
 
-    max_steering_angle: float = 0.4189   # [rad] steering saturation
-    max_speed: float = 2.0               # [m/s] speed when driving straight
-    min_speed: float = 0.5               # [m/s] speed at full steering lock
-    max_deceleration: float = 4.0        # [m/s^2] braking ability, for the stopping-distance speed cap
-    laser_x: float = 0.275               # [m] laser ahead of base_link
-    bubble_radius: float = 0.255         # [m] safety bubble around the nearest point (vehicle half width + margin)
-    max_range: float = 3.0               # [m] ranges are clipped to this ("reject high values")
-    gap_threshold: float = 1.2           # [m] a beam is free when its preprocessed range exceeds this
-    smoothing_window: int = 1            # [beams] odd width of the lab's moving mean (1: none, see below)
-    use_goal: bool = True                # choose the gap nearest the goal bearing (False: classic largest gap)
-    gap_weight: float = 1.0              # [m] alpha of Sezer and Gokasan eq. (8)
-    goal_weight: float = 1.0             # [-] beta of Sezer and Gokasan eq. (8)
-    stop_margin: float = 0.3             # [m] kept free ahead when capping the speed
+    max_steering_angle: float = 0.4189  # [rad] steering saturation
+    max_speed: float = 2.0  # [m/s] speed when driving straight
+    min_speed: float = 0.5  # [m/s] speed at full steering lock
+    max_deceleration: float = 4.0  # [m/s^2] braking ability, for the stopping-distance speed cap
+    laser_x: float = 0.275  # [m] laser ahead of base_link
+    bubble_radius: float = 0.255  # [m] safety bubble around the nearest point (vehicle half width + margin)
+    max_range: float = 3.0  # [m] ranges are clipped to this ("reject high values")
+    gap_threshold: float = 1.2  # [m] a beam is free when its preprocessed range exceeds this
+    smoothing_window: int = 1  # [beams] odd width of the lab's moving mean (1: none, see below)
+    use_goal: bool = True  # choose the gap nearest the goal bearing (False: classic largest gap)
+    gap_weight: float = 1.0  # [m] alpha of Sezer and Gokasan eq. (8)
+    goal_weight: float = 1.0  # [-] beta of Sezer and Gokasan eq. (8)
+    stop_margin: float = 0.3  # [m] kept free ahead when capping the speed
 
     def __post_init__(self) -> None:
         positive = ('max_steering_angle', 'max_speed', 'max_deceleration', 'bubble_radius', 'max_range')
@@ -91,8 +91,9 @@ class FtgParams:
         if self.min_speed > self.max_speed:
             raise ValueError(f"parameter 'min_speed': {self.min_speed} m/s exceeds max_speed {self.max_speed} m/s")
         if self.gap_threshold >= self.max_range:
-            raise ValueError(f"parameter 'gap_threshold': must be < max_range ({self.max_range} m), "
-                             f'got {self.gap_threshold}')
+            raise ValueError(
+                f"parameter 'gap_threshold': must be < max_range ({self.max_range} m), got {self.gap_threshold}"
+            )
         window = self.smoothing_window
         if isinstance(window, bool) or not isinstance(window, int) or window < 1 or window % 2 == 0:
             raise ValueError(f"parameter 'smoothing_window': must be an odd integer >= 1, got {window!r}")
@@ -106,9 +107,14 @@ class FtgParams:
         """Settings for a :class:`vphmpc_ros.core.vehicle.VehicleParams`: its steering, speed and braking limits, its
         laser position and a bubble of half its width plus ``margin`` [m]; ``overrides`` replace any field.
         """
-        base = cls(max_steering_angle=vehicle.max_steering_angle, max_speed=vehicle.max_speed,
-                   min_speed=min(cls.min_speed, vehicle.max_speed), max_deceleration=vehicle.max_deceleration,
-                   laser_x=vehicle.laser_x, bubble_radius=vehicle.half_width + margin)
+        base = cls(
+            max_steering_angle=vehicle.max_steering_angle,
+            max_speed=vehicle.max_speed,
+            min_speed=min(cls.min_speed, vehicle.max_speed),
+            max_deceleration=vehicle.max_deceleration,
+            laser_x=vehicle.laser_x,
+            bubble_radius=vehicle.half_width + margin,
+        )
         unknown = set(overrides) - {f.name for f in fields(cls)}
         if unknown:
             raise ValueError(f'parameter {sorted(unknown)[0]!r}: unknown FTG parameter')
@@ -119,18 +125,18 @@ class FtgParams:
 class FtgCommand:
     """One follow-the-gap decision. Angles [rad], distances [m], indices into the scan (-1 when none)."""
 
-    steering_angle: float      # [rad] command, |.| <= max_steering_angle
-    speed: float               # [m/s] command, >= 0
-    status: str                # FTG_OK or FTG_BLOCKED
-    heading: float             # [rad] bearing of the aim point from base_link (vehicle frame); NaN when blocked
-    aim_angle: float           # [rad] aim direction in the laser frame; NaN when blocked
-    aim_range: float           # [m] preprocessed range along the aim beam; 0 when blocked
-    gap_start: int             # first beam of the chosen gap
-    gap_end: int               # last beam of the chosen gap (inclusive)
-    gap_count: int             # number of gaps found
-    nearest_index: int         # beam of the bubble's centre
-    nearest_range: float       # [m] its range (inf when the scan holds no obstacle within max_range)
-    free_ranges: np.ndarray    # (N,) [m] preprocessed ranges after the bubble (0 = not free)
+    steering_angle: float  # [rad] command, |.| <= max_steering_angle
+    speed: float  # [m/s] command, >= 0
+    status: str  # FTG_OK or FTG_BLOCKED
+    heading: float  # [rad] bearing of the aim point from base_link (vehicle frame); NaN when blocked
+    aim_angle: float  # [rad] aim direction in the laser frame; NaN when blocked
+    aim_range: float  # [m] preprocessed range along the aim beam; 0 when blocked
+    gap_start: int  # first beam of the chosen gap
+    gap_end: int  # last beam of the chosen gap (inclusive)
+    gap_count: int  # number of gaps found
+    nearest_index: int  # beam of the bubble's centre
+    nearest_range: float  # [m] its range (inf when the scan holds no obstacle within max_range)
+    free_ranges: np.ndarray  # (N,) [m] preprocessed ranges after the bubble (0 = not free)
 
 
 def preprocess_ranges(ranges: np.ndarray, max_range: float, window: int) -> tuple[np.ndarray, np.ndarray]:
@@ -196,8 +202,9 @@ def gap_widths(gaps: np.ndarray, edge_ranges: np.ndarray, angles: np.ndarray) ->
     return np.linalg.norm(p_right - p_left, axis=1)
 
 
-def choose_gap(gaps: np.ndarray, widths: np.ndarray, angles: np.ndarray, goal_bearing: float,
-               min_width: float, use_goal: bool) -> int:
+def choose_gap(
+    gaps: np.ndarray, widths: np.ndarray, angles: np.ndarray, goal_bearing: float, min_width: float, use_goal: bool
+) -> int:
     """Index of the gap to follow. Classic (``use_goal=False``): the largest (most beams; ties: the first).
     Goal-directed: among gaps at least ``min_width`` [m] wide, the one whose angular interval is nearest the
     ``goal_bearing`` [rad] (ties: the larger); the largest gap when none is wide enough.
@@ -241,8 +248,9 @@ def gap_speed(steering_angle: float, free_distance: float, goal_distance: float,
     return v
 
 
-def ftg_command(ranges, angles, *, goal_bearing: float, goal_distance: float, speed: float, steering_angle: float,
-                params: FtgParams) -> FtgCommand:
+def ftg_command(
+    ranges, angles, *, goal_bearing: float, goal_distance: float, speed: float, steering_angle: float, params: FtgParams
+) -> FtgCommand:
     """One follow-the-gap step: scan -> steering angle [rad] and speed [m/s].
 
     ``ranges`` (N,) [m] and ``angles`` (N,) [rad, laser frame] as :func:`vphmpc_ros.core.scan_arrays.validated_scan`;
@@ -261,17 +269,19 @@ def ftg_command(ranges, angles, *, goal_bearing: float, goal_distance: float, sp
     if not math.isfinite(held):
         held = 0.0
     if gaps.size == 0:
-        return FtgCommand(held, 0.0, FTG_BLOCKED, math.nan, math.nan, 0.0, -1, -1, 0, nearest, nearest_range,
-                          free_ranges)
+        return FtgCommand(
+            held, 0.0, FTG_BLOCKED, math.nan, math.nan, 0.0, -1, -1, 0, nearest, nearest_range, free_ranges
+        )
     edge_ranges = np.where(free_ranges == 0.0, np.minimum(processed, nearest_range), processed)
     widths = gap_widths(gaps, edge_ranges, angles)
     k = choose_gap(gaps, widths, angles, goal_bearing, 2.0 * params.bubble_radius, params.use_goal)
     first, last = int(gaps[k, 0]), int(gaps[k, 1])
     aim = aim_angle(float(angles[first]), float(angles[last]), goal_bearing, nearest_range, params)
-    aim_index = first + int(np.argmin(np.abs(angles[first:last + 1] - aim)))
+    aim_index = first + int(np.argmin(np.abs(angles[first : last + 1] - aim)))
     aim_range = float(free_ranges[aim_index])
     heading = math.atan2(aim_range * math.sin(aim), params.laser_x + aim_range * math.cos(aim))
     steer = float(np.clip(heading, -params.max_steering_angle, params.max_steering_angle))
     v = gap_speed(steer, aim_range, goal_distance, params)
-    return FtgCommand(steer, v, FTG_OK, heading, aim, aim_range, first, last, len(gaps), nearest, nearest_range,
-                      free_ranges)
+    return FtgCommand(
+        steer, v, FTG_OK, heading, aim, aim_range, first, last, len(gaps), nearest, nearest_range, free_ranges
+    )

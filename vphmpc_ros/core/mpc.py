@@ -54,54 +54,80 @@ CONTROLLERS = ('vphmpc', 'vph_only')
 
 # --- parameters -------------------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class MpcParams:
     """Controller settings and the vehicle limits they need. Validated on construction (``ValueError`` naming the
     parameter).
     """
 
-    wheelbase: float = 0.6                      # [m] L
+    wheelbase: float = 0.6  # [m] L
     max_steering_angle: float = math.radians(30.0)  # [rad] δ_max
-    max_steering_rate: float = math.radians(70.0)   # [rad/s] δ̇_max
-    max_speed: float = 2.0                      # [m/s]
-    max_acceleration: float = 1.0               # [m/s^2]
-    max_deceleration: float = 2.0               # [m/s^2] braking ability, used by the stopping-distance speed law
-    controller: str = 'vphmpc'                  # 'vphmpc' (MPC) or 'vph_only' (the paper's baseline)
-    sample_time: float = 0.05                   # [s] T, the scan period
-    prediction_horizon: int = 30                # [steps] N_p
-    control_horizon: int = 10                   # [steps] N_c <= N_p
-    q_along: float = 0.1                        # [1/m^2] Q, along-track error
-    q_cross: float = 0.1                        # [1/m^2] Q, cross-track error
-    q_heading: float = 1.0                      # [1/rad^2] Q, heading error
-    r_steering_rate: float = 2.0                # [1/rad^2] R, per change of δ between steps
-    s_steering: float = 0.05                    # [1/rad^2] S, on δ − δ_ref
-    terminal_weight: float = 0.0                # [-] Q_f = terminal_weight·Q on the last predicted state
-    relinearize: bool = True                    # linearise about the previous solution instead of the reference
-    reference_speed: float = 1.0                # [m/s] v_r before the reductions of the speed law
-    stop_margin: float = 0.3                    # [m] kept free ahead when stopping along the chosen direction
-    goal_deceleration: float = 0.5              # [m/s^2] deceleration planned for arriving at the goal
-    min_turning_speed: float = 0.3              # [m/s] floor of the turning reduction v_r·cos(m − θ)
-    path_check: bool = True                     # vphmpc: check the predicted path against the scan (path_safety)
-    path_deceleration: float = 0.5              # [m/s^2] planned stop before a predicted contact: v <= sqrt(2 a s)
-    path_clearance: float = 0.05                # [m] added to the body discs of the path check
-    path_memory: float = 3.0                    # [m] travel over which the path check remembers scan points
-    recovery_delay: float = 1.0                 # [s] at rest with no way forward before reversing (vphmpc)
-    recovery_speed: float = 0.3                 # [m/s] reversing speed of the recovery
-    recovery_distance: float = 0.5              # [m] reversed per recovery; 0 = no recovery
-    fallback_speed_factor: float = 0.5          # [-] speed factor while the solver fails
-    max_iterations: int = 4000                  # [-] OSQP iteration limit per step
-    solver_tolerance: float = 1e-4              # [-] OSQP eps_abs = eps_rel
+    max_steering_rate: float = math.radians(70.0)  # [rad/s] δ̇_max
+    max_speed: float = 2.0  # [m/s]
+    max_acceleration: float = 1.0  # [m/s^2]
+    max_deceleration: float = 2.0  # [m/s^2] braking ability, used by the stopping-distance speed law
+    controller: str = 'vphmpc'  # 'vphmpc' (MPC) or 'vph_only' (the paper's baseline)
+    sample_time: float = 0.05  # [s] T, the scan period
+    prediction_horizon: int = 30  # [steps] N_p
+    control_horizon: int = 10  # [steps] N_c <= N_p
+    q_along: float = 0.1  # [1/m^2] Q, along-track error
+    q_cross: float = 0.1  # [1/m^2] Q, cross-track error
+    q_heading: float = 1.0  # [1/rad^2] Q, heading error
+    r_steering_rate: float = 2.0  # [1/rad^2] R, per change of δ between steps
+    s_steering: float = 0.05  # [1/rad^2] S, on δ − δ_ref
+    terminal_weight: float = 0.0  # [-] Q_f = terminal_weight·Q on the last predicted state
+    relinearize: bool = True  # linearise about the previous solution instead of the reference
+    reference_speed: float = 1.0  # [m/s] v_r before the reductions of the speed law
+    stop_margin: float = 0.3  # [m] kept free ahead when stopping along the chosen direction
+    goal_deceleration: float = 0.5  # [m/s^2] deceleration planned for arriving at the goal
+    min_turning_speed: float = 0.3  # [m/s] floor of the turning reduction v_r·cos(m − θ)
+    path_check: bool = True  # vphmpc: check the predicted path against the scan (path_safety)
+    path_deceleration: float = 0.5  # [m/s^2] planned stop before a predicted contact: v <= sqrt(2 a s)
+    path_clearance: float = 0.05  # [m] added to the body discs of the path check
+    path_memory: float = 3.0  # [m] travel over which the path check remembers scan points
+    recovery_delay: float = 1.0  # [s] at rest with no way forward before reversing (vphmpc)
+    recovery_speed: float = 0.3  # [m/s] reversing speed of the recovery
+    recovery_distance: float = 0.5  # [m] reversed per recovery; 0 = no recovery
+    fallback_speed_factor: float = 0.5  # [-] speed factor while the solver fails
+    max_iterations: int = 4000  # [-] OSQP iteration limit per step
+    solver_tolerance: float = 1e-4  # [-] OSQP eps_abs = eps_rel
 
     def __post_init__(self) -> None:
-        positive = ('wheelbase', 'max_steering_angle', 'max_steering_rate', 'max_speed', 'max_acceleration',
-                    'max_deceleration', 'sample_time', 'goal_deceleration', 'solver_tolerance', 'path_deceleration')
-        non_negative = ('q_along', 'q_cross', 'q_heading', 'r_steering_rate', 's_steering', 'terminal_weight',
-                        'reference_speed', 'stop_margin', 'fallback_speed_factor', 'min_turning_speed',
-                        'path_clearance', 'path_memory', 'recovery_delay', 'recovery_speed', 'recovery_distance')
+        positive = (
+            'wheelbase',
+            'max_steering_angle',
+            'max_steering_rate',
+            'max_speed',
+            'max_acceleration',
+            'max_deceleration',
+            'sample_time',
+            'goal_deceleration',
+            'solver_tolerance',
+            'path_deceleration',
+        )
+        non_negative = (
+            'q_along',
+            'q_cross',
+            'q_heading',
+            'r_steering_rate',
+            's_steering',
+            'terminal_weight',
+            'reference_speed',
+            'stop_margin',
+            'fallback_speed_factor',
+            'min_turning_speed',
+            'path_clearance',
+            'path_memory',
+            'recovery_delay',
+            'recovery_speed',
+            'recovery_distance',
+        )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in positive + non_negative and (isinstance(value, bool) or not isinstance(value, (int, float))
-                                                      or not math.isfinite(value)):
+            if f.name in positive + non_negative and (
+                isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+            ):
                 raise ValueError(f'parameter {f.name!r}: must be a finite number, got {value!r}')
             if f.name in positive and value <= 0.0:
                 raise ValueError(f'parameter {f.name!r}: must be > 0, got {value}')
@@ -112,8 +138,10 @@ class MpcParams:
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f'parameter {name!r}: must be an integer >= 1, got {value!r}')
         if self.control_horizon > self.prediction_horizon:
-            raise ValueError(f"parameter 'control_horizon': must be <= prediction_horizon "
-                             f'({self.prediction_horizon}), got {self.control_horizon}')
+            raise ValueError(
+                f"parameter 'control_horizon': must be <= prediction_horizon "
+                f'({self.prediction_horizon}), got {self.control_horizon}'
+            )
         if self.controller not in CONTROLLERS:
             raise ValueError(f"parameter 'controller': must be one of {CONTROLLERS}, got {self.controller!r}")
         for name in ('relinearize', 'path_check'):
@@ -122,8 +150,10 @@ class MpcParams:
         if self.max_steering_angle >= math.pi / 2:
             raise ValueError(f"parameter 'max_steering_angle': must be < pi/2 rad, got {self.max_steering_angle}")
         if self.reference_speed > self.max_speed:
-            raise ValueError(f"parameter 'reference_speed': {self.reference_speed} m/s exceeds the vehicle's "
-                             f'max_speed {self.max_speed} m/s')
+            raise ValueError(
+                f"parameter 'reference_speed': {self.reference_speed} m/s exceeds the vehicle's "
+                f'max_speed {self.max_speed} m/s'
+            )
         if self.fallback_speed_factor > 1.0:
             raise ValueError(f"parameter 'fallback_speed_factor': must be <= 1, got {self.fallback_speed_factor}")
         if self.q_heading + self.q_cross + self.q_along <= 0.0:
@@ -136,8 +166,14 @@ class MpcParams:
 
 
 #: The vehicle-file fields (``vphmpc_ros.core.vehicle.VehicleParams``) that :class:`MpcParams` takes over.
-VEHICLE_FIELDS = ('wheelbase', 'max_steering_angle', 'max_steering_rate', 'max_speed', 'max_acceleration',
-                  'max_deceleration')
+VEHICLE_FIELDS = (
+    'wheelbase',
+    'max_steering_angle',
+    'max_steering_rate',
+    'max_speed',
+    'max_acceleration',
+    'max_deceleration',
+)
 
 
 def params_for_vehicle(vehicle, **settings) -> MpcParams:
@@ -148,6 +184,7 @@ def params_for_vehicle(vehicle, **settings) -> MpcParams:
 
 
 # --- the model (eqs. 1-7) ---------------------------------------------------------------------------------------
+
 
 def wrap_angle(angle):
     """Wrap angles [rad] (scalar or array) to (−π, π]."""
@@ -164,8 +201,9 @@ def error_model_entries(theta_r, delta_r, speed: float, wheelbase: float) -> tup
     return -speed * np.sin(theta_r), speed * np.cos(theta_r), speed / (wheelbase * np.cos(delta_r) ** 2)
 
 
-def discrete_error_model(theta_r, delta_r, speed: float, wheelbase: float,
-                         sample_time: float) -> tuple[np.ndarray, np.ndarray]:
+def discrete_error_model(
+    theta_r, delta_r, speed: float, wheelbase: float, sample_time: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Eqs. (5)-(7): forward-Euler discretisation of (4), ξ̃(k+1) = A·ξ̃(k) + B·ũ(k).
 
     Returns A_{k,t} = I + T·∂f/∂ξ (..., 3, 3) (eq. 6) and B_{k,t} = T·∂f/∂δ (..., 3) (eq. 7) for references
@@ -228,6 +266,7 @@ def from_reference_frame(states, origin, desired_heading: float) -> np.ndarray:
 
 # --- speed law and the simple steering laws ------------------------------------------------------------------
 
+
 def stopping_speed(distance: float, deceleration: float, reaction_time: float) -> float:
     """Highest speed [m/s] from which the vehicle stops within ``distance`` [m]: it drives one reaction time
     [s] (a control period) before braking at ``deceleration`` [m/s^2]: v·t + v²/(2a) = d, solved for v ≥ 0.
@@ -236,7 +275,7 @@ def stopping_speed(distance: float, deceleration: float, reaction_time: float) -
         return 0.0
     if math.isinf(distance):
         return math.inf
-    return deceleration * (math.sqrt(reaction_time ** 2 + 2.0 * distance / deceleration) - reaction_time)
+    return deceleration * (math.sqrt(reaction_time**2 + 2.0 * distance / deceleration) - reaction_time)
 
 
 def turning_speed(reference_speed: float, heading_error: float, min_turning_speed: float) -> float:
@@ -250,8 +289,7 @@ def turning_speed(reference_speed: float, heading_error: float, min_turning_spee
     return max(min_turning_speed, reference_speed * math.cos(heading_error))
 
 
-def commanded_speed(params: MpcParams, free_distance: float, goal_distance: float,
-                    heading_error: float = 0.0) -> float:
+def commanded_speed(params: MpcParams, free_distance: float, goal_distance: float, heading_error: float = 0.0) -> float:
     """The speed law [m/s]: v_r = reference_speed, reduced so that the UGV can stop within the free distance
     along the chosen direction (minus ``stop_margin``; NaN -> 0), so that it arrives at the goal decelerating at
     ``goal_deceleration`` (v ≤ √(2·a_goal·d_goal); NaN or inf goal distance: no reduction), and while it turns
@@ -281,6 +319,7 @@ def rate_limited_steering(target: float, applied: float, params: MpcParams) -> f
 
 # --- the QP -----------------------------------------------------------------------------------------------------
 
+
 def shifted_inputs(previous, horizon: int, control_horizon: int) -> np.ndarray:
     """The previous solution's inputs δ(0) … δ(N_c−1) (N_c,) shifted by one step and expanded to the prediction
     horizon (N_p,) (held after the control horizon): the nominal inputs of the re-linearisation option [rad].
@@ -306,9 +345,9 @@ def prediction_matrices(a02, a12, b2, e0, nominal_inputs, hold) -> tuple[np.ndar
     """
     # Columns: the N_c inputs through M, then the free response (−δ̄ and e0) in the last column.
     inputs = np.concatenate([hold, -np.asarray(nominal_inputs, dtype=float)[:, None]], axis=1)
-    heading = np.cumsum(b2[:, None] * inputs, axis=0)         # e_θ(1) … e_θ(N_p)
+    heading = np.cumsum(b2[:, None] * inputs, axis=0)  # e_θ(1) … e_θ(N_p)
     heading[:, -1] += e0[2]
-    before = np.empty_like(heading)                            # e_θ(0) … e_θ(N_p−1)
+    before = np.empty_like(heading)  # e_θ(0) … e_θ(N_p−1)
     before[0] = 0.0
     before[0, -1] = e0[2]
     before[1:] = heading[:-1]
@@ -316,7 +355,7 @@ def prediction_matrices(a02, a12, b2, e0, nominal_inputs, hold) -> tuple[np.ndar
     along[:, -1] += e0[0]
     cross = np.cumsum(a12[:, None] * before, axis=0)
     cross[:, -1] += e0[1]
-    stacked = np.stack([along, cross, heading], axis=1)        # (N_p, 3, N_c + 1)
+    stacked = np.stack([along, cross, heading], axis=1)  # (N_p, 3, N_c + 1)
     return stacked[:, :, :-1], stacked[:, :, -1]
 
 
@@ -337,24 +376,40 @@ class SteeringQp:
         n_p, n_c = p.prediction_horizon, p.control_horizon
         self._hold = hold_matrix(n_p, n_c)
         weights = np.tile([p.q_along, p.q_cross, p.q_heading], (n_p, 1))
-        weights[-1] *= 1.0 + p.terminal_weight                # Q + Q_f on the last predicted state
-        self._weights = weights                                # (N_p, 3) diagonal of W
-        difference = np.eye(n_c) - np.eye(n_c, k=-1)           # D: (δ_j − δ_{j−1}), δ_{−1} = δ_now
-        self._input_hessian = (p.r_steering_rate * difference.T @ difference
-                               + p.s_steering * self._hold.T @ self._hold)
+        weights[-1] *= 1.0 + p.terminal_weight  # Q + Q_f on the last predicted state
+        self._weights = weights  # (N_p, 3) diagonal of W
+        difference = np.eye(n_c) - np.eye(n_c, k=-1)  # D: (δ_j − δ_{j−1}), δ_{−1} = δ_now
+        self._input_hessian = p.r_steering_rate * difference.T @ difference + p.s_steering * self._hold.T @ self._hold
         # CSC order of the upper triangle: column by column, rows 0 … j.
         self._triu_cols, self._triu_rows = np.nonzero(np.tril(np.ones((n_c, n_c))))
         self._lower = np.concatenate([np.full(n_c, -p.max_steering_angle), np.full(n_c, -p.max_steering_step)])
         self._upper = -self._lower
         self._p_values = None
-        p0, q0 = self._cost(*self._model(straight_reference(p.reference_speed, p.sample_time, n_p),
-                                         np.zeros(n_p), np.zeros(NX), max(p.reference_speed, 0.1)),
-                            np.zeros((n_p, NX)), 0.0)
+        p0, q0 = self._cost(
+            *self._model(
+                straight_reference(p.reference_speed, p.sample_time, n_p),
+                np.zeros(n_p),
+                np.zeros(NX),
+                max(p.reference_speed, 0.1),
+            ),
+            np.zeros((n_p, NX)),
+            0.0,
+        )
         self._solver = osqp.OSQP()
-        self._solver.setup(self._upper_csc(p0), q0, sp.vstack([sp.eye(n_c), sp.csc_matrix(difference)], format='csc'),
-                           self._lower, self._upper, verbose=False, warm_starting=True, polishing=False,
-                           max_iter=p.max_iterations, eps_abs=p.solver_tolerance, eps_rel=p.solver_tolerance,
-                           check_termination=5)
+        self._solver.setup(
+            self._upper_csc(p0),
+            q0,
+            sp.vstack([sp.eye(n_c), sp.csc_matrix(difference)], format='csc'),
+            self._lower,
+            self._upper,
+            verbose=False,
+            warm_starting=True,
+            polishing=False,
+            max_iter=p.max_iterations,
+            eps_abs=p.solver_tolerance,
+            eps_rel=p.solver_tolerance,
+            check_termination=5,
+        )
 
     def _model(self, nominal, nominal_inputs, e0, speed: float):
         t = self.params.sample_time
@@ -363,8 +418,8 @@ class SteeringQp:
 
     def _cost(self, gain, free, offset, applied_steering: float) -> tuple[np.ndarray, np.ndarray]:
         """P (N_c, N_c) and q (N_c,) of the condensed eq. (16); offset (N_p, 3) = ξ̄ − ξ_ref (heading wrapped)."""
-        gain = gain.reshape(-1, self.params.control_horizon)               # (3·N_p, N_c)
-        weighted = self._weights.reshape(-1, 1) * gain                     # W·Γ
+        gain = gain.reshape(-1, self.params.control_horizon)  # (3·N_p, N_c)
+        weighted = self._weights.reshape(-1, 1) * gain  # W·Γ
         hessian = gain.T @ weighted + self._input_hessian
         q = 2.0 * weighted.T @ (free + offset).ravel()
         q[0] -= 2.0 * self.params.r_steering_rate * applied_steering
@@ -375,8 +430,15 @@ class SteeringQp:
         values = hessian[self._triu_rows, self._triu_cols]
         return sp.csc_matrix((values, (self._triu_rows, self._triu_cols)), shape=(n_c, n_c))
 
-    def solve(self, nominal: np.ndarray, nominal_inputs: np.ndarray, reference: np.ndarray, e0: np.ndarray,
-              speed: float, applied_steering: float):
+    def solve(
+        self,
+        nominal: np.ndarray,
+        nominal_inputs: np.ndarray,
+        reference: np.ndarray,
+        e0: np.ndarray,
+        speed: float,
+        applied_steering: float,
+    ):
         """Update the QP for this step and solve it.
 
         nominal (N_p+1, 3): the linearisation trajectory ξ̄ in the reference frame; nominal_inputs (N_p,) δ̄ [rad];
@@ -401,41 +463,46 @@ class SteeringQp:
 
 # --- the controller ---------------------------------------------------------------------------------------------
 
+
 class CommandSource(enum.Enum):
     """Where a command came from."""
 
-    MPC = 'mpc'              # the QP solved
-    FALLBACK = 'fallback'    # the QP did not solve: rate-limited steer toward m at reduced speed
-    VPH_ONLY = 'vph_only'    # the paper's baseline
-    FTG = 'ftg'              # the follow-the-gap baseline (vphmpc_ros.core.baselines)
-    DWA = 'dwa'              # the dynamic-window baseline (vphmpc_ros.core.baselines)
-    BRAKE = 'brake'          # speed 0, steering held
-    RECOVERY = 'recovery'    # reversing out of a spot with no way forward (vphmpc_ros.core.path_safety)
+    MPC = 'mpc'  # the QP solved
+    FALLBACK = 'fallback'  # the QP did not solve: rate-limited steer toward m at reduced speed
+    VPH_ONLY = 'vph_only'  # the paper's baseline
+    FTG = 'ftg'  # the follow-the-gap baseline (vphmpc_ros.core.baselines)
+    DWA = 'dwa'  # the dynamic-window baseline (vphmpc_ros.core.baselines)
+    BRAKE = 'brake'  # speed 0, steering held
+    RECOVERY = 'recovery'  # reversing out of a spot with no way forward (vphmpc_ros.core.path_safety)
 
 
 @dataclass(frozen=True)
 class MpcCommand:
     """One command for ``/drive``. ``steering_angle_velocity`` follows ackermann_msgs: 0 = as fast as possible."""
 
-    steering_angle: float             # [rad]
-    steering_angle_velocity: float    # [rad/s] >= 0
-    speed: float                      # [m/s] >= 0, negative only while the recovery reverses
-    acceleration: float               # [m/s^2] >= 0, magnitude allowed to reach ``speed``
+    steering_angle: float  # [rad]
+    steering_angle_velocity: float  # [rad/s] >= 0
+    speed: float  # [m/s] >= 0, negative only while the recovery reverses
+    acceleration: float  # [m/s^2] >= 0, magnitude allowed to reach ``speed``
     source: CommandSource
-    solver_status: str = ''           # OSQP status text, or why the command is a brake
-    solve_time: float = 0.0           # [s] linearisation, QP update and solve
+    solver_status: str = ''  # OSQP status text, or why the command is a brake
+    solve_time: float = 0.0  # [s] linearisation, QP update and solve
     iterations: int = 0
     predicted: np.ndarray | None = None  # (N_p+1, 3) predicted states in the world frame [m, m, rad]
-    path_free_length: float = math.inf   # [m] along the predicted path (at v_r) before the body touches the scan
+    path_free_length: float = math.inf  # [m] along the predicted path (at v_r) before the body touches the scan
 
 
-def brake_command(applied_steering: float, reason: str, max_steering_angle: float, max_steering_rate: float,
-                  max_deceleration: float) -> MpcCommand:
+def brake_command(
+    applied_steering: float, reason: str, max_steering_angle: float, max_steering_rate: float, max_deceleration: float
+) -> MpcCommand:
     """Speed 0 with the steering angle held (clipped to ``max_steering_angle`` [rad]; 0 if not finite), braking at
     ``max_deceleration`` [m/s^2]; ``reason`` goes into ``solver_status``.
     """
-    held = float(np.clip(applied_steering, -max_steering_angle, max_steering_angle)) \
-        if math.isfinite(applied_steering) else 0.0
+    held = (
+        float(np.clip(applied_steering, -max_steering_angle, max_steering_angle))
+        if math.isfinite(applied_steering)
+        else 0.0
+    )
     return MpcCommand(held, max_steering_rate, 0.0, max_deceleration, CommandSource.BRAKE, reason)
 
 
@@ -443,10 +510,10 @@ def brake_command(applied_steering: float, reason: str, max_steering_angle: floa
 class Linearisation:
     """One step's reference and linearisation trajectory, in the reference frame (origin at the vehicle, x along m)."""
 
-    reference: np.ndarray       # (N_p+1, 3) ξ_ref [m, m, rad]
-    nominal: np.ndarray         # (N_p+1, 3) ξ̄, the trajectory the model is linearised about
+    reference: np.ndarray  # (N_p+1, 3) ξ_ref [m, m, rad]
+    nominal: np.ndarray  # (N_p+1, 3) ξ̄, the trajectory the model is linearised about
     nominal_inputs: np.ndarray  # (N_p,) δ̄ [rad]
-    start: np.ndarray           # (3,) the vehicle's state ξ(0)
+    start: np.ndarray  # (3,) the vehicle's state ξ(0)
 
 
 @dataclass
@@ -459,7 +526,7 @@ class MpcStats:
     brakes: int = 0
     invalid_inputs: int = 0
     last_status: str = ''
-    last_solve_time: float = 0.0      # [s]
+    last_solve_time: float = 0.0  # [s]
     last_iterations: int = 0
     solve_times: deque = field(default_factory=lambda: deque(maxlen=1000), repr=False)  # [s] last 1000 solves
 
@@ -482,8 +549,11 @@ class MpcController:
         self._qp = SteeringQp(params) if params.controller == 'vphmpc' else None
         self._previous_inputs: np.ndarray | None = None
         self._body = body if params.path_check else None
-        self.recovery = ReverseRecovery(RecoveryParams(params.recovery_delay, params.recovery_speed,
-                                                       params.recovery_distance if self._qp is not None else 0.0))
+        self.recovery = ReverseRecovery(
+            RecoveryParams(
+                params.recovery_delay, params.recovery_speed, params.recovery_distance if self._qp is not None else 0.0
+            )
+        )
 
     @property
     def plan(self) -> np.ndarray | None:
@@ -515,10 +585,14 @@ class MpcController:
         start = to_reference_frame(state, desired_heading)
         if not p.relinearize:
             return Linearisation(reference, reference, np.zeros(p.prediction_horizon), start)
-        nominal_inputs = (np.full(p.prediction_horizon, applied_steering) if self._previous_inputs is None else
-                          shifted_inputs(self._previous_inputs, p.prediction_horizon, p.control_horizon))
-        return Linearisation(reference, rollout(start, nominal_inputs, speed, p.wheelbase, p.sample_time),
-                             nominal_inputs, start)
+        nominal_inputs = (
+            np.full(p.prediction_horizon, applied_steering)
+            if self._previous_inputs is None
+            else shifted_inputs(self._previous_inputs, p.prediction_horizon, p.control_horizon)
+        )
+        return Linearisation(
+            reference, rollout(start, nominal_inputs, speed, p.wheelbase, p.sample_time), nominal_inputs, start
+        )
 
     def _acceleration(self, speed: float, measured_speed: float) -> float:
         """Acceleration magnitude [m/s^2] allowed to reach ``speed`` from the measured one."""
@@ -541,16 +615,37 @@ class MpcController:
             steering = applied
             for k in range(steps):  # the steering servo's ramp towards the target
                 inputs[k] = steering = rate_limited_steering(target, steering, p)
-            if obstacles is None or self._body is None or math.isinf(path_free_length(
-                    rollout(state, inputs, -p.recovery_speed, p.wheelbase, p.sample_time), obstacles, self._body,
-                    receding=True)):
-                return MpcCommand(float(inputs[0]), p.max_steering_rate, -p.recovery_speed, p.max_acceleration,
-                                  CommandSource.RECOVERY, f'reversing ({self.recovery.count})')
+            if (
+                obstacles is None
+                or self._body is None
+                or math.isinf(
+                    path_free_length(
+                        rollout(state, inputs, -p.recovery_speed, p.wheelbase, p.sample_time),
+                        obstacles,
+                        self._body,
+                        receding=True,
+                    )
+                )
+            ):
+                return MpcCommand(
+                    float(inputs[0]),
+                    p.max_steering_rate,
+                    -p.recovery_speed,
+                    p.max_acceleration,
+                    CommandSource.RECOVERY,
+                    f'reversing ({self.recovery.count})',
+                )
         self.recovery.reset()
         return self.brake(applied, 'no_way_back')
 
-    def no_direction(self, stamp: float, state, applied_steering: float, goal_bearing: float = math.nan,
-                     obstacles: np.ndarray | None = None) -> MpcCommand:
+    def no_direction(
+        self,
+        stamp: float,
+        state,
+        applied_steering: float,
+        goal_bearing: float = math.nan,
+        obstacles: np.ndarray | None = None,
+    ) -> MpcCommand:
         """A scan on which VPH+ found no direction (``blocked``), stamped ``stamp`` [s]: a brake, or, once the UGV
         has been stuck for ``recovery_delay``, the recovery's reverse. ``state`` (3,) as in :meth:`step`;
         ``goal_bearing`` [rad] (vehicle frame) sets the side to turn to while no direction was ever chosen;
@@ -564,9 +659,17 @@ class MpcController:
                 return self._reverse(state, applied, obstacles)
         return self.brake(applied, 'blocked')
 
-    def step(self, state, desired_heading: float, applied_steering: float, free_distance: float,
-             goal_distance: float = math.inf, measured_speed: float = math.nan, obstacles: np.ndarray | None = None,
-             stamp: float = math.nan) -> MpcCommand:
+    def step(
+        self,
+        state,
+        desired_heading: float,
+        applied_steering: float,
+        free_distance: float,
+        goal_distance: float = math.inf,
+        measured_speed: float = math.nan,
+        obstacles: np.ndarray | None = None,
+        stamp: float = math.nan,
+    ) -> MpcCommand:
         """One control step.
 
         state (3,) world pose of base_link (x [m], y [m], θ [rad]); desired_heading m [rad] (world); applied_steering
@@ -589,8 +692,9 @@ class MpcController:
             steering = vph_only_steering(state[2], desired_heading, p.max_steering_angle)
             return MpcCommand(steering, 0.0, speed, acceleration, CommandSource.VPH_ONLY)
         lin = self.linearisation(state, desired_heading, applied, speed)
-        result, inputs = self._qp.solve(lin.nominal, lin.nominal_inputs, lin.reference, lin.start - lin.nominal[0],
-                                        speed, applied)
+        result, inputs = self._qp.solve(
+            lin.nominal, lin.nominal_inputs, lin.reference, lin.start - lin.nominal[0], speed, applied
+        )
         solve_time = time.perf_counter() - started  # linearisation, matrix update and solve
         status = result.info.status
         self.stats.last_status, self.stats.last_solve_time = status, solve_time
@@ -600,8 +704,16 @@ class MpcController:
             self.stats.fallbacks += 1
             self.reset()
             steering = rate_limited_steering(float(wrap_angle(desired_heading - state[2])), applied, p)
-            return MpcCommand(steering, p.max_steering_rate, speed * p.fallback_speed_factor, acceleration,
-                              CommandSource.FALLBACK, status, solve_time, result.info.iter)
+            return MpcCommand(
+                steering,
+                p.max_steering_rate,
+                speed * p.fallback_speed_factor,
+                acceleration,
+                CommandSource.FALLBACK,
+                status,
+                solve_time,
+                result.info.iter,
+            )
         self.stats.solved += 1
         # OSQP meets the constraints to its tolerance: clip so the command meets them exactly.
         inputs = np.array([rate_limited_steering(float(inputs[0]), applied, p), *inputs[1:]])
@@ -610,16 +722,29 @@ class MpcController:
         free_length = math.inf
         if obstacles is not None and self._body is not None:
             # at v_r, not at the (possibly reduced) speed: the checked length must not shrink with the speed
-            checked = from_reference_frame(rollout(lin.start, held, p.reference_speed, p.wheelbase, p.sample_time),
-                                           state, desired_heading)
+            checked = from_reference_frame(
+                rollout(lin.start, held, p.reference_speed, p.wheelbase, p.sample_time), state, desired_heading
+            )
             free_length = path_free_length(checked, obstacles, self._body)
             speed = min(speed, path_speed(free_length, p.path_deceleration))
             acceleration = self._acceleration(speed, measured_speed)
-        if math.isfinite(stamp) and self.recovery.update(stamp, state[:2], speed <= 0.0,
-                                                         float(wrap_angle(desired_heading - state[2]))):
+        if math.isfinite(stamp) and self.recovery.update(
+            stamp, state[:2], speed <= 0.0, float(wrap_angle(desired_heading - state[2]))
+        ):
             return self._reverse(state, applied, obstacles)
         # the path the UGV is predicted to drive: the plan at the speed commanded (after the path check's limit)
-        predicted = from_reference_frame(rollout(lin.start, held, speed, p.wheelbase, p.sample_time), state,
-                                         desired_heading)
-        return MpcCommand(float(inputs[0]), p.max_steering_rate, speed, acceleration, CommandSource.MPC, status,
-                          solve_time, result.info.iter, predicted, free_length)
+        predicted = from_reference_frame(
+            rollout(lin.start, held, speed, p.wheelbase, p.sample_time), state, desired_heading
+        )
+        return MpcCommand(
+            float(inputs[0]),
+            p.max_steering_rate,
+            speed,
+            acceleration,
+            CommandSource.MPC,
+            status,
+            solve_time,
+            result.info.iter,
+            predicted,
+            free_length,
+        )

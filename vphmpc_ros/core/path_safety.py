@@ -31,7 +31,7 @@ class BodyDiscs:
     """Discs covering the body rectangle: centres on base_link's x axis, one radius."""
 
     offsets: np.ndarray  # (k,) [m] centre positions along base_link x
-    radius: float        # [m] disc radius, clearance included
+    radius: float  # [m] disc radius, clearance included
 
 
 def body_discs(length: float, width: float, rear_overhang: float, clearance: float, count: int = 3) -> BodyDiscs:
@@ -40,8 +40,10 @@ def body_discs(length: float, width: float, rear_overhang: float, clearance: flo
     √((length/2k)² + (width/2)²) + clearance (the disc through the slice's corners).
     """
     if not (length > 0.0 and width > 0.0 and clearance >= 0.0 and count >= 1):
-        raise ValueError(f'body discs need length, width > 0, clearance >= 0, count >= 1; got '
-                         f'{length}, {width}, {clearance}, {count}')
+        raise ValueError(
+            f'body discs need length, width > 0, clearance >= 0, count >= 1; got '
+            f'{length}, {width}, {clearance}, {count}'
+        )
     half_slice = length / (2 * count)  # [m]
     offsets = -rear_overhang + half_slice * (2 * np.arange(count) + 1)
     return BodyDiscs(offsets, math.hypot(half_slice, width / 2) + clearance)
@@ -56,7 +58,7 @@ def scan_points_world(ranges: np.ndarray, angles: np.ndarray, pose, laser_x: flo
     hit = np.isfinite(ranges) & np.isfinite(angles) & (ranges <= max_distance)
     r, a = ranges[hit], angles[hit]
     x, y, theta = pose
-    bx, by = laser_x + r * np.cos(a), r * np.sin(a)       # base_link frame
+    bx, by = laser_x + r * np.cos(a), r * np.sin(a)  # base_link frame
     c, s = math.cos(theta), math.sin(theta)
     return np.column_stack((x + c * bx - s * by, y + s * bx + c * by))
 
@@ -74,8 +76,10 @@ class PointMemory:
 
     def __init__(self, distance: float, resolution: float, slot_length: float = 0.1) -> None:
         if not (distance >= 0.0 and resolution > 0.0 and slot_length > 0.0):
-            raise ValueError(f'point memory: distance >= 0, resolution > 0 and slot_length > 0 needed, got '
-                             f'{distance}, {resolution}, {slot_length}')
+            raise ValueError(
+                f'point memory: distance >= 0, resolution > 0 and slot_length > 0 needed, got '
+                f'{distance}, {resolution}, {slot_length}'
+            )
         self.distance, self.resolution, self.slot_length = distance, resolution, slot_length
         self._slots: list[tuple[float, np.ndarray]] = []  # (odometer at the slot's start [m], points (K, 2) [m])
 
@@ -108,7 +112,7 @@ class PointMemory:
     def _unique(self, points: np.ndarray) -> np.ndarray:
         """One point per cell, the first given (callers put the newest first)."""
         cells = np.floor(points / self.resolution).astype(np.int64)
-        keys = cells[:, 0] * CELL_KEY_SPAN + cells[:, 1]   # one int64 per cell: a 1-D unique is fast
+        keys = cells[:, 0] * CELL_KEY_SPAN + cells[:, 1]  # one int64 per cell: a 1-D unique is fast
         _, first = np.unique(keys, return_index=True)
         return points[np.sort(first)]
 
@@ -134,15 +138,15 @@ def path_free_length(poses: np.ndarray, points: np.ndarray, discs: BodyDiscs, re
     cy = poses[:, None, 1] + np.sin(poses[:, None, 2]) * discs.offsets[None, :]
     dx = cx[:, :, None] - points[None, None, :, 0]
     dy = cy[:, :, None] - points[None, None, :, 1]
-    nearest = np.sqrt((dx * dx + dy * dy).min(axis=1))                            # (N+1, K) to the nearest disc
+    nearest = np.sqrt((dx * dx + dy * dy).min(axis=1))  # (N+1, K) to the nearest disc
     inside = nearest <= discs.radius
     if receding:
         inside &= ~inside[0] | (nearest < nearest[0] - RECEDING_TOLERANCE)
-    touching = inside.any(axis=1)                                                 # (N+1,)
+    touching = inside.any(axis=1)  # (N+1,)
     if not touching.any():
         return math.inf
     first = int(np.argmax(touching))
-    steps = np.hypot(np.diff(poses[:first + 1, 0]), np.diff(poses[:first + 1, 1]))
+    steps = np.hypot(np.diff(poses[: first + 1, 0]), np.diff(poses[: first + 1, 1]))
     return float(steps[:-1].sum()) if first > 0 else 0.0
 
 
@@ -161,7 +165,7 @@ def path_speed(free_length: float, deceleration: float) -> float:
 class RecoveryPhase(enum.Enum):
     """What the recovery is doing."""
 
-    FORWARD = 'forward'        # normal driving (or at rest, counting how long)
+    FORWARD = 'forward'  # normal driving (or at rest, counting how long)
     REVERSING = 'reversing'
 
 
@@ -169,9 +173,9 @@ class RecoveryPhase(enum.Enum):
 class RecoveryParams:
     """Settings of :class:`ReverseRecovery`, validated on construction."""
 
-    delay: float      # [s] at rest with no way forward before reversing
-    speed: float      # [m/s] reversing speed (> 0; the command is −speed)
-    distance: float   # [m] reversed per recovery
+    delay: float  # [s] at rest with no way forward before reversing
+    speed: float  # [m/s] reversing speed (> 0; the command is −speed)
+    distance: float  # [m] reversed per recovery
 
     def __post_init__(self) -> None:
         for name in ('delay', 'speed', 'distance'):
@@ -193,10 +197,10 @@ class ReverseRecovery:
     def __init__(self, params: RecoveryParams) -> None:
         self.params = params
         self.phase = RecoveryPhase.FORWARD
-        self.count = 0                                     # recoveries started
-        self._stuck_since: float | None = None             # [s] stamp since when there was no way forward
-        self._start: tuple[float, float] | None = None     # [m] where the reversing began
-        self.turn_side = 0.0                               # +1 left, −1 right, 0 unknown: where the UGV wants to go
+        self.count = 0  # recoveries started
+        self._stuck_since: float | None = None  # [s] stamp since when there was no way forward
+        self._start: tuple[float, float] | None = None  # [m] where the reversing began
+        self.turn_side = 0.0  # +1 left, −1 right, 0 unknown: where the UGV wants to go
 
     def reset(self) -> None:
         """Back to forward driving, the stuck time forgotten."""
@@ -221,8 +225,11 @@ class ReverseRecovery:
         if self._stuck_since is None:
             self._stuck_since = stamp
         if stamp - self._stuck_since >= self.params.delay:
-            self.phase, self._start, self.count = RecoveryPhase.REVERSING, (float(position[0]), float(position[1])), \
-                self.count + 1
+            self.phase, self._start, self.count = (
+                RecoveryPhase.REVERSING,
+                (float(position[0]), float(position[1])),
+                self.count + 1,
+            )
             return True
         return False
 

@@ -10,11 +10,11 @@ from dataclasses import dataclass
 class VphState(enum.Enum):
     """What vph_node could make of one scan (the ``message`` of the ``/vph/status`` DiagnosticStatus)."""
 
-    OK = 'ok'                      # a desired heading was published with the same stamp
-    BLOCKED = 'blocked'            # no direction has C > 0: stop
-    NO_GOAL = 'no_goal'            # no goal received yet
-    NO_ODOM = 'no_odom'            # no odometry received yet
-    SCAN_STALE = 'scan_stale'      # no scan newer than scan_timeout
+    OK = 'ok'  # a desired heading was published with the same stamp
+    BLOCKED = 'blocked'  # no direction has C > 0: stop
+    NO_GOAL = 'no_goal'  # no goal received yet
+    NO_ODOM = 'no_odom'  # no odometry received yet
+    SCAN_STALE = 'scan_stale'  # no scan newer than scan_timeout
     GOAL_REACHED = 'goal_reached'  # within the goal tolerance: stop
 
 
@@ -23,11 +23,11 @@ class VphStatusReport:
     """One ``/vph/status`` report. Distances [m], angles [rad]; NaN where a value is unknown."""
 
     state: VphState
-    stamp: float                      # [s] stamp of the scan it answers (0 for timer reports)
-    free_distance: float = 0.0        # [m] reachable distance D along the chosen direction, 0 when none
-    goal_distance: float = math.nan   # [m] from P_r (VPH+ origin, by default the body centre) to the goal
+    stamp: float  # [s] stamp of the scan it answers (0 for timer reports)
+    free_distance: float = 0.0  # [m] reachable distance D along the chosen direction, 0 when none
+    goal_distance: float = math.nan  # [m] from P_r (VPH+ origin, by default the body centre) to the goal
     desired_heading: float = math.nan  # [rad] odom frame
-    goal_bearing: float = math.nan    # [rad] vehicle frame, seen from P_r
+    goal_bearing: float = math.nan  # [rad] vehicle frame, seen from P_r
     heading_free_distance: float = math.inf  # [m] D straight ahead (where the UGV goes until it has turned to m)
 
     @property

@@ -25,23 +25,23 @@ class VehicleParams:
     """Geometry and actuator limits of a car-like vehicle. All values in SI units."""
 
     name: str
-    wheelbase: float            # [m]
-    track: float                # [m]
-    wheel_radius: float         # [m]
-    wheel_width: float          # [m]
-    max_steering_angle: float   # [rad]
-    max_steering_rate: float    # [rad/s]
-    max_motor_torque: float     # [N*m] per driven wheel
-    max_speed: float            # [m/s]
-    max_acceleration: float     # [m/s^2]
-    max_deceleration: float     # [m/s^2]
-    body_length: float          # [m]
-    body_width: float           # [m]
-    body_height: float          # [m]
-    body_rear_overhang: float   # [m] chassis extent behind the rear axle
-    mass: float                 # [kg]
-    laser_x: float              # [m] laser position ahead of base_link
-    laser_z: float              # [m] laser height above the ground
+    wheelbase: float  # [m]
+    track: float  # [m]
+    wheel_radius: float  # [m]
+    wheel_width: float  # [m]
+    max_steering_angle: float  # [rad]
+    max_steering_rate: float  # [rad/s]
+    max_motor_torque: float  # [N*m] per driven wheel
+    max_speed: float  # [m/s]
+    max_acceleration: float  # [m/s^2]
+    max_deceleration: float  # [m/s^2]
+    body_length: float  # [m]
+    body_width: float  # [m]
+    body_height: float  # [m]
+    body_rear_overhang: float  # [m] chassis extent behind the rear axle
+    mass: float  # [kg]
+    laser_x: float  # [m] laser position ahead of base_link
+    laser_z: float  # [m] laser height above the ground
 
     @property
     def half_width(self) -> float:

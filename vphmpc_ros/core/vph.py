@@ -105,8 +105,8 @@ import numpy as np
 
 from vphmpc_ros.core.status import VphState
 
-_TIE_RTOL = 1e-9        # [1] relative tolerance under which two costs are a tie (eq. 15)
-_ANGLE_TOL = 1e-6       # [rad] slack on max_direction_angle, so a +-90 deg beam built as angle_min + i*inc counts
+_TIE_RTOL = 1e-9  # [1] relative tolerance under which two costs are a tie (eq. 15)
+_ANGLE_TOL = 1e-6  # [rad] slack on max_direction_angle, so a +-90 deg beam built as angle_min + i*inc counts
 
 
 @dataclass(frozen=True)
@@ -116,35 +116,43 @@ class VphParams:
     Raises ``ValueError`` naming the parameter when a value is out of its domain.
     """
 
-    robot_radius: float = 0.503          # [m] R, minimum radius of the UGV (eqs. 8-10)
-    puffed_distance: float = 0.3         # [m] Δd, R_Thr = R + 2Δd (§B)
-    window_radius: float = 5.0           # [m] L, rolling-window radius (§B), also caps D in the cost (§E)
-    brake_deceleration: float = 2.0      # [m/s^2] a_brake in D_safe (§D)
-    reaction_time: float = 0.2           # [s] t_react in D_safe (§D)
-    safety_margin: float = 0.2           # [m] margin in D_safe (§D)
-    k1: float = 1.0                      # [1/rad] weight of the goal deviation hg (eq. 14)
-    k2: float = 0.5                      # [1/rad] weight of the heading deviation ho (eq. 14)
-    k3: float = 0.5                      # [1] constant of S (eq. 14)
+    robot_radius: float = 0.503  # [m] R, minimum radius of the UGV (eqs. 8-10)
+    puffed_distance: float = 0.3  # [m] Δd, R_Thr = R + 2Δd (§B)
+    window_radius: float = 5.0  # [m] L, rolling-window radius (§B), also caps D in the cost (§E)
+    brake_deceleration: float = 2.0  # [m/s^2] a_brake in D_safe (§D)
+    reaction_time: float = 0.2  # [s] t_react in D_safe (§D)
+    safety_margin: float = 0.2  # [m] margin in D_safe (§D)
+    k1: float = 1.0  # [1/rad] weight of the goal deviation hg (eq. 14)
+    k2: float = 0.5  # [1/rad] weight of the heading deviation ho (eq. 14)
+    k3: float = 0.5  # [1] constant of S (eq. 14)
     max_direction_angle: float = math.pi / 2  # [rad] directions with |θ| above this are never chosen
-    goal_tolerance: float = 0.25         # [m] goal within this distance of P_r: goal_reached
-    origin_offset: float = 0.0           # [m] P_r this far behind the laser on its axis (0: P_r is the laser)
-    k_previous: float = 0.0              # [1/rad] beyond the paper: weight of the deviation hp from the previous
-                                         #   direction in S (VFH+'s hysteresis term); 0 is the paper's eq. (14)
+    goal_tolerance: float = 0.25  # [m] goal within this distance of P_r: goal_reached
+    origin_offset: float = 0.0  # [m] P_r this far behind the laser on its axis (0: P_r is the laser)
+    k_previous: float = 0.0  # [1/rad] beyond the paper: weight of the deviation hp from the previous
+    #   direction in S (VFH+'s hysteresis term); 0 is the paper's eq. (14)
 
     def __post_init__(self) -> None:
-        for name in ('robot_radius', 'window_radius', 'brake_deceleration', 'k1', 'k2', 'k3',
-                     'max_direction_angle'):
+        for name in ('robot_radius', 'window_radius', 'brake_deceleration', 'k1', 'k2', 'k3', 'max_direction_angle'):
             _require(name, getattr(self, name), lambda v: v > 0.0, 'must be > 0')
-        for name in ('puffed_distance', 'reaction_time', 'safety_margin', 'goal_tolerance', 'origin_offset',
-                     'k_previous'):
+        for name in (
+            'puffed_distance',
+            'reaction_time',
+            'safety_margin',
+            'goal_tolerance',
+            'origin_offset',
+            'k_previous',
+        ):
             _require(name, getattr(self, name), lambda v: v >= 0.0, 'must be >= 0')
         _require('max_direction_angle', self.max_direction_angle, lambda v: v <= math.pi, 'must be <= pi')
         if not self.k1 > self.k2:
-            raise ValueError(f"parameter 'k1' must be greater than 'k2' (paper eq. 14: k1 > k2), "
-                             f'got k1={self.k1}, k2={self.k2}')
+            raise ValueError(
+                f"parameter 'k1' must be greater than 'k2' (paper eq. 14: k1 > k2), got k1={self.k1}, k2={self.k2}"
+            )
         if not self.window_radius > self.robot_radius:
-            raise ValueError(f"parameter 'window_radius' must be greater than 'robot_radius', "
-                             f'got {self.window_radius} <= {self.robot_radius}')
+            raise ValueError(
+                f"parameter 'window_radius' must be greater than 'robot_radius', "
+                f'got {self.window_radius} <= {self.robot_radius}'
+            )
 
     @property
     def cluster_threshold(self) -> float:
@@ -161,30 +169,30 @@ def _require(name: str, value: float, ok, what: str) -> None:
 class PolarScan:
     """One laser scan as arrays: what :func:`compute_direction` needs from a ``LaserScan``."""
 
-    ranges: np.ndarray   # (n,) [m] raw ranges, REP 117 (+inf miss, -inf too close, NaN unknown)
-    angles: np.ndarray   # (n,) [rad] beam angles in the laser frame
-    range_min: float     # [m]
-    range_max: float     # [m]
+    ranges: np.ndarray  # (n,) [m] raw ranges, REP 117 (+inf miss, -inf too close, NaN unknown)
+    angles: np.ndarray  # (n,) [rad] beam angles in the laser frame
+    range_min: float  # [m]
+    range_max: float  # [m]
 
 
 @dataclass(frozen=True)
 class VphResult:
     """Everything VPH+ computed for one scan; arrays have one entry per beam (n,)."""
 
-    status: VphState            # OK, BLOCKED, NO_GOAL or GOAL_REACHED
-    direction: float | None     # [rad] chosen direction m in the laser frame (eq. 15); None unless OK
+    status: VphState  # OK, BLOCKED, NO_GOAL or GOAL_REACHED
+    direction: float | None  # [rad] chosen direction m in the laser frame (eq. 15); None unless OK
     direction_index: int | None  # beam index of m; None unless OK
-    free_distance: float        # [m] D along m, 0 when there is no direction
-    reachable: np.ndarray       # (n,) [m] D_i (eq. 10); NaN on unknown beams, may be +inf
-    blocks: np.ndarray          # (k, 2) int, inclusive [first, last] beam index of each block after merging (§B)
-    symbol: np.ndarray          # (n,) uint8, B(i) (§C)
-    threshold: np.ndarray       # (n,) uint8, H(i) (eq. 12)
-    cost: np.ndarray            # (n,) [m] C(i) (eq. 13), 0 where not admissible
-    safe_distance: float        # [m] D_safe (§D)
-    goal_bearing: float         # [rad] from P_r, NaN without a goal
-    goal_distance: float        # [m] from P_r, NaN without a goal
-    angles: np.ndarray          # (n,) [rad] direction of each beam's point seen from P_r (= the input angles when
-                                #   origin_offset is 0); ``direction`` is one of them
+    free_distance: float  # [m] D along m, 0 when there is no direction
+    reachable: np.ndarray  # (n,) [m] D_i (eq. 10); NaN on unknown beams, may be +inf
+    blocks: np.ndarray  # (k, 2) int, inclusive [first, last] beam index of each block after merging (§B)
+    symbol: np.ndarray  # (n,) uint8, B(i) (§C)
+    threshold: np.ndarray  # (n,) uint8, H(i) (eq. 12)
+    cost: np.ndarray  # (n,) [m] C(i) (eq. 13), 0 where not admissible
+    safe_distance: float  # [m] D_safe (§D)
+    goal_bearing: float  # [rad] from P_r, NaN without a goal
+    goal_distance: float  # [m] from P_r, NaN without a goal
+    angles: np.ndarray  # (n,) [rad] direction of each beam's point seen from P_r (= the input angles when
+    #   origin_offset is 0); ``direction`` is one of them
 
 
 def wrap_angle(angle):
@@ -203,8 +211,9 @@ def _angle_magnitude(angle: np.ndarray) -> np.ndarray:
     return np.abs(np.mod(angle + math.pi, 2.0 * math.pi) - math.pi)
 
 
-def goal_in_laser_frame(base_x: float, base_y: float, base_yaw: float, laser_x: float,
-                        goal_x: float, goal_y: float) -> tuple[float, float]:
+def goal_in_laser_frame(
+    base_x: float, base_y: float, base_yaw: float, laser_x: float, goal_x: float, goal_y: float
+) -> tuple[float, float]:
     """Bearing [rad, laser frame, (−π, π]] and distance [m] of an odom-frame goal from the laser.
 
     The laser sits ``laser_x`` [m] ahead of ``base_link`` on the centre line; ``base_x``, ``base_y`` [m] and
@@ -221,26 +230,29 @@ class _BeamGeometry:
 
     def __init__(self, angles: np.ndarray) -> None:
         self.size = angles.size
-        with np.errstate(invalid='ignore'):                     # non-finite angles: NaN, never admissible
-            self.heading_offset = _angle_magnitude(angles)      # ho_i = |θ_i| [rad] (eq. 14)
-            self.cos_step = np.cos(angles[1:] - angles[:-1])    # cos γ_i between consecutive beams (eq. 11)
+        with np.errstate(invalid='ignore'):  # non-finite angles: NaN, never admissible
+            self.heading_offset = _angle_magnitude(angles)  # ho_i = |θ_i| [rad] (eq. 14)
+            self.cos_step = np.cos(angles[1:] - angles[:-1])  # cos γ_i between consecutive beams (eq. 11)
         self.all_finite = bool(np.isfinite(angles).all())
-        self.step = _uniform_step(angles)                       # γ [rad], None when the spacing is not uniform
+        self.step = _uniform_step(angles)  # γ [rad], None when the spacing is not uniform
         self._angles = angles
         self._dense: tuple[np.ndarray, np.ndarray] | None = None
         if self.step is not None:
             # sin|k·γ| and cos k·γ for the offsets k = -K..K with |k·γ| < 90° and |k| < n, K = band_limit;
             # (2K + 1, 1) float32
             n = angles.size
-            below_90 = n - 1 if abs(self.step) * (n - 1) < 0.5 * math.pi \
+            below_90 = (
+                n - 1
+                if abs(self.step) * (n - 1) < 0.5 * math.pi
                 else int(math.ceil(0.5 * math.pi / abs(self.step))) - 1
+            )
             self.band_limit = max(min(below_90, n - 1), 0)
             offsets = np.arange(-self.band_limit, self.band_limit + 1) * abs(self.step)
             self.band_sin = np.abs(np.sin(offsets)).astype(np.float32)[:, None]
             self.band_cos = np.cos(offsets).astype(np.float32)[:, None]
             with np.errstate(divide='ignore', over='ignore'):
-                self.band_inv_sin = 1.0 / self.band_sin                 # +inf at k = 0
-            self.band_sin_ahead = np.ascontiguousarray(self.band_sin[self.band_limit:, 0])   # k = 0..K
+                self.band_inv_sin = 1.0 / self.band_sin  # +inf at k = 0
+            self.band_sin_ahead = np.ascontiguousarray(self.band_sin[self.band_limit :, 0])  # k = 0..K
             # work of a band of half-width K = 0..band_limit, in rows (see _band_width); K = 0 is no band
             self.band_cost = 2.0 * np.arange(self.band_limit + 1) + 1.0 + _FIXED_PAIRS / self.size
             self.band_cost[0] = 0.0
@@ -280,8 +292,10 @@ def _geometry(angles: np.ndarray) -> _BeamGeometry:
 
 # --- input: REP 117 ---------------------------------------------------------------------------------------------
 
-def interpret_ranges(ranges: np.ndarray, angles: np.ndarray, range_min: float,
-                     range_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+
+def interpret_ranges(
+    ranges: np.ndarray, angles: np.ndarray, range_min: float, range_max: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """REP 117 ranges (n,) [m] -> (d, is_hit, is_known), each of shape (n,).
 
     ``d`` [m]: the distance used for d_i in eq. (8): the range for a return in [range_min, range_max],
@@ -290,8 +304,8 @@ def interpret_ranges(ranges: np.ndarray, angles: np.ndarray, range_min: float,
     ``is_hit``: the beam is an obstacle point O_j (a return or ``-inf``). ``is_known``: ``d`` is not NaN.
     """
     d = np.array(ranges, dtype=np.float64)
-    miss = (d > range_max) | (d == np.inf)        # +inf: no return, even when range_max is +inf
-    below = d < range_min                         # -inf included
+    miss = (d > range_max) | (d == np.inf)  # +inf: no return, even when range_max is +inf
+    below = d < range_min  # -inf included
     too_close = d == -np.inf
     d[miss] = range_max
     d[too_close] = range_min
@@ -341,6 +355,7 @@ def recentre_goal(goal_bearing: float, goal_distance: float, offset: float) -> t
 
 # --- §A: modification of original information ---------------------------------------------------------------------
 
+
 def reachable_distances(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, robot_radius: float) -> np.ndarray:
     """Eqs. (8)–(10): the farthest distance D_i [m] the UGV (radius R [m]) can travel along each beam, (n,).
 
@@ -355,7 +370,7 @@ def reachable_distances(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, r
     geometry = _geometry(angles)
     hits = is_hit.nonzero()[0]
     d32 = _to_float32(d)
-    nearest = None                                              # min over blocking j of d_j·cos α_ij [m]
+    nearest = None  # min over blocking j of d_j·cos α_ij [m]
     if geometry.step is not None and hits.size * d.size > _BAND_MIN_PAIRS:
         # offsets k that point j can block: sin|k·γ| <= R/d_j; span = how many (k = 0..span-1 each side), plus one
         # for float rounding; d_j <= R blocks every offset below 90° and is left to the dense evaluation
@@ -386,9 +401,12 @@ def _band_width(span: np.ndarray, geometry: _BeamGeometry) -> int:
     """
     limit = geometry.band_limit
     counts = np.bincount(np.minimum(span, limit + 1), minlength=limit + 2)
-    beyond = span.size - np.cumsum(counts[:limit + 1])            # points with span > K, for K = 0..limit
-    cost = geometry.band_cost + np.minimum(_DENSE_ROW_COST * beyond, geometry.size) \
+    beyond = span.size - np.cumsum(counts[: limit + 1])  # points with span > K, for K = 0..limit
+    cost = (
+        geometry.band_cost
+        + np.minimum(_DENSE_ROW_COST * beyond, geometry.size)
         + (beyond > 0) * (_FIXED_PAIRS / geometry.size)
+    )
     return int(np.argmin(cost))
 
 
@@ -400,8 +418,9 @@ def _to_float32(values: np.ndarray) -> np.ndarray:
     return np.minimum(values, _FLOAT32_MAX).astype(np.float32)
 
 
-def _banded_nearest(d32: np.ndarray, points: np.ndarray, geometry: _BeamGeometry, band: int,
-                    robot_radius: float) -> np.ndarray:
+def _banded_nearest(
+    d32: np.ndarray, points: np.ndarray, geometry: _BeamGeometry, band: int, robot_radius: float
+) -> np.ndarray:
     """For every beam i, the nearest projection d_j·cos α_ij [m] of the ``points`` j within ``band`` beams of i
     that block i; (n,) float32, +inf where none does. ``d32`` (n,) [m] float32.
     """
@@ -411,9 +430,9 @@ def _banded_nearest(d32: np.ndarray, points: np.ndarray, geometry: _BeamGeometry
     # (2K+1, n) overlapping view, row k + K holds d_{i+k} (the constructor is ~20x cheaper than sliding_window_view)
     window = np.ndarray((2 * band + 1, n), dtype=np.float32, buffer=padded, strides=(4, 4))
     rows = slice(geometry.band_limit - band, geometry.band_limit + band + 1)
-    max_distance = np.float32(robot_radius) * geometry.band_inv_sin[rows]   # s_ij <= R  <=>  d_j <= R / sin|α_ij|
-    projection = window * geometry.band_cos[rows]                    # d_j cos α_ij: where M lies along direction i
-    np.putmask(projection, window > max_distance, np.inf)           # O_j off the strip: does not block i
+    max_distance = np.float32(robot_radius) * geometry.band_inv_sin[rows]  # s_ij <= R  <=>  d_j <= R / sin|α_ij|
+    projection = window * geometry.band_cos[rows]  # d_j cos α_ij: where M lies along direction i
+    np.putmask(projection, window > max_distance, np.inf)  # O_j off the strip: does not block i
     return projection.min(axis=0)
 
 
@@ -422,29 +441,31 @@ def _dense_nearest(d32: np.ndarray, points: np.ndarray, geometry: _BeamGeometry,
     evaluated; (n,) float32, +inf where none does. ``d32`` (n,) [m] float32.
     """
     sin_front, cos_alpha = geometry.dense()
-    if 2 * points.size < d32.size:         # few points: gather their rows
+    if 2 * points.size < d32.size:  # few points: gather their rows
         sin_front, cos_alpha = sin_front[points], cos_alpha[points]
         d_points = d32[points][:, None]
-    else:                                   # many: all rows, the others as far as float32 goes (blocking nothing)
+    else:  # many: all rows, the others as far as float32 goes (blocking nothing)
         d_points = np.full((d32.size, 1), _FLOAT32_MAX, dtype=np.float32)
         d_points[points, 0] = d32[points]
     # s_ij <= R  <=>  sin|α_ij| <= R / d_j: ~0 for the far rows (only their own ray, where the projection is
     # beyond any d_i), finite for d_j = 0 so that the pairs behind (+inf) stay excluded
     max_sin = np.float32(robot_radius) / np.maximum(d_points, np.float32(1e-6))
-    projection = cos_alpha * d_points                               # d_j cos α_ij: where M lies along direction i
-    np.putmask(projection, sin_front > max_sin, np.inf)             # O_j off the strip or behind: does not block i
+    projection = cos_alpha * d_points  # d_j cos α_ij: where M lies along direction i
+    np.putmask(projection, sin_front > max_sin, np.inf)  # O_j off the strip or behind: does not block i
     return projection.min(axis=0)
 
 
 # --- §B: obstacle clustering and environment modelling -----------------------------------------------------------
+
 
 def obstacle_points(reachable: np.ndarray, window_radius: float) -> np.ndarray:
     """§B: beams with an obstacle inside the rolling window, D_i < L [m]; (n,) bool (False on NaN)."""
     return reachable < window_radius
 
 
-def cluster_blocks(reachable: np.ndarray, angles: np.ndarray, window_radius: float,
-                   cluster_threshold: float) -> np.ndarray:
+def cluster_blocks(
+    reachable: np.ndarray, angles: np.ndarray, window_radius: float, cluster_threshold: float
+) -> np.ndarray:
     """§B, eq. (11): runs of consecutive obstacle points (D_i < L) with d_{i,i+1} < R_Thr [m].
 
     ``reachable`` (n,) D [m], ``angles`` (n,) [rad]. Returns (k, 2) int: inclusive [first, last] beam index of each
@@ -475,8 +496,7 @@ def _distance_squared(r1: np.ndarray, r2: np.ndarray, cos_dtheta: np.ndarray) ->
     return r1 * r1 + r2 * r2 - 2.0 * r1 * r2 * cos_dtheta
 
 
-def merge_blocks(blocks: np.ndarray, reachable: np.ndarray, angles: np.ndarray,
-                 cluster_threshold: float) -> np.ndarray:
+def merge_blocks(blocks: np.ndarray, reachable: np.ndarray, angles: np.ndarray, cluster_threshold: float) -> np.ndarray:
     """§B, Fig. 3: merge blocks the UGV cannot pass between. (k, 2) -> (k', 2) inclusive index ranges.
 
     For blocks a < b, when the last point of a and the first point of b are closer than R_Thr [m] (law of cosines on
@@ -486,12 +506,13 @@ def merge_blocks(blocks: np.ndarray, reachable: np.ndarray, angles: np.ndarray,
     if k < 2:
         return blocks
     first, last = blocks[:, 0], blocks[:, 1]
-    gap2 = _distance_squared(reachable[last][:, None], reachable[first][None, :],
-                             np.cos(angles[first][None, :] - angles[last][:, None]))
+    gap2 = _distance_squared(
+        reachable[last][:, None], reachable[first][None, :], np.cos(angles[first][None, :] - angles[last][:, None])
+    )
     index = np.arange(k)
-    closes = (gap2 < cluster_threshold * cluster_threshold) & (index[None, :] > index[:, None])   # pairs a < b
+    closes = (gap2 < cluster_threshold * cluster_threshold) & (index[None, :] > index[:, None])  # pairs a < b
     reach = np.where(closes, index[None, :], index[:, None]).max(axis=1)  # the last block each one merges with
-    group_last = (np.maximum.accumulate(reach) == index).nonzero()[0]   # a group ends where no merge spans on
+    group_last = (np.maximum.accumulate(reach) == index).nonzero()[0]  # a group ends where no merge spans on
     group_first = np.empty_like(group_last)
     group_first[0] = 0
     group_first[1:] = group_last[:-1] + 1
@@ -500,8 +521,10 @@ def merge_blocks(blocks: np.ndarray, reachable: np.ndarray, angles: np.ndarray,
 
 # --- §C: symbol function -----------------------------------------------------------------------------------------
 
-def symbol_function(reachable: np.ndarray, blocks: np.ndarray, window_radius: float,
-                    goal_distance: float = math.inf) -> np.ndarray:
+
+def symbol_function(
+    reachable: np.ndarray, blocks: np.ndarray, window_radius: float, goal_distance: float = math.inf
+) -> np.ndarray:
     """§C: B(i) (n,) uint8, 0 on the obstacle points of concave blocks, 1 elsewhere.
 
     ``reachable`` (n,) D [m], ``blocks`` (k, 2) merged blocks, ``window_radius`` L [m], ``goal_distance`` [m] from
@@ -539,6 +562,7 @@ def symbol_function(reachable: np.ndarray, blocks: np.ndarray, window_radius: fl
 
 # --- §D: threshold function --------------------------------------------------------------------------------------
 
+
 def safe_distance(speed: float, brake_deceleration: float, reaction_time: float, safety_margin: float) -> float:
     """§D: D_safe = v²/(2·a_brake) + |v|·t_react + margin [m] for speed v [m/s], a_brake [m/s²], t_react [s],
     margin [m]: the distance the UGV covers before it stands still, plus a margin.
@@ -554,14 +578,22 @@ def threshold_function(reachable: np.ndarray, d_safe: float) -> np.ndarray:
 
 # --- §E: cost function and direction -----------------------------------------------------------------------------
 
+
 def admissible_directions(angles: np.ndarray, is_known: np.ndarray, max_direction_angle: float) -> np.ndarray:
     """Beams that may be chosen at all: known, and |θ_i| ≤ ``max_direction_angle`` [rad]; (n,) bool."""
     return is_known & (_geometry(angles).heading_offset <= max_direction_angle + _ANGLE_TOL)
 
 
-def cost_function(reachable: np.ndarray, angles: np.ndarray, symbol: np.ndarray, threshold: np.ndarray,
-                  admissible: np.ndarray, goal_bearing: float, params: VphParams,
-                  previous_direction: float | None = None) -> np.ndarray:
+def cost_function(
+    reachable: np.ndarray,
+    angles: np.ndarray,
+    symbol: np.ndarray,
+    threshold: np.ndarray,
+    admissible: np.ndarray,
+    goal_bearing: float,
+    params: VphParams,
+    previous_direction: float | None = None,
+) -> np.ndarray:
     """Eqs. (13)–(14): C(i) = B(i)·H(i)·D̂_i / S(i) [m], S(i) = k1·hg_i + k2·ho_i + k3 [1]; (n,).
 
     hg_i = |θ_i − goal_bearing| and ho_i = |θ_i| [rad] (wrapped; the heading is 0 in the laser frame),
@@ -605,9 +637,19 @@ def select_direction(cost: np.ndarray, angles: np.ndarray, goal_bearing: float) 
 
 # --- the whole step ----------------------------------------------------------------------------------------------
 
-def compute_direction(ranges, angles, goal_bearing: float | None, goal_distance: float | None, speed: float,
-                      params: VphParams, *, range_min: float = 0.0, range_max: float = math.inf,
-                      previous_direction: float | None = None) -> VphResult:
+
+def compute_direction(
+    ranges,
+    angles,
+    goal_bearing: float | None,
+    goal_distance: float | None,
+    speed: float,
+    params: VphParams,
+    *,
+    range_min: float = 0.0,
+    range_max: float = math.inf,
+    previous_direction: float | None = None,
+) -> VphResult:
     """VPH+ on one scan: §A–§E in order, eqs. (8)–(15).
 
     ``ranges`` (n,) [m] (REP 117) and ``angles`` (n,) [rad] per beam in the laser frame; ``goal_bearing`` [rad] and
@@ -621,16 +663,21 @@ def compute_direction(ranges, angles, goal_bearing: float | None, goal_distance:
     ranges = np.asarray(ranges, dtype=np.float64)
     angles = np.asarray(angles, dtype=np.float64)
     if ranges.ndim != 1 or ranges.shape != angles.shape:
-        raise ValueError(f'ranges and angles must be 1-D arrays of one length, got shapes {ranges.shape} '
-                         f'and {angles.shape}')
+        raise ValueError(
+            f'ranges and angles must be 1-D arrays of one length, got shapes {ranges.shape} and {angles.shape}'
+        )
     if not (math.isfinite(range_min) and range_min >= 0.0):
         raise ValueError(f'range_min must be finite and >= 0, got {range_min!r}')
     if not range_max > range_min:  # may be +inf
         raise ValueError(f'range_max must be greater than range_min, got {range_max!r} <= {range_min!r}')
     if not math.isfinite(speed):
         raise ValueError(f'speed must be finite, got {speed!r}')
-    has_goal = goal_bearing is not None and goal_distance is not None and math.isfinite(goal_bearing) \
+    has_goal = (
+        goal_bearing is not None
+        and goal_distance is not None
+        and math.isfinite(goal_bearing)
         and math.isfinite(goal_distance)
+    )
     if has_goal and goal_distance < 0.0:
         raise ValueError(f'goal_distance must be >= 0, got {goal_distance!r}')
 
@@ -639,8 +686,12 @@ def compute_direction(ranges, angles, goal_bearing: float | None, goal_distance:
     if has_goal and params.origin_offset > 0.0:
         goal_bearing, goal_distance = recentre_goal(goal_bearing, goal_distance, params.origin_offset)
     reachable = reachable_distances(d, is_hit, angles, params.robot_radius)
-    blocks = merge_blocks(cluster_blocks(reachable, angles, params.window_radius, params.cluster_threshold),
-                          reachable, angles, params.cluster_threshold)
+    blocks = merge_blocks(
+        cluster_blocks(reachable, angles, params.window_radius, params.cluster_threshold),
+        reachable,
+        angles,
+        params.cluster_threshold,
+    )
     symbol = symbol_function(reachable, blocks, params.window_radius, goal_distance if has_goal else math.inf)
     d_safe = safe_distance(speed, params.brake_deceleration, params.reaction_time, params.safety_margin)
     threshold = threshold_function(reachable, d_safe)
@@ -652,8 +703,7 @@ def compute_direction(ranges, angles, goal_bearing: float | None, goal_distance:
     else:
         goal_bearing = wrap_angle(goal_bearing)
         admissible = admissible_directions(angles, is_known, params.max_direction_angle)
-        cost = cost_function(reachable, angles, symbol, threshold, admissible, goal_bearing, params,
-                             previous_direction)
+        cost = cost_function(reachable, angles, symbol, threshold, admissible, goal_bearing, params, previous_direction)
         if goal_distance <= params.goal_tolerance:
             status = VphState.GOAL_REACHED
         else:
@@ -664,5 +714,13 @@ def compute_direction(ranges, angles, goal_bearing: float | None, goal_distance:
         direction=None if index is None else wrap_angle(angles[index]),
         direction_index=index,
         free_distance=0.0 if index is None else float(reachable[index]),
-        reachable=reachable, blocks=blocks, symbol=symbol, threshold=threshold, cost=cost,
-        safe_distance=d_safe, goal_bearing=float(goal_bearing), goal_distance=float(goal_distance), angles=angles)
+        reachable=reachable,
+        blocks=blocks,
+        symbol=symbol,
+        threshold=threshold,
+        cost=cost,
+        safe_distance=d_safe,
+        goal_bearing=float(goal_bearing),
+        goal_distance=float(goal_distance),
+        angles=angles,
+    )

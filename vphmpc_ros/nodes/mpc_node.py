@@ -98,71 +98,179 @@ DEFAULTS = MpcParams()
 
 #: Controller settings (``config/mpc.yaml``); defaults are those of :class:`~vphmpc_ros.core.mpc.MpcParams`.
 CONTROLLER_SPECS = (
-    ParamSpec('controller', DEFAULTS.controller,
-              "'vphmpc': the MPC of eq. (16); 'vph_only': the paper's baseline, steering = desired heading minus "
-              "heading, clipped, no prediction and no rate limit; 'ftg' (follow-the-gap) and 'dwa' (dynamic "
-              'window): benchmark baselines deciding on /scan (a change between the heading and the scan modes '
-              'needs a restart)'),
-    ParamSpec('sample_time', DEFAULTS.sample_time, 'sampling time T of the prediction model; the scan period', 's',
-              0.005, 1.0),
+    ParamSpec(
+        'controller',
+        DEFAULTS.controller,
+        "'vphmpc': the MPC of eq. (16); 'vph_only': the paper's baseline, steering = desired heading minus "
+        "heading, clipped, no prediction and no rate limit; 'ftg' (follow-the-gap) and 'dwa' (dynamic "
+        'window): benchmark baselines deciding on /scan (a change between the heading and the scan modes '
+        'needs a restart)',
+    ),
+    ParamSpec(
+        'sample_time', DEFAULTS.sample_time, 'sampling time T of the prediction model; the scan period', 's', 0.005, 1.0
+    ),
     ParamSpec('prediction_horizon', DEFAULTS.prediction_horizon, 'prediction horizon N_p', 'steps', 1, 200),
-    ParamSpec('control_horizon', DEFAULTS.control_horizon,
-              'control horizon N_c (<= N_p); the steering is held after it', 'steps', 1, 200),
-    ParamSpec('q_along', DEFAULTS.q_along, 'Q: weight of the along-track error to the reference points', '1/m^2',
-              0.0, 1e6),
-    ParamSpec('q_cross', DEFAULTS.q_cross, 'Q: weight of the cross-track error to the reference points', '1/m^2',
-              0.0, 1e6),
-    ParamSpec('q_heading', DEFAULTS.q_heading, 'Q: weight of the heading error to the desired direction', '1/rad^2',
-              0.0, 1e6),
-    ParamSpec('r_steering_rate', DEFAULTS.r_steering_rate, 'R: weight of each change of the steering angle',
-              '1/rad^2', 0.0, 1e6),
-    ParamSpec('s_steering', DEFAULTS.s_steering, 'S: weight of the steering angle (U - U_ref, U_ref = 0)', '1/rad^2',
-              0.0, 1e6),
-    ParamSpec('terminal_weight', DEFAULTS.terminal_weight,
-              'terminal cost Q_f = terminal_weight * Q on the last predicted state (0: none, as in the paper)', '',
-              0.0, 1e6),
-    ParamSpec('relinearize', DEFAULTS.relinearize,
-              'linearise about the previous solution (shifted) instead of the straight reference of the paper'),
-    ParamSpec('reference_speed', DEFAULTS.reference_speed,
-              'speed v_r before the speed law reduces it (stopping within the free distance, near the goal); '
-              "at most the vehicle's max_speed; the top speed of the ftg and dwa modes too", 'm/s', 0.0, 10.0),
-    ParamSpec('stop_margin', DEFAULTS.stop_margin, 'distance kept free when stopping along the chosen direction',
-              'm', 0.0, 10.0),
-    ParamSpec('goal_deceleration', DEFAULTS.goal_deceleration,
-              'deceleration planned for arriving at the goal: v <= sqrt(2 a d_goal)', 'm/s^2', 0.01, 10.0),
-    ParamSpec('min_turning_speed', DEFAULTS.min_turning_speed,
-              'floor of the turning reduction v <= v_r cos(m - theta) (beyond the paper); >= reference_speed: off',
-              'm/s', 0.0, 10.0),
-    ParamSpec('path_check', DEFAULTS.path_check,
-              'vphmpc: check the predicted path (at v_r) against the scan and stop before a contact (beyond the '
-              'paper; needs /scan)'),
-    ParamSpec('path_deceleration', DEFAULTS.path_deceleration,
-              'vphmpc: planned deceleration before a predicted contact, v <= sqrt(2 a s)', 'm/s^2', 0.01, 10.0),
-    ParamSpec('path_clearance', DEFAULTS.path_clearance,
-              'vphmpc: clearance added to the three body discs of the path check', 'm', 0.0, 1.0),
-    ParamSpec('path_memory', DEFAULTS.path_memory,
-              'vphmpc: the path check also uses the points of the scans of the last metres travelled (beside the '
-              'body, out of the laser view)', 'm', 0.0, 30.0),
-    ParamSpec('recovery_delay', DEFAULTS.recovery_delay,
-              'vphmpc: time at rest with no way forward before the recovery reverses', 's', 0.0, 60.0),
-    ParamSpec('recovery_speed', DEFAULTS.recovery_speed, 'vphmpc: reversing speed of the recovery', 'm/s', 0.0,
-              5.0),
-    ParamSpec('recovery_distance', DEFAULTS.recovery_distance,
-              'vphmpc: distance reversed per recovery, blind (the laser looks forward); 0 = no recovery', 'm', 0.0,
-              5.0),
-    ParamSpec('fallback_speed_factor', DEFAULTS.fallback_speed_factor,
-              'speed factor of the fallback command when the QP does not solve', '', 0.0, 1.0),
-    ParamSpec('max_iterations', DEFAULTS.max_iterations, 'OSQP iteration limit per step (deterministic, unlike a '
-              'time limit)', '', 1, 100000),
+    ParamSpec(
+        'control_horizon',
+        DEFAULTS.control_horizon,
+        'control horizon N_c (<= N_p); the steering is held after it',
+        'steps',
+        1,
+        200,
+    ),
+    ParamSpec(
+        'q_along', DEFAULTS.q_along, 'Q: weight of the along-track error to the reference points', '1/m^2', 0.0, 1e6
+    ),
+    ParamSpec(
+        'q_cross', DEFAULTS.q_cross, 'Q: weight of the cross-track error to the reference points', '1/m^2', 0.0, 1e6
+    ),
+    ParamSpec(
+        'q_heading', DEFAULTS.q_heading, 'Q: weight of the heading error to the desired direction', '1/rad^2', 0.0, 1e6
+    ),
+    ParamSpec(
+        'r_steering_rate',
+        DEFAULTS.r_steering_rate,
+        'R: weight of each change of the steering angle',
+        '1/rad^2',
+        0.0,
+        1e6,
+    ),
+    ParamSpec(
+        's_steering', DEFAULTS.s_steering, 'S: weight of the steering angle (U - U_ref, U_ref = 0)', '1/rad^2', 0.0, 1e6
+    ),
+    ParamSpec(
+        'terminal_weight',
+        DEFAULTS.terminal_weight,
+        'terminal cost Q_f = terminal_weight * Q on the last predicted state (0: none, as in the paper)',
+        '',
+        0.0,
+        1e6,
+    ),
+    ParamSpec(
+        'relinearize',
+        DEFAULTS.relinearize,
+        'linearise about the previous solution (shifted) instead of the straight reference of the paper',
+    ),
+    ParamSpec(
+        'reference_speed',
+        DEFAULTS.reference_speed,
+        'speed v_r before the speed law reduces it (stopping within the free distance, near the goal); '
+        "at most the vehicle's max_speed; the top speed of the ftg and dwa modes too",
+        'm/s',
+        0.0,
+        10.0,
+    ),
+    ParamSpec(
+        'stop_margin',
+        DEFAULTS.stop_margin,
+        'distance kept free when stopping along the chosen direction',
+        'm',
+        0.0,
+        10.0,
+    ),
+    ParamSpec(
+        'goal_deceleration',
+        DEFAULTS.goal_deceleration,
+        'deceleration planned for arriving at the goal: v <= sqrt(2 a d_goal)',
+        'm/s^2',
+        0.01,
+        10.0,
+    ),
+    ParamSpec(
+        'min_turning_speed',
+        DEFAULTS.min_turning_speed,
+        'floor of the turning reduction v <= v_r cos(m - theta) (beyond the paper); >= reference_speed: off',
+        'm/s',
+        0.0,
+        10.0,
+    ),
+    ParamSpec(
+        'path_check',
+        DEFAULTS.path_check,
+        'vphmpc: check the predicted path (at v_r) against the scan and stop before a contact (beyond the '
+        'paper; needs /scan)',
+    ),
+    ParamSpec(
+        'path_deceleration',
+        DEFAULTS.path_deceleration,
+        'vphmpc: planned deceleration before a predicted contact, v <= sqrt(2 a s)',
+        'm/s^2',
+        0.01,
+        10.0,
+    ),
+    ParamSpec(
+        'path_clearance',
+        DEFAULTS.path_clearance,
+        'vphmpc: clearance added to the three body discs of the path check',
+        'm',
+        0.0,
+        1.0,
+    ),
+    ParamSpec(
+        'path_memory',
+        DEFAULTS.path_memory,
+        'vphmpc: the path check also uses the points of the scans of the last metres travelled (beside the '
+        'body, out of the laser view)',
+        'm',
+        0.0,
+        30.0,
+    ),
+    ParamSpec(
+        'recovery_delay',
+        DEFAULTS.recovery_delay,
+        'vphmpc: time at rest with no way forward before the recovery reverses',
+        's',
+        0.0,
+        60.0,
+    ),
+    ParamSpec('recovery_speed', DEFAULTS.recovery_speed, 'vphmpc: reversing speed of the recovery', 'm/s', 0.0, 5.0),
+    ParamSpec(
+        'recovery_distance',
+        DEFAULTS.recovery_distance,
+        'vphmpc: distance reversed per recovery, blind (the laser looks forward); 0 = no recovery',
+        'm',
+        0.0,
+        5.0,
+    ),
+    ParamSpec(
+        'fallback_speed_factor',
+        DEFAULTS.fallback_speed_factor,
+        'speed factor of the fallback command when the QP does not solve',
+        '',
+        0.0,
+        1.0,
+    ),
+    ParamSpec(
+        'max_iterations',
+        DEFAULTS.max_iterations,
+        'OSQP iteration limit per step (deterministic, unlike a time limit)',
+        '',
+        1,
+        100000,
+    ),
     ParamSpec('solver_tolerance', DEFAULTS.solver_tolerance, 'OSQP eps_abs = eps_rel', '', 1e-9, 0.1),
 )
 NODE_SPECS = (
-    ParamSpec('vehicle', 'manta', 'vehicle name (config/vehicles/<name>.yaml) or path of a vehicle YAML file',
-              read_only=True),
-    ParamSpec('watchdog_timeout', 0.25, 'brake when no VPH+ status or heading, or no odometry, arrived for longer',
-              's', 0.01, 10.0),
-    ParamSpec('odom_wait', 0.05, 'wall time a paired heading waits for the odometry of its stamp before it is '
-              'used with the newest older one (pairing by stamp keeps lock-step runs deterministic)', 's', 0.0, 1.0),
+    ParamSpec(
+        'vehicle', 'manta', 'vehicle name (config/vehicles/<name>.yaml) or path of a vehicle YAML file', read_only=True
+    ),
+    ParamSpec(
+        'watchdog_timeout',
+        0.25,
+        'brake when no VPH+ status or heading, or no odometry, arrived for longer',
+        's',
+        0.01,
+        10.0,
+    ),
+    ParamSpec(
+        'odom_wait',
+        0.05,
+        'wall time a paired heading waits for the odometry of its stamp before it is '
+        'used with the newest older one (pairing by stamp keeps lock-step runs deterministic)',
+        's',
+        0.0,
+        1.0,
+    ),
 )
 SPECS = NODE_SPECS + CONTROLLER_SPECS
 
@@ -173,10 +281,10 @@ class MpcNodeConfig:
     their vehicle limits, ``sample_time`` and ``reference_speed`` are used), and the watchdog timeout [s].
     """
 
-    controller: str          # one of NODE_CONTROLLERS
+    controller: str  # one of NODE_CONTROLLERS
     mpc: MpcParams
     watchdog_timeout: float  # [s]
-    odom_wait: float         # [s] wall
+    odom_wait: float  # [s] wall
 
 
 def build_config(values: dict, vehicle=None) -> MpcNodeConfig:
@@ -194,15 +302,16 @@ def build_config(values: dict, vehicle=None) -> MpcNodeConfig:
     settings = {spec.name: values[spec.name] for spec in CONTROLLER_SPECS}
     if controller in SCAN_CONTROLLERS:
         settings['controller'] = 'vph_only'  # MpcParams validates the shared settings; no QP is built
-    return MpcNodeConfig(controller, params_for_vehicle(vehicle, **settings), values['watchdog_timeout'],
-                         values['odom_wait'])
+    return MpcNodeConfig(
+        controller, params_for_vehicle(vehicle, **settings), values['watchdog_timeout'], values['odom_wait']
+    )
 
 
 @dataclass
 class _PendingStatus:
-    report: object         # VphStatusReport
-    stamp: object          # builtin_interfaces/Time
-    arrived: float         # [s] node clock
+    report: object  # VphStatusReport
+    stamp: object  # builtin_interfaces/Time
+    arrived: float  # [s] node clock
 
 
 Odom = tuple  # ((x [m], y [m], yaw [rad]), speed [m/s], frame_id, child_frame_id)
@@ -219,17 +328,17 @@ class HeadingMode:
 
     controllers = MPC_CONTROLLERS
     drives = frozenset({VphState.OK, VphState.BLOCKED})  # statuses answered with the controller's command
-    unpaired = frozenset({VphState.BLOCKED})             # ... of these without a heading
-    from_vph = True                     # its input comes from vph_node (feeds the watchdog)
-    missing = 'heading_missing'         # brake reason when the input of a status never comes
+    unpaired = frozenset({VphState.BLOCKED})  # ... of these without a heading
+    from_vph = True  # its input comes from vph_node (feeds the watchdog)
+    missing = 'heading_missing'  # brake reason when the input of a status never comes
 
     def __init__(self, node: Node, on_input: InputCallback) -> None:
         self._on_input = on_input
-        self._headings: dict[tuple[int, int], float] = {}   # stamp key -> desired heading [rad], waiting for its scan
-        self._scans: dict[tuple[int, int], tuple] = {}      # stamp key -> (ranges, angles), waiting for its heading
-        self._laser_x = 0.0                                  # [m] set by controller()
-        self._memory: PointMemory | None = None              # recent scan points, set by controller()
-        self._odometer = 0.0                                 # [m] distance travelled, for the memory
+        self._headings: dict[tuple[int, int], float] = {}  # stamp key -> desired heading [rad], waiting for its scan
+        self._scans: dict[tuple[int, int], tuple] = {}  # stamp key -> (ranges, angles), waiting for its heading
+        self._laser_x = 0.0  # [m] set by controller()
+        self._memory: PointMemory | None = None  # recent scan points, set by controller()
+        self._odometer = 0.0  # [m] distance travelled, for the memory
         self._last_position: tuple[float, float] | None = None
         subscribe(node, PoseStamped, '/vph/desired_heading', self._on_heading, QOS_DEPTH)
         subscribe(node, LaserScan, '/scan', self._on_scan, qos_profile_sensor_data)
@@ -255,8 +364,9 @@ class HeadingMode:
         """The controller of ``config``, with the vehicle's body for the path check."""
         self._laser_x = vehicle.laser_x
         self._memory = PointMemory(config.mpc.path_memory, POINT_MEMORY_RESOLUTION)
-        body = body_discs(vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang,
-                          config.mpc.path_clearance)
+        body = body_discs(
+            vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang, config.mpc.path_clearance
+        )
         return MpcController(config.mpc, body)
 
     def command(self, controller: MpcController, report, paired, odom: Odom, steering: float) -> MpcCommand:
@@ -268,15 +378,28 @@ class HeadingMode:
             self._odometer += math.dist(self._last_position, pose[:2])
         self._last_position = tuple(pose[:2])
         if paired is None:
-            return controller.no_direction(report.stamp, np.array(pose), steering, report.goal_bearing,
-                                           self._memory.recall(self._odometer, pose[:2], PATH_CHECK_MARGIN))
+            return controller.no_direction(
+                report.stamp,
+                np.array(pose),
+                steering,
+                report.goal_bearing,
+                self._memory.recall(self._odometer, pose[:2], PATH_CHECK_MARGIN),
+            )
         heading, (ranges, angles) = paired
         p = controller.params
         reach = p.reference_speed * p.prediction_horizon * p.sample_time + PATH_CHECK_MARGIN  # [m] farther: no contact
         self._memory.add(self._odometer, scan_points_world(ranges, angles, pose, self._laser_x, reach))
         obstacles = self._memory.recall(self._odometer, pose[:2], reach)
-        return controller.step(np.array(pose), heading, steering, report.free_distance, report.goal_distance, speed,
-                               obstacles, report.stamp)
+        return controller.step(
+            np.array(pose),
+            heading,
+            steering,
+            report.free_distance,
+            report.goal_distance,
+            speed,
+            obstacles,
+            report.stamp,
+        )
 
 
 def _keep(waiting: dict, key, value) -> None:
@@ -295,16 +418,21 @@ class ScanMode:
     controllers = SCAN_CONTROLLERS
     drives = frozenset({VphState.OK, VphState.BLOCKED})
     unpaired = frozenset()
-    from_vph = False   # scans come from the laser: they must not hide a dead vph_node from the watchdog
+    from_vph = False  # scans come from the laser: they must not hide a dead vph_node from the watchdog
     missing = 'scan_missing'
 
     def __init__(self, node: Node, on_input: InputCallback) -> None:
-        self._goal: tuple[float, float] | None = None   # [m] in the odometry's frame
+        self._goal: tuple[float, float] | None = None  # [m] in the odometry's frame
         self._logger = node.get_logger()
         # the goal before the scans: of a goal and a scan ready together the executor takes the first-created first
         subscribe(node, PoseStamped, '/goal_pose', self._on_goal, GOAL_QOS)
-        subscribe(node, LaserScan, '/scan', lambda msg: on_input(msg.header.stamp, laser_scan_to_arrays(msg)),
-                  qos_profile_sensor_data)
+        subscribe(
+            node,
+            LaserScan,
+            '/scan',
+            lambda msg: on_input(msg.header.stamp, laser_scan_to_arrays(msg)),
+            qos_profile_sensor_data,
+        )
 
     def _on_goal(self, msg: PoseStamped) -> None:
         goal = pose_stamped_to_xy(msg)
@@ -347,48 +475,52 @@ class MpcNode(Node):
         subscribe(self, Odometry, '/odom', self._on_odom, QOS_DEPTH)
         self._mode = mode_for(config.controller)(self, self._on_input)
         self._apply(config)
-        install_validating_callback(self, SPECS, lambda v: self._same_mode(build_config(v, self._vehicle)),
-                                    self._apply)
+        install_validating_callback(self, SPECS, lambda v: self._same_mode(build_config(v, self._vehicle)), self._apply)
         self._drive_pub = advertise(self, AckermannDriveStamped, '/drive', QOS_DEPTH)
         self._path_pub = advertise(self, Path, '/mpc/predicted_path', QOS_DEPTH)
         self._diag_pub = advertise(self, DiagnosticArray, '/diagnostics', QOS_DEPTH)
         subscribe(self, DiagnosticArray, '/vph/status', self._on_status, QOS_DEPTH)
 
-        self._steering = 0.0                       # [rad] the last commanded steering angle (held when braking)
-        self._odom = None                          # ((x, y, yaw), speed, frame_id, child_frame_id), the newest
-        self._odoms = OdometryBuffer()             # the same by stamp: each heading uses the odometry of its scan
-        self._awaiting_odom = None                 # (pending status, heading) whose odometry is still in flight
+        self._steering = 0.0  # [rad] the last commanded steering angle (held when braking)
+        self._odom = None  # ((x, y, yaw), speed, frame_id, child_frame_id), the newest
+        self._odoms = OdometryBuffer()  # the same by stamp: each heading uses the odometry of its scan
+        self._awaiting_odom = None  # (pending status, heading) whose odometry is still in flight
         self._odom_wait_timer = None
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
-        self._odom_arrived = None                  # [s] node clock
-        self._vph_arrived = None                   # [s] node clock, last status or heading
-        self._inputs: dict[tuple[int, int], object] = {}            # stamp key -> desired heading [rad] or scan
+        self._odom_arrived = None  # [s] node clock
+        self._vph_arrived = None  # [s] node clock, last status or heading
+        self._inputs: dict[tuple[int, int], object] = {}  # stamp key -> desired heading [rad] or scan
         self._statuses: dict[tuple[int, int], _PendingStatus] = {}  # statuses waiting for their heading or scan
-        self._answered: tuple[int, int] | None = None               # stamp key of the newest answered status
-        self._counters = dict(commands=0, status_answers=0, watchdog_brakes=0, bad_messages=0, missing_headings=0,
-                              missing_scans=0)
+        self._answered: tuple[int, int] | None = None  # stamp key of the newest answered status
+        self._counters = dict(
+            commands=0, status_answers=0, watchdog_brakes=0, bad_messages=0, missing_headings=0, missing_scans=0
+        )
         self._watchdog_reason = ''
         self._last_status_stamp: float | None = None  # [s] stamp of the previous status
         self._scan_periods: deque[float] = deque(maxlen=PERIOD_WINDOW)  # [s] between consecutive statuses
         self._last_command: MpcCommand | None = None
         # [ms] status (or watchdog) -> command published, the last COMPUTE_WINDOW (bounded: nodes run for hours)
         self._compute_times: deque[float] = deque(maxlen=COMPUTE_WINDOW)
-        self._reported = None                      # (source, level, message) of the last /diagnostics report
+        self._reported = None  # (source, level, message) of the last /diagnostics report
         self._timer = self.create_timer(self._config.mpc.sample_time, self._on_timer)
         # a report on each change and a heartbeat, not one per command: that cost every step a message and its
         # readers' work
         self.create_timer(DIAGNOSTIC_PERIOD, self._publish_diagnostics, clock=self._steady_clock)
-        self.get_logger().info(f'{self._config.controller} controller for vehicle {self._vehicle.name!r}, '
-                               f'T = {self._config.mpc.sample_time} s, N_p = {self._config.mpc.prediction_horizon}, '
-                               f'N_c = {self._config.mpc.control_horizon}')
+        self.get_logger().info(
+            f'{self._config.controller} controller for vehicle {self._vehicle.name!r}, '
+            f'T = {self._config.mpc.sample_time} s, N_p = {self._config.mpc.prediction_horizon}, '
+            f'N_c = {self._config.mpc.control_horizon}'
+        )
 
     # --- configuration ---------------------------------------------------------------------------------------
 
     def _same_mode(self, config: MpcNodeConfig) -> MpcNodeConfig:
         """``config``, unless it switches between the heading and the scan modes (``ValueError``)."""
         if config.controller not in self._mode.controllers:
-            raise ValueError(f"parameter 'controller': {self._config.controller!r} -> {config.controller!r} changes "
-                             'the topics the node subscribes; restart the node with it')
+            raise ValueError(
+                f"parameter 'controller': {self._config.controller!r} -> {config.controller!r} changes "
+                'the topics the node subscribes; restart the node with it'
+            )
         return config
 
     def _apply(self, config: MpcNodeConfig) -> None:
@@ -466,8 +598,11 @@ class MpcNode(Node):
             if len(self._scan_periods) == PERIOD_WINDOW:
                 sample_time, period = self._config.mpc.sample_time, self._scan_period()
                 if abs(period - sample_time) > 0.25 * sample_time:
-                    self.get_logger().warn(f'scans arrive every {period:.3f} s (median) but sample_time is '
-                                           f'{sample_time} s: the predictions are off', throttle_duration_sec=30.0)
+                    self.get_logger().warn(
+                        f'scans arrive every {period:.3f} s (median) but sample_time is '
+                        f'{sample_time} s: the predictions are off',
+                        throttle_duration_sec=30.0,
+                    )
         self._last_status_stamp = stamp
 
     # --- outputs ---------------------------------------------------------------------------------------------
@@ -485,8 +620,9 @@ class MpcNode(Node):
             self._solve(pending, paired)
             return
         self._awaiting_odom = (pending, paired)
-        self._odom_wait_timer = self.create_timer(self._config.odom_wait, self._answer_awaiting,
-                                                  clock=self._steady_clock)
+        self._odom_wait_timer = self.create_timer(
+            self._config.odom_wait, self._answer_awaiting, clock=self._steady_clock
+        )
 
     def _answer_awaiting(self) -> None:
         awaiting, self._awaiting_odom = self._awaiting_odom, None
@@ -507,8 +643,9 @@ class MpcNode(Node):
         command = self._mode.command(self._controller, pending.report, paired, odom, self._steering)
         self._publish(command, pending.stamp, started)
         if command.predicted is not None and self._path_pub.get_subscription_count() > 0:  # built only for a reader
-            self._path_pub.publish(predicted_path_to_msg(command.predicted, pending.stamp, frame_id,
-                                                         self._config.mpc.sample_time))
+            self._path_pub.publish(
+                predicted_path_to_msg(command.predicted, pending.stamp, frame_id, self._config.mpc.sample_time)
+            )
 
     def _brake_answer(self, pending: _PendingStatus, reason: str) -> None:
         if reason == 'heading_missing':
@@ -560,8 +697,12 @@ class MpcNode(Node):
         self._watchdog_reason = reason
         if reason and self._vph_arrived is not None:  # before the first status: silence (see the module docstring)
             self._counters['watchdog_brakes'] += 1
-            self._publish(self._controller.brake(self._steering, 'watchdog'), clock_now.to_msg(), time.perf_counter(),
-                          answers_status=False)
+            self._publish(
+                self._controller.brake(self._steering, 'watchdog'),
+                clock_now.to_msg(),
+                time.perf_counter(),
+                answers_status=False,
+            )
 
     def _health(self, command: MpcCommand) -> tuple[str, str]:
         """(level, message) of the /diagnostics report after ``command``."""
@@ -585,20 +726,29 @@ class MpcNode(Node):
         compute = np.array(self._compute_times)
         level, message = self._health(command)
         self._reported = (command.source, level, message)
-        values = [('controller', self._config.controller), ('vehicle', self._vehicle.name),
-                  ('command_source', command.source.value), ('solver_status', command.solver_status or '-'),
-                  ('compute_time_ms', float(compute[-1])),
-                  ('compute_time_p50_ms', float(np.percentile(compute, 50))),
-                  ('compute_time_p99_ms', float(np.percentile(compute, 99))),
-                  ('solve_time_ms', command.solve_time * 1e3),
-                  ('solve_time_p50_ms', float(np.percentile(times, 50))),
-                  ('solve_time_p99_ms', float(np.percentile(times, 99))), ('iterations', command.iterations),
-                  ('steps', stats.steps), ('solved', stats.solved), ('fallbacks', stats.fallbacks),
-                  ('brakes', stats.brakes), ('invalid_inputs', stats.invalid_inputs),
-                  ('scan_period_s', self._scan_period()),
-                  *self._counters.items()]
-        self._diag_pub.publish(diagnostics_to_msg(f'{NODE_NAME}: MPC', level, message, values,
-                                                  self.get_clock().now().to_msg(), NODE_NAME))
+        values = [
+            ('controller', self._config.controller),
+            ('vehicle', self._vehicle.name),
+            ('command_source', command.source.value),
+            ('solver_status', command.solver_status or '-'),
+            ('compute_time_ms', float(compute[-1])),
+            ('compute_time_p50_ms', float(np.percentile(compute, 50))),
+            ('compute_time_p99_ms', float(np.percentile(compute, 99))),
+            ('solve_time_ms', command.solve_time * 1e3),
+            ('solve_time_p50_ms', float(np.percentile(times, 50))),
+            ('solve_time_p99_ms', float(np.percentile(times, 99))),
+            ('iterations', command.iterations),
+            ('steps', stats.steps),
+            ('solved', stats.solved),
+            ('fallbacks', stats.fallbacks),
+            ('brakes', stats.brakes),
+            ('invalid_inputs', stats.invalid_inputs),
+            ('scan_period_s', self._scan_period()),
+            *self._counters.items(),
+        ]
+        self._diag_pub.publish(
+            diagnostics_to_msg(f'{NODE_NAME}: MPC', level, message, values, self.get_clock().now().to_msg(), NODE_NAME)
+        )
 
     @property
     def config(self) -> MpcNodeConfig:

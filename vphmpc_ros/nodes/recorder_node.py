@@ -53,13 +53,28 @@ SUBSCRIPTION_DEPTH = 1000  # [messages]
 DISCOVERY_PERIOD = 0.5  # [s] wall time between looks for publishers of topics outside the contract
 
 PARAMS = (
-    ParamSpec('output', '', 'bag folder to create; it must not exist. Empty: rosbag2_YYYY_MM_DD-HH_MM_SS in the '
-                            'working directory', read_only=True),
+    ParamSpec(
+        'output',
+        '',
+        'bag folder to create; it must not exist. Empty: rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory',
+        read_only=True,
+    ),
     ParamSpec('storage', DEFAULT_STORAGE, f'rosbag2 storage plugin: {" or ".join(STORAGES)}', read_only=True),
-    ParamSpec('topics', list(DEFAULT_TOPICS), 'absolute names of the topics to record; types and QoS of the '
-                                              "README's topics are known, others are discovered", read_only=True),
-    ParamSpec('diagnostic_period', 1.0, 'period of the /diagnostics report, in wall time (it goes on while sim '
-                                        'time stands still)', 's', 0.1, 60.0, read_only=True),
+    ParamSpec(
+        'topics',
+        list(DEFAULT_TOPICS),
+        "absolute names of the topics to record; types and QoS of the README's topics are known, others are discovered",
+        read_only=True,
+    ),
+    ParamSpec(
+        'diagnostic_period',
+        1.0,
+        'period of the /diagnostics report, in wall time (it goes on while sim time stands still)',
+        's',
+        0.1,
+        60.0,
+        read_only=True,
+    ),
 )
 
 
@@ -87,8 +102,9 @@ def build_config(values: dict[str, Any], now: float | None = None) -> RecorderCo
     if len(set(topics)) != len(topics):
         raise ParameterError("parameter 'topics': a topic is listed twice")
     output = values['output'] or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S', time.localtime(now))
-    return RecorderConfig(output=Path(output).absolute(), storage=storage, topics=topics,
-                          diagnostic_period=values['diagnostic_period'])
+    return RecorderConfig(
+        output=Path(output).absolute(), storage=storage, topics=topics, diagnostic_period=values['diagnostic_period']
+    )
 
 
 def subscription_qos(qos: TopicQos) -> QoSProfile:
@@ -97,9 +113,11 @@ def subscription_qos(qos: TopicQos) -> QoSProfile:
     deep keep-last history.
     """
     return QoSProfile(
-        history=QoSHistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+        history=QoSHistoryPolicy.KEEP_LAST,
+        depth=SUBSCRIPTION_DEPTH,
         reliability=QoSReliabilityPolicy.RELIABLE if qos.reliable else QoSReliabilityPolicy.BEST_EFFORT,
-        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local else QoSDurabilityPolicy.VOLATILE)
+        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local else QoSDurabilityPolicy.VOLATILE,
+    )
 
 
 def offered_qos_of(publishers) -> TopicQos:
@@ -138,14 +156,16 @@ class RecorderNode(Node):
             self._diagnostics = advertise(self, DiagnosticArray, '/diagnostics', 10)
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(self.config.diagnostic_period, self._publish_diagnostics, clock=steady)
-            self._discovery_timer = (self.create_timer(DISCOVERY_PERIOD, self._discover, clock=steady)
-                                     if self._pending else None)
+            self._discovery_timer = (
+                self.create_timer(DISCOVERY_PERIOD, self._discover, clock=steady) if self._pending else None
+            )
         except BaseException:  # e.g. Ctrl-C during start-up: the bag must still be closed
             self._recorder.close()
             raise
         self.get_logger().info(
             f'recording {len(self.config.topics)} topics to {self.config.output} ({self.config.storage})'
-            + (f'; waiting for publishers of {", ".join(self._pending)}' if self._pending else ''))
+            + (f'; waiting for publishers of {", ".join(self._pending)}' if self._pending else '')
+        )
 
     def _subscribe(self, spec: TopicSpec) -> None:
         """Subscribe ``spec.name`` with raw (CDR) delivery, each message stamped with its receive time."""
@@ -156,16 +176,25 @@ class RecorderNode(Node):
 
         def on_incompatible_qos(event, topic: str = spec.name) -> None:
             self._recorder.count_incompatible(topic)
-            self.get_logger().warning(f"{topic}: a publisher offers a QoS incompatible with the recorder's "
-                                      f'(policy {event.last_policy_kind}); its messages are not recorded')
+            self.get_logger().warning(
+                f"{topic}: a publisher offers a QoS incompatible with the recorder's "
+                f'(policy {event.last_policy_kind}); its messages are not recorded'
+            )
 
         def on_lost(event, topic: str = spec.name) -> None:  # samples DDS reports lost before they reached us
             self._recorder.count_lost(topic, event.total_count_change)
 
-        events = SubscriptionEventCallbacks(incompatible_qos=on_incompatible_qos, message_lost=on_lost,
-                                            use_default_callbacks=False)  # see vphmpc_ros/ros/events.py
-        self.create_subscription(message_class(spec.msgtype), spec.name, on_message, subscription_qos(spec.qos),
-                                 raw=True, event_callbacks=events)
+        events = SubscriptionEventCallbacks(
+            incompatible_qos=on_incompatible_qos, message_lost=on_lost, use_default_callbacks=False
+        )  # see vphmpc_ros/ros/events.py
+        self.create_subscription(
+            message_class(spec.msgtype),
+            spec.name,
+            on_message,
+            subscription_qos(spec.qos),
+            raw=True,
+            event_callbacks=events,
+        )
 
     def _discover(self) -> None:
         """Subscribe the pending topics that now have publishers of one known type."""
@@ -197,8 +226,16 @@ class RecorderNode(Node):
     def _publish_diagnostics(self) -> None:
         """Counts on /diagnostics: totals, then ``received <topic>`` / ``written <topic>`` (see RecorderReport)."""
         report = self.report()
-        self._diagnostics.publish(diagnostics_to_msg(self.get_name(), report.level, report.message, report.values(),
-                                                     self.get_clock().now().to_msg(), str(self.config.output)))
+        self._diagnostics.publish(
+            diagnostics_to_msg(
+                self.get_name(),
+                report.level,
+                report.message,
+                report.values(),
+                self.get_clock().now().to_msg(),
+                str(self.config.output),
+            )
+        )
 
     def report(self) -> RecorderReport:
         """The recorder's counts now."""

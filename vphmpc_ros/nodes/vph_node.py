@@ -67,8 +67,13 @@ from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_
 NODE_NAME = 'vph_node'
 _LOG_THROTTLE = 5.0  # [s] (steady clock) at most one repeated warning per this long
 
-VEHICLE_SPEC = ParamSpec('vehicle', 'manta', 'vehicle name (config/vehicles/<name>.yaml) or path of a vehicle '
-                         'YAML: gives laser_x and the defaults of robot_radius and brake_deceleration', read_only=True)
+VEHICLE_SPEC = ParamSpec(
+    'vehicle',
+    'manta',
+    'vehicle name (config/vehicles/<name>.yaml) or path of a vehicle '
+    'YAML: gives laser_x and the defaults of robot_radius and brake_deceleration',
+    read_only=True,
+)
 
 
 def vehicle_radius(vehicle: VehicleParams) -> float:
@@ -85,36 +90,100 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
     """Every run-time parameter of vph_node; ``robot_radius`` and ``brake_deceleration`` default from ``vehicle``."""
     core = VphParams()
     return [
-        ParamSpec('robot_radius', vehicle_radius(vehicle), 'R: half-width of the strip the UGV sweeps along a '
-                  'direction and margin kept at its end (eqs. 8-10); default: radius of the circle around the body',
-                  'm', 0.01, 5.0),
-        ParamSpec('origin_offset', body_centre_offset(vehicle), 'P_r, the point VPH+ plans from, this far behind '
-                  'the laser; default: the body centre, so that the disc of radius R holds the whole body', 'm',
-                  0.0, 5.0),
-        ParamSpec('k_previous', core.k_previous, 'beyond the paper: weight of the deviation from the previous '
-                  "direction in S (VFH+'s hysteresis; 0 = the paper's eq. 14)", '1/rad', 0.0, 100.0),
-        ParamSpec('puffed_distance', core.puffed_distance, 'Δd: puffed distance; blocks closer than '
-                  'R_Thr = R + 2Δd are one obstacle (§B)', 'm', 0.0, 5.0),
-        ParamSpec('window_radius', core.window_radius, 'L: rolling-window radius; beams with D < L are obstacle '
-                  'points (§B), and D is capped at L in the cost (§E)', 'm', 0.1, 100.0),
-        ParamSpec('brake_deceleration', vehicle.max_deceleration, 'a_brake in D_safe = v²/(2 a_brake) + v t_react '
-                  '+ margin (§D); default: max_deceleration of the vehicle file', 'm/s^2', 0.01, 50.0),
+        ParamSpec(
+            'robot_radius',
+            vehicle_radius(vehicle),
+            'R: half-width of the strip the UGV sweeps along a '
+            'direction and margin kept at its end (eqs. 8-10); default: radius of the circle around the body',
+            'm',
+            0.01,
+            5.0,
+        ),
+        ParamSpec(
+            'origin_offset',
+            body_centre_offset(vehicle),
+            'P_r, the point VPH+ plans from, this far behind '
+            'the laser; default: the body centre, so that the disc of radius R holds the whole body',
+            'm',
+            0.0,
+            5.0,
+        ),
+        ParamSpec(
+            'k_previous',
+            core.k_previous,
+            'beyond the paper: weight of the deviation from the previous '
+            "direction in S (VFH+'s hysteresis; 0 = the paper's eq. 14)",
+            '1/rad',
+            0.0,
+            100.0,
+        ),
+        ParamSpec(
+            'puffed_distance',
+            core.puffed_distance,
+            'Δd: puffed distance; blocks closer than R_Thr = R + 2Δd are one obstacle (§B)',
+            'm',
+            0.0,
+            5.0,
+        ),
+        ParamSpec(
+            'window_radius',
+            core.window_radius,
+            'L: rolling-window radius; beams with D < L are obstacle '
+            'points (§B), and D is capped at L in the cost (§E)',
+            'm',
+            0.1,
+            100.0,
+        ),
+        ParamSpec(
+            'brake_deceleration',
+            vehicle.max_deceleration,
+            'a_brake in D_safe = v²/(2 a_brake) + v t_react '
+            '+ margin (§D); default: max_deceleration of the vehicle file',
+            'm/s^2',
+            0.01,
+            50.0,
+        ),
         ParamSpec('reaction_time', core.reaction_time, 't_react in D_safe (§D)', 's', 0.0, 5.0),
         ParamSpec('safety_margin', core.safety_margin, 'margin in D_safe (§D)', 'm', 0.0, 5.0),
-        ParamSpec('k1', core.k1, 'weight of the angle to the goal in S = k1 hg + k2 ho + k3 (eq. 14); > k2',
-                  '1/rad', 0.001, 100.0),
-        ParamSpec('k2', core.k2, 'weight of the angle to the current heading in S (eq. 14); < k1', '1/rad',
-                  0.001, 100.0),
+        ParamSpec(
+            'k1',
+            core.k1,
+            'weight of the angle to the goal in S = k1 hg + k2 ho + k3 (eq. 14); > k2',
+            '1/rad',
+            0.001,
+            100.0,
+        ),
+        ParamSpec(
+            'k2', core.k2, 'weight of the angle to the current heading in S (eq. 14); < k1', '1/rad', 0.001, 100.0
+        ),
         ParamSpec('k3', core.k3, 'constant of S (eq. 14)', '1', 0.001, 100.0),
-        ParamSpec('max_direction_angle', core.max_direction_angle, 'directions farther than this from the heading '
-                  'are never chosen', 'rad', 0.01, math.pi),
-        ParamSpec('goal_tolerance', core.goal_tolerance, 'goal within this distance of the laser: goal_reached',
-                  'm', 0.0, 10.0),
-        ParamSpec('scan_timeout', 0.5, 'a scan older than this, or no scan for this long: scan_stale', 's',
-                  0.01, 60.0),
+        ParamSpec(
+            'max_direction_angle',
+            core.max_direction_angle,
+            'directions farther than this from the heading are never chosen',
+            'rad',
+            0.01,
+            math.pi,
+        ),
+        ParamSpec(
+            'goal_tolerance',
+            core.goal_tolerance,
+            'goal within this distance of the laser: goal_reached',
+            'm',
+            0.0,
+            10.0,
+        ),
+        ParamSpec('scan_timeout', 0.5, 'a scan older than this, or no scan for this long: scan_stale', 's', 0.01, 60.0),
         ParamSpec('odom_timeout', 0.5, 'odometry older than this relative to the scan: no_odom', 's', 0.01, 60.0),
-        ParamSpec('odom_wait', 0.05, 'wall time a scan waits for the odometry of its stamp before it is used with '
-                  'the newest older one (pairing by stamp keeps lock-step runs deterministic)', 's', 0.0, 1.0),
+        ParamSpec(
+            'odom_wait',
+            0.05,
+            'wall time a scan waits for the odometry of its stamp before it is used with '
+            'the newest older one (pairing by stamp keeps lock-step runs deterministic)',
+            's',
+            0.0,
+            1.0,
+        ),
         ParamSpec('diagnostic_period', 1.0, 'period of the /diagnostics report', 's', 0.1, 60.0),
         ParamSpec('publish_visualization', True, 'publish vph/histogram and vph/markers'),
     ]
@@ -125,10 +194,10 @@ class VphNodeSettings:
     """Validated parameters of vph_node: the core's and the node's own."""
 
     vph: VphParams
-    scan_timeout: float           # [s]
-    odom_timeout: float           # [s]
-    odom_wait: float              # [s] wall
-    diagnostic_period: float      # [s]
+    scan_timeout: float  # [s]
+    odom_timeout: float  # [s]
+    odom_wait: float  # [s] wall
+    diagnostic_period: float  # [s]
     publish_visualization: bool
 
 
@@ -137,21 +206,24 @@ _CORE_FIELDS = tuple(f.name for f in dataclasses.fields(VphParams))
 
 def build_settings(values: dict[str, Any]) -> VphNodeSettings:
     """Parameter values by name -> :class:`VphNodeSettings`; ``ValueError`` naming the parameter when invalid."""
-    return VphNodeSettings(vph=VphParams(**{name: values[name] for name in _CORE_FIELDS}),
-                           scan_timeout=values['scan_timeout'], odom_timeout=values['odom_timeout'],
-                           odom_wait=values['odom_wait'],
-                           diagnostic_period=values['diagnostic_period'],
-                           publish_visualization=values['publish_visualization'])
+    return VphNodeSettings(
+        vph=VphParams(**{name: values[name] for name in _CORE_FIELDS}),
+        scan_timeout=values['scan_timeout'],
+        odom_timeout=values['odom_timeout'],
+        odom_wait=values['odom_wait'],
+        diagnostic_period=values['diagnostic_period'],
+        publish_visualization=values['publish_visualization'],
+    )
 
 
 @dataclass(frozen=True)
 class _Odometry:
-    stamp: float      # [s]
+    stamp: float  # [s]
     frame_id: str
-    x: float          # [m] base_link in the odom frame
-    y: float          # [m]
-    yaw: float        # [rad]
-    speed: float      # [m/s] forward
+    x: float  # [m] base_link in the odom frame
+    y: float  # [m]
+    yaw: float  # [rad]
+    speed: float  # [m/s] forward
 
 
 @dataclass
@@ -163,7 +235,7 @@ class _Counters:
     bad_scans: int = 0
     bad_odometry: int = 0
     bad_goals: int = 0
-    compute_times: list = dataclasses.field(default_factory=list)   # [s] this period
+    compute_times: list = dataclasses.field(default_factory=list)  # [s] this period
     last_state: VphState | None = None
     last_bad_scan: bool = False
     last_beams: int = 0
@@ -189,13 +261,14 @@ class VphNode(Node):
         self._odom_wait_timer = None
         self._previous_heading: float | None = None  # [rad] odom frame: the last chosen direction (k_previous)
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
-        self._goal: tuple[str, float, float] | None = None      # (frame_id, x [m], y [m]) in odom
+        self._goal: tuple[str, float, float] | None = None  # (frame_id, x [m], y [m]) in odom
         self._counters = _Counters()
-        self._last_scan_time = None       # node clock time of the last scan; set at the first stale check too
+        self._last_scan_time = None  # node clock time of the last scan; set at the first stale check too
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        latched = QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
         self._status_pub = advertise(self, DiagnosticArray, 'vph/status', reliable)
         self._heading_pub = advertise(self, PoseStamped, 'vph/desired_heading', reliable)
         self._histogram_pub = advertise(self, LaserScan, 'vph/histogram', qos_profile_sensor_data)
@@ -214,13 +287,16 @@ class VphNode(Node):
         p = self._settings.vph
         self.get_logger().info(
             f'vehicle {self._vehicle.name} (laser_x {self._vehicle.laser_x} m); R {p.robot_radius} m, '
-            f'R_Thr {p.cluster_threshold:.3f} m, L {p.window_radius} m, a_brake {p.brake_deceleration} m/s^2')
+            f'R_Thr {p.cluster_threshold:.3f} m, L {p.window_radius} m, a_brake {p.brake_deceleration} m/s^2'
+        )
 
     # --- parameters and timers ----------------------------------------------------------------------------------
 
     def _apply(self, settings: VphNodeSettings) -> None:
-        retime = (settings.scan_timeout, settings.diagnostic_period) != (self._settings.scan_timeout,
-                                                                         self._settings.diagnostic_period)
+        retime = (settings.scan_timeout, settings.diagnostic_period) != (
+            self._settings.scan_timeout,
+            self._settings.diagnostic_period,
+        )
         self._settings = settings
         if retime:
             self._start_timers()
@@ -239,8 +315,9 @@ class VphNode(Node):
         x, y, yaw, speed = odometry_to_pose2d(msg)
         if not all(math.isfinite(v) for v in (x, y, yaw, speed)):
             self._counters.bad_odometry += 1
-            self.get_logger().warning('ignoring odometry with a non-finite pose or speed',
-                                      throttle_duration_sec=_LOG_THROTTLE)
+            self.get_logger().warning(
+                'ignoring odometry with a non-finite pose or speed', throttle_duration_sec=_LOG_THROTTLE
+            )
             return
         odom = _Odometry(stamp_to_sec(msg.header.stamp), msg.header.frame_id, x, y, yaw, speed)
         self._odoms.add(odom.stamp, odom)
@@ -265,8 +342,9 @@ class VphNode(Node):
             return
         # odometry of this moment still in flight: wait for it, at most odom_wait of wall time
         self._pending_scan = msg
-        self._odom_wait_timer = self.create_timer(self._settings.odom_wait, self._process_pending_scan,
-                                                  clock=self._steady_clock)
+        self._odom_wait_timer = self.create_timer(
+            self._settings.odom_wait, self._process_pending_scan, clock=self._steady_clock
+        )
 
     def _process_pending_scan(self) -> None:
         msg, self._pending_scan = self._pending_scan, None
@@ -287,12 +365,22 @@ class VphNode(Node):
         scan = laser_scan_to_polar(msg)
         start = time.perf_counter()
         try:
-            previous = None if self._previous_heading is None or odom is None \
+            previous = (
+                None
+                if self._previous_heading is None or odom is None
                 else wrap_angle(self._previous_heading - odom.yaw)
-            result = compute_direction(scan.ranges, scan.angles, bearing, distance,
-                                       odom.speed if odom is not None else 0.0, settings.vph,
-                                       range_min=scan.range_min, range_max=scan.range_max,
-                                       previous_direction=previous)
+            )
+            result = compute_direction(
+                scan.ranges,
+                scan.angles,
+                bearing,
+                distance,
+                odom.speed if odom is not None else 0.0,
+                settings.vph,
+                range_min=scan.range_min,
+                range_max=scan.range_max,
+                previous_direction=previous,
+            )
         except ValueError as exc:  # a malformed scan (range limits): no direction, the vehicle brakes
             result = None
             self.get_logger().warning(f'cannot use the scan: {exc}', throttle_duration_sec=_LOG_THROTTLE)
@@ -301,8 +389,9 @@ class VphNode(Node):
         age = now.nanoseconds * 1e-9 - scan_stamp
         if age > settings.scan_timeout:
             state = VphState.SCAN_STALE
-            self.get_logger().warning(f'scan {age:.3f} s old (> scan_timeout {settings.scan_timeout} s)',
-                                      throttle_duration_sec=_LOG_THROTTLE)
+            self.get_logger().warning(
+                f'scan {age:.3f} s old (> scan_timeout {settings.scan_timeout} s)', throttle_duration_sec=_LOG_THROTTLE
+            )
         elif result is None:
             state = VphState.BLOCKED
         elif odom is None:
@@ -315,23 +404,31 @@ class VphNode(Node):
         ok = state is VphState.OK
         heading = wrap_angle(odom.yaw + result.direction) if ok else math.nan
         self._previous_heading = heading if ok else None
-        self._publish_status(VphStatusReport(
-            state=state, stamp=scan_stamp, free_distance=result.free_distance if ok else 0.0,
-            goal_distance=math.nan if goal is None or result is None else result.goal_distance,
-            desired_heading=heading, goal_bearing=math.nan if goal is None or result is None else result.goal_bearing,
-            heading_free_distance=0.0 if result is None else heading_free_distance(result.reachable, result.angles)),
-            msg.header.stamp)
+        self._publish_status(
+            VphStatusReport(
+                state=state,
+                stamp=scan_stamp,
+                free_distance=result.free_distance if ok else 0.0,
+                goal_distance=math.nan if goal is None or result is None else result.goal_distance,
+                desired_heading=heading,
+                goal_bearing=math.nan if goal is None or result is None else result.goal_bearing,
+                heading_free_distance=0.0 if result is None else heading_free_distance(result.reachable, result.angles),
+            ),
+            msg.header.stamp,
+        )
         if ok:
-            self._heading_pub.publish(desired_heading_to_msg(odom.x, odom.y, heading, msg.header.stamp,
-                                                             odom.frame_id or 'odom'))
+            self._heading_pub.publish(
+                desired_heading_to_msg(odom.x, odom.y, heading, msg.header.stamp, odom.frame_id or 'odom')
+            )
         self._count_scan(state, result, scan.ranges.size)
         if result is not None and settings.publish_visualization:
             # built only for a subscriber (RViz, a recorder): unsubscribed they would cost each scan for nothing
             if self._histogram_pub.get_subscription_count() > 0:
                 self._histogram_pub.publish(vph_histogram_to_msg(result, msg))
             if self._markers_pub.get_subscription_count() > 0:
-                self._markers_pub.publish(vph_markers_to_msg(result, result.angles, msg.header,
-                                                             settings.vph.window_radius))
+                self._markers_pub.publish(
+                    vph_markers_to_msg(result, result.angles, msg.header, settings.vph.window_radius)
+                )
 
     def _fresh_odometry(self, scan_stamp: float) -> _Odometry | None:
         """The newest odometry stamped at or before the scan, unless older than ``odom_timeout`` relative to it."""
@@ -346,8 +443,11 @@ class VphNode(Node):
             return None
         frame_id, x, y = self._goal
         if frame_id and odom.frame_id and frame_id != odom.frame_id:
-            self.get_logger().warning(f'goal is in frame {frame_id!r}, odometry in {odom.frame_id!r}: no goal '
-                                      '(send the goal in the odometry frame)', throttle_duration_sec=_LOG_THROTTLE)
+            self.get_logger().warning(
+                f'goal is in frame {frame_id!r}, odometry in {odom.frame_id!r}: no goal '
+                '(send the goal in the odometry frame)',
+                throttle_duration_sec=_LOG_THROTTLE,
+            )
             return None
         return goal_in_laser_frame(odom.x, odom.y, odom.yaw, self._vehicle.laser_x, x, y)
 
@@ -374,12 +474,13 @@ class VphNode(Node):
             return
         silent = (now - self._last_scan_time).nanoseconds * 1e-9
         if silent > self._settings.scan_timeout:
-            self.get_logger().warning(f'no scan for {silent:.2f} s (scan_timeout {self._settings.scan_timeout} s)',
-                                      throttle_duration_sec=_LOG_THROTTLE)
+            self.get_logger().warning(
+                f'no scan for {silent:.2f} s (scan_timeout {self._settings.scan_timeout} s)',
+                throttle_duration_sec=_LOG_THROTTLE,
+            )
             self._counters.states[VphState.SCAN_STALE] += 1
             self._counters.last_state = VphState.SCAN_STALE
-            self._publish_status(VphStatusReport(state=VphState.SCAN_STALE, stamp=now.nanoseconds * 1e-9),
-                                 now.to_msg())
+            self._publish_status(VphStatusReport(state=VphState.SCAN_STALE, stamp=now.nanoseconds * 1e-9), now.to_msg())
 
     def _publish_diagnostics(self) -> None:
         c = self._counters
@@ -390,15 +491,22 @@ class VphNode(Node):
             level = 'error'
         else:
             level = 'ok' if state in (VphState.OK, VphState.GOAL_REACHED) else 'warn'
-        values = [('state', state.value if state else 'no scan yet'), ('scans', c.scans), ('beams', c.last_beams),
-                  *((f'reports_{s.value}', n) for s, n in c.states.items()),
-                  ('bad_scans', c.bad_scans), ('bad_odometry', c.bad_odometry), ('bad_goals', c.bad_goals),
-                  ('compute_time_mean_ms', sum(times_ms) / len(times_ms) if times_ms else math.nan),
-                  ('compute_time_max_ms', times_ms[-1] if times_ms else math.nan),
-                  ('compute_scans_in_period', len(times_ms))]
+        values = [
+            ('state', state.value if state else 'no scan yet'),
+            ('scans', c.scans),
+            ('beams', c.last_beams),
+            *((f'reports_{s.value}', n) for s, n in c.states.items()),
+            ('bad_scans', c.bad_scans),
+            ('bad_odometry', c.bad_odometry),
+            ('bad_goals', c.bad_goals),
+            ('compute_time_mean_ms', sum(times_ms) / len(times_ms) if times_ms else math.nan),
+            ('compute_time_max_ms', times_ms[-1] if times_ms else math.nan),
+            ('compute_scans_in_period', len(times_ms)),
+        ]
         message = 'malformed scan' if c.last_bad_scan else (state.value if state else 'no scan yet')
-        self._diagnostics_pub.publish(diagnostics_to_msg(f'{NODE_NAME}: VPH+', level, message, values,
-                                                         self.get_clock().now().to_msg(), 'vph'))
+        self._diagnostics_pub.publish(
+            diagnostics_to_msg(f'{NODE_NAME}: VPH+', level, message, values, self.get_clock().now().to_msg(), 'vph')
+        )
 
 
 def main(args: list[str] | None = None) -> int:

@@ -104,8 +104,11 @@ def interface_msg_dir(package: str) -> Path | None:
     installed ``share/<package>/msg`` of a prefix on ``AMENT_PREFIX_PATH`` or of this Python environment.
     """
     prefixes = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
-    candidates = [VENDORED_INTERFACES / package / 'msg', *(p / 'share' / package / 'msg' for p in prefixes),
-                  Path(sys.prefix) / 'share' / package / 'msg']
+    candidates = [
+        VENDORED_INTERFACES / package / 'msg',
+        *(p / 'share' / package / 'msg' for p in prefixes),
+        Path(sys.prefix) / 'share' / package / 'msg',
+    ]
     return next((folder for folder in candidates if folder.is_dir()), None)
 
 
@@ -115,10 +118,17 @@ def bag_qos(qos: TopicQos) -> Qos:
     Durations 0 are rmw's "unspecified" (the rclpy default the publishers use), liveliness system default.
     """
     unspecified = QosTime(0, 0)
-    return Qos(QosHistory.KEEP_LAST, qos.depth,
-               QosReliability.RELIABLE if qos.reliable else QosReliability.BEST_EFFORT,
-               QosDurability.TRANSIENT_LOCAL if qos.transient_local else QosDurability.VOLATILE,
-               unspecified, unspecified, QosLiveliness.SYSTEM_DEFAULT, unspecified, False)
+    return Qos(
+        QosHistory.KEEP_LAST,
+        qos.depth,
+        QosReliability.RELIABLE if qos.reliable else QosReliability.BEST_EFFORT,
+        QosDurability.TRANSIENT_LOCAL if qos.transient_local else QosDurability.VOLATILE,
+        unspecified,
+        unspecified,
+        QosLiveliness.SYSTEM_DEFAULT,
+        unspecified,
+        False,
+    )
 
 
 def storage_plugin(storage: str) -> StoragePlugin:
@@ -184,10 +194,10 @@ def stamp_seconds(stamp: Any) -> float:
 class EpisodeInfo:
     """What ``episode.json`` in a bag folder says about the run recorded there."""
 
-    scenario: Path | None = None   # absolute path of the scenario YAML
+    scenario: Path | None = None  # absolute path of the scenario YAML
     controller: str | None = None  # e.g. 'vphmpc', 'vph_only'
     seed: int | None = None
-    vehicle: str | None = None     # name of the vehicle the run used
+    vehicle: str | None = None  # name of the vehicle the run used
     result: dict = field(default_factory=dict)  # the runner's result (outcome, time [s], path_length [m], ...)
 
 
@@ -202,8 +212,9 @@ def read_episode_info(bag: Path | str) -> EpisodeInfo | None:
         raise BagError(f'{path}: unreadable: {exc}') from exc
     if not isinstance(data, dict):
         raise BagError(f'{path}: expected a JSON object')
-    scenario, controller, seed, vehicle, result = (data.get(k) for k in
-                                                   ('scenario', 'controller', 'seed', 'vehicle', 'result'))
+    scenario, controller, seed, vehicle, result = (
+        data.get(k) for k in ('scenario', 'controller', 'seed', 'vehicle', 'result')
+    )
     for key, value in (('scenario', scenario), ('controller', controller), ('vehicle', vehicle)):
         if value is not None and not isinstance(value, str):
             raise BagError(f'{path}: field {key!r} must be a string')
@@ -211,5 +222,10 @@ def read_episode_info(bag: Path | str) -> EpisodeInfo | None:
         raise BagError(f"{path}: field 'seed' must be an integer")
     if result is not None and not isinstance(result, dict):
         raise BagError(f"{path}: field 'result' must be an object")
-    return EpisodeInfo(scenario=None if scenario is None else Path(scenario), controller=controller, seed=seed,
-                       vehicle=vehicle, result=result or {})
+    return EpisodeInfo(
+        scenario=None if scenario is None else Path(scenario),
+        controller=controller,
+        seed=seed,
+        vehicle=vehicle,
+        result=result or {},
+    )

@@ -31,7 +31,7 @@ class RecorderReport:
     received: dict[str, int]
     written: dict[str, int]
     dropped: int
-    backlog: int   # [messages] queued, not yet written
+    backlog: int  # [messages] queued, not yet written
     error: str = ''
     closed: bool = False
     incompatible: dict[str, int] = field(default_factory=dict)  # topic -> publishers refused for their QoS
@@ -69,12 +69,19 @@ class RecorderReport:
 
     def values(self) -> list[tuple[str, str]]:
         """Key/value pairs for diagnostics: totals, then per topic."""
-        pairs = [('received', str(self.total_received)), ('written', str(self.total_written)),
-                 ('dropped', str(self.dropped)), ('backlog', str(self.backlog)),
-                 ('output', self.output), ('storage', self.storage)]
+        pairs = [
+            ('received', str(self.total_received)),
+            ('written', str(self.total_written)),
+            ('dropped', str(self.dropped)),
+            ('backlog', str(self.backlog)),
+            ('output', self.output),
+            ('storage', self.storage),
+        ]
         for topic in self.received:
-            pairs += [(f'received {topic}', str(self.received[topic])),
-                      (f'written {topic}', str(self.written.get(topic, 0)))]
+            pairs += [
+                (f'received {topic}', str(self.received[topic])),
+                (f'written {topic}', str(self.written.get(topic, 0))),
+            ]
         pairs += [(f'incompatible {topic}', str(n)) for topic, n in self.incompatible.items()]
         pairs += [(f'lost {topic}', str(n)) for topic, n in self.lost.items()]
         return pairs
@@ -82,8 +89,10 @@ class RecorderReport:
     def summary(self) -> str:
         """The log line at exit: totals and ``topic written/received`` per topic."""
         per_topic = ', '.join(f'{t} {self.written.get(t, 0)}/{n}' for t, n in self.received.items())
-        text = (f'bag {self.output} ({self.storage}): {self.total_written} of {self.total_received} received '
-                f'messages written, {self.dropped} dropped; per topic written/received: {per_topic}')
+        text = (
+            f'bag {self.output} ({self.storage}): {self.total_written} of {self.total_received} received '
+            f'messages written, {self.dropped} dropped; per topic written/received: {per_topic}'
+        )
         if self.incompatible:
             text += f'; not recorded: QoS-incompatible publishers on {", ".join(self.incompatible)}'
         if self.lost:
@@ -105,7 +114,7 @@ class BagRecorder:
             check_recordable(spec)
         self._received: dict[str, int] = {spec.name: 0 for spec in topics}
         self._written: dict[str, int] = {spec.name: 0 for spec in topics}
-        self._dropped_late = 0    # submitted after close (executor thread)
+        self._dropped_late = 0  # submitted after close (executor thread)
         self._dropped_failed = 0  # not written because of a write error (writer thread)
         self._error = ''
         self._closed = False
@@ -115,8 +124,7 @@ class BagRecorder:
         self._lock = threading.Lock()  # orders submit() against close(), so that no message slips past the stop
         opened = threading.Event()
         self._open_error: Exception | None = None
-        self._thread = threading.Thread(target=self._run, args=(list(topics), opened), name='bag-writer',
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._run, args=(list(topics), opened), name='bag-writer', daemon=True)
         self._thread.start()
         opened.wait()
         if self._open_error is not None:
@@ -159,10 +167,18 @@ class BagRecorder:
 
     def report(self) -> RecorderReport:
         """The counts now."""
-        return RecorderReport(output=str(self.output), storage=self.storage, received=dict(self._received),
-                              written=dict(self._written), dropped=self._dropped_late + self._dropped_failed,
-                              backlog=self._queue.qsize(), error=self._error, closed=self._closed,
-                              incompatible=dict(self._incompatible), lost=dict(self._lost))
+        return RecorderReport(
+            output=str(self.output),
+            storage=self.storage,
+            received=dict(self._received),
+            written=dict(self._written),
+            dropped=self._dropped_late + self._dropped_failed,
+            backlog=self._queue.qsize(),
+            error=self._error,
+            closed=self._closed,
+            incompatible=dict(self._incompatible),
+            lost=dict(self._lost),
+        )
 
     def close(self) -> RecorderReport:
         """Write what is queued, close the bag and return the final counts. Idempotent."""

@@ -62,9 +62,13 @@ def vph_status_to_msg(report, stamp: Time):
     from vphmpc_ros.core.status import VphState
 
     level = DiagnosticStatus.OK if report.state in (VphState.OK, VphState.GOAL_REACHED) else DiagnosticStatus.WARN
-    status = DiagnosticStatus(level=level, name=VPH_STATUS_NAME, message=report.state.value, hardware_id='vph',
-                              values=[KeyValue(key=k, value=repr(float(getattr(report, k))))
-                                      for k in _VPH_STATUS_FLOATS])
+    status = DiagnosticStatus(
+        level=level,
+        name=VPH_STATUS_NAME,
+        message=report.state.value,
+        hardware_id='vph',
+        values=[KeyValue(key=k, value=repr(float(getattr(report, k)))) for k in _VPH_STATUS_FLOATS],
+    )
     msg = DiagnosticArray(status=[status])
     msg.header.stamp = stamp
     return msg
@@ -86,6 +90,7 @@ def msg_to_vph_status(msg):
 
 
 # --- vph_node: /scan, /odom, /goal_pose in; /vph/desired_heading, /vph/histogram, /vph/markers out ------------
+
 
 def laser_scan_to_polar(msg):
     """``sensor_msgs/LaserScan`` -> :class:`~vphmpc_ros.core.vph.PolarScan`: float64 ranges [m] as sent (REP 117) and
@@ -143,13 +148,21 @@ def vph_histogram_to_msg(result, scan_msg):
     """
     from sensor_msgs.msg import LaserScan
 
-    return LaserScan(header=scan_msg.header, angle_min=scan_msg.angle_min, angle_max=scan_msg.angle_max,
-                     angle_increment=scan_msg.angle_increment, time_increment=scan_msg.time_increment,
-                     scan_time=scan_msg.scan_time, range_min=0.0, range_max=scan_msg.range_max,
-                     ranges=_float32_array(result.reachable), intensities=_float32_array(result.cost))
+    return LaserScan(
+        header=scan_msg.header,
+        angle_min=scan_msg.angle_min,
+        angle_max=scan_msg.angle_max,
+        angle_increment=scan_msg.angle_increment,
+        time_increment=scan_msg.time_increment,
+        scan_time=scan_msg.scan_time,
+        range_min=0.0,
+        range_max=scan_msg.range_max,
+        ranges=_float32_array(result.reachable),
+        intensities=_float32_array(result.cost),
+    )
 
 
-VPH_MARKER_BLOCKS = 'vph_blocks'        # one LINE_STRIP per block, at D_i along each beam
+VPH_MARKER_BLOCKS = 'vph_blocks'  # one LINE_STRIP per block, at D_i along each beam
 VPH_MARKER_DIRECTION = 'vph_direction'  # one ARROW along the chosen direction, as long as min(D, L)
 
 
@@ -168,7 +181,7 @@ def vph_markers_to_msg(result, angles, header, window_radius: float):
     def line_marker(ns: str, marker_id: int, kind: int, color: ColorRGBA, points: list) -> Marker:
         marker = Marker(header=header, ns=ns, id=marker_id, type=kind, action=Marker.ADD, color=color, points=points)
         marker.pose.orientation.w = 1.0
-        marker.scale.x, marker.scale.y, marker.scale.z = 0.05, 0.12, 0.12   # [m] line width; arrow head
+        marker.scale.x, marker.scale.y, marker.scale.z = 0.05, 0.12, 0.12  # [m] line width; arrow head
         return marker
 
     distance = np.fmin(result.reachable, window_radius)
@@ -178,13 +191,17 @@ def vph_markers_to_msg(result, angles, header, window_radius: float):
         beams = [i for i in range(first, last + 1) if np.isfinite(distance[i])]
         concave = result.symbol[first] == 0
         color = ColorRGBA(r=0.9, g=0.1, b=0.1, a=1.0) if concave else ColorRGBA(r=1.0, g=0.65, b=0.0, a=1.0)
-        markers.append(line_marker(VPH_MARKER_BLOCKS, k, Marker.LINE_STRIP, color,
-                                   [Point(x=float(xs[i]), y=float(ys[i])) for i in beams]))
+        markers.append(
+            line_marker(
+                VPH_MARKER_BLOCKS, k, Marker.LINE_STRIP, color, [Point(x=float(xs[i]), y=float(ys[i])) for i in beams]
+            )
+        )
     if result.direction is not None:
         length = float(min(result.free_distance, window_radius))
         tip = Point(x=length * math.cos(result.direction), y=length * math.sin(result.direction))
-        markers.append(line_marker(VPH_MARKER_DIRECTION, 0, Marker.ARROW, ColorRGBA(r=0.1, g=0.8, b=0.1, a=1.0),
-                                   [Point(), tip]))
+        markers.append(
+            line_marker(VPH_MARKER_DIRECTION, 0, Marker.ARROW, ColorRGBA(r=0.1, g=0.8, b=0.1, a=1.0), [Point(), tip])
+        )
     return MarkerArray(markers=markers)
 
 
@@ -196,8 +213,11 @@ def diagnostics_to_msg(name: str, level: str, message: str, values, stamp: Time,
 
     levels = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': DiagnosticStatus.ERROR}
     pairs = [KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v)) for k, v in values]
-    msg = DiagnosticArray(status=[DiagnosticStatus(level=levels[level], name=name, message=message,
-                                                   hardware_id=hardware_id, values=pairs)])
+    msg = DiagnosticArray(
+        status=[
+            DiagnosticStatus(level=levels[level], name=name, message=message, hardware_id=hardware_id, values=pairs)
+        ]
+    )
     msg.header.stamp = stamp
     return msg
 
@@ -211,9 +231,14 @@ def drive_command_to_msg(command, stamp: Time, frame_id: str):
     """
     from ackermann_msgs.msg import AckermannDrive, AckermannDriveStamped
 
-    msg = AckermannDriveStamped(drive=AckermannDrive(
-        steering_angle=float(command.steering_angle), steering_angle_velocity=float(command.steering_angle_velocity),
-        speed=float(command.speed), acceleration=float(command.acceleration)))
+    msg = AckermannDriveStamped(
+        drive=AckermannDrive(
+            steering_angle=float(command.steering_angle),
+            steering_angle_velocity=float(command.steering_angle_velocity),
+            speed=float(command.speed),
+            acceleration=float(command.acceleration),
+        )
+    )
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     return msg
@@ -232,8 +257,14 @@ def predicted_path_to_msg(states, stamp: Time, frame_id: str, sample_time: float
     # plain numbers into the fields (31 poses from nested constructors cost ~0.5 ms per step)
     total_ns = np.rint((stamp_to_sec(stamp) + np.arange(len(states)) * sample_time) * 1e9).astype(np.int64)
     half_yaw = 0.5 * states[:, 2]
-    columns = zip(states[:, 0].tolist(), states[:, 1].tolist(), np.sin(half_yaw).tolist(), np.cos(half_yaw).tolist(),
-                  (total_ns // 1_000_000_000).tolist(), (total_ns % 1_000_000_000).tolist())
+    columns = zip(
+        states[:, 0].tolist(),
+        states[:, 1].tolist(),
+        np.sin(half_yaw).tolist(),
+        np.cos(half_yaw).tolist(),
+        (total_ns // 1_000_000_000).tolist(),
+        (total_ns % 1_000_000_000).tolist(),
+    )
     msg = Path()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
@@ -263,10 +294,16 @@ def sim_scan_to_msg(ranges, laser, stamp: Time, frame_id: str):
     """
     from sensor_msgs.msg import LaserScan
 
-    msg = LaserScan(angle_min=float(-0.5 * laser.fov), angle_max=float(0.5 * laser.fov),
-                    angle_increment=float(laser.angle_increment), time_increment=0.0,
-                    scan_time=float(1.0 / laser.rate), range_min=float(laser.range_min),
-                    range_max=float(laser.range_max), ranges=_float32_array(ranges))
+    msg = LaserScan(
+        angle_min=float(-0.5 * laser.fov),
+        angle_max=float(0.5 * laser.fov),
+        angle_increment=float(laser.angle_increment),
+        time_increment=0.0,
+        scan_time=float(1.0 / laser.rate),
+        range_min=float(laser.range_min),
+        range_max=float(laser.range_max),
+        ranges=_float32_array(ranges),
+    )
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     return msg
@@ -291,8 +328,7 @@ def vehicle_state_to_odometry(state, stamp: Time, frame_id: str, child_frame_id:
     return msg
 
 
-def planar_transform_to_msg(x: float, y: float, z: float, yaw: float, stamp: Time, frame_id: str,
-                            child_frame_id: str):
+def planar_transform_to_msg(x: float, y: float, z: float, yaw: float, stamp: Time, frame_id: str, child_frame_id: str):
     """A transform of ``child_frame_id`` in ``frame_id``: translation [m] and a rotation ``yaw`` [rad] about z
     -> ``geometry_msgs/TransformStamped``.
     """
@@ -302,7 +338,10 @@ def planar_transform_to_msg(x: float, y: float, z: float, yaw: float, stamp: Tim
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.transform.translation.x, msg.transform.translation.y, msg.transform.translation.z = (
-        float(x), float(y), float(z))
+        float(x),
+        float(y),
+        float(z),
+    )
     msg.transform.rotation = yaw_to_quaternion(float(yaw))
     return msg
 
@@ -341,13 +380,25 @@ def episode_to_msg(episode, stamp: Time):
     """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-    level = {'running': DiagnosticStatus.OK, 'reached': DiagnosticStatus.OK, 'timeout': DiagnosticStatus.WARN,
-             'collision': DiagnosticStatus.ERROR}[episode.status.value]
+    level = {
+        'running': DiagnosticStatus.OK,
+        'reached': DiagnosticStatus.OK,
+        'timeout': DiagnosticStatus.WARN,
+        'collision': DiagnosticStatus.ERROR,
+    }[episode.status.value]
     values = [KeyValue(key=k, value=repr(float(getattr(episode, k)))) for k in _EPISODE_FLOATS]
     values.insert(2, KeyValue(key='waypoint', value=str(int(episode.waypoint))))
-    msg = DiagnosticArray(status=[DiagnosticStatus(level=level, name=EPISODE_STATUS_NAME,
-                                                   message=episode.status.value, hardware_id='sim_node',
-                                                   values=values)])
+    msg = DiagnosticArray(
+        status=[
+            DiagnosticStatus(
+                level=level,
+                name=EPISODE_STATUS_NAME,
+                message=episode.status.value,
+                hardware_id='sim_node',
+                values=values,
+            )
+        ]
+    )
     msg.header.stamp = stamp
     return msg
 
@@ -360,8 +411,11 @@ def msg_to_episode(msg) -> dict:
         if status.name == EPISODE_STATUS_NAME:
             values = {kv.key: kv.value for kv in status.values}
             try:
-                return {'status': status.message, 'waypoint': int(values['waypoint']),
-                        **{k: float(values[k]) for k in _EPISODE_FLOATS}}
+                return {
+                    'status': status.message,
+                    'waypoint': int(values['waypoint']),
+                    **{k: float(values[k]) for k in _EPISODE_FLOATS},
+                }
             except KeyError as exc:
                 raise ValueError(f'episode status without the value {exc}') from None
     raise ValueError('no status named "episode" in the DiagnosticArray')
@@ -375,5 +429,9 @@ def drive_msg_to_command(msg):
     from vphmpc_sim.actuators import DriveCommand
 
     d = msg.drive
-    return DriveCommand(speed=float(d.speed), steering_angle=float(d.steering_angle),
-                        steering_angle_velocity=float(d.steering_angle_velocity), acceleration=float(d.acceleration))
+    return DriveCommand(
+        speed=float(d.speed),
+        steering_angle=float(d.steering_angle),
+        steering_angle_velocity=float(d.steering_angle_velocity),
+        acceleration=float(d.acceleration),
+    )

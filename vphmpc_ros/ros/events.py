@@ -37,8 +37,10 @@ def subscription_events(node, topic: str, qos: QoSProfile | int) -> Subscription
     logger = node.get_logger()
 
     def warn(event: QoSRequestedIncompatibleQoSInfo) -> None:
-        logger.warning(f"a publisher on '{topic}' offers incompatible QoS: no messages will be received from it "
-                       f'(last incompatible policy: {qos_policy_name_from_kind(event.last_policy_kind)})')
+        logger.warning(
+            f"a publisher on '{topic}' offers incompatible QoS: no messages will be received from it "
+            f'(last incompatible policy: {qos_policy_name_from_kind(event.last_policy_kind)})'
+        )
 
     return SubscriptionEventCallbacks(incompatible_qos=warn, use_default_callbacks=False)
 
@@ -50,8 +52,9 @@ def publisher_events() -> PublisherEventCallbacks:
 
 def subscribe(node, msg_type, topic: str, callback, qos: QoSProfile | int, **kwargs):
     """``node.create_subscription`` with the event callbacks of :func:`subscription_events`; ``kwargs`` go through."""
-    return node.create_subscription(msg_type, topic, callback, qos,
-                                    event_callbacks=subscription_events(node, topic, qos), **kwargs)
+    return node.create_subscription(
+        msg_type, topic, callback, qos, event_callbacks=subscription_events(node, topic, qos), **kwargs
+    )
 
 
 def advertise(node, msg_type, topic: str, qos: QoSProfile | int):

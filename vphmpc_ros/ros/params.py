@@ -43,8 +43,9 @@ class ParamSpec:
             elif isinstance(self.default, int):
                 desc.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=1)]
             elif isinstance(self.default, float):
-                desc.floating_point_range = [FloatingPointRange(from_value=float(self.low),
-                                                                to_value=float(self.high), step=0.0)]
+                desc.floating_point_range = [
+                    FloatingPointRange(from_value=float(self.low), to_value=float(self.high), step=0.0)
+                ]
         return desc
 
     def check(self, value: Any) -> Any:
@@ -52,8 +53,7 @@ class ParamSpec:
         if isinstance(self.default, float) and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if not isinstance(value, type(self.default)) or (isinstance(value, bool) != isinstance(self.default, bool)):
-            raise ParameterError(f'parameter {self.name!r}: expected {type(self.default).__name__}, '
-                                 f'got {value!r}')
+            raise ParameterError(f'parameter {self.name!r}: expected {type(self.default).__name__}, got {value!r}')
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             if value != value:  # NaN
                 raise ParameterError(f'parameter {self.name!r}: NaN is not allowed')
@@ -75,9 +75,9 @@ def declare_params(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
     return values
 
 
-def install_validating_callback(node: Node, specs: Sequence[ParamSpec],
-                                build: Callable[[dict[str, Any]], Any],
-                                apply: Callable[[Any], None]) -> None:
+def install_validating_callback(
+    node: Node, specs: Sequence[ParamSpec], build: Callable[[dict[str, Any]], Any], apply: Callable[[Any], None]
+) -> None:
     """Accept a run-time parameter change only if every changed value passes its spec and ``build`` succeeds
     on the merged values; then hand the built object to ``apply``.
     """

@@ -14,8 +14,7 @@ from pathlib import Path
 from rclpy.executors import Executor
 
 
-def spin_until(executor: Executor, predicate: Callable[[], bool], timeout: float,
-               what: str = 'condition') -> None:
+def spin_until(executor: Executor, predicate: Callable[[], bool], timeout: float, what: str = 'condition') -> None:
     """Spin ``executor`` until ``predicate()`` holds; raise ``AssertionError`` naming ``what`` after
     ``timeout`` seconds of wall time.
     """
@@ -33,8 +32,14 @@ class NodeProcess:
         self.name = name
         self.log_path = Path(log_dir) / f'{name}.log'
         self._log = open(self.log_path, 'wb')  # noqa: SIM115 - closed in stop()
-        self.popen = subprocess.Popen(list(args), env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, start_new_session=True)
+        self.popen = subprocess.Popen(
+            list(args),
+            env=env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
 
     @property
     def returncode(self) -> int | None:
