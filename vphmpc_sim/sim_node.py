@@ -32,18 +32,15 @@ import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.task import Future
 
-from vphmpc_ros.core.vehicle import VehicleConfigError, load_vehicle
+from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.events import advertise, subscribe
-from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+from vphmpc_ros.ros.node_main import CONFIGURATION_ERRORS, run_node
 from vphmpc_ros.ros.params import ParameterError, ParamSpec, declare_params, install_validating_callback
-from vphmpc_sim.maps import MapError
-from vphmpc_sim.scenario import ScenarioError, load_scenario
+from vphmpc_sim.scenario import load_scenario
 from vphmpc_sim.simulator import LaserConfig, SimConfig, Simulator, SimulatorError
 
 ODOM_FRAME, BASE_FRAME, LASER_FRAME = 'odom', 'base_link', 'laser'
@@ -219,14 +216,14 @@ class SimNode(Node):
         latched = QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
         )
-        self._scan_pub = advertise(self, LaserScan, '/scan', qos_profile_sensor_data)
-        self._odom_pub = advertise(self, Odometry, '/odom', 10)
+        self._scan_pub = advertise(self, LaserScan, 'scan', qos_profile_sensor_data)
+        self._odom_pub = advertise(self, Odometry, 'odom', 10)
         self._tf_pub = advertise(self, TFMessage, '/tf', 100)
         self._clock_pub = advertise(self, ClockMsg, '/clock', 10)
-        self._goal_pub = advertise(self, PoseStamped, '/goal_pose', latched)
-        self._episode_pub = advertise(self, DiagnosticArray, '/sim/episode', latched)
+        self._goal_pub = advertise(self, PoseStamped, 'goal_pose', latched)
+        self._episode_pub = advertise(self, DiagnosticArray, 'sim/episode', latched)
         self._diag_pub = advertise(self, DiagnosticArray, '/diagnostics', 10)
-        subscribe(self, AckermannDriveStamped, '/drive', self._on_drive, 10)
+        self._drive_sub = subscribe(self, AckermannDriveStamped, 'drive', self._on_drive, 10)
         self.finished = Future()
         self.missed_deadlines = 0
         self.commands_received = 0
@@ -317,7 +314,7 @@ class SimNode(Node):
                 self._scan_pub.get_subscription_count() >= max(1, self.cfg.min_scan_subscribers)
                 and self._goal_pub.get_subscription_count() >= self.cfg.min_goal_subscribers
                 and self._goal_pub.wait_for_all_acked(Duration(seconds=0))
-                and self.count_publishers('/drive') > 0
+                and self.count_publishers(self._drive_sub.topic_name) > 0  # resolved: remaps count
             ):
                 if self._peers_seen_at is None:
                     self._peers_seen_at = now
@@ -565,34 +562,17 @@ class SimNode(Node):
         super().destroy_node()
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     """Entry point (``ros2 run vphmpc_ros sim_node``); exit code 2 for bad parameters, scenario or vehicle files,
-    or a simulator that cannot start.
+    or a simulator that cannot start. It returns when the episode ends (``shutdown_on_done``) or at shutdown.
     """
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = SimNode()
-        rclpy.spin_until_future_complete(node, node.finished, executor=SingleThreadedNoWakeExecutor())
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (
-        ParameterError,
-        InvalidParameterValueException,
-        InvalidParameterTypeException,
-        ScenarioError,
-        VehicleConfigError,
-        MapError,
-        SimulatorError,
-    ) as exc:
-        print(f'sim_node: {exc}', file=sys.stderr, flush=True)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(
+        'sim_node',
+        SimNode,
+        args,
+        configuration_errors=(*CONFIGURATION_ERRORS, SimulatorError),
+        spin=lambda node, executor: rclpy.spin_until_future_complete(node, node.finished, executor=executor),
+    )
 
 
 if __name__ == '__main__':

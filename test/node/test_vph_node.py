@@ -349,7 +349,7 @@ def test_vehicle_gives_laser_position_and_defaults(ros_context, executor):
 
 def test_invalid_parameter_at_start_up_exits_with_a_message(node_processes):
     proc = node_processes('vph_bad', python_module_command('vphmpc_ros.nodes.vph_node', '--ros-args', '-p', 'k2:=2.0'))
-    assert proc.popen.wait(timeout=30) == 1
+    assert proc.popen.wait(timeout=30) == 2
     log = proc.log()
     assert "'k1' must be greater than 'k2'" in log
     assert 'Traceback' not in log

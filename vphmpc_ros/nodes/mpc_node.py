@@ -49,14 +49,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
 from ackermann_msgs.msg import AckermannDriveStamped
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
@@ -81,7 +78,7 @@ from vphmpc_ros.ros.conversions import (
     stamp_to_sec,
 )
 from vphmpc_ros.ros.events import advertise, subscribe
-from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+from vphmpc_ros.ros.node_main import run_node
 from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_callback
 
 NODE_NAME = 'mpc_node'
@@ -340,8 +337,8 @@ class HeadingMode:
         self._memory: PointMemory | None = None  # recent scan points, set by controller()
         self._odometer = 0.0  # [m] distance travelled, for the memory
         self._last_position: tuple[float, float] | None = None
-        subscribe(node, PoseStamped, '/vph/desired_heading', self._on_heading, QOS_DEPTH)
-        subscribe(node, LaserScan, '/scan', self._on_scan, qos_profile_sensor_data)
+        subscribe(node, PoseStamped, 'vph/desired_heading', self._on_heading, QOS_DEPTH)
+        subscribe(node, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
 
     def _on_heading(self, msg: PoseStamped) -> None:
         key = stamp_key(msg.header.stamp)
@@ -425,11 +422,11 @@ class ScanMode:
         self._goal: tuple[float, float] | None = None  # [m] in the odometry's frame
         self._logger = node.get_logger()
         # the goal before the scans: of a goal and a scan ready together the executor takes the first-created first
-        subscribe(node, PoseStamped, '/goal_pose', self._on_goal, GOAL_QOS)
+        subscribe(node, PoseStamped, 'goal_pose', self._on_goal, GOAL_QOS)
         subscribe(
             node,
             LaserScan,
-            '/scan',
+            'scan',
             lambda msg: on_input(msg.header.stamp, laser_scan_to_arrays(msg)),
             qos_profile_sensor_data,
         )
@@ -472,14 +469,14 @@ class MpcNode(Node):
         config = build_config(values, self._vehicle)
         # odometry first: the executor takes ready messages in the order their subscriptions were created, so the
         # odometry of a stamp that arrives with its status is there when the status is answered (no odom_wait timer)
-        subscribe(self, Odometry, '/odom', self._on_odom, QOS_DEPTH)
+        subscribe(self, Odometry, 'odom', self._on_odom, QOS_DEPTH)
         self._mode = mode_for(config.controller)(self, self._on_input)
         self._apply(config)
         install_validating_callback(self, SPECS, lambda v: self._same_mode(build_config(v, self._vehicle)), self._apply)
-        self._drive_pub = advertise(self, AckermannDriveStamped, '/drive', QOS_DEPTH)
-        self._path_pub = advertise(self, Path, '/mpc/predicted_path', QOS_DEPTH)
+        self._drive_pub = advertise(self, AckermannDriveStamped, 'drive', QOS_DEPTH)
+        self._path_pub = advertise(self, Path, 'mpc/predicted_path', QOS_DEPTH)
         self._diag_pub = advertise(self, DiagnosticArray, '/diagnostics', QOS_DEPTH)
-        subscribe(self, DiagnosticArray, '/vph/status', self._on_status, QOS_DEPTH)
+        subscribe(self, DiagnosticArray, 'vph/status', self._on_status, QOS_DEPTH)
 
         self._steering = 0.0  # [rad] the last commanded steering angle (held when braking)
         self._odom = None  # ((x, y, yaw), speed, frame_id, child_frame_id), the newest
@@ -761,23 +758,9 @@ class MpcNode(Node):
         return dict(self._counters)
 
 
-def main(args=None) -> int:
-    """Entry point (``ros2 run vphmpc_ros mpc_node``). Exit code 2 for invalid parameters or vehicle file."""
-    rclpy.init(args=args)
-    try:
-        node = MpcNode()
-    except (ValueError, ParameterException) as exc:  # both name the parameter
-        rclpy.logging.get_logger(NODE_NAME).fatal(f'invalid configuration: {exc}')
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node, executor=SingleThreadedNoWakeExecutor())
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+def main(args: list[str] | None = None) -> int:
+    """Entry point (``ros2 run vphmpc_ros mpc_node``); exit code 2 for invalid parameters or vehicle file."""
+    return run_node(NODE_NAME, MpcNode, args)
 
 
 if __name__ == '__main__':

@@ -20,13 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
@@ -44,7 +40,7 @@ from vphmpc_ros.recording.bag_io import (
 from vphmpc_ros.recording.bag_recorder import BagRecorder, RecorderReport
 from vphmpc_ros.ros.conversions import diagnostics_to_msg
 from vphmpc_ros.ros.events import advertise
-from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+from vphmpc_ros.ros.node_main import run_node
 from vphmpc_ros.ros.params import ParameterError, ParamSpec, declare_params
 
 #: History kept per subscription between executor turns; deep enough for bursts of a lock-step run at many
@@ -261,28 +257,7 @@ def main(args: list[str] | None = None) -> int:
     """Run the recorder until SIGINT/SIGTERM; exit code 0, 1 after a write error, 2 for an invalid configuration
     (bad parameter, existing output folder).
     """
-    rclpy.init(args=args)
-    node = None
-    try:
-        try:
-            node = RecorderNode()
-        except (ValueError, ParameterException) as exc:  # ParameterError and BagError are ValueErrors
-            get_logger('recorder_node').fatal(f'invalid configuration: {exc}')
-            return 2
-        rclpy.spin(node, executor=SingleThreadedNoWakeExecutor())
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RCLError:
-        if rclpy.ok():
-            raise
-        # a signal shut the context down between the executor's check and its wait: a normal shutdown
-    finally:
-        status = 0
-        if node is not None:
-            status = 1 if node.close_bag().error else 0
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node('recorder_node', RecorderNode, args, finish=lambda node: 1 if node.close_bag().error else 0)
 
 
 if __name__ == '__main__':

@@ -26,13 +26,11 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
@@ -61,7 +59,7 @@ from vphmpc_ros.ros.conversions import (
     vph_status_to_msg,
 )
 from vphmpc_ros.ros.events import advertise, subscribe
-from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+from vphmpc_ros.ros.node_main import run_node
 from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_callback
 
 NODE_NAME = 'vph_node'
@@ -510,23 +508,10 @@ class VphNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run vph_node until Ctrl-C or shutdown; 1 (with a message naming the parameter) for an invalid configuration."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        try:
-            node = VphNode()
-        except (ValueError, ParameterException) as exc:
-            rclpy.logging.get_logger(NODE_NAME).fatal(f'invalid configuration: {exc}')
-            return 1
-        rclpy.spin(node, executor=SingleThreadedNoWakeExecutor())
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Entry point (``ros2 run vphmpc_ros vph_node``); exit code 2 (a message naming the parameter) for an invalid
+    configuration.
+    """
+    return run_node(NODE_NAME, VphNode, args)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,71 @@
+"""The one ``main()`` shape of every node: init, build the node, spin, shut down, and a defined exit code.
+
+Exit codes (the same for every node): 0 after a normal shutdown (Ctrl-C, SIGTERM, ``rclpy.shutdown``), 2 when the
+node cannot be built from its configuration (a parameter, vehicle, scenario or map file that does not validate; the
+message names it, without a traceback), or whatever the node's ``finish`` hook returns (the recorder: 1 after a write
+error).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import ParameterException
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.logging import get_logger
+from rclpy.node import Node
+
+from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+
+EXIT_OK = 0
+EXIT_BAD_CONFIGURATION = 2
+
+#: Errors that mean "this configuration cannot run" (ParameterError, VehicleConfigError, ... are ValueErrors).
+CONFIGURATION_ERRORS: tuple[type[BaseException], ...] = (ValueError, ParameterException)
+
+
+def spin_forever(node: Node, executor: Executor) -> None:
+    """Spin ``node`` until shutdown (the default of :func:`run_node`)."""
+    rclpy.spin(node, executor=executor)
+
+
+def run_node(
+    name: str,
+    make_node: Callable[[], Node],
+    args: list[str] | None = None,
+    *,
+    configuration_errors: tuple[type[BaseException], ...] = CONFIGURATION_ERRORS,
+    spin: Callable[[Node, Executor], None] = spin_forever,
+    finish: Callable[[Node], int] | None = None,
+) -> int:
+    """Run one node in :class:`~vphmpc_ros.ros.executor.SingleThreadedNoWakeExecutor` and return its exit code.
+
+    ``make_node`` raising one of ``configuration_errors`` logs ``invalid configuration: <message>`` as fatal and
+    returns :data:`EXIT_BAD_CONFIGURATION`; ``finish`` (called before the node is destroyed) gives the exit code of a
+    normal shutdown (default :data:`EXIT_OK`).
+    """
+    rclpy.init(args=args)
+    node = None
+    code = EXIT_OK
+    try:
+        try:
+            node = make_node()
+        except configuration_errors as exc:
+            get_logger(name).fatal(f'invalid configuration: {exc}')
+            return EXIT_BAD_CONFIGURATION
+        spin(node, SingleThreadedNoWakeExecutor())
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RCLError:
+        if rclpy.ok():
+            raise
+        # a signal shut the context down between the executor's check and its wait: a normal shutdown
+    finally:
+        if node is not None:
+            if finish is not None:
+                code = finish(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
