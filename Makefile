@@ -12,7 +12,7 @@ PYTEST_ARGS ?=
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONUNBUFFERED := 1
 
-.PHONY: all venv test demo bench lint bench-vph bench-mpc bench-sim bench-stack clean
+.PHONY: all venv test test-fast demo bench lint bench-vph bench-mpc bench-sim bench-stack clean
 
 all: test
 
@@ -28,8 +28,12 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml interfaces/build.sh in
 test: $(STAMP)
 	$(PY) -m pytest $(PYTEST_ARGS)
 
+test-fast: $(STAMP)  # every tier but the full-stack one (unit, node, lint, layers): under a minute
+	$(PY) -m pytest -m "not stack" $(PYTEST_ARGS)
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 demo: $(STAMP)
 	$(PY) -m vphmpc_ros.apps.demo

@@ -21,8 +21,8 @@ import time
 import numpy as np
 import pybullet
 
+from vphmpc_ros.core.command import DriveCommand
 from vphmpc_ros.core.vehicle import load_vehicle
-from vphmpc_sim.actuators import DriveCommand
 from vphmpc_sim.geometry import Pose2D
 from vphmpc_sim.scenario import ScenarioError, check_start_clear, load_scenario
 from vphmpc_sim.simulator import SimConfig, Simulator

@@ -71,7 +71,7 @@ def read_map_image(path: Path) -> np.ndarray:
     """
     if path.suffix.lower() == '.pgm':
         return read_pgm(path)
-    import matplotlib.image
+    import matplotlib.image  # here: only PNG maps need it, and matplotlib is slow to import (python -X importtime)
 
     img = np.asarray(matplotlib.image.imread(str(path)), dtype=float)
     if img.dtype.kind in 'ui' or img.max() > 1.0:

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import yaml
 
-from vphmpc_ros.core.paths import resolve_config_file
+from vphmpc_ros.core.paths import config_dir, resolve_config_file
 from vphmpc_ros.core.vehicle import VehicleConfigError, VehicleParams, load_vehicle
 from vphmpc_sim.geometry import (
     Box,
@@ -288,6 +288,4 @@ def load_scenario(name_or_path: str | Path, check_vehicle: bool = True) -> Scena
 
 def shipped_scenarios() -> list[str]:
     """Names of the scenarios in ``config/scenarios/``."""
-    from vphmpc_ros.core.paths import config_dir
-
     return sorted(p.stem for p in (config_dir() / 'scenarios').glob('*.yaml'))

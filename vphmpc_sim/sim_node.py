@@ -30,16 +30,34 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from ackermann_msgs.msg import AckermannDriveStamped
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.task import Future
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import LaserScan
+from tf2_msgs.msg import TFMessage
 
 from vphmpc_ros.core.vehicle import load_vehicle
+from vphmpc_ros.ros.conversions import diagnostics_to_msg, sec_to_stamp, stamp_key, stamp_to_sec
 from vphmpc_ros.ros.events import advertise, subscribe
 from vphmpc_ros.ros.node_main import CONFIGURATION_ERRORS, run_node
 from vphmpc_ros.ros.params import ParameterError, ParamSpec, declare_params, install_validating_callback
+from vphmpc_sim.conversions import (
+    clock_to_msg,
+    drive_msg_to_command,
+    episode_to_msg,
+    goal_to_msg,
+    planar_transform_to_msg,
+    sim_scan_to_msg,
+    transforms_to_tf_message,
+    vehicle_state_to_odometry,
+)
 from vphmpc_sim.scenario import load_scenario
 from vphmpc_sim.simulator import LaserConfig, SimConfig, Simulator, SimulatorError
 
@@ -200,14 +218,6 @@ class SimNode(Node):
             raise
 
     def _setup(self) -> None:
-        from ackermann_msgs.msg import AckermannDriveStamped
-        from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import PoseStamped
-        from nav_msgs.msg import Odometry
-        from rosgraph_msgs.msg import Clock as ClockMsg
-        from sensor_msgs.msg import LaserScan
-        from tf2_msgs.msg import TFMessage
-
         self.cfg = build_config(declare_params(self, SPECS))
         install_validating_callback(self, SPECS, build_config, self._apply_config)
         scenario = load_scenario(self.cfg.scenario)
@@ -299,8 +309,6 @@ class SimNode(Node):
         self._watchdog.reset()
 
     def _stamp(self):
-        from vphmpc_ros.ros.conversions import sec_to_stamp
-
         return sec_to_stamp(self.sim.time)
 
     def _on_watchdog(self) -> None:
@@ -336,8 +344,6 @@ class SimNode(Node):
             self._advance()
 
     def _on_drive(self, msg) -> None:
-        from vphmpc_ros.ros.conversions import drive_msg_to_command, stamp_key, stamp_to_sec
-
         self.commands_received += 1
         if self._done:
             return
@@ -370,13 +376,6 @@ class SimNode(Node):
 
     def _state_messages(self) -> list[tuple[Any, Any]]:
         """(publisher, message) of clock, odometry and tf, stamped with the simulated time now."""
-        from vphmpc_ros.ros.conversions import (
-            clock_to_msg,
-            planar_transform_to_msg,
-            transforms_to_tf_message,
-            vehicle_state_to_odometry,
-        )
-
         stamp, state = self._stamp(), self.sim.state()
         laser = self.sim.layout.laser
         return [
@@ -407,8 +406,6 @@ class SimNode(Node):
         woke again for each message (a wake-up costs an rclpy executor ~0.15 ms); sent in a burst, they find them
         together.
         """
-        from vphmpc_ros.ros.conversions import sim_scan_to_msg
-
         stamp = self._stamp()
         began = time.perf_counter()
         ranges = self.sim.scan()
@@ -425,8 +422,6 @@ class SimNode(Node):
         self._publish_episode()
 
     def _publish_goal(self) -> None:
-        from vphmpc_ros.ros.conversions import goal_to_msg
-
         if self.sim.episode.waypoint != self._goal_index:
             self._goal_index = self.sim.episode.waypoint
             goal = self.sim.current_goal
@@ -436,8 +431,6 @@ class SimNode(Node):
         """The episode, when its status or waypoint changes and every EPISODE_PERIOD of sim time: at every scan it
         cost each step a message for a reader (the runner) that needs only the changes and the end.
         """
-        from vphmpc_ros.ros.conversions import episode_to_msg
-
         episode, sent = self.sim.episode, self._episode_sent
         if (
             sent is not None
@@ -469,8 +462,6 @@ class SimNode(Node):
     # --- reporting --------------------------------------------------------------------------------------------
 
     def _on_diagnostics(self) -> None:
-        from vphmpc_ros.ros.conversions import diagnostics_to_msg
-
         now, rep = time.monotonic(), self._report
         rtf = (self.sim.time - rep['sim_time']) / max(now - rep['wall'], 1e-9)
         ignored, missed = self.sim.commands_ignored, self.missed_deadlines

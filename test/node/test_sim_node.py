@@ -21,9 +21,10 @@ from sensor_msgs.msg import LaserScan
 from tf2_msgs.msg import TFMessage
 
 from vphmpc_ros.core.vehicle import load_vehicle
-from vphmpc_ros.ros.conversions import msg_to_episode, quaternion_to_yaw, stamp_key, stamp_to_sec
+from vphmpc_ros.ros.conversions import quaternion_to_yaw, stamp_key, stamp_to_sec
 from vphmpc_ros.ros.params import ParameterError
 from vphmpc_ros.ros.processes import python_module_command, spin_until
+from vphmpc_sim.conversions import msg_to_episode
 from vphmpc_sim.sim_node import SimNode
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

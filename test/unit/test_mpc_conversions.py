@@ -8,11 +8,11 @@ from builtin_interfaces.msg import Time
 from vphmpc_ros.core.mpc import CommandSource, MpcCommand
 from vphmpc_ros.ros.conversions import (
     drive_command_to_msg,
-    drive_msg_to_command,
     predicted_path_to_msg,
     quaternion_to_yaw,
     stamp_to_sec,
 )
+from vphmpc_sim.conversions import drive_msg_to_command
 
 
 def test_drive_command_to_msg_copies_every_field():

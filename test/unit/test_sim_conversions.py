@@ -1,4 +1,4 @@
-"""The simulator's message conversions (vphmpc_ros/ros/conversions.py): fields, frames and round trips."""
+"""The simulator's message conversions (vphmpc_sim/conversions.py): fields, frames and round trips."""
 
 import math
 
@@ -8,18 +8,20 @@ from ackermann_msgs.msg import AckermannDriveStamped
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from vphmpc_ros.ros.conversions import (
+    laser_scan_to_polar,
+    odometry_to_pose2d,
+    quaternion_to_yaw,
+    sec_to_stamp,
+    stamp_to_sec,
+)
+from vphmpc_sim.conversions import (
     clock_to_msg,
     drive_msg_to_command,
     episode_to_msg,
     goal_to_msg,
-    laser_scan_to_polar,
     msg_to_episode,
-    odometry_to_pose2d,
     planar_transform_to_msg,
-    quaternion_to_yaw,
-    sec_to_stamp,
     sim_scan_to_msg,
-    stamp_to_sec,
     transforms_to_tf_message,
     vehicle_state_to_odometry,
 )

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from sim_worlds import make_sim
 
+from vphmpc_ros.core.command import DriveCommand
 from vphmpc_ros.core.vehicle import load_vehicle
-from vphmpc_sim.actuators import DriveCommand
 from vphmpc_sim.vehicle_urdf import vehicle_layout
 
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from sim_worlds import make_sim, wall
 
+from vphmpc_ros.core.command import DriveCommand
 from vphmpc_ros.core.vehicle import load_vehicle
-from vphmpc_sim.actuators import DriveCommand
 from vphmpc_sim.geometry import box_clearance, boxes_array, cylinders_array, vehicle_footprint
 from vphmpc_sim.scenario import load_scenario
 from vphmpc_sim.simulator import EpisodeStatus, LaserConfig, SimConfig, Simulator

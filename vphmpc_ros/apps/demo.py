@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         (out / f'result_{controller}.json').write_text(result.to_json() + '\n')
         results.append(result)
-    from vphmpc_ros.apps.plots import write_figures
+    from vphmpc_ros.apps.plots import write_figures  # here: matplotlib loads only once the runs are done
 
     figures = write_figures([out / f'bag_{c}' for c in CONTROLLERS], out)
     table = format_table(results)

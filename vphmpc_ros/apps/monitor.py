@@ -17,6 +17,8 @@ class EpisodeMonitor:
     """The runner's own rclpy node (own context): episode state, sim time and node diagnostics."""
 
     def __init__(self, domain_id: int) -> None:
+        # rclpy and the messages load here, not at import: the runner's module (options, --help, the bench's
+        # planning) stays free of rclpy
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
@@ -90,7 +92,7 @@ class EpisodeMonitor:
 
     def close(self) -> None:
         """Destroy the node and shut its context down."""
-        import rclpy
+        import rclpy  # loaded by __init__ already (see there)
 
         self.executor.shutdown()
         self.node.destroy_node()

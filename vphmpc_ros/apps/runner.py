@@ -28,8 +28,10 @@ import numpy as np
 
 from vphmpc_ros.apps.monitor import EpisodeMonitor
 from vphmpc_ros.core.paths import config_dir
+from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.env import isolated_env, reserve_domain
 from vphmpc_ros.ros.processes import NodeProcess, python_module_command
+from vphmpc_sim.scenario import ScenarioError, load_scenario, scenario_path
 
 CONTROLLERS = ('vphmpc', 'vph_only', 'ftg', 'dwa')
 NODE_MODULES = {
@@ -205,15 +207,11 @@ def _param_literal(value) -> str:
 
 
 def _scenario_vehicle(scenario: str) -> str:
-    from vphmpc_sim.scenario import load_scenario
-
     return load_scenario(scenario, check_vehicle=False).vehicle
 
 
 def resolve_config(cfg: EpisodeConfig) -> EpisodeConfig:
     """Validate the configuration early, with messages naming the cause; make paths absolute."""
-    from vphmpc_sim.scenario import ScenarioError, load_scenario, scenario_path
-
     if cfg.controller not in CONTROLLERS:
         raise RunnerError(f'unknown controller {cfg.controller!r}; choose one of {", ".join(CONTROLLERS)}')
     try:
@@ -235,7 +233,6 @@ def resolve_config(cfg: EpisodeConfig) -> EpisodeConfig:
 def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
     """Run one episode; never leaves a process behind. Raises :class:`RunnerError` when it cannot run."""
     cfg = resolve_config(cfg)
-    from vphmpc_ros.core.vehicle import load_vehicle
 
     vehicle_name = cfg.vehicle or _scenario_vehicle(cfg.scenario)
     vehicle = load_vehicle(vehicle_name)

@@ -12,7 +12,7 @@ def config_dir() -> Path:
     source = Path(__file__).resolve().parents[2] / 'config'
     if source.is_dir():
         return source
-    from ament_index_python.packages import get_package_share_directory
+    from ament_index_python.packages import get_package_share_directory  # here: only the installed layout needs it
 
     return Path(get_package_share_directory('vphmpc_ros')) / 'config'
 

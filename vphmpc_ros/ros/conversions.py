@@ -6,10 +6,22 @@ round trip makes sense (tests check the round trips).
 
 from __future__ import annotations
 
+import array
 import math
 
+import numpy as np
+from ackermann_msgs.msg import AckermannDrive, AckermannDriveStamped
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Quaternion
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PoseStamped, Quaternion
+from nav_msgs.msg import Path
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from vphmpc_ros.core.scan_arrays import limited_ranges
+from vphmpc_ros.core.status import VphState, VphStatusReport
+from vphmpc_ros.core.vph import PolarScan
 
 
 def stamp_to_sec(stamp: Time) -> float:
@@ -33,14 +45,10 @@ def yaw_to_quaternion(yaw: float) -> Quaternion:
     return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
 
 
-def _float32_array(values):
+def float32_array(values):
     """(N,) numbers -> ``array.array('f')``, the type rclpy stores float32 sequences in: assigning one is a copy of
     bytes, where a list is checked and converted element by element (a 181-beam scan every step).
     """
-    import array
-
-    import numpy as np
-
     return array.array('f', np.asarray(values, dtype=np.float32).tobytes())
 
 
@@ -57,10 +65,6 @@ _VPH_STATUS_FLOATS = ('free_distance', 'goal_distance', 'desired_heading', 'goal
 
 def vph_status_to_msg(report, stamp: Time):
     """:class:`~vphmpc_ros.core.status.VphStatusReport` -> ``DiagnosticArray`` with one status named ``vph``."""
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
-    from vphmpc_ros.core.status import VphState
-
     level = DiagnosticStatus.OK if report.state in (VphState.OK, VphState.GOAL_REACHED) else DiagnosticStatus.WARN
     status = DiagnosticStatus(
         level=level,
@@ -79,8 +83,6 @@ def msg_to_vph_status(msg):
 
     Raises ``ValueError`` for a message without a ``vph`` status, an unknown state or an unparsable value.
     """
-    from vphmpc_ros.core.status import VphState, VphStatusReport
-
     for status in msg.status:
         if status.name == VPH_STATUS_NAME:
             values = {kv.key: kv.value for kv in status.values}
@@ -96,10 +98,6 @@ def laser_scan_to_polar(msg):
     """``sensor_msgs/LaserScan`` -> :class:`~vphmpc_ros.core.vph.PolarScan`: float64 ranges [m] as sent (REP 117) and
     beam angles [rad] ``angle_min + i * angle_increment``, with ``range_min``/``range_max`` [m].
     """
-    import numpy as np
-
-    from vphmpc_ros.core.vph import PolarScan
-
     ranges = np.asarray(msg.ranges, dtype=np.float32).astype(np.float64)
     angles = msg.angle_min + np.arange(ranges.size) * msg.angle_increment
     return PolarScan(ranges=ranges, angles=angles, range_min=float(msg.range_min), range_max=float(msg.range_max))
@@ -110,8 +108,6 @@ def laser_scan_to_arrays(msg):
     :func:`laser_scan_to_polar`, with finite readings beyond the scanner's limits read as VPH+ reads them
     (:func:`vphmpc_ros.core.scan_arrays.limited_ranges`: above ``range_max`` +inf, below ``range_min`` NaN).
     """
-    from vphmpc_ros.core.scan_arrays import limited_ranges
-
     scan = laser_scan_to_polar(msg)
     return limited_ranges(scan.ranges, scan.range_min, scan.range_max), scan.angles
 
@@ -131,8 +127,6 @@ def pose_stamped_to_xy(msg) -> tuple[float, float]:
 
 def desired_heading_to_msg(x: float, y: float, heading: float, stamp: Time, frame_id: str):
     """Position (x, y) [m] and heading [rad] in ``frame_id`` -> ``geometry_msgs/PoseStamped`` (/vph/desired_heading)."""
-    from geometry_msgs.msg import PoseStamped
-
     msg = PoseStamped()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
@@ -146,8 +140,6 @@ def vph_histogram_to_msg(result, scan_msg):
     """:class:`~vphmpc_ros.core.vph.VphResult` of ``scan_msg`` -> ``sensor_msgs/LaserScan`` (/vph/histogram): the scan's
     header and angles, ``ranges`` = D_i [m] (NaN on unknown beams), ``intensities`` = C(i) [m].
     """
-    from sensor_msgs.msg import LaserScan
-
     return LaserScan(
         header=scan_msg.header,
         angle_min=scan_msg.angle_min,
@@ -157,8 +149,8 @@ def vph_histogram_to_msg(result, scan_msg):
         scan_time=scan_msg.scan_time,
         range_min=0.0,
         range_max=scan_msg.range_max,
-        ranges=_float32_array(result.reachable),
-        intensities=_float32_array(result.cost),
+        ranges=float32_array(result.reachable),
+        intensities=float32_array(result.cost),
     )
 
 
@@ -173,10 +165,6 @@ def vph_markers_to_msg(result, angles, header, window_radius: float):
     reachable distance D_i (capped at ``window_radius`` L [m]), red when concave (B = 0), amber otherwise, and the
     chosen direction as a green arrow of length min(D, L) [m]. ``angles`` (n,) [rad].
     """
-    import numpy as np
-    from geometry_msgs.msg import Point
-    from std_msgs.msg import ColorRGBA
-    from visualization_msgs.msg import Marker, MarkerArray
 
     def line_marker(ns: str, marker_id: int, kind: int, color: ColorRGBA, points: list) -> Marker:
         marker = Marker(header=header, ns=ns, id=marker_id, type=kind, action=Marker.ADD, color=color, points=points)
@@ -209,8 +197,6 @@ def diagnostics_to_msg(name: str, level: str, message: str, values, stamp: Time,
     """One ``DiagnosticStatus`` -> ``DiagnosticArray`` (/diagnostics). ``level``: ``ok``, ``warn`` or ``error``;
     ``values``: (key, value) pairs, floats written with 6 significant digits, anything else with ``str``.
     """
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
     levels = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': DiagnosticStatus.ERROR}
     pairs = [KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v)) for k, v in values]
     msg = DiagnosticArray(
@@ -229,8 +215,6 @@ def drive_command_to_msg(command, stamp: Time, frame_id: str):
     """:class:`~vphmpc_ros.core.mpc.MpcCommand` -> ``ackermann_msgs/AckermannDriveStamped`` (steering angle [rad],
     steering angle velocity [rad/s], speed [m/s], acceleration [m/s^2]; jerk 0 = as fast as possible).
     """
-    from ackermann_msgs.msg import AckermannDrive, AckermannDriveStamped
-
     msg = AckermannDriveStamped(
         drive=AckermannDrive(
             steering_angle=float(command.steering_angle),
@@ -248,10 +232,6 @@ def predicted_path_to_msg(states, stamp: Time, frame_id: str, sample_time: float
     """Predicted states (N+1, 3) (x [m], y [m], yaw [rad]) -> ``nav_msgs/Path``; pose k is stamped
     ``stamp`` + k·``sample_time`` [s], the time the prediction places it at.
     """
-    import numpy as np
-    from geometry_msgs.msg import PoseStamped
-    from nav_msgs.msg import Path
-
     states = np.asarray(states, dtype=float)
     # vectorised: the stamps in integer nanoseconds (as sec_to_stamp rounds them), the quaternions' z and w; then
     # plain numbers into the fields (31 poses from nested constructors cost ~0.5 ms per step)
@@ -279,159 +259,3 @@ def predicted_path_to_msg(states, stamp: Time, frame_id: str, sample_time: float
         poses.append(pose)
     msg.poses = poses
     return msg
-
-
-# --- sim_node: /drive in; /scan, /odom, /tf, /clock, /goal_pose, /sim/episode out ----------------------------
-
-EPISODE_STATUS_NAME = 'episode'
-_EPISODE_FLOATS = ('time', 'path_length', 'min_clearance')
-
-
-def sim_scan_to_msg(ranges, laser, stamp: Time, frame_id: str):
-    """Simulated ranges (N,) [m] (+inf = no return, -inf = too close, REP 117) and a
-    :class:`~vphmpc_sim.simulator.LaserConfig` -> ``sensor_msgs/LaserScan`` (beams counter-clockwise from
-    -fov/2, ``scan_time`` = 1/rate, all beams taken at ``stamp``).
-    """
-    from sensor_msgs.msg import LaserScan
-
-    msg = LaserScan(
-        angle_min=float(-0.5 * laser.fov),
-        angle_max=float(0.5 * laser.fov),
-        angle_increment=float(laser.angle_increment),
-        time_increment=0.0,
-        scan_time=float(1.0 / laser.rate),
-        range_min=float(laser.range_min),
-        range_max=float(laser.range_max),
-        ranges=_float32_array(ranges),
-    )
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    return msg
-
-
-def vehicle_state_to_odometry(state, stamp: Time, frame_id: str, child_frame_id: str):
-    """:class:`~vphmpc_sim.simulator.VehicleState` -> ``nav_msgs/Odometry``: pose of ``child_frame_id``
-    (base_link) in ``frame_id`` (odom) [m, rad]; twist in the child frame (REP 105) [m/s, rad/s]. Ground truth:
-    covariances zero.
-    """
-    from geometry_msgs.msg import Point
-    from nav_msgs.msg import Odometry
-
-    msg = Odometry(child_frame_id=child_frame_id)
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.pose.pose.position = Point(x=float(state.pose.x), y=float(state.pose.y), z=float(state.z))
-    msg.pose.pose.orientation = yaw_to_quaternion(float(state.pose.yaw))
-    msg.twist.twist.linear.x = float(state.v_x)
-    msg.twist.twist.linear.y = float(state.v_y)
-    msg.twist.twist.angular.z = float(state.yaw_rate)
-    return msg
-
-
-def planar_transform_to_msg(x: float, y: float, z: float, yaw: float, stamp: Time, frame_id: str, child_frame_id: str):
-    """A transform of ``child_frame_id`` in ``frame_id``: translation [m] and a rotation ``yaw`` [rad] about z
-    -> ``geometry_msgs/TransformStamped``.
-    """
-    from geometry_msgs.msg import TransformStamped
-
-    msg = TransformStamped(child_frame_id=child_frame_id)
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.transform.translation.x, msg.transform.translation.y, msg.transform.translation.z = (
-        float(x),
-        float(y),
-        float(z),
-    )
-    msg.transform.rotation = yaw_to_quaternion(float(yaw))
-    return msg
-
-
-def transforms_to_tf_message(transforms):
-    """``TransformStamped`` list -> ``tf2_msgs/TFMessage``."""
-    from tf2_msgs.msg import TFMessage
-
-    return TFMessage(transforms=list(transforms))
-
-
-def clock_to_msg(t: float):
-    """Simulated time [s] -> ``rosgraph_msgs/Clock``."""
-    from rosgraph_msgs.msg import Clock
-
-    return Clock(clock=sec_to_stamp(t))
-
-
-def goal_to_msg(x: float, y: float, stamp: Time, frame_id: str):
-    """A goal position [m] -> ``geometry_msgs/PoseStamped`` (orientation identity: only the position matters)."""
-    from geometry_msgs.msg import Point, PoseStamped
-
-    msg = PoseStamped()
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.pose.position = Point(x=float(x), y=float(y), z=0.0)
-    msg.pose.orientation.w = 1.0
-    return msg
-
-
-def episode_to_msg(episode, stamp: Time):
-    """:class:`~vphmpc_sim.simulator.EpisodeState` -> ``DiagnosticArray`` for ``/sim/episode``: one status named
-    ``episode``; ``message`` running | reached | collision | timeout; ``values`` ``time`` [s], ``path_length`` [m],
-    ``waypoint`` (index of the current goal), ``min_clearance`` [m] (``inf`` before any obstacle is measured).
-    Level OK while running or reached, WARN on timeout, ERROR on collision.
-    """
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
-    level = {
-        'running': DiagnosticStatus.OK,
-        'reached': DiagnosticStatus.OK,
-        'timeout': DiagnosticStatus.WARN,
-        'collision': DiagnosticStatus.ERROR,
-    }[episode.status.value]
-    values = [KeyValue(key=k, value=repr(float(getattr(episode, k)))) for k in _EPISODE_FLOATS]
-    values.insert(2, KeyValue(key='waypoint', value=str(int(episode.waypoint))))
-    msg = DiagnosticArray(
-        status=[
-            DiagnosticStatus(
-                level=level,
-                name=EPISODE_STATUS_NAME,
-                message=episode.status.value,
-                hardware_id='sim_node',
-                values=values,
-            )
-        ]
-    )
-    msg.header.stamp = stamp
-    return msg
-
-
-def msg_to_episode(msg) -> dict:
-    """``DiagnosticArray`` from ``/sim/episode`` -> {'status': str, 'time', 'path_length', 'min_clearance': float,
-    'waypoint': int}. Raises ``ValueError`` without an ``episode`` status or with an unparsable value.
-    """
-    for status in msg.status:
-        if status.name == EPISODE_STATUS_NAME:
-            values = {kv.key: kv.value for kv in status.values}
-            try:
-                return {
-                    'status': status.message,
-                    'waypoint': int(values['waypoint']),
-                    **{k: float(values[k]) for k in _EPISODE_FLOATS},
-                }
-            except KeyError as exc:
-                raise ValueError(f'episode status without the value {exc}') from None
-    raise ValueError('no status named "episode" in the DiagnosticArray')
-
-
-def drive_msg_to_command(msg):
-    """``ackermann_msgs/AckermannDriveStamped`` -> :class:`~vphmpc_sim.actuators.DriveCommand` (speed [m/s],
-    steering angle [rad], steering angle velocity [rad/s] and acceleration [m/s^2] limits, 0 = as fast as
-    possible; jerk is not modelled). Values pass through unchecked: the simulator ignores non-finite ones.
-    """
-    from vphmpc_sim.actuators import DriveCommand
-
-    d = msg.drive
-    return DriveCommand(
-        speed=float(d.speed),
-        steering_angle=float(d.steering_angle),
-        steering_angle_velocity=float(d.steering_angle_velocity),
-        acceleration=float(d.acceleration),
-    )

@@ -1,0 +1,152 @@
+"""Message conversion of the simulator node: ``drive`` in; ``scan``, ``odom``, ``/tf``, ``/clock``, ``goal_pose``,
+``sim/episode`` out. The generic conversions (stamps, quaternions, diagnostics) are :mod:`vphmpc_ros.ros.conversions`.
+"""
+
+from __future__ import annotations
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PoseStamped, TransformStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
+from tf2_msgs.msg import TFMessage
+
+from vphmpc_ros.core.command import DriveCommand
+from vphmpc_ros.ros.conversions import float32_array, sec_to_stamp, yaw_to_quaternion
+
+EPISODE_STATUS_NAME = 'episode'
+_EPISODE_FLOATS = ('time', 'path_length', 'min_clearance')
+
+
+def sim_scan_to_msg(ranges, laser, stamp: Time, frame_id: str):
+    """Simulated ranges (N,) [m] (+inf = no return, -inf = too close, REP 117) and a
+    :class:`~vphmpc_sim.simulator.LaserConfig` -> ``sensor_msgs/LaserScan`` (beams counter-clockwise from
+    -fov/2, ``scan_time`` = 1/rate, all beams taken at ``stamp``).
+    """
+    msg = LaserScan(
+        angle_min=float(-0.5 * laser.fov),
+        angle_max=float(0.5 * laser.fov),
+        angle_increment=float(laser.angle_increment),
+        time_increment=0.0,
+        scan_time=float(1.0 / laser.rate),
+        range_min=float(laser.range_min),
+        range_max=float(laser.range_max),
+        ranges=float32_array(ranges),
+    )
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    return msg
+
+
+def vehicle_state_to_odometry(state, stamp: Time, frame_id: str, child_frame_id: str):
+    """:class:`~vphmpc_sim.simulator.VehicleState` -> ``nav_msgs/Odometry``: pose of ``child_frame_id``
+    (base_link) in ``frame_id`` (odom) [m, rad]; twist in the child frame (REP 105) [m/s, rad/s]. Ground truth:
+    covariances zero.
+    """
+    msg = Odometry(child_frame_id=child_frame_id)
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.pose.pose.position = Point(x=float(state.pose.x), y=float(state.pose.y), z=float(state.z))
+    msg.pose.pose.orientation = yaw_to_quaternion(float(state.pose.yaw))
+    msg.twist.twist.linear.x = float(state.v_x)
+    msg.twist.twist.linear.y = float(state.v_y)
+    msg.twist.twist.angular.z = float(state.yaw_rate)
+    return msg
+
+
+def planar_transform_to_msg(x: float, y: float, z: float, yaw: float, stamp: Time, frame_id: str, child_frame_id: str):
+    """A transform of ``child_frame_id`` in ``frame_id``: translation [m] and a rotation ``yaw`` [rad] about z
+    -> ``geometry_msgs/TransformStamped``.
+    """
+    msg = TransformStamped(child_frame_id=child_frame_id)
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.transform.translation.x, msg.transform.translation.y, msg.transform.translation.z = (
+        float(x),
+        float(y),
+        float(z),
+    )
+    msg.transform.rotation = yaw_to_quaternion(float(yaw))
+    return msg
+
+
+def transforms_to_tf_message(transforms):
+    """``TransformStamped`` list -> ``tf2_msgs/TFMessage``."""
+    return TFMessage(transforms=list(transforms))
+
+
+def clock_to_msg(t: float):
+    """Simulated time [s] -> ``rosgraph_msgs/Clock``."""
+    return Clock(clock=sec_to_stamp(t))
+
+
+def goal_to_msg(x: float, y: float, stamp: Time, frame_id: str):
+    """A goal position [m] -> ``geometry_msgs/PoseStamped`` (orientation identity: only the position matters)."""
+    msg = PoseStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.pose.position = Point(x=float(x), y=float(y), z=0.0)
+    msg.pose.orientation.w = 1.0
+    return msg
+
+
+def episode_to_msg(episode, stamp: Time):
+    """:class:`~vphmpc_sim.simulator.EpisodeState` -> ``DiagnosticArray`` for ``/sim/episode``: one status named
+    ``episode``; ``message`` running | reached | collision | timeout; ``values`` ``time`` [s], ``path_length`` [m],
+    ``waypoint`` (index of the current goal), ``min_clearance`` [m] (``inf`` before any obstacle is measured).
+    Level OK while running or reached, WARN on timeout, ERROR on collision.
+    """
+    level = {
+        'running': DiagnosticStatus.OK,
+        'reached': DiagnosticStatus.OK,
+        'timeout': DiagnosticStatus.WARN,
+        'collision': DiagnosticStatus.ERROR,
+    }[episode.status.value]
+    values = [KeyValue(key=k, value=repr(float(getattr(episode, k)))) for k in _EPISODE_FLOATS]
+    values.insert(2, KeyValue(key='waypoint', value=str(int(episode.waypoint))))
+    msg = DiagnosticArray(
+        status=[
+            DiagnosticStatus(
+                level=level,
+                name=EPISODE_STATUS_NAME,
+                message=episode.status.value,
+                hardware_id='sim_node',
+                values=values,
+            )
+        ]
+    )
+    msg.header.stamp = stamp
+    return msg
+
+
+def msg_to_episode(msg) -> dict:
+    """``DiagnosticArray`` from ``/sim/episode`` -> {'status': str, 'time', 'path_length', 'min_clearance': float,
+    'waypoint': int}. Raises ``ValueError`` without an ``episode`` status or with an unparsable value.
+    """
+    for status in msg.status:
+        if status.name == EPISODE_STATUS_NAME:
+            values = {kv.key: kv.value for kv in status.values}
+            try:
+                return {
+                    'status': status.message,
+                    'waypoint': int(values['waypoint']),
+                    **{k: float(values[k]) for k in _EPISODE_FLOATS},
+                }
+            except KeyError as exc:
+                raise ValueError(f'episode status without the value {exc}') from None
+    raise ValueError('no status named "episode" in the DiagnosticArray')
+
+
+def drive_msg_to_command(msg):
+    """``ackermann_msgs/AckermannDriveStamped`` -> :class:`~vphmpc_sim.actuators.DriveCommand` (speed [m/s],
+    steering angle [rad], steering angle velocity [rad/s] and acceleration [m/s^2] limits, 0 = as fast as
+    possible; jerk is not modelled). Values pass through unchecked: the simulator ignores non-finite ones.
+    """
+    d = msg.drive
+    return DriveCommand(
+        speed=float(d.speed),
+        steering_angle=float(d.steering_angle),
+        steering_angle_velocity=float(d.steering_angle_velocity),
+        acceleration=float(d.acceleration),
+    )
