@@ -23,6 +23,8 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml interfaces/build.sh in
 	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt
 	interfaces/build.sh $(VENV)
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
+	# the console scripts live in lib/vphmpc_ros, where ros2 run looks (setup.cfg); link them onto the venv's PATH
+	for script in $(VENV)/lib/vphmpc_ros/*; do ln -sfn ../lib/vphmpc_ros/$${script##*/} $(VENV)/bin/$${script##*/}; done
 	touch $@
 
 test: $(STAMP)

@@ -15,7 +15,7 @@ vph_node:
     k3: 0.5                      # [1]   constant of S = k1 hg + k2 ho + k3
     k_previous: 0.0              # [1/rad] beyond the paper: deviation from the previous direction in S (hysteresis)
     max_direction_angle: 1.5707963267948966  # [rad] 90 deg: never choose a direction farther from the heading
-    goal_tolerance: 0.25         # [m]   goal within this distance of the laser: goal_reached
+    goal_tolerance: 0.25         # [m]   goal within this distance of P_r (VPH+'s origin): goal_reached
     scan_timeout: 0.5            # [s]   no scan (or a scan older than this): scan_stale
     odom_timeout: 0.5            # [s]   odometry older than this relative to the scan: no_odom
     odom_wait: 0.05              # [s]   wall time a scan waits for the odometry of its stamp (lock-step determinism)
