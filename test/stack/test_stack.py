@@ -5,8 +5,14 @@ Episodes are run once per session through the episode runner and shared by the t
 
 from __future__ import annotations
 
+from collections import Counter
+from pathlib import Path
+
 import numpy as np
 import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.rosbag2 import Reader
 
 from vphmpc_ros.apps.runner import EpisodeConfig, run_episode
 from vphmpc_ros.core.vehicle import load_vehicle
@@ -100,6 +106,30 @@ def test_the_bag_holds_every_topic_at_its_rate_and_agrees_with_the_result(episod
     xy = np.array([(m.msg.pose.pose.position.x, m.msg.pose.pose.position.y) for m in _bag(result, '/odom')])
     travelled = float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
     assert travelled == pytest.approx(result.path_length, rel=0.01)
+
+
+def test_an_independent_mcap_reader_decodes_every_message_of_every_topic(episodes):
+    """Foxglove's way of reading a bag (``mcap`` + ``mcap-ros2-support``, independent of rosbags): every message of
+    every topic decodes from the schemas the bag carries, ackermann_msgs included, and agrees with rosbags.
+    """
+    result = episodes('paper_like', record=True)
+    (path,) = Path(result.bag).glob('*.mcap')
+    counts: Counter[str] = Counter()
+    drives = []
+    with path.open('rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for schema, channel, _, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] += 1
+            if channel.topic == '/drive':
+                assert schema.name == 'ackermann_msgs/msg/AckermannDriveStamped'
+                drives.append((decoded.header.stamp.sec, decoded.header.stamp.nanosec, decoded.drive.speed))
+    with Reader(Path(result.bag)) as bag:
+        topics = {connection.topic for connection in bag.connections}
+    by_rosbags = Counter(m.topic for m in read_messages(result.bag, topics))
+    assert set(counts) == topics and len(topics) >= 12
+    assert counts == by_rosbags
+    expected = [(m.msg.header.stamp.sec, m.msg.header.stamp.nanosec, m.msg.drive.speed) for m in _bag(result, '/drive')]
+    assert drives == expected
 
 
 def test_lock_step_runs_are_reproducible(episodes):
