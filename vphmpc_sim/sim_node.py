@@ -58,8 +58,10 @@ from vphmpc_sim.conversions import (
     transforms_to_tf_message,
     vehicle_state_to_odometry,
 )
+from vphmpc_sim.laser import LaserConfig
 from vphmpc_sim.scenario import load_scenario
-from vphmpc_sim.simulator import LaserConfig, SimConfig, Simulator, SimulatorError
+from vphmpc_sim.simulator import SimConfig, Simulator
+from vphmpc_sim.world import SimulatorError
 
 ODOM_FRAME, BASE_FRAME, LASER_FRAME = 'odom', 'base_link', 'laser'
 STARTUP_SETTLE = 0.3  # [s] wall time from seeing the peers (and sending them the pose) to the first scan

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from vphmpc_ros.core.vehicle import load_vehicle
+from vphmpc_sim.laser import LaserConfig
 from vphmpc_sim.scenario import scenario_from_dict
-from vphmpc_sim.simulator import LaserConfig, SimConfig, Simulator
+from vphmpc_sim.simulator import SimConfig, Simulator
 
 
 def make_sim(

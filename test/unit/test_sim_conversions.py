@@ -25,8 +25,10 @@ from vphmpc_sim.conversions import (
     transforms_to_tf_message,
     vehicle_state_to_odometry,
 )
+from vphmpc_sim.episode import Collision, EpisodeState, EpisodeStatus
 from vphmpc_sim.geometry import Pose2D
-from vphmpc_sim.simulator import Collision, EpisodeState, EpisodeStatus, LaserConfig, VehicleState
+from vphmpc_sim.laser import LaserConfig
+from vphmpc_sim.simulator import VehicleState
 
 
 def test_scan_keeps_rep117_values_and_the_beam_geometry():

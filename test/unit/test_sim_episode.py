@@ -9,9 +9,11 @@ from sim_worlds import make_sim, wall
 
 from vphmpc_ros.core.command import DriveCommand
 from vphmpc_ros.core.vehicle import load_vehicle
+from vphmpc_sim.episode import EpisodeStatus
 from vphmpc_sim.geometry import box_clearance, boxes_array, cylinders_array, vehicle_footprint
+from vphmpc_sim.laser import LaserConfig
 from vphmpc_sim.scenario import load_scenario
-from vphmpc_sim.simulator import EpisodeStatus, LaserConfig, SimConfig, Simulator
+from vphmpc_sim.simulator import SimConfig, Simulator
 
 MANTA = load_vehicle('manta')
 FRONT = MANTA.body_length - MANTA.body_rear_overhang  # [m] body front ahead of base_link (0.75)

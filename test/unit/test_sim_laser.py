@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from sim_worlds import make_sim, wall
 
-import vphmpc_sim.simulator as simulator_module
+import vphmpc_sim.laser as laser_module
 from vphmpc_ros.core.vehicle import load_vehicle
+from vphmpc_sim.laser import LaserConfig
 from vphmpc_sim.scenario import load_scenario
-from vphmpc_sim.simulator import LaserConfig, Simulator
+from vphmpc_sim.simulator import Simulator
 from vphmpc_sim.world_mesh import CYLINDER_TOLERANCE
 
 LASER_X = load_vehicle('manta').laser_x  # [m] the laser sits this far ahead of base_link
@@ -66,7 +67,7 @@ def test_short_rays_bounded_by_the_world_give_the_same_scan(monkeypatch):
     obstacles = [{'type': 'cylinder', 'x': 6.0 + 3 * k, 'y': 2.0 * (k % 3 - 1), 'radius': 0.4} for k in range(8)]
     with make_sim(obstacles) as sim:
         short = sim.scan()
-    monkeypatch.setattr(simulator_module, 'RAY_MARGIN', 1e6)  # rays of the full range_max
+    monkeypatch.setattr(laser_module, 'RAY_MARGIN', 1e6)  # rays of the full range_max
     with make_sim(obstacles) as sim:
         full = sim.scan()
     assert np.array_equal(np.isfinite(short), np.isfinite(full)) and np.isfinite(short).sum() > 10
