@@ -24,6 +24,7 @@ import pybullet
 from vphmpc_ros.core.command import DriveCommand
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_sim.geometry import Pose2D
+from vphmpc_sim.laser import beam_segments, laser_origin
 from vphmpc_sim.scenario import ScenarioError, check_start_clear, load_scenario
 from vphmpc_sim.simulator import SimConfig, Simulator
 
@@ -97,13 +98,14 @@ def naive_scan_costs(runs: int, scans: int) -> list[float]:
                 pybullet.GEOM_CYLINDER, radius=c.radius, height=1.0, physicsClientId=client
             )
             pybullet.createMultiBody(0.0, shape, basePosition=[c.x, c.y, 0.5], physicsClientId=client)
-        angles = SimConfig().laser.angles()
+        laser = SimConfig().laser
+        angles = laser.angles()
         costs = []
         for pose in forest_poses(scenario, vehicle, runs, np.random.default_rng(1)):
-            ox, oy = pose.x + vehicle.laser_x * math.cos(pose.yaw), pose.y + vehicle.laser_x * math.sin(pose.yaw)
-            a = pose.yaw + angles
-            starts = np.tile([ox, oy, vehicle.laser_z], (len(a), 1))
-            ends = np.column_stack([ox + 80.0 * np.cos(a), oy + 80.0 * np.sin(a), np.full(len(a), vehicle.laser_z)])
+            origin = laser_origin(pose, vehicle.laser_x)
+            a = origin.yaw + angles
+            full = np.full(len(a), laser.range_max)  # [m] every beam at full range: no bounding box here
+            starts, ends = beam_segments(origin, np.cos(a), np.sin(a), full, vehicle.laser_z)
             for _ in range(scans):
                 t0 = time.perf_counter()
                 pybullet.rayTestBatch(starts, ends, physicsClientId=client)

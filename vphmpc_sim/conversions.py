@@ -21,7 +21,7 @@ _EPISODE_FLOATS = ('time', 'path_length', 'min_clearance')
 
 def sim_scan_to_msg(ranges, laser, stamp: Time, frame_id: str):
     """Simulated ranges (N,) [m] (+inf = no return, -inf = too close, REP 117) and a
-    :class:`~vphmpc_sim.simulator.LaserConfig` -> ``sensor_msgs/LaserScan`` (beams counter-clockwise from
+    :class:`~vphmpc_sim.laser.LaserConfig` -> ``sensor_msgs/LaserScan`` (beams counter-clockwise from
     -fov/2, ``scan_time`` = 1/rate, all beams taken at ``stamp``).
     """
     msg = LaserScan(
@@ -92,9 +92,9 @@ def goal_to_msg(x: float, y: float, stamp: Time, frame_id: str):
 
 
 def episode_to_msg(episode, stamp: Time):
-    """:class:`~vphmpc_sim.simulator.EpisodeState` -> ``DiagnosticArray`` for ``/sim/episode``: one status named
+    """:class:`~vphmpc_sim.episode.EpisodeState` -> ``DiagnosticArray`` for ``/sim/episode``: one status named
     ``episode``; ``message`` running | reached | collision | timeout; ``values`` ``time`` [s], ``path_length`` [m],
-    ``waypoint`` (index of the current goal), ``min_clearance`` [m] (``inf`` before any obstacle is measured).
+    ``waypoint`` (index of the current goal), ``min_clearance`` [m] (``inf`` without obstacles).
     Level OK while running or reached, WARN on timeout, ERROR on collision.
     """
     level = {
@@ -139,7 +139,7 @@ def msg_to_episode(msg) -> dict:
 
 
 def drive_msg_to_command(msg):
-    """``ackermann_msgs/AckermannDriveStamped`` -> :class:`~vphmpc_sim.actuators.DriveCommand` (speed [m/s],
+    """``ackermann_msgs/AckermannDriveStamped`` -> :class:`~vphmpc_ros.core.command.DriveCommand` (speed [m/s],
     steering angle [rad], steering angle velocity [rad/s] and acceleration [m/s^2] limits, 0 = as fast as
     possible; jerk is not modelled). Values pass through unchecked: the simulator ignores non-finite ones.
     """

@@ -67,8 +67,9 @@ def beam_lengths(
 
     A beam ends where it leaves the obstacles' bounding box ``extent`` (x_min, y_min, x_max, y_max) [m] grown by
     ``margin`` [m], when that is nearer than ``range_max``: by the slab method, the nearest far-side crossing of
-    the x and y slabs. Bullet walks a ray's whole length through the mesh, so shorter rays are cheaper and hit the
-    same. A beam that never meets the box gets a stub of ``MIN_BEAM_LENGTH``; without obstacles (``extent`` None)
+    the x and y slabs, past which no point of the box lies along the beam. Bullet walks a ray's whole length
+    through the mesh, so shorter rays are cheaper and hit the same. A beam whose far-side crossing lies behind its
+    start (it points away from the box) gets a stub of ``MIN_BEAM_LENGTH``; without obstacles (``extent`` None)
     every beam is ``range_max`` long.
     """
     if extent is None:

@@ -1,9 +1,9 @@
 """Static obstacles as one triangle mesh: the cheap way to ray-cast and collide in PyBullet.
 
-Measured with PyBullet 3.2.7 (181 rays of 80 m, 200 cylinders): 200 separate bodies cost ~2.7 ms per
-``rayTestBatch`` (the batch visits every collision object, even ones its filter mask excludes); a compound shape
-(``createCollisionShapeArray``) misses most rays; one static triangle mesh with a bounding-volume tree costs
-0.25-0.5 ms (sparse to dense forest) and hits what the primitives hit. So every static obstacle becomes part of
+For 181 rays of 80 m among 200 cylinders, 200 separate bodies cost 5-10 times one static triangle mesh with a
+bounding-volume tree per ``rayTestBatch`` (``make bench-sim`` compares the two): the batch visits every collision
+object, even ones its filter mask excludes. A compound shape (``createCollisionShapeArray``) misses most rays; the
+mesh hits what the primitives hit. So every static obstacle becomes part of
 one concave mesh of vertical walls, used for both the laser and contacts. Cylinders become prisms whose radial
 error is at most ``tolerance``. (Bullet walks the whole ray through the mesh's tree, so the cost grows with the
 number of triangles near each beam, not with where the beam stops.)

@@ -8,9 +8,17 @@ from sim_worlds import make_sim, wall
 
 import vphmpc_sim.laser as laser_module
 from vphmpc_ros.core.vehicle import load_vehicle
-from vphmpc_sim.laser import LaserConfig
+from vphmpc_sim.geometry import Pose2D
+from vphmpc_sim.laser import (
+    MIN_BEAM_LENGTH,
+    LaserConfig,
+    beam_lengths,
+    beam_segments,
+    laser_origin,
+    rep117_ranges,
+)
 from vphmpc_sim.scenario import load_scenario
-from vphmpc_sim.simulator import Simulator
+from vphmpc_sim.simulator import SimConfig, Simulator
 from vphmpc_sim.world_mesh import CYLINDER_TOLERANCE
 
 LASER_X = load_vehicle('manta').laser_x  # [m] the laser sits this far ahead of base_link
@@ -101,3 +109,72 @@ def test_map_walls_appear_where_the_map_says():
     assert ranges[90] == pytest.approx(11.0 - 2.75, abs=noise)
     assert ranges[0] == pytest.approx(2.5 - 0.2, abs=noise)
     assert ranges[180] == pytest.approx(11.8 - 2.5, abs=noise)
+
+
+# --- the laser model's pieces, without PyBullet --------------------------------------------------------------
+
+# east, north, west, south and a 3-4-5 diagonal: exact directions
+COS = np.array([1.0, 0.0, -1.0, 0.0, 0.6])
+SIN = np.array([0.0, 1.0, 0.0, -1.0, 0.8])
+
+
+def test_beams_end_where_they_leave_the_grown_bounding_box():
+    # obstacles within x in [-1, 4], y in [-1, 2]; grown by 1 m: x in [-2, 5], y in [-2, 3]
+    extent = (-1.0, -1.0, 4.0, 2.0)
+    lengths = beam_lengths(Pose2D(0.0, 0.0), COS, SIN, extent, 80.0, margin=1.0)
+    # the diagonal leaves the y slab first: 3 / 0.8 = 3.75 (the x slab only at 5 / 0.6 = 8.3)
+    assert lengths == pytest.approx([5.0, 3.0, 2.0, 2.0, 3.75])
+    assert beam_lengths(Pose2D(0.0, 0.0), COS, SIN, extent, 2.5, margin=1.0) == pytest.approx([2.5, 2.5, 2.0, 2.0, 2.5])
+
+
+def test_beams_pointing_away_from_the_obstacles_get_a_stub_and_no_obstacles_the_full_range():
+    extent = (-1.0, -1.0, 4.0, 2.0)
+    # from x = 10, east of the box: the east beam leaves the grown box behind its start, the west one at x = -2
+    lengths = beam_lengths(Pose2D(10.0, 0.0), COS[[0, 2]], SIN[[0, 2]], extent, 80.0, margin=1.0)
+    assert lengths == pytest.approx([MIN_BEAM_LENGTH, 12.0])
+    assert np.array_equal(beam_lengths(Pose2D(0.0, 0.0), COS, SIN, None, 80.0, margin=1.0), np.full(5, 80.0))
+
+
+def test_beam_segments_are_horizontal_at_the_mount_height():
+    starts, ends = beam_segments(Pose2D(1.0, 2.0, 0.3), COS, SIN, np.array([1.0, 2.0, 3.0, 4.0, 5.0]), z=0.25)
+    assert starts.shape == ends.shape == (5, 3)
+    assert np.array_equal(starts, np.tile([1.0, 2.0, 0.25], (5, 1)))
+    assert ends == pytest.approx(np.array([[2, 2, 0.25], [1, 4, 0.25], [-2, 2, 0.25], [1, -2, 0.25], [4, 6, 0.25]]))
+
+
+def test_laser_origin_is_mount_x_ahead_along_the_heading():
+    origin = laser_origin(Pose2D(1.0, 2.0, math.pi / 2), 0.75)
+    assert (origin.x, origin.y, origin.yaw) == pytest.approx((1.0, 2.75, math.pi / 2))
+
+
+def test_rep117_values_misses_too_close_and_clipping():
+    true = np.array([1.0, math.inf, 0.05, 79.99, 5.0])
+    noise = np.array([0.1, 0.1, 0.1, 0.1, -6.0])
+    ranges = rep117_ranges(true, noise, range_min=0.1, range_max=80.0)
+    # a miss stays +inf; a true range below range_min is -inf though the noise lifts it to 0.15; noisy ranges
+    # are clipped into [range_min, range_max]
+    assert ranges[0] == pytest.approx(1.1) and np.isposinf(ranges[1]) and np.isneginf(ranges[2])
+    assert ranges[3] == 80.0 and ranges[4] == 0.1
+    assert np.array_equal(rep117_ranges(np.array([2.0, math.inf]), 0.0, 0.0, 80.0), [2.0, math.inf])
+
+
+@pytest.mark.parametrize(
+    'fields',
+    [
+        {'num_beams': 0},
+        {'fov': 0.0},
+        {'fov': 7.0},
+        {'range_min': 5.0, 'range_max': 5.0},
+        {'rate': 0.0},
+        {'noise_std': -0.1},
+    ],
+)
+def test_bad_laser_configurations_are_rejected(fields):
+    with pytest.raises(ValueError, match='laser'):
+        LaserConfig(**fields)
+
+
+def test_the_laser_period_must_be_whole_physics_steps():
+    with pytest.raises(ValueError, match='whole number of physics steps'):
+        SimConfig(laser=LaserConfig(rate=7.0))  # 1/7 s is not a multiple of 10 ms
+    assert SimConfig(laser=LaserConfig(rate=25.0)).steps_per_scan == 4
