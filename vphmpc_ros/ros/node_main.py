@@ -9,6 +9,7 @@ error).
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TypeVar
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
@@ -25,6 +26,8 @@ EXIT_BAD_CONFIGURATION = 2
 #: Errors that mean "this configuration cannot run" (ParameterError, VehicleConfigError, ... are ValueErrors).
 CONFIGURATION_ERRORS: tuple[type[BaseException], ...] = (ValueError, ParameterException)
 
+NodeT = TypeVar('NodeT', bound=Node)
+
 
 def spin_forever(node: Node, executor: Executor) -> None:
     """Spin ``node`` until shutdown (the default of :func:`run_node`)."""
@@ -33,12 +36,12 @@ def spin_forever(node: Node, executor: Executor) -> None:
 
 def run_node(
     name: str,
-    make_node: Callable[[], Node],
+    make_node: Callable[[], NodeT],
     args: list[str] | None = None,
     *,
     configuration_errors: tuple[type[BaseException], ...] = CONFIGURATION_ERRORS,
-    spin: Callable[[Node, Executor], None] = spin_forever,
-    finish: Callable[[Node], int] | None = None,
+    spin: Callable[[NodeT, Executor], None] = spin_forever,
+    finish: Callable[[NodeT], int] | None = None,
 ) -> int:
     """Run one node in :class:`~vphmpc_ros.ros.executor.SingleThreadedNoWakeExecutor` and return its exit code.
 
@@ -47,7 +50,7 @@ def run_node(
     normal shutdown (default :data:`EXIT_OK`).
     """
     rclpy.init(args=args)
-    node = None
+    node: NodeT | None = None
     code = EXIT_OK
     try:
         try:
