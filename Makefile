@@ -7,8 +7,26 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 PYTEST_ARGS ?=
 
-# DDS stays on this machine unless the user says otherwise; ROS_DOMAIN_ID is reserved per run by the tools
-# themselves (vphmpc_ros/ros/env.py) when it is not set, and always by the test suite.
+# DDS stays on this machine unless the user says otherwise (README: "Environment variables"), as in
+# vphmpc_ros/ros/env.py, which the tools apply to every process they start: Fast DDS gets the loopback-only profile
+# config/dds/loopback_only.xml, with ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT so that the profile alone decides.
+# VPHMPC_DDS_LOCALHOST_ONLY=0 opts out (ROS_AUTOMATIC_DISCOVERY_RANGE and ROS_STATIC_PEERS are then yours, the range
+# LOCALHOST when unset); a profile file of your own, or another RMW, is kept, with LOCALHOST. ROS_DOMAIN_ID:
+# vphmpc-run and make demo use yours when it is set, else reserve a free one and print it; the bench reserves one
+# per job, the test suite always its own (and it always applies the profile).
+DDS_PROFILE := $(CURDIR)/config/dds/loopback_only.xml
+DDS_LOCALHOST_ONLY := $(or $(strip $(VPHMPC_DDS_LOCALHOST_ONLY)),1)
+DDS_FOREIGN := $(filter-out $(DDS_PROFILE),$(FASTRTPS_DEFAULT_PROFILES_FILE) $(FASTDDS_DEFAULT_PROFILES_FILE))
+DDS_FOREIGN += $(filter-out rmw_fastrtps_cpp rmw_fastrtps_dynamic_cpp,$(RMW_IMPLEMENTATION))
+ifeq ($(DDS_LOCALHOST_ONLY)$(strip $(DDS_FOREIGN)),1)
+export FASTRTPS_DEFAULT_PROFILES_FILE := $(DDS_PROFILE)
+export FASTDDS_DEFAULT_PROFILES_FILE := $(DDS_PROFILE)
+export ROS_AUTOMATIC_DISCOVERY_RANGE := SYSTEM_DEFAULT
+unexport ROS_STATIC_PEERS ROS_LOCALHOST_ONLY
+else ifneq ($(DDS_LOCALHOST_ONLY),0)
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+unexport ROS_STATIC_PEERS
+endif
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONUNBUFFERED := 1
 
