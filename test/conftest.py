@@ -1,4 +1,6 @@
-"""Shared fixtures. Every test session gets its own ROS domain, confined to localhost, before rclpy loads."""
+"""Shared fixtures. Every test session gets its own ROS domain and the loopback-only DDS profile, whatever the
+user's environment says (``VPHMPC_DDS_LOCALHOST_ONLY``, a profile of their own), before rclpy loads.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +8,11 @@ import os
 
 import pytest
 
-from vphmpc_ros.ros.env import isolated_env, reserve_domain
+from vphmpc_ros.ros.env import configure_process_dds, isolated_env, reserve_domain
 
 _RESERVATION = reserve_domain()
-os.environ.update(isolated_env(_RESERVATION.domain_id))
+configure_process_dds(loopback_only=True)  # the suite's own rclpy contexts
+os.environ['ROS_DOMAIN_ID'] = str(_RESERVATION.domain_id)
 
 
 @pytest.fixture
@@ -51,7 +54,7 @@ def node_processes(tmp_path):
     started: list[NodeProcess] = []
 
     def start(name: str, argv, extra_env: dict[str, str] | None = None) -> NodeProcess:
-        env = isolated_env(_RESERVATION.domain_id)
+        env = isolated_env(_RESERVATION.domain_id, loopback_only=True)
         env.update(extra_env or {})
         proc = NodeProcess(name, argv, env, tmp_path)
         started.append(proc)

@@ -11,6 +11,7 @@ from vphmpc_ros.apps.runner import (
     RunnerError,
     build_parser,
     config_from_args,
+    main,
     node_command,
     percentiles_ms,
     steering_statistics,
@@ -90,3 +91,16 @@ def test_kill_option_is_parsed_and_checked():
     assert config_from_args(args).kill == {'vph_node': 5.5}
     with pytest.raises(RunnerError, match='NODE@SECONDS'):
         config_from_args(build_parser().parse_args(['--scenario', 'x', '--kill', 'vph_node']))
+
+
+@pytest.mark.parametrize(
+    ('variable', 'value', 'message'),
+    [
+        ('ROS_DOMAIN_ID', 'seven', "ROS_DOMAIN_ID='seven': expected an integer from 0 to 232"),
+        ('VPHMPC_DDS_LOCALHOST_ONLY', 'yes', "VPHMPC_DDS_LOCALHOST_ONLY='yes': expected 0"),
+    ],
+)
+def test_a_bad_dds_variable_stops_the_runner_before_any_node(monkeypatch, capsys, variable, value, message):
+    monkeypatch.setenv(variable, value)
+    assert main(['--scenario', 'empty']) == 2
+    assert message in capsys.readouterr().err

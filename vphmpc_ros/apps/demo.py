@@ -1,15 +1,21 @@
 """``make demo``: the main job. Runs the paper-like scenario with ``vph_only`` and with ``vphmpc``, records both
 runs as rosbag2 bags, writes the paper's Figs. 7-9 and prints a comparison table.
+
+Both runs use the user's ``ROS_DOMAIN_ID`` when it is set, else one domain reserved for the demo, printed at start:
+``ROS_DOMAIN_ID=N ros2 topic echo /drive`` in another terminal watches them.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import shutil
 import sys
 from pathlib import Path
 
 from vphmpc_ros.apps.runner import EpisodeConfig, EpisodeResult, RunnerError, run_episode
+from vphmpc_ros.ros.env import domain_for_run
 
 CONTROLLERS = ('vph_only', 'vphmpc')
 
@@ -31,6 +37,47 @@ def format_table(results: list[EpisodeResult]) -> str:
     return '\n'.join(lines)
 
 
+@contextlib.contextmanager
+def demo_domain():
+    """Both runs on one domain: the user's ``ROS_DOMAIN_ID``, else one reserved (and exported) for the demo.
+
+    Prints ``ROS_DOMAIN_ID=N`` first; raises :class:`RunnerError` for a ``ROS_DOMAIN_ID`` that is not a domain id.
+    """
+    try:
+        reservation = domain_for_run()
+    except ValueError as exc:
+        raise RunnerError(str(exc)) from None
+    print(f'demo: {reservation.describe()}', flush=True)
+    previous = os.environ.get('ROS_DOMAIN_ID')
+    os.environ['ROS_DOMAIN_ID'] = str(reservation.domain_id)  # the runner takes it from the environment
+    try:
+        yield reservation.domain_id
+    finally:
+        reservation.release()
+        if previous is None:
+            del os.environ['ROS_DOMAIN_ID']
+        else:
+            os.environ['ROS_DOMAIN_ID'] = previous
+
+
+def run_both(scenario: str, out: Path) -> list[EpisodeResult]:
+    """Run ``scenario`` with each of :data:`CONTROLLERS`, recording a bag and writing a result file each."""
+    results = []
+    for controller in CONTROLLERS:
+        print(f'demo: running {scenario} with {controller} ...', flush=True)
+        result = run_episode(
+            EpisodeConfig(
+                scenario=scenario,
+                controller=controller,
+                record=str(out / f'bag_{controller}'),
+                log_dir=str(out / f'logs_{controller}'),
+            )
+        )
+        (out / f'result_{controller}.json').write_text(result.to_json() + '\n')
+        results.append(result)
+    return results
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the demo; exit 0 when both episodes ran."""
     parser = argparse.ArgumentParser(prog='vphmpc-demo', description=__doc__)
@@ -41,24 +88,12 @@ def main(argv: list[str] | None = None) -> int:
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)
-    results = []
-    for controller in CONTROLLERS:
-        bag = out / f'bag_{controller}'
-        print(f'demo: running {args.scenario} with {controller} ...', flush=True)
-        try:
-            result = run_episode(
-                EpisodeConfig(
-                    scenario=args.scenario,
-                    controller=controller,
-                    record=str(bag),
-                    log_dir=str(out / f'logs_{controller}'),
-                )
-            )
-        except RunnerError as exc:
-            print(f'demo: {exc}', file=sys.stderr)
-            return 2
-        (out / f'result_{controller}.json').write_text(result.to_json() + '\n')
-        results.append(result)
+    try:
+        with demo_domain():
+            results = run_both(args.scenario, out)
+    except RunnerError as exc:
+        print(f'demo: {exc}', file=sys.stderr)
+        return 2
     from vphmpc_ros.apps.plots import write_figures  # here: matplotlib loads only once the runs are done
 
     figures = write_figures([out / f'bag_{c}' for c in CONTROLLERS], out)

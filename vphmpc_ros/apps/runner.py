@@ -1,8 +1,9 @@
 """``vphmpc-run``: one episode of the whole stack, every node a separate process talking over DDS.
 
-The runner reserves an isolated DDS domain (localhost only), starts ``sim_node``, ``vph_node``, ``mpc_node`` and
-(on request) ``recorder_node`` with the parameter files from ``config/``, watches the episode on ``/sim/episode``
-and the sim time on ``/clock``, and stops every process when the episode ends, when a node dies, on a wall-clock
+The runner takes the user's ``ROS_DOMAIN_ID`` or else reserves a free one (and prints which), keeps DDS on this
+machine (``vphmpc_ros/ros/env.py``), starts ``sim_node``, ``vph_node``, ``mpc_node`` and (on request)
+``recorder_node`` with the parameter files from ``config/``, watches the episode on ``/sim/episode`` and the sim
+time on ``/clock``, and stops every process when the episode ends, when a node dies, on a wall-clock
 timeout or on Ctrl-C. It writes a JSON result (see :class:`EpisodeResult`). The process handling and the
 statistics are plain Python; only :class:`~vphmpc_ros.apps.monitor.EpisodeMonitor` touches rclpy (in its own context).
 
@@ -16,7 +17,6 @@ import argparse
 import contextlib
 import json
 import math
-import os
 import signal
 import sys
 import tempfile
@@ -29,7 +29,7 @@ import numpy as np
 from vphmpc_ros.apps.monitor import EpisodeMonitor
 from vphmpc_ros.core.paths import config_dir
 from vphmpc_ros.core.vehicle import load_vehicle
-from vphmpc_ros.ros.env import isolated_env, reserve_domain
+from vphmpc_ros.ros.env import configure_process_dds, dds_env, domain_for_run, isolated_env
 from vphmpc_ros.ros.processes import NodeProcess, python_module_command
 from vphmpc_sim.scenario import ScenarioError, load_scenario, scenario_path
 
@@ -236,8 +236,13 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
 
     vehicle_name = cfg.vehicle or _scenario_vehicle(cfg.scenario)
     vehicle = load_vehicle(vehicle_name)
-    reservation = reserve_domain()
-    env = isolated_env(reservation.domain_id)
+    try:
+        env = dds_env()
+        reservation = domain_for_run()  # the user's ROS_DOMAIN_ID, else a free one
+    except ValueError as exc:
+        raise RunnerError(str(exc)) from None
+    env = isolated_env(reservation.domain_id, env)
+    print(f'vphmpc-run: {reservation.describe()}', file=sys.stderr, flush=True)
     log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix='vphmpc_run_'))
     log_dir.mkdir(parents=True, exist_ok=True)
     sim_result_path = log_dir / 'sim_result.json'
@@ -257,7 +262,7 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
 
     for s in previous:
         signal.signal(s, on_signal)
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # the monitor's own participant stays local too
+    configure_process_dds()  # the monitor's own participant: same transports as the nodes
     monitor = EpisodeMonitor(reservation.domain_id)
     procs: dict[str, NodeProcess] = {}
     wall_start = time.monotonic()

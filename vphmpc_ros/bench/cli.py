@@ -228,7 +228,7 @@ def _start(spec: EpisodeSpec, out: Path, record: bool, command: CommandBuilder) 
     files.result.unlink(missing_ok=True)
     if files.bag is not None:
         files.bag.parent.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')  # the runner reserves its own domain
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}  # each runner reserves its own domain
     now = time.monotonic()
     return _Job(
         spec,
