@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+import vphmpc_ros.ros.env as env_module
 from vphmpc_ros.ros.env import (
     DOMAIN_RANGE,
     PROFILE_VARIABLES,
@@ -195,3 +196,11 @@ def makefile_env(extra: dict[str, str]) -> dict[str, str]:
 def test_the_makefile_exports_what_the_tools_apply(user):
     expected = {k: v for k, v in dds_env(user).items() if k in DDS_KEYS}
     assert makefile_env(user) == expected
+
+
+def test_without_the_profile_file_discovery_stays_localhost(monkeypatch, tmp_path):
+    """A missing profile (a broken install) must not leave SYSTEM_DEFAULT, which would multicast on every interface."""
+    monkeypatch.setattr(env_module, 'loopback_profile', lambda: tmp_path / 'missing.xml')
+    env = dds_env({})
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert not any(v in env for v in PROFILE_VARIABLES)

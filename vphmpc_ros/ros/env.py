@@ -162,7 +162,8 @@ def dds_env(base: Mapping[str, str] | None = None, *, loopback_only: bool | None
         keep_user_profile = False
         env[OPT_OUT_VARIABLE] = '1' if loopback_only else '0'  # child processes decide the same way
     ours = {v for v in PROFILE_VARIABLES if env.get(v) and _is_loopback_profile(env[v])}
-    if loopback_only and not keep_user_profile and _uses_fast_dds(env):
+    # SYSTEM_DEFAULT only with the profile in place: without it Fast DDS would discover by multicast on every interface
+    if loopback_only and not keep_user_profile and _uses_fast_dds(env) and loopback_profile().is_file():
         profile = str(loopback_profile())
         env.update(dict.fromkeys(PROFILE_VARIABLES, profile))
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
