@@ -1,5 +1,6 @@
-"""mpc_node with rclpy executors: heading + status + odometry in, one stamped /drive per status out, the predicted
-path and diagnostics, the watchdog, and bad parameters."""
+"""mpc_node with rclpy executors: the wiring of topics, timers and parameters. The pairing rules (which status is
+answered when, the odometry wait, the watchdog) are unit-tested in test/unit/test_pairing.py, the controllers in
+test/unit/test_mpc.py, test_guards.py and test_baselines.py."""
 
 import math
 import time
@@ -122,45 +123,20 @@ def harness(ros_context, executor):
     return Harness(ros_context, executor)
 
 
-def test_heading_waits_for_its_scan_and_the_path_check_limits_the_speed(harness):
-    # One beam straight ahead at 0.3 m: a point 0.75 + 0.3 = 1.05 m ahead of base_link. The front body disc
-    # (centre 0.6 m, radius hypot(0.15, 0.225) + 0.05 = 0.3204 m) reaches it once base_link has moved 0.1296 m;
-    # the straight checked path has poses every 0.05 m (v_r = 1 m/s, T = 0.05 s): last free 0.10 m, so
-    # v = sqrt(2 * 0.5 m/s^2 * 0.10 m) = 0.3162 m/s.
-    ranges = [math.inf] * 181
-    ranges[90] = 0.3
-    harness.odom(yaw=0.0)
-    harness.spin_for(0.1)
-    stamp = scan_stamp(1)
-    harness.status(stamp)
-    harness.heading(stamp, 0.0, scan_ranges=None)
-    harness.spin_for(0.1)
-    assert not harness.answers(stamp)  # the scan of its stamp is still missing
-    harness.scan(stamp, ranges)
-    drive = harness.wait_answer(stamp)
-    assert drive.drive.speed == pytest.approx(math.sqrt(0.1), abs=1e-6)
-
-
 def scan_stamp(k):
     """Scan stamps far from the wall clock, so no watchdog brake (stamped 'now') can be taken for an answer."""
     return Time(sec=1000 + k, nanosec=250_000_000)
 
 
-@pytest.mark.parametrize('heading_first', [True, False], ids=['heading-first', 'status-first'])
-def test_heading_status_and_odometry_give_one_stamped_command(harness, heading_first):
-    harness.odom(x=1.0, y=2.0, yaw=0.0)
+def test_wiring_one_stamped_drive_per_status_its_path_and_diagnostics_and_the_timers(harness):
+    """The whole way through the node: odometry, heading, scan and status in; /drive, the predicted path and
+    /diagnostics out; the odometry-wait timer and the watchdog timer. The rules themselves: test_pairing.py."""
+    # the set of scan 1 arrives with only the odometry of scan 0: it waits odom_wait (0.05 s wall), then goes with it
+    harness.odom(x=1.0, y=2.0, yaw=0.0, stamp=scan_stamp(0))
     harness.spin_for(0.1)
     stamp = scan_stamp(1)
-    if heading_first:
-        harness.heading(stamp, 0.5)
-        harness.spin_for(0.1)
-        assert not harness.answers(stamp)  # the status is still missing
-        harness.status(stamp)
-    else:
-        harness.status(stamp)
-        harness.spin_for(0.1)
-        assert not harness.answers(stamp)  # the heading is still missing
-        harness.heading(stamp, 0.5)
+    harness.heading(stamp, 0.5)
+    harness.status(stamp)
     drive = harness.wait_answer(stamp)
     assert drive.header.frame_id == 'base_link'
     # 0.5 rad to the left from δ = 0: the first move is one rate step (70°/s · 0.05 s), to the solver's tolerance
@@ -184,34 +160,21 @@ def test_heading_status_and_odometry_give_one_stamped_command(harness, heading_f
     )
     report = next(d for d in harness.diagnostics if d['command_source'] == 'mpc')
     assert report['solver_status'] == 'solved' and float(report['compute_time_ms']) > 0.0
-    harness.spin_for(0.2)
+    # then nothing more arrives: the watchdog brakes (stamped now, steering held) on its timer
+    count = len(harness.drives)
+    harness.spin_for(3 * TIMEOUT)
+    later = harness.drives[count:]
+    assert len(later) >= 3 and all(d.drive.speed == 0.0 for d in later)
+    assert all(d.drive.steering_angle == pytest.approx(drive.drive.steering_angle) for d in later)
+    assert all(stamp_key(d.header.stamp) != stamp_key(stamp) for d in later)
+    assert harness.mpc.counters['watchdog_brakes'] >= len(later)
     assert len(harness.answers(stamp)) == 1
-
-
-def test_every_status_gets_exactly_one_answer_and_not_ok_brakes(harness):
-    harness.odom()
-    harness.spin_for(0.1)
-    ok, blocked, lost, after = (scan_stamp(k) for k in range(4))
-    harness.heading(ok, 0.3)
-    harness.status(ok)
-    first = harness.wait_answer(ok)
-    harness.status(blocked, VphState.BLOCKED, free_distance=0.0)
-    brake = harness.wait_answer(blocked)
-    assert brake.drive.speed == 0.0
-    assert brake.drive.steering_angle == pytest.approx(first.drive.steering_angle)  # held
-    harness.status(lost)  # ok, but its heading never comes: answered with a brake once a newer status arrives
-    harness.spin_for(0.05)
-    harness.heading(after, -0.3)
-    harness.status(after, VphState.OK)
-    harness.wait_answer(after)
-    assert harness.wait_answer(lost).drive.speed == 0.0
-    harness.status(scan_stamp(5), VphState.GOAL_REACHED)
-    assert harness.wait_answer(scan_stamp(5)).drive.speed == 0.0
-    harness.spin_for(0.3)
-    for stamp in (ok, blocked, lost, after, scan_stamp(5)):
-        assert len(harness.answers(stamp)) == 1
-    assert harness.mpc.counters['missing_headings'] == 1
-    assert not any(stamp_key(p.header.stamp) == stamp_key(blocked) for p in harness.paths)
+    spin_until(
+        harness.executor,
+        lambda: any(d['message'].startswith('watchdog') for d in harness.diagnostics),
+        2.0,
+        'a watchdog diagnostic',
+    )
 
 
 def test_an_unreadable_status_is_answered_with_a_brake(harness):
@@ -223,50 +186,6 @@ def test_an_unreadable_status_is_answered_with_a_brake(harness):
     harness.status_pub.publish(msg)
     assert harness.wait_answer(stamp).drive.speed == 0.0
     assert harness.mpc.counters['bad_messages'] == 1
-
-
-def test_no_odometry_means_a_brake(harness):
-    stamp = scan_stamp(1)
-    harness.heading(stamp, 0.3)
-    harness.status(stamp)
-    assert harness.wait_answer(stamp).drive.speed == 0.0
-
-
-def test_watchdog_brakes_when_the_heading_stops_and_releases_when_it_returns(harness):
-    # start-up, no data: no command at all (the vehicle stays at rest; nothing races the first answer)
-    harness.spin_for(0.3)
-    assert harness.drives == []
-    harness.odom()
-    harness.spin_for(0.1)
-    stamp = scan_stamp(1)
-    harness.heading(stamp, 0.4)
-    harness.status(stamp)
-    moving = harness.wait_answer(stamp)
-    assert moving.drive.speed > 0.0
-    # the heading stops arriving; odometry keeps coming
-    count = len(harness.drives)
-    for _ in range(12):
-        harness.odom()
-        harness.spin_for(0.05)
-    later = harness.drives[count:]
-    assert len(later) >= 3, 'the brake is repeated on a timer'
-    assert all(d.drive.speed == 0.0 for d in later)
-    assert all(d.drive.steering_angle == pytest.approx(moving.drive.steering_angle) for d in later)
-    assert harness.mpc.counters['watchdog_brakes'] >= 3
-    spin_until(
-        harness.executor,
-        lambda: any(d['message'].startswith('watchdog') for d in harness.diagnostics),
-        2.0,
-        'a watchdog diagnostic',
-    )
-    # data returns: a command again, and the timer stops braking
-    stamp = scan_stamp(2)
-    harness.heading(stamp, 0.4)
-    harness.status(stamp)
-    assert harness.wait_answer(stamp).drive.speed > 0.0
-    brakes = harness.mpc.counters['watchdog_brakes']
-    harness.spin_for(0.1)
-    assert harness.mpc.counters['watchdog_brakes'] == brakes
 
 
 def test_vph_only_mode_steers_the_clipped_heading_error(ros_context, executor):
@@ -317,23 +236,6 @@ def test_bad_parameters_make_the_node_exit_with_a_clear_message(node_processes):
     assert proc.returncode == 2
     log = proc.log()
     assert "parameter 'control_horizon'" in log and 'Traceback' not in log
-
-
-def test_a_heading_that_overtakes_its_odometry_waits_for_it(ros_context, executor):
-    # the pair of scan 1 arrives before odom(scan 1): it must be solved from odom(scan 1), not the older odom(scan 0)
-    harness = Harness(ros_context, executor, odom_wait=1.0)
-    harness.odom(yaw=0.0, stamp=scan_stamp(0))
-    harness.spin_for(0.1)
-    stamp = scan_stamp(1)
-    harness.heading(stamp, 0.6)
-    harness.status(stamp)
-    harness.spin_for(0.3)
-    assert harness.answers(stamp) == [], 'the pair must wait for the odometry of its stamp'
-    harness.odom(yaw=0.6, stamp=stamp)  # already heading along the desired direction
-    answer = harness.wait_answer(stamp)
-    # from yaw 0 the MPC would steer left towards 0.6 rad; from yaw 0.6 there is no heading error, and the first
-    # move from the applied 0 rad is bounded by the rate limit anyway: nearly straight
-    assert abs(answer.drive.steering_angle) < 0.01
 
 
 # --- the scan baselines: ftg and dwa ----------------------------------------------------------------------------

@@ -137,10 +137,11 @@ class Harness:
         self.spin(arrived, f'vph_node clock at {t} s')
 
     def send_odom(self, **kwargs):
-        before, bad = self.vph._odoms.newest, self.vph._counters.bad_odometry
+        before, bad = self.vph._odom_wait.odometry.newest, self.vph._counters.bad_odometry
         self.odom_pub.publish(odom_msg(**kwargs))
         self.spin(
-            lambda: self.vph._odoms.newest is not before or self.vph._counters.bad_odometry > bad, 'odometry received'
+            lambda: self.vph._odom_wait.odometry.newest is not before or self.vph._counters.bad_odometry > bad,
+            'odometry received',
         )
 
     def send_goal(self, x, y, frame='odom'):
@@ -172,8 +173,10 @@ def harness(ros_context, executor):
 
 
 def test_free_scan_gives_the_goal_heading_with_the_scan_stamp(harness):
-    # nothing in view, goal 20 deg left of the laser: VPH+ picks the 20 deg beam (module tests), which is
-    # yaw + 20 deg in odom, published at base_link's position
+    # the wiring test: scan, odometry and goal in; status, heading, histogram and markers out. The scan's own
+    # odometry (T0 + 0.05 s) never comes: it goes with odom(T0) once the odometry-wait timer fires (the rule:
+    # test/unit/test_stamp_sync.py). Nothing in view, goal 20 deg left of the laser: VPH+ picks the 20 deg beam
+    # (module tests), which is yaw + 20 deg in odom, published at base_link's position
     bearing = math.radians(20.0)
     harness.send_odom(t=T0)
     harness.send_goal(*goal_at(bearing, 6.0))
@@ -388,36 +391,6 @@ def test_scan_conversion_and_histogram_keep_unknown_beams():
     assert len(blocks) == len(result.blocks) >= 1
     block = next(m for m, (first, _) in zip(blocks, result.blocks) if first <= 25)
     assert (block.color.r, block.color.g) == (pytest.approx(0.9), pytest.approx(0.1))  # concave: red
-
-
-def test_a_scan_that_overtakes_its_odometry_waits_for_it(ros_context, executor):
-    # DDS may deliver scan(t) before odom(t); pairing by stamp (not "latest odometry") keeps lock-step runs
-    # deterministic. odom_wait of 1 s wall: longer than the check below, so only the odometry releases the scan.
-    harness = Harness(ros_context, executor, odom_wait=1.0)
-    harness.send_goal(*goal_at(0.0, 5.0))
-    harness.send_odom(t=T0)
-    t1 = T0 + 0.05
-    harness.set_time(t1)
-    harness.scan_pub.publish(scan_msg(t1, FREE))
-    harness.spin_for(0.3)
-    assert harness.statuses_at(t1) == [], 'the scan must wait for the odometry of its stamp'
-    moved = (BASE[0] + 0.5, BASE[1] - 0.25)
-    harness.odom_pub.publish(odom_msg(t1, x=moved[0], y=moved[1]))
-    harness.spin(lambda: harness.headings_at(t1), 'the heading of the scan, once its odometry arrived')
-    heading = harness.headings_at(t1)[0]
-    assert (heading.pose.position.x, heading.pose.position.y) == pytest.approx(moved)
-
-
-def test_without_its_odometry_a_scan_goes_with_the_newest_older_one_after_odom_wait(ros_context, executor):
-    harness = Harness(ros_context, executor, odom_wait=0.1)
-    harness.send_goal(*goal_at(0.0, 5.0))
-    harness.send_odom(t=T0)
-    t1 = T0 + 0.05
-    harness.set_time(t1)
-    report = harness.scan(t1)  # odom(t1) never comes: after 0.1 s wall the scan is used with odom(T0)
-    assert report.state is VphState.OK
-    heading = harness.headings_at(t1)[0]
-    assert (heading.pose.position.x, heading.pose.position.y) == pytest.approx(BASE[:2])
 
 
 def test_directions_are_planned_from_the_body_centre_by_default(ros_context, executor):

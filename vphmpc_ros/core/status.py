@@ -29,8 +29,3 @@ class VphStatusReport:
     desired_heading: float = math.nan  # [rad] odom frame
     goal_bearing: float = math.nan  # [rad] vehicle frame, seen from P_r
     heading_free_distance: float = math.inf  # [m] D straight ahead (where the UGV goes until it has turned to m)
-
-    @property
-    def drivable(self) -> bool:
-        """True when the controller may move the vehicle."""
-        return self.state is VphState.OK

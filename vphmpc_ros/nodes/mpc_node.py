@@ -45,7 +45,6 @@ import statistics
 import sys
 import time
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,20 +60,21 @@ from sensor_msgs.msg import LaserScan
 from vphmpc_ros.core.baselines import SCAN_CONTROLLERS, ScanController, goal_in_base_link
 from vphmpc_ros.core.mpc import CONTROLLERS as MPC_CONTROLLERS
 from vphmpc_ros.core.mpc import CommandSource, MpcCommand, MpcController, MpcParams, params_for_vehicle
+from vphmpc_ros.core.pairing import Brake, InputPairing, Solve
 from vphmpc_ros.core.path_safety import PointMemory, body_discs, scan_points_world
-from vphmpc_ros.core.stamp_sync import OdometryBuffer
-from vphmpc_ros.core.status import VphState
+from vphmpc_ros.core.registry import Family
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.conversions import (
     diagnostics_to_msg,
     drive_command_to_msg,
     laser_scan_to_arrays,
     msg_to_vph_status,
+    ns_to_stamp,
     odometry_to_pose2d,
     pose_stamped_to_xy,
     predicted_path_to_msg,
     quaternion_to_yaw,
-    stamp_key,
+    stamp_to_ns,
     stamp_to_sec,
 )
 from vphmpc_ros.ros.events import advertise, subscribe
@@ -85,7 +85,6 @@ NODE_NAME = 'mpc_node'
 QOS_DEPTH = 10
 POINT_MEMORY_RESOLUTION = 0.05  # [m] grid of the remembered scan points (one per cell)
 PATH_CHECK_MARGIN = 2.0  # [m] beyond the checked path's length: covers the body's length and discs
-MAX_PENDING = 20  # headings (scans) kept waiting for their status; older ones are dropped
 GOAL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 NODE_CONTROLLERS = MPC_CONTROLLERS + SCAN_CONTROLLERS
 PERIOD_WINDOW = 20  # statuses over which the scan period is measured
@@ -304,58 +303,23 @@ def build_config(values: dict, vehicle=None) -> MpcNodeConfig:
     )
 
 
-@dataclass
-class _PendingStatus:
-    report: object  # VphStatusReport
-    stamp: object  # builtin_interfaces/Time
-    arrived: float  # [s] node clock
-
-
-Odom = tuple  # ((x [m], y [m], yaw [rad]), speed [m/s], frame_id, child_frame_id)
-InputCallback = Callable[[object, object], None]  # (stamp, the paired input)
+Odom = tuple  # ((x [m], y [m], yaw [rad]), speed [m/s], frame_id)
 
 
 class HeadingMode:
-    """``vphmpc``, ``vph_only``: an ``ok`` status pairs with the desired heading of its stamp, which the
-    :class:`~vphmpc_ros.core.mpc.MpcController` follows; a ``blocked`` status is answered without one
-    (:meth:`~vphmpc_ros.core.mpc.MpcController.no_direction`: a brake, or the recovery's reverse). For the path check
-    the heading also waits for the scan of its stamp (``/scan``, sensor-data QoS), joined here by stamp: the two
-    arrive in either order, and lock-step runs stay deterministic.
+    """``vphmpc``, ``vph_only``: an ``ok`` status is answered with the desired heading of its stamp, which the
+    :class:`~vphmpc_ros.core.mpc.MpcController` follows, and the scan of its stamp for the path check; a ``blocked``
+    status without them (:meth:`~vphmpc_ros.core.mpc.MpcController.no_direction`: a brake, or the recovery's
+    reverse).
     """
 
-    controllers = MPC_CONTROLLERS
-    drives = frozenset({VphState.OK, VphState.BLOCKED})  # statuses answered with the controller's command
-    unpaired = frozenset({VphState.BLOCKED})  # ... of these without a heading
-    from_vph = True  # its input comes from vph_node (feeds the watchdog)
-    missing = 'heading_missing'  # brake reason when the input of a status never comes
+    family = Family.HEADING
 
-    def __init__(self, node: Node, on_input: InputCallback) -> None:
-        self._on_input = on_input
-        self._headings: dict[tuple[int, int], float] = {}  # stamp key -> desired heading [rad], waiting for its scan
-        self._scans: dict[tuple[int, int], tuple] = {}  # stamp key -> (ranges, angles), waiting for its heading
+    def __init__(self, node: Node) -> None:
         self._laser_x = 0.0  # [m] set by controller()
         self._memory: PointMemory | None = None  # recent scan points, set by controller()
         self._odometer = 0.0  # [m] distance travelled, for the memory
         self._last_position: tuple[float, float] | None = None
-        subscribe(node, PoseStamped, 'vph/desired_heading', self._on_heading, QOS_DEPTH)
-        subscribe(node, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
-
-    def _on_heading(self, msg: PoseStamped) -> None:
-        key = stamp_key(msg.header.stamp)
-        heading = quaternion_to_yaw(msg.pose.orientation)
-        scan = self._scans.pop(key, None)
-        if scan is None:
-            _keep(self._headings, key, heading)
-        else:
-            self._on_input(msg.header.stamp, (heading, scan))
-
-    def _on_scan(self, msg: LaserScan) -> None:
-        key = stamp_key(msg.header.stamp)
-        heading = self._headings.pop(key, None)
-        if heading is None:
-            _keep(self._scans, key, laser_scan_to_arrays(msg))
-        else:
-            self._on_input(msg.header.stamp, (heading, laser_scan_to_arrays(msg)))
 
     def controller(self, config: MpcNodeConfig, vehicle) -> MpcController:
         """The controller of ``config``, with the vehicle's body for the path check."""
@@ -366,15 +330,16 @@ class HeadingMode:
         )
         return MpcController(config.mpc, body)
 
-    def command(self, controller: MpcController, report, paired, odom: Odom, steering: float) -> MpcCommand:
-        """The MPC's (or vph_only's) command for a status ``report`` and its (desired heading [rad], scan); the
-        recovery's or a brake for a status without a direction (``paired`` None).
+    def command(self, controller: MpcController, solve: Solve, steering: float) -> MpcCommand:
+        """The MPC's (or vph_only's) command for a status and its desired heading [rad] and scan; the recovery's or
+        a brake for a status without a direction (``heading`` None).
         """
-        pose, speed = odom[0], odom[1]
+        pose, speed = solve.odometry[0], solve.odometry[1]
+        report = solve.report
         if self._last_position is not None:
             self._odometer += math.dist(self._last_position, pose[:2])
         self._last_position = tuple(pose[:2])
-        if paired is None:
+        if solve.heading is None:
             return controller.no_direction(
                 report.stamp,
                 np.array(pose),
@@ -382,14 +347,14 @@ class HeadingMode:
                 report.goal_bearing,
                 self._memory.recall(self._odometer, pose[:2], PATH_CHECK_MARGIN),
             )
-        heading, (ranges, angles) = paired
+        ranges, angles = solve.scan
         p = controller.params
         reach = p.reference_speed * p.prediction_horizon * p.sample_time + PATH_CHECK_MARGIN  # [m] farther: no contact
         self._memory.add(self._odometer, scan_points_world(ranges, angles, pose, self._laser_x, reach))
         obstacles = self._memory.recall(self._odometer, pose[:2], reach)
         return controller.step(
             np.array(pose),
-            heading,
+            solve.heading,
             steering,
             report.free_distance,
             report.goal_distance,
@@ -399,56 +364,28 @@ class HeadingMode:
         )
 
 
-def _keep(waiting: dict, key, value) -> None:
-    """Keep ``value`` under ``key``, dropping the oldest beyond MAX_PENDING."""
-    waiting[key] = value
-    for old in sorted(waiting)[:-MAX_PENDING]:
-        del waiting[old]
-
-
 class ScanMode:
-    """``ftg``, ``dwa``: an ``ok`` or ``blocked`` status pairs with the scan of its stamp, on which the
+    """``ftg``, ``dwa``: an ``ok`` or ``blocked`` status is answered with the scan of its stamp, on which the
     :class:`~vphmpc_ros.core.baselines.ScanController` decides, towards the goal of ``/goal_pose`` seen from base_link
     with the odometry of that stamp.
     """
 
-    controllers = SCAN_CONTROLLERS
-    drives = frozenset({VphState.OK, VphState.BLOCKED})
-    unpaired = frozenset()
-    from_vph = False  # scans come from the laser: they must not hide a dead vph_node from the watchdog
-    missing = 'scan_missing'
+    family = Family.SCAN
 
-    def __init__(self, node: Node, on_input: InputCallback) -> None:
-        self._goal: tuple[float, float] | None = None  # [m] in the odometry's frame
-        self._logger = node.get_logger()
-        # the goal before the scans: of a goal and a scan ready together the executor takes the first-created first
-        subscribe(node, PoseStamped, 'goal_pose', self._on_goal, GOAL_QOS)
-        subscribe(
-            node,
-            LaserScan,
-            'scan',
-            lambda msg: on_input(msg.header.stamp, laser_scan_to_arrays(msg)),
-            qos_profile_sensor_data,
-        )
-
-    def _on_goal(self, msg: PoseStamped) -> None:
-        goal = pose_stamped_to_xy(msg)
-        if all(math.isfinite(v) for v in goal):
-            self._goal = goal
-        else:
-            self._logger.warn(f'ignoring a goal that is not finite: {goal}', throttle_duration_sec=5.0)
+    def __init__(self, node: Node) -> None:
+        self.goal: tuple[float, float] | None = None  # [m] in the odometry's frame
 
     def controller(self, config: MpcNodeConfig, vehicle) -> ScanController:
         """The baseline of ``config``, at most as fast as the MPC's reference speed."""
         return ScanController(config.controller, vehicle, config.mpc.sample_time, config.mpc.reference_speed)
 
-    def command(self, controller: ScanController, report, scan, odom: Odom, steering: float) -> MpcCommand:
-        """The baseline's command on ``scan`` (ranges, angles); a brake while no goal has arrived."""
-        if self._goal is None:
+    def command(self, controller: ScanController, solve: Solve, steering: float) -> MpcCommand:
+        """The baseline's command on the scan (ranges, angles); a brake while no goal has arrived."""
+        if self.goal is None:
             return controller.brake(steering, 'no_goal')
-        pose, speed = odom[0], odom[1]
-        bearing, distance = goal_in_base_link(self._goal, pose)
-        return controller.step(scan[0], scan[1], bearing, distance, speed, steering, pose)
+        pose, speed = solve.odometry[0], solve.odometry[1]
+        bearing, distance = goal_in_base_link(self.goal, pose)
+        return controller.step(solve.scan[0], solve.scan[1], bearing, distance, speed, steering, pose)
 
 
 def mode_for(controller: str) -> type[HeadingMode] | type[ScanMode]:
@@ -467,10 +404,18 @@ class MpcNode(Node):
         except ValueError as exc:
             raise ValueError(f"parameter 'vehicle': {exc}") from exc
         config = build_config(values, self._vehicle)
-        # odometry first: the executor takes ready messages in the order their subscriptions were created, so the
-        # odometry of a stamp that arrives with its status is there when the status is answered (no odom_wait timer)
+        self._mode = mode_for(config.controller)(self)
+        self._pairing = InputPairing(self._mode.family, config.watchdog_timeout, config.odom_wait)
+        self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        # odometry first, then the heading (the goal), then the scan: the executor takes ready messages in the order
+        # their subscriptions were created, so the odometry of a stamp that arrives with its status is there when
+        # the status is answered (no odom_wait timer), and a goal that arrives with the first scan is used for it
         subscribe(self, Odometry, 'odom', self._on_odom, QOS_DEPTH)
-        self._mode = mode_for(config.controller)(self, self._on_input)
+        if self._mode.family is Family.HEADING:
+            subscribe(self, PoseStamped, 'vph/desired_heading', self._on_heading, QOS_DEPTH)
+        else:
+            subscribe(self, PoseStamped, 'goal_pose', self._on_goal, GOAL_QOS)
+        subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         self._apply(config)
         install_validating_callback(self, SPECS, lambda v: self._same_mode(build_config(v, self._vehicle)), self._apply)
         self._drive_pub = advertise(self, AckermannDriveStamped, 'drive', QOS_DEPTH)
@@ -479,20 +424,12 @@ class MpcNode(Node):
         subscribe(self, DiagnosticArray, 'vph/status', self._on_status, QOS_DEPTH)
 
         self._steering = 0.0  # [rad] the last commanded steering angle (held when braking)
-        self._odom = None  # ((x, y, yaw), speed, frame_id, child_frame_id), the newest
-        self._odoms = OdometryBuffer()  # the same by stamp: each heading uses the odometry of its scan
-        self._awaiting_odom = None  # (pending status, heading) whose odometry is still in flight
-        self._odom_wait_timer = None
-        self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
-        self._odom_arrived = None  # [s] node clock
-        self._vph_arrived = None  # [s] node clock, last status or heading
-        self._inputs: dict[tuple[int, int], object] = {}  # stamp key -> desired heading [rad] or scan
-        self._statuses: dict[tuple[int, int], _PendingStatus] = {}  # statuses waiting for their heading or scan
-        self._answered: tuple[int, int] | None = None  # stamp key of the newest answered status
+        self._base_frame = 'base_link'  # child frame of the newest odometry: the frame of /drive
+        self._odom_timer = None  # one-shot, on the steady clock, for the pairing's odom_deadline
+        self._odom_timer_deadline: float | None = None
         self._counters = dict(
             commands=0, status_answers=0, watchdog_brakes=0, bad_messages=0, missing_headings=0, missing_scans=0
         )
-        self._watchdog_reason = ''
         self._last_status_stamp: float | None = None  # [s] stamp of the previous status
         self._scan_periods: deque[float] = deque(maxlen=PERIOD_WINDOW)  # [s] between consecutive statuses
         self._last_command: MpcCommand | None = None
@@ -513,7 +450,7 @@ class MpcNode(Node):
 
     def _same_mode(self, config: MpcNodeConfig) -> MpcNodeConfig:
         """``config``, unless it switches between the heading and the scan modes (``ValueError``)."""
-        if config.controller not in self._mode.controllers:
+        if mode_for(config.controller) is not type(self._mode):
             raise ValueError(
                 f"parameter 'controller': {self._config.controller!r} -> {config.controller!r} changes "
                 'the topics the node subscribes; restart the node with it'
@@ -525,6 +462,7 @@ class MpcNode(Node):
         previous = getattr(self, '_config', None)
         self._config = config
         self._controller = self._mode.controller(config, self._vehicle)
+        self._pairing.set_timeouts(config.watchdog_timeout, config.odom_wait)
         if previous is not None and previous.mpc.sample_time != config.mpc.sample_time:
             self._timer.cancel()
             self.destroy_timer(self._timer)
@@ -533,54 +471,59 @@ class MpcNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    # --- inputs ----------------------------------------------------------------------------------------------
+    def _wall(self) -> float:
+        return self._steady_clock.now().nanoseconds * 1e-9
+
+    # --- inputs: events of the pairing -----------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
         x, y, yaw, speed = odometry_to_pose2d(msg)
         if not all(math.isfinite(v) for v in (x, y, yaw, speed)):
             self._counters['bad_messages'] += 1
             return
-        self._odom = ((x, y, yaw), speed, msg.header.frame_id or 'odom', msg.child_frame_id or 'base_link')
-        self._odoms.add(stamp_to_sec(msg.header.stamp), self._odom)
-        self._odom_arrived = self._now()
-        if self._awaiting_odom is not None and self._odoms.covers(stamp_to_sec(self._awaiting_odom[0].stamp)):
-            self._answer_awaiting()
+        self._base_frame = msg.child_frame_id or 'base_link'
+        odom = ((x, y, yaw), speed, msg.header.frame_id or 'odom')
+        self._act(self._pairing.odometry(stamp_to_ns(msg.header.stamp), odom, self._now()))
 
-    def _on_input(self, stamp, value) -> None:
-        """A heading (or, in the scan modes, a scan) stamped ``stamp``: answer its waiting status, or keep it."""
-        key = stamp_key(stamp)
-        if self._mode.from_vph:
-            self._vph_arrived = self._now()
-        pending = self._statuses.pop(key, None)
-        if pending is not None:
-            self._answer(pending, value)
-        elif self._answered is None or key > self._answered:
-            _keep(self._inputs, key, value)
+    def _on_heading(self, msg: PoseStamped) -> None:
+        heading = quaternion_to_yaw(msg.pose.orientation)
+        self._act(self._pairing.heading(stamp_to_ns(msg.header.stamp), heading, self._now(), self._wall()))
+
+    def _on_scan(self, msg: LaserScan) -> None:
+        scan = laser_scan_to_arrays(msg)
+        self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), scan, self._now(), self._wall()))
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        goal = pose_stamped_to_xy(msg)
+        if all(math.isfinite(v) for v in goal):
+            self._mode.goal = goal
+        else:
+            self.get_logger().warn(f'ignoring a goal that is not finite: {goal}', throttle_duration_sec=5.0)
 
     def _on_status(self, msg: DiagnosticArray) -> None:
-        key = stamp_key(msg.header.stamp)
-        self._vph_arrived = self._now()
         self._check_scan_period(stamp_to_sec(msg.header.stamp))
-        for old in [k for k in self._statuses if k < key]:  # its heading never came, and a newer scan did
-            self._brake_answer(self._statuses.pop(old), self._mode.missing)
         try:
             report = msg_to_vph_status(msg)
         except ValueError as exc:
             self._counters['bad_messages'] += 1
             self.get_logger().warn(f'unreadable /vph/status: {exc}; braking', throttle_duration_sec=5.0)
-            self._brake_answer(_PendingStatus(None, msg.header.stamp, self._now()), 'bad_status')
-            return
-        pending = _PendingStatus(report, msg.header.stamp, self._now())
-        if report.state not in self._mode.drives:
-            self._inputs.pop(key, None)
-            self._brake_answer(pending, report.state.value)
-        elif report.state in self._mode.unpaired:
-            self._inputs.pop(key, None)
-            self._answer(pending, None)
-        elif key in self._inputs:
-            self._answer(pending, self._inputs.pop(key))
-        else:
-            self._statuses[key] = pending
+            report = None
+        self._act(self._pairing.status(stamp_to_ns(msg.header.stamp), report, self._now(), self._wall()))
+
+    def _on_odom_wait_over(self) -> None:
+        self._act(self._pairing.odom_wait_over(self._now()))
+
+    def _on_timer(self) -> None:
+        """Watchdog: answer statuses whose input is overdue; brake while VPH+ or odometry data are missing."""
+        clock_now = self.get_clock().now()
+        before = self._pairing.watchdog_reason
+        actions = self._pairing.tick(clock_now.nanoseconds * 1e-9)
+        reason = self._pairing.watchdog_reason
+        if reason and reason != before:
+            self.get_logger().warn(f'watchdog: {reason}; braking until data returns')
+        elif not reason and before:
+            self.get_logger().info('watchdog: data is back')
+        self._act(actions, clock_now.to_msg())
 
     def _scan_period(self) -> float:
         """Median period of the last statuses [s] (NaN before two)."""
@@ -602,109 +545,66 @@ class MpcNode(Node):
                     )
         self._last_status_stamp = stamp
 
-    # --- outputs ---------------------------------------------------------------------------------------------
+    # --- outputs: the actions of the pairing -----------------------------------------------------------------
 
-    def _odom_fresh(self) -> bool:
-        return self._odom_arrived is not None and self._now() - self._odom_arrived <= self._config.watchdog_timeout
-
-    def _answer(self, pending: _PendingStatus, paired) -> None:
-        """Answer a status and its heading (or scan) once the odometry of their stamp is here (or ``odom_wait``
-        has passed).
+    def _act(self, actions: list, now_stamp=None) -> None:
+        """Carry out the pairing's actions in order (a watchdog brake is stamped ``now_stamp``), then arm or drop
+        the odometry-wait timer for its deadline.
         """
-        if self._awaiting_odom is not None:  # a newer pair came first: the older one goes with what is there
-            self._answer_awaiting()
-        if len(self._odoms) == 0 or self._odoms.covers(stamp_to_sec(pending.stamp)):
-            self._solve(pending, paired)
-            return
-        self._awaiting_odom = (pending, paired)
-        self._odom_wait_timer = self.create_timer(
-            self._config.odom_wait, self._answer_awaiting, clock=self._steady_clock
-        )
+        for action in actions:
+            if isinstance(action, Solve):
+                self._solve(action)
+            else:
+                self._brake(action, now_stamp)
+        deadline = self._pairing.odom_deadline
+        if deadline != self._odom_timer_deadline:
+            if self._odom_timer is not None:
+                self.destroy_timer(self._odom_timer)
+                self._odom_timer = None
+            self._odom_timer_deadline = deadline
+            if deadline is not None:
+                period = max(0.0, deadline - self._wall())
+                self._odom_timer = self.create_timer(period, self._on_odom_wait_over, clock=self._steady_clock)
 
-    def _answer_awaiting(self) -> None:
-        awaiting, self._awaiting_odom = self._awaiting_odom, None
-        if self._odom_wait_timer is not None:
-            self.destroy_timer(self._odom_wait_timer)
-            self._odom_wait_timer = None
-        if awaiting is not None:
-            self._solve(*awaiting)
-
-    def _solve(self, pending: _PendingStatus, paired) -> None:
-        """The controller's command for a status and its heading (or scan), published stamped with them."""
+    def _solve(self, solve: Solve) -> None:
+        """The controller's command for a status and its inputs, published stamped with them."""
         started = time.perf_counter()
-        if not self._odom_fresh():
-            self._brake_answer(pending, 'no_odom' if self._odom is None else 'odom_stale')
-            return
-        odom = self._odoms.at(stamp_to_sec(pending.stamp))
-        frame_id = odom[2]
-        command = self._mode.command(self._controller, pending.report, paired, odom, self._steering)
-        self._publish(command, pending.stamp, started)
+        command = self._mode.command(self._controller, solve, self._steering)
+        stamp = ns_to_stamp(solve.stamp)
+        self._publish(command, stamp, started)
         if command.predicted is not None and self._path_pub.get_subscription_count() > 0:  # built only for a reader
+            frame_id = solve.odometry[2]
             self._path_pub.publish(
-                predicted_path_to_msg(command.predicted, pending.stamp, frame_id, self._config.mpc.sample_time)
+                predicted_path_to_msg(command.predicted, stamp, frame_id, self._config.mpc.sample_time)
             )
 
-    def _brake_answer(self, pending: _PendingStatus, reason: str) -> None:
-        if reason == 'heading_missing':
+    def _brake(self, brake: Brake, now_stamp) -> None:
+        started = time.perf_counter()
+        if brake.reason == 'heading_missing':
             self._counters['missing_headings'] += 1
-        elif reason == 'scan_missing':
+        elif brake.reason == 'scan_missing':
             self._counters['missing_scans'] += 1
-        self._publish(self._controller.brake(self._steering, reason), pending.stamp, time.perf_counter())
+        elif brake.stamp is None:
+            self._counters['watchdog_brakes'] += 1
+        stamp = now_stamp if brake.stamp is None else ns_to_stamp(brake.stamp)
+        command = self._controller.brake(self._steering, brake.reason)
+        self._publish(command, stamp, started, answers_status=brake.stamp is not None)
 
     def _publish(self, command: MpcCommand, stamp, started: float, answers_status: bool = True) -> None:
-        frame = self._odom[3] if self._odom is not None else 'base_link'
-        self._drive_pub.publish(drive_command_to_msg(command, stamp, frame))
+        self._drive_pub.publish(drive_command_to_msg(command, stamp, self._base_frame))
         self._steering = command.steering_angle
         self._counters['commands'] += 1
         if answers_status:
             self._counters['status_answers'] += 1
-            key = stamp_key(stamp)
-            self._answered = key if self._answered is None else max(self._answered, key)
-            for old in [k for k in self._inputs if k <= self._answered]:
-                del self._inputs[old]
         self._last_command = command
         self._compute_times.append(1e3 * (time.perf_counter() - started))
         if (command.source, *self._health(command)) != self._reported:
             self._publish_diagnostics()
 
-    def _missing_data(self, now: float) -> str:
-        """Why the watchdog brakes ('' when the data is fresh)."""
-        timeout = self._config.watchdog_timeout
-        if self._vph_arrived is None:
-            return 'no VPH+ data yet'
-        if now - self._vph_arrived > timeout:
-            return f'no VPH+ status or heading for more than {timeout} s'
-        if self._odom is None:
-            return 'no odometry yet'
-        if not self._odom_fresh():
-            return f'no odometry for more than {timeout} s'
-        return ''
-
-    def _on_timer(self) -> None:
-        """Watchdog: answer statuses whose heading is overdue; brake while VPH+ or odometry data are missing."""
-        clock_now = self.get_clock().now()
-        now = clock_now.nanoseconds * 1e-9
-        for key in [k for k, p in self._statuses.items() if now - p.arrived > self._config.watchdog_timeout]:
-            self._brake_answer(self._statuses.pop(key), self._mode.missing)
-        reason = self._missing_data(now)
-        if reason and reason != self._watchdog_reason:
-            self.get_logger().warn(f'watchdog: {reason}; braking until data returns')
-        elif not reason and self._watchdog_reason:
-            self.get_logger().info('watchdog: data is back')
-        self._watchdog_reason = reason
-        if reason and self._vph_arrived is not None:  # before the first status: silence (see the module docstring)
-            self._counters['watchdog_brakes'] += 1
-            self._publish(
-                self._controller.brake(self._steering, 'watchdog'),
-                clock_now.to_msg(),
-                time.perf_counter(),
-                answers_status=False,
-            )
-
     def _health(self, command: MpcCommand) -> tuple[str, str]:
         """(level, message) of the /diagnostics report after ``command``."""
-        if self._watchdog_reason:
-            return 'warn', f'watchdog: {self._watchdog_reason}'
+        if self._pairing.watchdog_reason:
+            return 'warn', f'watchdog: {self._pairing.watchdog_reason}'
         if command.source is CommandSource.FALLBACK:
             return 'warn', f'fallback: solver {command.solver_status}'
         if command.source is CommandSource.BRAKE:

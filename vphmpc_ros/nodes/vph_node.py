@@ -9,9 +9,12 @@ order; then ``vph/histogram`` and ``vph/markers`` for RViz (built only while sub
 ``/diagnostics`` reports health and compute time every ``diagnostic_period``. Topic names are relative: remap or
 namespace them.
 
-The node is a thin shell over :func:`vphmpc_ros.core.vph.compute_direction`: VPH+ works in the laser frame, the laser
-sitting ``laser_x`` ahead of ``base_link`` on the centre line (from ``config/vehicles/<vehicle>.yaml``); the goal's
-bearing and distance are taken from the laser position, with the latest odometry.
+The node is a thin shell over :func:`vphmpc_ros.core.vph.compute_direction`. The scan is in the laser frame, the
+laser sitting ``laser_x`` ahead of ``base_link`` on the centre line (from ``config/vehicles/<vehicle>.yaml``); the
+node gives the goal's bearing and distance from the laser, with the odometry of the scan's stamp
+(:class:`~vphmpc_ros.core.stamp_sync.OdometryWait`), and VPH+ plans from P_r, its origin ``origin_offset`` behind the
+laser (by default the body centre): the goal distance, the goal tolerance and the reported goal values are measured
+from P_r.
 
     ros2 run vphmpc_ros vph_node --ros-args --params-file config/vph.yaml
     python -m vphmpc_ros.nodes.vph_node --ros-args -p vehicle:=f1tenth
@@ -36,7 +39,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profi
 from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import MarkerArray
 
-from vphmpc_ros.core.stamp_sync import OdometryBuffer
+from vphmpc_ros.core.stamp_sync import OdometryWait
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
 from vphmpc_ros.core.vph import (
@@ -53,6 +56,7 @@ from vphmpc_ros.ros.conversions import (
     laser_scan_to_polar,
     odometry_to_pose2d,
     pose_stamped_to_xy,
+    stamp_to_ns,
     stamp_to_sec,
     vph_histogram_to_msg,
     vph_markers_to_msg,
@@ -166,7 +170,7 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
         ParamSpec(
             'goal_tolerance',
             core.goal_tolerance,
-            'goal within this distance of the laser: goal_reached',
+            'goal within this distance of P_r (the origin of VPH+, see origin_offset): goal_reached',
             'm',
             0.0,
             10.0,
@@ -254,9 +258,9 @@ class VphNode(Node):
             raise
         install_validating_callback(self, specs, build_settings, self._apply)
 
-        self._odoms: OdometryBuffer[_Odometry] = OdometryBuffer()
-        self._pending_scan: LaserScan | None = None  # waits for the odometry of its stamp (stamp_sync.py)
-        self._odom_wait_timer = None
+        self._odom_wait: OdometryWait[LaserScan] = OdometryWait(self._settings.odom_wait)  # odometry by stamp
+        self._odom_timer = None  # one-shot, on the steady clock, for the odometry wait's deadline
+        self._odom_timer_deadline: float | None = None
         self._previous_heading: float | None = None  # [rad] odom frame: the last chosen direction (k_previous)
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._goal: tuple[str, float, float] | None = None  # (frame_id, x [m], y [m]) in odom
@@ -296,6 +300,7 @@ class VphNode(Node):
             self._settings.diagnostic_period,
         )
         self._settings = settings
+        self._odom_wait.wait = settings.odom_wait
         if retime:
             self._start_timers()
 
@@ -318,9 +323,7 @@ class VphNode(Node):
             )
             return
         odom = _Odometry(stamp_to_sec(msg.header.stamp), msg.header.frame_id, x, y, yaw, speed)
-        self._odoms.add(odom.stamp, odom)
-        if self._pending_scan is not None and self._odoms.covers(stamp_to_sec(self._pending_scan.header.stamp)):
-            self._process_pending_scan()
+        self._process(self._odom_wait.add_odometry(stamp_to_ns(msg.header.stamp), odom))
 
     def _on_goal(self, msg: PoseStamped) -> None:
         x, y = pose_stamped_to_xy(msg)
@@ -333,30 +336,32 @@ class VphNode(Node):
 
     def _on_scan(self, msg: LaserScan) -> None:
         self._last_scan_time = self.get_clock().now()
-        if self._pending_scan is not None:  # a newer scan came first: the older one goes with what is there
-            self._process_pending_scan()
-        if len(self._odoms) == 0 or self._odoms.covers(stamp_to_sec(msg.header.stamp)):
-            self._process_scan(msg)
-            return
-        # odometry of this moment still in flight: wait for it, at most odom_wait of wall time
-        self._pending_scan = msg
-        self._odom_wait_timer = self.create_timer(
-            self._settings.odom_wait, self._process_pending_scan, clock=self._steady_clock
-        )
+        wall = self._steady_clock.now().nanoseconds * 1e-9
+        self._process(self._odom_wait.offer(stamp_to_ns(msg.header.stamp), msg, wall))
 
-    def _process_pending_scan(self) -> None:
-        msg, self._pending_scan = self._pending_scan, None
-        if self._odom_wait_timer is not None:
-            self.destroy_timer(self._odom_wait_timer)
-            self._odom_wait_timer = None
-        if msg is not None:
+    def _process(self, scans: list[LaserScan]) -> None:
+        """Process the scans whose odometry is here (or whose wait is over), then arm or drop the timer of the
+        odometry wait's deadline (a scan whose odometry is in flight waits, at most ``odom_wait`` of wall time).
+        """
+        for msg in scans:
             self._process_scan(msg)
+        deadline = self._odom_wait.deadline
+        if deadline != self._odom_timer_deadline:
+            if self._odom_timer is not None:
+                self.destroy_timer(self._odom_timer)
+                self._odom_timer = None
+            self._odom_timer_deadline = deadline
+            if deadline is not None:
+                period = max(0.0, deadline - self._steady_clock.now().nanoseconds * 1e-9)
+                self._odom_timer = self.create_timer(
+                    period, lambda: self._process(self._odom_wait.expire()), clock=self._steady_clock
+                )
 
     def _process_scan(self, msg: LaserScan) -> None:
         now = self.get_clock().now()
         scan_stamp = stamp_to_sec(msg.header.stamp)
         settings = self._settings
-        odom = self._fresh_odometry(scan_stamp)
+        odom = self._fresh_odometry(scan_stamp, stamp_to_ns(msg.header.stamp))
         goal = self._goal_from_laser(odom)
         bearing, distance = goal if goal is not None else (None, None)
 
@@ -428,9 +433,11 @@ class VphNode(Node):
                     vph_markers_to_msg(result, result.angles, msg.header, settings.vph.window_radius)
                 )
 
-    def _fresh_odometry(self, scan_stamp: float) -> _Odometry | None:
-        """The newest odometry stamped at or before the scan, unless older than ``odom_timeout`` relative to it."""
-        odom = self._odoms.at(scan_stamp)
+    def _fresh_odometry(self, scan_stamp: float, key: int) -> _Odometry | None:
+        """The newest odometry stamped at or before the scan (``scan_stamp`` [s], ``key`` its stamp in ns), unless
+        older than ``odom_timeout`` relative to it.
+        """
+        odom = self._odom_wait.odometry.at(key)
         if odom is None or scan_stamp - odom.stamp > self._settings.odom_timeout:
             return None
         return odom

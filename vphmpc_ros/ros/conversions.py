@@ -40,6 +40,18 @@ def stamp_key(stamp: Time) -> tuple[int, int]:
     return (stamp.sec, stamp.nanosec)
 
 
+def stamp_to_ns(stamp: Time) -> int:
+    """``builtin_interfaces/Time`` -> integer nanoseconds: exact and ordered like time, the stamps of the pairing
+    (:mod:`vphmpc_ros.core.pairing`; a float of seconds since 1970 has a 0.2 us resolution).
+    """
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_to_stamp(ns: int) -> Time:
+    """Integer nanoseconds (>= 0) -> ``builtin_interfaces/Time``; the inverse of :func:`stamp_to_ns`."""
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
 def yaw_to_quaternion(yaw: float) -> Quaternion:
     """Rotation about z by ``yaw`` [rad] -> unit quaternion."""
     return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
