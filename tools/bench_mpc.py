@@ -8,7 +8,7 @@ N_c = 10. Timed per step:
 
 - ``QP``: what the controller does per step for the QP: linearisation, matrix and vector update, OSQP solve
   (``MpcCommand.solve_time``, wall clock);
-- ``step``: the whole ``MpcController.step`` call (speed law, QP, predicted path), wall clock and thread CPU time
+- ``step``: the whole ``MpcController.follow`` call (speed law, QP, predicted path), wall clock and thread CPU time
   (CPU time does not count the time the process waits for a core on this shared machine);
 - cvxpy (OSQP through cvxpy, same tolerances) on exactly the same QP data, recorded during our run and replayed
   after it: ``cvxpy rebuilt`` builds the problem and solves it (on every ``--rebuilt-every``-th step: it is slow),
@@ -30,8 +30,8 @@ import cvxpy as cp
 import numpy as np
 from mpc_option_study import arc_step, vph_like_sequence
 
+from vphmpc_ros.core.control import CommandSource
 from vphmpc_ros.core.mpc import (
-    CommandSource,
     MpcController,
     discrete_error_model,
     hold_matrix,
@@ -135,15 +135,15 @@ def repetition(params, cvx: CvxpyMpc, steps: int, seed: int, rebuilt_every: int)
     for m in desired:
         data = cvx.data(controller.linearisation(state, float(m), steering, speed), speed)
         wall, cpu = time.perf_counter(), time.thread_time()
-        command = controller.step(state, float(m), steering, math.inf)
+        result = controller.follow(state, float(m), steering, math.inf)
         out['step_cpu'].append(time.thread_time() - cpu)
         out['step_wall'].append(time.perf_counter() - wall)
-        out['qp'].append(command.solve_time)
-        out['iterations'].append(command.iterations)
-        out['fallbacks'].append(int(command.source is not CommandSource.MPC))
+        out['qp'].append(result.solve_time)
+        out['iterations'].append(result.iterations)
+        out['fallbacks'].append(int(result.source is not CommandSource.MPC))
         recorded.append((data, steering, controller.plan))
-        steering = command.steering_angle
-        state = arc_step(state, steering, command.speed, params.wheelbase, params.sample_time)
+        steering = result.command.steering_angle
+        state = arc_step(state, steering, result.command.speed, params.wheelbase, params.sample_time)
     for k, (data, applied, ours) in enumerate(recorded):
         t0 = time.perf_counter()
         theirs = cvx.solve_parameterised(data, applied)

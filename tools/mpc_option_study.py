@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from vphmpc_ros.core.mpc import MpcController, MpcParams, params_for_vehicle, wrap_angle
+from vphmpc_ros.core.mpc import MpcController, MpcParams, VphOnlyController, params_for_vehicle, wrap_angle
 from vphmpc_ros.core.vehicle import load_vehicle
 
 SETTLE_BAND = math.radians(2.0)  # [rad]
@@ -46,14 +46,18 @@ def arc_step(state: np.ndarray, steering: float, speed: float, wheelbase: float,
     )
 
 
-def closed_loop(params: MpcParams, desired: np.ndarray, initial_heading: float, speed: float) -> dict:
-    """Drive the plant for len(desired) periods toward the desired headings (one per period) [rad]."""
-    controller = MpcController(params)
+def closed_loop(
+    params: MpcParams, desired: np.ndarray, initial_heading: float, speed: float, baseline: bool = False
+) -> dict:
+    """Drive the plant for len(desired) periods toward the desired headings (one per period) [rad]; with
+    ``baseline``, the paper's vph_only instead of the MPC.
+    """
+    controller = VphOnlyController(params) if baseline else MpcController(params)
     state = np.array([0.0, 0.0, initial_heading])
     steering = 0.0
     errors, steerings, commanded = [], [], []
     for m in desired:
-        command = controller.step(state, float(m), steering, free_distance=math.inf)
+        command = controller.follow(state, float(m), steering, free_distance=math.inf).command
         commanded.append(command.steering_angle)
         # the steering actuator moves no faster than its rate limit (a no-op for MPC commands, which respect it)
         steering = float(
@@ -103,7 +107,12 @@ def study(configs: list[dict], args) -> list[dict]:
     step_errors = [math.radians(a) for a in (10.0, 45.0, 90.0, 135.0, 175.0)]
     rows = []
     for config in configs:
-        settings = dict(prediction_horizon=args.horizon, control_horizon=args.control_horizon, **config)
+        baseline = config.get('controller') == 'vph_only'
+        settings = dict(
+            prediction_horizon=args.horizon,
+            control_horizon=args.control_horizon,
+            **{k: v for k, v in config.items() if k != 'controller'},
+        )
         settles, overshoots, step_errors_all, seq_errors, seq_moves, seq_commands, times = [], [], [], [], [], [], []
         fallbacks = 0
         for vehicle_name in ('manta', 'f1tenth'):
@@ -111,7 +120,7 @@ def study(configs: list[dict], args) -> list[dict]:
             for speed in (0.5, 1.0, 2.0):
                 params = params_for_vehicle(vehicle, reference_speed=speed, **settings)
                 for error in step_errors:
-                    run = closed_loop(params, np.zeros(int(STEP_RUN / params.sample_time)), error, speed)
+                    run = closed_loop(params, np.zeros(int(STEP_RUN / params.sample_time)), error, speed, baseline)
                     settle, overshoot = step_metrics(run['errors'], error, params.sample_time)
                     settles.append(settle)
                     overshoots.append(overshoot)
@@ -122,7 +131,7 @@ def study(configs: list[dict], args) -> list[dict]:
             for seed in range(args.seeds):
                 rng = np.random.default_rng(seed)
                 desired = vph_like_sequence(rng, int(args.duration / params.sample_time), params.sample_time)
-                run = closed_loop(params, desired, 0.0, 1.0)
+                run = closed_loop(params, desired, 0.0, 1.0, baseline)
                 seq_errors.append(run['errors'])
                 seq_moves.append(run['steering_travel'] / args.duration)
                 seq_commands.append(run['command_travel'] / args.duration)

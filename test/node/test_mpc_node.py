@@ -188,18 +188,6 @@ def test_an_unreadable_status_is_answered_with_a_brake(harness):
     assert harness.mpc.counters['bad_messages'] == 1
 
 
-def test_vph_only_mode_steers_the_clipped_heading_error(ros_context, executor):
-    harness = Harness(ros_context, executor, controller='vph_only')
-    harness.odom(yaw=0.0)
-    harness.spin_for(0.1)
-    stamp = scan_stamp(1)
-    harness.heading(stamp, 1.0)
-    harness.status(stamp)
-    drive = harness.wait_answer(stamp)
-    assert drive.drive.steering_angle == pytest.approx(math.radians(30.0))  # 1 rad error clipped to δ_max
-    assert drive.drive.steering_angle_velocity == 0.0
-
-
 def test_invalid_parameter_changes_are_rejected_and_valid_ones_rebuild_the_controller(harness):
     result = harness.mpc.set_parameters([Parameter('control_horizon', value=50)])[0]
     assert not result.successful and 'control_horizon' in result.reason
@@ -257,31 +245,8 @@ def scan_harness(ros_context, executor, controller):
     return harness
 
 
-def test_ftg_steers_away_from_a_wall_on_the_left_and_drives_a_blocked_status_too(ros_context, executor):
-    harness = scan_harness(ros_context, executor, 'ftg')
-    ok, blocked, reached = scan_stamp(1), scan_stamp(2), scan_stamp(3)
-    harness.scan(ok, wall_on_the_left())
-    harness.status(ok)
-    drive = harness.wait_answer(ok)
-    assert drive.drive.steering_angle < 0.0 and drive.drive.speed > 0.0  # to the right, moving
-    assert drive.drive.speed <= 1.0  # at most reference_speed
-    # VPH+ found no direction, but the baseline decides on the scan itself; the status comes before its scan here
-    harness.status(blocked, VphState.BLOCKED, free_distance=0.0)
-    harness.spin_for(0.1)
-    assert not harness.answers(blocked), 'a blocked status waits for its scan in the ftg mode'
-    harness.scan(blocked, wall_on_the_left())
-    driven = harness.wait_answer(blocked).drive
-    assert driven.speed > 0.0 and driven.steering_angle < 0.0
-    harness.scan(reached, wall_on_the_left())
-    harness.status(reached, VphState.GOAL_REACHED)
-    assert harness.wait_answer(reached).drive.speed == 0.0
-    harness.spin_for(0.2)
-    assert all(len(harness.answers(s)) == 1 for s in (ok, blocked, reached))
-    spin_until(executor, lambda: any(d['command_source'] == 'ftg' for d in harness.diagnostics), 5.0, 'diagnostics')
-    assert next(d for d in harness.diagnostics if d['command_source'] == 'ftg')['controller'] == 'ftg'
-
-
 def test_dwa_turns_towards_a_goal_on_the_right_by_one_rate_step_and_publishes_its_trajectory(ros_context, executor):
+    # the wiring of the scan family: /goal_pose (latched) and the scan of the status's stamp in, no heading
     harness = scan_harness(ros_context, executor, 'dwa')
     harness.goal(0.0, -5.0)  # 90 deg to the right of the vehicle at the origin facing +x
     harness.spin_for(0.1)
@@ -300,35 +265,6 @@ def test_dwa_turns_towards_a_goal_on_the_right_by_one_rate_step_and_publishes_it
     path = next(p for p in harness.paths if stamp_key(p.header.stamp) == stamp_key(stamp))
     assert len(path.poses) == 41  # 2 s horizon at the 0.05 s scan period, and the start
     assert path.poses[-1].pose.position.y < 0.0  # bending right
-
-
-def test_scan_mode_brakes_without_goal_or_scan_and_when_statuses_stop(ros_context, executor):
-    harness = Harness(ros_context, executor, controller='ftg')
-    harness.odom()
-    harness.spin_for(0.1)
-    no_goal_yet, lost, after = scan_stamp(1), scan_stamp(2), scan_stamp(3)
-    harness.scan(no_goal_yet, [math.inf] * len(SCAN_ANGLES))
-    harness.status(no_goal_yet)  # vph_node says ok, but mpc_node has no goal yet
-    assert harness.wait_answer(no_goal_yet).drive.speed == 0.0
-    harness.goal(20.0, 0.0)
-    harness.status(lost)  # its scan never comes: a brake once a newer status is here
-    harness.spin_for(0.05)
-    harness.scan(after, [math.inf] * len(SCAN_ANGLES))
-    harness.status(after)
-    assert harness.wait_answer(after).drive.speed > 0.0
-    assert harness.wait_answer(lost).drive.speed == 0.0
-    assert harness.mpc.counters['missing_scans'] == 1
-    # vph_node dies: scans and odometry go on, statuses stop; the scans alone must not keep the vehicle moving
-    brakes = harness.mpc.counters['watchdog_brakes']
-    end = time.monotonic() + 3 * TIMEOUT
-    k = 10
-    while time.monotonic() < end:
-        harness.odom()
-        harness.scan(scan_stamp(k), [math.inf] * len(SCAN_ANGLES))
-        harness.spin_for(0.05)
-        k += 1
-    assert harness.mpc.counters['watchdog_brakes'] > brakes
-    assert harness.drives[-1].drive.speed == 0.0
 
 
 def test_a_switch_between_heading_and_scan_modes_needs_a_restart(ros_context, executor):

@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
+from vphmpc_ros.core.control import CommandSource, ControlInputs
 from vphmpc_ros.core.mpc import (
-    CommandSource,
     MpcController,
     MpcParams,
     SteeringQp,
+    VphOnlyController,
     commanded_speed,
     discrete_error_model,
     hold_matrix,
@@ -22,7 +23,7 @@ from vphmpc_ros.core.mpc import (
     vph_only_steering,
     wrap_angle,
 )
-from vphmpc_ros.core.path_safety import body_discs
+from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.vehicle import load_vehicle
 
 MANTA = load_vehicle('manta')
@@ -145,7 +146,7 @@ def test_relinearisation_uses_the_previous_plan_shifted_by_one_step():
     controller = MpcController(params)
     first = controller.linearisation(np.zeros(3), 0.8, 0.1, 1.0)
     np.testing.assert_allclose(first.nominal_inputs, 0.1)  # no plan yet: the applied angle held
-    controller.step(np.zeros(3), 0.8, 0.1, math.inf)
+    controller.follow(np.zeros(3), 0.8, 0.1, math.inf)
     u = controller.plan
     lin = controller.linearisation(np.zeros(3), 0.8, float(u[0]), 1.0)
     np.testing.assert_allclose(lin.nominal_inputs, [u[1], u[2], u[2], u[2], u[2], u[2]])
@@ -247,10 +248,10 @@ def heading_step_response(params, heading_error, steps):
     state = np.array([2.0, -1.0, 0.3 + heading_error])  # desired direction 0.3 rad, from an arbitrary place
     steering, errors, commands = 0.0, [], []
     for _ in range(steps):
-        command = controller.step(state, 0.3, steering, free_distance=math.inf)
-        commands.append(command)
-        steering = command.steering_angle
-        state = bicycle_rk4(state, steering, command.speed, params.wheelbase, params.sample_time)
+        result = controller.follow(state, 0.3, steering, free_distance=math.inf)
+        commands.append(result)
+        steering = result.command.steering_angle
+        state = bicycle_rk4(state, steering, result.command.speed, params.wheelbase, params.sample_time)
         errors.append(float(wrap_angle(state[2] - 0.3)))
     return np.array(errors), commands
 
@@ -282,15 +283,14 @@ def test_mpc_moves_one_rate_step_where_vph_only_jumps_to_the_limit():
     # The MPC's first move from δ = 0 toward a 45° error is at most one rate step; vph_only jumps to δ_max at once.
     params = params_for_vehicle(MANTA)
     state = np.array([0.0, 0.0, 0.0])
-    mpc = MpcController(params).step(state, math.radians(45), 0.0, math.inf)
-    baseline = MpcController(params_for_vehicle(MANTA, controller='vph_only')).step(
-        state, math.radians(45), 0.0, math.inf
-    )
+    mpc = MpcController(params).follow(state, math.radians(45), 0.0, math.inf).command
+    baseline = VphOnlyController(params).follow(state, math.radians(45), 0.0, math.inf)
     # 70°/s · 0.05 s = 3.5°, to the solver's tolerance (1e-4)
     assert mpc.steering_angle == pytest.approx(params.max_steering_step, abs=1e-4)
     assert mpc.steering_angle <= params.max_steering_step
-    assert baseline.steering_angle == pytest.approx(math.radians(30))
-    assert baseline.source is CommandSource.VPH_ONLY and baseline.steering_angle_velocity == 0.0
+    assert baseline.command.steering_angle == pytest.approx(math.radians(30))
+    assert baseline.source is CommandSource.VPH_ONLY and baseline.command.steering_angle_velocity == 0.0
+    assert baseline.predicted is None
 
 
 def test_controller_is_invariant_to_rotating_and_translating_the_world():
@@ -299,11 +299,11 @@ def test_controller_is_invariant_to_rotating_and_translating_the_world():
     for _ in range(5):
         heading, desired, applied = rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-0.5, 0.5)
         alpha, shift = rng.uniform(-3, 3), rng.uniform(-50, 50, 2)
-        a = MpcController(params).step(np.array([1.0, 2.0, heading]), desired, applied, 5.0)
+        a = MpcController(params).follow(np.array([1.0, 2.0, heading]), desired, applied, 5.0)
         c, s = math.cos(alpha), math.sin(alpha)
         moved = np.array([c * 1.0 - s * 2.0 + shift[0], s * 1.0 + c * 2.0 + shift[1], heading + alpha])
-        b = MpcController(params).step(moved, desired + alpha, applied, 5.0)
-        assert b.steering_angle == pytest.approx(a.steering_angle, abs=1e-6)
+        b = MpcController(params).follow(moved, desired + alpha, applied, 5.0)
+        assert b.command.steering_angle == pytest.approx(a.command.steering_angle, abs=1e-6)
         rotated = a.predicted[:, :2] @ np.array([[c, s], [-s, c]]) + shift
         np.testing.assert_allclose(b.predicted[:, :2], rotated, atol=1e-5)
 
@@ -311,13 +311,13 @@ def test_controller_is_invariant_to_rotating_and_translating_the_world():
 def test_predicted_path_starts_at_the_vehicle_and_advances_v_t_per_step():
     params = params_for_vehicle(MANTA, reference_speed=1.2)
     state = np.array([3.0, 4.0, 1.0])
-    command = MpcController(params).step(state, 1.5, 0.0, math.inf)
-    path = command.predicted
+    result = MpcController(params).follow(state, 1.5, 0.0, math.inf)
+    path, speed = result.predicted, result.command.speed
     assert path.shape == (params.prediction_horizon + 1, 3)
     np.testing.assert_allclose(path[0], state)
     # heading error 0.5 rad: the turning law slows to 1.2 · cos(0.5) = 1.0531 m/s, the path's speed
-    assert command.speed == pytest.approx(1.2 * math.cos(0.5))
-    np.testing.assert_allclose(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1), command.speed * 0.05, rtol=1e-9)
+    assert speed == pytest.approx(1.2 * math.cos(0.5))
+    np.testing.assert_allclose(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1), speed * 0.05, rtol=1e-9)
     # the plan turns toward the desired heading: it ends closer to it than it started
     assert abs(wrap_angle(path[-1, 2] - 1.5)) < abs(wrap_angle(1.0 - 1.5))
 
@@ -360,49 +360,12 @@ def test_turning_speed_is_v_r_cos_of_the_heading_error_with_a_floor():
     assert commanded_speed(params, 0.3, math.inf, math.radians(80)) == 0.0
 
 
-def test_predicted_contact_stops_the_ugv_before_it_and_then_it_reverses():
-    # A wall of points across x = 1.5 m, straight ahead; desired direction straight ahead. Body discs of the manta
-    # (0.9 m x 0.45 m, 0.15 m behind the axle) + 0.05 m: centres at x = 0, 0.3, 0.6 m, radius hypot(0.15, 0.225)
-    # + 0.05 = 0.3204 m, so the front disc touches the wall when base_link is at 1.5 - 0.6 - 0.3204 = 0.5796 m.
-    params = params_for_vehicle(
-        MANTA, path_deceleration=0.5, recovery_delay=0.5, recovery_speed=0.3, recovery_distance=0.4
-    )
-    body = body_discs(MANTA.body_length, MANTA.body_width, MANTA.body_rear_overhang, params.path_clearance)
-    wall = np.column_stack((np.full(41, 1.5), np.linspace(-2.0, 2.0, 41)))
-    controller = MpcController(params, body)
-    command = controller.step(np.zeros(3), 0.0, 0.0, math.inf, obstacles=wall, stamp=0.0)
-    # the checked path runs straight at v_r = 1 m/s: poses every 0.05 m, the last free one at 0.55 m
-    assert command.path_free_length == pytest.approx(0.55, abs=1e-6)
-    assert command.speed == pytest.approx(math.sqrt(2 * 0.5 * 0.55), abs=1e-6)
-    # base_link at 0.58 m: already touching -> speed 0; stuck for 0.5 s of stamps -> reverse
-    at_wall = np.array([0.58, 0.0, 0.0])
-    stamps = np.arange(0.0, 0.55, 0.05)
-    commands = [controller.step(at_wall, 0.3, 0.0, math.inf, obstacles=wall, stamp=t) for t in stamps]
-    assert all(c.speed == 0.0 for c in commands[:-1])
-    assert commands[-1].source is CommandSource.RECOVERY and commands[-1].speed == -0.3
-    # the wanted turn is to the left (m = +0.3 rad): reverse with the steering moving to the right, one rate step
-    assert commands[-1].steering_angle == pytest.approx(-params.max_steering_step)
-    # it keeps reversing until 0.4 m from where it started, even with a free path, then drives forward again
-    assert controller.step(np.array([0.3, 0.0, 0.0]), 0.0, 0.0, math.inf, obstacles=wall[:0], stamp=0.6).speed < 0
-    assert controller.step(np.array([0.17, 0.0, 0.0]), 0.0, 0.0, math.inf, obstacles=wall[:0], stamp=0.65).speed > 0
-
-
-def test_blocked_scans_brake_then_reverse_but_never_in_vph_only():
-    params = params_for_vehicle(MANTA, recovery_delay=0.2)
-    controller = MpcController(params)
-    results = [controller.no_direction(t, np.zeros(3), 0.0, goal_bearing=-1.0) for t in (0.0, 0.1, 0.2)]
-    assert [r.source for r in results] == [CommandSource.BRAKE, CommandSource.BRAKE, CommandSource.RECOVERY]
-    assert results[-1].steering_angle > 0.0  # goal to the right: reverse steering left
-    baseline = MpcController(params_for_vehicle(MANTA, controller='vph_only', recovery_delay=0.2))
-    assert all(baseline.no_direction(t, np.zeros(3), 0.0).source is CommandSource.BRAKE for t in (0.0, 0.2, 5.0))
-
-
 def test_speed_command_follows_the_speed_law_and_acceleration_its_sign():
     params = params_for_vehicle(MANTA)
     controller = MpcController(params)
-    faster = controller.step(np.zeros(3), 0.0, 0.0, math.inf, math.inf, measured_speed=0.2)
+    faster = controller.follow(np.zeros(3), 0.0, 0.0, math.inf, math.inf, measured_speed=0.2).command
     assert faster.speed == params.reference_speed and faster.acceleration == MANTA.max_acceleration
-    slower = controller.step(np.zeros(3), 0.0, 0.0, 0.5, math.inf, measured_speed=1.0)
+    slower = controller.follow(np.zeros(3), 0.0, 0.0, 0.5, math.inf, measured_speed=1.0).command
     assert slower.speed < 1.0 and slower.acceleration == MANTA.max_deceleration
 
 
@@ -421,34 +384,56 @@ def test_vph_only_steers_the_heading_error_clipped():
 def test_forced_solver_failure_takes_the_fallback():
     params = params_for_vehicle(MANTA, max_iterations=1, fallback_speed_factor=0.5)
     controller = MpcController(params)
-    command = controller.step(np.array([0.0, 0.0, 0.0]), math.radians(45), 0.1, math.inf)
-    assert command.source is CommandSource.FALLBACK
-    assert command.solver_status != 'solved'
+    result = controller.follow(np.array([0.0, 0.0, 0.0]), math.radians(45), 0.1, math.inf)
+    assert result.source is CommandSource.FALLBACK
+    assert result.solver_status != 'solved'
     assert controller.stats.fallbacks == 1
     # rate-limited toward the heading: 0.1 rad + 70°/s · 0.05 s; half the speed law's v_r·cos 45°
-    assert command.steering_angle == pytest.approx(0.1 + params.max_steering_step)
-    assert command.speed == pytest.approx(0.5 * params.reference_speed * math.cos(math.radians(45)))
-    assert command.predicted is None
-    near = controller.step(np.array([0.0, 0.0, 0.0]), 0.01, 0.0, math.inf)
-    assert near.source is CommandSource.FALLBACK and near.steering_angle == pytest.approx(0.01)
+    assert result.command.steering_angle == pytest.approx(0.1 + params.max_steering_step)
+    assert result.command.speed == pytest.approx(0.5 * params.reference_speed * math.cos(math.radians(45)))
+    assert result.predicted is None
+    near = controller.follow(np.array([0.0, 0.0, 0.0]), 0.01, 0.0, math.inf)
+    assert near.source is CommandSource.FALLBACK and near.command.steering_angle == pytest.approx(0.01)
 
 
 def test_non_finite_inputs_give_a_brake_not_a_nan():
     controller = MpcController(params_for_vehicle(MANTA))
     for state, heading in [((0.0, math.nan, 0.0), 0.0), ((0.0, 0.0, math.inf), 0.0), ((0.0, 0.0, 0.0), math.nan)]:
-        command = controller.step(np.array(state), heading, 0.2, 10.0)
-        assert command.source is CommandSource.BRAKE and command.speed == 0.0
-        assert command.steering_angle == pytest.approx(0.2)  # held
+        result = controller.follow(np.array(state), heading, 0.2, 10.0)
+        assert result.source is CommandSource.BRAKE and result.command.speed == 0.0
+        assert result.command.steering_angle == pytest.approx(0.2)  # held
+        assert result.solver_status == 'invalid_input'
     assert controller.stats.invalid_inputs == 3
-    command = controller.step(np.zeros(3), 0.3, math.nan, 10.0)  # unknown applied angle: taken as 0
-    assert math.isfinite(command.steering_angle) and abs(command.steering_angle) <= MpcParams().max_steering_step
+    steering = controller.follow(np.zeros(3), 0.3, math.nan, 10.0).command.steering_angle  # unknown applied: 0
+    assert math.isfinite(steering) and abs(steering) <= MpcParams().max_steering_step
 
 
 def test_brake_holds_the_steering_within_its_limit():
     controller = MpcController(params_for_vehicle(MANTA))
-    command = controller.brake(0.2, 'blocked')
-    assert (command.speed, command.steering_angle, command.source) == (0.0, 0.2, CommandSource.BRAKE)
-    assert controller.brake(2.0, 'blocked').steering_angle == pytest.approx(math.radians(30))
+    result = controller.brake(0.2, 'blocked')
+    assert (result.command.speed, result.command.steering_angle, result.source) == (0.0, 0.2, CommandSource.BRAKE)
+    assert result.command.acceleration == MANTA.max_deceleration and result.solver_status == 'blocked'
+    assert controller.brake(2.0, 'blocked').command.steering_angle == pytest.approx(math.radians(30))
+    assert controller.brake(math.nan, 'blocked').command.steering_angle == 0.0
+
+
+@pytest.mark.parametrize('make', [MpcController, VphOnlyController], ids=['vphmpc', 'vph_only'])
+def test_the_controller_step_follows_the_status_and_brakes_without_a_direction(make):
+    # the interface step: VPH+'s free and goal distances from the status; no direction (blocked) -> a brake
+    controller = make(params_for_vehicle(MANTA))
+    status = VphStatusReport(VphState.OK, 1.0, free_distance=0.8, goal_distance=20.0)
+    inputs = ControlInputs(1.0, (0.0, 0.0, 0.0), 0.0, 0.0, status, desired_heading=0.0)
+    # free 0.8 m, margin 0.3 m, a = 2 m/s², T = 0.05 s: v = 2·(sqrt(0.0025 + 0.5) − 0.05) = 1.317745 > v_r = 1 m/s
+    assert controller.step(inputs).command.speed == 1.0
+    short = VphStatusReport(VphState.OK, 1.0, free_distance=0.5, goal_distance=20.0)
+    # free 0.5 m: v = 2·(sqrt(0.0025 + 0.2) − 0.05) = 0.8 m/s
+    assert controller.step(ControlInputs(1.0, (0.0, 0.0, 0.0), 0.0, 0.0, short, 0.0)).command.speed == pytest.approx(
+        0.8
+    )
+    blocked = ControlInputs(1.0, (0.0, 0.0, 0.0), 0.0, 0.25, VphStatusReport(VphState.BLOCKED, 1.0))
+    result = controller.step(blocked)
+    assert (result.source, result.command.speed, result.command.steering_angle) == (CommandSource.BRAKE, 0.0, 0.25)
+    assert result.solver_status == 'blocked'
 
 
 @pytest.mark.parametrize(
@@ -461,7 +446,6 @@ def test_brake_holds_the_steering_within_its_limit():
         ('control_horizon', 2.5),
         ('q_heading', -1.0),
         ('r_steering_rate', math.inf),
-        ('controller', 'ftg'),
         ('reference_speed', 2.5),
         ('fallback_speed_factor', 1.5),
         ('max_iterations', 0),

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 
-from vphmpc_ros.core.mpc import CommandSource, MpcCommand
+from vphmpc_ros.core.command import DriveCommand
 from vphmpc_ros.ros.conversions import (
     drive_command_to_msg,
     predicted_path_to_msg,
@@ -16,9 +16,7 @@ from vphmpc_sim.conversions import drive_msg_to_command
 
 
 def test_drive_command_to_msg_copies_every_field():
-    command = MpcCommand(
-        steering_angle=-0.25, steering_angle_velocity=1.2, speed=0.75, acceleration=2.0, source=CommandSource.MPC
-    )
+    command = DriveCommand(steering_angle=-0.25, steering_angle_velocity=1.2, speed=0.75, acceleration=2.0)
     msg = drive_command_to_msg(command, Time(sec=12, nanosec=500), 'base_link')
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (12, 500, 'base_link')
     drive = msg.drive
@@ -32,9 +30,7 @@ def test_drive_command_to_msg_copies_every_field():
 
 
 def test_drive_command_round_trips_through_the_simulators_reader():
-    command = MpcCommand(
-        steering_angle=0.125, steering_angle_velocity=0.0, speed=1.5, acceleration=1.0, source=CommandSource.VPH_ONLY
-    )
+    command = DriveCommand(steering_angle=0.125, steering_angle_velocity=0.0, speed=1.5, acceleration=1.0)
     back = drive_msg_to_command(drive_command_to_msg(command, Time(sec=1), 'base_link'))
     assert (back.steering_angle, back.steering_angle_velocity, back.speed, back.acceleration) == (0.125, 0.0, 1.5, 1.0)
 

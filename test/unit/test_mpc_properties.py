@@ -9,7 +9,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from vphmpc_ros.core.mpc import CommandSource, MpcController, params_for_vehicle
+from vphmpc_ros.core.control import CommandSource
+from vphmpc_ros.core.mpc import MpcController, VphOnlyController, params_for_vehicle
 from vphmpc_ros.core.vehicle import load_vehicle
 
 MANTA = load_vehicle('manta')
@@ -23,9 +24,7 @@ CONTROLLERS = {
     for vehicle in (MANTA, F1TENTH)
     for relinearize in (False, True)
 }
-BASELINES = {
-    vehicle.name: MpcController(params_for_vehicle(vehicle, controller='vph_only')) for vehicle in (MANTA, F1TENTH)
-}
+BASELINES = {vehicle.name: VphOnlyController(params_for_vehicle(vehicle)) for vehicle in (MANTA, F1TENTH)}
 
 angles = st.floats(-20.0, 20.0, allow_nan=False)
 positions = st.floats(-1e4, 1e4, allow_nan=False)
@@ -53,16 +52,17 @@ def heading_error(desired, heading):
 def test_mpc_command_respects_both_limits(vehicle, relinearize, x, y, heading, desired, applied, free, goal, measured):
     controller = CONTROLLERS[(vehicle, relinearize)]
     p = controller.params
-    command = controller.step(np.array([x, y, heading]), desired, applied, free, goal, measured)
+    result = controller.follow(np.array([x, y, heading]), desired, applied, free, goal, measured)
+    command = result.command
     values = (command.steering_angle, command.steering_angle_velocity, command.speed, command.acceleration)
     assert all(math.isfinite(v) for v in values)
     assert abs(command.steering_angle) <= p.max_steering_angle
     applied_now = min(max(applied, -p.max_steering_angle), p.max_steering_angle)
     assert abs(command.steering_angle - applied_now) <= p.max_steering_step + 1e-12
     assert 0.0 <= command.speed <= p.reference_speed
-    assert command.source in (CommandSource.MPC, CommandSource.FALLBACK)
-    if command.predicted is not None:
-        assert np.all(np.isfinite(command.predicted))
+    assert result.source in (CommandSource.MPC, CommandSource.FALLBACK)
+    if result.predicted is not None:
+        assert np.all(np.isfinite(result.predicted))
 
 
 @SETTINGS
@@ -76,7 +76,7 @@ def test_mpc_command_respects_both_limits(vehicle, relinearize, x, y, heading, d
 def test_vph_only_saturates_and_ignores_the_rate_limit(vehicle, heading, desired, applied, free):
     controller = BASELINES[vehicle]
     p = controller.params
-    command = controller.step(np.array([0.0, 0.0, heading]), desired, applied, free)
+    command = controller.follow(np.array([0.0, 0.0, heading]), desired, applied, free).command
     expected = min(max(heading_error(desired, heading), -p.max_steering_angle), p.max_steering_angle)
     assert command.steering_angle == pytest.approx(expected, abs=1e-9)
     assert abs(command.steering_angle) <= p.max_steering_angle
@@ -86,7 +86,7 @@ def test_vph_only_saturates_and_ignores_the_rate_limit(vehicle, heading, desired
 
 def test_vph_only_jumps_by_more_than_the_rate_limit_allows():
     p = BASELINES['manta'].params
-    command = BASELINES['manta'].step(np.zeros(3), math.pi / 2, -p.max_steering_angle, math.inf)
+    command = BASELINES['manta'].follow(np.zeros(3), math.pi / 2, -p.max_steering_angle, math.inf).command
     assert command.steering_angle == pytest.approx(p.max_steering_angle)
     assert command.steering_angle - (-p.max_steering_angle) == pytest.approx(2 * p.max_steering_angle)
     assert 2 * p.max_steering_angle > 17 * p.max_steering_step  # 60° in one step, the limit allows 3.5°
@@ -103,7 +103,7 @@ def test_vph_only_jumps_by_more_than_the_rate_limit_allows():
 def test_steering_does_not_depend_on_the_world_frame(heading, desired, applied, alpha, shift):
     assume(abs(abs(heading_error(desired, heading)) - math.pi) > 1e-6)  # at ±π either turn is right
     params = params_for_vehicle(MANTA)
-    reference = MpcController(params).step(np.array([0.0, 0.0, heading]), desired, applied, 10.0)
-    moved = MpcController(params).step(np.array([*shift, heading + alpha]), desired + alpha, applied, 10.0)
+    reference = MpcController(params).follow(np.array([0.0, 0.0, heading]), desired, applied, 10.0).command
+    moved = MpcController(params).follow(np.array([*shift, heading + alpha]), desired + alpha, applied, 10.0).command
     assert moved.steering_angle == pytest.approx(reference.steering_angle, abs=1e-5)
     assert moved.speed == pytest.approx(reference.speed, abs=1e-12)  # cos of the wrapped heading error

@@ -10,8 +10,9 @@ import sys
 from pathlib import Path
 
 from vphmpc_ros.apps.runner import EpisodeConfig, EpisodeResult, RunnerError, run_episode
+from vphmpc_ros.core.registry import PAPER_CONTROLLERS
 
-CONTROLLERS = ('vph_only', 'vphmpc')
+CONTROLLERS = PAPER_CONTROLLERS  # the paper's baseline, then its method
 
 
 def format_table(results: list[EpisodeResult]) -> str:

@@ -28,12 +28,13 @@ import numpy as np
 
 from vphmpc_ros.apps.monitor import EpisodeMonitor
 from vphmpc_ros.core.paths import config_dir
+from vphmpc_ros.core.registry import CONTROLLER_NAMES as CONTROLLERS
+from vphmpc_ros.core.registry import Family, family_of
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.env import isolated_env, reserve_domain
 from vphmpc_ros.ros.processes import NodeProcess, python_module_command
 from vphmpc_sim.scenario import ScenarioError, load_scenario, scenario_path
 
-CONTROLLERS = ('vphmpc', 'vph_only', 'ftg', 'dwa')
 NODE_MODULES = {
     'sim_node': 'vphmpc_sim.sim_node',
     'vph_node': 'vphmpc_ros.nodes.vph_node',
@@ -163,7 +164,7 @@ def goal_subscribers(cfg: EpisodeConfig) -> int:
     scan baselines (they steer towards the goal) and the recorder when recording. Each topic is matched on its own:
     waiting for the scan's subscribers alone can let the first scans reach vph_node before the latched goal.
     """
-    return 1 + (cfg.controller in ('ftg', 'dwa')) + bool(cfg.record)
+    return 1 + (family_of(cfg.controller) is Family.SCAN) + bool(cfg.record)
 
 
 def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:

@@ -32,7 +32,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from vphmpc_ros.apps.runner import CONTROLLERS
 from vphmpc_ros.bench import BenchmarkDataError
 from vphmpc_ros.bench.figures import write_figures
 from vphmpc_ros.bench.results import (
@@ -49,6 +48,7 @@ from vphmpc_ros.bench.results import (
 )
 from vphmpc_ros.bench.suites import SCENARIO_DIR, SUITE_NAMES, load_suites, plan_episodes, safe_name
 from vphmpc_ros.bench.summary import RunInfo, summary_markdown
+from vphmpc_ros.core.registry import CONTROLLER_NAMES as CONTROLLERS
 from vphmpc_ros.ros.processes import NodeProcess, python_module_command
 
 SUMMARY_FILE = 'summary.md'

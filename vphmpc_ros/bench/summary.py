@@ -23,8 +23,9 @@ import numpy as np
 
 from vphmpc_ros.bench.barn import PUBLISHED_DWA
 from vphmpc_ros.bench.results import EpisodeRow
+from vphmpc_ros.core.registry import CONTROLLER_NAMES
 
-CONTROLLER_ORDER = ('vphmpc', 'vph_only', 'ftg', 'dwa')
+CONTROLLER_ORDER = CONTROLLER_NAMES  # the registry's order
 MAX_FAILURES_LISTED = 40
 
 

@@ -1,9 +1,9 @@
-"""The scan-driven baselines ``ftg`` and ``dwa`` behind one small controller interface, for mpc_node's modes.
+"""The scan-deciding baselines ``ftg`` and ``dwa`` behind the controller interface of :mod:`vphmpc_ros.core.control`.
 
-Pure core (numpy): :class:`ScanController` wraps :func:`vphmpc_ros.core.ftg.ftg_command` or
-:func:`vphmpc_ros.core.dwa.dwa_command` and answers like :class:`vphmpc_ros.core.mpc.MpcController`: one
-:class:`~vphmpc_ros.core.mpc.MpcCommand` per :meth:`ScanController.step`, :meth:`ScanController.brake`, and
-:class:`~vphmpc_ros.core.mpc.MpcStats` counters, so the node publishes and reports them the same way.
+Pure core (numpy): :class:`FtgController` wraps :func:`vphmpc_ros.core.ftg.ftg_command` and :class:`DwaController`
+:func:`vphmpc_ros.core.dwa.dwa_command`; they answer like :class:`vphmpc_ros.core.mpc.MpcController`: one
+:class:`~vphmpc_ros.core.control.ControlResult` per :meth:`ScanBaseline.step`, :meth:`ScanBaseline.brake`, and
+:class:`~vphmpc_ros.core.control.ControllerStats` counters, so the node publishes and reports them the same way.
 
 Choices:
 
@@ -26,11 +26,10 @@ import time
 
 import numpy as np
 
+from vphmpc_ros.core.command import DriveCommand
+from vphmpc_ros.core.control import CommandSource, ControlInputs, ControllerStats, ControlResult, brake_result
 from vphmpc_ros.core.dwa import DWA_OK, DwaParams, dwa_command
 from vphmpc_ros.core.ftg import FTG_OK, FtgParams, ftg_command
-from vphmpc_ros.core.mpc import CommandSource, MpcCommand, MpcStats, brake_command
-
-SCAN_CONTROLLERS = ('ftg', 'dwa')
 
 
 def goal_in_base_link(goal_xy, pose) -> tuple[float, float]:
@@ -51,41 +50,50 @@ def body_to_world(poses: np.ndarray, pose) -> np.ndarray:
     )
 
 
-class ScanController:
-    """``ftg`` or ``dwa`` with the vehicle's limits: one scan and the goal in, one command out."""
+class ScanBaseline:
+    """What ``ftg`` and ``dwa`` share: the vehicle's limits, one scan and the goal in, one command out (the controller
+    interface of :mod:`vphmpc_ros.core.control`).
+    """
 
-    def __init__(self, controller: str, vehicle, sample_time: float, max_speed: float) -> None:
+    name = ''
+    source: CommandSource
+    needs_goal = False  # True: brakes without a goal bearing and distance; False: decides without them
+
+    def __init__(self, vehicle, sample_time: float, max_speed: float) -> None:
         """``vehicle``: a :class:`~vphmpc_ros.core.vehicle.VehicleParams`; ``sample_time`` [s] the scan period;
         ``max_speed`` [m/s] the top speed (at most the vehicle's). ``ValueError`` naming the parameter when invalid.
         """
-        if controller not in SCAN_CONTROLLERS:
-            raise ValueError(
-                f"parameter 'controller': not a scan baseline ({', '.join(SCAN_CONTROLLERS)}): {controller!r}"
-            )
-        speed = min(float(max_speed), vehicle.max_speed)
-        self.controller = controller
         self.vehicle = vehicle
-        self.stats = MpcStats()
-        if controller == 'ftg':
-            self.params = FtgParams.from_vehicle(vehicle, max_speed=speed, min_speed=min(FtgParams.min_speed, speed))
-        else:
-            self.params = DwaParams.from_vehicle(
-                vehicle, max_speed=speed, control_period=sample_time, rollout_step=sample_time
-            )
-        self._source = CommandSource(controller)
+        self.stats = ControllerStats()
+        self.params = self._params(vehicle, sample_time, min(float(max_speed), vehicle.max_speed))
 
-    def brake(self, applied_steering: float, reason: str) -> MpcCommand:
-        """Speed 0 with the steering angle held (as :meth:`vphmpc_ros.core.mpc.MpcController.brake`)."""
+    def _params(self, vehicle, sample_time: float, speed: float):
+        raise NotImplementedError
+
+    def _decide(self, ranges, angles, bearing: float, distance: float, speed: float, steering: float):
+        raise NotImplementedError
+
+    def _predicted(self, decision, pose) -> np.ndarray | None:
+        """The decision's trajectory in the world (K, 3), or None."""
+        return None
+
+    def brake(self, applied_steering: float, reason: str) -> ControlResult:
+        """Speed 0 with the steering angle held (clipped to its limit; 0 if not finite)."""
         self.stats.brakes += 1
-        return brake_command(
-            applied_steering,
-            reason,
-            self.vehicle.max_steering_angle,
-            self.vehicle.max_steering_rate,
-            self.vehicle.max_deceleration,
-        )
+        v = self.vehicle
+        return brake_result(applied_steering, reason, v.max_steering_angle, v.max_steering_rate, v.max_deceleration)
 
-    def step(
+    def step(self, inputs: ControlInputs) -> ControlResult:
+        """The decision on the scan of ``inputs`` towards its goal, seen from base_link at the pose of the scan's
+        stamp; a brake while no goal has arrived (``no_goal``).
+        """
+        if inputs.goal is None:
+            return self.brake(inputs.steering, 'no_goal')
+        bearing, distance = goal_in_base_link(inputs.goal, inputs.pose)
+        ranges, angles = inputs.scan
+        return self.decide(ranges, angles, bearing, distance, inputs.speed, inputs.steering, inputs.pose)
+
+    def decide(
         self,
         ranges,
         angles,
@@ -94,7 +102,7 @@ class ScanController:
         measured_speed: float,
         applied_steering: float,
         pose=None,
-    ) -> MpcCommand:
+    ) -> ControlResult:
         """One decision on one scan: ``ranges`` (N,) [m] (REP 117) and ``angles`` (N,) [rad, laser frame];
         ``goal_bearing`` [rad] and ``goal_distance`` [m] from base_link (NaN: no goal); the measured speed [m/s] and
         the steering angle commanded last [rad]; ``pose`` (3,) world x [m], y [m], yaw [rad] of base_link, to place
@@ -106,22 +114,13 @@ class ScanController:
         bearing, distance = goal_bearing, goal_distance
         speed = measured_speed if math.isfinite(measured_speed) else 0.0
         steering = applied_steering if math.isfinite(applied_steering) else 0.0
-        if self.controller == 'dwa' and not (math.isfinite(bearing) and math.isfinite(distance)):
+        if self.needs_goal and not (math.isfinite(bearing) and math.isfinite(distance)):
             self.stats.invalid_inputs += 1
             return self.brake(steering, 'no_goal_bearing')
-        if self.controller == 'ftg' and not math.isfinite(distance):
+        if not math.isfinite(distance):
             distance = math.inf  # no goal: no goal-approach speed cap
-        decide = ftg_command if self.controller == 'ftg' else dwa_command
         try:
-            decision = decide(
-                ranges,
-                angles,
-                goal_bearing=bearing,
-                goal_distance=distance,
-                speed=speed,
-                steering_angle=steering,
-                params=self.params,
-            )
+            decision = self._decide(ranges, angles, bearing, distance, speed, steering)
         except ValueError:
             self.stats.invalid_inputs += 1
             return self.brake(steering, 'invalid_input')
@@ -132,18 +131,60 @@ class ScanController:
         if decision.status not in (FTG_OK, DWA_OK):
             return self.brake(decision.steering_angle, decision.status)
         self.stats.solved += 1
-        predicted = None
-        if self.controller == 'dwa' and pose is not None:
-            predicted = body_to_world(decision.trajectory, pose)
+        predicted = None if pose is None else self._predicted(decision, pose)
         acceleration = self.vehicle.max_deceleration if decision.speed < speed else self.vehicle.max_acceleration
-        return MpcCommand(
-            decision.steering_angle,
-            self.vehicle.max_steering_rate,
-            decision.speed,
-            acceleration,
-            self._source,
-            decision.status,
-            elapsed,
-            0,
-            predicted,
+        command = DriveCommand(
+            speed=decision.speed,
+            steering_angle=decision.steering_angle,
+            steering_angle_velocity=self.vehicle.max_steering_rate,
+            acceleration=acceleration,
+        )
+        return ControlResult(command, self.source, decision.status, elapsed, 0, predicted)
+
+
+class FtgController(ScanBaseline):
+    """Follow-the-gap (:func:`vphmpc_ros.core.ftg.ftg_command`); without a goal it follows the gap centre."""
+
+    name = 'ftg'
+    source = CommandSource.FTG
+
+    def _params(self, vehicle, sample_time: float, speed: float) -> FtgParams:
+        return FtgParams.from_vehicle(vehicle, max_speed=speed, min_speed=min(FtgParams.min_speed, speed))
+
+    def _decide(self, ranges, angles, bearing, distance, speed, steering):
+        return ftg_command(
+            ranges,
+            angles,
+            goal_bearing=bearing,
+            goal_distance=distance,
+            speed=speed,
+            steering_angle=steering,
+            params=self.params,
+        )
+
+
+class DwaController(ScanBaseline):
+    """The dynamic window (:func:`vphmpc_ros.core.dwa.dwa_command`), over one scan period; it brakes without a goal
+    bearing (it scores the heading to the goal); its chosen trajectory is the predicted path.
+    """
+
+    name = 'dwa'
+    source = CommandSource.DWA
+    needs_goal = True
+
+    def _params(self, vehicle, sample_time: float, speed: float) -> DwaParams:
+        return DwaParams.from_vehicle(vehicle, max_speed=speed, control_period=sample_time, rollout_step=sample_time)
+
+    def _predicted(self, decision, pose) -> np.ndarray:
+        return body_to_world(decision.trajectory, pose)
+
+    def _decide(self, ranges, angles, bearing, distance, speed, steering):
+        return dwa_command(
+            ranges,
+            angles,
+            goal_bearing=bearing,
+            goal_distance=distance,
+            speed=speed,
+            steering_angle=steering,
+            params=self.params,
         )

@@ -30,26 +30,34 @@ linear model, leaving the N_c steering angles as variables (:class:`SteeringQp`)
 on N_c: it is built and set up in OSQP once; each step updates q, l, u and, when they changed, the values of P, and
 OSQP warm-starts from the previous solution.
 
-Speed law (:func:`commanded_speed`), fallback on a failed solve (:func:`rate_limited_steering` at reduced speed),
-and the paper's baseline ``vph_only`` (:func:`vph_only_steering`) complete the controller (:class:`MpcController`).
+Speed law (:func:`commanded_speed`) and fallback on a failed solve (:func:`rate_limited_steering` at reduced speed)
+complete the controller (:class:`MpcController`); the paper's baseline ``vph_only`` (:func:`vph_only_steering`) is
+:class:`VphOnlyController`. Both answer the interface of :mod:`vphmpc_ros.core.control`. The guards beyond the paper
+(the path check against the scan and the reversing recovery) are one layer around the MPC:
+:mod:`vphmpc_ros.core.guards`.
 """
 
 from __future__ import annotations
 
-import enum
 import math
 import time
-from collections import deque
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from vphmpc_ros.core.path_safety import BodyDiscs, RecoveryParams, ReverseRecovery, path_free_length, path_speed
+from vphmpc_ros.core.command import DriveCommand
+from vphmpc_ros.core.control import (
+    CommandSource,
+    ControlInputs,
+    ControllerStats,
+    ControlResult,
+    brake_result,
+    held_steering,
+)
 
 NX = 3  # state dimension (x, y, θ)
-CONTROLLERS = ('vphmpc', 'vph_only')
 
 
 # --- parameters -------------------------------------------------------------------------------------------------
@@ -57,8 +65,9 @@ CONTROLLERS = ('vphmpc', 'vph_only')
 
 @dataclass(frozen=True)
 class MpcParams:
-    """Controller settings and the vehicle limits they need. Validated on construction (``ValueError`` naming the
-    parameter).
+    """Settings of the heading-following controllers (``vphmpc``, ``vph_only``) and of the guards of ``vphmpc``
+    (beyond the paper, :mod:`vphmpc_ros.core.guards`), and the vehicle limits they need. Validated on construction
+    (``ValueError`` naming the parameter).
     """
 
     wheelbase: float = 0.6  # [m] L
@@ -67,7 +76,6 @@ class MpcParams:
     max_speed: float = 2.0  # [m/s]
     max_acceleration: float = 1.0  # [m/s^2]
     max_deceleration: float = 2.0  # [m/s^2] braking ability, used by the stopping-distance speed law
-    controller: str = 'vphmpc'  # 'vphmpc' (MPC) or 'vph_only' (the paper's baseline)
     sample_time: float = 0.05  # [s] T, the scan period
     prediction_horizon: int = 30  # [steps] N_p
     control_horizon: int = 10  # [steps] N_c <= N_p
@@ -142,8 +150,6 @@ class MpcParams:
                 f"parameter 'control_horizon': must be <= prediction_horizon "
                 f'({self.prediction_horizon}), got {self.control_horizon}'
             )
-        if self.controller not in CONTROLLERS:
-            raise ValueError(f"parameter 'controller': must be one of {CONTROLLERS}, got {self.controller!r}")
         for name in ('relinearize', 'path_check'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'parameter {name!r}: must be a bool, got {getattr(self, name)!r}')
@@ -461,49 +467,28 @@ class SteeringQp:
         return result, result.x
 
 
-# --- the controller ---------------------------------------------------------------------------------------------
+# --- the controllers --------------------------------------------------------------------------------------------
 
 
-class CommandSource(enum.Enum):
-    """Where a command came from."""
-
-    MPC = 'mpc'  # the QP solved
-    FALLBACK = 'fallback'  # the QP did not solve: rate-limited steer toward m at reduced speed
-    VPH_ONLY = 'vph_only'  # the paper's baseline
-    FTG = 'ftg'  # the follow-the-gap baseline (vphmpc_ros.core.baselines)
-    DWA = 'dwa'  # the dynamic-window baseline (vphmpc_ros.core.baselines)
-    BRAKE = 'brake'  # speed 0, steering held
-    RECOVERY = 'recovery'  # reversing out of a spot with no way forward (vphmpc_ros.core.path_safety)
-
-
-@dataclass(frozen=True)
-class MpcCommand:
-    """One command for ``/drive``. ``steering_angle_velocity`` follows ackermann_msgs: 0 = as fast as possible."""
-
-    steering_angle: float  # [rad]
-    steering_angle_velocity: float  # [rad/s] >= 0
-    speed: float  # [m/s] >= 0, negative only while the recovery reverses
-    acceleration: float  # [m/s^2] >= 0, magnitude allowed to reach ``speed``
-    source: CommandSource
-    solver_status: str = ''  # OSQP status text, or why the command is a brake
-    solve_time: float = 0.0  # [s] linearisation, QP update and solve
-    iterations: int = 0
-    predicted: np.ndarray | None = None  # (N_p+1, 3) predicted states in the world frame [m, m, rad]
-    path_free_length: float = math.inf  # [m] along the predicted path (at v_r) before the body touches the scan
-
-
-def brake_command(
-    applied_steering: float, reason: str, max_steering_angle: float, max_steering_rate: float, max_deceleration: float
-) -> MpcCommand:
-    """Speed 0 with the steering angle held (clipped to ``max_steering_angle`` [rad]; 0 if not finite), braking at
-    ``max_deceleration`` [m/s^2]; ``reason`` goes into ``solver_status``.
+def acceleration_limit(params: MpcParams, speed: float, measured_speed: float) -> float:
+    """Acceleration magnitude [m/s^2] allowed to reach ``speed`` [m/s] from the measured one [m/s]: the braking
+    ability when slowing down, else ``max_acceleration``.
     """
-    held = (
-        float(np.clip(applied_steering, -max_steering_angle, max_steering_angle))
-        if math.isfinite(applied_steering)
-        else 0.0
+    if math.isfinite(measured_speed) and speed < measured_speed:
+        return params.max_deceleration
+    return params.max_acceleration
+
+
+def plan_path(params: MpcParams, state, desired_heading: float, plan: np.ndarray, speed: float) -> np.ndarray:
+    """The path of a steering plan δ_0 … δ_{N_c−1} (N_c,) [rad] (held after N_c) driven at ``speed`` [m/s] from the
+    world ``state`` (3,), by the nonlinear model (1) in the reference frame of ``desired_heading`` [rad]:
+    (N_p+1, 3) world poses [m, m, rad].
+    """
+    held = plan[np.minimum(np.arange(params.prediction_horizon), params.control_horizon - 1)]
+    start = to_reference_frame(state, desired_heading)
+    return from_reference_frame(
+        rollout(start, held, speed, params.wheelbase, params.sample_time), state, desired_heading
     )
-    return MpcCommand(held, max_steering_rate, 0.0, max_deceleration, CommandSource.BRAKE, reason)
 
 
 @dataclass(frozen=True)
@@ -516,44 +501,99 @@ class Linearisation:
     start: np.ndarray  # (3,) the vehicle's state ξ(0)
 
 
-@dataclass
-class MpcStats:
-    """Counters since the controller was built."""
+class _HeadingFollower:
+    """What the two heading-following controllers share: the speed law, the input checks, the brake."""
 
-    steps: int = 0
-    solved: int = 0
-    fallbacks: int = 0
-    brakes: int = 0
-    invalid_inputs: int = 0
-    last_status: str = ''
-    last_solve_time: float = 0.0  # [s]
-    last_iterations: int = 0
-    solve_times: deque = field(default_factory=lambda: deque(maxlen=1000), repr=False)  # [s] last 1000 solves
+    def __init__(self, params: MpcParams) -> None:
+        self.params = params
+        self.stats = ControllerStats()
+
+    def reset(self) -> None:
+        """Forget what the last step left (nothing here)."""
+
+    def brake(self, applied_steering: float, reason: str) -> ControlResult:
+        """Speed 0 with the steering angle held (clipped to its limit; 0 if not finite)."""
+        self.stats.brakes += 1
+        self.reset()
+        p = self.params
+        return brake_result(applied_steering, reason, p.max_steering_angle, p.max_steering_rate, p.max_deceleration)
+
+    def step(self, inputs: ControlInputs) -> ControlResult:
+        """The :class:`~vphmpc_ros.core.control.Controller` step: :meth:`follow` the desired heading of ``inputs``,
+        with VPH+'s free and goal distances; a brake when VPH+ found no direction.
+        """
+        if inputs.desired_heading is None:
+            return self.brake(inputs.steering, 'blocked')
+        return self.follow(
+            np.asarray(inputs.pose, dtype=float),
+            inputs.desired_heading,
+            inputs.steering,
+            inputs.status.free_distance,
+            inputs.status.goal_distance,
+            inputs.speed,
+        )
+
+    def follow(
+        self,
+        state,
+        desired_heading: float,
+        applied_steering: float,
+        free_distance: float,
+        goal_distance: float = math.inf,
+        measured_speed: float = math.nan,
+    ) -> ControlResult:
+        """One control step towards the desired heading.
+
+        state (3,) world pose of base_link (x [m], y [m], θ [rad]); desired_heading m [rad] (world); applied_steering
+        δ now [rad]; free_distance along m [m] and goal_distance [m] from VPH+; measured_speed [m/s] (sets only the
+        acceleration field). Non-finite state or heading -> a brake (``invalid_input``). The command always satisfies
+        |δ| ≤ δ_max.
+        """
+        started = time.perf_counter()
+        self.stats.steps += 1
+        state = np.asarray(state, dtype=float)
+        applied = held_steering(applied_steering, self.params.max_steering_angle)
+        if state.shape != (NX,) or not np.all(np.isfinite(state)) or not math.isfinite(desired_heading):
+            self.stats.invalid_inputs += 1
+            return self.brake(applied, 'invalid_input')
+        speed = commanded_speed(
+            self.params, free_distance, goal_distance, float(wrap_angle(desired_heading - state[2]))
+        )
+        return self._steer(state, desired_heading, applied, speed, measured_speed, started)
+
+    def _steer(self, state, desired_heading, applied, speed, measured_speed, started) -> ControlResult:
+        raise NotImplementedError
 
 
-class MpcController:
-    """Turns the desired direction m (from VPH+) into steering and speed: MPC (eq. 16) or the VPH-only baseline.
-
-    Build once per parameter set; call :meth:`step` once per scan with a direction, :meth:`no_direction` once per
-    scan without one (VPH+ ``blocked``), and :meth:`brake` when the vehicle must stop.
-
-    With ``controller='vphmpc'`` and a ``body`` (discs of :func:`~vphmpc_ros.core.path_safety.body_discs`), two guards
-    beyond the paper (see :mod:`vphmpc_ros.core.path_safety`): the predicted path, rolled out at v_r, is checked against
-    the scan's points and the speed limited to stop before the first contact; and a UGV with no way forward for
-    ``recovery_delay`` reverses ``recovery_distance``. ``vph_only`` stays the paper's baseline without them.
+class VphOnlyController(_HeadingFollower):
+    """The paper's baseline (Figs. 7-9): steering = desired heading minus heading, clipped (:func:`vph_only_steering`),
+    the speed law of :func:`commanded_speed`; no prediction, no rate limit, none of the guards of ``vphmpc``.
     """
 
-    def __init__(self, params: MpcParams, body: BodyDiscs | None = None) -> None:
-        self.params = params
-        self.stats = MpcStats()
-        self._qp = SteeringQp(params) if params.controller == 'vphmpc' else None
-        self._previous_inputs: np.ndarray | None = None
-        self._body = body if params.path_check else None
-        self.recovery = ReverseRecovery(
-            RecoveryParams(
-                params.recovery_delay, params.recovery_speed, params.recovery_distance if self._qp is not None else 0.0
-            )
+    def _steer(self, state, desired_heading, applied, speed, measured_speed, started) -> ControlResult:
+        p = self.params
+        steering = vph_only_steering(state[2], desired_heading, p.max_steering_angle)
+        command = DriveCommand(
+            speed=speed,
+            steering_angle=steering,
+            steering_angle_velocity=0.0,
+            acceleration=acceleration_limit(p, speed, measured_speed),
         )
+        return ControlResult(command, CommandSource.VPH_ONLY)
+
+
+class MpcController(_HeadingFollower):
+    """The MPC of eq. (16): the desired direction m (from VPH+) into steering and speed.
+
+    Build once per parameter set; call :meth:`step` (or :meth:`follow`) once per scan and :meth:`brake` when the
+    vehicle must stop. A failed solve gives the fallback: the heading error, rate-limited, at reduced speed. The
+    guards beyond the paper (path check, recovery) wrap it: :class:`vphmpc_ros.core.guards.GuardedController`.
+    """
+
+    def __init__(self, params: MpcParams) -> None:
+        super().__init__(params)
+        self._qp = SteeringQp(params)
+        self._previous_inputs: np.ndarray | None = None
 
     @property
     def plan(self) -> np.ndarray | None:
@@ -563,18 +603,6 @@ class MpcController:
     def reset(self) -> None:
         """Forget the previous solution (after a stop, the old plan is no base for re-linearisation)."""
         self._previous_inputs = None
-
-    def _clip_applied(self, applied_steering: float) -> float:
-        if not math.isfinite(applied_steering):
-            return 0.0
-        return float(np.clip(applied_steering, -self.params.max_steering_angle, self.params.max_steering_angle))
-
-    def brake(self, applied_steering: float, reason: str) -> MpcCommand:
-        """Speed 0 with the steering angle held (clipped to its limit; 0 if not finite)."""
-        self.stats.brakes += 1
-        self.reset()
-        p = self.params
-        return brake_command(applied_steering, reason, p.max_steering_angle, p.max_steering_rate, p.max_deceleration)
 
     def linearisation(self, state, desired_heading: float, applied_steering: float, speed: float) -> Linearisation:
         """The reference (§III.F) and the trajectory the model is linearised about, in the reference frame of
@@ -594,103 +622,10 @@ class MpcController:
             reference, rollout(start, nominal_inputs, speed, p.wheelbase, p.sample_time), nominal_inputs, start
         )
 
-    def _acceleration(self, speed: float, measured_speed: float) -> float:
-        """Acceleration magnitude [m/s^2] allowed to reach ``speed`` from the measured one."""
-        if math.isfinite(measured_speed) and speed < measured_speed:
-            return self.params.max_deceleration
-        return self.params.max_acceleration
-
-    def _reverse(self, state: np.ndarray, applied: float, obstacles: np.ndarray | None) -> MpcCommand:
-        """The recovery's command: −recovery_speed, steering towards full lock opposite to the wanted turn (the nose
-        swings towards it). When that would sweep the body into one of ``obstacles`` (K, 2) [m] within
-        ``recovery_distance``: the steering held (back along the arc it came), straight back, full lock the other
-        way, in that order; a brake (and the recovery given up) when every one would.
-        """
+    def _steer(self, state, desired_heading, applied, speed, measured_speed, started) -> ControlResult:
+        """The QP's first steering angle, and the path predicted at ``speed``; |δ − δ_now| ≤ δ̇_max·T always."""
         p = self.params
-        self.reset()
-        steps = max(1, math.ceil(p.recovery_distance / (p.recovery_speed * p.sample_time)))
-        opposite = self.recovery.reverse_steering_target(p.max_steering_angle)
-        for target in dict.fromkeys((opposite, applied, 0.0, -opposite)):  # in order, without repeats
-            inputs = np.empty(steps)
-            steering = applied
-            for k in range(steps):  # the steering servo's ramp towards the target
-                inputs[k] = steering = rate_limited_steering(target, steering, p)
-            if (
-                obstacles is None
-                or self._body is None
-                or math.isinf(
-                    path_free_length(
-                        rollout(state, inputs, -p.recovery_speed, p.wheelbase, p.sample_time),
-                        obstacles,
-                        self._body,
-                        receding=True,
-                    )
-                )
-            ):
-                return MpcCommand(
-                    float(inputs[0]),
-                    p.max_steering_rate,
-                    -p.recovery_speed,
-                    p.max_acceleration,
-                    CommandSource.RECOVERY,
-                    f'reversing ({self.recovery.count})',
-                )
-        self.recovery.reset()
-        return self.brake(applied, 'no_way_back')
-
-    def no_direction(
-        self,
-        stamp: float,
-        state,
-        applied_steering: float,
-        goal_bearing: float = math.nan,
-        obstacles: np.ndarray | None = None,
-    ) -> MpcCommand:
-        """A scan on which VPH+ found no direction (``blocked``), stamped ``stamp`` [s]: a brake, or, once the UGV
-        has been stuck for ``recovery_delay``, the recovery's reverse. ``state`` (3,) as in :meth:`step`;
-        ``goal_bearing`` [rad] (vehicle frame) sets the side to turn to while no direction was ever chosen;
-        ``obstacles`` (K, 2) [m] world points the reverse must not touch.
-        """
-        applied = self._clip_applied(applied_steering)
-        state = np.asarray(state, dtype=float)
-        if math.isfinite(stamp) and state.shape == (NX,) and np.all(np.isfinite(state)):
-            side = 0.0 if self.recovery.turn_side or not math.isfinite(goal_bearing) else goal_bearing
-            if self.recovery.update(stamp, state[:2], True, side):
-                return self._reverse(state, applied, obstacles)
-        return self.brake(applied, 'blocked')
-
-    def step(
-        self,
-        state,
-        desired_heading: float,
-        applied_steering: float,
-        free_distance: float,
-        goal_distance: float = math.inf,
-        measured_speed: float = math.nan,
-        obstacles: np.ndarray | None = None,
-        stamp: float = math.nan,
-    ) -> MpcCommand:
-        """One control step.
-
-        state (3,) world pose of base_link (x [m], y [m], θ [rad]); desired_heading m [rad] (world); applied_steering
-        δ now [rad]; free_distance along m [m] and goal_distance [m] from VPH+; measured_speed [m/s] (sets only the
-        acceleration field); obstacles (K, 2) [m] the scan's points in the world frame (None: no path check);
-        stamp [s] of the scan (NaN: no recovery). Non-finite state or heading -> a brake. The command always
-        satisfies |δ| ≤ δ_max and, except with ``controller='vph_only'``, |δ − δ_now| ≤ δ̇_max·T.
-        """
-        p = self.params
-        started = time.perf_counter()
-        self.stats.steps += 1
-        state = np.asarray(state, dtype=float)
-        applied = self._clip_applied(applied_steering)
-        if state.shape != (NX,) or not np.all(np.isfinite(state)) or not math.isfinite(desired_heading):
-            self.stats.invalid_inputs += 1
-            return self.brake(applied, 'invalid_input')
-        speed = commanded_speed(p, free_distance, goal_distance, float(wrap_angle(desired_heading - state[2])))
-        acceleration = self._acceleration(speed, measured_speed)
-        if self._qp is None:
-            steering = vph_only_steering(state[2], desired_heading, p.max_steering_angle)
-            return MpcCommand(steering, 0.0, speed, acceleration, CommandSource.VPH_ONLY)
+        acceleration = acceleration_limit(p, speed, measured_speed)
         lin = self.linearisation(state, desired_heading, applied, speed)
         result, inputs = self._qp.solve(
             lin.nominal, lin.nominal_inputs, lin.reference, lin.start - lin.nominal[0], speed, applied
@@ -704,47 +639,22 @@ class MpcController:
             self.stats.fallbacks += 1
             self.reset()
             steering = rate_limited_steering(float(wrap_angle(desired_heading - state[2])), applied, p)
-            return MpcCommand(
-                steering,
-                p.max_steering_rate,
-                speed * p.fallback_speed_factor,
-                acceleration,
-                CommandSource.FALLBACK,
-                status,
-                solve_time,
-                result.info.iter,
+            command = DriveCommand(
+                speed=speed * p.fallback_speed_factor,
+                steering_angle=steering,
+                steering_angle_velocity=p.max_steering_rate,
+                acceleration=acceleration,
             )
+            return ControlResult(command, CommandSource.FALLBACK, status, solve_time, result.info.iter)
         self.stats.solved += 1
         # OSQP meets the constraints to its tolerance: clip so the command meets them exactly.
         inputs = np.array([rate_limited_steering(float(inputs[0]), applied, p), *inputs[1:]])
         self._previous_inputs = inputs
-        held = inputs[np.minimum(np.arange(p.prediction_horizon), p.control_horizon - 1)]
-        free_length = math.inf
-        if obstacles is not None and self._body is not None:
-            # at v_r, not at the (possibly reduced) speed: the checked length must not shrink with the speed
-            checked = from_reference_frame(
-                rollout(lin.start, held, p.reference_speed, p.wheelbase, p.sample_time), state, desired_heading
-            )
-            free_length = path_free_length(checked, obstacles, self._body)
-            speed = min(speed, path_speed(free_length, p.path_deceleration))
-            acceleration = self._acceleration(speed, measured_speed)
-        if math.isfinite(stamp) and self.recovery.update(
-            stamp, state[:2], speed <= 0.0, float(wrap_angle(desired_heading - state[2]))
-        ):
-            return self._reverse(state, applied, obstacles)
-        # the path the UGV is predicted to drive: the plan at the speed commanded (after the path check's limit)
-        predicted = from_reference_frame(
-            rollout(lin.start, held, speed, p.wheelbase, p.sample_time), state, desired_heading
+        command = DriveCommand(
+            speed=speed,
+            steering_angle=float(inputs[0]),
+            steering_angle_velocity=p.max_steering_rate,
+            acceleration=acceleration,
         )
-        return MpcCommand(
-            float(inputs[0]),
-            p.max_steering_rate,
-            speed,
-            acceleration,
-            CommandSource.MPC,
-            status,
-            solve_time,
-            result.info.iter,
-            predicted,
-            free_length,
-        )
+        predicted = plan_path(p, state, desired_heading, inputs, speed)
+        return ControlResult(command, CommandSource.MPC, status, solve_time, result.info.iter, predicted)

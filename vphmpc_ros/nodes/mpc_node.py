@@ -57,12 +57,11 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
-from vphmpc_ros.core.baselines import SCAN_CONTROLLERS, ScanController, goal_in_base_link
-from vphmpc_ros.core.mpc import CONTROLLERS as MPC_CONTROLLERS
-from vphmpc_ros.core.mpc import CommandSource, MpcCommand, MpcController, MpcParams, params_for_vehicle
+from vphmpc_ros.core.control import CommandSource, ControlInputs, ControlResult
+from vphmpc_ros.core.controllers import build_controller
+from vphmpc_ros.core.mpc import MpcParams, params_for_vehicle
 from vphmpc_ros.core.pairing import Brake, InputPairing, Solve
-from vphmpc_ros.core.path_safety import PointMemory, body_discs, scan_points_world
-from vphmpc_ros.core.registry import Family
+from vphmpc_ros.core.registry import DEFAULT_CONTROLLER, Family, family_of
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.conversions import (
     diagnostics_to_msg,
@@ -83,10 +82,7 @@ from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_
 
 NODE_NAME = 'mpc_node'
 QOS_DEPTH = 10
-POINT_MEMORY_RESOLUTION = 0.05  # [m] grid of the remembered scan points (one per cell)
-PATH_CHECK_MARGIN = 2.0  # [m] beyond the checked path's length: covers the body's length and discs
 GOAL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-NODE_CONTROLLERS = MPC_CONTROLLERS + SCAN_CONTROLLERS
 PERIOD_WINDOW = 20  # statuses over which the scan period is measured
 COMPUTE_WINDOW = 20000  # commands over which /diagnostics gives the compute-time percentiles (16 min at 20 Hz)
 DIAGNOSTIC_PERIOD = 1.0  # [s] wall (steady clock, so that reports go on while sim time stands still)
@@ -96,7 +92,7 @@ DEFAULTS = MpcParams()
 CONTROLLER_SPECS = (
     ParamSpec(
         'controller',
-        DEFAULTS.controller,
+        DEFAULT_CONTROLLER,
         "'vphmpc': the MPC of eq. (16); 'vph_only': the paper's baseline, steering = desired heading minus "
         "heading, clipped, no prediction and no rate limit; 'ftg' (follow-the-gap) and 'dwa' (dynamic "
         'window): benchmark baselines deciding on /scan (a change between the heading and the scan modes '
@@ -277,7 +273,7 @@ class MpcNodeConfig:
     their vehicle limits, ``sample_time`` and ``reference_speed`` are used), and the watchdog timeout [s].
     """
 
-    controller: str  # one of NODE_CONTROLLERS
+    controller: str  # a name of vphmpc_ros.core.registry
     mpc: MpcParams
     watchdog_timeout: float  # [s]
     odom_wait: float  # [s] wall
@@ -293,104 +289,11 @@ def build_config(values: dict, vehicle=None) -> MpcNodeConfig:
         except ValueError as exc:
             raise ValueError(f"parameter 'vehicle': {exc}") from exc
     controller = values['controller']
-    if controller not in NODE_CONTROLLERS:
-        raise ValueError(f"parameter 'controller': must be one of {NODE_CONTROLLERS}, got {controller!r}")
-    settings = {spec.name: values[spec.name] for spec in CONTROLLER_SPECS}
-    if controller in SCAN_CONTROLLERS:
-        settings['controller'] = 'vph_only'  # MpcParams validates the shared settings; no QP is built
+    family_of(controller)
+    settings = {spec.name: values[spec.name] for spec in CONTROLLER_SPECS if spec.name != 'controller'}
     return MpcNodeConfig(
         controller, params_for_vehicle(vehicle, **settings), values['watchdog_timeout'], values['odom_wait']
     )
-
-
-Odom = tuple  # ((x [m], y [m], yaw [rad]), speed [m/s], frame_id)
-
-
-class HeadingMode:
-    """``vphmpc``, ``vph_only``: an ``ok`` status is answered with the desired heading of its stamp, which the
-    :class:`~vphmpc_ros.core.mpc.MpcController` follows, and the scan of its stamp for the path check; a ``blocked``
-    status without them (:meth:`~vphmpc_ros.core.mpc.MpcController.no_direction`: a brake, or the recovery's
-    reverse).
-    """
-
-    family = Family.HEADING
-
-    def __init__(self, node: Node) -> None:
-        self._laser_x = 0.0  # [m] set by controller()
-        self._memory: PointMemory | None = None  # recent scan points, set by controller()
-        self._odometer = 0.0  # [m] distance travelled, for the memory
-        self._last_position: tuple[float, float] | None = None
-
-    def controller(self, config: MpcNodeConfig, vehicle) -> MpcController:
-        """The controller of ``config``, with the vehicle's body for the path check."""
-        self._laser_x = vehicle.laser_x
-        self._memory = PointMemory(config.mpc.path_memory, POINT_MEMORY_RESOLUTION)
-        body = body_discs(
-            vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang, config.mpc.path_clearance
-        )
-        return MpcController(config.mpc, body)
-
-    def command(self, controller: MpcController, solve: Solve, steering: float) -> MpcCommand:
-        """The MPC's (or vph_only's) command for a status and its desired heading [rad] and scan; the recovery's or
-        a brake for a status without a direction (``heading`` None).
-        """
-        pose, speed = solve.odometry[0], solve.odometry[1]
-        report = solve.report
-        if self._last_position is not None:
-            self._odometer += math.dist(self._last_position, pose[:2])
-        self._last_position = tuple(pose[:2])
-        if solve.heading is None:
-            return controller.no_direction(
-                report.stamp,
-                np.array(pose),
-                steering,
-                report.goal_bearing,
-                self._memory.recall(self._odometer, pose[:2], PATH_CHECK_MARGIN),
-            )
-        ranges, angles = solve.scan
-        p = controller.params
-        reach = p.reference_speed * p.prediction_horizon * p.sample_time + PATH_CHECK_MARGIN  # [m] farther: no contact
-        self._memory.add(self._odometer, scan_points_world(ranges, angles, pose, self._laser_x, reach))
-        obstacles = self._memory.recall(self._odometer, pose[:2], reach)
-        return controller.step(
-            np.array(pose),
-            solve.heading,
-            steering,
-            report.free_distance,
-            report.goal_distance,
-            speed,
-            obstacles,
-            report.stamp,
-        )
-
-
-class ScanMode:
-    """``ftg``, ``dwa``: an ``ok`` or ``blocked`` status is answered with the scan of its stamp, on which the
-    :class:`~vphmpc_ros.core.baselines.ScanController` decides, towards the goal of ``/goal_pose`` seen from base_link
-    with the odometry of that stamp.
-    """
-
-    family = Family.SCAN
-
-    def __init__(self, node: Node) -> None:
-        self.goal: tuple[float, float] | None = None  # [m] in the odometry's frame
-
-    def controller(self, config: MpcNodeConfig, vehicle) -> ScanController:
-        """The baseline of ``config``, at most as fast as the MPC's reference speed."""
-        return ScanController(config.controller, vehicle, config.mpc.sample_time, config.mpc.reference_speed)
-
-    def command(self, controller: ScanController, solve: Solve, steering: float) -> MpcCommand:
-        """The baseline's command on the scan (ranges, angles); a brake while no goal has arrived."""
-        if self.goal is None:
-            return controller.brake(steering, 'no_goal')
-        pose, speed = solve.odometry[0], solve.odometry[1]
-        bearing, distance = goal_in_base_link(self.goal, pose)
-        return controller.step(solve.scan[0], solve.scan[1], bearing, distance, speed, steering, pose)
-
-
-def mode_for(controller: str) -> type[HeadingMode] | type[ScanMode]:
-    """The mode class of a controller name."""
-    return ScanMode if controller in SCAN_CONTROLLERS else HeadingMode
 
 
 class MpcNode(Node):
@@ -404,14 +307,15 @@ class MpcNode(Node):
         except ValueError as exc:
             raise ValueError(f"parameter 'vehicle': {exc}") from exc
         config = build_config(values, self._vehicle)
-        self._mode = mode_for(config.controller)(self)
-        self._pairing = InputPairing(self._mode.family, config.watchdog_timeout, config.odom_wait)
+        self._family = family_of(config.controller)
+        self._goal: tuple[float, float] | None = None  # [m] of /goal_pose, in the odometry's frame (scan family)
+        self._pairing = InputPairing(self._family, config.watchdog_timeout, config.odom_wait)
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         # odometry first, then the heading (the goal), then the scan: the executor takes ready messages in the order
         # their subscriptions were created, so the odometry of a stamp that arrives with its status is there when
         # the status is answered (no odom_wait timer), and a goal that arrives with the first scan is used for it
         subscribe(self, Odometry, 'odom', self._on_odom, QOS_DEPTH)
-        if self._mode.family is Family.HEADING:
+        if self._family is Family.HEADING:
             subscribe(self, PoseStamped, 'vph/desired_heading', self._on_heading, QOS_DEPTH)
         else:
             subscribe(self, PoseStamped, 'goal_pose', self._on_goal, GOAL_QOS)
@@ -432,7 +336,7 @@ class MpcNode(Node):
         )
         self._last_status_stamp: float | None = None  # [s] stamp of the previous status
         self._scan_periods: deque[float] = deque(maxlen=PERIOD_WINDOW)  # [s] between consecutive statuses
-        self._last_command: MpcCommand | None = None
+        self._last_command: ControlResult | None = None
         # [ms] status (or watchdog) -> command published, the last COMPUTE_WINDOW (bounded: nodes run for hours)
         self._compute_times: deque[float] = deque(maxlen=COMPUTE_WINDOW)
         self._reported = None  # (source, level, message) of the last /diagnostics report
@@ -450,7 +354,7 @@ class MpcNode(Node):
 
     def _same_mode(self, config: MpcNodeConfig) -> MpcNodeConfig:
         """``config``, unless it switches between the heading and the scan modes (``ValueError``)."""
-        if mode_for(config.controller) is not type(self._mode):
+        if family_of(config.controller) is not self._family:
             raise ValueError(
                 f"parameter 'controller': {self._config.controller!r} -> {config.controller!r} changes "
                 'the topics the node subscribes; restart the node with it'
@@ -461,7 +365,7 @@ class MpcNode(Node):
         """Use a new validated configuration: the controller (and its QP) is rebuilt once."""
         previous = getattr(self, '_config', None)
         self._config = config
-        self._controller = self._mode.controller(config, self._vehicle)
+        self._controller = build_controller(config.controller, config.mpc, self._vehicle)
         self._pairing.set_timeouts(config.watchdog_timeout, config.odom_wait)
         if previous is not None and previous.mpc.sample_time != config.mpc.sample_time:
             self._timer.cancel()
@@ -496,7 +400,7 @@ class MpcNode(Node):
     def _on_goal(self, msg: PoseStamped) -> None:
         goal = pose_stamped_to_xy(msg)
         if all(math.isfinite(v) for v in goal):
-            self._mode.goal = goal
+            self._goal = goal
         else:
             self.get_logger().warn(f'ignoring a goal that is not finite: {goal}', throttle_duration_sec=5.0)
 
@@ -569,13 +473,16 @@ class MpcNode(Node):
     def _solve(self, solve: Solve) -> None:
         """The controller's command for a status and its inputs, published stamped with them."""
         started = time.perf_counter()
-        command = self._mode.command(self._controller, solve, self._steering)
+        pose, speed, frame_id = solve.odometry
+        inputs = ControlInputs(
+            solve.report.stamp, pose, speed, self._steering, solve.report, solve.heading, solve.scan, self._goal
+        )
+        result = self._controller.step(inputs)
         stamp = ns_to_stamp(solve.stamp)
-        self._publish(command, stamp, started)
-        if command.predicted is not None and self._path_pub.get_subscription_count() > 0:  # built only for a reader
-            frame_id = solve.odometry[2]
+        self._publish(result, stamp, started)
+        if result.predicted is not None and self._path_pub.get_subscription_count() > 0:  # built only for a reader
             self._path_pub.publish(
-                predicted_path_to_msg(command.predicted, stamp, frame_id, self._config.mpc.sample_time)
+                predicted_path_to_msg(result.predicted, stamp, frame_id, self._config.mpc.sample_time)
             )
 
     def _brake(self, brake: Brake, now_stamp) -> None:
@@ -590,18 +497,18 @@ class MpcNode(Node):
         command = self._controller.brake(self._steering, brake.reason)
         self._publish(command, stamp, started, answers_status=brake.stamp is not None)
 
-    def _publish(self, command: MpcCommand, stamp, started: float, answers_status: bool = True) -> None:
-        self._drive_pub.publish(drive_command_to_msg(command, stamp, self._base_frame))
-        self._steering = command.steering_angle
+    def _publish(self, result: ControlResult, stamp, started: float, answers_status: bool = True) -> None:
+        self._drive_pub.publish(drive_command_to_msg(result.command, stamp, self._base_frame))
+        self._steering = result.command.steering_angle
         self._counters['commands'] += 1
         if answers_status:
             self._counters['status_answers'] += 1
-        self._last_command = command
+        self._last_command = result
         self._compute_times.append(1e3 * (time.perf_counter() - started))
-        if (command.source, *self._health(command)) != self._reported:
+        if (result.source, *self._health(result)) != self._reported:
             self._publish_diagnostics()
 
-    def _health(self, command: MpcCommand) -> tuple[str, str]:
+    def _health(self, command: ControlResult) -> tuple[str, str]:
         """(level, message) of the /diagnostics report after ``command``."""
         if self._pairing.watchdog_reason:
             return 'warn', f'watchdog: {self._pairing.watchdog_reason}'

@@ -224,7 +224,7 @@ def diagnostics_to_msg(name: str, level: str, message: str, values, stamp: Time,
 
 
 def drive_command_to_msg(command, stamp: Time, frame_id: str):
-    """:class:`~vphmpc_ros.core.mpc.MpcCommand` -> ``ackermann_msgs/AckermannDriveStamped`` (steering angle [rad],
+    """:class:`~vphmpc_ros.core.command.DriveCommand` -> ``ackermann_msgs/AckermannDriveStamped`` (steering angle [rad],
     steering angle velocity [rad/s], speed [m/s], acceleration [m/s^2]; jerk 0 = as fast as possible).
     """
     msg = AckermannDriveStamped(

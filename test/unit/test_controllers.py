@@ -1,0 +1,53 @@
+"""The registry of controller names and the builder (vphmpc_ros/core/registry.py, controllers.py): every name builds
+a controller of the interface, in its family; the names the runner, the benchmark and the demo use are the
+registry's."""
+
+import pytest
+
+from vphmpc_ros.core.baselines import DwaController, FtgController
+from vphmpc_ros.core.controllers import build_controller
+from vphmpc_ros.core.guards import GuardedController
+from vphmpc_ros.core.mpc import VphOnlyController, params_for_vehicle
+from vphmpc_ros.core.registry import CONTROLLER_NAMES, PAPER_CONTROLLERS, Family, controllers_of, family_of
+from vphmpc_ros.core.vehicle import load_vehicle
+
+MANTA = load_vehicle('manta')
+
+
+def test_the_registry_lists_the_four_controllers_in_two_families():
+    assert CONTROLLER_NAMES == ('vphmpc', 'vph_only', 'ftg', 'dwa')
+    assert controllers_of(Family.HEADING) == ('vphmpc', 'vph_only')
+    assert controllers_of(Family.SCAN) == ('ftg', 'dwa')
+    assert set(PAPER_CONTROLLERS) <= set(controllers_of(Family.HEADING))
+
+
+@pytest.mark.parametrize('name', ['pid', '', None, 'VPHMPC'])
+def test_an_unknown_name_is_refused_naming_the_parameter(name):
+    with pytest.raises(ValueError, match="parameter 'controller'"):
+        family_of(name)
+    with pytest.raises(ValueError, match="parameter 'controller'"):
+        build_controller(name, params_for_vehicle(MANTA), MANTA)
+
+
+@pytest.mark.parametrize(
+    'name, kind',
+    [('vphmpc', GuardedController), ('vph_only', VphOnlyController), ('ftg', FtgController), ('dwa', DwaController)],
+)
+def test_every_name_builds_its_controller(name, kind):
+    controller = build_controller(name, params_for_vehicle(MANTA, reference_speed=0.8), MANTA)
+    assert isinstance(controller, kind)
+    assert callable(controller.step) and callable(controller.brake) and controller.stats.steps == 0
+
+
+def test_scan_baselines_are_capped_at_the_reference_speed():
+    for name in controllers_of(Family.SCAN):
+        controller = build_controller(name, params_for_vehicle(MANTA, reference_speed=0.8), MANTA)
+        assert controller.params.max_speed == 0.8  # the MPC's v_r, not the manta's 2 m/s
+
+
+def test_apps_and_bench_take_the_names_from_the_registry():
+    from vphmpc_ros.apps import demo, runner
+    from vphmpc_ros.bench import cli, summary
+
+    assert runner.CONTROLLERS == cli.CONTROLLERS == summary.CONTROLLER_ORDER == CONTROLLER_NAMES
+    assert demo.CONTROLLERS == PAPER_CONTROLLERS
