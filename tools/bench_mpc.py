@@ -30,13 +30,13 @@ import cvxpy as cp
 import numpy as np
 from mpc_option_study import arc_step, vph_like_sequence
 
+from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.control import CommandSource
 from vphmpc_ros.core.mpc import (
     MpcController,
     discrete_error_model,
     hold_matrix,
     params_for_vehicle,
-    wrap_angle,
 )
 from vphmpc_ros.core.vehicle import load_vehicle
 

@@ -26,7 +26,8 @@ import math
 
 import numpy as np
 
-from vphmpc_ros.core.mpc import MpcController, MpcParams, VphOnlyController, params_for_vehicle, wrap_angle
+from vphmpc_ros.core.angles import wrap_angle
+from vphmpc_ros.core.mpc import MpcController, MpcParams, VphOnlyController, params_for_vehicle
 from vphmpc_ros.core.vehicle import load_vehicle
 
 SETTLE_BAND = math.radians(2.0)  # [rad]

@@ -20,8 +20,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
+from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.status import VphState
-from vphmpc_ros.core.vph import wrap_angle
 from vphmpc_ros.nodes.vph_node import VEHICLE_SPEC, VphNode, param_specs
 from vphmpc_ros.ros.conversions import msg_to_vph_status, quaternion_to_yaw, sec_to_stamp, stamp_key, yaw_to_quaternion
 from vphmpc_ros.ros.processes import python_module_command, spin_until

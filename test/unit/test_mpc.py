@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
+from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.control import CommandSource, ControlInputs
 from vphmpc_ros.core.mpc import (
     MpcController,
@@ -21,7 +22,6 @@ from vphmpc_ros.core.mpc import (
     rollout,
     stopping_speed,
     vph_only_steering,
-    wrap_angle,
 )
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.vehicle import load_vehicle
@@ -151,14 +151,6 @@ def test_relinearisation_uses_the_previous_plan_shifted_by_one_step():
     lin = controller.linearisation(np.zeros(3), 0.8, float(u[0]), 1.0)
     np.testing.assert_allclose(lin.nominal_inputs, [u[1], u[2], u[2], u[2], u[2], u[2]])
     np.testing.assert_allclose(lin.nominal[0], [0.0, 0.0, -0.8])  # the vehicle, in the reference frame of m
-
-
-def test_wrap_angle_maps_to_minus_pi_exclusive_pi_inclusive():
-    np.testing.assert_allclose(
-        wrap_angle([math.pi, -math.pi, 3 * math.pi, 0.5, -0.5 - 2 * math.pi]),
-        [math.pi, math.pi, math.pi, 0.5, -0.5],
-        atol=1e-12,
-    )
 
 
 # --- the QP against an independent solution of eq. (16) -----------------------------------------------------

@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.command import DriveCommand
 from vphmpc_ros.core.control import CommandSource, ControlInputs, ControllerStats, ControlResult, brake_result
 from vphmpc_ros.core.dwa import DWA_OK, DwaParams, dwa_command
@@ -33,12 +34,11 @@ from vphmpc_ros.core.ftg import FTG_OK, FtgParams, ftg_command
 
 
 def goal_in_base_link(goal_xy, pose) -> tuple[float, float]:
-    """Bearing [rad] (vehicle frame, wrapped to [-pi, pi]) and distance [m] of the goal ``goal_xy`` (2,) [m] from
+    """Bearing [rad] (vehicle frame, wrapped to (-pi, pi]) and distance [m] of the goal ``goal_xy`` (2,) [m] from
     base_link at ``pose`` (3,) (x [m], y [m], yaw [rad]), both in the same world frame. NaN in, NaN out.
     """
     dx, dy = float(goal_xy[0]) - float(pose[0]), float(goal_xy[1]) - float(pose[1])
-    bearing = math.atan2(dy, dx) - float(pose[2])
-    return math.atan2(math.sin(bearing), math.cos(bearing)), math.hypot(dx, dy)
+    return wrap_angle(math.atan2(dy, dx) - float(pose[2])), math.hypot(dx, dy)
 
 
 def body_to_world(poses: np.ndarray, pose) -> np.ndarray:

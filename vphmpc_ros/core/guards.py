@@ -24,6 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
+from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.command import DriveCommand
 from vphmpc_ros.core.control import CommandSource, ControlInputs, ControlResult, held_steering
 from vphmpc_ros.core.mpc import (
@@ -33,7 +34,6 @@ from vphmpc_ros.core.mpc import (
     plan_path,
     rate_limited_steering,
     rollout,
-    wrap_angle,
 )
 from vphmpc_ros.core.path_safety import PointMemory, RecoveryParams, ReverseRecovery, path_speed, scan_points_world
 

@@ -47,6 +47,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.command import DriveCommand
 from vphmpc_ros.core.control import (
     CommandSource,
@@ -190,11 +191,6 @@ def params_for_vehicle(vehicle, **settings) -> MpcParams:
 
 
 # --- the model (eqs. 1-7) ---------------------------------------------------------------------------------------
-
-
-def wrap_angle(angle):
-    """Wrap angles [rad] (scalar or array) to (−π, π]."""
-    return math.pi - np.mod(math.pi - np.asarray(angle, dtype=float), 2.0 * math.pi)
 
 
 def error_model_entries(theta_r, delta_r, speed: float, wheelbase: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -103,6 +103,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.status import VphState
 
 _TIE_RTOL = 1e-9  # [1] relative tolerance under which two costs are a tie (eq. 15)
@@ -193,17 +194,6 @@ class VphResult:
     goal_distance: float  # [m] from P_r, NaN without a goal
     angles: np.ndarray  # (n,) [rad] direction of each beam's point seen from P_r (= the input angles when
     #   origin_offset is 0); ``direction`` is one of them
-
-
-def wrap_angle(angle):
-    """Wrap angle(s) [rad] to (−π, π]: a float for a scalar, an array for an array."""
-    if isinstance(angle, (float, int, np.floating, np.integer)) or np.ndim(angle) == 0:
-        if not math.isfinite(angle):
-            return math.nan
-        wrapped = math.fmod(float(angle) + math.pi, 2.0 * math.pi)
-        return (wrapped + 2.0 * math.pi if wrapped <= 0.0 else wrapped) - math.pi
-    wrapped = np.mod(np.asarray(angle, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
-    return np.where(wrapped == -math.pi, math.pi, wrapped)
 
 
 def _angle_magnitude(angle: np.ndarray) -> np.ndarray:

@@ -39,6 +39,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profi
 from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import MarkerArray
 
+from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.stamp_sync import OdometryWait
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
@@ -48,7 +49,6 @@ from vphmpc_ros.core.vph import (
     compute_direction,
     goal_in_laser_frame,
     heading_free_distance,
-    wrap_angle,
 )
 from vphmpc_ros.ros.conversions import (
     desired_heading_to_msg,
