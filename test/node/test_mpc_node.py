@@ -17,9 +17,12 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
+from vphmpc_ros.core.command import DriveCommand
+from vphmpc_ros.core.control import CommandSource, ControlResult
+from vphmpc_ros.core.pairing import Brake
 from vphmpc_ros.core.paths import config_dir
 from vphmpc_ros.core.status import VphState, VphStatusReport
-from vphmpc_ros.nodes.mpc_node import GOAL_QOS, SPECS, MpcNode, build_config
+from vphmpc_ros.nodes.mpc_node import GOAL_QOS, PERIOD_WINDOW, SPECS, CommandLog, MpcNode, build_config, health
 from vphmpc_ros.ros.conversions import stamp_key, vph_status_to_msg, yaw_to_quaternion
 from vphmpc_ros.ros.processes import python_module_command, spin_until
 
@@ -167,7 +170,7 @@ def test_wiring_one_stamped_drive_per_status_its_path_and_diagnostics_and_the_ti
     assert len(later) >= 3 and all(d.drive.speed == 0.0 for d in later)
     assert all(d.drive.steering_angle == pytest.approx(drive.drive.steering_angle) for d in later)
     assert all(stamp_key(d.header.stamp) != stamp_key(stamp) for d in later)
-    assert harness.mpc.counters['watchdog_brakes'] >= len(later)
+    assert harness.mpc.log.counters['watchdog_brakes'] >= len(later)
     assert len(harness.answers(stamp)) == 1
     spin_until(
         harness.executor,
@@ -185,7 +188,7 @@ def test_an_unreadable_status_is_answered_with_a_brake(harness):
     msg.header.stamp = stamp
     harness.status_pub.publish(msg)
     assert harness.wait_answer(stamp).drive.speed == 0.0
-    assert harness.mpc.counters['bad_messages'] == 1
+    assert harness.mpc.log.counters['bad_messages'] == 1
 
 
 def test_invalid_parameter_changes_are_rejected_and_valid_ones_rebuild_the_controller(harness):
@@ -279,3 +282,42 @@ def test_a_switch_between_heading_and_scan_modes_needs_a_restart(ros_context, ex
         assert not scan.set_parameters([Parameter('controller', value='vphmpc')])[0].successful
     finally:
         scan.destroy_node()
+
+
+# --- the node's pure helpers: what /diagnostics says -------------------------------------------------------------
+
+
+def brake_result(reason):
+    return ControlResult(DriveCommand(0.0, 0.1), CommandSource.BRAKE, reason)
+
+
+def test_the_command_log_counts_answers_and_brakes_by_reason():
+    log = CommandLog()
+    solved = ControlResult(DriveCommand(1.0, 0.1), CommandSource.MPC, 'solved')
+    log.command(solved, 1.0)
+    log.command(brake_result('heading_missing'), 2.0, Brake(5, 'heading_missing'))
+    log.command(brake_result('scan_missing'), 3.0, Brake(6, 'scan_missing'))
+    log.command(brake_result('watchdog'), 4.0, Brake(None, 'watchdog'))  # stamped now: answers no status
+    log.command(brake_result('goal_reached'), 5.0, Brake(7, 'goal_reached'))
+    assert log.counters == dict(
+        commands=5, status_answers=4, watchdog_brakes=1, bad_messages=0, missing_headings=1, missing_scans=1
+    )
+    assert list(log.compute_times) == [1.0, 2.0, 3.0, 4.0, 5.0] and log.last.solver_status == 'goal_reached'
+
+
+@pytest.mark.parametrize('period, warns', [(0.05, False), (0.1, True), (0.06, False), (0.07, True)])
+def test_the_command_log_warns_when_the_median_scan_period_is_off_by_a_quarter(period, warns):
+    # T = 0.05 s: 0.06 s is 20 % off, 0.07 s 40 %; the warning needs a full window of 20 periods (21 statuses)
+    log = CommandLog()
+    said = [log.status(1000.0 + k * period, 0.05) for k in range(PERIOD_WINDOW + 1)]
+    assert not any(said[:-1])
+    assert bool(said[-1]) is warns
+    assert log.scan_period() == pytest.approx(period)
+
+
+def test_health_puts_the_watchdog_first_then_fallbacks_and_brakes():
+    fallback = ControlResult(DriveCommand(0.5, 0.1), CommandSource.FALLBACK, 'maximum iterations reached')
+    assert health(fallback, 'no odometry yet') == ('warn', 'watchdog: no odometry yet')
+    assert health(fallback, '') == ('warn', 'fallback: solver maximum iterations reached')
+    assert health(brake_result('blocked'), '') == ('ok', 'braking: blocked')
+    assert health(ControlResult(DriveCommand(1.0, 0.0), CommandSource.MPC, 'solved'), '') == ('ok', 'ok')

@@ -1,38 +1,20 @@
-"""``mpc_node``: the desired heading of VPH+ in, steering and speed commands out (paper §III.F).
+"""``mpc_node``: VPH+'s status and desired heading (or the scan) in, steering and speed commands out (paper §III.F).
 
-Subscribes ``/vph/desired_heading`` (``geometry_msgs/PoseStamped``), ``/vph/status``
-(``diagnostic_msgs/DiagnosticArray``), ``/odom`` (``nav_msgs/Odometry``) and ``/scan`` (``sensor_msgs/LaserScan``,
-sensor-data QoS, for the path check of :mod:`vphmpc_ros.core.path_safety`); publishes ``/drive``
-(``ackermann_msgs/AckermannDriveStamped``), ``/mpc/predicted_path`` (``nav_msgs/Path``, built only while
-subscribed) and ``/diagnostics`` (the last command, compute times of the last commands and solve times of the last
-solves: at once when the command's
-source or state changes, else every second of wall time).
+Topics are relative (remap or namespace them), but ``/diagnostics``. Subscribes ``odom`` (``nav_msgs/Odometry``),
+``vph/status`` (``diagnostic_msgs/DiagnosticArray``), ``scan`` (``sensor_msgs/LaserScan``, sensor-data QoS) and, by
+the controller's family (:mod:`vphmpc_ros.core.registry`), ``vph/desired_heading`` (``geometry_msgs/PoseStamped``;
+``vphmpc``, ``vph_only``) or ``goal_pose`` (``geometry_msgs/PoseStamped``, transient local, in the odometry frame;
+``ftg``, ``dwa``). Publishes ``drive`` (``ackermann_msgs/AckermannDriveStamped``), ``mpc/predicted_path``
+(``nav_msgs/Path``, built only while subscribed) and ``/diagnostics`` (the last command, compute and solve times,
+counters: at once when the command's source or state changes, else every second of wall time).
 
-Controller modes (parameter ``controller``), each a small strategy object (:class:`HeadingMode`,
-:class:`ScanMode`) that says which message a status pairs with and turns the pair into a command:
-
-- ``vphmpc`` (the MPC of eq. 16) and ``vph_only`` (the paper's baseline) follow the desired heading of VPH+;
-- ``ftg`` (follow-the-gap) and ``dwa`` (dynamic window) are benchmark baselines that decide on the scan itself
-  (:mod:`vphmpc_ros.core.baselines`): they subscribe ``/scan`` (``sensor_msgs/LaserScan``, ``qos_profile_sensor_data``)
-  instead of the heading, and ``/goal_pose`` (``geometry_msgs/PoseStamped``, transient local) for the goal, which
-  they see from base_link with the odometry of the scan's stamp. They still answer every ``/vph/status``, with the
-  scan of the same stamp (vph_node stamps its status with its scan's): a ``blocked`` status is driven like an
-  ``ok`` one (VPH+ finding no direction does not stop a baseline; its own blocked decision brakes), ``no_goal``,
-  ``goal_reached``, ``scan_stale`` and ``no_odom`` brake. Switching between these two families needs a restart
-  (they subscribe other topics); within a family the mode may change at run time.
-
-Pairing (README topic contract): vph_node publishes one status per scan and, only when it is ``ok``, a heading with
-the same stamp. The two (in the scan modes: the status and its scan) are paired by exact stamp; whichever arrives
-second triggers the solve. Every status is
-answered with exactly one ``/drive`` stamped with it: the MPC's command, or a brake (speed 0, steering held) when the
-status is not ``ok``, the odometry is missing or stale, or the heading of an ``ok`` status has not arrived within
-``watchdog_timeout`` (or a newer status came first). That one-to-one answer lets a lock-step simulator advance.
-
-Watchdog: once VPH+ data has arrived, while no status or heading has arrived for ``watchdog_timeout``, or no
-odometry, a brake stamped with the current time is published every ``sample_time``. At start-up, before the first
-status, nothing is published: the vehicle stays at rest, and no brake stamped "now" can race the answer to the
-first scan in a lock-step simulator (which would make lock-step runs non-deterministic). Times are the node's clock
-(sim time with ``use_sim_time``), so a lock-step simulator that waits for a command never trips it.
+The topic contract (README): every status is answered with exactly one ``drive`` stamped with it, the controller's
+command or a brake (speed 0, steering held) with a reason; while data is missing, a watchdog brake stamped now every
+``sample_time``, never before the first status. The rules are :mod:`vphmpc_ros.core.pairing`'s, the controllers
+:mod:`vphmpc_ros.core.controllers`'. This node is the adapter between them: messages into pairing events, the
+pairing's actions into controller calls and messages, and the two timers the pairing needs (its tick every
+``sample_time`` on the node clock, sim time with ``use_sim_time``; the odometry wait on the steady clock). A change of
+``controller`` within a family applies at run time; one between the families needs a restart (other topics).
 
 Run: ``ros2 run vphmpc_ros mpc_node --ros-args --params-file config/mpc.yaml`` or
 ``python -m vphmpc_ros.nodes.mpc_node``.
@@ -45,7 +27,7 @@ import statistics
 import sys
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from ackermann_msgs.msg import AckermannDriveStamped
@@ -62,6 +44,7 @@ from vphmpc_ros.core.controllers import build_controller
 from vphmpc_ros.core.mpc import MpcParams, params_for_vehicle
 from vphmpc_ros.core.pairing import Brake, InputPairing, Solve
 from vphmpc_ros.core.registry import DEFAULT_CONTROLLER, Family, family_of
+from vphmpc_ros.core.status import VphStatusReport
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.conversions import (
     diagnostics_to_msg,
@@ -79,6 +62,7 @@ from vphmpc_ros.ros.conversions import (
 from vphmpc_ros.ros.events import advertise, subscribe
 from vphmpc_ros.ros.node_main import run_node
 from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_callback
+from vphmpc_ros.ros.timers import DeadlineTimer
 
 NODE_NAME = 'mpc_node'
 QOS_DEPTH = 10
@@ -95,7 +79,7 @@ CONTROLLER_SPECS = (
         DEFAULT_CONTROLLER,
         "'vphmpc': the MPC of eq. (16); 'vph_only': the paper's baseline, steering = desired heading minus "
         "heading, clipped, no prediction and no rate limit; 'ftg' (follow-the-gap) and 'dwa' (dynamic "
-        'window): benchmark baselines deciding on /scan (a change between the heading and the scan modes '
+        'window): benchmark baselines deciding on /scan (a change between the heading and the scan families '
         'needs a restart)',
     ),
     ParamSpec(
@@ -269,8 +253,8 @@ SPECS = NODE_SPECS + CONTROLLER_SPECS
 
 @dataclass(frozen=True)
 class MpcNodeConfig:
-    """Everything the node needs, validated: the controller mode, the MPC's parameters (in the scan modes only
-    their vehicle limits, ``sample_time`` and ``reference_speed`` are used), and the watchdog timeout [s].
+    """Everything the node needs, validated: the controller's name, the MPC's parameters (the scan family uses only
+    their vehicle limits, ``sample_time`` and ``reference_speed``), the watchdog timeout and the odometry wait [s].
     """
 
     controller: str  # a name of vphmpc_ros.core.registry
@@ -279,15 +263,39 @@ class MpcNodeConfig:
     odom_wait: float  # [s] wall
 
 
+def vehicle_of(values: dict):
+    """The vehicle file of the parameter values; ``ValueError`` naming the parameter when it does not load."""
+    try:
+        return load_vehicle(values['vehicle'])
+    except ValueError as exc:
+        raise ValueError(f"parameter 'vehicle': {exc}") from exc
+
+
+def same_family(current: MpcNodeConfig, new: MpcNodeConfig) -> MpcNodeConfig:
+    """``new``, unless its controller is of another family than the one in use (``ValueError``: that changes the
+    subscribed topics).
+    """
+    if family_of(new.controller) is not family_of(current.controller):
+        raise ValueError(
+            f"parameter 'controller': {current.controller!r} -> {new.controller!r} changes "
+            'the topics the node subscribes; restart the node with it'
+        )
+    return new
+
+
+def control_inputs(solve: Solve, steering: float, goal) -> ControlInputs:
+    """The controller's inputs for the pairing's ``solve`` (odometry: ((x, y, yaw), speed, frame)), the steering
+    commanded last [rad] and the goal of ``goal_pose`` (x, y) [m] (or None).
+    """
+    pose, speed, _ = solve.odometry
+    return ControlInputs(solve.report.stamp, pose, speed, steering, solve.report, solve.heading, solve.scan, goal)
+
+
 def build_config(values: dict, vehicle=None) -> MpcNodeConfig:
     """Parameter values by name -> :class:`MpcNodeConfig`; ``ValueError`` naming the parameter when invalid.
     ``vehicle`` (a loaded ``VehicleParams``) skips reading the vehicle file again.
     """
-    if vehicle is None:
-        try:
-            vehicle = load_vehicle(values['vehicle'])
-        except ValueError as exc:
-            raise ValueError(f"parameter 'vehicle': {exc}") from exc
+    vehicle = vehicle_of(values) if vehicle is None else vehicle
     controller = values['controller']
     family_of(controller)
     settings = {spec.name: values[spec.name] for spec in CONTROLLER_SPECS if spec.name != 'controller'}
@@ -296,106 +304,187 @@ def build_config(values: dict, vehicle=None) -> MpcNodeConfig:
     )
 
 
+def read_status(msg: DiagnosticArray) -> tuple[VphStatusReport | None, str]:
+    """A ``vph/status`` message -> (its report, ''), or (None, why it is unreadable)."""
+    try:
+        return msg_to_vph_status(msg), ''
+    except ValueError as exc:
+        return None, f'unreadable /vph/status: {exc}; braking'
+
+
+def describe(config: MpcNodeConfig, vehicle: str) -> str:
+    """The start-up log line."""
+    p = config.mpc
+    return (
+        f'{config.controller} controller for vehicle {vehicle!r}, '
+        f'T = {p.sample_time} s, N_p = {p.prediction_horizon}, N_c = {p.control_horizon}'
+    )
+
+
+def health(result: ControlResult, watchdog_reason: str) -> tuple[str, str]:
+    """(level, message) of the /diagnostics report after ``result``, while the watchdog says ``watchdog_reason``."""
+    if watchdog_reason:
+        return 'warn', f'watchdog: {watchdog_reason}'
+    if result.source is CommandSource.FALLBACK:
+        return 'warn', f'fallback: solver {result.solver_status}'
+    if result.source is CommandSource.BRAKE:
+        return 'ok', f'braking: {result.solver_status}'
+    return 'ok', 'ok'
+
+
+@dataclass
+class CommandLog:
+    """What /diagnostics tells of the node's commands: counters since start, the last command, its compute times and
+    the scan period (pure; the node feeds it).
+    """
+
+    counters: dict = field(
+        default_factory=lambda: dict.fromkeys(
+            ('commands', 'status_answers', 'watchdog_brakes', 'bad_messages', 'missing_headings', 'missing_scans'), 0
+        )
+    )
+    last: ControlResult | None = None
+    # [ms] status (or watchdog) -> command published, the last COMPUTE_WINDOW (bounded: nodes run for hours)
+    compute_times: deque = field(default_factory=lambda: deque(maxlen=COMPUTE_WINDOW))
+    periods: deque = field(default_factory=lambda: deque(maxlen=PERIOD_WINDOW))  # [s] between consecutive statuses
+    last_stamp: float | None = None  # [s] of the previous status
+
+    def command(self, result: ControlResult, compute_ms: float, brake: Brake | None = None) -> None:
+        """Count a command (``brake``: the pairing's brake it carries out) and its compute time [ms]."""
+        self.counters['commands'] += 1
+        if brake is None or brake.stamp is not None:
+            self.counters['status_answers'] += 1
+        if brake is not None:
+            counter = {'heading_missing': 'missing_headings', 'scan_missing': 'missing_scans'}.get(brake.reason)
+            if counter is None and brake.stamp is None:
+                counter = 'watchdog_brakes'
+            if counter is not None:
+                self.counters[counter] += 1
+        self.last = result
+        self.compute_times.append(compute_ms)
+
+    def status(self, stamp: float, sample_time: float) -> str:
+        """A status stamped ``stamp`` [s]: a warning when the median period of the last statuses differs from the
+        model's sampling time T [s] by more than 25 % (a single late or dropped scan does not count), else ''.
+        """
+        previous, self.last_stamp = self.last_stamp, stamp
+        if previous is None or stamp <= previous:
+            return ''
+        self.periods.append(stamp - previous)
+        period = self.scan_period()
+        if len(self.periods) == PERIOD_WINDOW and abs(period - sample_time) > 0.25 * sample_time:
+            return f'scans arrive every {period:.3f} s (median) but sample_time is {sample_time} s: predictions are off'
+        return ''
+
+    def scan_period(self) -> float:
+        """Median period of the last statuses [s] (NaN before two)."""
+        return statistics.median(self.periods) if self.periods else math.nan
+
+
+def diagnostic_values(log: CommandLog, controller: str, vehicle: str, stats) -> list[tuple[str, object]]:
+    """The key-value pairs of the /diagnostics report: the last command (``log.last``, not None), the compute times
+    of the last ``COMPUTE_WINDOW`` commands and the solve times of the last 1000 solves (``stats``, the controller's
+    :class:`~vphmpc_ros.core.control.ControllerStats`), p50 and p99 [ms], and the counters.
+    """
+    result = log.last
+    times = np.array(stats.solve_times) * 1e3 if stats.solve_times else np.array([math.nan])
+    compute = np.array(log.compute_times)
+    return [
+        ('controller', controller),
+        ('vehicle', vehicle),
+        ('command_source', result.source.value),
+        ('solver_status', result.solver_status or '-'),
+        ('compute_time_ms', float(compute[-1])),
+        ('compute_time_p50_ms', float(np.percentile(compute, 50))),
+        ('compute_time_p99_ms', float(np.percentile(compute, 99))),
+        ('solve_time_ms', result.solve_time * 1e3),
+        ('solve_time_p50_ms', float(np.percentile(times, 50))),
+        ('solve_time_p99_ms', float(np.percentile(times, 99))),
+        ('iterations', result.iterations),
+        ('steps', stats.steps),
+        ('solved', stats.solved),
+        ('fallbacks', stats.fallbacks),
+        ('brakes', stats.brakes),
+        ('invalid_inputs', stats.invalid_inputs),
+        ('scan_period_s', log.scan_period()),
+        *log.counters.items(),
+    ]
+
+
 class MpcNode(Node):
-    """The thin ROS wrapper of :class:`~vphmpc_ros.core.mpc.MpcController` and of the scan baselines."""
+    """The ROS adapter of the pairing and the controllers (see the module docstring). ``config``: the configuration
+    in use; ``log.counters``: commands, statuses answered, watchdog brakes, bad messages, missing headings and scans.
+    """
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
         values = declare_params(self, SPECS)
-        try:
-            self._vehicle = load_vehicle(values['vehicle'])
-        except ValueError as exc:
-            raise ValueError(f"parameter 'vehicle': {exc}") from exc
+        self._vehicle = vehicle_of(values)
         config = build_config(values, self._vehicle)
-        self._family = family_of(config.controller)
-        self._goal: tuple[float, float] | None = None  # [m] of /goal_pose, in the odometry's frame (scan family)
-        self._pairing = InputPairing(self._family, config.watchdog_timeout, config.odom_wait)
+        family = family_of(config.controller)
+        self._pairing = InputPairing(family, config.watchdog_timeout, config.odom_wait)
+        self.log = CommandLog()
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
-        # odometry first, then the heading (the goal), then the scan: the executor takes ready messages in the order
-        # their subscriptions were created, so the odometry of a stamp that arrives with its status is there when
-        # the status is answered (no odom_wait timer), and a goal that arrives with the first scan is used for it
+        self._steering = 0.0  # [rad] the last commanded steering angle (held when braking)
+        self._base_frame = 'base_link'  # child frame of the newest odometry: the frame of /drive
+        self._goal: tuple[float, float] | None = None  # [m] of goal_pose, in the odometry frame (scan family)
+        # the pairing's odometry wait: when its deadline passes, the waiting status goes with the odometry there is
+        self._odom_timer = DeadlineTimer(
+            self, self._steady_clock, lambda: self._act(self._pairing.odom_wait_over(self._times()[0]))
+        )
+        self._reported = None  # (source, level, message) of the last /diagnostics report
+        self._timer = None
+        # odometry, heading (goal), scan, status: the executor takes ready messages in this order, the order of
+        # creation, so the odometry and the goal that come with a status are there when it is answered
         subscribe(self, Odometry, 'odom', self._on_odom, QOS_DEPTH)
-        if self._family is Family.HEADING:
+        if family is Family.HEADING:
             subscribe(self, PoseStamped, 'vph/desired_heading', self._on_heading, QOS_DEPTH)
         else:
             subscribe(self, PoseStamped, 'goal_pose', self._on_goal, GOAL_QOS)
         subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         self._apply(config)
-        install_validating_callback(self, SPECS, lambda v: self._same_mode(build_config(v, self._vehicle)), self._apply)
+        install_validating_callback(
+            self, SPECS, lambda v: same_family(self.config, build_config(v, self._vehicle)), self._apply
+        )
         self._drive_pub = advertise(self, AckermannDriveStamped, 'drive', QOS_DEPTH)
         self._path_pub = advertise(self, Path, 'mpc/predicted_path', QOS_DEPTH)
         self._diag_pub = advertise(self, DiagnosticArray, '/diagnostics', QOS_DEPTH)
         subscribe(self, DiagnosticArray, 'vph/status', self._on_status, QOS_DEPTH)
-
-        self._steering = 0.0  # [rad] the last commanded steering angle (held when braking)
-        self._base_frame = 'base_link'  # child frame of the newest odometry: the frame of /drive
-        self._odom_timer = None  # one-shot, on the steady clock, for the pairing's odom_deadline
-        self._odom_timer_deadline: float | None = None
-        self._counters = dict(
-            commands=0, status_answers=0, watchdog_brakes=0, bad_messages=0, missing_headings=0, missing_scans=0
-        )
-        self._last_status_stamp: float | None = None  # [s] stamp of the previous status
-        self._scan_periods: deque[float] = deque(maxlen=PERIOD_WINDOW)  # [s] between consecutive statuses
-        self._last_command: ControlResult | None = None
-        # [ms] status (or watchdog) -> command published, the last COMPUTE_WINDOW (bounded: nodes run for hours)
-        self._compute_times: deque[float] = deque(maxlen=COMPUTE_WINDOW)
-        self._reported = None  # (source, level, message) of the last /diagnostics report
-        self._timer = self.create_timer(self._config.mpc.sample_time, self._on_timer)
-        # a report on each change and a heartbeat, not one per command: that cost every step a message and its
-        # readers' work
+        # a report on each change and a heartbeat, not one per command (that cost every step a message)
         self.create_timer(DIAGNOSTIC_PERIOD, self._publish_diagnostics, clock=self._steady_clock)
-        self.get_logger().info(
-            f'{self._config.controller} controller for vehicle {self._vehicle.name!r}, '
-            f'T = {self._config.mpc.sample_time} s, N_p = {self._config.mpc.prediction_horizon}, '
-            f'N_c = {self._config.mpc.control_horizon}'
-        )
-
-    # --- configuration ---------------------------------------------------------------------------------------
-
-    def _same_mode(self, config: MpcNodeConfig) -> MpcNodeConfig:
-        """``config``, unless it switches between the heading and the scan modes (``ValueError``)."""
-        if family_of(config.controller) is not self._family:
-            raise ValueError(
-                f"parameter 'controller': {self._config.controller!r} -> {config.controller!r} changes "
-                'the topics the node subscribes; restart the node with it'
-            )
-        return config
+        self.get_logger().info(describe(config, self._vehicle.name))
 
     def _apply(self, config: MpcNodeConfig) -> None:
         """Use a new validated configuration: the controller (and its QP) is rebuilt once."""
-        previous = getattr(self, '_config', None)
-        self._config = config
+        if self._timer is None or self.config.mpc.sample_time != config.mpc.sample_time:
+            if self._timer is not None:
+                self.destroy_timer(self._timer)
+            self._timer = self.create_timer(config.mpc.sample_time, self._on_timer)
+        self.config = config
         self._controller = build_controller(config.controller, config.mpc, self._vehicle)
         self._pairing.set_timeouts(config.watchdog_timeout, config.odom_wait)
-        if previous is not None and previous.mpc.sample_time != config.mpc.sample_time:
-            self._timer.cancel()
-            self.destroy_timer(self._timer)
-            self._timer = self.create_timer(config.mpc.sample_time, self._on_timer)
 
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+    def _times(self) -> tuple[float, float]:
+        """(node clock, steady clock) now [s]."""
+        return self.get_clock().now().nanoseconds * 1e-9, self._steady_clock.now().nanoseconds * 1e-9
 
-    def _wall(self) -> float:
-        return self._steady_clock.now().nanoseconds * 1e-9
-
-    # --- inputs: events of the pairing -----------------------------------------------------------------------
+    # --- messages and timers in: events of the pairing -------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
         x, y, yaw, speed = odometry_to_pose2d(msg)
         if not all(math.isfinite(v) for v in (x, y, yaw, speed)):
-            self._counters['bad_messages'] += 1
+            self.log.counters['bad_messages'] += 1
             return
         self._base_frame = msg.child_frame_id or 'base_link'
         odom = ((x, y, yaw), speed, msg.header.frame_id or 'odom')
-        self._act(self._pairing.odometry(stamp_to_ns(msg.header.stamp), odom, self._now()))
+        self._act(self._pairing.odometry(stamp_to_ns(msg.header.stamp), odom, self._times()[0]))
 
     def _on_heading(self, msg: PoseStamped) -> None:
-        heading = quaternion_to_yaw(msg.pose.orientation)
-        self._act(self._pairing.heading(stamp_to_ns(msg.header.stamp), heading, self._now(), self._wall()))
+        yaw = quaternion_to_yaw(msg.pose.orientation)
+        self._act(self._pairing.heading(stamp_to_ns(msg.header.stamp), yaw, *self._times()))
 
     def _on_scan(self, msg: LaserScan) -> None:
-        scan = laser_scan_to_arrays(msg)
-        self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), scan, self._now(), self._wall()))
+        self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), laser_scan_to_arrays(msg), *self._times()))
 
     def _on_goal(self, msg: PoseStamped) -> None:
         goal = pose_stamped_to_xy(msg)
@@ -405,164 +494,61 @@ class MpcNode(Node):
             self.get_logger().warn(f'ignoring a goal that is not finite: {goal}', throttle_duration_sec=5.0)
 
     def _on_status(self, msg: DiagnosticArray) -> None:
-        self._check_scan_period(stamp_to_sec(msg.header.stamp))
-        try:
-            report = msg_to_vph_status(msg)
-        except ValueError as exc:
-            self._counters['bad_messages'] += 1
-            self.get_logger().warn(f'unreadable /vph/status: {exc}; braking', throttle_duration_sec=5.0)
-            report = None
-        self._act(self._pairing.status(stamp_to_ns(msg.header.stamp), report, self._now(), self._wall()))
-
-    def _on_odom_wait_over(self) -> None:
-        self._act(self._pairing.odom_wait_over(self._now()))
+        warning = self.log.status(stamp_to_sec(msg.header.stamp), self.config.mpc.sample_time)
+        if warning:
+            self.get_logger().warn(warning, throttle_duration_sec=30.0)
+        report, error = read_status(msg)
+        if error:
+            self.log.counters['bad_messages'] += 1
+            self.get_logger().warn(error, throttle_duration_sec=5.0)
+        self._act(self._pairing.status(stamp_to_ns(msg.header.stamp), report, *self._times()))
 
     def _on_timer(self) -> None:
-        """Watchdog: answer statuses whose input is overdue; brake while VPH+ or odometry data are missing."""
-        clock_now = self.get_clock().now()
-        before = self._pairing.watchdog_reason
-        actions = self._pairing.tick(clock_now.nanoseconds * 1e-9)
+        """The pairing's tick: overdue statuses and the watchdog."""
+        now, before = self.get_clock().now(), self._pairing.watchdog_reason
+        actions = self._pairing.tick(now.nanoseconds * 1e-9)
         reason = self._pairing.watchdog_reason
-        if reason and reason != before:
+        if reason and reason != before:  # one call site per severity (rclpy)
             self.get_logger().warn(f'watchdog: {reason}; braking until data returns')
-        elif not reason and before:
+        elif before and not reason:
             self.get_logger().info('watchdog: data is back')
-        self._act(actions, clock_now.to_msg())
+        self._act(actions, now.to_msg())
 
-    def _scan_period(self) -> float:
-        """Median period of the last statuses [s] (NaN before two)."""
-        return statistics.median(self._scan_periods) if self._scan_periods else math.nan
+    # --- actions out: commands -------------------------------------------------------------------------------
 
-    def _check_scan_period(self, stamp: float) -> None:
-        """The model's sampling time T should be the scan period: warn when the median period of the last
-        statuses differs from it by more than 25 % (a single late or dropped scan does not count).
-        """
-        if self._last_status_stamp is not None and stamp > self._last_status_stamp:
-            self._scan_periods.append(stamp - self._last_status_stamp)
-            if len(self._scan_periods) == PERIOD_WINDOW:
-                sample_time, period = self._config.mpc.sample_time, self._scan_period()
-                if abs(period - sample_time) > 0.25 * sample_time:
-                    self.get_logger().warn(
-                        f'scans arrive every {period:.3f} s (median) but sample_time is '
-                        f'{sample_time} s: the predictions are off',
-                        throttle_duration_sec=30.0,
-                    )
-        self._last_status_stamp = stamp
-
-    # --- outputs: the actions of the pairing -----------------------------------------------------------------
-
-    def _act(self, actions: list, now_stamp=None) -> None:
-        """Carry out the pairing's actions in order (a watchdog brake is stamped ``now_stamp``), then arm or drop
-        the odometry-wait timer for its deadline.
+    def _act(self, actions: list, now=None) -> None:
+        """Carry out the pairing's actions in order (a watchdog brake is stamped ``now``), then follow the deadline
+        of its odometry wait.
         """
         for action in actions:
+            started = time.perf_counter()
             if isinstance(action, Solve):
-                self._solve(action)
+                result = self._controller.step(control_inputs(action, self._steering, self._goal))
+                self._publish(result, ns_to_stamp(action.stamp), started, frame_id=action.odometry[2])
             else:
-                self._brake(action, now_stamp)
-        deadline = self._pairing.odom_deadline
-        if deadline != self._odom_timer_deadline:
-            if self._odom_timer is not None:
-                self.destroy_timer(self._odom_timer)
-                self._odom_timer = None
-            self._odom_timer_deadline = deadline
-            if deadline is not None:
-                period = max(0.0, deadline - self._wall())
-                self._odom_timer = self.create_timer(period, self._on_odom_wait_over, clock=self._steady_clock)
+                stamp = now if action.stamp is None else ns_to_stamp(action.stamp)
+                self._publish(self._controller.brake(self._steering, action.reason), stamp, started, action)
+        self._odom_timer.follow(self._pairing.odom_deadline)
 
-    def _solve(self, solve: Solve) -> None:
-        """The controller's command for a status and its inputs, published stamped with them."""
-        started = time.perf_counter()
-        pose, speed, frame_id = solve.odometry
-        inputs = ControlInputs(
-            solve.report.stamp, pose, speed, self._steering, solve.report, solve.heading, solve.scan, self._goal
-        )
-        result = self._controller.step(inputs)
-        stamp = ns_to_stamp(solve.stamp)
-        self._publish(result, stamp, started)
-        if result.predicted is not None and self._path_pub.get_subscription_count() > 0:  # built only for a reader
-            self._path_pub.publish(
-                predicted_path_to_msg(result.predicted, stamp, frame_id, self._config.mpc.sample_time)
-            )
-
-    def _brake(self, brake: Brake, now_stamp) -> None:
-        started = time.perf_counter()
-        if brake.reason == 'heading_missing':
-            self._counters['missing_headings'] += 1
-        elif brake.reason == 'scan_missing':
-            self._counters['missing_scans'] += 1
-        elif brake.stamp is None:
-            self._counters['watchdog_brakes'] += 1
-        stamp = now_stamp if brake.stamp is None else ns_to_stamp(brake.stamp)
-        command = self._controller.brake(self._steering, brake.reason)
-        self._publish(command, stamp, started, answers_status=brake.stamp is not None)
-
-    def _publish(self, result: ControlResult, stamp, started: float, answers_status: bool = True) -> None:
+    def _publish(self, result: ControlResult, stamp, started: float, brake: Brake | None = None, frame_id='') -> None:
+        """``result`` on drive (and its predicted path, in ``frame_id``, while read), stamped ``stamp``."""
         self._drive_pub.publish(drive_command_to_msg(result.command, stamp, self._base_frame))
         self._steering = result.command.steering_angle
-        self._counters['commands'] += 1
-        if answers_status:
-            self._counters['status_answers'] += 1
-        self._last_command = result
-        self._compute_times.append(1e3 * (time.perf_counter() - started))
-        if (result.source, *self._health(result)) != self._reported:
+        self.log.command(result, 1e3 * (time.perf_counter() - started), brake)
+        if result.predicted is not None and self._path_pub.get_subscription_count() > 0:
+            path = predicted_path_to_msg(result.predicted, stamp, frame_id, self.config.mpc.sample_time)
+            self._path_pub.publish(path)
+        if (result.source, *health(result, self._pairing.watchdog_reason)) != self._reported:
             self._publish_diagnostics()
 
-    def _health(self, command: ControlResult) -> tuple[str, str]:
-        """(level, message) of the /diagnostics report after ``command``."""
-        if self._pairing.watchdog_reason:
-            return 'warn', f'watchdog: {self._pairing.watchdog_reason}'
-        if command.source is CommandSource.FALLBACK:
-            return 'warn', f'fallback: solver {command.solver_status}'
-        if command.source is CommandSource.BRAKE:
-            return 'ok', f'braking: {command.solver_status}'
-        return 'ok', 'ok'
-
     def _publish_diagnostics(self) -> None:
-        """The last command, and the compute times of the last ``COMPUTE_WINDOW`` commands and the solve times of the
-        last 1000 solves (p50, p99) [ms].
-        """
-        command = self._last_command
-        if command is None:  # nothing commanded yet: the vehicle stays at rest (see the module docstring)
+        if self.log.last is None:  # nothing commanded yet: the vehicle stays at rest (see the module docstring)
             return
-        stats = self._controller.stats
-        times = np.array(stats.solve_times) * 1e3 if stats.solve_times else np.array([math.nan])
-        compute = np.array(self._compute_times)
-        level, message = self._health(command)
-        self._reported = (command.source, level, message)
-        values = [
-            ('controller', self._config.controller),
-            ('vehicle', self._vehicle.name),
-            ('command_source', command.source.value),
-            ('solver_status', command.solver_status or '-'),
-            ('compute_time_ms', float(compute[-1])),
-            ('compute_time_p50_ms', float(np.percentile(compute, 50))),
-            ('compute_time_p99_ms', float(np.percentile(compute, 99))),
-            ('solve_time_ms', command.solve_time * 1e3),
-            ('solve_time_p50_ms', float(np.percentile(times, 50))),
-            ('solve_time_p99_ms', float(np.percentile(times, 99))),
-            ('iterations', command.iterations),
-            ('steps', stats.steps),
-            ('solved', stats.solved),
-            ('fallbacks', stats.fallbacks),
-            ('brakes', stats.brakes),
-            ('invalid_inputs', stats.invalid_inputs),
-            ('scan_period_s', self._scan_period()),
-            *self._counters.items(),
-        ]
-        self._diag_pub.publish(
-            diagnostics_to_msg(f'{NODE_NAME}: MPC', level, message, values, self.get_clock().now().to_msg(), NODE_NAME)
-        )
-
-    @property
-    def config(self) -> MpcNodeConfig:
-        """The configuration in use."""
-        return self._config
-
-    @property
-    def counters(self) -> dict:
-        """Commands published, statuses answered, watchdog brakes, bad messages, missing headings and scans."""
-        return dict(self._counters)
+        level, message = health(self.log.last, self._pairing.watchdog_reason)
+        self._reported = (self.log.last.source, level, message)
+        values = diagnostic_values(self.log, self.config.controller, self._vehicle.name, self._controller.stats)
+        stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(diagnostics_to_msg(f'{NODE_NAME}: MPC', level, message, values, stamp, NODE_NAME))
 
 
 def main(args: list[str] | None = None) -> int:

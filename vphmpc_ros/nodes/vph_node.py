@@ -65,6 +65,7 @@ from vphmpc_ros.ros.conversions import (
 from vphmpc_ros.ros.events import advertise, subscribe
 from vphmpc_ros.ros.node_main import run_node
 from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_callback
+from vphmpc_ros.ros.timers import DeadlineTimer
 
 NODE_NAME = 'vph_node'
 _LOG_THROTTLE = 5.0  # [s] (steady clock) at most one repeated warning per this long
@@ -259,10 +260,9 @@ class VphNode(Node):
         install_validating_callback(self, specs, build_settings, self._apply)
 
         self._odom_wait: OdometryWait[LaserScan] = OdometryWait(self._settings.odom_wait)  # odometry by stamp
-        self._odom_timer = None  # one-shot, on the steady clock, for the odometry wait's deadline
-        self._odom_timer_deadline: float | None = None
         self._previous_heading: float | None = None  # [rad] odom frame: the last chosen direction (k_previous)
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self._odom_timer = DeadlineTimer(self, self._steady_clock, lambda: self._process(self._odom_wait.expire()))
         self._goal: tuple[str, float, float] | None = None  # (frame_id, x [m], y [m]) in odom
         self._counters = _Counters()
         self._last_scan_time = None  # node clock time of the last scan; set at the first stale check too
@@ -345,17 +345,7 @@ class VphNode(Node):
         """
         for msg in scans:
             self._process_scan(msg)
-        deadline = self._odom_wait.deadline
-        if deadline != self._odom_timer_deadline:
-            if self._odom_timer is not None:
-                self.destroy_timer(self._odom_timer)
-                self._odom_timer = None
-            self._odom_timer_deadline = deadline
-            if deadline is not None:
-                period = max(0.0, deadline - self._steady_clock.now().nanoseconds * 1e-9)
-                self._odom_timer = self.create_timer(
-                    period, lambda: self._process(self._odom_wait.expire()), clock=self._steady_clock
-                )
+        self._odom_timer.follow(self._odom_wait.deadline)
 
     def _process_scan(self, msg: LaserScan) -> None:
         now = self.get_clock().now()
