@@ -117,20 +117,14 @@ def test_vph_only_has_no_guards():
     assert all(controller.step(blocked(t)).source is CommandSource.BRAKE for t in (0.0, 0.2, 5.0))  # no recovery
 
 
-class FixedFootprint:
-    """A footprint that sees a contact ``free`` metres along every path (and none while reversing)."""
+def test_any_free_length_function_can_replace_the_discs():
+    calls = []
 
-    def __init__(self, free):
-        self.free, self.calls = free, []
+    def contact_after_32_cm(poses, points, receding=False):  # a body that meets something 0.32 m along any path
+        calls.append((len(poses), receding))
+        return math.inf if receding else 0.32
 
-    def free_length(self, poses, points, receding=False):
-        self.calls.append(receding)
-        return math.inf if receding else self.free
-
-
-def test_any_footprint_with_a_free_length_can_replace_the_discs():
-    footprint = FixedFootprint(0.32)
-    controller = GuardedController(MpcController(params_for_vehicle(MANTA)), footprint, MANTA.laser_x)
-    # v = sqrt(2 * 0.5 m/s^2 * 0.32 m) = 0.5657 m/s
+    controller = GuardedController(MpcController(params_for_vehicle(MANTA)), contact_after_32_cm, MANTA.laser_x)
+    # v = sqrt(2 * 0.5 m/s^2 * 0.32 m) = 0.5657 m/s, along the MPC's N_p + 1 = 31 poses checked at v_r
     assert controller.step(ok(1.0)).command.speed == pytest.approx(math.sqrt(0.32), abs=1e-12)
-    assert footprint.calls == [False]
+    assert calls == [(31, False)]

@@ -4,11 +4,13 @@
 
 from __future__ import annotations
 
+import functools
+
 from vphmpc_ros.core.baselines import DwaController, FtgController
 from vphmpc_ros.core.control import Controller
 from vphmpc_ros.core.guards import GuardedController
 from vphmpc_ros.core.mpc import MpcController, MpcParams, VphOnlyController
-from vphmpc_ros.core.path_safety import body_discs
+from vphmpc_ros.core.path_safety import body_discs, path_free_length
 from vphmpc_ros.core.registry import family_of
 
 SCAN_BASELINES = {'ftg': FtgController, 'dwa': DwaController}
@@ -28,12 +30,13 @@ def build_controller(name: str, params: MpcParams, vehicle) -> Controller:
     """
     family_of(name)
     if name == 'vphmpc':
-        footprint = None
+        free_length = None
         if params.path_check:
-            footprint = body_discs(
+            discs = body_discs(
                 vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang, params.path_clearance
             )
-        return GuardedController(MpcController(params), footprint, vehicle.laser_x)
+            free_length = functools.partial(path_free_length, discs=discs)
+        return GuardedController(MpcController(params), free_length, vehicle.laser_x)
     if name == 'vph_only':
         return VphOnlyController(params)
     if name in SCAN_BASELINES:

@@ -7,8 +7,9 @@ body's rear; and a UGV that VPH+ finds no direction for stops for good. The two 
 - **path check**: the MPC's steering plan, rolled out at v_r (not at the commanded speed, so that the checked length
   does not shrink with the speed), is checked against the scan points of the last ``path_memory`` metres travelled
   (:class:`~vphmpc_ros.core.path_safety.PointMemory`) and the speed limited to stop before the first contact,
-  v ≤ √(2·a·s) (:func:`~vphmpc_ros.core.path_safety.path_speed`). The body is a :class:`Footprint`: today three discs
-  (:func:`~vphmpc_ros.core.path_safety.body_discs`); anything with the same ``free_length`` can replace them.
+  v ≤ √(2·a·s) (:func:`~vphmpc_ros.core.path_safety.path_speed`). The body enters through one function, a
+  :class:`FreeLength`: today :func:`~vphmpc_ros.core.path_safety.path_free_length` with three discs
+  (:func:`~vphmpc_ros.core.controllers.build_controller`); any function of the same call can replace it.
 - **recovery**: a UGV with no way forward (VPH+ ``blocked``, or a predicted contact at once) for ``recovery_delay``
   reverses ``recovery_distance`` (:class:`~vphmpc_ros.core.path_safety.ReverseRecovery`), checked against the
   remembered points.
@@ -41,27 +42,28 @@ POINT_MEMORY_RESOLUTION = 0.05  # [m] grid of the remembered scan points (one pe
 PATH_CHECK_MARGIN = 2.0  # [m] beyond the checked path's length: covers the body's length and discs
 
 
-class Footprint(Protocol):
-    """The body, as the path check sees it (:class:`~vphmpc_ros.core.path_safety.BodyDiscs` today)."""
+class FreeLength(Protocol):
+    """The body, as the path check sees it: the arc length [m] along ``poses`` (N+1, 3) [m, m, rad] (world, the
+    first the UGV's pose now) before the body touches one of ``points`` (K, 2) [m] (0: at once, inf: never); with
+    ``receding``, points touched at the first pose count only where they come closer (the recovery's reverse).
+    """
 
-    def free_length(self, poses: np.ndarray, points: np.ndarray, receding: bool = False) -> float:
-        """Arc length [m] along ``poses`` (N+1, 3) before the body touches one of ``points`` (K, 2) [m] (0: at once,
-        inf: never); with ``receding``, points touched at the first pose count only where they come closer.
-        """
+    def __call__(self, poses: np.ndarray, points: np.ndarray, receding: bool = False) -> float:
+        """The free length [m] (see the class)."""
 
 
 class GuardedController:
-    """The MPC (:class:`~vphmpc_ros.core.mpc.MpcController`) with the path check (``footprint`` None: none) and the
-    recovery (off when ``recovery_distance`` or ``recovery_speed`` is 0); the controller interface of
+    """The MPC (:class:`~vphmpc_ros.core.mpc.MpcController`) with the path check (``free_length`` None: none) and
+    the recovery (off when ``recovery_distance`` or ``recovery_speed`` is 0); the controller interface of
     :mod:`vphmpc_ros.core.control`. ``laser_x`` [m]: the laser ahead of base_link, to place the scan's points.
     """
 
-    def __init__(self, mpc: MpcController, footprint: Footprint | None, laser_x: float) -> None:
+    def __init__(self, mpc: MpcController, free_length: FreeLength | None, laser_x: float) -> None:
         p = mpc.params
         self.mpc = mpc
         self.stats = mpc.stats
         self.recovery = ReverseRecovery(RecoveryParams(p.recovery_delay, p.recovery_speed, p.recovery_distance))
-        self._footprint = footprint
+        self._free_length = free_length
         self._laser_x = laser_x
         self._memory = PointMemory(p.path_memory, POINT_MEMORY_RESOLUTION)
         self._odometer = 0.0  # [m] distance travelled, the memory's clock
@@ -96,7 +98,7 @@ class GuardedController:
         """The scan's points, remembered, and those of the last ``path_memory`` metres within reach of the checked
         path (K, 2) [m]; None without a path check.
         """
-        if self._footprint is None:
+        if self._free_length is None:
             return None
         p = self.params
         reach = p.reference_speed * p.prediction_horizon * p.sample_time + PATH_CHECK_MARGIN  # [m] farther: no contact
@@ -112,9 +114,9 @@ class GuardedController:
         heading = inputs.desired_heading
         speed, acceleration = result.command.speed, result.command.acceleration
         free_length = math.inf
-        if self._footprint is not None:
+        if self._free_length is not None:
             checked = plan_path(p, state, heading, self.mpc.plan, p.reference_speed)
-            free_length = self._footprint.free_length(checked, obstacles)
+            free_length = self._free_length(checked, obstacles)
             speed = min(speed, path_speed(free_length, p.path_deceleration))
             acceleration = acceleration_limit(p, speed, inputs.speed)
         if math.isfinite(inputs.stamp) and self.recovery.update(
@@ -137,7 +139,7 @@ class GuardedController:
         applied = held_steering(inputs.steering, p.max_steering_angle)
         state = np.asarray(inputs.pose, dtype=float)
         obstacles = None
-        if self._footprint is not None:
+        if self._free_length is not None:
             obstacles = self._memory.recall(self._odometer, inputs.pose[:2], PATH_CHECK_MARGIN)
         goal_bearing = inputs.status.goal_bearing
         if math.isfinite(inputs.stamp) and state.shape == (NX,) and np.all(np.isfinite(state)):
@@ -161,8 +163,8 @@ class GuardedController:
             steering = applied
             for k in range(steps):  # the steering servo's ramp towards the target
                 inputs[k] = steering = rate_limited_steering(target, steering, p)
-            if self._footprint is None or math.isinf(
-                self._footprint.free_length(
+            if self._free_length is None or math.isinf(
+                self._free_length(
                     rollout(state, inputs, -p.recovery_speed, p.wheelbase, p.sample_time), obstacles, receding=True
                 )
             ):

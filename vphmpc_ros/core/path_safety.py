@@ -33,10 +33,6 @@ class BodyDiscs:
     offsets: np.ndarray  # (k,) [m] centre positions along base_link x
     radius: float  # [m] disc radius, clearance included
 
-    def free_length(self, poses: np.ndarray, points: np.ndarray, receding: bool = False) -> float:
-        """:func:`path_free_length` of ``poses`` among ``points`` with these discs (the guards' footprint)."""
-        return path_free_length(poses, points, self, receding)
-
 
 def body_discs(length: float, width: float, rear_overhang: float, clearance: float, count: int = 3) -> BodyDiscs:
     """``count`` equal discs covering the rectangle x ∈ [−rear_overhang, length − rear_overhang], |y| ≤ width/2
