@@ -1,5 +1,6 @@
-"""mpc_node with rclpy executors: heading + status + odometry in, one stamped /drive per status out, the predicted
-path and diagnostics, the watchdog, and bad parameters."""
+"""mpc_node with rclpy executors: the wiring of topics, timers and parameters. The pairing rules (which status is
+answered when, the odometry wait, the watchdog) are unit-tested in test/unit/test_pairing.py, the controllers in
+test/unit/test_mpc.py, test_guards.py and test_baselines.py."""
 
 import math
 import time
@@ -16,9 +17,12 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
+from vphmpc_ros.core.command import DriveCommand
+from vphmpc_ros.core.control import CommandSource, ControlResult
+from vphmpc_ros.core.pairing import Brake
 from vphmpc_ros.core.paths import config_dir
 from vphmpc_ros.core.status import VphState, VphStatusReport
-from vphmpc_ros.nodes.mpc_node import GOAL_QOS, SPECS, MpcNode, build_config
+from vphmpc_ros.nodes.mpc_node import GOAL_QOS, PERIOD_WINDOW, SPECS, CommandLog, MpcNode, build_config, health
 from vphmpc_ros.ros.conversions import stamp_key, vph_status_to_msg, yaw_to_quaternion
 from vphmpc_ros.ros.processes import python_module_command, spin_until
 
@@ -122,45 +126,20 @@ def harness(ros_context, executor):
     return Harness(ros_context, executor)
 
 
-def test_heading_waits_for_its_scan_and_the_path_check_limits_the_speed(harness):
-    # One beam straight ahead at 0.3 m: a point 0.75 + 0.3 = 1.05 m ahead of base_link. The front body disc
-    # (centre 0.6 m, radius hypot(0.15, 0.225) + 0.05 = 0.3204 m) reaches it once base_link has moved 0.1296 m;
-    # the straight checked path has poses every 0.05 m (v_r = 1 m/s, T = 0.05 s): last free 0.10 m, so
-    # v = sqrt(2 * 0.5 m/s^2 * 0.10 m) = 0.3162 m/s.
-    ranges = [math.inf] * 181
-    ranges[90] = 0.3
-    harness.odom(yaw=0.0)
-    harness.spin_for(0.1)
-    stamp = scan_stamp(1)
-    harness.status(stamp)
-    harness.heading(stamp, 0.0, scan_ranges=None)
-    harness.spin_for(0.1)
-    assert not harness.answers(stamp)  # the scan of its stamp is still missing
-    harness.scan(stamp, ranges)
-    drive = harness.wait_answer(stamp)
-    assert drive.drive.speed == pytest.approx(math.sqrt(0.1), abs=1e-6)
-
-
 def scan_stamp(k):
     """Scan stamps far from the wall clock, so no watchdog brake (stamped 'now') can be taken for an answer."""
     return Time(sec=1000 + k, nanosec=250_000_000)
 
 
-@pytest.mark.parametrize('heading_first', [True, False], ids=['heading-first', 'status-first'])
-def test_heading_status_and_odometry_give_one_stamped_command(harness, heading_first):
-    harness.odom(x=1.0, y=2.0, yaw=0.0)
+def test_wiring_one_stamped_drive_per_status_its_path_and_diagnostics_and_the_timers(harness):
+    """The whole way through the node: odometry, heading, scan and status in; /drive, the predicted path and
+    /diagnostics out; the odometry-wait timer and the watchdog timer. The rules themselves: test_pairing.py."""
+    # the set of scan 1 arrives with only the odometry of scan 0: it waits odom_wait (0.05 s wall), then goes with it
+    harness.odom(x=1.0, y=2.0, yaw=0.0, stamp=scan_stamp(0))
     harness.spin_for(0.1)
     stamp = scan_stamp(1)
-    if heading_first:
-        harness.heading(stamp, 0.5)
-        harness.spin_for(0.1)
-        assert not harness.answers(stamp)  # the status is still missing
-        harness.status(stamp)
-    else:
-        harness.status(stamp)
-        harness.spin_for(0.1)
-        assert not harness.answers(stamp)  # the heading is still missing
-        harness.heading(stamp, 0.5)
+    harness.heading(stamp, 0.5)
+    harness.status(stamp)
     drive = harness.wait_answer(stamp)
     assert drive.header.frame_id == 'base_link'
     # 0.5 rad to the left from δ = 0: the first move is one rate step (70°/s · 0.05 s), to the solver's tolerance
@@ -184,34 +163,21 @@ def test_heading_status_and_odometry_give_one_stamped_command(harness, heading_f
     )
     report = next(d for d in harness.diagnostics if d['command_source'] == 'mpc')
     assert report['solver_status'] == 'solved' and float(report['compute_time_ms']) > 0.0
-    harness.spin_for(0.2)
+    # then nothing more arrives: the watchdog brakes (stamped now, steering held) on its timer
+    count = len(harness.drives)
+    harness.spin_for(3 * TIMEOUT)
+    later = harness.drives[count:]
+    assert len(later) >= 3 and all(d.drive.speed == 0.0 for d in later)
+    assert all(d.drive.steering_angle == pytest.approx(drive.drive.steering_angle) for d in later)
+    assert all(stamp_key(d.header.stamp) != stamp_key(stamp) for d in later)
+    assert harness.mpc.log.counters['watchdog_brakes'] >= len(later)
     assert len(harness.answers(stamp)) == 1
-
-
-def test_every_status_gets_exactly_one_answer_and_not_ok_brakes(harness):
-    harness.odom()
-    harness.spin_for(0.1)
-    ok, blocked, lost, after = (scan_stamp(k) for k in range(4))
-    harness.heading(ok, 0.3)
-    harness.status(ok)
-    first = harness.wait_answer(ok)
-    harness.status(blocked, VphState.BLOCKED, free_distance=0.0)
-    brake = harness.wait_answer(blocked)
-    assert brake.drive.speed == 0.0
-    assert brake.drive.steering_angle == pytest.approx(first.drive.steering_angle)  # held
-    harness.status(lost)  # ok, but its heading never comes: answered with a brake once a newer status arrives
-    harness.spin_for(0.05)
-    harness.heading(after, -0.3)
-    harness.status(after, VphState.OK)
-    harness.wait_answer(after)
-    assert harness.wait_answer(lost).drive.speed == 0.0
-    harness.status(scan_stamp(5), VphState.GOAL_REACHED)
-    assert harness.wait_answer(scan_stamp(5)).drive.speed == 0.0
-    harness.spin_for(0.3)
-    for stamp in (ok, blocked, lost, after, scan_stamp(5)):
-        assert len(harness.answers(stamp)) == 1
-    assert harness.mpc.counters['missing_headings'] == 1
-    assert not any(stamp_key(p.header.stamp) == stamp_key(blocked) for p in harness.paths)
+    spin_until(
+        harness.executor,
+        lambda: any(d['message'].startswith('watchdog') for d in harness.diagnostics),
+        2.0,
+        'a watchdog diagnostic',
+    )
 
 
 def test_an_unreadable_status_is_answered_with_a_brake(harness):
@@ -222,63 +188,7 @@ def test_an_unreadable_status_is_answered_with_a_brake(harness):
     msg.header.stamp = stamp
     harness.status_pub.publish(msg)
     assert harness.wait_answer(stamp).drive.speed == 0.0
-    assert harness.mpc.counters['bad_messages'] == 1
-
-
-def test_no_odometry_means_a_brake(harness):
-    stamp = scan_stamp(1)
-    harness.heading(stamp, 0.3)
-    harness.status(stamp)
-    assert harness.wait_answer(stamp).drive.speed == 0.0
-
-
-def test_watchdog_brakes_when_the_heading_stops_and_releases_when_it_returns(harness):
-    # start-up, no data: no command at all (the vehicle stays at rest; nothing races the first answer)
-    harness.spin_for(0.3)
-    assert harness.drives == []
-    harness.odom()
-    harness.spin_for(0.1)
-    stamp = scan_stamp(1)
-    harness.heading(stamp, 0.4)
-    harness.status(stamp)
-    moving = harness.wait_answer(stamp)
-    assert moving.drive.speed > 0.0
-    # the heading stops arriving; odometry keeps coming
-    count = len(harness.drives)
-    for _ in range(12):
-        harness.odom()
-        harness.spin_for(0.05)
-    later = harness.drives[count:]
-    assert len(later) >= 3, 'the brake is repeated on a timer'
-    assert all(d.drive.speed == 0.0 for d in later)
-    assert all(d.drive.steering_angle == pytest.approx(moving.drive.steering_angle) for d in later)
-    assert harness.mpc.counters['watchdog_brakes'] >= 3
-    spin_until(
-        harness.executor,
-        lambda: any(d['message'].startswith('watchdog') for d in harness.diagnostics),
-        2.0,
-        'a watchdog diagnostic',
-    )
-    # data returns: a command again, and the timer stops braking
-    stamp = scan_stamp(2)
-    harness.heading(stamp, 0.4)
-    harness.status(stamp)
-    assert harness.wait_answer(stamp).drive.speed > 0.0
-    brakes = harness.mpc.counters['watchdog_brakes']
-    harness.spin_for(0.1)
-    assert harness.mpc.counters['watchdog_brakes'] == brakes
-
-
-def test_vph_only_mode_steers_the_clipped_heading_error(ros_context, executor):
-    harness = Harness(ros_context, executor, controller='vph_only')
-    harness.odom(yaw=0.0)
-    harness.spin_for(0.1)
-    stamp = scan_stamp(1)
-    harness.heading(stamp, 1.0)
-    harness.status(stamp)
-    drive = harness.wait_answer(stamp)
-    assert drive.drive.steering_angle == pytest.approx(math.radians(30.0))  # 1 rad error clipped to δ_max
-    assert drive.drive.steering_angle_velocity == 0.0
+    assert harness.mpc.log.counters['bad_messages'] == 1
 
 
 def test_invalid_parameter_changes_are_rejected_and_valid_ones_rebuild_the_controller(harness):
@@ -319,23 +229,6 @@ def test_bad_parameters_make_the_node_exit_with_a_clear_message(node_processes):
     assert "parameter 'control_horizon'" in log and 'Traceback' not in log
 
 
-def test_a_heading_that_overtakes_its_odometry_waits_for_it(ros_context, executor):
-    # the pair of scan 1 arrives before odom(scan 1): it must be solved from odom(scan 1), not the older odom(scan 0)
-    harness = Harness(ros_context, executor, odom_wait=1.0)
-    harness.odom(yaw=0.0, stamp=scan_stamp(0))
-    harness.spin_for(0.1)
-    stamp = scan_stamp(1)
-    harness.heading(stamp, 0.6)
-    harness.status(stamp)
-    harness.spin_for(0.3)
-    assert harness.answers(stamp) == [], 'the pair must wait for the odometry of its stamp'
-    harness.odom(yaw=0.6, stamp=stamp)  # already heading along the desired direction
-    answer = harness.wait_answer(stamp)
-    # from yaw 0 the MPC would steer left towards 0.6 rad; from yaw 0.6 there is no heading error, and the first
-    # move from the applied 0 rad is bounded by the rate limit anyway: nearly straight
-    assert abs(answer.drive.steering_angle) < 0.01
-
-
 # --- the scan baselines: ftg and dwa ----------------------------------------------------------------------------
 
 SCAN_ANGLES = [math.radians(a) for a in range(-90, 91)]
@@ -355,31 +248,8 @@ def scan_harness(ros_context, executor, controller):
     return harness
 
 
-def test_ftg_steers_away_from_a_wall_on_the_left_and_drives_a_blocked_status_too(ros_context, executor):
-    harness = scan_harness(ros_context, executor, 'ftg')
-    ok, blocked, reached = scan_stamp(1), scan_stamp(2), scan_stamp(3)
-    harness.scan(ok, wall_on_the_left())
-    harness.status(ok)
-    drive = harness.wait_answer(ok)
-    assert drive.drive.steering_angle < 0.0 and drive.drive.speed > 0.0  # to the right, moving
-    assert drive.drive.speed <= 1.0  # at most reference_speed
-    # VPH+ found no direction, but the baseline decides on the scan itself; the status comes before its scan here
-    harness.status(blocked, VphState.BLOCKED, free_distance=0.0)
-    harness.spin_for(0.1)
-    assert not harness.answers(blocked), 'a blocked status waits for its scan in the ftg mode'
-    harness.scan(blocked, wall_on_the_left())
-    driven = harness.wait_answer(blocked).drive
-    assert driven.speed > 0.0 and driven.steering_angle < 0.0
-    harness.scan(reached, wall_on_the_left())
-    harness.status(reached, VphState.GOAL_REACHED)
-    assert harness.wait_answer(reached).drive.speed == 0.0
-    harness.spin_for(0.2)
-    assert all(len(harness.answers(s)) == 1 for s in (ok, blocked, reached))
-    spin_until(executor, lambda: any(d['command_source'] == 'ftg' for d in harness.diagnostics), 5.0, 'diagnostics')
-    assert next(d for d in harness.diagnostics if d['command_source'] == 'ftg')['controller'] == 'ftg'
-
-
 def test_dwa_turns_towards_a_goal_on_the_right_by_one_rate_step_and_publishes_its_trajectory(ros_context, executor):
+    # the wiring of the scan family: /goal_pose (latched) and the scan of the status's stamp in, no heading
     harness = scan_harness(ros_context, executor, 'dwa')
     harness.goal(0.0, -5.0)  # 90 deg to the right of the vehicle at the origin facing +x
     harness.spin_for(0.1)
@@ -400,35 +270,6 @@ def test_dwa_turns_towards_a_goal_on_the_right_by_one_rate_step_and_publishes_it
     assert path.poses[-1].pose.position.y < 0.0  # bending right
 
 
-def test_scan_mode_brakes_without_goal_or_scan_and_when_statuses_stop(ros_context, executor):
-    harness = Harness(ros_context, executor, controller='ftg')
-    harness.odom()
-    harness.spin_for(0.1)
-    no_goal_yet, lost, after = scan_stamp(1), scan_stamp(2), scan_stamp(3)
-    harness.scan(no_goal_yet, [math.inf] * len(SCAN_ANGLES))
-    harness.status(no_goal_yet)  # vph_node says ok, but mpc_node has no goal yet
-    assert harness.wait_answer(no_goal_yet).drive.speed == 0.0
-    harness.goal(20.0, 0.0)
-    harness.status(lost)  # its scan never comes: a brake once a newer status is here
-    harness.spin_for(0.05)
-    harness.scan(after, [math.inf] * len(SCAN_ANGLES))
-    harness.status(after)
-    assert harness.wait_answer(after).drive.speed > 0.0
-    assert harness.wait_answer(lost).drive.speed == 0.0
-    assert harness.mpc.counters['missing_scans'] == 1
-    # vph_node dies: scans and odometry go on, statuses stop; the scans alone must not keep the vehicle moving
-    brakes = harness.mpc.counters['watchdog_brakes']
-    end = time.monotonic() + 3 * TIMEOUT
-    k = 10
-    while time.monotonic() < end:
-        harness.odom()
-        harness.scan(scan_stamp(k), [math.inf] * len(SCAN_ANGLES))
-        harness.spin_for(0.05)
-        k += 1
-    assert harness.mpc.counters['watchdog_brakes'] > brakes
-    assert harness.drives[-1].drive.speed == 0.0
-
-
 def test_a_switch_between_heading_and_scan_modes_needs_a_restart(ros_context, executor):
     harness = Harness(ros_context, executor)
     result = harness.mpc.set_parameters([Parameter('controller', value='dwa')])[0]
@@ -441,3 +282,42 @@ def test_a_switch_between_heading_and_scan_modes_needs_a_restart(ros_context, ex
         assert not scan.set_parameters([Parameter('controller', value='vphmpc')])[0].successful
     finally:
         scan.destroy_node()
+
+
+# --- the node's pure helpers: what /diagnostics says -------------------------------------------------------------
+
+
+def brake_result(reason):
+    return ControlResult(DriveCommand(0.0, 0.1), CommandSource.BRAKE, reason)
+
+
+def test_the_command_log_counts_answers_and_brakes_by_reason():
+    log = CommandLog()
+    solved = ControlResult(DriveCommand(1.0, 0.1), CommandSource.MPC, 'solved')
+    log.command(solved, 1.0)
+    log.command(brake_result('heading_missing'), 2.0, Brake(5, 'heading_missing'))
+    log.command(brake_result('scan_missing'), 3.0, Brake(6, 'scan_missing'))
+    log.command(brake_result('watchdog'), 4.0, Brake(None, 'watchdog'))  # stamped now: answers no status
+    log.command(brake_result('goal_reached'), 5.0, Brake(7, 'goal_reached'))
+    assert log.counters == dict(
+        commands=5, status_answers=4, watchdog_brakes=1, bad_messages=0, missing_headings=1, missing_scans=1
+    )
+    assert list(log.compute_times) == [1.0, 2.0, 3.0, 4.0, 5.0] and log.last.solver_status == 'goal_reached'
+
+
+@pytest.mark.parametrize('period, warns', [(0.05, False), (0.1, True), (0.06, False), (0.07, True)])
+def test_the_command_log_warns_when_the_median_scan_period_is_off_by_a_quarter(period, warns):
+    # T = 0.05 s: 0.06 s is 20 % off, 0.07 s 40 %; the warning needs a full window of 20 periods (21 statuses)
+    log = CommandLog()
+    said = [log.status(1000.0 + k * period, 0.05) for k in range(PERIOD_WINDOW + 1)]
+    assert not any(said[:-1])
+    assert bool(said[-1]) is warns
+    assert log.scan_period() == pytest.approx(period)
+
+
+def test_health_puts_the_watchdog_first_then_fallbacks_and_brakes():
+    fallback = ControlResult(DriveCommand(0.5, 0.1), CommandSource.FALLBACK, 'maximum iterations reached')
+    assert health(fallback, 'no odometry yet') == ('warn', 'watchdog: no odometry yet')
+    assert health(fallback, '') == ('warn', 'fallback: solver maximum iterations reached')
+    assert health(brake_result('blocked'), '') == ('ok', 'braking: blocked')
+    assert health(ControlResult(DriveCommand(1.0, 0.0), CommandSource.MPC, 'solved'), '') == ('ok', 'ok')
