@@ -258,13 +258,17 @@ def scenario_from_dict(
     return scenario
 
 
+def footprint_clearance(world: World, vehicle: VehicleParams, pose: Pose2D) -> float:
+    """Distance [m] from ``vehicle``'s footprint with base_link at ``pose`` to the nearest obstacle of ``world``;
+    <= 0 when they touch or overlap, +inf without obstacles.
+    """
+    footprint = vehicle_footprint(pose, vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang)
+    return box_clearance(footprint, boxes_array(world.all_boxes), cylinders_array(world.cylinders))
+
+
 def check_start_clear(scenario: Scenario, vehicle: VehicleParams) -> None:
     """Raise :class:`ScenarioError` (field ``start``) if the vehicle's footprint at the start touches an obstacle."""
-    footprint = vehicle_footprint(scenario.start, vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang)
-    clearance = box_clearance(
-        footprint, boxes_array(scenario.world.all_boxes), cylinders_array(scenario.world.cylinders)
-    )
-    if clearance <= 0.0:
+    if footprint_clearance(scenario.world, vehicle, scenario.start) <= 0.0:
         raise ScenarioError(
             f"{scenario.source}: field 'start': the {vehicle.name} footprint at the start "
             f'({scenario.start.x}, {scenario.start.y}) touches an obstacle'

@@ -2,6 +2,10 @@
 body), a :class:`~vphmpc_sim.laser.Laser` and an :class:`~vphmpc_sim.episode.Episode`. It owns time, the actuation
 queue with the steering servo and the speed ramp, the motors, and the vehicle's state.
 
+An episode after :meth:`Simulator.reset` or :meth:`Simulator.load` is the same, bit for bit, as the same episode in
+a new Simulator: the static world is kept (built anew only for other obstacles), the vehicle's body is reloaded,
+and the time, the actuators, the bookkeeping and the laser's generator start afresh.
+
 No ROS here: commands are :class:`~vphmpc_ros.core.command.DriveCommand`, outputs are arrays and dataclasses.
 Time advances in fixed physics steps of ``physics_dt``; the simulation time is ``step_count * physics_dt`` [s].
 The same scenario, vehicle, configuration, seed and command sequence give the same trajectory bit for bit.
@@ -11,6 +15,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -30,9 +35,9 @@ from vphmpc_sim.actuators import (
 from vphmpc_sim.episode import Episode, EpisodeState
 from vphmpc_sim.geometry import Box, Cylinder, Pose2D
 from vphmpc_sim.laser import Laser, LaserConfig
-from vphmpc_sim.scenario import Scenario, Waypoint, check_start_clear
+from vphmpc_sim.scenario import Scenario, ScenarioError, Waypoint, check_start_clear, footprint_clearance
 from vphmpc_sim.vehicle_urdf import vehicle_layout
-from vphmpc_sim.world import PhysicsWorld
+from vphmpc_sim.world import PhysicsWorld, VehicleBody
 
 STEERING_TORQUE = 50.0  # [N*m] steering servo torque limit: enough to turn the wheels at standstill
 STEERING_POSITION_GAIN = 1.0  # [-] Bullet's position gain: 1 = reach the servo's angle within one step
@@ -104,7 +109,9 @@ def base_link_from_com(com, q, offset) -> tuple[float, float, float]:
 
 
 class Simulator:
-    """One simulated episode of one vehicle in one scenario. Use as a context manager, or call :meth:`close`."""
+    """Episodes of one vehicle in one scenario: the first begins at construction, :meth:`reset` begins another in
+    the same world, :meth:`load` one in another scenario. Use as a context manager, or call :meth:`close`.
+    """
 
     def __init__(
         self,
@@ -118,19 +125,39 @@ class Simulator:
         an obstacle and :class:`~vphmpc_sim.world.SimulatorError` when PyBullet cannot start.
         """
         check_start_clear(scenario, vehicle)
+        self.config = config or SimConfig()
+        world, body = self._build_world(scenario, vehicle)
+        self._enter(scenario, vehicle, world, body, rng)
+
+    def _build_world(self, scenario: Scenario, vehicle: VehicleParams) -> tuple[PhysicsWorld, VehicleBody]:
+        """A new PhysicsWorld of ``scenario`` with ``vehicle`` at its start (disconnected again on a failure)."""
+        world = PhysicsWorld.build(scenario.world, self.config.physics_dt, self.config.gui)
+        try:
+            return world, world.add_vehicle(vehicle, scenario.start)
+        except Exception:
+            world.close()
+            raise
+
+    def _enter(
+        self,
+        scenario: Scenario,
+        vehicle: VehicleParams,
+        world: PhysicsWorld,
+        body: VehicleBody,
+        rng: np.random.Generator | None,
+    ) -> None:
+        """Take ``scenario`` and ``vehicle`` (its ``body`` at the scenario's start in ``world``) and begin its first
+        episode with a laser drawing from ``rng`` (default: seed 0).
+        """
         self.scenario = scenario
         self.vehicle = vehicle
-        self.config = config or SimConfig()
         self.layout = vehicle_layout(vehicle)
-        self.world = PhysicsWorld.build(scenario.world, self.config.physics_dt, self.config.gui)
-        try:
-            self._body = self.world.add_vehicle(vehicle, scenario.start)
-        except Exception:
-            self.world.close()
-            raise
+        self.world = world
+        self._body = body
+        self.start = scenario.start  # the current episode's start (base_link) [m, m, rad]
         self.laser = Laser(
             self.config.laser,
-            self.world,
+            world,
             vehicle.laser_x,
             vehicle.laser_z,
             rng if rng is not None else np.random.default_rng(0),
@@ -156,6 +183,75 @@ class Simulator:
         )
         self.trajectory: list[tuple[float, float, float, float, float, float]] = []  # per laser period
         self._record()
+
+    # --- new episodes ----------------------------------------------------------------------------------------
+
+    def reset(self, rng: np.random.Generator | None = None, start: Pose2D | None = None) -> None:
+        """Begin a new episode in the same world: the vehicle at rest at ``start`` (default: the current
+        episode's start), time 0, the laser drawing from ``rng`` (default: seed 0). The same ``rng`` state and
+        commands give the same episode, bit for bit, as a new Simulator of the scenario started there.
+
+        Raises :class:`~vphmpc_sim.scenario.ScenarioError`, and changes nothing, when the vehicle's footprint at
+        ``start`` touches an obstacle (the scenario's start check).
+        """
+        pose = self.start if start is None else start
+        if start is not None and footprint_clearance(self.scenario.world, self.vehicle, pose) <= 0.0:
+            raise ScenarioError(
+                f'{self.scenario.source}: start pose ({pose.x}, {pose.y}, {pose.yaw}): the {self.vehicle.name} '
+                'footprint there touches an obstacle'
+            )
+        self._replace_vehicle(self.vehicle, pose)
+        self.start = pose
+        self.laser.rng = rng if rng is not None else np.random.default_rng(0)
+        self._begin_episode()
+
+    def load(self, scenario: Scenario, vehicle: VehicleParams, rng: np.random.Generator | None = None) -> bool:
+        """Begin the first episode of another ``scenario`` with ``vehicle`` (as a new Simulator would, bit for
+        bit). The static world is kept when ``scenario``'s obstacles are exactly the current ones (only the
+        vehicle is reloaded), else built anew. Returns whether it was kept.
+
+        On a failure nothing changes: :class:`~vphmpc_sim.scenario.ScenarioError` when the start touches an
+        obstacle, :class:`~vphmpc_sim.world.SimulatorError` (or PyBullet's error) when the new world cannot be
+        built; the new world is built before the old one is closed. With the GUI (PyBullet allows one GUI client
+        per process) the old world is closed first and rebuilt when the new one fails.
+        """
+        check_start_clear(scenario, vehicle)
+        kept = self.world.holds(scenario.world)
+        if kept:
+            self._replace_vehicle(vehicle, scenario.start)
+            world, body = self.world, self._body
+        else:
+            if self.config.gui:
+                self.world.close()
+            try:
+                world, body = self._build_world(scenario, vehicle)
+            except Exception:
+                if self.config.gui:
+                    self._rebuild_current()
+                raise
+            self.world.close()
+        self._enter(scenario, vehicle, world, body, rng)
+        return kept
+
+    def _rebuild_current(self) -> None:
+        """Build the current scenario's world again and begin a new episode from the current start."""
+        start, rng = self.start, self.laser.rng
+        world, body = self._build_world(dataclasses.replace(self.scenario, start=start), self.vehicle)
+        self._enter(self.scenario, self.vehicle, world, body, rng)
+        self.start = start
+
+    def _replace_vehicle(self, vehicle: VehicleParams, pose: Pose2D) -> None:
+        """Swap the vehicle's body for a fresh one of ``vehicle`` at ``pose`` in the same world (see
+        :meth:`~vphmpc_sim.world.PhysicsWorld.remove_vehicle` for why not reset it in place). Should loading fail,
+        the previous vehicle is put back at the current episode's start, and the error raised.
+        """
+        self.world.remove_vehicle(self._body)
+        try:
+            self._body = self.world.add_vehicle(vehicle, pose)
+        except Exception:
+            self._body = self.world.add_vehicle(self.vehicle, self.start)
+            self._begin_episode()
+            raise
 
     # --- commands and time ---------------------------------------------------------------------------------
 

@@ -4,8 +4,9 @@
 
 Building is in two parts so that the static part can outlive an episode: :meth:`PhysicsWorld.build` makes the
 client, the ground and the obstacles from the scenario's :class:`~vphmpc_sim.scenario.World` (for a big map the
-costly part); :meth:`PhysicsWorld.add_vehicle` then loads the vehicle at its start pose. Lengths [m], angles
-[rad], world (``odom``) frame.
+costly part); :meth:`PhysicsWorld.add_vehicle` then loads the vehicle at its start pose, and
+:meth:`PhysicsWorld.remove_vehicle` takes it out again for the next episode. Lengths [m], angles [rad], world
+(``odom``) frame.
 """
 
 from __future__ import annotations
@@ -174,9 +175,27 @@ class PhysicsWorld:
             raise
         return cls(client, ground, obstacles, boxes, cylinders)
 
+    def holds(self, world: World) -> bool:
+        """Whether this world's obstacles are exactly ``world``'s (the same boxes and cylinders, in the same order),
+        so that it can serve a scenario of ``world`` without being rebuilt.
+        """
+        boxes, cylinders = boxes_array(world.all_boxes), cylinders_array(world.cylinders)
+        return np.array_equal(boxes, self.boxes) and np.array_equal(cylinders, self.cylinders)
+
     def add_vehicle(self, vehicle: VehicleParams, pose: Pose2D) -> VehicleBody:
         """Load ``vehicle`` with base_link at ``pose`` (see :func:`load_vehicle_body`)."""
         return load_vehicle_body(self.client, vehicle, pose)
+
+    def remove_vehicle(self, body: VehicleBody) -> None:
+        """Take ``body`` out of the world, with its joint motors and contacts.
+
+        Removing the vehicle and loading it again is how an episode restarts: the new body is fresh by
+        construction, whereas resetting pose, velocities and joints in place would rely on every piece of Bullet's
+        per-body state (contact manifolds, joint motors, sleeping) being reset too. With only the static bodies
+        left after the removal, the next :meth:`add_vehicle` gets the same body id and collision-object order as
+        in a fresh world, and the episode is the same bit for bit (``test/unit/test_sim_reset.py``).
+        """
+        pybullet.removeBody(body.body, physicsClientId=self.client)
 
     def obstacle_contact(self, body: int) -> tuple[float, float] | None:
         """Where ``body`` touches an obstacle now: the first contact point (penetration >= 0) on the obstacle's

@@ -1,4 +1,5 @@
-"""The PyBullet world (vphmpc_sim/world.py): the static part alone, the vehicle placed at its pose, contacts; and
+"""The PyBullet world (vphmpc_sim/world.py): the static part alone, the vehicle placed at its pose and removed,
+contacts, whether it holds a given set of obstacles; and
 base_link from the body's centre of mass (vphmpc_sim/simulator.py)."""
 
 import math
@@ -57,6 +58,24 @@ def test_a_body_overlapping_an_obstacle_touches_it_on_the_obstacle():
         x, y = physics.obstacle_contact(inside.body)
         assert physics.obstacle_contact(clear.body) is None
     assert 0.2 - 1e-6 <= x <= 0.4 + 1e-6 and abs(y) <= MANTA.half_width + 1e-6
+
+
+def test_holds_only_the_same_obstacles():
+    boxes, cylinders = (Box(5.0, 0.0, 0.0, 1.0, 1.0),), (Cylinder(8.0, 1.0, 0.5),)
+    with PhysicsWorld.build(World(boxes, cylinders), physics_dt=0.01) as physics:
+        assert physics.holds(World(boxes, cylinders))
+        assert not physics.holds(World(boxes, (Cylinder(8.0, 1.0, 0.6),)))  # one radius differs
+        assert not physics.holds(World(boxes))
+        assert not physics.holds(World())
+
+
+def test_a_removed_vehicle_leaves_the_static_world_and_its_successor_takes_its_id():
+    with PhysicsWorld.build(World((Box(5.0, 0.0, 0.0, 1.0, 1.0),)), physics_dt=0.01) as physics:
+        first = physics.add_vehicle(MANTA, Pose2D(0.0, 0.0, 0.0))
+        physics.remove_vehicle(first)
+        assert body_count(physics) == 2  # the ground and the obstacle mesh
+        second = physics.add_vehicle(MANTA, Pose2D(1.0, 0.0, 0.0))
+        assert body_count(physics) == 3 and second.body == first.body
 
 
 def test_base_link_from_the_centre_of_mass():
