@@ -1,9 +1,9 @@
 # sim_node parameters (vphmpc_sim/sim_node.py declares each with its description, unit and range).
 sim_node:
   ros__parameters:
-    scenario: paper_like        # name in config/scenarios, or a path to a scenario YAML
+    scenario: paper_like        # config/scenarios name or YAML path; set at run time: loaded, its first episode begins
     vehicle: ""                 # empty: the scenario's vehicle (config/vehicles/<name>.yaml)
-    seed: 0                     # laser-noise generator
+    seed: 0                     # laser-noise generator, reseeded at every episode (a change acts from the next)
     real_time_factor: 0.0       # [-] 0 = lock-step with the controller, as fast as it answers
     physics_dt: 0.01            # [s] fixed physics step
     laser_rate: 20.0            # [Hz] (the laser period must be whole physics steps)

@@ -1,8 +1,11 @@
-"""Message conversion of the simulator node: ``drive`` in; ``scan``, ``odom``, ``/tf``, ``/clock``, ``goal_pose``,
-``sim/episode`` out. The generic conversions (stamps, quaternions, diagnostics) are :mod:`vphmpc_ros.ros.conversions`.
+"""Message conversion of the simulator node: ``drive`` and ``initialpose`` in; ``scan``, ``odom``, ``/tf``,
+``/clock``, ``goal_pose``, ``sim/episode`` out. The generic conversions (stamps, quaternions, diagnostics) are
+:mod:`vphmpc_ros.ros.conversions`.
 """
 
 from __future__ import annotations
+
+import math
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -14,6 +17,7 @@ from tf2_msgs.msg import TFMessage
 
 from vphmpc_ros.core.command import DriveCommand
 from vphmpc_ros.ros.conversions import float32_array, sec_to_stamp, yaw_to_quaternion
+from vphmpc_sim.geometry import Pose2D
 
 EPISODE_STATUS_NAME = 'episode'
 _EPISODE_FLOATS = ('time', 'path_length', 'min_clearance')
@@ -91,10 +95,11 @@ def goal_to_msg(x: float, y: float, stamp: Time, frame_id: str):
     return msg
 
 
-def episode_to_msg(episode, stamp: Time):
-    """:class:`~vphmpc_sim.episode.EpisodeState` -> ``DiagnosticArray`` for ``/sim/episode``: one status named
-    ``episode``; ``message`` running | reached | collision | timeout; ``values`` ``time`` [s], ``path_length`` [m],
-    ``waypoint`` (index of the current goal), ``min_clearance`` [m] (``inf`` without obstacles).
+def episode_to_msg(episode, stamp: Time, episode_id: int):
+    """:class:`~vphmpc_sim.episode.EpisodeState` of episode ``episode_id`` -> ``DiagnosticArray`` for
+    ``/sim/episode``: one status named ``episode``; ``message`` running | reached | collision | timeout; ``values``
+    ``episode`` (the id: 0, 1, 2, ... per sim_node process), ``time`` [s], ``path_length`` [m], ``waypoint`` (index
+    of the current goal), ``min_clearance`` [m] (``inf`` without obstacles).
     Level OK while running or reached, WARN on timeout, ERROR on collision.
     """
     level = {
@@ -105,6 +110,7 @@ def episode_to_msg(episode, stamp: Time):
     }[episode.status.value]
     values = [KeyValue(key=k, value=repr(float(getattr(episode, k)))) for k in _EPISODE_FLOATS]
     values.insert(2, KeyValue(key='waypoint', value=str(int(episode.waypoint))))
+    values.insert(0, KeyValue(key='episode', value=str(int(episode_id))))
     msg = DiagnosticArray(
         status=[
             DiagnosticStatus(
@@ -121,8 +127,9 @@ def episode_to_msg(episode, stamp: Time):
 
 
 def msg_to_episode(msg) -> dict:
-    """``DiagnosticArray`` from ``/sim/episode`` -> {'status': str, 'time', 'path_length', 'min_clearance': float,
-    'waypoint': int}. Raises ``ValueError`` without an ``episode`` status or with an unparsable value.
+    """``DiagnosticArray`` from ``/sim/episode`` -> {'status': str, 'episode', 'waypoint': int, 'time',
+    'path_length', 'min_clearance': float}. Raises ``ValueError`` without an ``episode`` status or with a missing
+    or unparsable value.
     """
     for status in msg.status:
         if status.name == EPISODE_STATUS_NAME:
@@ -130,12 +137,30 @@ def msg_to_episode(msg) -> dict:
             try:
                 return {
                     'status': status.message,
+                    'episode': int(values['episode']),
                     'waypoint': int(values['waypoint']),
                     **{k: float(values[k]) for k in _EPISODE_FLOATS},
                 }
             except KeyError as exc:
                 raise ValueError(f'episode status without the value {exc}') from None
     raise ValueError('no status named "episode" in the DiagnosticArray')
+
+
+def initialpose_to_pose2d(msg) -> tuple[str, Pose2D]:
+    """``geometry_msgs/PoseWithCovarianceStamped`` (RViz's "2D Pose Estimate") -> (frame id, planar pose [m, m,
+    rad]): the position's x and y and the yaw of the orientation, normalised first (roll, pitch, z and the
+    covariance are ignored). Raises ``ValueError`` for a non-finite field or a zero quaternion.
+    """
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    fields = (p.x, p.y, q.x, q.y, q.z, q.w)
+    if not all(math.isfinite(v) for v in fields):
+        raise ValueError(f'non-finite pose {fields}')
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    if norm == 0.0:
+        raise ValueError('zero orientation quaternion')
+    x, y, z, w = q.x / norm, q.y / norm, q.z / norm, q.w / norm
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return msg.header.frame_id, Pose2D(float(p.x), float(p.y), yaw)
 
 
 def drive_msg_to_command(msg):

@@ -15,6 +15,23 @@ Commands act ``actuation_delay`` after they arrive (in simulated time). A non-fi
 but is ignored (the previous command stays in force) and counted. When the episode ends the simulation stops; the result
 JSON (``result_path``) is written then and again at exit, with the episode's wall time (first scan to end) and, in
 lock-step, the wall time from each scan's publication to the arrival of its /drive (p50, p99).
+
+Episodes (ids 0, 1, 2, ... in ``/sim/episode``, the result and ``/diagnostics``): the first begins at start-up;
+each of these begins the next, without a restart of the process, in the same way as the first: sim time from 0
+(the clock jumps back), the vehicle at rest at its start, the noise generator reseeded with ``seed``, the goal
+republished, and, in lock-step, the same wait as at start-up (the goal, and the new ``/sim/episode``, acknowledged
+by their subscribers) before the first scan. So an episode is the same, bit for bit, whether it is a process's
+first or follows others. ``/drive`` commands that arrive before an episode's first scan are dropped (counted):
+they answer the previous episode.
+
+- ``sim/reset`` (``std_srvs/srv/Trigger``): the current episode again, from its start.
+- the ``scenario`` parameter (``ros2 param set /sim_node scenario forest``): loads that scenario (name or file)
+  and begins its first episode; the static world is kept when its obstacles are the same. A scenario that fails to
+  load is rejected in the parameter's result, with the message naming the file and the field, and reported on
+  ``/diagnostics``; the simulator goes on in its previous world. Setting the value it has does nothing.
+- ``initialpose`` (``geometry_msgs/PoseWithCovarianceStamped``, RViz's "2D Pose Estimate"): a new episode of the
+  scenario from that pose of base_link in ``odom``, which later resets restart from. A pose in another frame, or
+  whose vehicle body touches an obstacle, is rejected: a throttled warning, counted on ``/diagnostics``.
 """
 
 from __future__ import annotations
@@ -24,6 +41,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,7 +50,7 @@ import numpy as np
 import rclpy
 from ackermann_msgs.msg import AckermannDriveStamped
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -41,9 +59,10 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profi
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import LaserScan
+from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
-from vphmpc_ros.core.vehicle import load_vehicle
+from vphmpc_ros.core.vehicle import VehicleConfigError, load_vehicle
 from vphmpc_ros.ros.conversions import diagnostics_to_msg, sec_to_stamp, stamp_key, stamp_to_sec
 from vphmpc_ros.ros.events import advertise, subscribe
 from vphmpc_ros.ros.node_main import CONFIGURATION_ERRORS, run_node
@@ -53,13 +72,14 @@ from vphmpc_sim.conversions import (
     drive_msg_to_command,
     episode_to_msg,
     goal_to_msg,
+    initialpose_to_pose2d,
     planar_transform_to_msg,
     sim_scan_to_msg,
     transforms_to_tf_message,
     vehicle_state_to_odometry,
 )
 from vphmpc_sim.laser import LaserConfig
-from vphmpc_sim.scenario import load_scenario
+from vphmpc_sim.scenario import ScenarioError, load_scenario
 from vphmpc_sim.simulator import SimConfig, Simulator
 from vphmpc_sim.world import SimulatorError
 
@@ -68,13 +88,23 @@ STARTUP_SETTLE = 0.3  # [s] wall time from seeing the peers (and sending them th
 STARTUP_POLL = 0.01  # [s] wall time between looks for the peers before the first scan
 DIAGNOSTICS_PERIOD = 1.0  # [s] wall time between /diagnostics reports
 EPISODE_PERIOD = 1.0  # [s] sim time between /sim/episode messages while nothing but time and path change
+WARNING_THROTTLE = 5.0  # [s] wall time between two warnings of one kind (a stream of bad input logs once)
 
 SPECS = (
     ParamSpec(
-        'scenario', 'paper_like', 'scenario name in config/scenarios, or a path to a scenario YAML', read_only=True
+        'scenario',
+        'paper_like',
+        'scenario name in config/scenarios, or a path to a scenario YAML; set at run time, it is loaded and its '
+        'first episode begins (a scenario that fails to load is rejected and the current one goes on)',
     ),
     ParamSpec('vehicle', '', "vehicle name in config/vehicles or a YAML path; empty: the scenario's", read_only=True),
-    ParamSpec('seed', 0, 'seed of the laser-noise generator', low=0, high=2**31 - 1, read_only=True),
+    ParamSpec(
+        'seed',
+        0,
+        'seed of the laser-noise generator, reseeded at each episode (a change acts from the next)',
+        low=0,
+        high=2**31 - 1,
+    ),
     ParamSpec(
         'real_time_factor', 0.0, 'simulated time per wall time; 0 = lock-step with the controller', '-', 0.0, 1000.0
     ),
@@ -221,10 +251,11 @@ class SimNode(Node):
 
     def _setup(self) -> None:
         self.cfg = build_config(declare_params(self, SPECS))
-        install_validating_callback(self, SPECS, build_config, self._apply_config)
+        install_validating_callback(self, SPECS, self._validate_and_load, self._apply_config)
         scenario = load_scenario(self.cfg.scenario)
         vehicle = load_vehicle(self.cfg.vehicle or scenario.vehicle)
         self.sim = Simulator(scenario, vehicle, self.cfg.sim, np.random.default_rng(self.cfg.seed))
+        self._loaded_scenario = self.cfg.scenario  # the parameter value the running scenario was loaded from
         latched = QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
         )
@@ -236,40 +267,160 @@ class SimNode(Node):
         self._episode_pub = advertise(self, DiagnosticArray, 'sim/episode', latched)
         self._diag_pub = advertise(self, DiagnosticArray, '/diagnostics', 10)
         self._drive_sub = subscribe(self, AckermannDriveStamped, 'drive', self._on_drive, 10)
+        subscribe(self, PoseWithCovarianceStamped, 'initialpose', self._on_initialpose, 10)
+        self.create_service(Trigger, 'sim/reset', self._on_reset)
         self.finished = Future()
+        # process lifetime counters (/diagnostics); those of one episode are in _begin_node_episode
         self.missed_deadlines = 0
         self.commands_received = 0
         self.scans_published = 0
-        self._awaiting: tuple[int, int] | None = None  # stamp key of the scan waiting for its /drive
-        self._published_at = 0.0  # [s] wall (monotonic) time of the last scan
+        self.commands_before_first_scan = 0  # dropped: they answer the previous episode
+        self.initialpose_rejected = 0
+        self.scenario_load_failures = 0
+        self._past_ignored = self._past_saturated = 0  # the simulator's counters of the episodes before this one
+        self._simulated = 0.0  # [s] sim time advanced over every episode
+        self._last_problem = ''  # the last rejected scenario or initial pose, for /diagnostics
         self._scan_sent_at = 0.0  # [s] wall (monotonic) time the last scan left publish()
-        self._answer_times: list[float] = []  # [s] wall, lock-step: scan sent -> its /drive received
-        self._commands: list[tuple[float, float, float]] = []  # (stamp [s], steering [rad], speed [m/s]) acted on
-        self._episode_wall: tuple[float, float | None] | None = None  # [s] monotonic: first scan, end
-        self._goal_index = -1
-        self._episode_sent: tuple[str, int, float] | None = None  # (status, waypoint, sim time [s]) last published
-        self._started = False
-        self._done = False
+        self._published_at = 0.0  # [s] wall (monotonic) time of the last scan
         self._wall_start = time.monotonic()
         self._compute_times: list[float] = []  # [s] per cycle since the last report
-        self._report = {'sim_time': 0.0, 'wall': time.monotonic(), 'ignored': 0, 'missed': 0}
+        self._report = {'simulated': 0.0, 'wall': time.monotonic(), 'ignored': 0, 'missed': 0, 'problems': 0}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._step_timer = None
         # polls for the peers until the start; then, in lock-step, fires only when a scan's deadline passes
         self._watchdog = self.create_timer(STARTUP_POLL, self._on_watchdog, clock=self._steady)
         self.create_timer(DIAGNOSTICS_PERIOD, self._on_diagnostics, clock=self._steady)
-        self._peers_seen_at: float | None = None
+        self.episode_id = -1
         self.get_logger().info(
             f'scenario {scenario.name!r} ({scenario.source}), vehicle {vehicle.name}, seed {self.cfg.seed}, '
             + ('lock-step' if self.cfg.real_time_factor == 0.0 else f'real-time factor {self.cfg.real_time_factor}')
         )
+        self._begin_node_episode()
+
+    # --- episodes ---------------------------------------------------------------------------------------------
+
+    def _begin_node_episode(self) -> None:
+        """The node's side of a new episode, once the simulator has begun it: stop stepping, the next id, this
+        episode's counters and timings afresh, the start-up wait again (see :meth:`_on_watchdog`), and the goal
+        and the episode published.
+        """
+        if self._step_timer is not None:
+            self.destroy_timer(self._step_timer)
+            self._step_timer = None
+        self.episode_id += 1
+        self._awaiting: tuple[int, int] | None = None  # stamp key of the scan waiting for its /drive
+        self._started = False
+        self._done = False
+        self._waiting_since = time.monotonic()  # [s] wall: the start-up wait began
+        self._peers_seen_at: float | None = None
+        self._episode_counts = {'missed_deadlines': 0, 'commands_received': 0}
+        self._answer_times: list[float] = []  # [s] wall, lock-step: scan sent -> its /drive received
+        self._commands: list[tuple[float, float, float]] = []  # (stamp [s], steering [rad], speed [m/s]) acted on
+        self._episode_wall: tuple[float, float | None] | None = None  # [s] monotonic: first scan, end
+        self._goal_index = -1
+        self._episode_sent: tuple[str, int, float] | None = None  # (status, waypoint, sim time [s]) last published
+        period_ns = int(STARTUP_POLL * 1e9)
+        if self._watchdog.timer_period_ns != period_ns:
+            self._watchdog.timer_period_ns = period_ns
+        self._watchdog.reset()
+        if self.episode_id > 0:
+            start = self.sim.start
+            self.get_logger().info(
+                f'episode {self.episode_id}: scenario {self.sim.scenario.name!r} from ({start.x:.3f}, '
+                f'{start.y:.3f}, {start.yaw:.3f}), seed {self.cfg.seed}, sim time 0'
+            )
         self._publish_goal()
         self._publish_episode()
+
+    def _new_episode(self, begin: Callable[[], Any]) -> Any:
+        """Call ``begin``, which begins a new episode in the simulator (or raises having changed nothing), then
+        the node's side of it. Returns what ``begin`` returns.
+        """
+        ignored, saturated = self.sim.commands_ignored, self.sim.commands_saturated
+        outcome = begin()
+        self._past_ignored += ignored
+        self._past_saturated += saturated
+        self._begin_node_episode()
+        return outcome
+
+    def _rng(self, seed: int | None = None) -> np.random.Generator:
+        """A new laser-noise generator seeded with ``seed`` (default: the ``seed`` parameter)."""
+        return np.random.default_rng(self.cfg.seed if seed is None else seed)
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """``sim/reset``: the current episode again from its start, as a new episode."""
+        try:
+            self._new_episode(lambda: self.sim.reset(self._rng()))
+        except Exception as exc:  # a failing reset must not take the long-lived node down
+            response.success, response.message = False, f'reset failed: {type(exc).__name__}: {exc}'
+            self.get_logger().error(response.message)
+            return response
+        start = self.sim.start
+        response.success = True
+        response.message = (
+            f'episode {self.episode_id}: scenario {self.sim.scenario.name!r} from ({start.x}, {start.y}, '
+            f'{start.yaw}), sim time 0'
+        )
+        return response
+
+    def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
+        """``initialpose``: a new episode from that pose of base_link in ``odom``; rejected (counted) in another
+        frame, with a non-finite field, or when the body there touches an obstacle (the scenario's start check).
+        """
+        try:
+            frame, pose = initialpose_to_pose2d(msg)
+            if frame != ODOM_FRAME:
+                raise ValueError(f'frame {frame!r}: poses must be in {ODOM_FRAME!r}')
+            self._new_episode(lambda: self.sim.reset(self._rng(), pose))  # ScenarioError: touches an obstacle
+        except Exception as exc:  # bad input must not take the long-lived node down
+            detail = str(exc) if isinstance(exc, ValueError) else f'{type(exc).__name__}: {exc}'
+            self.initialpose_rejected += 1
+            self._last_problem = f'/initialpose rejected: {detail}'
+            self.get_logger().warning(self._last_problem, throttle_duration_sec=WARNING_THROTTLE)
+
+    def _validate_and_load(self, values: dict[str, Any]) -> SimNodeConfig:
+        """The parameter callback's build step: :func:`build_config`, then, when ``scenario`` is set to a new value,
+        the scenario is loaded and its first episode begun. The load is here, the last step of the validation, so
+        that a failure rejects the change with its message (``install_validating_callback`` applies the config
+        at once when this returns).
+        """
+        cfg = build_config(values)
+        if cfg.scenario != self._loaded_scenario:
+            self._load(cfg)
+        return cfg
+
+    def _load(self, cfg: SimNodeConfig) -> None:
+        """Load ``cfg.scenario`` (with ``cfg.vehicle`` or its own) and begin its first episode; on any failure the
+        running episode goes on, and a :class:`ParameterError` naming the parameter, the file and the field is
+        raised and reported on /diagnostics.
+        """
+        began = time.perf_counter()
+        try:
+            scenario = load_scenario(cfg.scenario)
+            vehicle = load_vehicle(cfg.vehicle or scenario.vehicle)
+            kept = self._new_episode(lambda: self.sim.load(scenario, vehicle, self._rng(cfg.seed)))
+        except Exception as exc:  # whatever the file holds, the long-lived node must not die of it
+            detail = (
+                str(exc) if isinstance(exc, (ScenarioError, VehicleConfigError)) else f'{type(exc).__name__}: {exc}'
+            )
+            self.scenario_load_failures += 1
+            self._last_problem = (
+                f"parameter 'scenario': cannot load {cfg.scenario!r}: {detail}; still running scenario "
+                f'{self.sim.scenario.name!r}, episode {self.episode_id}'
+            )
+            self.get_logger().error(self._last_problem)
+            self._on_diagnostics()
+            raise ParameterError(self._last_problem) from exc
+        self._loaded_scenario = cfg.scenario
+        self.get_logger().info(
+            f'loaded scenario {scenario.name!r} ({scenario.source}), vehicle {vehicle.name}, static world '
+            f'{"kept" if kept else "built"}, in {time.perf_counter() - began:.3f} s'
+        )
 
     # --- parameters -----------------------------------------------------------------------------------------
 
     def _apply_config(self, cfg: SimNodeConfig) -> None:
-        """Run-time changes (only the non-read-only parameters can differ)."""
+        """Run-time changes (only the non-read-only parameters can differ; a new scenario is already loaded)."""
         rtf_changed = cfg.real_time_factor != self.cfg.real_time_factor
         timeout_changed = cfg.lockstep_timeout != self.cfg.lockstep_timeout
         self.cfg = cfg
@@ -313,6 +464,20 @@ class SimNode(Node):
     def _stamp(self):
         return sec_to_stamp(self.sim.time)
 
+    def _peers_ready(self) -> bool:
+        """Lock-step start of an episode: enough /scan subscribers, a /drive publisher, and the /goal_pose
+        subscribers (and, from the second episode on, those of /sim/episode, which tells the controllers that a
+        new episode began) have acknowledged the latest sample. At start-up /sim/episode is not waited for: a
+        latched sample missed at the match is resent only at the next DDS heartbeat (seen 3 s later).
+        """
+        return (
+            self._scan_pub.get_subscription_count() >= max(1, self.cfg.min_scan_subscribers)
+            and self._goal_pub.get_subscription_count() >= self.cfg.min_goal_subscribers
+            and self._goal_pub.wait_for_all_acked(Duration(seconds=0))
+            and (self.episode_id == 0 or self._episode_pub.wait_for_all_acked(Duration(seconds=0)))
+            and self.count_publishers(self._drive_sub.topic_name) > 0  # resolved: remaps count
+        )
+
     def _on_watchdog(self) -> None:
         if self._done:
             return
@@ -320,18 +485,13 @@ class SimNode(Node):
         if not self._started:
             if self.cfg.real_time_factor > 0.0 or self.cfg.startup_timeout == 0.0:
                 self._start()
-            elif (
-                self._scan_pub.get_subscription_count() >= max(1, self.cfg.min_scan_subscribers)
-                and self._goal_pub.get_subscription_count() >= self.cfg.min_goal_subscribers
-                and self._goal_pub.wait_for_all_acked(Duration(seconds=0))
-                and self.count_publishers(self._drive_sub.topic_name) > 0  # resolved: remaps count
-            ):
+            elif self._peers_ready():
                 if self._peers_seen_at is None:
                     self._peers_seen_at = now
                     self._publish_state()  # so that the controller knows the pose before the first scan
                 if now - self._peers_seen_at >= STARTUP_SETTLE:
                     self._start()
-            elif now - self._wall_start > self.cfg.startup_timeout:
+            elif now - self._waiting_since > self.cfg.startup_timeout:
                 self.get_logger().warning(
                     f'no /scan subscriber and /drive publisher after {self.cfg.startup_timeout} s; starting anyway'
                 )
@@ -343,17 +503,24 @@ class SimNode(Node):
             and now - self._published_at >= self.cfg.lockstep_timeout
         ):
             self.missed_deadlines += 1
+            self._episode_counts['missed_deadlines'] += 1
             self._advance()
 
     def _on_drive(self, msg) -> None:
         self.commands_received += 1
+        self._episode_counts['commands_received'] += 1
         if self._done:
+            return
+        if not self._started:
+            self.commands_before_first_scan += 1
             return
         command = drive_msg_to_command(msg)
         if self.sim.command(command):
             self._commands.append((stamp_to_sec(msg.header.stamp), command.steering_angle, command.speed))
         else:
-            self.get_logger().warning('ignored a /drive command with a non-finite field', throttle_duration_sec=5.0)
+            self.get_logger().warning(
+                'ignored a /drive command with a non-finite field', throttle_duration_sec=WARNING_THROTTLE
+            )
         if (
             self._awaiting is not None
             and self.cfg.real_time_factor == 0.0
@@ -367,9 +534,10 @@ class SimNode(Node):
         if self._done:
             return
         self._awaiting = None
-        began = time.perf_counter()
+        began, before = time.perf_counter(), self.sim.time
         self.sim.advance_scan_period()
         self._compute_times.append(time.perf_counter() - began)
+        self._simulated += self.sim.time - before
         self._publish_cycle()
         if self.sim.episode.done:
             self._finish()
@@ -441,7 +609,7 @@ class SimNode(Node):
         ):
             return
         self._episode_sent = (episode.status.value, episode.waypoint, self.sim.time)
-        self._episode_pub.publish(episode_to_msg(episode, self._stamp()))
+        self._episode_pub.publish(episode_to_msg(episode, self._stamp(), self.episode_id))
 
     def _finish(self) -> None:
         self._done = True
@@ -454,7 +622,7 @@ class SimNode(Node):
             self._step_timer = None
         episode = self.sim.episode
         self.get_logger().info(
-            f'episode {episode.status.value} at t = {episode.time:.2f} s, path '
+            f'episode {self.episode_id} {episode.status.value} at t = {episode.time:.2f} s, path '
             f'{episode.path_length:.2f} m, min clearance {episode.min_clearance:.3f} m'
         )
         self.write_result()
@@ -464,24 +632,44 @@ class SimNode(Node):
     # --- reporting --------------------------------------------------------------------------------------------
 
     def _on_diagnostics(self) -> None:
+        """The /diagnostics report: counters over the process' lifetime, the episode and its sim time; WARN when
+        commands were ignored, deadlines missed, or a scenario or an initial pose rejected since the last report
+        (the message then says the latest rejection).
+        """
         now, rep = time.monotonic(), self._report
-        rtf = (self.sim.time - rep['sim_time']) / max(now - rep['wall'], 1e-9)
-        ignored, missed = self.sim.commands_ignored, self.missed_deadlines
-        level = 'warn' if ignored > rep['ignored'] or missed > rep['missed'] else 'ok'
+        rtf = (self._simulated - rep['simulated']) / max(now - rep['wall'], 1e-9)
+        ignored, missed = self._past_ignored + self.sim.commands_ignored, self.missed_deadlines
+        problems = self.initialpose_rejected + self.scenario_load_failures
+        level = 'warn' if ignored > rep['ignored'] or missed > rep['missed'] or problems > rep['problems'] else 'ok'
         message = 'done' if self._done else ('running' if self._started else 'waiting for the controller')
+        if problems > rep['problems']:
+            message = f'{message}; {self._last_problem}'
         values = [
+            ('episode', self.episode_id),
+            ('scenario', self.sim.scenario.name),
             ('sim_time', float(self.sim.time)),
             ('real_time_factor', float(rtf)),
             ('missed_deadlines', missed),
             ('commands_received', self.commands_received),
             ('commands_ignored_nonfinite', ignored),
-            ('commands_saturated', self.sim.commands_saturated),
+            ('commands_saturated', self._past_saturated + self.sim.commands_saturated),
+            ('commands_before_first_scan', self.commands_before_first_scan),
             ('scans_published', self.scans_published),
+            ('initialpose_rejected', self.initialpose_rejected),
+            ('scenario_load_failures', self.scenario_load_failures),
         ]
+        if self._last_problem:
+            values.append(('last_rejection', self._last_problem))
         if self._compute_times:
             values.append(('compute_time_ms', float(np.mean(self._compute_times) * 1e3)))
         self._compute_times = []
-        self._report = {'sim_time': self.sim.time, 'wall': now, 'ignored': ignored, 'missed': missed}
+        self._report = {
+            'simulated': self._simulated,
+            'wall': now,
+            'ignored': ignored,
+            'missed': missed,
+            'problems': problems,
+        }
         self._diag_pub.publish(
             diagnostics_to_msg(
                 'sim_node: simulator', level, message, values, self.get_clock().now().to_msg(), 'sim_node'
@@ -489,14 +677,18 @@ class SimNode(Node):
         )
 
     def result(self) -> dict[str, Any]:
-        """The episode's result as written to ``result_path`` (infinities as null)."""
-        episode, scenario = self.sim.episode, self.sim.scenario
+        """The current episode's result as written to ``result_path`` (infinities as null); ``wall_time`` is the
+        process' lifetime so far.
+        """
+        episode, scenario, start = self.sim.episode, self.sim.scenario, self.sim.start
         collision = episode.collision
         return {
+            'episode': self.episode_id,
             'scenario': scenario.name,
             'scenario_file': scenario.source,
             'vehicle': self.sim.vehicle.name,
             'seed': self.cfg.seed,
+            'start': {'x': start.x, 'y': start.y, 'yaw': start.yaw},
             'outcome': episode.status.value,
             'time': episode.time,
             'path_length': episode.path_length,
@@ -504,8 +696,8 @@ class SimNode(Node):
             'waypoints': len(scenario.waypoints),
             'min_clearance': episode.min_clearance if math.isfinite(episode.min_clearance) else None,
             'collision': None if collision is None else {'time': collision.time, 'x': collision.x, 'y': collision.y},
-            'missed_deadlines': self.missed_deadlines,
-            'commands_received': self.commands_received,
+            'missed_deadlines': self._episode_counts['missed_deadlines'],
+            'commands_received': self._episode_counts['commands_received'],
             'commands_ignored_nonfinite': self.sim.commands_ignored,
             'commands_saturated': self.sim.commands_saturated,
             'real_time_factor': self.cfg.real_time_factor,
@@ -548,7 +740,7 @@ class SimNode(Node):
     def destroy_node(self) -> None:
         """Write the result, close the simulator, then destroy the node."""
         if self.sim is not None:
-            if hasattr(self, 'cfg'):
+            if hasattr(self, '_episode_counts'):  # an episode began
                 self.write_result()
             self.sim.close()
             self.sim = None

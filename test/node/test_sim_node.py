@@ -1,5 +1,6 @@
 """sim_node with rclpy executors: stamps and frames of /scan, /odom, /tf, /clock; lock-step; the goal and episode
-topics; counters; parameter and scenario-file errors."""
+topics; counters; parameter and scenario-file errors; new episodes on one node (sim/reset, the scenario
+parameter, /initialpose) equal to the first episode of a fresh node, and bad run-time input rejected."""
 
 import json
 import math
@@ -10,35 +11,41 @@ import pytest
 import rclpy
 import yaml
 from ackermann_msgs.msg import AckermannDriveStamped
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
+from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
 from vphmpc_ros.core.vehicle import load_vehicle
-from vphmpc_ros.ros.conversions import quaternion_to_yaw, stamp_key, stamp_to_sec
+from vphmpc_ros.ros.conversions import quaternion_to_yaw, stamp_key, stamp_to_sec, yaw_to_quaternion
 from vphmpc_ros.ros.params import ParameterError
 from vphmpc_ros.ros.processes import python_module_command, spin_until
 from vphmpc_sim.conversions import msg_to_episode
 from vphmpc_sim.sim_node import SimNode
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# every /sim/episode message: a deeper reader queue than the latched writer's (compatible), so that none is dropped
+EPISODES = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 MANTA = load_vehicle('manta')
 INVALID_PARAMETER = (ParameterError, InvalidParameterValueException, InvalidParameterTypeException)
 PERIOD = 0.05  # [s] the default laser period (20 Hz)
 
 
 class Driver:
-    """A stand-in controller: answers every scan with a /drive stamped like it, and records every topic."""
+    """A stand-in controller: answers every scan with a /drive stamped like it, and records every topic (goals and
+    scans also in ``events``, in the order they arrived).
+    """
 
     def __init__(self, context, executor, policy=lambda scan: (0.8, 0.1), answer=True):
         self.node = rclpy.create_node('test_driver', context=context)
         executor.add_node(self.node)
+        self.executor = executor
         self.policy, self.answer = policy, answer
         self.scans, self.odoms, self.clocks, self.tfs, self.goals, self.episodes, self.diagnostics = (
             [],
@@ -49,18 +56,22 @@ class Driver:
             [],
             [],
         )
+        self.events = []  # ('goal' | 'scan', message)
         n = self.node
         n.create_subscription(LaserScan, '/scan', self.on_scan, qos_profile_sensor_data)
         n.create_subscription(Odometry, '/odom', self.odoms.append, 100)
         n.create_subscription(Clock, '/clock', self.clocks.append, 100)
         n.create_subscription(TFMessage, '/tf', self.tfs.append, 100)
-        n.create_subscription(PoseStamped, '/goal_pose', self.goals.append, LATCHED)
-        n.create_subscription(DiagnosticArray, '/sim/episode', self.episodes.append, LATCHED)
+        n.create_subscription(PoseStamped, '/goal_pose', self.on_goal, LATCHED)
+        n.create_subscription(DiagnosticArray, '/sim/episode', self.episodes.append, EPISODES)
         n.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)
         self.drive_pub = n.create_publisher(AckermannDriveStamped, '/drive', 10)
+        self.initialpose_pub = n.create_publisher(PoseWithCovarianceStamped, '/initialpose', 10)
+        self.reset_client = n.create_client(Trigger, '/sim/reset')
 
     def on_scan(self, scan):
         self.scans.append(scan)
+        self.events.append(('scan', scan))
         if self.answer:
             speed, steering = self.policy(scan)
             msg = AckermannDriveStamped()
@@ -68,13 +79,51 @@ class Driver:
             msg.drive.speed, msg.drive.steering_angle = float(speed), float(steering)
             self.drive_pub.publish(msg)
 
+    def on_goal(self, goal):
+        self.goals.append(goal)
+        self.events.append(('goal', goal))
+
     def sim_values(self):
         """The latest /diagnostics values of sim_node."""
+        status = self.sim_status()
+        return {} if status is None else {kv.key: kv.value for kv in status.values}
+
+    def sim_status(self):
+        """The latest /diagnostics status of sim_node, or None."""
         for msg in reversed(self.diagnostics):
             for status in msg.status:
                 if status.hardware_id == 'sim_node':
-                    return {kv.key: kv.value for kv in status.values}
-        return {}
+                    return status
+        return None
+
+    def episode_ids(self):
+        return [msg_to_episode(m)['episode'] for m in self.episodes]
+
+    def reset(self):
+        """Call /sim/reset and return the response."""
+        spin_until(self.executor, self.reset_client.service_is_ready, 5.0, 'the reset service')
+        future = self.reset_client.call_async(Trigger.Request())
+        spin_until(self.executor, future.done, 5.0, 'the reset response')
+        return future.result()
+
+    def publish_initialpose(self, x, y, yaw, frame='odom'):
+        spin_until(
+            self.executor, lambda: self.initialpose_pub.get_subscription_count() > 0, 5.0, 'an /initialpose reader'
+        )
+        msg = PoseWithCovarianceStamped()
+        msg.header.frame_id = frame
+        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+        msg.pose.pose.orientation = yaw_to_quaternion(yaw)
+        self.initialpose_pub.publish(msg)
+
+
+def since_clock_jump(messages, stamp_of):
+    """The messages from the last one whose stamp is below its predecessor's (the start of the latest episode
+    after the first); none before such a jump back.
+    """
+    stamps = [stamp_to_sec(stamp_of(m)) for m in messages]
+    jumps = [i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1]]
+    return messages[jumps[-1] :] if jumps else []
 
 
 def start_sim(context, executor, **params):
@@ -163,7 +212,9 @@ def test_goal_waypoints_episode_and_result(ros_context, executor, tmp_path):
     # t = 1..5 s, the switch to the second waypoint and the end; each change is seen
     assert len(driver.episodes) <= 8
     assert [msg_to_episode(m)['waypoint'] for m in driver.episodes].count(1) >= 2
+    assert set(driver.episode_ids()) == {0}  # a process's first episode is number 0
     result = json.loads(result_path.read_text())
+    assert result['episode'] == 0 and result['start'] == {'x': 0.0, 'y': 0.0, 'yaw': 0.0}
     assert result['outcome'] == 'reached' and result['time'] == pytest.approx(episode['time'])
     assert result['path_length'] == pytest.approx(4.75, abs=0.03) and result['missed_deadlines'] == 0
     # lock-step with no missed deadline: every advance of a 0.05 s laser period began with a scan answered by a
@@ -253,7 +304,7 @@ def test_invalid_parameters_are_rejected_naming_them(ros_context, executor, tmp_
     sim = start_sim(ros_context, executor, scenario=write_scenario(tmp_path), startup_timeout=0.0)
     results = sim.set_parameters([Parameter('lockstep_timeout', value=-1.0)])
     assert not results[0].successful and 'lockstep_timeout' in results[0].reason
-    assert not sim.set_parameters([Parameter('scenario', value='empty')])[0].successful  # read-only
+    assert not sim.set_parameters([Parameter('physics_dt', value=0.02)])[0].successful  # read-only
 
 
 def test_broken_scenario_file_exits_nonzero_naming_file_and_field(node_processes, tmp_path):
@@ -266,3 +317,203 @@ def test_broken_scenario_file_exits_nonzero_naming_file_and_field(node_processes
         time.sleep(0.05)
     assert proc.returncode == 2, proc.log()
     assert path in proc.log() and "field 'time_limit'" in proc.log()
+
+
+# --- new episodes on one node -------------------------------------------------------------------------------------
+
+
+def steer_to_the_open_side(scan):
+    """Steer towards the more open side: the trajectory depends on every (noisy) scan."""
+    ranges = np.nan_to_num(np.array(scan.ranges), posinf=80.0)
+    return 1.0, 0.4 * math.tanh(ranges[91:].mean() - ranges[:90].mean())
+
+
+def odometry_values(odoms):
+    """Stamp key -> (x, y, z, orientation z, w, v_x, v_y, yaw rate) of every odometry message."""
+    values = {}
+    for o in odoms:
+        p, q, t = o.pose.pose.position, o.pose.pose.orientation, o.twist.twist
+        values[stamp_key(o.header.stamp)] = (p.x, p.y, p.z, q.z, q.w, t.linear.x, t.linear.y, t.angular.z)
+    return values
+
+
+def episode_values(episodes, episode_id, until):
+    """The /sim/episode values of episode ``episode_id`` up to sim time ``until`` [s], without the id."""
+    values = [msg_to_episode(m) for m in episodes]
+    return [
+        {k: v for k, v in e.items() if k != 'episode'}
+        for e in values
+        if e['episode'] == episode_id and e['time'] <= until
+    ]
+
+
+NOISY_RUN = dict(laser_noise_std=0.05, seed=5)
+CYCLES = 60  # compared laser periods: 3 s of sim time, /sim/episode at 0, 1 and 2 s
+
+
+def record_first_episode(context, executor, scenario):
+    """A fresh sim_node's first CYCLES scans, their odometry and its /sim/episode values; the nodes destroyed."""
+    driver = Driver(context, executor, policy=steer_to_the_open_side)
+    sim = start_sim(context, executor, scenario=scenario, **NOISY_RUN)
+    spin_until(executor, lambda: len(driver.scans) >= CYCLES, 15.0, f'{CYCLES} scans')
+    scans = [np.array(s.ranges) for s in driver.scans[:CYCLES]]
+    keys = [stamp_key(s.header.stamp) for s in driver.scans[:CYCLES]]
+    spin_until(executor, lambda: set(keys) <= set(odometry_values(driver.odoms)), 5.0, 'their odometry')
+    odometry = odometry_values(driver.odoms)
+    episodes = episode_values(driver.episodes, 0, (CYCLES - 1) * PERIOD)
+    for node in (sim, driver.node):
+        executor.remove_node(node)
+        node.destroy_node()
+    return scans, [odometry[k] for k in keys], episodes
+
+
+def test_an_episode_after_a_reset_is_a_fresh_nodes_first_episode_bit_for_bit(ros_context, executor, tmp_path):
+    scenario = write_scenario(tmp_path, start={'x': 0.0, 'y': 0.5, 'yaw': 0.2})
+    fresh_scans, fresh_odometry, fresh_episodes = record_first_episode(ros_context, executor, scenario)
+    assert len(fresh_episodes) >= 3 and abs(fresh_odometry[-1][1] - fresh_odometry[0][1]) > 0.05  # it did steer
+
+    driver = Driver(ros_context, executor, policy=steer_to_the_open_side)
+    sim = start_sim(ros_context, executor, scenario=scenario, **NOISY_RUN)
+    spin_until(executor, lambda: len(driver.scans) >= 37, 15.0, 'the first episode under way')
+    response = driver.reset()
+    assert response.success and response.message.startswith('episode 1:')
+
+    def second_episode_scans():
+        return since_clock_jump(driver.scans, lambda s: s.header.stamp)
+
+    spin_until(executor, lambda: len(second_episode_scans()) >= CYCLES, 15.0, f'{CYCLES} scans after the reset')
+    scans = second_episode_scans()[:CYCLES]
+    # the clock went back: the new episode's scans are stamped from 0, one laser period apart
+    assert [stamp_to_sec(s.header.stamp) for s in scans] == pytest.approx(PERIOD * np.arange(CYCLES), abs=1e-9)
+    assert all(np.array_equal(np.array(a.ranges), b) for a, b in zip(scans, fresh_scans, strict=True))
+    keys = [stamp_key(s.header.stamp) for s in scans]
+    spin_until(
+        executor,
+        lambda: set(keys) <= set(odometry_values(since_clock_jump(driver.odoms, lambda o: o.header.stamp))),
+        5.0,
+        'the odometry of those scans',
+    )
+    odometry = odometry_values(since_clock_jump(driver.odoms, lambda o: o.header.stamp))
+    assert [odometry[k] for k in keys] == fresh_odometry
+    spin_until(executor, lambda: max(driver.episode_ids()) == 1, 2.0, 'episode 1 on /sim/episode')
+    assert episode_values(driver.episodes, 1, (CYCLES - 1) * PERIOD) == fresh_episodes
+    assert driver.episode_ids()[0] == 0 and sorted(driver.episode_ids()) == driver.episode_ids()
+    # the goal was republished, and it arrived before the new episode's first scan
+    assert len(driver.goals) == 2 and driver.goals[0].pose == driver.goals[1].pose
+    kinds = [kind for kind, msg in driver.events]
+    first_new_scan = next(i for i, (kind, msg) in enumerate(driver.events) if msg is scans[0])
+    assert kinds.index('goal', 1) < first_new_scan
+    assert sim.result()['episode'] == 1
+
+
+def test_setting_the_scenario_loads_it_and_keeps_an_identical_world(ros_context, executor, tmp_path):
+    first = write_scenario(tmp_path)  # a wall across x = 8 (face at 7.9)
+    (tmp_path / 'b').mkdir()
+    (tmp_path / 'c').mkdir()
+    wall_at_5 = {'obstacles': [{'type': 'wall', 'x1': 5.0, 'y1': -3.0, 'x2': 5.0, 'y2': 3.0, 'thickness': 0.2}]}
+    second = write_scenario(tmp_path / 'b', world=wall_at_5, goal={'x': 20.0, 'y': 1.0, 'tolerance': 1.0})
+    third = write_scenario(tmp_path / 'c', world=wall_at_5, start={'x': 1.0, 'y': 0.0, 'yaw': 0.0})
+    driver = Driver(ros_context, executor, policy=lambda scan: (0.0, 0.0))  # at rest: the range ahead is fixed
+    sim = start_sim(ros_context, executor, scenario=first)
+    spin_until(executor, lambda: len(driver.scans) >= 5, 10.0, 'scans')
+    assert driver.scans[-1].ranges[90] == pytest.approx(7.9 - MANTA.laser_x, abs=1e-3)
+
+    assert sim.set_parameters([Parameter('scenario', value=second)])[0].successful
+    assert sim.get_parameter('scenario').value == second
+    spin_until(executor, lambda: 1 in driver.episode_ids(), 5.0, 'episode 1')
+    spin_until(executor, lambda: len(since_clock_jump(driver.scans, lambda s: s.header.stamp)) >= 3, 10.0, 'scans')
+    new = since_clock_jump(driver.scans, lambda s: s.header.stamp)
+    assert stamp_to_sec(new[0].header.stamp) == 0.0
+    assert all(s.ranges[90] == pytest.approx(4.9 - MANTA.laser_x, abs=1e-3) for s in new)  # the new wall
+    assert (driver.goals[-1].pose.position.x, driver.goals[-1].pose.position.y) == (20.0, 1.0)
+    world = sim.sim.world
+
+    assert sim.set_parameters([Parameter('scenario', value=third)])[0].successful
+    spin_until(executor, lambda: 2 in driver.episode_ids(), 5.0, 'episode 2')
+    assert sim.sim.world is world  # the same obstacles: not rebuilt
+    result = sim.result()
+    assert (result['episode'], result['scenario_file'], result['start']['x']) == (2, third, 1.0)
+
+
+def broken_scenarios(tmp_path):
+    """(scenario parameter value, what the rejection must name besides the file)."""
+    return [
+        (write_scenario(tmp_path, time_limit='soon'), "field 'time_limit'"),
+        (write_scenario(tmp_path / 'missing', start=None), "field 'start'"),
+        (str(tmp_path / 'no_such.yaml'), 'cannot read scenario file'),
+    ]
+
+
+@pytest.mark.parametrize('case', [0, 1, 2], ids=['bad_value', 'missing_field', 'no_file'])
+def test_a_scenario_that_fails_to_load_leaves_the_previous_world_running(ros_context, executor, tmp_path, case):
+    (tmp_path / 'missing').mkdir()
+    (tmp_path / 'good').mkdir()
+    good = write_scenario(tmp_path / 'good')
+    bad, field = broken_scenarios(tmp_path)[case]
+    driver = Driver(ros_context, executor, policy=lambda scan: (0.0, 0.0))
+    sim = start_sim(ros_context, executor, scenario=good)
+    spin_until(executor, lambda: len(driver.scans) >= 5, 10.0, 'scans')
+
+    result = sim.set_parameters([Parameter('scenario', value=bad)])[0]
+    assert not result.successful
+    assert bad in result.reason and field in result.reason and "parameter 'scenario'" in result.reason
+    assert sim.get_parameter('scenario').value == good
+    spin_until(executor, lambda: driver.sim_values().get('scenario_load_failures') == '1', 5.0, 'the failure reported')
+    status = driver.sim_status()
+    assert status.level == DiagnosticStatus.WARN and bad in status.message and field in status.message
+    assert bad in driver.sim_values()['last_rejection']
+    # the episode goes on in the previous world, without a reset
+    count = len(driver.scans)
+    spin_until(executor, lambda: len(driver.scans) >= count + 5, 5.0, 'more scans')
+    stamps = [stamp_to_sec(s.header.stamp) for s in driver.scans]
+    assert stamps == sorted(stamps) and set(driver.episode_ids()) == {0}
+    assert driver.scans[-1].ranges[90] == pytest.approx(7.9 - MANTA.laser_x, abs=1e-3)
+
+
+def test_initialpose_in_another_frame_or_in_an_obstacle_is_rejected_and_counted(ros_context, executor, tmp_path):
+    driver = Driver(ros_context, executor, policy=lambda scan: (0.0, 0.0))
+    sim = start_sim(ros_context, executor, scenario=write_scenario(tmp_path))  # wall x in [7.9, 8.1], |y| <= 3
+    spin_until(executor, lambda: len(driver.scans) >= 3, 10.0, 'scans')
+    driver.publish_initialpose(2.0, 1.0, 0.0, frame='map')
+    spin_until(executor, lambda: driver.sim_values().get('initialpose_rejected') == '1', 5.0, 'a rejection')
+    assert "'map'" in driver.sim_values()['last_rejection'] and driver.sim_status().level == DiagnosticStatus.WARN
+    driver.publish_initialpose(7.5, 0.0, 0.0)  # the body reaches 0.75 m ahead of base_link: into the wall
+    spin_until(executor, lambda: driver.sim_values().get('initialpose_rejected') == '2', 5.0, 'a second rejection')
+    assert 'touches an obstacle' in driver.sim_values()['last_rejection']
+    assert set(driver.episode_ids()) == {0} and sim.sim.start == sim.sim.scenario.start
+
+    # a valid pose: a new episode from it, the clock from 0; facing +y, the first beam (to the right, +x) meets
+    # the wall's face at x = 7.9
+    driver.publish_initialpose(2.0, 1.0, math.pi / 2)
+    spin_until(executor, lambda: 1 in driver.episode_ids(), 5.0, 'episode 1')
+    spin_until(executor, lambda: len(since_clock_jump(driver.scans, lambda s: s.header.stamp)) >= 3, 10.0, 'scans')
+    first = since_clock_jump(driver.scans, lambda s: s.header.stamp)[0]
+    odom = since_clock_jump(driver.odoms, lambda o: o.header.stamp)[0]
+    assert stamp_to_sec(first.header.stamp) == 0.0 and stamp_to_sec(odom.header.stamp) == 0.0
+    assert (odom.pose.pose.position.x, odom.pose.pose.position.y) == pytest.approx((2.0, 1.0), abs=1e-6)
+    assert quaternion_to_yaw(odom.pose.pose.orientation) == pytest.approx(math.pi / 2, abs=1e-6)
+    assert first.ranges[0] == pytest.approx(7.9 - 2.0, abs=1e-3)
+    # a reset restarts the current episode: from the initial pose, not the scenario's start
+    assert driver.reset().success
+    assert (sim.sim.start.x, sim.sim.start.y, sim.episode_id) == (2.0, 1.0, 2)
+
+
+def test_drive_commands_before_an_episodes_first_scan_are_dropped(ros_context, executor, tmp_path):
+    driver = Driver(ros_context, executor, answer=False)
+    # waits for 5 scan readers that never come, then starts after startup_timeout
+    sim = start_sim(
+        ros_context,
+        executor,
+        scenario=write_scenario(tmp_path),
+        min_scan_subscribers=5,
+        startup_timeout=1.0,
+        lockstep_timeout=0.02,
+    )
+    spin_until(executor, lambda: driver.drive_pub.get_subscription_count() > 0, 5.0, 'the /drive reader')
+    command = AckermannDriveStamped()
+    command.drive.speed = 1.0
+    for _ in range(3):
+        driver.drive_pub.publish(command)
+    spin_until(executor, lambda: len(driver.scans) >= 40, 10.0, 'scans after the start')
+    assert sim.commands_before_first_scan == 3
+    assert all(abs(o.pose.pose.position.x) < 1e-3 for o in driver.odoms)  # 1 m/s would have moved it 1 m by now

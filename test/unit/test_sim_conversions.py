@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from ackermann_msgs.msg import AckermannDriveStamped
 from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseWithCovarianceStamped
 
 from vphmpc_ros.ros.conversions import (
     laser_scan_to_polar,
@@ -19,6 +20,7 @@ from vphmpc_sim.conversions import (
     drive_msg_to_command,
     episode_to_msg,
     goal_to_msg,
+    initialpose_to_pose2d,
     msg_to_episode,
     planar_transform_to_msg,
     sim_scan_to_msg,
@@ -67,20 +69,48 @@ def test_transforms_clock_and_goal():
 
 def test_episode_round_trip_and_levels():
     state = EpisodeState(EpisodeStatus.COLLISION, 12.5, 10.25, 2, 0.0, Collision(12.5, 3.0, 1.0))
-    msg = episode_to_msg(state, sec_to_stamp(12.5))
+    msg = episode_to_msg(state, sec_to_stamp(12.5), 3)
     assert msg.status[0].name == 'episode' and msg.status[0].level == DiagnosticStatus.ERROR
     assert msg_to_episode(msg) == {
         'status': 'collision',
+        'episode': 3,
         'time': 12.5,
         'path_length': 10.25,
         'waypoint': 2,
         'min_clearance': 0.0,
     }
     running = EpisodeState(EpisodeStatus.RUNNING, 0.0, 0.0, 0, math.inf)
-    running = msg_to_episode(episode_to_msg(running, sec_to_stamp(0.0)))
-    assert running['min_clearance'] == math.inf
+    running = msg_to_episode(episode_to_msg(running, sec_to_stamp(0.0), 0))
+    assert running['min_clearance'] == math.inf and running['episode'] == 0
     with pytest.raises(ValueError, match='episode'):
         msg_to_episode(type(msg)())
+    del msg.status[0].values[0]  # the id
+    with pytest.raises(ValueError, match="'episode'"):
+        msg_to_episode(msg)
+
+
+def initialpose(frame, x, y, q):
+    msg = PoseWithCovarianceStamped()
+    msg.header.frame_id = frame
+    msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = q
+    return msg
+
+
+def test_initialpose_to_planar_pose():
+    half = math.sqrt(0.5)
+    frame, pose = initialpose_to_pose2d(initialpose('odom', 2.0, -1.0, (0.0, 0.0, half, half)))  # a quarter left
+    assert frame == 'odom' and (pose.x, pose.y) == (2.0, -1.0) and pose.yaw == pytest.approx(math.pi / 2)
+    # not normalised (RViz normalises; a hand-written message may not): the same quarter turn
+    assert initialpose_to_pose2d(initialpose('map', 0.0, 0.0, (0.0, 0.0, 3.0, 3.0)))[1].yaw == pytest.approx(
+        math.pi / 2
+    )
+    assert initialpose_to_pose2d(initialpose('odom', 0.0, 0.0, (0.0, 0.0, 0.0, 1.0)))[1].yaw == 0.0
+    with pytest.raises(ValueError, match='zero orientation'):
+        initialpose_to_pose2d(initialpose('odom', 0.0, 0.0, (0.0, 0.0, 0.0, 0.0)))
+    with pytest.raises(ValueError, match='non-finite'):
+        initialpose_to_pose2d(initialpose('odom', math.nan, 0.0, (0.0, 0.0, 0.0, 1.0)))
 
 
 def test_drive_message_to_command():
