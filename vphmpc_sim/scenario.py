@@ -41,6 +41,10 @@ from vphmpc_sim.geometry import (
 )
 from vphmpc_sim.maps import MapError, OccupancyGrid, grid_boxes, load_map
 
+# libyaml's parser when PyYAML has it: the same SafeConstructor makes the same values, and the C parser is several
+# times faster on a scenario of hundreds of obstacles (a benchmark world), which sim_node may load between episodes
+YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
 
 class ScenarioError(ValueError):
     """A scenario is invalid; the message names the file and the field."""
@@ -284,7 +288,7 @@ def load_scenario(name_or_path: str | Path, check_vehicle: bool = True) -> Scena
     """Read and validate a scenario file (see the module docstring for the format)."""
     path = scenario_path(name_or_path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=YAML_LOADER)
     except (OSError, yaml.YAMLError) as exc:
         raise ScenarioError(f'{path}: cannot read scenario file: {exc}') from exc
     return scenario_from_dict(data, str(path), base_dir=path.resolve().parent, check_vehicle=check_vehicle)
