@@ -517,3 +517,22 @@ def test_drive_commands_before_an_episodes_first_scan_are_dropped(ros_context, e
     spin_until(executor, lambda: len(driver.scans) >= 40, 10.0, 'scans after the start')
     assert sim.commands_before_first_scan == 3
     assert all(abs(o.pose.pose.position.x) < 1e-3 for o in driver.odoms)  # 1 m/s would have moved it 1 m by now
+
+
+def test_a_reset_after_the_episode_ended_runs_it_again(ros_context, executor, tmp_path):
+    scenario = write_scenario(tmp_path, world={}, goal={'x': 3.0, 'y': 0.0, 'tolerance': 0.5})
+    driver = Driver(ros_context, executor, policy=lambda scan: (1.0, 0.0))
+    start_sim(ros_context, executor, scenario=scenario)
+
+    def ended(episode_id):
+        return [
+            e for e in map(msg_to_episode, driver.episodes) if e['episode'] == episode_id and e['status'] != 'running'
+        ]
+
+    spin_until(executor, lambda: ended(0), 15.0, 'the first episode to end')
+    assert driver.reset().success
+    spin_until(executor, lambda: ended(1), 15.0, 'the second episode to end')
+    first, second = ended(0)[-1], ended(1)[-1]
+    # the body's front (0.75 m ahead) within 0.5 m of (3, 0): base_link at 1.75 m, 1 s of ramp (0.5 m) then 1.25 s
+    assert first['status'] == 'reached' and first['time'] == pytest.approx(2.25, abs=0.03)
+    assert {**first, 'episode': 1} == second
