@@ -20,3 +20,4 @@ recorder_node:
       - /clock
       - /diagnostics
       - /sim/episode
+      - /initialpose
