@@ -437,17 +437,19 @@ def test_setting_the_scenario_loads_it_and_keeps_an_identical_world(ros_context,
 
 def broken_scenarios(tmp_path):
     """(scenario parameter value, what the rejection must name besides the file)."""
+    across_the_start = {'obstacles': [{'type': 'box', 'x': 0.3, 'y': 0.0, 'size_x': 0.2, 'size_y': 2.0}]}
     return [
-        (write_scenario(tmp_path, time_limit='soon'), "field 'time_limit'"),
+        (write_scenario(tmp_path / 'value', time_limit='soon'), "field 'time_limit'"),
         (write_scenario(tmp_path / 'missing', start=None), "field 'start'"),
         (str(tmp_path / 'no_such.yaml'), 'cannot read scenario file'),
+        (write_scenario(tmp_path / 'blocked', world=across_the_start), "field 'start'"),
     ]
 
 
-@pytest.mark.parametrize('case', [0, 1, 2], ids=['bad_value', 'missing_field', 'no_file'])
+@pytest.mark.parametrize('case', [0, 1, 2, 3], ids=['bad_value', 'missing_field', 'no_file', 'start_in_obstacle'])
 def test_a_scenario_that_fails_to_load_leaves_the_previous_world_running(ros_context, executor, tmp_path, case):
-    (tmp_path / 'missing').mkdir()
-    (tmp_path / 'good').mkdir()
+    for folder in ('value', 'missing', 'blocked', 'good', 'other'):
+        (tmp_path / folder).mkdir()
     good = write_scenario(tmp_path / 'good')
     bad, field = broken_scenarios(tmp_path)[case]
     driver = Driver(ros_context, executor, policy=lambda scan: (0.0, 0.0))
@@ -468,6 +470,9 @@ def test_a_scenario_that_fails_to_load_leaves_the_previous_world_running(ros_con
     stamps = [stamp_to_sec(s.header.stamp) for s in driver.scans]
     assert stamps == sorted(stamps) and set(driver.episode_ids()) == {0}
     assert driver.scans[-1].ranges[90] == pytest.approx(7.9 - MANTA.laser_x, abs=1e-3)
+    # and it still loads a good one
+    assert sim.set_parameters([Parameter('scenario', value=write_scenario(tmp_path / 'other'))])[0].successful
+    spin_until(executor, lambda: 1 in driver.episode_ids(), 5.0, 'episode 1')
 
 
 def test_initialpose_in_another_frame_or_in_an_obstacle_is_rejected_and_counted(ros_context, executor, tmp_path):
