@@ -20,4 +20,3 @@ recorder_node:
       - /clock
       - /diagnostics
       - /sim/episode
-      - /initialpose

@@ -76,7 +76,6 @@ CONTRACT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec('/clock', 'rosgraph_msgs/msg/Clock', RELIABLE_QOS),
     TopicSpec('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE_QOS),
     TopicSpec('/sim/episode', 'diagnostic_msgs/msg/DiagnosticArray', LATCHED_QOS),
-    TopicSpec('/initialpose', 'geometry_msgs/msg/PoseWithCovarianceStamped', RELIABLE_QOS),
 )
 CONTRACT_BY_NAME: dict[str, TopicSpec] = {spec.name: spec for spec in CONTRACT_TOPICS}
 DEFAULT_TOPICS: tuple[str, ...] = tuple(spec.name for spec in CONTRACT_TOPICS)
