@@ -41,6 +41,10 @@ from vphmpc_sim.geometry import (
 )
 from vphmpc_sim.maps import MapError, OccupancyGrid, grid_boxes, load_map
 
+# libyaml's parser when PyYAML has it: the same SafeConstructor makes the same values, and the C parser is several
+# times faster on a scenario of hundreds of obstacles (a benchmark world), which sim_node may load between episodes
+YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
 
 class ScenarioError(ValueError):
     """A scenario is invalid; the message names the file and the field."""
@@ -258,13 +262,17 @@ def scenario_from_dict(
     return scenario
 
 
+def footprint_clearance(world: World, vehicle: VehicleParams, pose: Pose2D) -> float:
+    """Distance [m] from ``vehicle``'s footprint with base_link at ``pose`` to the nearest obstacle of ``world``;
+    <= 0 when they touch or overlap, +inf without obstacles.
+    """
+    footprint = vehicle_footprint(pose, vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang)
+    return box_clearance(footprint, boxes_array(world.all_boxes), cylinders_array(world.cylinders))
+
+
 def check_start_clear(scenario: Scenario, vehicle: VehicleParams) -> None:
     """Raise :class:`ScenarioError` (field ``start``) if the vehicle's footprint at the start touches an obstacle."""
-    footprint = vehicle_footprint(scenario.start, vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang)
-    clearance = box_clearance(
-        footprint, boxes_array(scenario.world.all_boxes), cylinders_array(scenario.world.cylinders)
-    )
-    if clearance <= 0.0:
+    if footprint_clearance(scenario.world, vehicle, scenario.start) <= 0.0:
         raise ScenarioError(
             f"{scenario.source}: field 'start': the {vehicle.name} footprint at the start "
             f'({scenario.start.x}, {scenario.start.y}) touches an obstacle'
@@ -280,7 +288,7 @@ def load_scenario(name_or_path: str | Path, check_vehicle: bool = True) -> Scena
     """Read and validate a scenario file (see the module docstring for the format)."""
     path = scenario_path(name_or_path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=YAML_LOADER)
     except (OSError, yaml.YAMLError) as exc:
         raise ScenarioError(f'{path}: cannot read scenario file: {exc}') from exc
     return scenario_from_dict(data, str(path), base_dir=path.resolve().parent, check_vehicle=check_vehicle)
