@@ -89,6 +89,8 @@ class ScanBaseline:
         """
         if inputs.goal is None:
             return self.brake(inputs.steering, 'no_goal')
+        if inputs.scan is None:  # the pairing answers a scan-family status only once its scan is here
+            raise ValueError('a scan-deciding controller needs the scan of its inputs, got None')
         bearing, distance = goal_in_base_link(inputs.goal, inputs.pose)
         ranges, angles = inputs.scan
         return self.decide(ranges, angles, bearing, distance, inputs.speed, inputs.steering, inputs.pose)

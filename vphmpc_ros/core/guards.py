@@ -40,6 +40,8 @@ from vphmpc_ros.core.path_safety import PointMemory, RecoveryParams, ReverseReco
 
 POINT_MEMORY_RESOLUTION = 0.05  # [m] grid of the remembered scan points (one per cell)
 PATH_CHECK_MARGIN = 2.0  # [m] beyond the checked path's length: covers the body's length and discs
+NO_POINTS = np.empty((0, 2))  # [m] the obstacles without a path check (never looked at: there is no check)
+NO_POINTS.flags.writeable = False
 
 
 class FreeLength(Protocol):
@@ -85,21 +87,22 @@ class GuardedController:
         pose = inputs.pose
         if self._last_position is not None:
             self._odometer += math.dist(self._last_position, pose[:2])
-        self._last_position = tuple(pose[:2])
-        if inputs.desired_heading is None:
+        self._last_position = (pose[0], pose[1])
+        heading = inputs.desired_heading
+        if heading is None:
             return self._no_direction(inputs)
         obstacles = self._obstacles(inputs)
         result = self.mpc.step(inputs)
         if result.source is not CommandSource.MPC:  # a brake or the fallback: as the MPC gave it
             return result
-        return self._guard(inputs, result, obstacles)
+        return self._guard(inputs, heading, result, obstacles)
 
-    def _obstacles(self, inputs: ControlInputs) -> np.ndarray | None:
+    def _obstacles(self, inputs: ControlInputs) -> np.ndarray:
         """The scan's points, remembered, and those of the last ``path_memory`` metres within reach of the checked
-        path (K, 2) [m]; None without a path check.
+        path (K, 2) [m]; none (0, 2) without a path check.
         """
         if self._free_length is None:
-            return None
+            return NO_POINTS
         p = self.params
         reach = p.reference_speed * p.prediction_horizon * p.sample_time + PATH_CHECK_MARGIN  # [m] farther: no contact
         if inputs.scan is not None:
@@ -107,15 +110,21 @@ class GuardedController:
             self._memory.add(self._odometer, scan_points_world(ranges, angles, inputs.pose, self._laser_x, reach))
         return self._memory.recall(self._odometer, inputs.pose[:2], reach)
 
-    def _guard(self, inputs: ControlInputs, result: ControlResult, obstacles: np.ndarray | None) -> ControlResult:
-        """The path check's speed limit on a solved MPC step, then the recovery's look at it."""
+    def _guard(
+        self, inputs: ControlInputs, heading: float, result: ControlResult, obstacles: np.ndarray
+    ) -> ControlResult:
+        """The path check's speed limit on a solved MPC step towards ``heading`` [rad] (the inputs' desired one),
+        then the recovery's look at it.
+        """
         p = self.params
+        plan = self.mpc.plan
+        if plan is None:  # the MPC keeps the plan of every solved step (source MPC); None only after a brake
+            raise RuntimeError('path check: a solved MPC step without its steering plan')
         state = np.asarray(inputs.pose, dtype=float)
-        heading = inputs.desired_heading
         speed, acceleration = result.command.speed, result.command.acceleration
         free_length = math.inf
         if self._free_length is not None:
-            checked = plan_path(p, state, heading, self.mpc.plan, p.reference_speed)
+            checked = plan_path(p, state, heading, plan, p.reference_speed)
             free_length = self._free_length(checked, obstacles)
             speed = min(speed, path_speed(free_length, p.path_deceleration))
             acceleration = acceleration_limit(p, speed, inputs.speed)
@@ -126,7 +135,7 @@ class GuardedController:
         # the path the UGV is predicted to drive: the plan at the speed commanded (after the path check's limit)
         predicted = result.predicted
         if speed != result.command.speed:
-            predicted = plan_path(p, state, heading, self.mpc.plan, speed)
+            predicted = plan_path(p, state, heading, plan, speed)
         command = replace(result.command, speed=speed, acceleration=acceleration)
         return replace(result, command=command, predicted=predicted, path_free_length=free_length)
 
@@ -138,7 +147,7 @@ class GuardedController:
         p = self.params
         applied = held_steering(inputs.steering, p.max_steering_angle)
         state = np.asarray(inputs.pose, dtype=float)
-        obstacles = None
+        obstacles = NO_POINTS
         if self._free_length is not None:
             obstacles = self._memory.recall(self._odometer, inputs.pose[:2], PATH_CHECK_MARGIN)
         goal_bearing = inputs.status.goal_bearing
@@ -148,7 +157,7 @@ class GuardedController:
                 return self._reverse(state, applied, obstacles)
         return self.mpc.brake(applied, 'blocked')
 
-    def _reverse(self, state: np.ndarray, applied: float, obstacles: np.ndarray | None) -> ControlResult:
+    def _reverse(self, state: np.ndarray, applied: float, obstacles: np.ndarray) -> ControlResult:
         """The recovery's command: −recovery_speed, steering towards full lock opposite to the wanted turn (the nose
         swings towards it). When that would sweep the body into one of ``obstacles`` (K, 2) [m] within
         ``recovery_distance``: the steering held (back along the arc it came), straight back, full lock the other

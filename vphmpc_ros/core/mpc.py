@@ -42,6 +42,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, fields
+from typing import Protocol
 
 import numpy as np
 import osqp
@@ -172,22 +173,47 @@ class MpcParams:
         return self.max_steering_rate * self.sample_time
 
 
-#: The vehicle-file fields (``vphmpc_ros.core.vehicle.VehicleParams``) that :class:`MpcParams` takes over.
-VEHICLE_FIELDS = (
-    'wheelbase',
-    'max_steering_angle',
-    'max_steering_rate',
-    'max_speed',
-    'max_acceleration',
-    'max_deceleration',
-)
+class VehicleLimits(Protocol):
+    """The vehicle-file fields (``vphmpc_ros.core.vehicle.VehicleParams``) that :class:`MpcParams` takes over."""
+
+    @property
+    def wheelbase(self) -> float:
+        """L [m]."""
+
+    @property
+    def max_steering_angle(self) -> float:
+        """δ_max [rad]."""
+
+    @property
+    def max_steering_rate(self) -> float:
+        """δ̇_max [rad/s]."""
+
+    @property
+    def max_speed(self) -> float:
+        """[m/s]."""
+
+    @property
+    def max_acceleration(self) -> float:
+        """[m/s^2]."""
+
+    @property
+    def max_deceleration(self) -> float:
+        """The braking ability [m/s^2]."""
 
 
-def params_for_vehicle(vehicle, **settings) -> MpcParams:
-    """:class:`MpcParams` with the limits of ``vehicle`` (any object with the :data:`VEHICLE_FIELDS` attributes,
-    e.g. a ``VehicleParams``) and the controller ``settings``.
+def params_for_vehicle(vehicle: VehicleLimits, **settings) -> MpcParams:
+    """:class:`MpcParams` with the limits of ``vehicle`` (any :class:`VehicleLimits`, e.g. a ``VehicleParams``) and
+    the controller ``settings``.
     """
-    return MpcParams(**{name: float(getattr(vehicle, name)) for name in VEHICLE_FIELDS}, **settings)
+    return MpcParams(
+        wheelbase=float(vehicle.wheelbase),
+        max_steering_angle=float(vehicle.max_steering_angle),
+        max_steering_rate=float(vehicle.max_steering_rate),
+        max_speed=float(vehicle.max_speed),
+        max_acceleration=float(vehicle.max_acceleration),
+        max_deceleration=float(vehicle.max_deceleration),
+        **settings,
+    )
 
 
 # --- the model (eqs. 1-7) ---------------------------------------------------------------------------------------
@@ -386,7 +412,7 @@ class SteeringQp:
         self._triu_cols, self._triu_rows = np.nonzero(np.tril(np.ones((n_c, n_c))))
         self._lower = np.concatenate([np.full(n_c, -p.max_steering_angle), np.full(n_c, -p.max_steering_step)])
         self._upper = -self._lower
-        self._p_values = None
+        self._p_values: np.ndarray | None = None  # the values of P given to OSQP last
         p0, q0 = self._cost(
             *self._model(
                 straight_reference(p.reference_speed, p.sample_time, n_p),
@@ -413,10 +439,13 @@ class SteeringQp:
             check_termination=5,
         )
 
-    def _model(self, nominal, nominal_inputs, e0, speed: float):
+    def _model(self, nominal, nominal_inputs, e0, speed: float) -> tuple[np.ndarray, np.ndarray]:
+        """Γ and free of :func:`prediction_matrices` about ``nominal`` (eq. 5: the entries of eq. 4 times T)."""
         t = self.params.sample_time
-        entries = error_model_entries(nominal[:-1, 2], nominal_inputs, speed, self.params.wheelbase)
-        return prediction_matrices(*(t * e for e in entries), e0, nominal_inputs, self._hold)
+        x_theta, y_theta, theta_delta = error_model_entries(
+            nominal[:-1, 2], nominal_inputs, speed, self.params.wheelbase
+        )
+        return prediction_matrices(t * x_theta, t * y_theta, t * theta_delta, e0, nominal_inputs, self._hold)
 
     def _cost(self, gain, free, offset, applied_steering: float) -> tuple[np.ndarray, np.ndarray]:
         """P (N_c, N_c) and q (N_c,) of the condensed eq. (16); offset (N_p, 3) = ξ̄ − ξ_ref (heading wrapped)."""

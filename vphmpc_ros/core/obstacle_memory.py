@@ -105,9 +105,9 @@ class ObstacleMemory:
 
     def clear(self) -> None:
         """Forget everything (an episode's reset, or a relocalisation that moves the odometry frame)."""
-        self._keys = np.empty(0, dtype=np.int64)  # (N,) cell keys
-        self._points = np.empty((0, 2))  # (N, 2) [m] world frame
-        self._seen = np.empty(0, dtype=np.int64)  # (N,) the scan number in which each cell was last seen
+        self._keys: np.ndarray = np.empty(0, dtype=np.int64)  # (N,) cell keys
+        self._points: np.ndarray = np.empty((0, 2))  # (N, 2) [m] world frame
+        self._seen: np.ndarray = np.empty(0, dtype=np.int64)  # (N,) the scan number in which each cell was last seen
         self.scans = 0  # add() calls since the last clear()
 
     def __len__(self) -> int:

@@ -75,6 +75,11 @@ class _Status:
     arrived: float  # [s] node clock
 
 
+#: A complete set waiting for its odometry in :class:`OdometryWait`: (stamp, status, input); the input is None for a
+#: status answered without any (:data:`UNPAIRED`).
+_Complete = tuple[object, _Status, object]
+
+
 class InputPairing:
     """The rules of the module docstring for one controller family; every event returns the actions to take now."""
 
@@ -85,7 +90,7 @@ class InputPairing:
         self.watchdog_timeout = watchdog_timeout  # [s] node clock
         self.watchdog_reason = ''  # why the watchdog brakes ('' while the data is fresh), after the last tick
         self._max_pending = max_pending
-        self._wait: OdometryWait[tuple] = OdometryWait(odom_wait)  # items: (stamp, status, input)
+        self._wait: OdometryWait[_Complete] = OdometryWait(odom_wait)
         self._headings: dict = {}  # stamp -> heading, waiting for the scan of its stamp (heading family)
         self._scans: dict = {}  # stamp -> scan, waiting for the heading of its stamp (heading family)
         self._inputs: dict = {}  # stamp -> complete input, waiting for its status

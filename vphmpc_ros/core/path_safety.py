@@ -215,6 +215,8 @@ class ReverseRecovery:
         if not self.params.enabled:
             return False
         if self.phase is RecoveryPhase.REVERSING:
+            if self._start is None:  # set together with the phase below; None only if someone broke that
+                raise RuntimeError('recovery: reversing without the position where it began')
             if math.dist(position, self._start) < self.params.distance:
                 return True
             self.reset()

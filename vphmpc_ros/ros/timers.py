@@ -8,6 +8,7 @@ from collections.abc import Callable
 
 from rclpy.clock import Clock
 from rclpy.node import Node
+from rclpy.timer import Timer
 
 
 class DeadlineTimer:
@@ -15,7 +16,7 @@ class DeadlineTimer:
 
     def __init__(self, node: Node, clock: Clock, callback: Callable[[], None]) -> None:
         self._node, self._clock, self._callback = node, clock, callback
-        self._timer = None
+        self._timer: Timer | None = None
         self._deadline: float | None = None  # [s] of ``clock``
 
     def follow(self, deadline: float | None) -> None:
