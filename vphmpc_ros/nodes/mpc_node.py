@@ -28,6 +28,7 @@ import sys
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 from ackermann_msgs.msg import AckermannDriveStamped
@@ -37,6 +38,7 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.timer import Timer
 from sensor_msgs.msg import LaserScan
 
 from vphmpc_ros.core.control import CommandSource, ControlInputs, ControlResult
@@ -283,12 +285,20 @@ def same_family(current: MpcNodeConfig, new: MpcNodeConfig) -> MpcNodeConfig:
     return new
 
 
+#: The odometry this node gives the pairing: ((x [m], y [m], yaw [rad]) of base_link, speed [m/s], frame_id).
+_OdometrySample = tuple[tuple[float, float, float], float, str]
+#: The scans this node gives the pairing: (ranges (N,) [m], angles (N,) [rad]) (laser_scan_to_arrays).
+_ScanArrays = tuple[np.ndarray, np.ndarray]
+
+
 def control_inputs(solve: Solve, steering: float, goal) -> ControlInputs:
     """The controller's inputs for the pairing's ``solve`` (odometry: ((x, y, yaw), speed, frame)), the steering
     commanded last [rad] and the goal of ``goal_pose`` (x, y) [m] (or None).
     """
-    pose, speed, _ = solve.odometry
-    return ControlInputs(solve.report.stamp, pose, speed, steering, solve.report, solve.heading, solve.scan, goal)
+    # the pairing carries odometry and scans opaquely; this node gives them as _OdometrySample and _ScanArrays
+    pose, speed, _ = cast(_OdometrySample, solve.odometry)
+    scan = cast('_ScanArrays | None', solve.scan)
+    return ControlInputs(solve.report.stamp, pose, speed, steering, solve.report, solve.heading, scan, goal)
 
 
 def build_config(values: dict, vehicle=None) -> MpcNodeConfig:
@@ -387,6 +397,8 @@ def diagnostic_values(log: CommandLog, controller: str, vehicle: str, stats) -> 
     :class:`~vphmpc_ros.core.control.ControllerStats`), p50 and p99 [ms], and the counters.
     """
     result = log.last
+    if result is None:
+        raise ValueError('diagnostic_values: no command yet (log.last is None)')
     times = np.array(stats.solve_times) * 1e3 if stats.solve_times else np.array([math.nan])
     compute = np.array(log.compute_times)
     return [
@@ -432,8 +444,9 @@ class MpcNode(Node):
         self._odom_timer = DeadlineTimer(
             self, self._steady_clock, lambda: self._act(self._pairing.odom_wait_over(self._times()[0]))
         )
-        self._reported = None  # (source, level, message) of the last /diagnostics report
-        self._timer = None
+        self._reported: tuple[CommandSource, str, str] | None = None  # (source, level, message) last reported
+        self._timer: Timer | None = None
+        self.config: MpcNodeConfig  # set by _apply, below
         # odometry, heading (goal), scan, status: the executor takes ready messages in this order, the order of
         # creation, so the odometry and the goal that come with a status are there when it is answered
         subscribe(self, Odometry, 'odom', self._on_odom, QOS_DEPTH)
@@ -476,7 +489,7 @@ class MpcNode(Node):
             self.log.counters['bad_messages'] += 1
             return
         self._base_frame = msg.child_frame_id or 'base_link'
-        odom = ((x, y, yaw), speed, msg.header.frame_id or 'odom')
+        odom: _OdometrySample = ((x, y, yaw), speed, msg.header.frame_id or 'odom')
         self._act(self._pairing.odometry(stamp_to_ns(msg.header.stamp), odom, self._times()[0]))
 
     def _on_heading(self, msg: PoseStamped) -> None:
@@ -524,9 +537,11 @@ class MpcNode(Node):
             started = time.perf_counter()
             if isinstance(action, Solve):
                 result = self._controller.step(control_inputs(action, self._steering, self._goal))
-                self._publish(result, ns_to_stamp(action.stamp), started, frame_id=action.odometry[2])
+                # stamps and odometry are opaque to the pairing; this node gives int ns and _OdometrySample
+                frame_id = cast(_OdometrySample, action.odometry)[2]
+                self._publish(result, ns_to_stamp(cast(int, action.stamp)), started, frame_id=frame_id)
             else:
-                stamp = now if action.stamp is None else ns_to_stamp(action.stamp)
+                stamp = now if action.stamp is None else ns_to_stamp(cast(int, action.stamp))
                 self._publish(self._controller.brake(self._steering, action.reason), stamp, started, action)
         self._odom_timer.follow(self._pairing.odom_deadline)
 

@@ -36,6 +36,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.time import Time
+from rclpy.timer import Timer
 from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import MarkerArray
 
@@ -265,7 +267,7 @@ class VphNode(Node):
         self._odom_timer = DeadlineTimer(self, self._steady_clock, lambda: self._process(self._odom_wait.expire()))
         self._goal: tuple[str, float, float] | None = None  # (frame_id, x [m], y [m]) in odom
         self._counters = _Counters()
-        self._last_scan_time = None  # node clock time of the last scan; set at the first stale check too
+        self._last_scan_time: Time | None = None  # node clock time of the last scan; set at the first stale check too
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(
@@ -283,8 +285,8 @@ class VphNode(Node):
         subscribe(self, PoseStamped, 'goal_pose', self._on_goal, latched)
         subscribe(self, Odometry, 'odom', self._on_odom, reliable)
         subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
-        self._stale_timer = None
-        self._diagnostics_timer = None
+        self._stale_timer: Timer | None = None
+        self._diagnostics_timer: Timer | None = None
         self._start_timers()
         p = self._settings.vph
         self.get_logger().info(
@@ -395,13 +397,20 @@ class VphNode(Node):
             state = result.status
 
         ok = state is VphState.OK
-        heading = wrap_angle(odom.yaw + result.direction) if ok else math.nan
+        heading, free_distance = math.nan, 0.0  # [rad], [m]: only an ok status has a direction
+        heading_msg: PoseStamped | None = None  # /vph/desired_heading, published after the status
+        if ok:
+            # ok is VPH+'s state (with a direction), given only with odometry (the chain above)
+            if odom is None or result is None or result.direction is None:
+                raise RuntimeError('vph_node: an ok status without its odometry or VPH+ direction')
+            heading, free_distance = wrap_angle(odom.yaw + result.direction), result.free_distance
+            heading_msg = desired_heading_to_msg(odom.x, odom.y, heading, msg.header.stamp, odom.frame_id or 'odom')
         self._previous_heading = heading if ok else None
         self._publish_status(
             VphStatusReport(
                 state=state,
                 stamp=scan_stamp,
-                free_distance=result.free_distance if ok else 0.0,
+                free_distance=free_distance,
                 goal_distance=math.nan if goal is None or result is None else result.goal_distance,
                 desired_heading=heading,
                 goal_bearing=math.nan if goal is None or result is None else result.goal_bearing,
@@ -409,10 +418,8 @@ class VphNode(Node):
             ),
             msg.header.stamp,
         )
-        if ok:
-            self._heading_pub.publish(
-                desired_heading_to_msg(odom.x, odom.y, heading, msg.header.stamp, odom.frame_id or 'odom')
-            )
+        if heading_msg is not None:
+            self._heading_pub.publish(heading_msg)
         self._count_scan(state, result, scan.ranges.size)
         if result is not None and settings.publish_visualization:
             # built only for a subscriber (RViz, a recorder): unsubscribed they would cost each scan for nothing
