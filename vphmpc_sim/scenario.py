@@ -218,6 +218,7 @@ def scenario_from_dict(
     )
     if ('goal' in top) == ('waypoints' in top):
         raise r.fail('goal', "give exactly one of 'goal' and 'waypoints'")
+    waypoints: tuple[Waypoint, ...]
     if 'goal' in top:
         waypoints = (r.waypoint(top['goal'], 'goal'),)
     else:

@@ -126,9 +126,9 @@ def load_vehicle_body(client: int, vehicle: VehicleParams, pose: Pose2D) -> Vehi
         pybullet.getJointInfo(body, j, physicsClientId=client)[1].decode(): j
         for j in range(pybullet.getNumJoints(body, physicsClientId=client))
     }
-    rear = tuple(joints[n] for n in REAR_WHEELS)
-    steering = tuple(joints[n] for n in STEERING)
-    front = tuple(joints[n] for n in FRONT_WHEELS)
+    rear = _joint_pair(joints, REAR_WHEELS)
+    steering = _joint_pair(joints, STEERING)
+    front = _joint_pair(joints, FRONT_WHEELS)
     links = [-1, *joints.values()]
     wheels = set(rear + front)
     for link in links:
@@ -143,6 +143,12 @@ def load_vehicle_body(client: int, vehicle: VehicleParams, pose: Pose2D) -> Vehi
     )
     offset = tuple(pybullet.getDynamicsInfo(body, -1, physicsClientId=client)[3])
     return VehicleBody(body, rear, steering, front, offset)
+
+
+def _joint_pair(joints: dict[str, int], names: tuple[str, str]) -> tuple[int, int]:
+    """The joint indices of the (left, right) joint ``names``."""
+    left, right = names
+    return joints[left], joints[right]
 
 
 class PhysicsWorld:

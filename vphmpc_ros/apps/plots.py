@@ -226,6 +226,8 @@ def trajectory_figure(runs: Sequence[RunData], labels: Sequence[str], scene: Sce
     bounds: list[np.ndarray] = []
     fig = _new_figure(10.0, 6.0)
     ax = fig.add_subplot()
+    start: tuple[float, float, float | None] | None  # (x [m], y [m], yaw [rad] or None: unknown)
+    goals: list[tuple[float, float, float | None]]  # (x [m], y [m], tolerance [m] or None: unknown)
     if scenario is not None:
         bounds += _draw_world(ax, scenario)
         start = (scenario.start.x, scenario.start.y, scenario.start.yaw)

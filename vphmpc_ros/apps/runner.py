@@ -339,7 +339,7 @@ def _watch(
     wall_start: float,
 ) -> None:
     """Wait for the episode to end, a node to die (then ``crash_grace`` more sim seconds), a timeout or a signal."""
-    crash_time = None
+    crash_time: float | None = None  # [s] sim time of the first node death seen (set with result.dead_nodes)
     pending_kills = dict(cfg.kill)
     while not interrupted:
         monitor.spin_for(0.05)
@@ -358,7 +358,7 @@ def _watch(
             if monitor.sim_time >= at:
                 procs[name].popen.send_signal(signal.SIGKILL)
                 del pending_kills[name]
-        if result.dead_nodes:
+        if crash_time is not None:  # a node died
             sim_alive = procs['sim_node'].returncode is None
             if (
                 not sim_alive
