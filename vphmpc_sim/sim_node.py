@@ -57,6 +57,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.task import Future
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
@@ -242,19 +243,26 @@ class SimNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('sim_node', **kwargs)
-        self.sim: Simulator | None = None
+        self._sim: Simulator | None = None  # built in _setup, closed in destroy_node
         try:
             self._setup()
         except Exception:
             self.destroy_node()
             raise
 
+    @property
+    def sim(self) -> Simulator:
+        """The simulator of this node (RuntimeError once the node is destroyed)."""
+        if self._sim is None:
+            raise RuntimeError('sim_node: the simulator is closed')
+        return self._sim
+
     def _setup(self) -> None:
         self.cfg = build_config(declare_params(self, SPECS))
         install_validating_callback(self, SPECS, self._validate_and_load, self._apply_config)
         scenario = load_scenario(self.cfg.scenario)
         vehicle = load_vehicle(self.cfg.vehicle or scenario.vehicle)
-        self.sim = Simulator(scenario, vehicle, self.cfg.sim, np.random.default_rng(self.cfg.seed))
+        self._sim = Simulator(scenario, vehicle, self.cfg.sim, np.random.default_rng(self.cfg.seed))
         self._loaded_scenario = self.cfg.scenario  # the parameter value the running scenario was loaded from
         latched = QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
@@ -286,7 +294,7 @@ class SimNode(Node):
         self._compute_times: list[float] = []  # [s] per cycle since the last report
         self._report = {'simulated': 0.0, 'wall': time.monotonic(), 'ignored': 0, 'missed': 0, 'problems': 0}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._step_timer = None
+        self._step_timer: Timer | None = None
         # polls for the peers until the start; then, in lock-step, fires only when a scan's deadline passes
         self._watchdog = self.create_timer(STARTUP_POLL, self._on_watchdog, clock=self._steady)
         self.create_timer(DIAGNOSTICS_PERIOD, self._on_diagnostics, clock=self._steady)
@@ -729,7 +737,7 @@ class SimNode(Node):
 
     def write_result(self) -> None:
         """Write :meth:`result` to ``result_path`` (atomically), if one is set."""
-        if not self.cfg.result_path or self.sim is None:
+        if not self.cfg.result_path or self._sim is None:
             return
         path = Path(self.cfg.result_path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -739,11 +747,11 @@ class SimNode(Node):
 
     def destroy_node(self) -> None:
         """Write the result, close the simulator, then destroy the node."""
-        if self.sim is not None:
+        if self._sim is not None:
             if hasattr(self, '_episode_counts'):  # an episode began
                 self.write_result()
-            self.sim.close()
-            self.sim = None
+            self._sim.close()
+            self._sim = None
         super().destroy_node()
 
 
