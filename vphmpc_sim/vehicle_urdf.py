@@ -71,7 +71,7 @@ def _wheel_link(name: str, v: VehicleParams, mass: float) -> str:
     r, w = v.wheel_radius, v.wheel_width
     side = mass * (3.0 * r * r + w * w) / 12.0
     visual = f'<origin rpy="{math.pi / 2:.6f} 0 0"/><geometry><cylinder radius="{r:.6f}" length="{w:.6f}"/></geometry>'
-    # a sphere rolls on one contact point: no contact-manifold jitter (a cylinder's drifts ~2 % in speed)
+    # a sphere rolls on one contact point: no contact-manifold jitter (a cylinder's manifold drifts)
     collision = f'<geometry><sphere radius="{r:.6f}"/></geometry>'
     return (
         f'<link name="{name}">{_inertial(mass, side, 0.5 * mass * r * r, side)}'

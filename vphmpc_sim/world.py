@@ -28,7 +28,9 @@ from vphmpc_sim.world_mesh import obstacle_mesh
 
 GRAVITY = 9.81  # [m/s^2]
 TYRE_FRICTION = 1.0  # [-] Coulomb friction of wheels on the ground (rubber on asphalt)
-SOLVER_ITERATIONS = 20  # [-] constraint solver iterations per step (PyBullet's 50 cost 2x for < 0.3 % in speed)
+# PyBullet's default of 50 constraint solver iterations costs more per step for no visible change in the vehicle's
+# motion (tools/bench_sim.py times a step)
+SOLVER_ITERATIONS = 20  # [-] constraint solver iterations per step
 OBSTACLE_COLOUR = (0.5, 0.5, 0.55, 1.0)  # [-] RGBA of the obstacles in the GUI
 # Collision filter groups: rays test only obstacles, never the ground or the vehicle itself. Bullet's ray
 # callbacks carry group 1 (btBroadphaseProxy::DefaultFilter), so obstacles must accept that group.
@@ -63,8 +65,8 @@ def connect(gui: bool) -> int:
 
 
 def configure_physics(client: int, physics_dt: float) -> None:
-    """Fixed steps of ``physics_dt`` [s] without sub-steps, a deterministic pair order, pyramid friction (-25 %
-    time against the cone), gravity along -z.
+    """Fixed steps of ``physics_dt`` [s] without sub-steps, a deterministic pair order, pyramid friction (faster
+    than the cone model; ``tools/bench_sim.py`` times a step), gravity along -z.
     """
     pybullet.setPhysicsEngineParameter(
         fixedTimeStep=physics_dt,

@@ -2,9 +2,10 @@
 
 It runs in the runner's process, in its own rclpy context on the run's isolated domain (``vphmpc_ros/apps/runner.py``).
 It polls: it sleeps, then takes what came meanwhile, rather than waking at every message. The runner shares the
-machine's cores with the nodes, and each wake-up of an rclpy executor costs about 0.3 ms of CPU: woken by the clock,
-the scans and the commands, the monitor cost the stack 1.1 ms of CPU per lock-step cycle, a sixth of a cycle. The
-commands and the scan-to-drive latency come from the simulator's result instead, which receives every command.
+machine's cores with the nodes, and each wake-up of an rclpy executor costs CPU: woken by the clock, the scans and
+the commands, the monitor took a sizeable share of each lock-step cycle (the A/B with ``tools/bench_stack.py`` is in
+the README, "Speed of the whole stack"). The commands and the scan-to-drive latency come from the simulator's result
+instead, which receives every command.
 """
 
 from __future__ import annotations

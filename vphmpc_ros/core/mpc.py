@@ -395,8 +395,8 @@ class SteeringQp:
     a fixed pattern), q = 2·ΓᵀW·(free + ξ̄ − ξ_ref) with −2R·δ_now added to its first entry, and the constant
     A = [I; D] (N_c angle rows, N_c rate rows; D the first-difference matrix, its first row measured from δ_now).
     Why condensed: with the states as variables and the model as 3·N_p equality rows (100 variables, 110 rows at
-    N_p = 30, N_c = 10) OSQP needed about as many iterations but each cost far more; in a closed loop with 90°
-    heading jumps the step took p50/p99 ≈ 220/710 µs against 160/250 µs condensed, on this machine.
+    N_p = 30, N_c = 10) OSQP needed about as many iterations but each cost far more, and the step's tail (p99) grew
+    most in closed loops with large heading jumps (``tools/bench_mpc.py`` times the condensed step).
     """
 
     def __init__(self, params: MpcParams) -> None:

@@ -246,7 +246,7 @@ def predicted_path_to_msg(states, stamp: Time, frame_id: str, sample_time: float
     """
     states = np.asarray(states, dtype=float)
     # vectorised: the stamps in integer nanoseconds (as sec_to_stamp rounds them), the quaternions' z and w; then
-    # plain numbers into the fields (31 poses from nested constructors cost ~0.5 ms per step)
+    # plain numbers into the fields (nested message constructors for the 31 poses were the slow part)
     total_ns = np.rint((stamp_to_sec(stamp) + np.arange(len(states)) * sample_time) * 1e9).astype(np.int64)
     half_yaw = 0.5 * states[:, 2]
     columns = zip(

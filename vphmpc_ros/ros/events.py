@@ -2,9 +2,8 @@
 
 rclpy gives every publisher and subscription two default event handlers (incompatible QoS, incompatible type),
 each a waitable that the executor adds to its wait set and checks at every wake-up. With about ten topics a node
-they made 45 % of the cost of each wake-up (spin_once of mpc_node with nothing ready: 0.21 ms with them, 0.12 ms
-without), and a lock-step cycle wakes the nodes about ten times: A/B over the whole stack
-(``tools/bench_stack.py``, 5 alternating runs each), scan->drive p99 6.98 -> 5.36 ms without them.
+they were close to half of the cost of each wake-up, and a lock-step cycle wakes the nodes about ten times (the
+A/B over the whole stack, with its command ``tools/bench_stack.py``: README, "Speed of the whole stack").
 
 What is kept: on a subscription that can meet an incompatible publisher (one asking for reliable delivery or for
 transient-local durability), the warning rclpy's default gives, since such a publisher is the classic reason a

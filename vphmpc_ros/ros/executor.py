@@ -3,10 +3,9 @@
 rclpy's executors wrap each callback in a handler that triggers the executor's guard condition when the message
 has been taken and again when the callback has run, so that other threads of a multi-threaded executor re-add the
 entity to their wait sets. In a single-threaded executor nobody else waits: the next ``spin_once`` builds a new wait
-set anyway, which then returns at once for the guard alone. Measured: every message cost two wait-set builds, one
-of them for nothing (a node with one subscription, 200 messages: 401 waits, 201 returning with only the guard
-condition ready); a build costs 0.15-0.2 ms of Python in mpc_node, and a lock-step cycle has about ten callbacks
-over the three nodes.
+set anyway, which then returns at once for the guard alone: every message costs two wait-set builds, one of them
+for nothing (``test/node/test_ros_plumbing.py`` counts them: 200 messages, 401 waits with rclpy's executor, 201 with
+this one), and a lock-step cycle has about ten callbacks over the three nodes.
 
 :class:`SingleThreadedNoWakeExecutor` gives the handlers a guard condition whose trigger does nothing; everything
 else, the wait set with the executor's own guard condition included, is rclpy's. It is only valid where no
