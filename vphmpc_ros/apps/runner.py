@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vphmpc_ros.apps.foxglove_bridge import DEFAULT_PORT, FoxgloveBridge, LiveViewError, port_argument
 from vphmpc_ros.apps.monitor import EpisodeMonitor
 from vphmpc_ros.core.paths import config_dir
 from vphmpc_ros.core.vehicle import load_vehicle
@@ -65,6 +66,7 @@ class EpisodeConfig:
     kill: dict[str, float] = field(default_factory=dict)  # fault injection: node -> sim time [s] to SIGKILL it
     log_dir: str = ''  # node logs; empty: a temporary folder
     startup_timeout: float = 60.0  # [s] wall clock for every node to come up
+    foxglove_port: int | None = None  # serve the live view on 127.0.0.1:PORT (0: a free port); None: no live view
 
 
 @dataclass
@@ -261,7 +263,10 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
     monitor = EpisodeMonitor(reservation.domain_id)
     procs: dict[str, NodeProcess] = {}
     wall_start = time.monotonic()
+    bridge = None
     try:
+        if cfg.foxglove_port is not None:  # before any node: a port that is taken stops the run here
+            bridge = _start_live_view(cfg.foxglove_port, reservation.domain_id)
         names = (['recorder_node'] if cfg.record else []) + ['mpc_node', 'vph_node']
         for name in names:
             procs[name] = NodeProcess(name, node_command(name, cfg, sim_result_path), env, log_dir)
@@ -279,6 +284,8 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
         result.latency_ms = {node: percentiles_ms(samples) for node, samples in monitor.latency_samples.items()}
         result.latency_ms.update(monitor.latency_percentiles)
         monitor.close()
+        if bridge is not None:
+            bridge.close()
         reservation.release()
         for s, handler in previous.items():
             signal.signal(s, handler)
@@ -301,6 +308,16 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
     if interrupted:
         raise KeyboardInterrupt
     return result
+
+
+def _start_live_view(port: int, domain_id: int) -> FoxgloveBridge:
+    """The Foxglove live view on 127.0.0.1:``port`` (:mod:`vphmpc_ros.apps.foxglove_bridge`), started."""
+    try:
+        bridge = FoxgloveBridge(domain_id, port)
+    except LiveViewError as exc:
+        raise RunnerError(str(exc)) from exc
+    print(f'vphmpc-run: Foxglove live view on {bridge.url}', file=sys.stderr, flush=True)
+    return bridge.start()
 
 
 def _wait_for_publishers(
@@ -409,6 +426,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar='NODE@T',
         help='fault injection: SIGKILL NODE at sim time T [s] (e.g. vph_node@5)',
     )
+    p.add_argument(
+        '--foxglove',
+        nargs='?',
+        const=DEFAULT_PORT,
+        type=port_argument,
+        metavar='PORT',
+        help=f'serve the run live over the Foxglove WebSocket protocol on 127.0.0.1:PORT (default {DEFAULT_PORT})',
+    )
     return p
 
 
@@ -432,6 +457,7 @@ def config_from_args(args: argparse.Namespace) -> EpisodeConfig:
         wall_timeout=args.timeout,
         kill=kill,
         log_dir=args.log_dir,
+        foxglove_port=args.foxglove,
     )
 
 

@@ -1,0 +1,268 @@
+"""The live view of ``vphmpc-run --foxglove [PORT]``: the running stack served over the Foxglove WebSocket protocol.
+
+A Foxglove WebSocket server (``foxglove-sdk``, bound to 127.0.0.1 only) advertises one channel per topic of the
+README's topic table, each with its ROS 2 schema (schema encoding ``ros2msg``: the ``.msg`` text with the
+definitions it depends on appended, as rosbag2 writes it into MCAP; taken from the bag typestore,
+:func:`vphmpc_ros.recording.bag_io.typestore`) and message encoding ``cdr``. One rclpy node, in its own context on
+the run's DDS domain and in a thread of the runner's process, forwards the messages:
+
+- **Raw bytes**: its subscriptions take the serialised CDR (``raw=True``, as recorder_node does) and hand them to
+  the server unchanged: nothing is deserialised.
+- **Only what is watched**: a topic is subscribed only while a client subscribes its channel. vph_node and
+  mpc_node build the histogram, the markers and the predicted path only while someone subscribes them, so a
+  server that nobody watches costs the stack nothing but the DDS discovery of one more participant.
+- **Polling**: every :data:`POLL_PERIOD` of wall time the thread takes the newest message of each subscribed topic
+  (readers keep one, see :func:`reader_depth`) and forwards it, so the view refreshes at 20 Hz whatever the
+  real-time factor, and the thread wakes 20 times a second rather than at every message of a lock-step run.
+- **Time**: messages are stamped with the sim time of ``/clock``, which is also sent as the server's time (the
+  protocol's ``time`` capability), so that the app's clock and the messages' header stamps agree.
+
+The server speaks subprotocol ``foxglove.sdk.v1`` (that of foxglove_bridge 3.x), which current Foxglove apps offer.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from vphmpc_ros.recording.bag_io import TopicSpec
+
+HOST = '127.0.0.1'  # loopback only: the live view is for this machine (README "Watching a run")
+DEFAULT_PORT = 8765  # the Foxglove app's default WebSocket port
+POLL_PERIOD = 0.05  # [s] wall time between two takes of the newest messages (the view's refresh period)
+SERVER_NAME = 'vphmpc_ros'
+#: Readers keep the newest message per poll, except where several publishers share a topic (every node reports on
+#: /diagnostics once a second): there, one report per node and poll.
+READER_DEPTHS = {'/diagnostics': 10}  # [messages]
+
+
+class LiveViewError(RuntimeError):
+    """The live view cannot be served (the port is taken, cannot be bound, or is out of range)."""
+
+
+def port_argument(text: str) -> int:
+    """``--foxglove PORT`` -> the port number; ``argparse.ArgumentTypeError`` unless an integer in 0..65535
+    (0: a free port chosen by the system).
+    """
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a port number (an integer in 0..65535)') from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f'{port} is not a port number (0..65535; 0 picks a free port)')
+    return port
+
+
+def ros2msg_schema(msgtype: str) -> str:
+    """The ``ros2msg`` schema of ``msgtype`` (``pkg/msg/Name``): its definition, then each definition it depends on
+    after a line of 80 ``=`` and ``MSG: pkg/Name`` (the concatenation rosbag2 and MCAP use).
+    """
+    from vphmpc_ros.recording.bag_io import typestore  # rosbags loads only for a live view
+
+    definition, _ = typestore().generate_msgdef(msgtype, ros_version=2)
+    return definition
+
+
+def reader_depth(topic: str) -> int:
+    """History depth [messages] of the bridge's reader of ``topic`` (see :data:`READER_DEPTHS`)."""
+    return READER_DEPTHS.get(topic, 1)
+
+
+@dataclass
+class _Bridged:
+    """One bridged topic: its contract entry, its Foxglove channel and, while watched, its ROS subscription."""
+
+    spec: TopicSpec
+    channel: object  # foxglove.Channel
+    subscription: object | None = None  # rclpy Subscription
+
+
+class FoxgloveBridge:
+    """A Foxglove WebSocket server on 127.0.0.1:``port`` fed by an rclpy node on ``domain_id`` (module docstring),
+    bridging ``topics`` (default: the whole contract, ``bag_io.CONTRACT_TOPICS``).
+
+    The server is bound before anything else: a port that is taken raises :class:`LiveViewError` naming it, before
+    a node of the run has started. :meth:`start` runs the polling thread; :meth:`close` stops everything.
+    """
+
+    def __init__(
+        self,
+        domain_id: int,
+        port: int = DEFAULT_PORT,
+        topics: tuple[TopicSpec, ...] | None = None,
+        poll_period: float = POLL_PERIOD,
+    ) -> None:
+        # foxglove and rosbags load here, not at import: the runner's module stays light without --foxglove
+        import foxglove
+        from foxglove.websocket import Capability
+
+        from vphmpc_ros.recording.bag_io import CONTRACT_TOPICS
+
+        self.poll_period = poll_period  # [s] wall
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._closed = False
+        self._sim_time_ns = 0  # [ns] of the newest /clock
+        self._time_sent_ns = -1  # [ns] the server time last broadcast
+        self._taken = 0  # messages taken, so that a poll knows when it has taken all
+        self.forwarded = 0  # messages handed to the server
+        self.error = ''  # why the polling thread stopped early, if it did
+        self._fox_context = foxglove.Context()
+        # the channels exist before the server: a client that connects at once sees them all advertised together
+        self._bridged = [
+            _Bridged(
+                spec,
+                foxglove.Channel(
+                    spec.name,
+                    schema=foxglove.Schema(
+                        name=spec.msgtype, encoding='ros2msg', data=ros2msg_schema(spec.msgtype).encode()
+                    ),
+                    message_encoding='cdr',
+                    context=self._fox_context,
+                ),
+            )
+            for spec in (CONTRACT_TOPICS if topics is None else topics)
+        ]
+        try:
+            self.server = foxglove.start_server(
+                name=SERVER_NAME,
+                host=HOST,
+                port=port,
+                capabilities=[Capability.Time],
+                context=self._fox_context,
+            )
+        except (RuntimeError, OverflowError, ValueError) as exc:
+            reason = str(exc).removeprefix('FoxgloveError: ')
+            raise LiveViewError(f'--foxglove {port}: cannot serve the live view on {HOST}:{port}: {reason}') from exc
+        try:
+            self._init_ros(domain_id)
+        except BaseException:
+            self.server.stop()
+            if hasattr(self, '_ros_context'):
+                import rclpy
+
+                rclpy.try_shutdown(context=self._ros_context)
+            raise
+
+    def _init_ros(self, domain_id: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.signals import SignalHandlerOptions
+        from rosgraph_msgs.msg import Clock
+
+        from vphmpc_ros.ros.events import subscribe
+        from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+
+        self._ros_context = Context()
+        # the runner handles SIGINT itself (it stops the nodes first), so rclpy installs no handler
+        rclpy.init(context=self._ros_context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        # no parameter services: six fewer entities in every wait set of a node that has no parameters
+        self.node = rclpy.create_node('foxglove_bridge', context=self._ros_context, start_parameter_services=False)
+        self.executor = SingleThreadedNoWakeExecutor(context=self._ros_context)
+        self.executor.add_node(self.node)
+        # created first, so that each poll takes the time before the messages it stamps
+        subscribe(self.node, Clock, '/clock', self._on_clock, 1)
+
+    @property
+    def port(self) -> int:
+        """The port the server listens on (the one chosen by the system for port 0)."""
+        return self.server.port
+
+    @property
+    def url(self) -> str:
+        """The WebSocket address to open in Foxglove."""
+        return f'ws://{HOST}:{self.port}'
+
+    def start(self) -> FoxgloveBridge:
+        """Start the polling thread (a daemon: it never keeps the runner alive); return ``self``."""
+        self._thread = threading.Thread(target=self._run, name='foxglove_bridge', daemon=True)
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.poll_period):
+            try:
+                self.poll()
+            except Exception as exc:  # the episode goes on without its live view
+                self.error = f'{type(exc).__name__}: {exc}'
+                print(f'vphmpc-run: the Foxglove live view stopped: {self.error}', file=sys.stderr)
+                return
+
+    def poll(self) -> None:
+        """Subscribe the topics clients watch (and unsubscribe the others), forward the newest message of each,
+        then send the sim time. Called by the polling thread; call it directly only when the thread is not running.
+        """
+        self._follow_clients()
+        while True:  # each spin_once(0) takes one message of a ready subscription: go on until one takes none
+            taken = self._taken
+            self.executor.spin_once(timeout_sec=0.0)
+            if self._taken == taken:
+                break
+        if self._sim_time_ns != self._time_sent_ns:
+            self.server.broadcast_time(self._sim_time_ns)
+            self._time_sent_ns = self._sim_time_ns
+
+    def _follow_clients(self) -> None:
+        """A ROS subscription for each channel that a client subscribes, none for the others."""
+        for bridged in self._bridged:
+            watched = bridged.channel.has_sinks()
+            if watched and bridged.subscription is None:
+                bridged.subscription = self._subscribe(bridged)
+            elif not watched and bridged.subscription is not None:
+                self.node.destroy_subscription(bridged.subscription)
+                bridged.subscription = None
+
+    def _subscribe(self, bridged: _Bridged):
+        """A raw (CDR) subscription to ``bridged``'s topic with a QoS that matches its publishers' (README table)."""
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+        from vphmpc_ros.ros.events import subscribe
+
+        spec, log = bridged.spec, bridged.channel.log
+        qos = QoSProfile(
+            depth=reader_depth(spec.name),
+            reliability=ReliabilityPolicy.RELIABLE if spec.qos.reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.qos.transient_local else DurabilityPolicy.VOLATILE,
+        )
+
+        def forward(data: bytes) -> None:
+            self._taken += 1
+            self.forwarded += 1
+            log(data, log_time=self._sim_time_ns)
+
+        return subscribe(self.node, _message_class(spec.msgtype), spec.name, forward, qos, raw=True)
+
+    def _on_clock(self, msg) -> None:
+        self._taken += 1
+        self._sim_time_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+
+    def subscribed_topics(self) -> list[str]:
+        """The topics the bridge subscribes now (those some client watches), in contract order."""
+        return [b.spec.name for b in self._bridged if b.subscription is not None]
+
+    def close(self) -> None:
+        """Stop the thread and the server, destroy the node and shut its context down. Idempotent."""
+        import rclpy  # loaded by __init__ already
+
+        if self._closed:
+            return
+        self._closed = True
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        self.server.stop()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self._ros_context)
+
+
+def _message_class(msgtype: str):
+    """``'pkg/msg/Name'`` -> the rclpy message class (every contract type is installed in the venv)."""
+    import importlib
+
+    package, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
