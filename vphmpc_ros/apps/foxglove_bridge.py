@@ -12,8 +12,9 @@ the run's DDS domain and in a thread of the runner's process, forwards the messa
   mpc_node build the histogram, the markers and the predicted path only while someone subscribes them, so a
   server that nobody watches costs the stack nothing but the DDS discovery of one more participant.
 - **Polling**: every :data:`POLL_PERIOD` of wall time the thread takes the newest message of each subscribed topic
-  (readers keep one, see :func:`reader_depth`) and forwards it, so the view refreshes at 20 Hz whatever the
-  real-time factor, and the thread wakes 20 times a second rather than at every message of a lock-step run.
+  (readers keep one, see :func:`reader_depth`) straight from its reader, with no executor and no wait set
+  (:func:`take_newest`), and forwards it: the view refreshes at 20 Hz whatever the real-time factor, and the
+  thread wakes 20 times a second rather than at every message of a lock-step run.
 - **Time**: messages are stamped with the sim time of ``/clock``, which is also sent as the server's time (the
   protocol's ``time`` capability), so that the app's clock and the messages' header stamps agree.
 
@@ -108,7 +109,6 @@ class FoxgloveBridge:
         self._closed = False
         self._sim_time_ns = 0  # [ns] of the newest /clock
         self._time_sent_ns = -1  # [ns] the server time last broadcast
-        self._taken = 0  # messages taken, so that a poll knows when it has taken all
         self.forwarded = 0  # messages handed to the server
         self.error = ''  # why the polling thread stopped early, if it did
         self._fox_context = foxglove.Context()
@@ -154,18 +154,12 @@ class FoxgloveBridge:
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
 
-        from vphmpc_ros.ros.events import subscribe
-        from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
-
         self._ros_context = Context()
         # the runner handles SIGINT itself (it stops the nodes first), so rclpy installs no handler
         rclpy.init(context=self._ros_context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        # no parameter services: six fewer entities in every wait set of a node that has no parameters
+        # no executor spins this node (see take_newest), and it has no parameters: no parameter services
         self.node = rclpy.create_node('foxglove_bridge', context=self._ros_context, start_parameter_services=False)
-        self.executor = SingleThreadedNoWakeExecutor(context=self._ros_context)
-        self.executor.add_node(self.node)
-        # created first, so that each poll takes the time before the messages it stamps
-        subscribe(self.node, Clock, '/clock', self._on_clock, 1)
+        self._clock = _polled_subscription(self.node, Clock, '/clock', 1, raw=False)
 
     @property
     def port(self) -> int:
@@ -193,15 +187,20 @@ class FoxgloveBridge:
                 return
 
     def poll(self) -> None:
-        """Subscribe the topics clients watch (and unsubscribe the others), forward the newest message of each,
-        then send the sim time. Called by the polling thread; call it directly only when the thread is not running.
+        """Subscribe the topics clients watch (and unsubscribe the others), take the sim time, forward the newest
+        message of each watched topic, then send the sim time. Called by the polling thread; call it directly only
+        when the thread is not running.
         """
         self._follow_clients()
-        while True:  # each spin_once(0) takes one message of a ready subscription: go on until one takes none
-            taken = self._taken
-            self.executor.spin_once(timeout_sec=0.0)
-            if self._taken == taken:
-                break
+        clock = take_newest(self._clock)
+        if clock is not None:
+            self._sim_time_ns = clock.clock.sec * 1_000_000_000 + clock.clock.nanosec
+        for bridged in self._bridged:
+            if bridged.subscription is None:
+                continue
+            while (data := take_newest(bridged.subscription)) is not None:
+                bridged.channel.log(data, log_time=self._sim_time_ns)
+                self.forwarded += 1
         if self._sim_time_ns != self._time_sent_ns:
             self.server.broadcast_time(self._sim_time_ns)
             self._time_sent_ns = self._sim_time_ns
@@ -220,25 +219,13 @@ class FoxgloveBridge:
         """A raw (CDR) subscription to ``bridged``'s topic with a QoS that matches its publishers' (README table)."""
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-        from vphmpc_ros.ros.events import subscribe
-
-        spec, log = bridged.spec, bridged.channel.log
+        spec = bridged.spec
         qos = QoSProfile(
             depth=reader_depth(spec.name),
             reliability=ReliabilityPolicy.RELIABLE if spec.qos.reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.qos.transient_local else DurabilityPolicy.VOLATILE,
         )
-
-        def forward(data: bytes) -> None:
-            self._taken += 1
-            self.forwarded += 1
-            log(data, log_time=self._sim_time_ns)
-
-        return subscribe(self.node, _message_class(spec.msgtype), spec.name, forward, qos, raw=True)
-
-    def _on_clock(self, msg) -> None:
-        self._taken += 1
-        self._sim_time_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        return _polled_subscription(self.node, _message_class(spec.msgtype), spec.name, qos, raw=True)
 
     def subscribed_topics(self) -> list[str]:
         """The topics the bridge subscribes now (those some client watches), in contract order."""
@@ -255,9 +242,39 @@ class FoxgloveBridge:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
         self.server.stop()
-        self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self._ros_context)
+
+
+def take_newest(subscription):
+    """The message waiting in ``subscription``'s reader (the oldest of those it keeps; it keeps one on most topics,
+    see :func:`reader_depth`), or None: the bytes of a raw subscription, nothing deserialised. The call is the one
+    rclpy's executor makes (``Executor._take_subscription``), without the wait set it builds first: a poll takes
+    from every watched reader in turn, and a reader with nothing yet simply gives None.
+    """
+    with subscription.handle:
+        taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+    return None if taken is None else taken[0]
+
+
+def _polled_subscription(node, msg_type, topic: str, qos, raw: bool):
+    """A subscription of ``node`` that :func:`take_newest` takes from. No executor spins the node, so it has no
+    callback to run and no QoS event handlers (nothing would ever check them).
+    """
+    from rclpy.event_handler import SubscriptionEventCallbacks
+
+    return node.create_subscription(
+        msg_type,
+        topic,
+        _never_called,
+        qos,
+        raw=raw,
+        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+    )
+
+
+def _never_called(_msg) -> None:
+    """The callback rclpy requires of a subscription (see :func:`_polled_subscription`)."""
 
 
 def _message_class(msgtype: str):
