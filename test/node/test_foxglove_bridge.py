@@ -71,11 +71,9 @@ def publish_until(executor, pubs, predicate, timeout: float, what: str) -> None:
     """Publish the clock and scan k = 0, 1, ... every 20 ms until ``predicate()``."""
     deadline = time.monotonic() + timeout
     k = 0
-    clock = Clock()
-    clock.clock.sec, clock.clock.nanosec = SIM_TIME
     while not predicate():
         assert time.monotonic() < deadline, f'timed out after {timeout:.0f} s waiting for {what}'
-        pubs['/clock'].publish(clock)
+        publish_clock(pubs)
         pubs['/scan'].publish(scan(k))
         k += 1
         executor.spin_once(timeout_sec=0.02)
@@ -104,13 +102,25 @@ def test_a_watched_scan_reaches_a_websocket_client_as_cdr_that_decodes_into_the_
     assert received.log_time in (0, 12_500_000_000)  # the sim time, once the bridge has seen a clock
 
 
-def test_a_topic_is_subscribed_only_while_a_client_watches_it(executor, source, bridge):
+def publish_clock(pubs) -> None:
+    clock = Clock()
+    clock.clock.sec, clock.clock.nanosec = SIM_TIME
+    pubs['/clock'].publish(clock)
+
+
+def test_a_topic_is_subscribed_only_while_a_client_watches_it_and_once_the_clock_runs(executor, source, bridge):
     _, pubs = source
     time.sleep(3 * bridge.poll_period)
     executor.spin_once(timeout_sec=0.1)
     assert pubs['/scan'].get_subscription_count() == 0  # served, nobody watching: no subscription
     viewer = FoxgloveViewer(bridge.url, ['/scan']).start()
     try:
+        deadline = time.monotonic() + 10 * bridge.poll_period
+        while time.monotonic() < deadline:  # watched, but no clock yet: the simulator would still count readers
+            executor.spin_once(timeout_sec=0.02)
+            assert pubs['/scan'].get_subscription_count() == 0
+        assert '/scan' in viewer.channels  # the client had subscribed meanwhile
+        publish_clock(pubs)
         spin_until(executor, lambda: pubs['/scan'].get_subscription_count() == 1, 20.0, 'the bridge to subscribe')
         assert bridge.subscribed_topics() == ['/scan']
         assert pubs['/odom'].get_subscription_count() == 0  # advertised but not watched

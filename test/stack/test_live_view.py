@@ -1,5 +1,6 @@
 """``vphmpc-run --foxglove``: a lock-step episode served live; a WebSocket client subscribes the channels the
-shipped Foxglove layout shows and decodes the scan it receives into the simulator's LaserScan.
+shipped Foxglove layout shows and decodes the scan it receives into the simulator's LaserScan; the watched run is
+the run an unwatched one is.
 """
 
 from __future__ import annotations
@@ -39,6 +40,14 @@ def test_a_lockstep_episode_served_live_reaches_a_websocket_client(tmp_path):
     finally:
         viewer.close()
     assert result.outcome == 'reached', result.error
+    unwatched = run_episode(EpisodeConfig(scenario='empty', log_dir=str(tmp_path / 'unwatched'), wall_timeout=240.0))
+    # a missed lock-step deadline (a starved machine, or a viewer counted among the stack's readers) changes the run
+    assert (result.missed_deadlines, unwatched.missed_deadlines) == (0, 0)
+    assert (result.time, result.path_length, result.steering) == (
+        unwatched.time,
+        unwatched.path_length,
+        unwatched.steering,
+    )
     assert set(viewer.channels) >= shown
     scan = deserialize_message(viewer.first['/scan'].data, LaserScan)
     assert len(scan.ranges) == 181 and scan.header.frame_id == 'laser'  # config/sim.yaml: 181 beams over 180 deg

@@ -11,6 +11,11 @@ the run's DDS domain and in a thread of the runner's process, forwards the messa
 - **Only what is watched**: a topic is subscribed only while a client subscribes its channel. vph_node and
   mpc_node build the histogram, the markers and the predicted path only while someone subscribes them, so a
   server that nobody watches costs the stack nothing but the DDS discovery of one more participant.
+- **Not before the first /clock**: in lock-step the simulator counts the subscribers of ``/scan`` and
+  ``/goal_pose`` before its first scan (``runner.scan_subscribers``) and publishes its first ``/clock`` once they
+  are there. Counted there, a viewer's subscription let it start before mpc_node was ready: a missed lock-step
+  deadline, and a watched run that differed from an unwatched one. So the bridge subscribes nothing before it has
+  seen a clock.
 - **Polling**: every :data:`POLL_PERIOD` of wall time the thread takes the newest message of each subscribed topic
   (readers keep one, see :func:`reader_depth`) straight from its reader, with no executor and no wait set
   (:func:`take_newest`), and forwards it: the view refreshes at 20 Hz whatever the real-time factor, and the
@@ -108,6 +113,7 @@ class FoxgloveBridge:
         self._thread: threading.Thread | None = None
         self._closed = False
         self._sim_time_ns = 0  # [ns] of the newest /clock
+        self._clock_seen = False  # the simulator has started (module docstring)
         self._time_sent_ns = -1  # [ns] the server time last broadcast
         self.forwarded = 0  # messages handed to the server
         self.error = ''  # why the polling thread stopped early, if it did
@@ -187,14 +193,16 @@ class FoxgloveBridge:
                 return
 
     def poll(self) -> None:
-        """Subscribe the topics clients watch (and unsubscribe the others), take the sim time, forward the newest
-        message of each watched topic, then send the sim time. Called by the polling thread; call it directly only
-        when the thread is not running.
+        """Take the sim time; once a clock has come, subscribe the topics clients watch (and unsubscribe the
+        others); forward the newest message of each watched topic, then send the sim time. Called by the polling
+        thread; call it directly only when the thread is not running.
         """
-        self._follow_clients()
         clock = take_newest(self._clock)
         if clock is not None:
             self._sim_time_ns = clock.clock.sec * 1_000_000_000 + clock.clock.nanosec
+            self._clock_seen = True
+        if self._clock_seen:
+            self._follow_clients()
         for bridged in self._bridged:
             if bridged.subscription is None:
                 continue
