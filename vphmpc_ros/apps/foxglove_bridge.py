@@ -34,7 +34,10 @@ import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # for the annotations only: rclpy and foxglove load when a bridge is made (see FoxgloveBridge)
+    from foxglove import Channel
+    from rclpy.subscription import Subscription
+
     from vphmpc_ros.recording.bag_io import TopicSpec
 
 HOST = '127.0.0.1'  # loopback only: the live view is for this machine (README "Watching a run")
@@ -83,8 +86,8 @@ class _Bridged:
     """One bridged topic: its contract entry, its Foxglove channel and, while watched, its ROS subscription."""
 
     spec: TopicSpec
-    channel: object  # foxglove.Channel
-    subscription: object | None = None  # rclpy Subscription
+    channel: Channel
+    subscription: Subscription | None = None
 
 
 class FoxgloveBridge:
