@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vphmpc_ros.core.scan_arrays import finite_points
 from vphmpc_ros.core.vehicle import VehicleParams
 
 RECEDING_TOLERANCE = 1e-3  # [m] with ``receding``: how much deeper a point touched at the start must get to count
@@ -95,17 +96,6 @@ def _as_poses(poses) -> np.ndarray:
     if not np.isfinite(poses).all():
         raise ValueError('poses must be finite')
     return poses
-
-
-def _as_points(points) -> np.ndarray:
-    """(M, 2) float array of the finite ones of ``points`` (M, 2); ValueError for another shape."""
-    points = np.asarray(points, dtype=float)
-    if points.size == 0:
-        return np.empty((0, 2))
-    if points.ndim != 2 or points.shape[1] != 2:
-        raise ValueError(f'points must have shape (M, 2), got {points.shape}')
-    finite = np.isfinite(points[:, 0]) & np.isfinite(points[:, 1])
-    return points if finite.all() else points[finite]
 
 
 def centred_body_coordinates(footprint: Footprint, poses: np.ndarray, points: np.ndarray):
@@ -201,7 +191,7 @@ def contacts(footprint: Footprint, poses, points, receding: bool = False) -> np.
     poses = _as_poses(poses)
     if len(poses) == 0:
         return np.zeros(0, dtype=bool)
-    points = _near_path(footprint, poses, _as_points(points))
+    points = _near_path(footprint, poses, finite_points(points))
     if len(points) == 0:
         return np.zeros(len(poses), dtype=bool)
     norms = box_norms(footprint, poses, points)  # (K, M), <= 1 inside

@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from vphmpc_ros.core.footprint import Footprint
+from vphmpc_ros.core.scan_arrays import finite_points
 
 DEFAULT_RESOLUTION = 0.05  # [m] grid cell: a wall keeps a point every ≤ 0.05·√2 m, far below the body's width
 DEFAULT_CAPACITY = 8192  # [points] bound on the memory (and the work of a query); see ObstacleMemory
@@ -55,17 +56,6 @@ def cell_keys(points: np.ndarray, resolution: float) -> np.ndarray:
     """One int64 key per grid cell of ``resolution`` [m] for points (M, 2) [m]: (M,)."""
     cells = np.floor(points / resolution).astype(np.int64)
     return cells[:, 0] * CELL_KEY_SPAN + cells[:, 1]
-
-
-def _finite_points(points) -> np.ndarray:
-    """(M, 2) float array of the finite rows of ``points``; ValueError for another shape."""
-    points = np.asarray(points, dtype=float)
-    if points.size == 0:
-        return np.empty((0, 2))
-    if points.ndim != 2 or points.shape[1] != 2:
-        raise ValueError(f'points must have shape (M, 2), got {points.shape}')
-    finite = np.isfinite(points[:, 0]) & np.isfinite(points[:, 1])
-    return points if finite.all() else points[finite]
 
 
 def _position(position) -> np.ndarray:
@@ -130,7 +120,7 @@ class ObstacleMemory:
         ``radius`` are not stored.
         """
         position = _position(position)
-        points = _finite_points(points)
+        points = finite_points(points)
         points = points[np.sum((points - position) ** 2, axis=1) <= self.radius * self.radius]
         self.scans += 1
         if len(points):
@@ -203,7 +193,7 @@ def virtual_scan(points, pose, angles, max_range: float) -> np.ndarray:
     half_width = 0.5 * float(np.median(np.diff(sorted_angles)))
     if not max_range > 0.0:
         raise ValueError(f'virtual scan: max_range must be > 0, got {max_range!r}')
-    points = _finite_points(points)
+    points = finite_points(points)
     x, y, theta = _pose(pose)
     dx, dy = points[:, 0] - x, points[:, 1] - y
     distance = np.hypot(dx, dy)

@@ -61,3 +61,14 @@ def limited_ranges(ranges, range_min: float, range_max: float) -> np.ndarray:
         r[finite & (r > range_max)] = np.inf
         r[finite & (r < range_min)] = np.nan
     return r
+
+
+def finite_points(points) -> np.ndarray:
+    """(M, 2) float array of the finite rows of ``points`` (M, 2) [m]; ``ValueError`` for another shape."""
+    points = np.asarray(points, dtype=float)
+    if points.size == 0:
+        return np.empty((0, 2))
+    if points.ndim != 2 or points.shape[1] != 2:
+        raise ValueError(f'points must have shape (M, 2), got {points.shape}')
+    finite = np.isfinite(points[:, 0]) & np.isfinite(points[:, 1])
+    return points if finite.all() else points[finite]

@@ -55,6 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vphmpc_ros.core.footprint import Footprint
+from vphmpc_ros.core.scan_arrays import finite_points
 
 _ANGLE_TOL = 1e-9  # [rad] a beam exactly at a limit's angle (up to rounding) stays admissible
 
@@ -84,13 +85,7 @@ def _checked(points, min_turning_radius: float, safety_radius: float) -> np.ndar
         raise ValueError(f'minimum turning radius must be finite and > 0, got {min_turning_radius!r}')
     if not (safety_radius >= 0.0 and math.isfinite(safety_radius)):
         raise ValueError(f'safety radius must be finite and >= 0, got {safety_radius!r}')
-    points = np.asarray(points, dtype=float)
-    if points.size == 0:
-        return np.empty((0, 2))
-    if points.ndim != 2 or points.shape[1] != 2:
-        raise ValueError(f'points must have shape (M, 2), got {points.shape}')
-    finite = np.isfinite(points[:, 0]) & np.isfinite(points[:, 1])
-    return points if finite.all() else points[finite]
+    return finite_points(points)
 
 
 def blocks_turning_circles(points, min_turning_radius: float, safety_radius: float) -> tuple[np.ndarray, np.ndarray]:
