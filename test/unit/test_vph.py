@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from vphmpc_ros.core import vph
 from vphmpc_ros.core.status import VphState
 from vphmpc_ros.core.vph import (
     VphParams,
@@ -19,6 +20,8 @@ from vphmpc_ros.core.vph import (
     interpret_ranges,
     merge_blocks,
     reachable_distances,
+    recentre,
+    recentre_goal,
     safe_distance,
     select_direction,
     symbol_function,
@@ -595,17 +598,90 @@ def test_reachable_matches_eq8_pair_by_pair_on_random_scans():
         np.testing.assert_allclose(reachable_distances(d, is_hit, angles, 0.5), expected, atol=2e-5)
 
 
+def literal_reachable(d, is_hit, angles, robot_radius):
+    """Eqs. (8)-(10) written out pair by pair in float64: the reference for the vectorised evaluation."""
+    expected = np.empty(angles.size)
+    for i in range(angles.size):
+        alpha = angles - angles[i]
+        along = d * np.cos(alpha)
+        s = d * np.abs(np.sin(alpha))
+        with np.errstate(invalid='ignore'):
+            d_prime = np.where(is_hit & (np.cos(alpha) > 0) & (s <= robot_radius) & (along <= d[i]), along, d[i])
+        expected[i] = max(d_prime.min() - robot_radius, 0.0)
+    return expected
+
+
+def test_a_a_360_degree_scanner_has_no_seam():
+    # 1440 beams 0.25 deg apart from -180 deg: a ring of returns at 10 m but for an opening of the last 40 beams
+    # (the 10 deg below +180 deg), R = 0.5 m. The beam at +179.75 deg is 0.25 deg from the one at -180 deg, across
+    # the ends of the scan: a point 10 m away blocks the directions within asin(0.5/10) = 2.866 deg, i.e. 11 beams,
+    # so the last beam of the opening is cut by beams 0..10, the farthest at 11 * 0.25 = 2.75 deg:
+    # D = 10 cos(2.75 deg) - R = 9.4885 m. At the other end of the opening (40 beams, 10 deg from the ring beam
+    # n-41) only the ring's own beams across the seam can reach: none within 11 beams, D = range_max - R = 14.5 m
+    # at beam n-20; the first beam of the opening (n-40) is cut by beams n-51..n-41, D = 9.4885 m likewise.
+    n = 1440
+    angles = -math.pi + np.arange(n) * (2.0 * math.pi / n)
+    ranges = np.full(n, 10.0)
+    ranges[n - 40 :] = np.inf
+    d, is_hit, _ = interpret_ranges(ranges, angles, 0.0, 15.0)
+    d_reach = reachable_distances(d, is_hit, angles, 0.5)
+    cut = 10.0 * math.cos(math.radians(2.75)) - 0.5
+    assert d_reach[n - 1] == pytest.approx(cut, abs=1e-5)
+    assert d_reach[n - 40] == pytest.approx(cut, abs=1e-5)
+    assert d_reach[n - 20] == pytest.approx(14.5, abs=1e-5)
+
+
+def recentred_scan(rng, angles, offset, near_share):
+    """(d, is_hit, angles) seen from P_r ``offset`` [m] behind the laser: returns 1-12 m, a share of near ones
+    (0.3-1.2 m, wide strips), 25 % misses at range_max 15 m."""
+    ranges = rng.uniform(1.0, 12.0, angles.size)
+    near = rng.random(angles.size) < near_share
+    ranges[near] = rng.uniform(0.3, 1.2, near.sum())
+    ranges[rng.random(angles.size) < 0.25] = np.inf
+    d, is_hit, _ = interpret_ranges(ranges, angles, 0.0, 15.0)
+    d, angles = recentre(d, angles, offset)
+    return d, is_hit, angles
+
+
+SCANNERS = {
+    'paper 181 / 180 deg': np.radians(np.arange(-90.0, 91.0, 1.0)),
+    '541 / 270 deg': np.radians(np.linspace(-135.0, 135.0, 541)),
+    '1081 / 270 deg': WIDE,
+    '720 / 360 deg from -180': -math.pi + np.arange(720) * (2.0 * math.pi / 720),
+    '720 / 360 deg from 0': np.arange(720) * (2.0 * math.pi / 720),
+}
+
+
+@pytest.mark.parametrize('band', ['chosen', 'all in the band', 'all in tiles'])
+@pytest.mark.parametrize('scanner', list(SCANNERS))
+def test_reachable_matches_eq8_pair_by_pair_on_recentred_scans(scanner, band, monkeypatch):
+    # P_r 0.45 m behind the laser (vph_node's default): the beams are no longer evenly spaced, nor in angle order.
+    # Both evaluations of the wide strips (the band of neighbours, the tiles) are forced in turn.
+    if band == 'all in the band':
+        monkeypatch.setattr(vph, '_sorted_band_width', lambda span, size: min((size - 1) // 2, int(span.max())))
+    elif band == 'all in tiles':
+        monkeypatch.setattr(vph, '_sorted_band_width', lambda span, size: 0)
+    rng = np.random.default_rng(sum(map(ord, scanner)))
+    angles = SCANNERS[scanner]
+    shortened = 0
+    for near_share in (0.0, 0.05, 0.3):
+        d, is_hit, recentred_angles = recentred_scan(rng, angles, 0.45, near_share)
+        assert not np.all(np.diff(recentred_angles) > 0)  # the case at hand: the order by angle is lost
+        expected = literal_reachable(d, is_hit, recentred_angles, 0.5)
+        np.testing.assert_allclose(reachable_distances(d, is_hit, recentred_angles, 0.5), expected, atol=2e-5)
+        shortened += np.sum((expected > 0.0) & (expected < d - 0.5 - 1e-3))  # cut by another point, not 0
+    assert shortened > angles.size // 4
+
+
 # --- P_r behind the laser (recentre) --------------------------------------------------------------------------
 
 
 def test_recentre_moves_points_to_the_body_centre_by_hand():
-    from vphmpc_ros.core.vph import recentre, recentre_goal
-
     # offset 0.5 m: a hit 2 m straight ahead is 2.5 m ahead; one 2 m to the left is at hypot(2, 0.5) = 2.0616 m,
     # atan2(2, 0.5) = 75.96 deg; a miss at infinity keeps its angle; NaN stays NaN
     d = np.array([2.0, 2.0, np.inf, np.nan])
     angles = np.array([0.0, math.pi / 2, -math.pi / 4, 0.1])
-    d_new, a_new = recentre(d, np.array([True, True, False, False]), angles, 0.5)
+    d_new, a_new = recentre(d, angles, 0.5)
     assert d_new[:2] == pytest.approx([2.5, math.hypot(2.0, 0.5)])
     assert a_new[:2] == pytest.approx([0.0, math.atan2(2.0, 0.5)])
     assert d_new[2] == np.inf and a_new[2] == pytest.approx(-math.pi / 4)

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vphmpc_ros.core.status import VphState
-from vphmpc_ros.core.vph import VphParams, compute_direction, interpret_ranges, reachable_distances
+from vphmpc_ros.core.vph import VphParams, compute_direction, interpret_ranges, reachable_distances, recentre
 
 PROPERTY_SETTINGS = settings(max_examples=60, deadline=None)
 
@@ -31,7 +31,7 @@ def scans(draw, max_beams=120):
 
 
 vph_params = st.builds(
-    lambda r, dd, window, a, t, m, k2, dk, k3, max_angle: VphParams(
+    lambda r, dd, window, a, t, m, k2, dk, k3, max_angle, offset: VphParams(
         robot_radius=r,
         puffed_distance=dd,
         window_radius=r + window,
@@ -42,6 +42,7 @@ vph_params = st.builds(
         k2=k2,
         k3=k3,
         max_direction_angle=max_angle,
+        origin_offset=offset,
     ),
     st.floats(0.05, 2.0),
     st.floats(0.0, 1.0),
@@ -53,6 +54,7 @@ vph_params = st.builds(
     st.floats(0.01, 5.0),
     st.floats(0.01, 5.0),
     st.floats(0.05, math.pi),
+    st.sampled_from([0.0, 0.45]) | st.floats(0.0, 2.0),  # P_r at the laser, at the manta's centre, anywhere
 )
 
 goals = st.one_of(
@@ -64,6 +66,7 @@ goals = st.one_of(
 
 def check_result(result, ranges, angles, speed, p, range_min):
     d, _, is_known = interpret_ranges(ranges, angles, range_min, math.inf)
+    d, _ = recentre(d, angles, p.origin_offset)  # the distances from P_r
     reachable = result.reachable
     assert reachable.shape == ranges.shape
     assert np.all(np.isnan(reachable) == ~is_known)
@@ -110,20 +113,37 @@ def test_large_scans_choose_only_admissible_directions(seed, n, goal_bearing, sp
     check_result(result, ranges, angles, speed, p, 0.0)
 
 
+def reachable_from(ranges, angles, radius, offset):
+    """D [m] of every beam, seen from P_r ``offset`` [m] behind the laser."""
+    d, is_hit, _ = interpret_ranges(ranges, angles, 0.0, 30.0)
+    d, directions = recentre(d, angles, offset)
+    return reachable_distances(d, is_hit, directions, radius)
+
+
 @PROPERTY_SETTINGS
-@given(st.integers(0, 2**32 - 1), st.sampled_from([61, 181, 1081]), st.floats(0.05, 1.5), st.floats(0.1, 30.0))
-def test_another_obstacle_never_lengthens_a_reachable_distance(seed, n, radius, new_range):
-    # D_i is a minimum over obstacle points (eq. 10): turning a miss into a return can only shorten it
+@given(
+    st.integers(0, 2**32 - 1),
+    st.sampled_from([61, 181, 1081]),
+    st.floats(0.05, 1.5),
+    st.floats(0.1, 30.0),
+    st.sampled_from([0.0, 0.45]),
+)
+def test_another_obstacle_never_lengthens_a_reachable_distance(seed, n, radius, new_range, offset):
+    # D_i is a minimum over obstacle points (eq. 10): turning a miss into a return can only shorten it. Seen from
+    # P_r behind the laser, the new return also turns its own beam's direction; every other beam keeps its own.
     rng = np.random.default_rng(seed)
     angles = np.linspace(-2.0, 2.0, n)
     ranges = rng.uniform(0.1, 20.0, n)
     ranges[rng.random(n) < 0.5] = math.inf
-    before = reachable_distances(*interpret_ranges(ranges, angles, 0.0, 30.0)[:2], angles, radius)
+    before = reachable_from(ranges, angles, radius, offset)
     misses = np.flatnonzero(np.isinf(ranges))
+    others = np.ones(n, dtype=bool)
     if misses.size:
-        ranges[misses[rng.integers(misses.size)]] = new_range
-    after = reachable_distances(*interpret_ranges(ranges, angles, 0.0, 30.0)[:2], angles, radius)
-    assert np.all(after <= before + 1e-5)
+        changed = misses[rng.integers(misses.size)]
+        ranges[changed] = new_range
+        others[changed] = offset == 0.0
+    after = reachable_from(ranges, angles, radius, offset)
+    assert np.all(after[others] <= before[others] + 1e-5)
 
 
 @PROPERTY_SETTINGS

@@ -21,9 +21,11 @@ Frame and conventions
 ---------------------
 Everything is in the laser frame: the laser sits on the vehicle's centre line, so its x axis is the vehicle's
 heading. Beam angles are radians, 0 straight ahead, counter-clockwise positive; ranges and distances are metres.
-The paper's UGV position P_r is the laser origin, and the UGV is the disc of radius R around it (§A). Beams are used
-in the order given (a ``LaserScan`` orders them by angle); "adjacent" means consecutive indices, and the scan is an
-open sequence (no wrap-around, even for a 360° scanner).
+The paper's UGV position P_r is the point VPH+ plans from, ``origin_offset`` behind the laser on its axis (vph_node's
+default: the body centre; 0 puts it at the laser), and the UGV is the disc of radius R around it (§A): every beam's
+point is first seen from P_r (:func:`recentre`), and the goal's bearing, distance and tolerance are measured from
+P_r. Beams are used in the order given (a ``LaserScan`` orders them by angle); "adjacent" means consecutive
+indices, and the scan is an open sequence (no wrap-around, even for a 360° scanner).
 
 How the terse parts of the paper are read here (every ambiguity, and the choice made)
 ------------------------------------------------------------------------------------
@@ -78,7 +80,7 @@ Input (REP 117).
     the beam nearest the goal direction, then to the one nearest the current heading, then to the lower index.
 Goal.
     No goal (``None`` or a non-finite bearing or distance) gives the *no_goal* status and C = 0; a goal within
-    ``goal_tolerance`` of the laser gives *goal_reached*. In both, and when blocked, there is no direction.
+    ``goal_tolerance`` of P_r gives *goal_reached*. In both, and when blocked, there is no direction.
 
 Smaller readings.
     §A's text says the LRF scans "every other degree from 0 to 180" but numbers the directions i = 0…180: read as
@@ -87,16 +89,20 @@ Smaller readings.
     says (not from the previously chosen direction, as in some VPH variants).
 
 Speed.
-    §A is vectorised over beam pairs, never looping over beams in Python. On evenly spaced beams (every
-    ``LaserScan``) a point O_j can only block the beams within asin(R/d_j) of it, so the points are split: those
-    with a narrow strip are evaluated in a band of offsets around the diagonal, the rest against every beam, with the
-    band width chosen per scan to minimise the work; both give exactly the pairs of eq. (8). The trigonometry of
-    the beam angles is computed once per angle array and cached (a scanner's angles repeat scan after scan); the
-    pair arithmetic runs in float32 (relative error ~1e-7, far below laser noise). ``tools/bench_vph.py`` times it.
+    §A is vectorised over beam pairs, never looping over beams in Python, and never over all n² pairs unless every
+    point is near. A point O_j can only block the directions within asin(R/d_j) of its own, so far points are
+    evaluated in a band of neighbouring directions and near ones over the few tiles of directions where they can
+    still shorten D (:func:`_sorted_nearest` explains the bounds); the pair test is the same everywhere, so
+    the result is that of the literal double loop over (i, j). Seen from the laser (``origin_offset`` 0) the beams
+    are evenly spaced and the band's trigonometry is computed once per scanner; seen from P_r behind it they are
+    not, and the band runs over the beams sorted by angle. The pair arithmetic runs in float32 (relative error
+    ~1e-7, far below laser noise) and in chunks whose temporaries stay small (freshly mapped memory costs more
+    page faults than arithmetic). ``tools/bench_vph.py`` (``make bench-vph``) times it with vph_node's defaults.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -237,6 +243,9 @@ class _BeamGeometry:
         self.step = _uniform_step(angles)  # γ [rad], None when the spacing is not uniform
         self._angles = angles
         self._dense: tuple[np.ndarray, np.ndarray] | None = None
+        # the band of offsets below 90° holds every pair that can block (§A) unless the scan spans more than 270°:
+        # then the last beams see the first ones less than 90° away, across the ends (a 360° scanner)
+        self.band_complete = self.step is not None and abs(self.step) * (self.size - 1) <= _BAND_SPAN_MAX
         if self.step is not None:
             # sin|k·γ| and cos k·γ for the offsets k = -K..K with |k·γ| < 90° and |k| < n, K = band_limit;
             # (2K + 1, 1) float32
@@ -256,6 +265,12 @@ class _BeamGeometry:
             # work of a band of half-width K = 0..band_limit, in rows (see _band_width); K = 0 is no band
             self.band_cost = 2.0 * np.arange(self.band_limit + 1) + 1.0 + _FIXED_PAIRS / self.size
             self.band_cost[0] = 0.0
+
+    @functools.cached_property
+    def unit(self) -> tuple[np.ndarray, np.ndarray]:
+        """(cos θ_i, sin θ_i), each (n,) float64 [1]: the unit vector of each beam (NaN for a non-finite angle)."""
+        with np.errstate(invalid='ignore'):
+            return np.cos(self._angles), np.sin(self._angles)
 
     def dense(self) -> tuple[np.ndarray, np.ndarray]:
         """(n, n) float32 matrices [j, i] of sin|α_ij| where |α_ij| < 90° (+inf elsewhere and for unknown angles,
@@ -317,20 +332,24 @@ def interpret_ranges(
     return d, is_known & ~miss, is_known
 
 
-def recentre(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, offset: float) -> tuple[np.ndarray, np.ndarray]:
+def recentre(d: np.ndarray, angles: np.ndarray, offset: float) -> tuple[np.ndarray, np.ndarray]:
     """Move the polar origin from the laser to P_r, ``offset`` [m] behind it on its axis (our reading of §A's P_r).
 
     The paper's UGV is a disc of radius R around P_r; the scanner sits at the front of the body. Seen from the
     laser, a strip of half-width R covers only the body's front, and the rear cuts corners (the body swings behind
-    the laser). Seen from the body centre, the disc of radius R holds the whole body. Each obstacle point
-    (d_i, θ_i) (n,) [m, rad] becomes (|p|, atan2 p) with p = (d_i cos θ_i + offset, d_i sin θ_i); free beams keep
-    their angle (a point at range_max is moved like a hit; one at infinity keeps d = inf); NaN stays NaN.
+    the laser). Seen from the body centre, the disc of radius R holds the whole body. Each beam's point
+    (d_i, θ_i) (n,) [m, rad] becomes (|p|, atan2 p) with p = (d_i cos θ_i + offset, d_i sin θ_i): obstacle points
+    and free beams alike (a miss at ``range_max`` is the end of a free beam, moved like a hit), except that a beam
+    with d = inf keeps d and its angle; NaN stays NaN, with its angle. The new angles are no longer evenly spaced,
+    nor always in index order (a near point moves more towards 0 than a far neighbour); §B and §C keep the index
+    order, §A does not need it.
     """
     if offset == 0.0:
         return d, angles
+    cos_theta, sin_theta = _geometry(angles).unit  # the scanner's angles repeat: computed once
     with np.errstate(invalid='ignore'):
-        x = d * np.cos(angles) + offset
-        y = d * np.sin(angles)
+        x = d * cos_theta + offset
+        y = d * sin_theta
     finite = np.isfinite(d)
     d_new = np.where(finite, np.hypot(x, y), d)
     angles_new = np.where(finite, np.arctan2(y, x), angles)
@@ -363,15 +382,39 @@ def reachable_distances(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, r
     s_ij = d_j·sin|α_ij| (9); d'_ij = d_j·cos α_ij where s_ij ≤ R, |α_ij| < 90° and d_j·cos α_ij ≤ d_i, else d_i (8);
     D_i = max(min_j d'_ij − R, 0) (10). NaN where ``d`` is NaN.
 
-    Vectorised over pairs (i, j). On evenly spaced beams, a point O_j can only block the beams within
-    w_j = asin(R/d_j) of it, so points with a narrow w_j are evaluated in a band of offsets around the diagonal and
-    only the others against every beam: the same pairs, far less work when the obstacles are not all close.
+    Vectorised over pairs (i, j), never over all n² pairs unless every point is close. A point O_j can only block
+    the directions within w_j = asin(R/d_j) of it, so points with a narrow w_j are evaluated in a band of
+    neighbouring directions, the others against every direction: the same pairs as eq. (8), far less work when
+    the obstacles are not all close. On evenly spaced beams spanning at most 270° (a ``LaserScan`` seen from the
+    laser) the band is one of index offsets, with the trigonometry of the offsets computed once per scanner
+    (:func:`_uniform_nearest`); otherwise (beams recentred on P_r, a 360° scanner) the band runs over the beams
+    sorted by angle, circularly (:func:`_sorted_nearest`).
     """
     geometry = _geometry(angles)
-    hits = is_hit.nonzero()[0]
     d32 = _to_float32(d)
+    if geometry.band_complete:
+        nearest = _uniform_nearest(d, d32, is_hit, geometry, robot_radius)
+    else:
+        nearest = _sorted_nearest(d, d32, is_hit, angles, geometry, robot_radius)
+    if nearest is None:
+        return np.maximum(d - robot_radius, 0.0)
+    return np.maximum(np.minimum(d, nearest) - robot_radius, 0.0)
+
+
+def _uniform_nearest(
+    d: np.ndarray, d32: np.ndarray, is_hit: np.ndarray, geometry: _BeamGeometry, robot_radius: float
+) -> np.ndarray | None:
+    """§A on evenly spaced beams that span at most 270°: for every beam i, the nearest projection d_j·cos α_ij [m]
+    of the points j that block it; (n,) float32, +inf where none does, None when there is no point.
+
+    Pairs more than 90° apart cannot block (cos α_ij ≤ 0), and no two beams of such a scan are less than 90° apart
+    across its ends, so a point O_j can only block the beams k with sin|k·γ| ≤ R/d_j, |k·γ| < 90° (γ [rad] the
+    step): ``span`` offsets each side (one more for float rounding). Points within a band of K offsets are
+    evaluated there, the others against every beam; K minimises the work (:func:`_band_width`).
+    """
+    hits = is_hit.nonzero()[0]
     nearest = None  # min over blocking j of d_j·cos α_ij [m]
-    if geometry.step is not None and hits.size * d.size > _BAND_MIN_PAIRS:
+    if hits.size * d.size > _BAND_MIN_PAIRS:
         # offsets k that point j can block: sin|k·γ| <= R/d_j; span = how many (k = 0..span-1 each side), plus one
         # for float rounding; d_j <= R blocks every offset below 90° and is left to the dense evaluation
         span = np.searchsorted(geometry.band_sin_ahead, robot_radius / np.maximum(d[hits], 1e-9), side='right')
@@ -383,14 +426,13 @@ def reachable_distances(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, r
     if hits.size:
         dense = _dense_nearest(d32, hits, geometry, robot_radius)
         nearest = dense if nearest is None else np.minimum(nearest, dense)
-    if nearest is None:
-        return np.maximum(d - robot_radius, 0.0)
-    return np.maximum(np.minimum(d, nearest) - robot_radius, 0.0)
+    return nearest
 
 
 # Work model of the banded evaluation, in rows of n pairs: a band row costs 1, a dense row 1.4 (it is gathered
 # first), n dense rows at most (all rows, no gather), and each evaluation ~8000 pairs of fixed numpy overhead.
 _DENSE_ROW_COST = 1.4
+_BAND_SPAN_MAX = 1.5 * math.pi + 1e-12  # [rad] widest scan (first to last beam) whose ends are >= 90° apart
 _FIXED_PAIRS = 8000
 _BAND_MIN_PAIRS = 20000  # fewer pairs than this: the dense evaluation is cheaper than choosing a band
 
@@ -429,11 +471,17 @@ def _banded_nearest(
     padded[band + points] = d32[points]
     # (2K+1, n) overlapping view, row k + K holds d_{i+k} (the constructor is ~20x cheaper than sliding_window_view)
     window = np.ndarray((2 * band + 1, n), dtype=np.float32, buffer=padded, strides=(4, 4))
-    rows = slice(geometry.band_limit - band, geometry.band_limit + band + 1)
-    max_distance = np.float32(robot_radius) * geometry.band_inv_sin[rows]  # s_ij <= R  <=>  d_j <= R / sin|α_ij|
-    projection = window * geometry.band_cos[rows]  # d_j cos α_ij: where M lies along direction i
-    np.putmask(projection, window > max_distance, np.inf)  # O_j off the strip: does not block i
-    return projection.min(axis=0)
+    offset = geometry.band_limit - band  # row 0 of the window is offset k = -K
+    max_distance = np.float32(robot_radius) * geometry.band_inv_sin  # s_ij <= R  <=>  d_j <= R / sin|α_ij|
+    nearest = np.full(n, np.inf, dtype=np.float32)
+    chunk = max(1, _CHUNK_PAIRS // n)
+    for first in range(0, 2 * band + 1, chunk):
+        rows = window[first : first + chunk]
+        offsets = slice(offset + first, offset + first + rows.shape[0])
+        projection = rows * geometry.band_cos[offsets]  # d_j cos α_ij: where M lies along direction i
+        np.putmask(projection, rows > max_distance[offsets], np.inf)  # O_j off the strip: does not block i
+        np.minimum(nearest, projection.min(axis=0), out=nearest)
+    return nearest
 
 
 def _dense_nearest(d32: np.ndarray, points: np.ndarray, geometry: _BeamGeometry, robot_radius: float) -> np.ndarray:
@@ -441,18 +489,269 @@ def _dense_nearest(d32: np.ndarray, points: np.ndarray, geometry: _BeamGeometry,
     evaluated; (n,) float32, +inf where none does. ``d32`` (n,) [m] float32.
     """
     sin_front, cos_alpha = geometry.dense()
-    if 2 * points.size < d32.size:  # few points: gather their rows
-        sin_front, cos_alpha = sin_front[points], cos_alpha[points]
+    n = d32.size
+    gather = 2 * points.size < n  # few points: gather their rows
+    if gather:
         d_points = d32[points][:, None]
     else:  # many: all rows, the others as far as float32 goes (blocking nothing)
-        d_points = np.full((d32.size, 1), _FLOAT32_MAX, dtype=np.float32)
+        d_points = np.full((n, 1), _FLOAT32_MAX, dtype=np.float32)
         d_points[points, 0] = d32[points]
     # s_ij <= R  <=>  sin|α_ij| <= R / d_j: ~0 for the far rows (only their own ray, where the projection is
     # beyond any d_i), finite for d_j = 0 so that the pairs behind (+inf) stay excluded
     max_sin = np.float32(robot_radius) / np.maximum(d_points, np.float32(1e-6))
-    projection = cos_alpha * d_points  # d_j cos α_ij: where M lies along direction i
-    np.putmask(projection, sin_front > max_sin, np.inf)  # O_j off the strip or behind: does not block i
-    return projection.min(axis=0)
+    nearest = np.full(n, np.inf, dtype=np.float32)
+    chunk = max(1, _CHUNK_PAIRS // n)
+    for first in range(0, d_points.shape[0], chunk):
+        rows = slice(first, first + chunk)
+        select = points[rows] if gather else rows
+        projection = cos_alpha[select] * d_points[rows]  # d_j cos α_ij: where M lies along direction i
+        np.putmask(projection, sin_front[select] > max_sin[rows], np.inf)  # O_j off the strip or behind
+        np.minimum(nearest, projection.min(axis=0), out=nearest)
+    return nearest
+
+
+def _sorted_nearest(
+    d: np.ndarray, d32: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, geometry: _BeamGeometry, robot_radius: float
+) -> np.ndarray | None:
+    """§A on any beam angles (recentred on P_r, unevenly spaced, a 360° scanner): for every beam i, the nearest
+    projection d_j·cos α_ij [m] of the points j that block it; (n,) float32, +inf where none does (and on unknown
+    beams), None when there is no point.
+
+    The known beams are sorted by their angle wrapped to (−π, π]; "positions" below are indices in that order, taken
+    circularly (the last beam's neighbour is the first, so a 360° scanner's seam is no edge). Which pairs are looked
+    at, and why no other pair can matter:
+
+    - O_j blocks direction i only if cos α_ij > 0 and s_ij = d_j·sin|α_ij| ≤ R, i.e. only if |α_ij| ≤ w_j =
+      asin(min(1, R/d_j)) [rad] (R, d_j [m]). The directions within w_j of θ_j are one circular run of positions,
+      at most ``span_j`` positions each side of j's own (:func:`_sorted_reach`; w_j is widened to cover the float
+      rounding of the test).
+    - Points with span_j ≤ K are evaluated in a band of K positions each side of every direction
+      (:func:`_circular_band_nearest`): it holds every pair they can block.
+    - The others (near points: wide strips) are evaluated by tiles of ``_TILE`` consecutive directions, only on the
+      tiles their run touches, and only where they can still lower the result (:func:`_tiled_nearest`): a point
+      cannot give direction i less than d_j·cos(max |α_ij| over the tile) [m], and direction i's result cannot
+      exceed its own d_i, what the band found, nor d_j of a point that surely blocks the whole tile.
+
+    The pair test itself is the same everywhere and the same as eq. (8) (:func:`_strip_projections`); K is chosen
+    per scan to minimise the work (:func:`_sorted_band_width`).
+    """
+    cos_theta, sin_theta = geometry.unit
+    known = ~np.isnan(d)
+    if not geometry.all_finite:
+        known &= np.isfinite(angles)
+    directions = known.nonzero()[0]
+    hit = is_hit[directions]
+    if not hit.any():
+        return None
+    wrapped = wrap_angle(angles[directions])
+    order = np.argsort(wrapped, kind='stable')
+    beams = directions[order]  # (m,) the beam at each sorted position
+    sorted_angles = wrapped[order]  # (m,) [rad], ascending
+    points = hit[order].nonzero()[0]  # (p,) sorted positions of the obstacle points
+    c, s = cos_theta[beams], sin_theta[beams]  # (m,) unit vector of each direction
+    d_sorted = d32[beams]  # (m,) [m] float32
+    reach = _sorted_reach(sorted_angles, points, d[beams[points]], robot_radius)
+    band = _sorted_band_width(reach.span, beams.size)
+    nearest = np.full(beams.size, np.inf, dtype=np.float32)  # by sorted position
+    wide = np.ones(points.size, dtype=bool)
+    if band > 0:
+        wide = reach.span > band
+        nearest = _circular_band_nearest(c, s, d_sorted, points[~wide], band, robot_radius)
+    if wide.any():
+        upper = np.minimum(d[beams], nearest)  # [m] no result can exceed it: the own range, what the band found
+        tiled = _tiled_nearest(c, s, d_sorted, upper, reach.subset(wide), robot_radius)
+        np.minimum(nearest, tiled, out=nearest)
+    by_beam = np.full(d.size, np.inf, dtype=np.float32)
+    by_beam[beams] = nearest
+    return by_beam
+
+
+_SIN_SLACK = 1e-6  # [1] relative widening (narrowing) of R/d_j: covers the float32 rounding of the strip test
+_ANGLE_SLACK = 1e-9  # [rad] widening (narrowing) of w_j: covers the float64 rounding of angles, their wrap and asin
+_TILE = 32  # [directions] consecutive sorted positions per tile of _tiled_nearest
+_TILE_KEPT = 0.5  # [1] work model: share of a wide point's tile pairs that survive the bounds of _tiled_nearest
+_CHUNK_PAIRS = 12288  # pairs per evaluation chunk: float64 temporaries of 96 kB stay in the cache and on the heap
+#   (larger ones are mapped fresh by malloc at every call, and their page faults cost more than the arithmetic)
+
+
+@dataclass(frozen=True)
+class _Reach:
+    """What each obstacle point can block, over the sorted directions (see :func:`_sorted_reach`); (p,) each."""
+
+    position: np.ndarray  # int, the point's own sorted position
+    d: np.ndarray  # [m] float64, its distance d_j
+    angle: np.ndarray  # [rad] its wrapped angle
+    ratio: np.ndarray  # [1] R/d_j (+inf for d_j = 0)
+    width: np.ndarray  # [rad] w_j, widened
+    first: np.ndarray  # int, first position of its run, on the three-turn circle (own position + m)
+    last: np.ndarray  # int, last position of its run, same
+    span: np.ndarray  # int, max(own − first, last − own) [positions]
+    circle: np.ndarray  # (3m,) [rad] the sorted angles over three turns (shared)
+
+    def subset(self, keep: np.ndarray) -> _Reach:
+        return _Reach(*(getattr(self, f.name)[keep] for f in dataclasses.fields(self)[:-1]), self.circle)
+
+
+def _sorted_reach(sorted_angles: np.ndarray, points: np.ndarray, d_points: np.ndarray, robot_radius: float) -> _Reach:
+    """For each obstacle point (sorted position ``points`` (p,), distance ``d_points`` (p,) [m]), the run of sorted
+    positions it may block: those whose angle is within w_j = asin(min(1, R/d_j)) [rad] of its own
+    (``sorted_angles`` (m,) [rad] ascending in (−π, π]), circularly.
+
+    The positions are indices into the angles repeated over three turns (θ − 2π, θ, θ + 2π), so that a run across
+    ±π is one range of indices; the point itself is at its position + m. w_j is widened by a relative 1e-6 on R/d_j
+    and by 1e-9 rad, far more than the rounding of the float32 strip test (a few 2^-24 relative) and of the float64
+    angles, so a pair that the test finds blocking is never outside the run.
+    """
+    m = sorted_angles.size
+    with np.errstate(divide='ignore'):
+        ratio = robot_radius / d_points
+    width = np.arcsin(np.minimum(ratio * (1.0 + _SIN_SLACK), 1.0)) + _ANGLE_SLACK
+    circle = np.concatenate((sorted_angles - 2.0 * math.pi, sorted_angles, sorted_angles + 2.0 * math.pi))
+    angle = sorted_angles[points]
+    own = points + m
+    first = np.searchsorted(circle, angle - width, side='left')
+    last = np.searchsorted(circle, angle + width, side='right') - 1
+    span = np.maximum(own - first, last - own)
+    return _Reach(points, d_points, angle, ratio, width, first, last, span, circle)
+
+
+def _sorted_band_width(span: np.ndarray, size: int) -> int:
+    """The band half-width K [positions] that minimises the work of :func:`_sorted_nearest`, in pairs, for points
+    that may block ``span`` (p,) positions each side among ``size`` directions: (2K + 1)·size for the band, and for
+    each point of span > K its run of 2·span + 1 directions plus a partial tile, of which a share ``_TILE_KEPT``
+    survives the bounds; plus a fixed cost per evaluation (the work model of :func:`_band_width`). At most
+    (size − 1)/2, so that a column of the circular band never holds a position twice. 0: no band.
+    """
+    limit = min((size - 1) // 2, int(span.max()))
+    clipped = np.minimum(span, limit + 1)
+    beyond = span.size - np.cumsum(np.bincount(clipped, minlength=limit + 2)[: limit + 1])  # span > K, K = 0..limit
+    tile_pairs = np.bincount(clipped, weights=_TILE_KEPT * (2.0 * span + 1.0 + _TILE), minlength=limit + 2)
+    tiled = tile_pairs.sum() - np.cumsum(tile_pairs[: limit + 1])  # pairs of the points beyond K
+    half_width = np.arange(limit + 1)
+    cost = np.where(half_width > 0, (2.0 * half_width + 1.0) * size + _FIXED_PAIRS, 0.0)
+    cost += tiled + (beyond > 0) * _FIXED_PAIRS
+    return int(np.argmin(cost))
+
+
+def _strip_sin(d32: np.ndarray, robot_radius: float) -> np.ndarray:
+    """R/d_j as float32 [1]: s_ij ≤ R ⇔ sin|α_ij| ≤ R/d_j (finite for d_j = 0, so that pairs behind stay out)."""
+    return np.float32(robot_radius) / np.maximum(d32, np.float32(1e-6))
+
+
+def _circular_band_nearest(
+    c: np.ndarray, s: np.ndarray, d32: np.ndarray, points: np.ndarray, band: int, robot_radius: float
+) -> np.ndarray:
+    """For every sorted position i, the nearest projection d_j·cos α_ij [m] of the ``points`` j (sorted positions)
+    within ``band`` positions of i, circularly, that block i; (m,) float32, +inf where none does. ``c``, ``s``
+    (m,) the unit vectors of the directions, ``d32`` (m,) [m] float32.
+    """
+    m = c.size
+    max_sin = np.full(m, -1.0, dtype=np.float32)  # no point of the band: no |sin| is below it, blocks nothing
+    max_sin[points] = _strip_sin(d32[points], robot_radius)
+    d_points = np.zeros(m, dtype=np.float32)
+    d_points[points] = d32[points]
+    circular = np.arange(-band, m + band) % m
+    padded = [values[circular] for values in (c, s, d_points, max_sin)]
+    nearest = np.full(m, np.inf, dtype=np.float32)
+    rows = max(1, _CHUNK_PAIRS // m)
+    for first in range(0, 2 * band + 1, rows):
+        count = min(rows, 2 * band + 1 - first)
+        # (count, m) overlapping views: row k holds the value at position i + first + k - band (mod m)
+        cj, sj, dj, mj = (
+            np.ndarray((count, m), dtype=row.dtype, buffer=row[first:], strides=(row.itemsize, row.itemsize))
+            for row in padded
+        )
+        np.minimum(nearest, _strip_projections(cj, sj, dj, mj, c, s).min(axis=0), out=nearest)
+    return nearest
+
+
+def _tiled_nearest(
+    c: np.ndarray, s: np.ndarray, d32: np.ndarray, upper: np.ndarray, reach: _Reach, robot_radius: float
+) -> np.ndarray:
+    """For every sorted position i, the nearest projection d_j·cos α_ij [m] of the points j of ``reach`` that block
+    i, wherever it can be below ``upper`` (m,) [m] (a bound of the final result: larger values do not matter);
+    (m,) float32, +inf where none is.
+
+    Directions are grouped in tiles of ``_TILE`` consecutive positions on the three-turn circle of ``reach``. A point
+    is evaluated on the tiles its run touches, where it may lower the result: its projection on any direction i of
+    tile t that it blocks is at least d_j·cos x_jt [m], x_jt [rad] the largest |α_ij| over the tile, capped at w_j;
+    here bounded below by d_j·max(1 − x²/2, cos w_j) less a rounding margin (cos x ≥ 1 − x²/2). The tile's result
+    cannot exceed the largest ``upper`` over its directions, nor d_j (with a margin) of a point whose strip surely
+    covers the whole tile (the run of w_j narrowed by the slack). A point whose bound is not below the tile's is
+    skipped there: it can lower no direction of the tile.
+    """
+    m = c.size
+    turns = 3 * m
+    tiles = -(-turns // _TILE)
+    padded = tiles * _TILE  # padding directions: unit vector 0 (cos α = 0: blocked by nothing), bound 0
+    unit_c, unit_s, bound = (np.zeros(padded) for _ in range(3))
+    unit_c[:turns], unit_s[:turns], bound[:turns] = np.tile(c, 3), np.tile(s, 3), np.tile(upper, 3)
+    tile_bound = bound.reshape(tiles, _TILE).max(axis=1)  # [m] (tiles,)
+    angle = np.full(padded, np.inf)
+    angle[:turns] = reach.circle
+
+    # (point, tile) pairs over each point's run: tiles first//T .. last//T
+    first_tile = reach.first // _TILE
+    count = reach.last // _TILE - first_tile + 1
+    j = np.repeat(np.arange(count.size), count)
+    tile = np.arange(j.size) - np.repeat(np.cumsum(count) - count, count) + first_tile[j]
+
+    # tiles a point surely blocks whole: within its run narrowed by the slack, every direction passes the test
+    width_in = np.arcsin(np.minimum(reach.ratio * (1.0 - _SIN_SLACK), 1.0)) - _ANGLE_SLACK
+    first_in = np.searchsorted(reach.circle, reach.angle - width_in, side='left')
+    last_in = np.searchsorted(reach.circle, reach.angle + width_in, side='right') - 1
+    covered = (tile * _TILE >= first_in[j]) & (tile * _TILE + _TILE - 1 <= last_in[j])
+    np.minimum.at(tile_bound, tile[covered], reach.d[j[covered]] * (1.0 + _SIN_SLACK))
+
+    # lowest projection the point can give the tile's directions
+    angle_j = reach.angle[j]
+    farthest = np.maximum(np.abs(angle[tile * _TILE] - angle_j), np.abs(angle[tile * _TILE + _TILE - 1] - angle_j))
+    x = np.minimum(farthest, reach.width[j])
+    edge = np.sqrt(1.0 - np.square(np.minimum(reach.ratio * (1.0 + _SIN_SLACK), 1.0))) - _ANGLE_SLACK  # ≤ cos w_j
+    lowest = reach.d[j] * np.maximum(1.0 - 0.5 * x * x, edge[j]) * (1.0 - _SIN_SLACK)
+    keep = (lowest < tile_bound[tile]).nonzero()[0]
+    result = np.full((tiles, _TILE), np.inf, dtype=np.float32)
+    if keep.size:
+        keep = keep[np.argsort(tile[keep], kind='stable')]  # grouped by tile
+        j, tile = j[keep], tile[keep]
+        own = reach.position[j]
+        cj, sj, dj = c[own][:, None], s[own][:, None], d32[own][:, None]
+        mj = _strip_sin(dj, robot_radius)
+        tiled_c, tiled_s = unit_c.reshape(tiles, _TILE), unit_s.reshape(tiles, _TILE)
+        rows = max(1, _CHUNK_PAIRS // _TILE)
+        for start in range(0, j.size, rows):
+            part = slice(start, start + rows)
+            t = tile[part]
+            projections = _strip_projections(cj[part], sj[part], dj[part], mj[part], tiled_c[t], tiled_s[t])
+            group = np.flatnonzero(np.concatenate(([True], t[1:] != t[:-1])))
+            lowest_rows = np.minimum.reduceat(projections, group, axis=0)  # (tiles in this chunk, _TILE)
+            result[t[group]] = np.minimum(result[t[group]], lowest_rows)
+    return result.ravel()[:turns].reshape(3, m).min(axis=0)
+
+
+def _strip_projections(
+    cos_j: np.ndarray, sin_j: np.ndarray, d_j: np.ndarray, max_sin_j: np.ndarray, cos_i: np.ndarray, sin_i: np.ndarray
+) -> np.ndarray:
+    """Eq. (8) pair by pair: the projection d_j·cos α_ij [m] of point j on direction i where O_j blocks i, +inf
+    elsewhere; float32, of the broadcast shape of the arguments. Point j: unit vector (``cos_j``, ``sin_j``),
+    distance ``d_j`` [m] float32 and strip bound ``max_sin_j`` = R/d_j float32 (negative: not a point); direction i:
+    unit vector (``cos_i``, ``sin_i``).
+
+    α_ij = θ_j − θ_i [rad] through its cosine and sine from the unit vectors (float64, no trigonometry per pair):
+    cos α = cos θ_j cos θ_i + sin θ_j sin θ_i, sin α = sin θ_j cos θ_i − cos θ_j sin θ_i. O_j blocks i when it is
+    ahead, cos α_ij > 1e-12 (a point exactly beside stays out despite rounding), and on the strip,
+    sin|α_ij| ≤ R/d_j (s_ij ≤ R, in float32); its projection d_j·cos α_ij is then taken in float32.
+    """
+    cos_alpha = cos_j * cos_i
+    cos_alpha += sin_j * sin_i
+    sin_alpha = sin_j * cos_i
+    sin_alpha -= cos_j * sin_i
+    off_strip = np.abs(sin_alpha, out=sin_alpha).astype(np.float32) > max_sin_j
+    off_strip |= cos_alpha <= 1e-12
+    projection = cos_alpha.astype(np.float32)
+    projection *= d_j
+    np.putmask(projection, off_strip, np.inf)
+    return projection
 
 
 # --- §B: obstacle clustering and environment modelling -----------------------------------------------------------
@@ -682,7 +981,7 @@ def compute_direction(
         raise ValueError(f'goal_distance must be >= 0, got {goal_distance!r}')
 
     d, is_hit, is_known = interpret_ranges(ranges, angles, range_min, range_max)
-    d, angles = recentre(d, is_hit, angles, params.origin_offset)
+    d, angles = recentre(d, angles, params.origin_offset)
     if has_goal and params.origin_offset > 0.0:
         goal_bearing, goal_distance = recentre_goal(goal_bearing, goal_distance, params.origin_offset)
     reachable = reachable_distances(d, is_hit, angles, params.robot_radius)
