@@ -517,7 +517,7 @@ def _sorted_nearest(
     projection d_j·cos α_ij [m] of the points j that block it; (n,) float32, +inf where none does (and on unknown
     beams), None when there is no point.
 
-    The known beams are sorted by their angle wrapped to (−π, π]; "positions" below are indices in that order, taken
+    The known beams are sorted by their angle wrapped to [−π, π); "positions" below are indices in that order, taken
     circularly (the last beam's neighbour is the first, so a 360° scanner's seam is no edge). Which pairs are looked
     at, and why no other pair can matter:
 
@@ -543,7 +543,7 @@ def _sorted_nearest(
     hit = is_hit[directions]
     if not hit.any():
         return None
-    wrapped = wrap_angle(angles[directions])
+    wrapped = np.mod(angles[directions] + math.pi, 2.0 * math.pi) - math.pi  # [−π, π): one turn, any start
     order = np.argsort(wrapped, kind='stable')
     beams = directions[order]  # (m,) the beam at each sorted position
     sorted_angles = wrapped[order]  # (m,) [rad], ascending
@@ -552,15 +552,14 @@ def _sorted_nearest(
     d_sorted = d32[beams]  # (m,) [m] float32
     reach = _sorted_reach(sorted_angles, points, d[beams[points]], robot_radius)
     band = _sorted_band_width(reach.span, beams.size)
-    nearest = np.full(beams.size, np.inf, dtype=np.float32)  # by sorted position
-    wide = np.ones(points.size, dtype=bool)
     if band > 0:
         wide = reach.span > band
-        nearest = _circular_band_nearest(c, s, d_sorted, points[~wide], band, robot_radius)
-    if wide.any():
-        upper = np.minimum(d[beams], nearest)  # [m] no result can exceed it: the own range, what the band found
-        tiled = _tiled_nearest(c, s, d_sorted, upper, reach.subset(wide), robot_radius)
-        np.minimum(nearest, tiled, out=nearest)
+        nearest = _circular_band_nearest(c, s, d_sorted, points[~wide], band, robot_radius)  # by sorted position
+        if wide.any():
+            upper = np.minimum(d[beams], nearest)  # [m] no result exceeds it: the own range, what the band found
+            np.minimum(nearest, _tiled_nearest(c, s, d_sorted, upper, reach.subset(wide), robot_radius), out=nearest)
+    else:
+        nearest = _tiled_nearest(c, s, d_sorted, d[beams], reach, robot_radius)
     by_beam = np.full(d.size, np.inf, dtype=np.float32)
     by_beam[beams] = nearest
     return by_beam
@@ -570,6 +569,7 @@ _SIN_SLACK = 1e-6  # [1] relative widening (narrowing) of R/d_j: covers the floa
 _ANGLE_SLACK = 1e-9  # [rad] widening (narrowing) of w_j: covers the float64 rounding of angles, their wrap and asin
 _TILE = 32  # [directions] consecutive sorted positions per tile of _tiled_nearest
 _TILE_KEPT = 0.5  # [1] work model: share of a wide point's tile pairs that survive the bounds of _tiled_nearest
+_TILE_FIXED_PAIRS = 30000  # work model: the fixed cost of _tiled_nearest, in pairs (its bookkeeping)
 _CHUNK_PAIRS = 12288  # pairs per evaluation chunk: float64 temporaries of 96 kB stay in the cache and on the heap
 #   (larger ones are mapped fresh by malloc at every call, and their page faults cost more than the arithmetic)
 
@@ -595,7 +595,7 @@ class _Reach:
 def _sorted_reach(sorted_angles: np.ndarray, points: np.ndarray, d_points: np.ndarray, robot_radius: float) -> _Reach:
     """For each obstacle point (sorted position ``points`` (p,), distance ``d_points`` (p,) [m]), the run of sorted
     positions it may block: those whose angle is within w_j = asin(min(1, R/d_j)) [rad] of its own
-    (``sorted_angles`` (m,) [rad] ascending in (−π, π]), circularly.
+    (``sorted_angles`` (m,) [rad] ascending in [−π, π)), circularly.
 
     The positions are indices into the angles repeated over three turns (θ − 2π, θ, θ + 2π), so that a run across
     ±π is one range of indices; the point itself is at its position + m. w_j is widened by a relative 1e-6 on R/d_j
@@ -603,10 +603,11 @@ def _sorted_reach(sorted_angles: np.ndarray, points: np.ndarray, d_points: np.nd
     angles, so a pair that the test finds blocking is never outside the run.
     """
     m = sorted_angles.size
-    with np.errstate(divide='ignore'):
+    with np.errstate(divide='ignore', over='ignore'):  # d_j = 0 (or subnormal): R/d_j = inf, blocks a half-plane
         ratio = robot_radius / d_points
     width = np.arcsin(np.minimum(ratio * (1.0 + _SIN_SLACK), 1.0)) + _ANGLE_SLACK
     circle = np.concatenate((sorted_angles - 2.0 * math.pi, sorted_angles, sorted_angles + 2.0 * math.pi))
+    # ascending because the angles lie within one turn, [−π, π)
     angle = sorted_angles[points]
     own = points + m
     first = np.searchsorted(circle, angle - width, side='left')
@@ -623,13 +624,15 @@ def _sorted_band_width(span: np.ndarray, size: int) -> int:
     (size − 1)/2, so that a column of the circular band never holds a position twice. 0: no band.
     """
     limit = min((size - 1) // 2, int(span.max()))
+    if (2 * limit + 1) * size <= _TILE_FIXED_PAIRS:  # every point in the band costs less than tiling any
+        return limit
     clipped = np.minimum(span, limit + 1)
     beyond = span.size - np.cumsum(np.bincount(clipped, minlength=limit + 2)[: limit + 1])  # span > K, K = 0..limit
     tile_pairs = np.bincount(clipped, weights=_TILE_KEPT * (2.0 * span + 1.0 + _TILE), minlength=limit + 2)
     tiled = tile_pairs.sum() - np.cumsum(tile_pairs[: limit + 1])  # pairs of the points beyond K
     half_width = np.arange(limit + 1)
     cost = np.where(half_width > 0, (2.0 * half_width + 1.0) * size + _FIXED_PAIRS, 0.0)
-    cost += tiled + (beyond > 0) * _FIXED_PAIRS
+    cost += tiled + (beyond > 0) * _TILE_FIXED_PAIRS
     return int(np.argmin(cost))
 
 
@@ -646,12 +649,15 @@ def _circular_band_nearest(
     (m,) the unit vectors of the directions, ``d32`` (m,) [m] float32.
     """
     m = c.size
-    max_sin = np.full(m, -1.0, dtype=np.float32)  # no point of the band: no |sin| is below it, blocks nothing
-    max_sin[points] = _strip_sin(d32[points], robot_radius)
-    d_points = np.zeros(m, dtype=np.float32)
-    d_points[points] = d32[points]
-    circular = np.arange(-band, m + band) % m
-    padded = [values[circular] for values in (c, s, d_points, max_sin)]
+    d_points = d32[points]
+    point = np.zeros(2 * m, dtype=np.float32)  # d_j [m], then R/d_j [1], at each position
+    point[m:] = -1.0  # no point of the band: no |sin| is below it, blocks nothing
+    point[points] = d_points
+    point[m + points] = _strip_sin(d_points, robot_radius)
+    circular = _circular_index(m, band)  # both halves, each padded circularly to m + 2K
+    unit = np.concatenate((c, s))[circular]
+    point = point[circular]
+    padded = circular.size // 2
     nearest = np.full(m, np.inf, dtype=np.float32)
     rows = max(1, _CHUNK_PAIRS // m)
     for first in range(0, 2 * band + 1, rows):
@@ -659,10 +665,21 @@ def _circular_band_nearest(
         # (count, m) overlapping views: row k holds the value at position i + first + k - band (mod m)
         cj, sj, dj, mj = (
             np.ndarray((count, m), dtype=row.dtype, buffer=row[first:], strides=(row.itemsize, row.itemsize))
-            for row in padded
+            for row in (unit[:padded], unit[padded:], point[:padded], point[padded:])
         )
         np.minimum(nearest, _strip_projections(cj, sj, dj, mj, c, s).min(axis=0), out=nearest)
     return nearest
+
+
+@functools.lru_cache(maxsize=64)
+def _circular_index(size: int, band: int) -> np.ndarray:
+    """Positions −K … size − 1 + K modulo ``size`` (the circular padding of a band of half-width K = ``band``), then
+    the same + ``size``: the index that pads both halves of a (2·size,) array at once.
+    """
+    circular = np.arange(-band, size + band) % size
+    index = np.concatenate((circular, circular + size))
+    index.flags.writeable = False  # shared by every caller
+    return index
 
 
 def _tiled_nearest(
@@ -684,10 +701,12 @@ def _tiled_nearest(
     turns = 3 * m
     tiles = -(-turns // _TILE)
     padded = tiles * _TILE  # padding directions: unit vector 0 (cos α = 0: blocked by nothing), bound 0
-    unit_c, unit_s, bound = (np.zeros(padded) for _ in range(3))
-    unit_c[:turns], unit_s[:turns], bound[:turns] = np.tile(c, 3), np.tile(s, 3), np.tile(upper, 3)
+    unit = np.zeros((2, padded))
+    unit[:, :turns] = np.tile(np.stack((c, s)), 3)
+    bound = np.zeros(padded)
+    bound[:turns] = np.tile(upper, 3)
     tile_bound = bound.reshape(tiles, _TILE).max(axis=1)  # [m] (tiles,)
-    angle = np.full(padded, np.inf)
+    angle = np.full(padded, np.inf)  # padding directions: infinitely far from every point
     angle[:turns] = reach.circle
 
     # (point, tile) pairs over each point's run: tiles first//T .. last//T
@@ -696,16 +715,16 @@ def _tiled_nearest(
     j = np.repeat(np.arange(count.size), count)
     tile = np.arange(j.size) - np.repeat(np.cumsum(count) - count, count) + first_tile[j]
 
-    # tiles a point surely blocks whole: within its run narrowed by the slack, every direction passes the test
+    # the largest |α| [rad] between the point and the tile's directions: at one of its ends (they are sorted)
+    angle_j = reach.angle[j]
+    start = tile * _TILE
+    farthest = np.maximum(np.abs(angle[start] - angle_j), np.abs(angle[start + _TILE - 1] - angle_j))
+    # tiles a point surely blocks whole: within w_j narrowed by the slack, every direction passes the strip test
     width_in = np.arcsin(np.minimum(reach.ratio * (1.0 - _SIN_SLACK), 1.0)) - _ANGLE_SLACK
-    first_in = np.searchsorted(reach.circle, reach.angle - width_in, side='left')
-    last_in = np.searchsorted(reach.circle, reach.angle + width_in, side='right') - 1
-    covered = (tile * _TILE >= first_in[j]) & (tile * _TILE + _TILE - 1 <= last_in[j])
+    covered = farthest <= width_in[j]
     np.minimum.at(tile_bound, tile[covered], reach.d[j[covered]] * (1.0 + _SIN_SLACK))
 
     # lowest projection the point can give the tile's directions
-    angle_j = reach.angle[j]
-    farthest = np.maximum(np.abs(angle[tile * _TILE] - angle_j), np.abs(angle[tile * _TILE + _TILE - 1] - angle_j))
     x = np.minimum(farthest, reach.width[j])
     edge = np.sqrt(1.0 - np.square(np.minimum(reach.ratio * (1.0 + _SIN_SLACK), 1.0))) - _ANGLE_SLACK  # ≤ cos w_j
     lowest = reach.d[j] * np.maximum(1.0 - 0.5 * x * x, edge[j]) * (1.0 - _SIN_SLACK)
@@ -717,7 +736,7 @@ def _tiled_nearest(
         own = reach.position[j]
         cj, sj, dj = c[own][:, None], s[own][:, None], d32[own][:, None]
         mj = _strip_sin(dj, robot_radius)
-        tiled_c, tiled_s = unit_c.reshape(tiles, _TILE), unit_s.reshape(tiles, _TILE)
+        tiled_c, tiled_s = unit[0].reshape(tiles, _TILE), unit[1].reshape(tiles, _TILE)
         rows = max(1, _CHUNK_PAIRS // _TILE)
         for start in range(0, j.size, rows):
             part = slice(start, start + rows)
