@@ -652,15 +652,21 @@ SCANNERS = {
 }
 
 
-@pytest.mark.parametrize('band', ['chosen', 'all in the band', 'all in tiles'])
+PLANS = {  # (band half-width, tiles) for the points of a scan, as _sorted_plan chooses them
+    'all in the band': lambda span, size: (min((size - 1) // 2, int(span.max())), False),
+    'all against every direction': lambda span, size: (0, False),
+    'all in tiles': lambda span, size: (0, True),
+    'a narrow band, the rest in tiles': lambda span, size: (min(3, (size - 1) // 2), True),
+}
+
+
+@pytest.mark.parametrize('plan', ['chosen', *PLANS])
 @pytest.mark.parametrize('scanner', list(SCANNERS))
-def test_reachable_matches_eq8_pair_by_pair_on_recentred_scans(scanner, band, monkeypatch):
+def test_reachable_matches_eq8_pair_by_pair_on_recentred_scans(scanner, plan, monkeypatch):
     # P_r 0.45 m behind the laser (vph_node's default): the beams are no longer evenly spaced, nor in angle order.
-    # Both evaluations of the wide strips (the band of neighbours, the tiles) are forced in turn.
-    if band == 'all in the band':
-        monkeypatch.setattr(vph, '_sorted_band_width', lambda span, size: min((size - 1) // 2, int(span.max())))
-    elif band == 'all in tiles':
-        monkeypatch.setattr(vph, '_sorted_band_width', lambda span, size: 0)
+    # Each evaluation of the strips (the band of neighbours, every direction, the tiles) is forced in turn.
+    if plan in PLANS:
+        monkeypatch.setattr(vph, '_sorted_plan', PLANS[plan])
     rng = np.random.default_rng(sum(map(ord, scanner)))
     angles = SCANNERS[scanner]
     shortened = 0

@@ -102,6 +102,7 @@ Speed.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import math
@@ -236,11 +237,12 @@ class _BeamGeometry:
 
     def __init__(self, angles: np.ndarray) -> None:
         self.size = angles.size
-        with np.errstate(invalid='ignore'):  # non-finite angles: NaN, never admissible
+        self.all_finite = bool(np.isfinite(angles).all())
+        # non-finite angles give NaN (never chosen); the context costs more than the arithmetic on 181 beams
+        with contextlib.nullcontext() if self.all_finite else np.errstate(invalid='ignore'):
             self.heading_offset = _angle_magnitude(angles)  # ho_i = |θ_i| [rad] (eq. 14)
             self.cos_step = np.cos(angles[1:] - angles[:-1])  # cos γ_i between consecutive beams (eq. 11)
-        self.all_finite = bool(np.isfinite(angles).all())
-        self.step = _uniform_step(angles)  # γ [rad], None when the spacing is not uniform
+        self.step = _uniform_step(angles) if self.all_finite else None  # γ [rad], None when not evenly spaced
         self._angles = angles
         self._dense: tuple[np.ndarray, np.ndarray] | None = None
         # the band of offsets below 90° holds every pair that can block (§A) unless the scan spans more than 270°:
@@ -269,7 +271,7 @@ class _BeamGeometry:
     @functools.cached_property
     def unit(self) -> tuple[np.ndarray, np.ndarray]:
         """(cos θ_i, sin θ_i), each (n,) float64 [1]: the unit vector of each beam (NaN for a non-finite angle)."""
-        with np.errstate(invalid='ignore'):
+        with contextlib.nullcontext() if self.all_finite else np.errstate(invalid='ignore'):
             return np.cos(self._angles), np.sin(self._angles)
 
     def dense(self) -> tuple[np.ndarray, np.ndarray]:
@@ -287,13 +289,19 @@ class _BeamGeometry:
 
 
 def _uniform_step(angles: np.ndarray) -> float | None:
-    """The constant spacing [rad] of ``angles``, or None when they are not evenly spaced (to 1e-6 of a step)."""
-    if angles.size < 2 or not np.isfinite(angles).all():
+    """The constant spacing [rad] of finite ``angles``, or None when they are not evenly spaced (to 1e-6 of a
+    step).
+    """
+    if angles.size < 2:
         return None
-    step = (angles[-1] - angles[0]) / (angles.size - 1)
-    if step == 0.0 or np.abs(np.diff(angles) - step).max() > 1e-6 * abs(step):
+    step = float(angles[-1] - angles[0]) / (angles.size - 1)
+    tolerance = 1e-6 * abs(step)
+    # the first step first: beams seen from P_r (a new angle array every scan) fail it at once
+    if step == 0.0 or abs(float(angles[1] - angles[0]) - step) > tolerance:
         return None
-    return float(step)
+    if np.abs(np.diff(angles) - step).max() > tolerance:
+        return None
+    return step
 
 
 @functools.lru_cache(maxsize=8)
@@ -347,10 +355,10 @@ def recentre(d: np.ndarray, angles: np.ndarray, offset: float) -> tuple[np.ndarr
     if offset == 0.0:
         return d, angles
     cos_theta, sin_theta = _geometry(angles).unit  # the scanner's angles repeat: computed once
-    with np.errstate(invalid='ignore'):
+    finite = np.isfinite(d)
+    with contextlib.nullcontext() if finite.all() else np.errstate(invalid='ignore'):  # inf·0
         x = d * cos_theta + offset
         y = d * sin_theta
-    finite = np.isfinite(d)
     d_new = np.where(finite, np.hypot(x, y), d)
     angles_new = np.where(finite, np.arctan2(y, x), angles)
     return d_new, angles_new
@@ -527,13 +535,14 @@ def _sorted_nearest(
       rounding of the test).
     - Points with span_j ≤ K are evaluated in a band of K positions each side of every direction
       (:func:`_circular_band_nearest`): it holds every pair they can block.
-    - The others (near points: wide strips) are evaluated by tiles of ``_TILE`` consecutive directions, only on the
-      tiles their run touches, and only where they can still lower the result (:func:`_tiled_nearest`): a point
-      cannot give direction i less than d_j·cos(max |α_ij| over the tile) [m], and direction i's result cannot
-      exceed its own d_i, what the band found, nor d_j of a point that surely blocks the whole tile.
+    - The others (near points: wide strips) are evaluated against every direction (:func:`_rows_nearest`), or, when
+      they are many, by tiles of ``_TILE`` consecutive directions, only on the tiles their run touches and only
+      where they can still lower the result (:func:`_tiled_nearest`): a point cannot give direction i less than
+      d_j·cos(max |α_ij| over the tile) [m], and direction i's result cannot exceed its own d_i, what the band
+      found, nor d_j of a point that surely blocks the whole tile.
 
     The pair test itself is the same everywhere and the same as eq. (8) (:func:`_strip_projections`); K is chosen
-    per scan to minimise the work (:func:`_sorted_band_width`).
+    per scan to minimise the work (:func:`_sorted_plan`).
     """
     cos_theta, sin_theta = geometry.unit
     known = ~np.isnan(d)
@@ -551,15 +560,19 @@ def _sorted_nearest(
     c, s = cos_theta[beams], sin_theta[beams]  # (m,) unit vector of each direction
     d_sorted = d32[beams]  # (m,) [m] float32
     reach = _sorted_reach(sorted_angles, points, d[beams[points]], robot_radius)
-    band = _sorted_band_width(reach.span, beams.size)
+    band, tiled = _sorted_plan(reach.span, beams.size)
+    wide = reach.span > band
     if band > 0:
-        wide = reach.span > band
         nearest = _circular_band_nearest(c, s, d_sorted, points[~wide], band, robot_radius)  # by sorted position
-        if wide.any():
-            upper = np.minimum(d[beams], nearest)  # [m] no result exceeds it: the own range, what the band found
-            np.minimum(nearest, _tiled_nearest(c, s, d_sorted, upper, reach.subset(wide), robot_radius), out=nearest)
     else:
-        nearest = _tiled_nearest(c, s, d_sorted, d[beams], reach, robot_radius)
+        nearest = np.full(beams.size, np.inf, dtype=np.float32)
+    if not wide.any():
+        pass
+    elif tiled:
+        upper = np.minimum(d[beams], nearest)  # [m] no result exceeds it: the own range, what the band found
+        np.minimum(nearest, _tiled_nearest(c, s, d_sorted, upper, reach.subset(wide), robot_radius), out=nearest)
+    else:
+        np.minimum(nearest, _rows_nearest(c, s, d_sorted, points[wide], robot_radius), out=nearest)
     by_beam = np.full(d.size, np.inf, dtype=np.float32)
     by_beam[beams] = nearest
     return by_beam
@@ -569,7 +582,8 @@ _SIN_SLACK = 1e-6  # [1] relative widening (narrowing) of R/d_j: covers the floa
 _ANGLE_SLACK = 1e-9  # [rad] widening (narrowing) of w_j: covers the float64 rounding of angles, their wrap and asin
 _TILE = 32  # [directions] consecutive sorted positions per tile of _tiled_nearest
 _TILE_KEPT = 0.5  # [1] work model: share of a wide point's tile pairs that survive the bounds of _tiled_nearest
-_TILE_FIXED_PAIRS = 30000  # work model: the fixed cost of _tiled_nearest, in pairs (its bookkeeping)
+_TILE_COST = 1.4  # [1] work model: cost of a tile pair against a band pair (the gathers and the scatter)
+_TILE_FIXED_PAIRS = 15000  # work model: the fixed cost of _tiled_nearest, in band pairs (its bookkeeping)
 _CHUNK_PAIRS = 12288  # pairs per evaluation chunk: float64 temporaries of 96 kB stay in the cache and on the heap
 #   (larger ones are mapped fresh by malloc at every call, and their page faults cost more than the arithmetic)
 
@@ -581,7 +595,7 @@ class _Reach:
     position: np.ndarray  # int, the point's own sorted position
     d: np.ndarray  # [m] float64, its distance d_j
     angle: np.ndarray  # [rad] its wrapped angle
-    ratio: np.ndarray  # [1] R/d_j (+inf for d_j = 0)
+    ratio: np.ndarray  # [1] R/d_j (d_j at least 1e-12 m)
     width: np.ndarray  # [rad] w_j, widened
     first: np.ndarray  # int, first position of its run, on the three-turn circle (own position + m)
     last: np.ndarray  # int, last position of its run, same
@@ -603,8 +617,7 @@ def _sorted_reach(sorted_angles: np.ndarray, points: np.ndarray, d_points: np.nd
     angles, so a pair that the test finds blocking is never outside the run.
     """
     m = sorted_angles.size
-    with np.errstate(divide='ignore', over='ignore'):  # d_j = 0 (or subnormal): R/d_j = inf, blocks a half-plane
-        ratio = robot_radius / d_points
+    ratio = robot_radius / np.maximum(d_points, 1e-12)  # d_j ≈ 0: huge, w_j = 90°: it blocks a half-plane
     width = np.arcsin(np.minimum(ratio * (1.0 + _SIN_SLACK), 1.0)) + _ANGLE_SLACK
     circle = np.concatenate((sorted_angles - 2.0 * math.pi, sorted_angles, sorted_angles + 2.0 * math.pi))
     # ascending because the angles lie within one turn, [−π, π)
@@ -616,29 +629,49 @@ def _sorted_reach(sorted_angles: np.ndarray, points: np.ndarray, d_points: np.nd
     return _Reach(points, d_points, angle, ratio, width, first, last, span, circle)
 
 
-def _sorted_band_width(span: np.ndarray, size: int) -> int:
-    """The band half-width K [positions] that minimises the work of :func:`_sorted_nearest`, in pairs, for points
-    that may block ``span`` (p,) positions each side among ``size`` directions: (2K + 1)·size for the band, and for
-    each point of span > K its run of 2·span + 1 directions plus a partial tile, of which a share ``_TILE_KEPT``
-    survives the bounds; plus a fixed cost per evaluation (the work model of :func:`_band_width`). At most
-    (size − 1)/2, so that a column of the circular band never holds a position twice. 0: no band.
+def _sorted_plan(span: np.ndarray, size: int) -> tuple[int, bool]:
+    """How :func:`_sorted_nearest` evaluates points that may block ``span`` (p,) positions each side among ``size``
+    directions: the band half-width K [positions], and whether the points beyond it go to tiles (True) or are
+    evaluated against every direction (False). Chosen to minimise the work, in pairs: (2K + 1)·size for the band;
+    for the points of span > K, size each against every direction, or for tiles their runs of 2·span + 1
+    directions plus a partial tile, of which a share ``_TILE_KEPT`` survives the bounds, each pair ``_TILE_COST``
+    band pairs (gathered and scattered); plus a fixed cost per evaluation. K is at most (size − 1)/2, so that a
+    column of the circular band never holds a position twice.
     """
     limit = min((size - 1) // 2, int(span.max()))
-    if (2 * limit + 1) * size <= _TILE_FIXED_PAIRS:  # every point in the band costs less than tiling any
-        return limit
+    if (2 * limit + 1) * size <= _FIXED_PAIRS:  # every point in the band costs less than the fixed cost of more
+        return limit, False
     clipped = np.minimum(span, limit + 1)
     beyond = span.size - np.cumsum(np.bincount(clipped, minlength=limit + 2)[: limit + 1])  # span > K, K = 0..limit
-    tile_pairs = np.bincount(clipped, weights=_TILE_KEPT * (2.0 * span + 1.0 + _TILE), minlength=limit + 2)
-    tiled = tile_pairs.sum() - np.cumsum(tile_pairs[: limit + 1])  # pairs of the points beyond K
+    run_pairs = np.bincount(clipped, weights=2.0 * span + 1.0 + _TILE, minlength=limit + 2)
+    tile_pairs = (run_pairs.sum() - np.cumsum(run_pairs[: limit + 1])) * (_TILE_KEPT * _TILE_COST) + _TILE_FIXED_PAIRS
+    dense_pairs = beyond * float(size) + _FIXED_PAIRS
     half_width = np.arange(limit + 1)
     cost = np.where(half_width > 0, (2.0 * half_width + 1.0) * size + _FIXED_PAIRS, 0.0)
-    cost += tiled + (beyond > 0) * _TILE_FIXED_PAIRS
-    return int(np.argmin(cost))
+    cost += np.where(beyond > 0, np.minimum(tile_pairs, dense_pairs), 0.0)
+    band = int(np.argmin(cost))
+    return band, bool(tile_pairs[band] < dense_pairs[band])
 
 
 def _strip_sin(d32: np.ndarray, robot_radius: float) -> np.ndarray:
     """R/d_j as float32 [1]: s_ij ≤ R ⇔ sin|α_ij| ≤ R/d_j (finite for d_j = 0, so that pairs behind stay out)."""
     return np.float32(robot_radius) / np.maximum(d32, np.float32(1e-6))
+
+
+def _rows_nearest(c: np.ndarray, s: np.ndarray, d32: np.ndarray, points: np.ndarray, robot_radius: float) -> np.ndarray:
+    """For every sorted position i, the nearest projection d_j·cos α_ij [m] of the ``points`` j (sorted positions)
+    that block i, each against every direction; (m,) float32, +inf where none does. ``c``, ``s`` (m,) the unit
+    vectors of the directions, ``d32`` (m,) [m] float32.
+    """
+    d_points = d32[points][:, None]
+    cj, sj, mj = c[points][:, None], s[points][:, None], _strip_sin(d_points, robot_radius)
+    nearest = np.full(c.size, np.inf, dtype=np.float32)
+    rows = max(1, _CHUNK_PAIRS // c.size)
+    for first in range(0, points.size, rows):
+        part = slice(first, first + rows)
+        projections = _strip_projections(cj[part], sj[part], d_points[part], mj[part], c, s)
+        np.minimum(nearest, projections.min(axis=0), out=nearest)
+    return nearest
 
 
 def _circular_band_nearest(
@@ -700,52 +733,66 @@ def _tiled_nearest(
     m = c.size
     turns = 3 * m
     tiles = -(-turns // _TILE)
-    padded = tiles * _TILE  # padding directions: unit vector 0 (cos α = 0: blocked by nothing), bound 0
-    unit = np.zeros((2, padded))
-    unit[:, :turns] = np.tile(np.stack((c, s)), 3)
-    bound = np.zeros(padded)
-    bound[:turns] = np.tile(upper, 3)
-    tile_bound = bound.reshape(tiles, _TILE).max(axis=1)  # [m] (tiles,)
-    angle = np.full(padded, np.inf)  # padding directions: infinitely far from every point
-    angle[:turns] = reach.circle
+    padding = np.zeros(tiles * _TILE - turns)  # directions that are not there: unit vector 0 (blocked by nothing)
+    tile_bound = np.concatenate((upper, upper, upper, padding)).reshape(tiles, _TILE).max(axis=1)  # [m] (tiles,)
+    angle = np.concatenate((reach.circle, padding + np.inf))  # [rad] padding: infinitely far from any point
+
+    # per point: w_j narrowed by the slack (within it every direction surely passes the strip test), the tile
+    # bound it gives a tile it covers whole [m], and the lowest projection it can give any direction [m]
+    width_in = np.arcsin(np.minimum(reach.ratio * (1.0 - _SIN_SLACK), 1.0)) - _ANGLE_SLACK
+    cover = reach.d * (1.0 + _SIN_SLACK)
+    d_low = reach.d * (1.0 - _SIN_SLACK)
+    floor = d_low * (np.sqrt(1.0 - np.square(np.minimum(reach.ratio * (1.0 + _SIN_SLACK), 1.0))) - _ANGLE_SLACK)
 
     # (point, tile) pairs over each point's run: tiles first//T .. last//T
     first_tile = reach.first // _TILE
     count = reach.last // _TILE - first_tile + 1
     j = np.repeat(np.arange(count.size), count)
-    tile = np.arange(j.size) - np.repeat(np.cumsum(count) - count, count) + first_tile[j]
+    tile = np.arange(j.size) - np.repeat(np.cumsum(count) - count - first_tile, count)
+    start = tile * _TILE
 
     # the largest |α| [rad] between the point and the tile's directions: at one of its ends (they are sorted)
     angle_j = reach.angle[j]
-    start = tile * _TILE
     farthest = np.maximum(np.abs(angle[start] - angle_j), np.abs(angle[start + _TILE - 1] - angle_j))
-    # tiles a point surely blocks whole: within w_j narrowed by the slack, every direction passes the strip test
-    width_in = np.arcsin(np.minimum(reach.ratio * (1.0 - _SIN_SLACK), 1.0)) - _ANGLE_SLACK
     covered = farthest <= width_in[j]
-    np.minimum.at(tile_bound, tile[covered], reach.d[j[covered]] * (1.0 + _SIN_SLACK))
-
-    # lowest projection the point can give the tile's directions
+    np.minimum.at(tile_bound, tile[covered], cover[j[covered]])
+    # lowest projection of the point on the tile's directions: d_j·cos x ≥ d_j·(1 − x²/2), x capped at w_j
     x = np.minimum(farthest, reach.width[j])
-    edge = np.sqrt(1.0 - np.square(np.minimum(reach.ratio * (1.0 + _SIN_SLACK), 1.0))) - _ANGLE_SLACK  # ≤ cos w_j
-    lowest = reach.d[j] * np.maximum(1.0 - 0.5 * x * x, edge[j]) * (1.0 - _SIN_SLACK)
+    lowest = np.maximum(d_low[j] * (1.0 - 0.5 * x * x), floor[j])
     keep = (lowest < tile_bound[tile]).nonzero()[0]
-    result = np.full((tiles, _TILE), np.inf, dtype=np.float32)
-    if keep.size:
-        keep = keep[np.argsort(tile[keep], kind='stable')]  # grouped by tile
-        j, tile = j[keep], tile[keep]
-        own = reach.position[j]
-        cj, sj, dj = c[own][:, None], s[own][:, None], d32[own][:, None]
-        mj = _strip_sin(dj, robot_radius)
-        tiled_c, tiled_s = unit[0].reshape(tiles, _TILE), unit[1].reshape(tiles, _TILE)
-        rows = max(1, _CHUNK_PAIRS // _TILE)
-        for start in range(0, j.size, rows):
-            part = slice(start, start + rows)
-            t = tile[part]
-            projections = _strip_projections(cj[part], sj[part], dj[part], mj[part], tiled_c[t], tiled_s[t])
-            group = np.flatnonzero(np.concatenate(([True], t[1:] != t[:-1])))
-            lowest_rows = np.minimum.reduceat(projections, group, axis=0)  # (tiles in this chunk, _TILE)
-            result[t[group]] = np.minimum(result[t[group]], lowest_rows)
-    return result.ravel()[:turns].reshape(3, m).min(axis=0)
+    nearest = np.full(tiles * _TILE, np.inf, dtype=np.float32)  # by position on the circle
+    if keep.size == 0:
+        return nearest[:m]
+    c_all, s_all = np.concatenate((c, c, c, padding)), np.concatenate((s, s, s, padding))
+    _evaluate_tile_pairs(nearest, c_all, s_all, c, s, d32, robot_radius, reach.position[j[keep]], start[keep])
+    return nearest[:turns].reshape(3, m).min(axis=0)
+
+
+def _evaluate_tile_pairs(
+    nearest: np.ndarray,
+    c_all: np.ndarray,
+    s_all: np.ndarray,
+    c: np.ndarray,
+    s: np.ndarray,
+    d32: np.ndarray,
+    robot_radius: float,
+    own: np.ndarray,
+    first_position: np.ndarray,
+) -> None:
+    """Lower ``nearest`` (circle positions,) [m] float32 in place by the projections of the points at sorted
+    positions ``own`` (q,) on the _TILE directions from ``first_position`` (q,) on (unit vectors ``c_all``,
+    ``s_all`` over the circle; ``c``, ``s`` (m,) of the directions, ``d32`` (m,) [m] float32).
+    """
+    cj, sj, dj = c[own], s[own], d32[own]
+    mj = _strip_sin(dj, robot_radius)
+    offsets = np.arange(_TILE)[:, None]
+    columns = max(1, _CHUNK_PAIRS // _TILE)
+    for first in range(0, own.size, columns):
+        part = slice(first, first + columns)
+        # (_TILE, pairs): row b holds direction b of each pair's tile; a point's quantities run along the row
+        direction = first_position[part] + offsets
+        projections = _strip_projections(cj[part], sj[part], dj[part], mj[part], c_all[direction], s_all[direction])
+        np.minimum.at(nearest, direction.ravel(), projections.ravel())
 
 
 def _strip_projections(
