@@ -1,41 +1,56 @@
 #!/usr/bin/env python3
-"""Benchmark of VPH+: the core's compute time per scan, and vph_node's scan-to-heading latency over DDS.
+"""Benchmark of VPH+ with vph_node's default configuration: the core's compute time per scan, and vph_node's
+scan-to-heading latency over DDS.
+
+Both run what the node runs: the parameters are vph_node's defaults for its default vehicle (``robot_radius``,
+``brake_deceleration`` and ``origin_offset`` from the vehicle file: P_r at the body centre, 0.45 m behind the laser
+on the manta) with ``config/vph.yaml`` on top, for the paper's laser (181 beams, −90°…+90°, 20 Hz) and a 1081-beam
+270° scanner at 40 Hz (Hokuyo UST-10LX class).
 
 Core (:func:`vphmpc_ros.core.vph.compute_direction`, in this process): ``--scans`` scans per repetition,
-``--repetitions`` repetitions, for the paper's laser (181 beams, −90°…+90°) and a 1081-beam 270° scanner, on two scan
-families:
+``--repetitions`` repetitions, on two scan families:
 
 - ``scenes``: ray-cast synthetic worlds (a forest of cylinders, a corridor with boxes, a room with pillars; 80 m
   range, 1 cm Gaussian noise, 1 % NaN beams), seen from random poses;
 - ``random``: uniformly random ranges 0.3–12 m with 30 % misses, a worst case for §A (many near points).
 
 Per scan it times the whole ``compute_direction`` call, wall clock and thread CPU time (CPU time leaves out the
-time the process waits for a core on this shared machine). Prints p50/p99 per repetition and pooled.
+time the process waits for a core on a shared machine). Prints p50/p99 per repetition, their medians over the
+repetitions, and pooled.
 
-Node: starts ``python -m vphmpc_ros.nodes.vph_node`` as a separate process in an isolated DDS domain (localhost only),
-sends it odometry, a goal and then ``--node-scans`` scans from the ``scenes`` family at ``--rate`` Hz from a
-publisher node in this process, and times each scan from just before ``publish`` to the arrival of the
-``/vph/desired_heading`` with the scan's stamp (scans that are not ``ok`` are counted, not timed), with the
-visualisation topics on (default) and off. Prints p50/p99. Asserts nothing. Usage:
+Node: ``--node-runs`` times, starts ``python -m vphmpc_ros.nodes.vph_node --ros-args --params-file
+config/vph.yaml`` as a separate process in an isolated DDS domain (localhost only), sends it odometry, a goal and
+then ``--node-scans`` scans from the ``scenes`` family at the scanner's rate from a driver-like publisher node in
+this process (``ranges`` filled from a float32 buffer as an ``array('f')``, as a driver fills its message), and
+times each scan from just before ``publish`` to the arrival of the ``vph/desired_heading`` with the scan's stamp
+(scans that are not ``ok`` are counted, not timed). Prints p50/p99 per run and their medians. Asserts nothing.
+Usage:
 
-    .venv/bin/python tools/bench_vph.py [--scans 1000] [--repetitions 5] [--node-scans 300] [--rate 20] [--no-node]
+    .venv/bin/python tools/bench_vph.py [--scans 1000] [--repetitions 5] [--node-scans 400] [--node-runs 3]
+        [--no-node]
 """
 
 from __future__ import annotations
 
 import argparse
+import array
 import math
 import os
+import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
+import yaml
 
+from vphmpc_ros.core.paths import config_dir
 from vphmpc_ros.core.status import VphState
 from vphmpc_ros.core.vph import VphParams, compute_direction
 
 SCANNERS = {181: math.radians(180.0), 1081: math.radians(270.0)}  # beams -> field of view [rad]
+SCAN_RATES = {181: 20.0, 1081: 40.0}  # beams -> [Hz] the paper's laser; a Hokuyo UST-10LX class scanner
 RANGE_MAX = 80.0  # [m] the paper's laser
 NOISE = 0.01  # [m] range noise, standard deviation
 NAN_SHARE = 0.01  # share of NaN beams
@@ -129,19 +144,41 @@ def beam_angles(n_beams: int) -> np.ndarray:
 # --- the core ----------------------------------------------------------------------------------------------------
 
 
-def percentiles_ms(samples_s) -> str:
-    """'p50 … ms  p99 … ms' of durations [s]."""
+def node_config_file() -> Path:
+    """``config/vph.yaml``: the parameter file vph_node is started with."""
+    return config_dir() / 'vph.yaml'
+
+
+def node_default_params() -> VphParams:
+    """The core's parameters as vph_node runs them by default: the node's defaults for the vehicle named in
+    ``config/vph.yaml`` (R, a_brake and origin_offset from the vehicle file), with the file's values on top.
+    """
+    from vphmpc_ros.core.vehicle import load_vehicle
+    from vphmpc_ros.nodes.vph_node import VEHICLE_SPEC, build_settings, param_specs  # rclpy: imported, not started
+
+    values = yaml.safe_load(node_config_file().read_text())['vph_node']['ros__parameters']
+    vehicle = load_vehicle(values.get(VEHICLE_SPEC.name, VEHICLE_SPEC.default))
+    defaults = {spec.name: spec.default for spec in param_specs(vehicle)}
+    return build_settings({**defaults, **{k: v for k, v in values.items() if k in defaults}}).vph
+
+
+def percentiles_ms(samples_s) -> tuple[float, float]:
+    """(p50, p99) [ms] of durations [s]."""
     values = np.asarray(samples_s) * 1e3
-    return f'p50 {np.percentile(values, 50):7.3f} ms  p99 {np.percentile(values, 99):7.3f} ms'
+    return float(np.percentile(values, 50)), float(np.percentile(values, 99))
 
 
-def bench_core(n_beams: int, family: str, scans_per_rep: int, repetitions: int, seed: int) -> None:
+def format_ms(p50_p99: tuple[float, float]) -> str:
+    """'p50 … ms  p99 … ms'."""
+    return f'p50 {p50_p99[0]:7.3f} ms  p99 {p50_p99[1]:7.3f} ms'
+
+
+def bench_core(n_beams: int, family: str, scans_per_rep: int, repetitions: int, seed: int, params: VphParams) -> None:
     """Time compute_direction on ``repetitions`` x ``scans_per_rep`` scans of ``family``; print the figures."""
     rng = np.random.default_rng(seed)
     make = scene_scans if family == 'scenes' else random_scans
     angles = beam_angles(n_beams)
-    params = VphParams()
-    pooled_wall, pooled_cpu, statuses = [], [], {}
+    pooled_wall, pooled_cpu, statuses, per_rep = [], [], {}, []
     compute_direction(np.full(n_beams, np.inf), angles, 0.0, 10.0, 1.0, params, range_max=RANGE_MAX)  # warm cache
     for rep in range(repetitions):
         scans = make(n_beams, scans_per_rep, rng)
@@ -156,40 +193,57 @@ def bench_core(n_beams: int, family: str, scans_per_rep: int, repetitions: int, 
             statuses[result.status.value] = statuses.get(result.status.value, 0) + 1
         pooled_wall += wall
         pooled_cpu += cpu
+        per_rep.append((*percentiles_ms(wall), *percentiles_ms(cpu)))
         print(
-            f'  core {n_beams:5d} beams {family:6s} rep {rep + 1}: wall {percentiles_ms(wall)} | '
-            f'cpu {percentiles_ms(cpu)}'
+            f'  core {n_beams:5d} beams {family:6s} rep {rep + 1}: wall {format_ms(percentiles_ms(wall))} | '
+            f'cpu {format_ms(percentiles_ms(cpu))}'
         )
+    median = np.median(np.array(per_rep), axis=0)
+    print(
+        f'  core {n_beams:5d} beams {family:6s} median of {repetitions} reps: wall {format_ms(median[:2])} | '
+        f'cpu {format_ms(median[2:])}'
+    )
     print(
         f'  core {n_beams:5d} beams {family:6s} pooled ({len(pooled_wall)} scans): wall '
-        f'{percentiles_ms(pooled_wall)} | cpu {percentiles_ms(pooled_cpu)} | {statuses}'
+        f'{format_ms(percentiles_ms(pooled_wall))} | cpu {format_ms(percentiles_ms(pooled_cpu))} | {statuses}'
     )
+
+
+def driver_scan_message(msg, ranges: np.ndarray) -> None:
+    """Fill ``msg.ranges`` as a driver does: from a float32 buffer, as an ``array('f')`` (no list, no per-value
+    checks in the message's setter).
+    """
+    buffer = array.array('f')
+    buffer.frombytes(np.ascontiguousarray(ranges, dtype=np.float32).tobytes())
+    msg.ranges = buffer
 
 
 # --- the node over DDS -------------------------------------------------------------------------------------------
 
 
-def bench_node(n_beams: int, count: int, rate: float, visualization: bool, seed: int, env: dict) -> None:
-    """Time vph_node (a separate process in ``env``) from scan to heading over DDS; print the figures."""
+def bench_node(n_beams: int, count: int, rate: float, seed: int, env: dict) -> tuple[float, float] | None:
+    """Time vph_node (a separate process in ``env``, started with config/vph.yaml) from scan to heading over DDS,
+    ``count`` scans at ``rate`` [Hz]; print the figures and return (p50, p99) [ms] (None without a heading).
+    """
     import rclpy  # here, after main() has isolated this process's DDS environment
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import Odometry
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
     from sensor_msgs.msg import LaserScan
 
     from vphmpc_ros.ros.conversions import msg_to_vph_status, stamp_key
+    from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
     from vphmpc_ros.ros.processes import NodeProcess, python_module_command, spin_until
 
     log_dir = tempfile.TemporaryDirectory(prefix='bench_vph_')
-    args = ['--ros-args', '-p', f'publish_visualization:={"true" if visualization else "false"}']
+    args = ['--ros-args', '--params-file', str(node_config_file())]
     proc = NodeProcess('vph_node', python_module_command('vphmpc_ros.nodes.vph_node', *args), env, log_dir.name)
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node('bench_vph', context=context)
-    executor = SingleThreadedExecutor(context=context)
+    executor = SingleThreadedNoWakeExecutor(context=context)  # what the nodes spin in: less overhead per message
     executor.add_node(node)
     try:
         latched = QoSProfile(
@@ -244,7 +298,7 @@ def bench_node(n_beams: int, count: int, rate: float, visualization: bool, seed:
             msg.header.stamp, msg.header.frame_id = stamp, 'laser'
             msg.angle_min, msg.angle_max, msg.angle_increment = -fov / 2, fov / 2, fov / (n_beams - 1)
             msg.range_min, msg.range_max = 0.05, RANGE_MAX
-            msg.ranges = ranges.astype(np.float32).tolist()
+            driver_scan_message(msg, ranges)
             key = stamp_key(stamp)
             start = time.perf_counter()
             scan_pub.publish(msg)
@@ -266,14 +320,13 @@ def bench_node(n_beams: int, count: int, rate: float, visualization: bool, seed:
         counts = {}
         for k in sent:
             counts[states[k].value] = counts.get(states[k].value, 0) + 1
-        label = 'on ' if visualization else 'off'
-        if latencies:
-            print(
-                f'  node {n_beams:5d} beams, visualisation {label}: scan -> heading {percentiles_ms(latencies)} '
-                f'over {len(latencies)} headings | statuses {counts}, lost {lost}'
-            )
-        else:
-            print(f'  node {n_beams:5d} beams, visualisation {label}: no heading | statuses {counts}, lost {lost}')
+        label = f'  node {n_beams:5d} beams at {rate:g} Hz, seed {seed}:'
+        if not latencies:
+            print(f'{label} no heading | statuses {counts}, lost {lost}')
+            return None
+        figures = percentiles_ms(latencies)
+        print(f'{label} scan -> heading {format_ms(figures)} over {len(latencies)} headings | {counts}, lost {lost}')
+        return figures
     except AssertionError:
         print(f'vph_node printed:\n{proc.log()}', file=sys.stderr)
         raise
@@ -285,33 +338,53 @@ def bench_node(n_beams: int, count: int, rate: float, visualization: bool, seed:
         log_dir.cleanup()
 
 
+def commit() -> str:
+    """The checkout's commit (with ``+`` when the tree has changes), for the figures' provenance."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=here, capture_output=True, text=True)
+        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'], cwd=here, capture_output=True)
+    except OSError:
+        return 'unknown'
+    return head.stdout.strip() + ('+' if dirty.stdout.strip() else '') if head.returncode == 0 else 'unknown'
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--scans', type=int, default=1000, help='scans per repetition of the core (>= 1000)')
     parser.add_argument('--repetitions', type=int, default=5)
-    parser.add_argument('--node-scans', type=int, default=300, help='scans sent to vph_node per configuration')
-    parser.add_argument('--rate', type=float, default=20.0, help='[Hz] scan rate sent to vph_node')
+    parser.add_argument('--node-scans', type=int, default=400, help='scans sent to vph_node per run')
+    parser.add_argument('--node-runs', type=int, default=3, help='vph_node runs (a fresh process each) per scanner')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--no-node', action='store_true', help='only the core')
     args = parser.parse_args(argv)
 
-    print(f'VPH+ core, default parameters (numpy {np.__version__}, {os.cpu_count()} cores):')
+    reservation = None
+    if not args.no_node:
+        from vphmpc_ros.ros.env import isolated_env, reserve_domain
+
+        reservation = reserve_domain()
+        env = isolated_env(reservation.domain_id)
+        os.environ.update(env)  # this process too, before rclpy loads (node_default_params imports it)
+    params = node_default_params()
+    print(
+        f"VPH+ with vph_node's defaults (config/vph.yaml; R {params.robot_radius} m, origin_offset "
+        f'{params.origin_offset} m), commit {commit()}, numpy {np.__version__}, {os.cpu_count()} cores:'
+    )
     for n_beams in SCANNERS:
         for family in ('scenes', 'random'):
-            bench_core(n_beams, family, args.scans, args.repetitions, args.seed)
-    if args.no_node:
+            bench_core(n_beams, family, args.scans, args.repetitions, args.seed, params)
+    if reservation is None:
         return 0
-
-    from vphmpc_ros.ros.env import isolated_env, reserve_domain
-
-    reservation = reserve_domain()
-    env = isolated_env(reservation.domain_id)
-    os.environ.update(env)  # this process too, before rclpy loads
-    print(f'vph_node over DDS (domain {reservation.domain_id}, localhost only), scans at {args.rate} Hz:')
+    print(f'vph_node over DDS (domain {reservation.domain_id}, localhost only), {args.node_runs} runs per scanner:')
     for n_beams in SCANNERS:
-        for visualization in (True, False):
-            bench_node(n_beams, args.node_scans, args.rate, visualization, args.seed, env)
+        rate = SCAN_RATES[n_beams]
+        runs = [bench_node(n_beams, args.node_scans, rate, args.seed + run, env) for run in range(args.node_runs)]
+        runs = [figures for figures in runs if figures is not None]
+        if runs:
+            median = np.median(np.array(runs), axis=0)
+            print(f'  node {n_beams:5d} beams at {rate:g} Hz, median of {len(runs)} runs: {format_ms(median)}')
     reservation.release()
     return 0
 

@@ -584,6 +584,8 @@ _TILE = 32  # [directions] consecutive sorted positions per tile of _tiled_neare
 _TILE_KEPT = 0.5  # [1] work model: share of a wide point's tile pairs that survive the bounds of _tiled_nearest
 _TILE_COST = 1.4  # [1] work model: cost of a tile pair against a band pair (the gathers and the scatter)
 _TILE_FIXED_PAIRS = 15000  # work model: the fixed cost of _tiled_nearest, in band pairs (its bookkeeping)
+_WHOLE_BAND_PAIRS = 32000  # a band holding every point is used up to this many pairs (all of the paper's laser:
+#   181², the fastest there in tools/bench_vph.py)
 _CHUNK_PAIRS = 12288  # pairs per evaluation chunk: float64 temporaries of 96 kB stay in the cache and on the heap
 #   (larger ones are mapped fresh by malloc at every call, and their page faults cost more than the arithmetic)
 
@@ -639,7 +641,7 @@ def _sorted_plan(span: np.ndarray, size: int) -> tuple[int, bool]:
     column of the circular band never holds a position twice.
     """
     limit = min((size - 1) // 2, int(span.max()))
-    if (2 * limit + 1) * size <= _FIXED_PAIRS:  # every point in the band costs less than the fixed cost of more
+    if (2 * limit + 1) * size <= _WHOLE_BAND_PAIRS:  # small enough: one evaluation beats choosing
         return limit, False
     clipped = np.minimum(span, limit + 1)
     beyond = span.size - np.cumsum(np.bincount(clipped, minlength=limit + 2)[: limit + 1])  # span > K, K = 0..limit
