@@ -1,6 +1,7 @@
 """vphmpc-bench's pure parts: rows and results.csv, resume, aggregation and the summary on rows computed by hand,
 suite detection and selection, the episode plan, the progress line, and the scheduler with fake runners (no ROS)."""
 
+import dataclasses
 import io
 import json
 import math
@@ -20,10 +21,14 @@ from vphmpc_ros.bench.cli import (
     finished_row,
     format_duration,
     format_progress,
+    judge_plan,
+    oracle_spec,
     parse_controllers,
     run_episodes,
+    verdicts_of,
 )
 from vphmpc_ros.bench.figures import FIGURE_FILES, write_figures
+from vphmpc_ros.bench.oracle import OracleParams
 from vphmpc_ros.bench.results import (
     FIELDS,
     EpisodeRow,
@@ -34,6 +39,7 @@ from vphmpc_ros.bench.results import (
     pending,
     read_rows,
     row_from_result,
+    with_oracle,
     write_rows,
 )
 from vphmpc_ros.bench.suites import (
@@ -178,11 +184,114 @@ def test_finished_row_of_a_crashed_or_silent_runner(tmp_path):
     assert finished_row(spec(), 0, files, '', 2.0).outcome == 'reached'
 
 
+def commands(*speeds, start=0.0, period=0.05):
+    """A runner result whose simulator acted on commands of these speeds [m/s], one per control period."""
+    rows = [[start + k * period, 0.1, v] for k, v in enumerate(speeds)]
+    return {**RESULT, 'sim': {'commands': {'columns': ['stamp', 'steering_angle', 'speed'], 'rows': rows}}}
+
+
+def test_reversing_share_and_recoveries_from_the_commands():
+    # 10 commands: forward, stop, reverse x2, forward x2, reverse x3, stop: 5 reversing, entered twice
+    r = row_from_result(spec(), commands(1.0, 0.0, -0.5, -0.5, 0.3, 0.3, -0.2, -0.2, -0.2, 0.0))
+    assert r.reversing_share == pytest.approx(0.5) and r.recoveries == 2
+    # reversing from the first command is a recovery too; the order is the stamps', not the list's
+    result = commands(-1.0, -1.0, 1.0)
+    result['sim']['commands']['rows'].reverse()
+    r = row_from_result(spec(), result)
+    assert r.reversing_share == pytest.approx(2 / 3) and r.recoveries == 1
+    # no commands listed: unknown, not zero
+    r = row_from_result(spec(), RESULT)
+    assert math.isnan(r.reversing_share) and r.recoveries is None
+
+
+def test_a_stuck_outcome_passes_through_and_failures_keep_their_replay_command(tmp_path):
+    stuck = row_from_result(spec('s 1', 'dwa', suite='my barn', seed=3), {**RESULT, 'outcome': 'stuck'})
+    assert stuck.outcome == 'stuck'
+    # the scenario file as plan_episodes writes it: file-name-safe suite and scenario
+    expected = 'vphmpc-run --scenario scenarios/my_barn/s_1.yaml --controller dwa --seed 3 --record bag'
+    assert stuck.replay == expected
+    assert error_row(spec('s 1', 'dwa', suite='my barn', seed=3), 'boom').replay == expected
+    assert row_from_result(spec(), RESULT).replay == ''  # reached: nothing to replay
+    append_row(tmp_path / 'results.csv', stuck)
+    (back,) = read_rows(tmp_path / 'results.csv')
+    assert same(back, stuck)
+    text = summary_markdown([back], INFO)
+    assert f'| stuck | - | 12.0 | - | `{expected}` |' in text
+
+
+def test_rows_carry_the_oracle_verdict_of_their_scenario():
+    judged = dataclasses.replace(spec(), feasible='no', oracle_path_length=math.nan)
+    assert row_from_result(judged, RESULT).feasible == 'no' and error_row(judged, 'x').feasible == 'no'
+    rows = [row(scenario='a'), row(scenario='b', feasible='yes', oracle_path_length=3.0)]
+    same_rows, changed = with_oracle(rows, {('builtin', 'b'): ('yes', 3.0)})
+    assert not changed and same_rows == rows
+    updated, changed = with_oracle(rows, {('builtin', 'a'): ('unknown', math.nan), ('barn', 'b'): ('no', math.nan)})
+    assert changed and updated[0].feasible == 'unknown' and updated[1].feasible == 'yes'
+
+
+def test_a_broken_verdict_in_results_is_refused(tmp_path):
+    path = tmp_path / 'results.csv'
+    write_rows(path, [row(feasible='yes')])
+    path.write_text(path.read_text().replace(',yes,', ',maybe,'))
+    with pytest.raises(ResultsFileError, match='feasible'):
+        read_rows(path)
+
+
+def tiny_suite():
+    """Two hand worlds for the oracle: a clear corridor (feasible) and the same closed by a wall (infeasible)."""
+    walls = [
+        {'type': 'box', 'x': 1.0, 'y': -0.55, 'yaw': 0.0, 'size_x': 4.2, 'size_y': 0.1},
+        {'type': 'box', 'x': 1.0, 'y': 0.55, 'yaw': 0.0, 'size_x': 4.2, 'size_y': 0.1},
+        {'type': 'box', 'x': -1.05, 'y': 0.0, 'yaw': 0.0, 'size_x': 0.1, 'size_y': 1.2},
+        {'type': 'box', 'x': 3.05, 'y': 0.0, 'yaw': 0.0, 'size_x': 0.1, 'size_y': 1.2},
+    ]
+    blocked = walls + [{'type': 'box', 'x': 1.0, 'y': 0.0, 'yaw': 0.0, 'size_x': 0.1, 'size_y': 1.0}]
+
+    def scenario(name, obstacles):
+        return {
+            'name': name,
+            'time_limit': 20.0,
+            'vehicle': 'f1tenth',
+            'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
+            'goal': {'x': 2.5, 'y': 0.0, 'tolerance': 0.2},
+            'world': {'obstacles': obstacles},
+        }
+
+    return Suite('mine', 'builtin', (scenario('open', walls), scenario('closed', blocked)))
+
+
+@pytest.mark.parametrize('jobs', [1, 2])
+def test_the_oracle_judges_every_planned_scenario_through_its_cache(tmp_path, jobs):
+    plan = plan_episodes([tiny_suite()], ['vphmpc', 'dwa'], 0, tmp_path)
+    params = OracleParams(yaw_bins=36, refine=False, max_expansions=20_000)
+    verdicts = verdicts_of(judge_plan(plan, params, tmp_path / 'cache', jobs))
+    assert set(verdicts) == {('mine', 'open'), ('mine', 'closed')}
+    # open: straight ahead until the front edge (0.455 m ahead of base_link) is within 0.2 m of x = 2.5
+    assert verdicts[('mine', 'open')][0] == 'yes'
+    assert verdicts[('mine', 'open')][1] == pytest.approx(2.5 - 0.2 - 0.455, abs=0.03)
+    assert verdicts[('mine', 'closed')][0] == 'no'
+    assert oracle_spec(plan[0], verdicts).feasible == 'yes' and oracle_spec(plan[2], verdicts).feasible == 'no'
+    assert len(list((tmp_path / 'cache').rglob('*.json'))) == 2
+    results = judge_plan(plan, params, tmp_path / 'cache', jobs)
+    assert all(r.cached for r in results.values())
+    again = verdicts_of(results)  # from the cache: the same verdicts
+    assert {k: v[0] for k, v in again.items()} == {k: v[0] for k, v in verdicts.items()}
+    assert again[('mine', 'open')][1] == verdicts[('mine', 'open')][1] and math.isnan(again[('mine', 'closed')][1])
+
+
+def test_oracle_options():
+    args = build_parser().parse_args(['--suite', 'smoke', '--out', 'x'])
+    assert args.oracle and args.oracle_expansions == OracleParams().max_expansions and args.oracle_seconds == 0.0
+    args = build_parser().parse_args(['--suite', 'smoke', '--out', 'x', '--no-oracle', '--oracle-expansions', '9'])
+    assert not args.oracle and args.oracle_expansions == 9
+
+
 # --- aggregation and summary -----------------------------------------------------------------------------------
 
 
 def hand_rows():
-    """vphmpc: 2 reached, 1 collision, 1 error; dwa: 1 timeout. Values chosen for easy hand sums."""
+    """vphmpc: 2 reached, 1 collision, 1 error; dwa: 1 timeout. Values chosen for easy hand sums. The oracle found
+    scenarios a, b and d feasible, c not."""
     return [
         row(
             'vphmpc',
@@ -196,6 +305,9 @@ def hand_rows():
             rate_limit_violations=0,
             latency_p99_ms=2.0,
             missed_deadlines=0,
+            feasible='yes',
+            reversing_share=0.1,
+            recoveries=1,
         ),
         row(
             'vphmpc',
@@ -209,6 +321,9 @@ def hand_rows():
             rate_limit_violations=2,
             latency_p99_ms=4.0,
             missed_deadlines=1,
+            feasible='yes',
+            reversing_share=0.3,
+            recoveries=3,
         ),
         row(
             'vphmpc',
@@ -222,8 +337,11 @@ def hand_rows():
             rate_limit_violations=1,
             latency_p99_ms=3.0,
             missed_deadlines=0,
+            feasible='no',
+            reversing_share=0.2,
+            recoveries=2,
         ),
-        row('vphmpc', 'error', family='forest', scenario='d', error='runner exit code 2: boom'),
+        row('vphmpc', 'error', family='forest', scenario='d', error='runner exit code 2: boom', feasible='yes'),
         row(
             'dwa',
             'timeout',
@@ -235,6 +353,9 @@ def hand_rows():
             rate_limit_violations=0,
             latency_p99_ms=9.0,
             missed_deadlines=0,
+            feasible='yes',
+            reversing_share=0.0,
+            recoveries=0,
         ),
     ]
 
@@ -259,8 +380,14 @@ def test_aggregate_by_hand():
     assert vphmpc.rate_limit_violations == 3 and vphmpc.missed_deadlines == 1
     assert (vphmpc.latency_p99_median, vphmpc.latency_p99_max) == (3.0, 4.0)
     assert math.isnan(vphmpc.barn_score_mean)
+    # over the feasible scenarios a, b, d: 2 reached of 3 (the collision in c does not count there)
+    assert (vphmpc.feasible_episodes, vphmpc.feasible_reached) == (3, 2)
+    assert vphmpc.feasible_success_rate == pytest.approx(2 / 3)
+    # reversing over the three that ran: shares {0.1, 0.3, 0.2}, recoveries {1, 3, 2}
+    assert vphmpc.reversing_share_mean == pytest.approx(0.2) and vphmpc.recoveries_mean == pytest.approx(2.0)
     # dwa: nothing reached, so no time; a clearance of inf stays inf
     assert dwa.timeout == 1 and math.isnan(dwa.time_mean) and dwa.clearance_min == math.inf
+    assert dwa.feasible_success_rate == 0.0
 
 
 def test_family_success_counts():
@@ -284,11 +411,17 @@ INFO = RunInfo(
 def test_summary_holds_the_numbers_and_the_replay_commands():
     text = summary_markdown(hand_rows(), INFO)
     assert '`abc123`' in text and '`vphmpc-bench --suite x`' in text
-    # controller, episodes, success, collision, timeout, error, time, ratio, clearance, RMS, violations, latency
+    # controller, episodes, success, success over feasible, collision, timeout, stuck, error, time, ratio,
+    # clearance, RMS, violations, latency, reversing share / recoveries
     assert (
-        '| vphmpc | 4 | 0.50 | 0.25 | 0.00 | 0.25 | 15.0 / 15.0 | 1.30 / 1.30 | 0.00 / 0.30 | 2.000 | 3 | 3.00 / 4.00 |'
+        '| vphmpc | 4 | 0.50 | 0.67 of 3 | 0.25 | 0.00 | 0.00 | 0.25 | 15.0 / 15.0 | 1.30 / 1.30 | 0.00 / 0.30 | '
+        '2.000 | 3 | 3.00 / 4.00 | 0.20 / 2.00 |'
     ) in text
-    assert '| dwa | 1 | 0.00 | 0.00 | 1.00 | 0.00 | - | - | inf / inf | 0.500 | 0 | 9.00 / 9.00 |' in text
+    assert (
+        '| dwa | 1 | 0.00 | 0.00 of 1 | 0.00 | 1.00 | 0.00 | 0.00 | - | - | inf / inf | 0.500 | 0 | 9.00 / 9.00 | '
+        '0.00 / 0.00 |'
+    ) in text
+    assert '3 of 4 scenarios feasible, 1 infeasible, 0 unknown' in text
     assert '| forest | 1/2 | 0/1 |' in text and '| gap | 1/2 | - |' in text
     assert 'BARN' not in text
     assert 'did not reach the goal (3)' in text

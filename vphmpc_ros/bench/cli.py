@@ -7,9 +7,14 @@ gives a row with outcome ``error`` and its message; the other episodes go on. Ev
 command again: episodes whose rows are in the file are skipped (``--retry-errors`` runs the ``error`` ones again).
 At the end (also after Ctrl-C) it writes ``summary.md`` and the figures over all rows of ``results.csv``.
 
+Before the episodes, the feasibility oracle (``--oracle``, on by default; :mod:`vphmpc_ros.bench.oracle`) judges
+every planned scenario, ``--jobs`` at a time, through its cache (``--oracle-cache``, default ``<out>/oracle``): each
+row carries its scenario's verdict and the summary the success over the feasible scenarios.
+
 Output folder: ``results.csv``, ``summary.md``, ``*.png``; ``scenarios/<suite>/<name>.yaml`` (the simulator's
 scenario files, to replay any episode with ``vphmpc-run``), ``episodes/<suite>/<episode>.json`` (the runner's full
-results), ``logs/<suite>/<episode>/`` (runner and node logs) and, with ``--record``, ``bags/<suite>/<episode>/``.
+results), ``logs/<suite>/<episode>/`` (runner and node logs), ``oracle/`` (the oracle's cache) and, with
+``--record``, ``bags/<suite>/<episode>/``.
 
 Exit code 0 when every planned episode ran (whatever its outcome), 1 when some could not (rows with outcome
 ``error`` from this run), 2 for bad arguments or data, 130 when interrupted.
@@ -18,6 +23,7 @@ Exit code 0 when every planned episode ran (whatever its outcome), 1 when some c
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import math
@@ -34,6 +40,7 @@ from pathlib import Path
 
 from vphmpc_ros.bench import BenchmarkDataError
 from vphmpc_ros.bench.figures import write_figures
+from vphmpc_ros.bench.oracle import OracleParams, OracleResult, judge_files, write_oracle_table
 from vphmpc_ros.bench.results import (
     RESULTS_FILE,
     EpisodeRow,
@@ -44,6 +51,7 @@ from vphmpc_ros.bench.results import (
     pending,
     read_rows,
     row_from_result,
+    with_oracle,
     write_rows,
 )
 from vphmpc_ros.bench.suites import SCENARIO_DIR, SUITE_NAMES, load_suites, plan_episodes, safe_name
@@ -52,6 +60,7 @@ from vphmpc_ros.core.registry import CONTROLLER_NAMES as CONTROLLERS
 from vphmpc_ros.ros.processes import NodeProcess, python_module_command
 
 SUMMARY_FILE = 'summary.md'
+ORACLE_FILE = 'oracle.csv'  # the oracle's verdict on every planned scenario
 EPISODE_TIMEOUT_BASE = 60.0  # [s] wall clock granted to every episode (start-up and shut-down of four processes)
 EPISODE_TIMEOUT_FACTOR = 3.0  # [s wall / s sim] on top, per second of the scenario's time limit
 KILL_GRACE = 30.0  # [s] after the runner's own wall-clock timeout, before it is killed
@@ -327,7 +336,69 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--record', action='store_true', help='record a rosbag2 of every episode under DIR/bags')
     p.add_argument('--retry-errors', action='store_true', help='run again the planned episodes whose rows are errors')
     p.add_argument('--dry-run', action='store_true', help='list the planned episodes and exit')
+    p.add_argument(
+        '--oracle',
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help='judge every scenario with the feasibility oracle first (default: on)',
+    )
+    p.add_argument(
+        '--oracle-expansions',
+        type=int,
+        default=OracleParams.max_expansions,
+        metavar='N',
+        help=f'search budget per scenario, in expanded nodes (default {OracleParams.max_expansions}); then unknown',
+    )
+    p.add_argument(
+        '--oracle-seconds',
+        type=float,
+        default=0.0,
+        metavar='S',
+        help='wall-clock budget per scenario [s], 0 = none (default); results cut by it are not cached',
+    )
+    p.add_argument('--oracle-cache', default='', metavar='DIR', help='the oracle cache (default: DIR/oracle)')
+    p.add_argument('--oracle-only', action='store_true', help='judge the planned scenarios, write oracle.csv, exit')
     return p
+
+
+Verdicts = dict[tuple[str, str], tuple[str, float]]  # (suite, scenario) -> (yes | no | unknown, path length [m])
+
+
+def judge_plan(
+    plan: list[EpisodeSpec], params: OracleParams, cache_dir: Path, jobs: int
+) -> dict[tuple[str, str], OracleResult]:
+    """The oracle's verdict on every planned scenario, (suite, scenario) -> result (progress and failures on
+    stderr). A scenario the oracle cannot read gets none (its rows keep an empty ``feasible``).
+    """
+    files = list(dict.fromkeys(spec.scenario_file for spec in plan))
+    counts = {'yes': 0, 'no': 0, 'unknown': 0, 'cached': 0}
+
+    def report(file: str, result: OracleResult | str) -> None:
+        if isinstance(result, str):
+            print(f'vphmpc-bench: oracle: {file}: {result}', file=sys.stderr)
+            return
+        counts[result.feasible] += 1
+        counts['cached'] += result.cached
+        done = counts['yes'] + counts['no'] + counts['unknown']
+        if done % 10 == 0 or done == len(files):
+            print(
+                f'vphmpc-bench: oracle: {done}/{len(files)} scenarios ({counts["cached"]} from the cache): '
+                f'{counts["yes"]} feasible, {counts["no"]} infeasible, {counts["unknown"]} unknown',
+                file=sys.stderr,
+            )
+
+    by_file = judge_files(files, params, str(cache_dir), jobs, report)
+    results: dict[tuple[str, str], OracleResult] = {}
+    for spec in plan:
+        result = by_file.get(spec.scenario_file)
+        if isinstance(result, OracleResult):
+            results[(spec.suite, spec.scenario)] = result
+    return results
+
+
+def verdicts_of(results: dict[tuple[str, str], OracleResult]) -> Verdicts:
+    """(suite, scenario) -> (verdict, path length [m]) of the oracle's results."""
+    return {key: (r.feasible, r.path_length) for key, r in results.items()}
 
 
 def git_commit(repository: Path) -> str:
@@ -353,12 +424,26 @@ def git_commit(repository: Path) -> str:
     return f'{head} (with uncommitted changes)' if dirty else head
 
 
-def write_report(out: Path, info: RunInfo, barn_suites: set[str]) -> list[Path]:
-    """``summary.md`` and the figures over every row of ``out/results.csv``."""
+def write_report(out: Path, info: RunInfo, barn_suites: set[str], verdicts: Verdicts | None = None) -> list[Path]:
+    """``summary.md`` and the figures over every row of ``out/results.csv``; with ``verdicts``, rows of an earlier
+    run get this run's oracle verdicts first (results.csv is rewritten when that changes one).
+    """
     rows = read_rows(out / RESULTS_FILE)
+    if verdicts:
+        rows, changed = with_oracle(rows, verdicts)
+        if changed:
+            write_rows(out / RESULTS_FILE, rows)
     summary = out / SUMMARY_FILE
     summary.write_text(summary_markdown(rows, info, barn_suites))
     return [summary, *write_figures(rows, out)] if rows else [summary]
+
+
+def oracle_spec(spec: EpisodeSpec, verdicts: Verdicts) -> EpisodeSpec:
+    """``spec`` carrying its scenario's verdict (unchanged without one)."""
+    verdict = verdicts.get((spec.suite, spec.scenario))
+    if verdict is None:
+        return spec
+    return dataclasses.replace(spec, feasible=verdict[0], oracle_path_length=verdict[1])
 
 
 def _raise_interrupt(signum, frame) -> None:
@@ -369,7 +454,14 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``vphmpc-bench``."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
-    for name, value, low in (('--jobs', args.jobs, 1), ('--limit', args.limit, 1), ('--seed', args.seed, 0)):
+    checks = (
+        ('--jobs', args.jobs, 1),
+        ('--limit', args.limit, 1),
+        ('--seed', args.seed, 0),
+        ('--oracle-expansions', args.oracle_expansions, 1),
+        ('--oracle-seconds', args.oracle_seconds, 0.0),
+    )
+    for name, value, low in checks:
         if value is not None and value < low:
             print(f'vphmpc-bench: {name} must be >= {low}, got {value}', file=sys.stderr)
             return 2
@@ -400,6 +492,9 @@ def main(argv: list[str] | None = None) -> int:
         f'{len(todo)} to run with {args.jobs} jobs',
         file=sys.stderr,
     )
+    if args.oracle_only and not args.oracle:
+        print('vphmpc-bench: --oracle-only and --no-oracle exclude each other', file=sys.stderr)
+        return 2
     if args.dry_run:
         for spec in todo:
             print(f'{spec.suite}\t{spec.family}\t{spec.scenario}\t{spec.controller}\t{spec.scenario_file}')
@@ -419,14 +514,25 @@ def main(argv: list[str] | None = None) -> int:
     previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     new_rows: list[EpisodeRow] = []
     interrupted = False
+    verdicts: Verdicts = {}
     try:
+        if args.oracle:
+            params = OracleParams(max_expansions=args.oracle_expansions, max_seconds=args.oracle_seconds)
+            judged = judge_plan(plan, params, Path(args.oracle_cache or out / 'oracle').resolve(), args.jobs)
+            write_oracle_table(out / ORACLE_FILE, judged)
+            verdicts = verdicts_of(judged)
+            todo = [oracle_spec(spec, verdicts) for spec in todo]
+            if args.oracle_only:
+                print(f'vphmpc-bench: oracle: {out / ORACLE_FILE}', file=sys.stderr)
+                return 0
         run_episodes(todo, out, args.jobs, Progress(len(todo)), new_rows, args.record)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         signal.signal(signal.SIGTERM, previous_term)
         signal.signal(signal.SIGINT, previous_int)
-    files = write_report(out, RunInfo(**info, wall_time=time.monotonic() - started, ran=len(new_rows)), barn_suites)
+    run_info = RunInfo(**info, wall_time=time.monotonic() - started, ran=len(new_rows))
+    files = write_report(out, run_info, barn_suites, verdicts)
     print('vphmpc-bench: report: ' + ', '.join(str(f) for f in files), file=sys.stderr)
     if interrupted:
         print('vphmpc-bench: interrupted; run the same command again to resume', file=sys.stderr)

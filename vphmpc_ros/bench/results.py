@@ -8,20 +8,51 @@ every planned episode whose key is already in the file (:func:`pending`).
 Missing numbers (an episode that could not run, a scenario without L*, a non-BARN scenario's score) are empty
 cells, read back as NaN (floats) or None (counts); ``inf`` (e.g. the clearance of a run that never saw an
 obstacle) is written as ``inf``.
+
+Per episode beyond the runner's own numbers: the feasibility oracle's verdict on the scenario (``feasible``: yes,
+no, unknown, or empty when the oracle did not run; its path length), the share of the commands the simulator acted
+on that reverse and the number of switches into reversing (recoveries), and, for every episode that did not reach
+the goal, the ``vphmpc-run`` command that replays it with a bag.
 """
 
 from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass, fields
+import re
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
+import numpy as np
+
 from vphmpc_ros.bench.barn import barn_score
+from vphmpc_ros.bench.oracle import FEASIBLE_VALUES
 
 RESULTS_FILE = 'results.csv'
-OUTCOMES = ('reached', 'collision', 'timeout', 'error')
+OUTCOMES = ('reached', 'collision', 'timeout', 'stuck', 'error')
 BARN_KIND = 'barn'  # EpisodeSpec.kind of BARN-format suites: their rows carry the challenge score
+SCENARIO_DIR = 'scenarios'  # under --out: the simulator's YAML of every planned scenario, by suite
+_UNSAFE = re.compile(r'[^A-Za-z0-9_.-]+')
+
+
+def safe_name(name: str) -> str:
+    """``name`` usable as one file-name component (runs of other characters become ``_``)."""
+    return _UNSAFE.sub('_', name).strip('._') or 'unnamed'
+
+
+def scenario_file_name(suite: str, scenario: str, scenario_dir: str = SCENARIO_DIR) -> str:
+    """Where the scenario file of a row is, relative to the output folder: ``<dir>/<suite>/<scenario>.yaml``, each
+    made file-name safe (as :func:`vphmpc_ros.bench.suites.plan_episodes` writes them).
+    """
+    return f'{scenario_dir}/{safe_name(suite)}/{safe_name(scenario)}.yaml'
+
+
+def replay_command(suite: str, scenario: str, controller: str, seed: int, scenario_dir: str = SCENARIO_DIR) -> str:
+    """The ``vphmpc-run`` command that replays an episode with a bag, run from the output folder."""
+    return (
+        f'vphmpc-run --scenario {scenario_file_name(suite, scenario, scenario_dir)} --controller {controller} '
+        f'--seed {seed} --record bag'
+    )
 
 
 @dataclass(frozen=True)
@@ -37,6 +68,8 @@ class EpisodeSpec:
     scenario_file: str  # the simulator's YAML (absolute path)
     reference_path_length: float  # [m] L*, NaN when the scenario has none
     time_limit: float  # [s] simulated
+    feasible: str = ''  # the feasibility oracle's verdict (yes | no | unknown), empty when it did not run
+    oracle_path_length: float = math.nan  # [m] the oracle's path length (NaN unless feasible)
 
     @property
     def key(self) -> tuple[str, str, str, int]:
@@ -58,7 +91,7 @@ class EpisodeRow:
     scenario: str
     controller: str
     seed: int
-    outcome: str  # reached | collision | timeout | error
+    outcome: str  # reached | collision | timeout | stuck | error
     time: float = math.nan  # [s] sim time at the end of the episode
     path_length: float = math.nan  # [m] travelled
     reference_path_length: float = math.nan  # [m] L*
@@ -70,8 +103,13 @@ class EpisodeRow:
     latency_p99_ms: float = math.nan  # [ms] controller (mpc_node) compute time, p99 over the episode
     missed_deadlines: int | None = None  # lock-step deadlines the simulator saw missed
     barn_score: float = math.nan  # [-] BARN challenge score (BARN suites only)
+    feasible: str = ''  # the oracle's verdict on the scenario: yes | no | unknown, empty when it did not run
+    oracle_path_length: float = math.nan  # [m] the oracle's path length (NaN unless feasible)
+    reversing_share: float = math.nan  # [-] share of the commands acted on with speed < 0
+    recoveries: int | None = None  # switches from forward or standing into reversing
     error: str = ''  # why the episode could not run, or what went wrong in it
     wall_time: float = math.nan  # [s] wall clock of the episode
+    replay: str = ''  # the vphmpc-run command replaying the episode with a bag (episodes that did not reach)
 
     @property
     def key(self) -> tuple[str, str, str, int]:
@@ -111,6 +149,26 @@ def episode_barn_score(spec: EpisodeSpec, outcome: str, time: float) -> float:
     return barn_score(outcome == 'reached', time, spec.reference_path_length)
 
 
+def reversing_statistics(result: dict) -> tuple[float, int | None]:
+    """(share of reversing commands [-], recoveries) from the commands the simulator acted on (the runner's result:
+    ``sim.commands.rows`` of (stamp [s], steering [rad], speed [m/s]), in stamp order). A command reverses when
+    its speed is < 0; a recovery is a reversing command after a forward or standing one (or as the first command).
+    (NaN, None) when the result lists no commands.
+    """
+    commands = (result.get('sim') or {}).get('commands') or {}
+    rows = commands.get('rows') or []
+    try:
+        table = np.array(rows, dtype=float).reshape(-1, 3)
+    except ValueError:
+        return math.nan, None
+    if table.shape[0] == 0:
+        return math.nan, None
+    speed = table[np.argsort(table[:, 0], kind='stable'), 2]
+    reversing = speed < 0.0
+    starts = reversing & ~np.concatenate(([False], reversing[:-1]))
+    return float(reversing.mean()), int(starts.sum())
+
+
 def row_from_result(spec: EpisodeSpec, result: dict) -> EpisodeRow:
     """The row of an episode from the runner's JSON result (``vphmpc-run --out``, NaN written as null)."""
     outcome = result.get('outcome') if result.get('outcome') in OUTCOMES else 'error'
@@ -124,6 +182,7 @@ def row_from_result(spec: EpisodeSpec, result: dict) -> EpisodeRow:
     error = str(result.get('error') or '')
     if outcome == 'error' and not error:
         error = 'the runner reported no outcome'
+    share, recoveries = reversing_statistics(result)
     return EpisodeRow(
         suite=spec.suite,
         family=spec.family,
@@ -143,8 +202,13 @@ def row_from_result(spec: EpisodeSpec, result: dict) -> EpisodeRow:
         latency_p99_ms=_finite(latency.get('p99')),
         missed_deadlines=None if deadlines is None else int(deadlines),
         barn_score=episode_barn_score(spec, outcome, time),
+        feasible=spec.feasible,
+        oracle_path_length=spec.oracle_path_length,
+        reversing_share=share,
+        recoveries=recoveries,
         error=error,
         wall_time=_finite(result.get('wall_time')),
+        replay='' if outcome == 'reached' else replay_command(spec.suite, spec.scenario, spec.controller, spec.seed),
     )
 
 
@@ -159,8 +223,11 @@ def error_row(spec: EpisodeSpec, message: str, wall_time: float = math.nan) -> E
         outcome='error',
         reference_path_length=spec.reference_path_length,
         barn_score=episode_barn_score(spec, 'error', math.nan),
+        feasible=spec.feasible,
+        oracle_path_length=spec.oracle_path_length,
         error=message,
         wall_time=wall_time,
+        replay=replay_command(spec.suite, spec.scenario, spec.controller, spec.seed),
     )
 
 
@@ -203,6 +270,8 @@ def row_from_cells(cells: dict[str, str], where: str = 'results.csv') -> Episode
     row = EpisodeRow(**{name: _parse(name, cells.get(name) or '', where) for name in FIELDS})
     if row.outcome not in OUTCOMES:
         raise ResultsFileError(f"{where}: column 'outcome': unknown outcome {row.outcome!r}")
+    if row.feasible not in ('', *FEASIBLE_VALUES):
+        raise ResultsFileError(f"{where}: column 'feasible': expected yes, no, unknown or empty, got {row.feasible!r}")
     return row
 
 
@@ -245,6 +314,26 @@ def append_row(path: str | Path, row: EpisodeRow) -> None:
         if new:
             writer.writerow(FIELDS)
         writer.writerow(row_to_cells(row))
+
+
+def with_oracle(
+    rows: list[EpisodeRow], verdicts: dict[tuple[str, str], tuple[str, float]]
+) -> tuple[list[EpisodeRow], bool]:
+    """``rows`` with ``feasible`` and ``oracle_path_length`` set from ``verdicts`` ((suite, scenario) -> (verdict,
+    path length [m])) where they have one, and whether that changed any row.
+    """
+    out, changed = [], False
+    for row in rows:
+        verdict = verdicts.get((row.suite, row.scenario))
+        if verdict is not None:
+            same_length = row.oracle_path_length == verdict[1] or (
+                math.isnan(row.oracle_path_length) and math.isnan(verdict[1])
+            )
+            if row.feasible != verdict[0] or not same_length:
+                row = replace(row, feasible=verdict[0], oracle_path_length=verdict[1])
+                changed = True
+        out.append(row)
+    return out, changed
 
 
 def pending(plan: list[EpisodeSpec], done: list[EpisodeRow]) -> list[EpisodeSpec]:

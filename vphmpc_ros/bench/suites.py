@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,13 +30,12 @@ from vphmpc_ros.bench import BenchmarkDataError
 from vphmpc_ros.bench.barn import barn_dir, barn_files, load_barn_world
 from vphmpc_ros.bench.generate import FAMILIES, generate_family
 from vphmpc_ros.bench.mrpb import mrpb_dir, mrpb_test_scenario
-from vphmpc_ros.bench.results import BARN_KIND, EpisodeSpec
+from vphmpc_ros.bench.results import BARN_KIND, SCENARIO_DIR, EpisodeSpec, safe_name
 from vphmpc_ros.bench.scenarios import BENCHMARK_KEY, reference_length, sim_scenario
 
 SUITE_NAMES = ('builtin', 'barn', 'mrpb', 'smoke')
 BUILTIN_KIND, MRPB_KIND = 'builtin', 'mrpb'
 BUILTIN_PER_FAMILY = 10  # feasible scenarios per built-in family without --limit
-SCENARIO_DIR = 'scenarios'  # under --out: the simulator's YAML of every planned scenario, by suite
 
 #: ``make bench`` (under 10 minutes with 2 jobs and the four controllers): four built-in families, as (family, k):
 #: the k-th feasible scenario of the family for --seed (the wall gap of the middle width, 2.5 body widths), an easy and
@@ -169,14 +167,6 @@ def load_suites(names_or_dirs: list[str], seed: int, limit: int | None = None) -
         else:
             suites.append(folder_suite(item, limit))
     return suites
-
-
-_UNSAFE = re.compile(r'[^A-Za-z0-9_.-]+')
-
-
-def safe_name(name: str) -> str:
-    """``name`` usable as one file-name component (runs of other characters become ``_``)."""
-    return _UNSAFE.sub('_', name).strip('._') or 'unnamed'
 
 
 def write_scenario(scenario: dict, path: Path) -> Path:

@@ -2,13 +2,17 @@
 
 Definitions (also printed in the report):
 
-- rates (success = reached, collision, timeout, error) are shares of all episodes of a suite and controller;
+- rates (success = reached, collision, timeout, stuck, error) are shares of all episodes of a suite and controller;
+- success over feasible: reached / episodes among the scenarios the feasibility oracle (Hybrid A* on the true world,
+  :mod:`vphmpc_ros.bench.oracle`) found a path for; ``-`` when the oracle did not run;
 - time and path-length ratio (travelled / L*) are over the *reached* episodes only (a timeout's time is the limit,
   a collision's path is cut short);
 - minimum clearance, RMS Δδ, rate-limit violations and controller latency are over the episodes that ran
   (outcome not ``error``): clearance as the smallest and the median of the per-episode minima, RMS Δδ as the mean
   of the per-episode RMS, violations as the total count of control steps over the steering-rate limit, latency as
   the median and the largest of the per-episode p99 of mpc_node's compute time;
+- reversing share (of the commands acted on, speed < 0) and recoveries (switches into reversing): per-episode
+  means over the episodes that ran;
 - BARN score: the mean of the per-episode challenge scores, failures (errors included) scoring 0, as the
   challenge counts them.
 """
@@ -22,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vphmpc_ros.bench.barn import PUBLISHED_DWA
-from vphmpc_ros.bench.results import EpisodeRow
+from vphmpc_ros.bench.results import EpisodeRow, replay_command
 from vphmpc_ros.core.registry import CONTROLLER_NAMES
 
 CONTROLLER_ORDER = CONTROLLER_NAMES  # the registry's order
@@ -52,6 +56,11 @@ class GroupStats:
     latency_p99_max: float  # [ms]
     missed_deadlines: int
     barn_score_mean: float  # [-] NaN outside BARN suites
+    stuck: int = 0
+    feasible_episodes: int = 0  # episodes of scenarios the oracle judged feasible
+    feasible_reached: int = 0  # ... of which reached
+    reversing_share_mean: float = math.nan  # [-]
+    recoveries_mean: float = math.nan  # [-] per episode
 
     def rate(self, count: int) -> float:
         """``count`` as a share of the episodes."""
@@ -61,6 +70,11 @@ class GroupStats:
     def success_rate(self) -> float:
         """Reached / episodes."""
         return self.rate(self.reached)
+
+    @property
+    def feasible_success_rate(self) -> float:
+        """Reached / episodes over the oracle-feasible scenarios (NaN without any)."""
+        return self.feasible_reached / self.feasible_episodes if self.feasible_episodes else math.nan
 
 
 def _finite(values: Iterable[float]) -> np.ndarray:
@@ -90,12 +104,13 @@ def ordered(items: Iterable[str], preferred: tuple[str, ...] = ()) -> list[str]:
 
 def group_stats(suite: str, controller: str, rows: list[EpisodeRow]) -> GroupStats:
     """Aggregate the ``rows`` of one suite and controller."""
-    count = {o: sum(r.outcome == o for r in rows) for o in ('reached', 'collision', 'timeout', 'error')}
+    count = {o: sum(r.outcome == o for r in rows) for o in ('reached', 'collision', 'timeout', 'stuck', 'error')}
     reached = [r for r in rows if r.outcome == 'reached']
     ran = [r for r in rows if r.outcome != 'error']
     clearance = _not_nan(r.min_clearance for r in ran)
     latency = _finite(r.latency_p99_ms for r in ran)
     scores = _finite(r.barn_score for r in rows)
+    feasible = [r for r in rows if r.feasible == 'yes']
     return GroupStats(
         suite=suite,
         controller=controller,
@@ -113,6 +128,10 @@ def group_stats(suite: str, controller: str, rows: list[EpisodeRow]) -> GroupSta
         latency_p99_max=float(latency.max()) if latency.size else math.nan,
         missed_deadlines=sum(r.missed_deadlines or 0 for r in ran),
         barn_score_mean=float(scores.mean()) if scores.size else math.nan,
+        feasible_episodes=len(feasible),
+        feasible_reached=sum(r.outcome == 'reached' for r in feasible),
+        reversing_share_mean=_mean(r.reversing_share for r in ran),
+        recoveries_mean=_mean(float(r.recoveries) for r in ran if r.recoveries is not None),
     )
 
 
@@ -171,8 +190,10 @@ def suite_table(stats: list[GroupStats]) -> list[str]:
         'controller',
         'episodes',
         'success',
+        'success over feasible',
         'collision',
         'timeout',
+        'stuck',
         'error',
         'time mean / median [s]',
         'path ratio mean / median',
@@ -180,14 +201,17 @@ def suite_table(stats: list[GroupStats]) -> list[str]:
         'RMS Δδ mean [deg]',
         'rate-limit violations',
         'latency p99 median / max [ms]',
+        'reversing share / recoveries mean',
     ]
     lines = [
         [
             s.controller,
             str(s.episodes),
             fmt(s.success_rate),
+            f'{fmt(s.feasible_success_rate)} of {s.feasible_episodes}' if s.feasible_episodes else '-',
             fmt(s.rate(s.collision)),
             fmt(s.rate(s.timeout)),
+            fmt(s.rate(s.stuck)),
             fmt(s.rate(s.error)),
             pair(s.time_mean, s.time_median, 1),
             pair(s.ratio_mean, s.ratio_median),
@@ -195,10 +219,24 @@ def suite_table(stats: list[GroupStats]) -> list[str]:
             fmt(s.rms_delta_steering_mean, 3),
             str(s.rate_limit_violations),
             pair(s.latency_p99_median, s.latency_p99_max),
+            pair(s.reversing_share_mean, s.recoveries_mean),
         ]
         for s in stats
     ]
     return _table(header, lines)
+
+
+def oracle_line(rows: list[EpisodeRow], suite: str) -> str:
+    """How the oracle judged the scenarios of one suite (one markdown line), or '' when it did not run."""
+    verdicts = {r.scenario: r.feasible for r in rows if r.suite == suite}
+    if not any(verdicts.values()):
+        return ''
+    count = {v: sum(f == v for f in verdicts.values()) for v in ('yes', 'no', 'unknown', '')}
+    text = (
+        f'Feasibility oracle (Hybrid A* of the car on the true world): {count["yes"]} of {len(verdicts)} scenarios '
+        f'feasible, {count["no"]} infeasible, {count["unknown"]} unknown (search budget exhausted)'
+    )
+    return text + (f', {count[""]} not judged.' if count[''] else '.')
 
 
 def family_table(rows: list[EpisodeRow], suite: str) -> list[str]:
@@ -240,14 +278,13 @@ def barn_table(stats: list[GroupStats]) -> list[str]:
 
 
 def failure_table(rows: list[EpisodeRow], scenario_dir: str) -> list[str]:
-    """The episodes that did not reach the goal (at most :data:`MAX_FAILURES_LISTED`), each with the command that
-    replays it with a bag.
+    """The episodes that did not reach the goal (at most :data:`MAX_FAILURES_LISTED`; every one has its command in
+    results.csv's ``replay`` column), each with the command that replays it with a bag.
     """
     failed = [r for r in rows if r.outcome != 'reached']
     lines = []
     for r in failed[:MAX_FAILURES_LISTED]:
-        scenario = f'{scenario_dir}/{r.suite}/{r.scenario}.yaml'
-        command = f'`vphmpc-run --scenario {scenario} --controller {r.controller} --seed {r.seed} --record bag`'
+        command = r.replay or replay_command(r.suite, r.scenario, r.controller, r.seed, scenario_dir)
         lines.append(
             [
                 r.suite,
@@ -255,14 +292,16 @@ def failure_table(rows: list[EpisodeRow], scenario_dir: str) -> list[str]:
                 r.scenario,
                 r.controller,
                 r.outcome,
+                r.feasible or '-',
                 fmt(r.time, 1),
                 r.error.replace('|', '/')[:120] or '-',
-                command,
+                f'`{command}`',
             ]
         )
-    out = _table(['suite', 'family', 'scenario', 'controller', 'outcome', 'time [s]', 'error', 'replay'], lines)
+    header = ['suite', 'family', 'scenario', 'controller', 'outcome', 'feasible', 'time [s]', 'error', 'replay']
+    out = _table(header, lines)
     if len(failed) > MAX_FAILURES_LISTED:
-        out.append(f'\n... and {len(failed) - MAX_FAILURES_LISTED} more (see results.csv).')
+        out.append(f'\n... and {len(failed) - MAX_FAILURES_LISTED} more (see the replay column of results.csv).')
     return out
 
 
@@ -297,19 +336,23 @@ def summary_markdown(rows: list[EpisodeRow], info: RunInfo, barn_suites: set[str
         f'- this run: {info.ran} episodes run in {info.wall_time / 60.0:.1f} min, {info.skipped} already in '
         f'results.csv; the report covers all {len(rows)} rows of results.csv',
         '',
-        'Success, collision, timeout and error are shares of all episodes. Time and path ratio (travelled / '
-        "L*, the A* reference path or the data set's own) are over reached episodes only. Clearance, RMS Δδ "
-        '(the change of the steering angle per control step), rate-limit violations (control steps faster '
-        "than the vehicle's steering-rate limit) and controller latency (p99 of mpc_node's compute time per "
-        'episode) are over the episodes that ran.',
+        'Success, collision, timeout, stuck and error are shares of all episodes; success over feasible is '
+        'reached / episodes among the scenarios the feasibility oracle found a path for (out of how many). Time '
+        "and path ratio (travelled / L*, the A* reference path or the data set's own) are over reached episodes "
+        'only. Clearance, RMS Δδ (the change of the steering angle per control step), rate-limit violations '
+        "(control steps faster than the vehicle's steering-rate limit), controller latency (p99 of mpc_node's "
+        'compute time per episode), the reversing share (commands with speed < 0) and recoveries (switches into '
+        'reversing) are over the episodes that ran.',
         '',
     ]
     for suite in ordered(s.suite for s in stats):
         in_suite = [s for s in stats if s.suite == suite]
         scenarios = len({r.scenario for r in rows if r.suite == suite})
+        oracle = oracle_line(rows, suite)
         lines += [
             f'## {suite} ({scenarios} scenario{"" if scenarios == 1 else "s"})',
             '',
+            *([oracle, ''] if oracle else []),
             *suite_table(in_suite),
             '',
             '### Success per family (reached / episodes)',
