@@ -283,7 +283,7 @@ def test_oracle_options():
     args = build_parser().parse_args(['--suite', 'smoke', '--out', 'x'])
     assert args.oracle and args.oracle_expansions == OracleParams().max_expansions and args.oracle_seconds == 0.0
     args = build_parser().parse_args(['--suite', 'smoke', '--out', 'x', '--no-oracle', '--oracle-expansions', '9'])
-    assert not args.oracle and args.oracle_expansions == 9
+    assert not args.oracle and args.oracle_expansions == 9 and args.oracle_margin == 0.0
 
 
 # --- aggregation and summary -----------------------------------------------------------------------------------

@@ -356,6 +356,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar='S',
         help='wall-clock budget per scenario [s], 0 = none (default); results cut by it are not cached',
     )
+    p.add_argument(
+        '--oracle-margin',
+        type=float,
+        default=0.0,
+        metavar='M',
+        help="the oracle's body grown by M [m] on every side (default 0: the true body)",
+    )
     p.add_argument('--oracle-cache', default='', metavar='DIR', help='the oracle cache (default: DIR/oracle)')
     p.add_argument('--oracle-only', action='store_true', help='judge the planned scenarios, write oracle.csv, exit')
     return p
@@ -460,6 +467,7 @@ def main(argv: list[str] | None = None) -> int:
         ('--seed', args.seed, 0),
         ('--oracle-expansions', args.oracle_expansions, 1),
         ('--oracle-seconds', args.oracle_seconds, 0.0),
+        ('--oracle-margin', args.oracle_margin, 0.0),
     )
     for name, value, low in checks:
         if value is not None and value < low:
@@ -517,7 +525,9 @@ def main(argv: list[str] | None = None) -> int:
     verdicts: Verdicts = {}
     try:
         if args.oracle:
-            params = OracleParams(max_expansions=args.oracle_expansions, max_seconds=args.oracle_seconds)
+            params = OracleParams(
+                max_expansions=args.oracle_expansions, max_seconds=args.oracle_seconds, margin=args.oracle_margin
+            )
             judged = judge_plan(plan, params, Path(args.oracle_cache or out / 'oracle').resolve(), args.jobs)
             write_oracle_table(out / ORACLE_FILE, judged)
             verdicts = verdicts_of(judged)

@@ -51,12 +51,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
 from vphmpc_sim.geometry import boxes_array, cylinders_array, shapes_extent
-from vphmpc_sim.scenario import Scenario, Waypoint, load_scenario
+from vphmpc_sim.scenario import Scenario, Waypoint, scenario_from_dict
 
 #: Bump when the search or the check changes what a result can be: cached results of other versions are not used.
 ORACLE_VERSION = 1
@@ -906,6 +907,19 @@ def cached_feasibility(
     return result
 
 
+def read_scenario_file(path: str | Path) -> Scenario:
+    """A simulator scenario file, parsed as ``vphmpc_sim.scenario.load_scenario`` does but with libyaml's parser
+    when there is one (a BARN world's 300 cylinders take a second to parse in pure Python).
+    """
+    path = Path(path)
+    loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+    try:
+        data = yaml.load(path.read_text(), Loader=loader)  # noqa: S506 (a safe loader)
+    except (OSError, yaml.YAMLError) as exc:
+        raise OracleError(f'{path}: cannot read scenario file: {exc}') from exc
+    return scenario_from_dict(data, str(path), base_dir=path.resolve().parent, check_vehicle=False)
+
+
 def scenario_file_feasibility(
     scenario_file: str, params: OracleParams, cache_dir: str | None
 ) -> tuple[str, OracleResult | str]:
@@ -913,7 +927,7 @@ def scenario_file_feasibility(
     scenario or its vehicle does not load. For worker processes: arguments and results pickle.
     """
     try:
-        scenario = load_scenario(scenario_file, check_vehicle=False)
+        scenario = read_scenario_file(scenario_file)
         vehicle = load_vehicle(scenario.vehicle)
         return scenario_file, cached_feasibility(scenario, vehicle, params, cache_dir)
     except (OSError, ValueError) as exc:  # ScenarioError, VehicleConfigError, OracleError are ValueErrors

@@ -170,9 +170,12 @@ def load_suites(names_or_dirs: list[str], seed: int, limit: int | None = None) -
 
 
 def write_scenario(scenario: dict, path: Path) -> Path:
-    """The simulator's view of a benchmark scenario (:func:`~vphmpc_ros.bench.scenarios.sim_scenario`) as YAML."""
+    """The simulator's view of a benchmark scenario (:func:`~vphmpc_ros.bench.scenarios.sim_scenario`) as YAML
+    (libyaml's emitter when there is one: a BARN world's 300 cylinders take a second in pure Python).
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(sim_scenario(scenario), sort_keys=False))
+    dumper = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+    path.write_text(yaml.dump(sim_scenario(scenario), Dumper=dumper, sort_keys=False))
     return path
 
 
