@@ -23,6 +23,8 @@ from vphmpc_ros.bench.oracle import (
     cached_feasibility,
     feasibility,
     oracle_key,
+    path_clearance,
+    path_poses,
     search_area,
 )
 from vphmpc_ros.core.vehicle import load_vehicle
@@ -171,9 +173,23 @@ def test_a_gap_narrower_than_the_body_is_infeasible():
 
 def test_a_gap_one_and_a_half_body_widths_wide_is_feasible():
     # 1.5 w = 0.465 m, straight ahead: base_link from x = -0.2 until the front is within 0.2 of x = 2.2
-    result = oracle(gap_world(1.5 * W))
+    scenario = gap_world(1.5 * W)
+    result = oracle(scenario)
     assert result.feasible == 'yes'
     assert result.path_length == pytest.approx((2.2 - 0.2 - F) - (-0.2), abs=0.03)
+    # the simulator's clearance along the path: the body passes the gap's edges (0.465 - 0.31) / 2 from each side
+    assert path_clearance(scenario, CAR, result) == pytest.approx((1.5 * W - W) / 2, abs=0.01)
+
+
+def test_paths_are_the_arcs_between_their_poses():
+    # a quarter circle at full lock, forward, then back along a straight line: 0.5 pi R + 0.3 m of rear-axle path
+    quarter = (R, R, math.pi / 2, 1)
+    poses = path_poses(((0.0, 0.0, 0.0, 0), quarter, (R, R - 0.3, math.pi / 2, -1)), spacing=0.01)
+    assert poses[0] == pytest.approx([0.0, 0.0, 0.0]) and poses[-1] == pytest.approx([R, R - 0.3, math.pi / 2])
+    on_arc = poses[poses[:, 2] < math.pi / 2 - 1e-9]  # the first leg: every pose R from the centre (0, R)
+    assert np.hypot(on_arc[:, 0], on_arc[:, 1] - R) == pytest.approx(R)
+    steps = np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))
+    assert steps.sum() == pytest.approx(0.5 * math.pi * R + 0.3, abs=1e-3) and steps.max() <= 0.01 + 1e-9
 
 
 def test_a_closed_wall_is_a_no_without_search():

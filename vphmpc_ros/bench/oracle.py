@@ -16,7 +16,9 @@ Steps, each a function or class below:
 3. :func:`motion_primitives`: arcs of arc length ``step`` at ``steering_values`` steering angles from -δ_max to
    +δ_max, forward and (optionally) reverse, sampled so that no body point moves more than ``check_spacing``
    between two checked poses (a body point on an arc of curvature κ moves at most (1 + |κ| reach) per metre of
-   the rear axle's arc).
+   the rear axle's arc). Every point the body sweeps between two checked poses then lies within half the check
+   spacing of the body at one of them, so the checked body is grown by half the spacing: a path found is clear in
+   the continuous motion, not only at its samples (:func:`path_clearance` checks that independently).
 4. :class:`GridHeuristic`: the cost-to-go estimate, max of the straight-line bound and a 2D Dijkstra distance over
    a grid of base_link positions (see its docstring for why it stays a lower bound), and a sound early ``no``
    when even the disc inscribed in the body around base_link cannot reach the goal.
@@ -28,10 +30,13 @@ Steps, each a function or class below:
 7. :func:`cached_feasibility`: results stored as JSON, keyed by a hash of the world, start, waypoints, vehicle,
    parameters and :data:`ORACLE_VERSION`, so a second run costs nothing.
 
-What ``no`` means: no path of the lattice of these primitives exists within the search area (the bounding box of
-the obstacles, start and waypoints grown by ``padding``, by default room for a full turn), which is the usual
-resolution-completeness of Hybrid A*: a passage that only a pose between the lattice's arcs could take is missed.
-The refined pass (cells halved, more steering angles, shorter arcs) makes that unlikely, not impossible.
+What ``yes`` means: a path exists (the one found, clear of every obstacle along its whole motion). What ``no``
+means: no path of the lattice of these primitives exists within the search area (the bounding box of the
+obstacles, start and waypoints grown by ``padding``, by default room for a full turn) that keeps half the refined
+pass's check spacing (1 cm by default) clear of every obstacle. That is the usual resolution-completeness of
+Hybrid A*: a passage that only a pose between the lattice's arcs could take, or that leaves less than that
+clearance, is missed. The refined pass (cells halved, more steering angles, shorter arcs, half the clearance)
+makes that unlikely, not impossible.
 
 Units: lengths [m], angles [rad], times [s]. Poses are of base_link, world frame.
 """
@@ -56,11 +61,11 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
-from vphmpc_sim.geometry import boxes_array, cylinders_array, shapes_extent
+from vphmpc_sim.geometry import Pose2D, box_clearance, boxes_array, cylinders_array, shapes_extent, vehicle_footprint
 from vphmpc_sim.scenario import Scenario, Waypoint, scenario_from_dict
 
 #: Bump when the search or the check changes what a result can be: cached results of other versions are not used.
-ORACLE_VERSION = 1
+ORACLE_VERSION = 2
 FEASIBLE_VALUES = ('yes', 'no', 'unknown')
 #: Moves of the 2D heuristic grid (16 neighbours): (rows, columns), and the cells a move passes beside, which must be
 #: free too (so a long move is a shortcut of 8-neighbour moves the grid has anyway). The other 8 are their opposites.
@@ -87,15 +92,16 @@ class OracleError(ValueError):
 
 @dataclass(frozen=True)
 class OracleParams:
-    """Search parameters. The refined pass (``refine``) halves ``xy_resolution`` and ``step``, doubles
-    ``yaw_bins`` and uses ``2 * steering_values - 1`` steering angles.
+    """Search parameters. The refined pass (``refine``) halves ``xy_resolution``, ``step`` and ``check_spacing``,
+    doubles ``yaw_bins`` and uses ``2 * steering_values - 1`` steering angles.
     """
 
     xy_resolution: float = 0.1  # [m] side of a search cell
     yaw_bins: int = 72  # [-] heading cells over 2 pi (5 deg)
     steering_values: int = 5  # [-] steering angles per direction, evenly from -delta_max to +delta_max (odd)
     step: float = 0.2  # [m] arc length of the rear axle per motion primitive
-    check_spacing: float = 0.04  # [m] largest move of any body point between two collision-checked poses
+    # [m] largest move of any body point between two collision-checked poses; the checked body is grown by half of it
+    check_spacing: float = 0.04
     allow_reverse: bool = True
     reverse_factor: float = 1.5  # [-] cost per metre reversing, relative to a metre forward (>= 1)
     switch_penalty: float = 0.5  # [m] cost of a change between forward and reverse
@@ -139,6 +145,7 @@ class OracleParams:
             yaw_bins=2 * self.yaw_bins,
             steering_values=2 * self.steering_values - 1,
             step=0.5 * self.step,
+            check_spacing=0.5 * self.check_spacing,
         )
 
 
@@ -769,7 +776,7 @@ def _judge(
     scenario: Scenario, vehicle: VehicleParams, params: OracleParams, started: float, clock: Callable[[], float]
 ) -> OracleResult:
     """:func:`feasibility` without the timing."""
-    body = Body.of(vehicle, params.margin)
+    body = Body.of(vehicle, params.margin)  # the body the goal is tested with
     padding = params.padding if params.padding is not None else 2.0 * body.turning_radius + vehicle.body_length
     area = search_area(scenario, padding)
     start = (scenario.start.x, scenario.start.y, _wrap(scenario.start.yaw))
@@ -777,27 +784,29 @@ def _judge(
     def answer(feasible: str, reason: str, expansions: int = 0, passes: int = 0) -> OracleResult:
         return OracleResult(feasible, math.nan, reason, expansions, math.nan, passes=passes)
 
-    obstacles = ObstacleIndex(scenario, body, area)
     sx, sy, syaw = (np.array([v]) for v in start)
-    if obstacles.collides(sx, sy, syaw)[0]:
+    if ObstacleIndex(scenario, body, area).collides(sx, sy, syaw)[0]:
         return answer('no', 'start in collision')
     events = _passed(0, sx, sy, syaw, scenario.waypoints, body)
     if events and events[-1][1] == len(scenario.waypoints):
         return OracleResult(
             'yes', 0.0, 'goal reached at the start', 0, math.nan, reverse_length=0.0, path=(start + (0,),)
         )
-    heuristic = GridHeuristic(scenario, body, area, params.heuristic_resolution)
-    if not math.isfinite(float(heuristic(sx, sy, 0)[0])):
-        return answer('no', 'no 2D path for the disc inscribed in the body')
     deadline = started + params.max_seconds if params.max_seconds > 0.0 else math.inf
     passes = [params, params.refined()] if params.refine else [params]
     expansions = 0
     for n, pass_params in enumerate(passes, start=1):
+        # every point of the body's sweep between two checked poses lies within half the check spacing of one of
+        # them (it moves at most the spacing along an arc): the checked body, grown by that, makes a path sound
+        swept = Body.of(vehicle, params.margin + 0.5 * pass_params.check_spacing)
+        heuristic = GridHeuristic(scenario, swept, area, params.heuristic_resolution)
+        if not math.isfinite(float(heuristic(sx, sy, 0)[0])):
+            return answer('no', 'no 2D path for the disc inscribed in the body', expansions, n)
         outcome = hybrid_astar(
             start,
             scenario.waypoints,
             body,
-            obstacles,
+            ObstacleIndex(scenario, swept, area),
             heuristic,
             pass_params,
             params.max_expansions - expansions,
@@ -823,6 +832,39 @@ def _judge(
         if outcome.status == 'seconds':
             return answer('unknown', 'time budget', expansions, n)
     return answer('no', 'reachable space exhausted', expansions, len(passes))
+
+
+def path_poses(path: tuple[tuple[float, float, float, int], ...], spacing: float = 0.005) -> np.ndarray:
+    """The rear-axle poses (M, 3) (x [m], y [m], yaw [rad]) along a result's path, every ``spacing`` [m] of arc:
+    each step from one path pose to the next is the circular arc (or segment) that joins them in the direction of
+    the step (its chord c and turn Δψ give the arc length c Δψ / (2 sin(Δψ/2)) and the curvature Δψ / s).
+    """
+    poses = [np.array([path[0][:3]])] if path else []
+    for (x0, y0, yaw0, _), (x1, y1, yaw1, direction) in zip(path, path[1:]):
+        turn = _wrap(yaw1 - yaw0)
+        chord = math.hypot(x1 - x0, y1 - y0)
+        length = chord if abs(turn) < 1e-9 else abs(turn) * chord / (2.0 * math.sin(0.5 * abs(turn)))
+        curvature = 0.0 if length == 0.0 or abs(turn) < 1e-9 else turn / (direction * length)
+        s = direction * np.linspace(0.0, length, max(2, math.ceil(length / spacing) + 1))[1:]
+        dx, dy, dyaw = arc_poses(curvature, s)
+        c, sn = math.cos(yaw0), math.sin(yaw0)
+        poses.append(np.column_stack((x0 + c * dx - sn * dy, y0 + sn * dx + c * dy, yaw0 + dyaw)))
+    return np.concatenate(poses) if poses else np.zeros((0, 3))
+
+
+def path_clearance(scenario: Scenario, vehicle: VehicleParams, result: OracleResult, spacing: float = 0.005) -> float:
+    """An independent check of a ``yes``: the smallest distance [m] between the body and the obstacles along the
+    result's path (:func:`path_poses` every ``spacing`` [m]), measured by the simulator's own
+    ``vphmpc_sim.geometry.box_clearance``; > 0 when the path is clear. NaN without a path.
+    """
+    if not result.path:
+        return math.nan
+    boxes, cylinders = boxes_array(scenario.world.all_boxes), cylinders_array(scenario.world.cylinders)
+    worst = math.inf
+    for x, y, yaw in path_poses(result.path, spacing):
+        body = vehicle_footprint(Pose2D(x, y, yaw), vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang)
+        worst = min(worst, box_clearance(body, boxes, cylinders, below=worst))
+    return worst
 
 
 # --- 7. the cache -----------------------------------------------------------------------------------------------
