@@ -336,3 +336,22 @@ def test_a_time_cut_result_is_not_cached_and_a_broken_file_is_recomputed(tmp_pat
     (stored,) = tmp_path.rglob('*.json')
     stored.write_text('{"result": {"feasible": "maybe"}}')
     assert cached_feasibility(UTURN, CAR, FAST, tmp_path, search=lambda *a: answer).cached is False
+
+
+def test_the_by_hand_command_prints_the_verdict(tmp_path, capsys):
+    from vphmpc_ros.bench.oracle import main
+    from vphmpc_ros.bench.suites import write_scenario
+
+    data = {
+        'name': 'gap',
+        'time_limit': 20.0,
+        'vehicle': 'f1tenth',
+        'start': {'x': -0.2, 'y': 0.0, 'yaw': 0.0},
+        'goal': {'x': 2.2, 'y': 0.0, 'tolerance': 0.2},
+        'world': {'obstacles': closed_room(-0.8, -0.6, 2.8, 0.6)},
+    }
+    path = write_scenario(data, tmp_path / 'gap.yaml')
+    assert main([str(path), '--no-refine', '--plot', str(tmp_path / 'gap.png')]) == 0
+    assert capsys.readouterr().out.startswith('gap: yes (goal reached); path 1.')
+    assert (tmp_path / 'gap.png').read_bytes()[:4] == b'\x89PNG'
+    assert main([str(tmp_path / 'missing.yaml')]) == 2

@@ -50,6 +50,7 @@ import hashlib
 import heapq
 import json
 import math
+import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -106,8 +107,8 @@ class OracleParams:
     reverse_factor: float = 1.5  # [-] cost per metre reversing, relative to a metre forward (>= 1)
     switch_penalty: float = 0.5  # [m] cost of a change between forward and reverse
     # [-] f = g + weight h (weighted A*, Pohl 1970): 1 finds the lattice's cheapest path, w > 1 one at most w times
-    # as costly with far fewer expansions (on the MRPB maze, 1.2 needs 1 % of the expansions of 1 for a 2 % longer
-    # path: tools in docs/benchmarks/README.md, "Feasibility oracle"); the verdict does not depend on it
+    # as costly, with far fewer expansions (docs/benchmarks/README.md, "Feasibility oracle", measures it); the
+    # verdict does not depend on it but through the budget
     heuristic_weight: float = 1.2
     refine: bool = True  # after an exhausted search, search again at the refined resolution
     max_expansions: int = 300_000  # [-] budget over both passes; exhausted -> unknown
@@ -1044,3 +1045,82 @@ def judge_files(
                 future.cancel()
             raise
     return results
+
+
+# --- by hand ----------------------------------------------------------------------------------------------------
+
+
+def plot_result(scenario: Scenario, vehicle: VehicleParams, result: OracleResult, path: str | Path) -> Path:
+    """A PNG of the world (map cells, boxes, cylinders), start, goal tolerance discs and the result's path with the
+    body drawn every half metre (matplotlib Agg, no display).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # here: only this by-hand tool draws
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle, Polygon
+
+    fig = Figure(figsize=(8.0, 8.0), layout='constrained')
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for box in scenario.world.all_boxes:
+        ax.add_patch(Polygon(box.corners(), color='0.2'))
+    for c in scenario.world.cylinders:
+        ax.add_patch(Circle((c.x, c.y), c.radius, color='0.2'))
+    for w in scenario.waypoints:
+        ax.add_patch(Circle((w.x, w.y), w.tolerance, fill=False, color='tab:red'))
+    poses = path_poses(result.path, 0.02) if result.path else np.array([[scenario.start.x, scenario.start.y, 0.0]])
+    ax.plot(poses[:, 0], poses[:, 1], color='tab:blue', lw=1.0)
+    for x, y, yaw in poses[:: max(1, len(poses) // max(1, int(result.path_length / 0.5) if result.path else 1))]:
+        body = vehicle_footprint(Pose2D(x, y, yaw), vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang)
+        ax.add_patch(Polygon(body.corners(), fill=False, color='tab:blue', lw=0.5))
+    ax.plot(scenario.start.x, scenario.start.y, 'o', color='tab:green')
+    ax.set_aspect('equal')
+    ax.autoscale_view()
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_title(f'{scenario.name}: {result.feasible} ({result.reason}), {result.path_length:.2f} m')
+    fig.savefig(path, dpi=120)
+    return Path(path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m vphmpc_ros.bench.oracle SCENARIO.yaml``: the verdict on one scenario file, by hand."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog='python -m vphmpc_ros.bench.oracle', description=main.__doc__)
+    p.add_argument('scenario', help="a simulator scenario file (e.g. one of a bench run's scenarios/)")
+    defaults = OracleParams()
+    p.add_argument('--weight', type=float, default=defaults.heuristic_weight, help='heuristic weight (>= 1)')
+    p.add_argument('--expansions', type=int, default=defaults.max_expansions, help='expansion budget')
+    p.add_argument('--margin', type=float, default=0.0, help='body grown by this [m]')
+    p.add_argument('--no-refine', action='store_true', help='no refined second pass')
+    p.add_argument('--forward-only', action='store_true', help='no reversing')
+    p.add_argument('--plot', default='', metavar='PNG', help='draw the world and the path found')
+    args = p.parse_args(argv)
+    try:
+        scenario = read_scenario_file(args.scenario)
+        vehicle = load_vehicle(scenario.vehicle)
+        params = dataclasses.replace(
+            defaults,
+            heuristic_weight=args.weight,
+            max_expansions=args.expansions,
+            margin=args.margin,
+            refine=not args.no_refine,
+            allow_reverse=not args.forward_only,
+        )
+        result = feasibility(scenario, vehicle, params)
+    except (OSError, ValueError) as exc:
+        print(f'oracle: {exc}', file=sys.stderr)
+        return 2
+    clearance = path_clearance(scenario, vehicle, result)
+    print(
+        f'{scenario.name}: {result.feasible} ({result.reason}); path {result.path_length:.3f} m, reversing '
+        f'{result.reverse_length:.3f} m, {result.direction_changes} direction changes, clearance {clearance:.4f} m; '
+        f'{result.expansions} expansions in {result.passes} pass(es), {result.cpu_seconds:.2f} s CPU'
+    )
+    if args.plot:
+        print(f'oracle: {plot_result(scenario, vehicle, result, args.plot)}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
