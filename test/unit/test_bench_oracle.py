@@ -321,8 +321,20 @@ def test_a_cache_hit_returns_the_stored_verdict_without_searching(tmp_path):
     assert oracle_key(renamed, CAR, FAST) == first.key
     assert oracle_key(gap_world(1.4 * W), CAR, FAST) != first.key
     assert oracle_key(scenario, dataclasses.replace(CAR, body_width=0.3), FAST) != first.key
-    assert oracle_key(scenario, CAR, dataclasses.replace(FAST, max_expansions=5)) != first.key
-    assert oracle_key(scenario, CAR, dataclasses.replace(FAST, max_seconds=9.0)) == first.key
+    assert oracle_key(scenario, CAR, dataclasses.replace(FAST, margin=0.01)) != first.key
+    # the budgets do not: a search that ended within one ends the same within a larger one
+    assert oracle_key(scenario, CAR, dataclasses.replace(FAST, max_expansions=5, max_seconds=9.0)) == first.key
+
+
+def test_a_cached_unknown_is_searched_again_with_a_larger_budget(tmp_path):
+    scenario = gap_world(1.5 * W)
+    small = cached_feasibility(scenario, CAR, dataclasses.replace(FAST, max_expansions=2), tmp_path)
+    assert (small.feasible, small.expansions) == ('unknown', 2)
+    again = cached_feasibility(scenario, CAR, dataclasses.replace(FAST, max_expansions=2), tmp_path)
+    assert again.cached and again.feasible == 'unknown'  # the same budget: nothing to gain
+    larger = cached_feasibility(scenario, CAR, FAST, tmp_path)
+    assert not larger.cached and larger.feasible == 'yes'
+    assert cached_feasibility(scenario, CAR, FAST, tmp_path).cached  # and stored in its place
 
 
 def test_a_time_cut_result_is_not_cached_and_a_broken_file_is_recomputed(tmp_path):

@@ -111,7 +111,7 @@ class OracleParams:
     # verdict does not depend on it but through the budget
     heuristic_weight: float = 1.2
     refine: bool = True  # after an exhausted search, search again at the refined resolution
-    max_expansions: int = 300_000  # [-] budget over both passes; exhausted -> unknown
+    max_expansions: int = 1_000_000  # [-] budget over both passes; exhausted -> unknown
     max_seconds: float = 0.0  # [s] wall-clock budget over both passes, 0 = none (results cut by it are not cached)
     padding: float | None = None  # [m] search area around obstacles, start, waypoints; None: 2 R + body length
     margin: float = 0.0  # [m] the body grown by this on every side (0: the true body)
@@ -879,8 +879,9 @@ def _digest_array(h, array: np.ndarray) -> None:
 
 def oracle_key(scenario: Scenario, vehicle: VehicleParams, params: OracleParams) -> str:
     """SHA-256 (hex) of what the verdict depends on: the world's boxes, cylinders and map grid, the start, the
-    waypoints, every vehicle parameter, the oracle's parameters (but the wall-clock budget) and
-    :data:`ORACLE_VERSION`. Names, time limits and descriptions do not count.
+    waypoints, every vehicle parameter, the oracle's parameters and :data:`ORACLE_VERSION`. Names, time limits,
+    descriptions and the budgets do not count: the search is deterministic, so a verdict it reached within one
+    budget is the one it reaches within any larger one (:func:`cached_feasibility` handles ``unknown``).
     """
     h = hashlib.sha256()
     h.update(f'oracle v{ORACLE_VERSION}\n'.encode())
@@ -896,6 +897,7 @@ def oracle_key(scenario: Scenario, vehicle: VehicleParams, params: OracleParams)
     h.update(repr(sorted(dataclasses.asdict(vehicle).items())).encode())
     settings = dataclasses.asdict(params)
     settings.pop('max_seconds')
+    settings.pop('max_expansions')
     h.update(repr(sorted(settings.items())).encode())
     return h.hexdigest()
 
@@ -936,12 +938,13 @@ def cached_feasibility(
     search: Callable[[Scenario, VehicleParams, OracleParams], OracleResult] = feasibility,
 ) -> OracleResult:
     """:func:`feasibility` through the cache in ``cache_dir`` (None: no cache). A result cut by the wall-clock
-    budget is not stored (another run may finish it); every other one is.
+    budget is not stored (another run may finish it); every other one is. A stored ``unknown`` (expansion budget)
+    is searched again when ``params`` grants more expansions than it used.
     """
     key = oracle_key(scenario, vehicle, params)
     if cache_dir is not None:
         hit = read_cached(cache_dir, key)
-        if hit is not None:
+        if hit is not None and not (hit.reason == 'expansion budget' and params.max_expansions > hit.expansions):
             return hit
     result = dataclasses.replace(search(scenario, vehicle, params), key=key)
     if cache_dir is not None and result.reason != 'time budget':
