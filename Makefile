@@ -54,6 +54,7 @@ test-fast: $(STAMP)  # every tier but the full-stack one (unit, node, lint, laye
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
 
 demo: $(STAMP)
 	$(PY) -m vphmpc_ros.apps.demo

@@ -1,4 +1,4 @@
-"""Linters run as tests: ruff (pycodestyle, pyflakes, pep257 docstrings, import order, naming) over the package."""
+"""Linters run as tests: ruff (pycodestyle, pyflakes, pep257 docstrings, import order, naming, format) and mypy."""
 
 import subprocess
 import sys
@@ -20,5 +20,13 @@ def test_ruff_format_changes_nothing():
         capture_output=True,
         text=True,
         cwd=ROOT,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_mypy_finds_no_type_error():
+    """The type check (setup.cfg [mypy]: vphmpc_ros and vphmpc_sim, mypy's default mode)."""
+    result = subprocess.run(
+        [sys.executable, '-m', 'mypy', '--no-incremental'], capture_output=True, text=True, cwd=ROOT, timeout=600
     )
     assert result.returncode == 0, result.stdout + result.stderr

@@ -15,15 +15,29 @@ import json
 import math
 import re
 from pathlib import Path
+from typing import TypedDict
 
 from vphmpc_ros.bench import BenchmarkDataError, benchmarks_dir
 from vphmpc_ros.bench.scenarios import make_scenario
 
 BARN_VEHICLE = 'f1tenth'
 BARN_OPTIMAL_SPEED = 2.0  # [m/s] OT = L / BARN_OPTIMAL_SPEED
+
+
 #: The published reference the benchmark compares with (``<benchmarks>/README.md``): ROS DWA on a Clearpath Jackal
 #: at most 0.5 m/s, the 50 evaluation worlds, 10 runs each. Rates [-], score [-], mean time [s].
-PUBLISHED_DWA = {
+class PublishedResult(TypedDict):
+    """A published benchmark result: the robot and protocol, rates [-], the BARN score [-] and the time [s]."""
+
+    robot: str
+    success: float
+    collision: float
+    timeout: float
+    score: float
+    time: float
+
+
+PUBLISHED_DWA: PublishedResult = {
     'robot': 'Jackal, 50 evaluation worlds x 10 runs',
     'success': 0.88,
     'collision': 0.048,
@@ -32,6 +46,12 @@ PUBLISHED_DWA = {
     'time': 33.5,
 }
 _FILE = re.compile(r'barn_(\d+)\.json$')
+
+
+def _triple(data, keys: tuple[str, str, str], source: str) -> tuple[float, float, float]:
+    """Three numbers of a JSON object, by key (start: x, y, yaw; goal: x, y, tolerance)."""
+    first, second, third = (_number(data, k, source) for k in keys)
+    return first, second, third
 
 
 def barn_dir() -> Path:
@@ -75,8 +95,8 @@ def load_barn_world(path: str | Path, vehicle: str = BARN_VEHICLE) -> dict:
     for key in ('start', 'goal', 'cylinders'):
         if key not in data:
             raise BenchmarkDataError(f'{source}: missing field {key!r}')
-    start = tuple(_number(data['start'], k, f'{source}: start') for k in ('x', 'y', 'yaw'))
-    goal = tuple(_number(data['goal'], k, f'{source}: goal') for k in ('x', 'y', 'tolerance'))
+    start = _triple(data['start'], ('x', 'y', 'yaw'), f'{source}: start')
+    goal = _triple(data['goal'], ('x', 'y', 'tolerance'), f'{source}: goal')
     cylinders = data['cylinders']
     if not isinstance(cylinders, list):
         raise BenchmarkDataError(f"{source}: field 'cylinders' must be a list of [x, y, radius]")
@@ -92,7 +112,8 @@ def load_barn_world(path: str | Path, vehicle: str = BARN_VEHICLE) -> dict:
         obstacles.append({'type': 'cylinder', 'x': float(item[0]), 'y': float(item[1]), 'radius': float(item[2])})
     optimal = _number(data, 'optimal_path_length', source)
     time_limit = _number(data, 'time_limit', source)
-    name = data.get('name') if isinstance(data.get('name'), str) and data.get('name') else path.stem
+    given_name = data.get('name')
+    name = given_name if isinstance(given_name, str) and given_name else path.stem
     return make_scenario(
         name,
         vehicle=vehicle,
@@ -114,7 +135,15 @@ def barn_files(directory: str | Path | None = None) -> list[Path]:
     if not folder.is_dir():
         raise BenchmarkDataError(f'{folder}: no BARN folder (set VPHMPC_BENCHMARKS_DIR?)')
     files = [p for p in folder.iterdir() if _FILE.search(p.name)]
-    return sorted(files, key=lambda p: int(_FILE.search(p.name).group(1)))
+    return sorted(files, key=_world_index)
+
+
+def _world_index(path: Path) -> int:
+    """The i of ``barn_<i>.json``."""
+    match = _FILE.search(path.name)
+    if match is None:
+        raise BenchmarkDataError(f'{path}: not a BARN world file name (barn_<i>.json)')
+    return int(match.group(1))
 
 
 def load_barn_suite(

@@ -277,7 +277,7 @@ def run_episodes(
                     job.process.stop(grace=STOP_GRACE)
                 running.remove(job)
                 wall = time.monotonic() - job.started
-                if overdue:
+                if code is None:  # overdue
                     row = error_row(job.spec, f'killed after {wall:.0f} s wall clock (runner hung)', wall)
                 else:
                     job.process.stop()  # reaps anything left in its process group, closes the log

@@ -50,7 +50,7 @@ def _field(entry: dict, key: str, source: str, kind: type | tuple[type, ...]):
     return value
 
 
-def _pose(entry: dict, key: str, fields: tuple[str, ...], source: str) -> tuple[float, ...]:
+def _pose(entry: dict, key: str, fields: tuple[str, str, str], source: str) -> tuple[float, float, float]:
     data = _field(entry, key, source, dict)
     values = []
     for name in fields:
@@ -58,7 +58,8 @@ def _pose(entry: dict, key: str, fields: tuple[str, ...], source: str) -> tuple[
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise BenchmarkDataError(f'{source}: field {key}.{name} must be a finite number, got {value!r}')
         values.append(float(value))
-    return tuple(values)
+    first, second, third = values
+    return first, second, third
 
 
 def mrpb_test_scenario(

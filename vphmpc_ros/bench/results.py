@@ -171,7 +171,8 @@ def reversing_statistics(result: dict) -> tuple[float, int | None]:
 
 def row_from_result(spec: EpisodeSpec, result: dict) -> EpisodeRow:
     """The row of an episode from the runner's JSON result (``vphmpc-run --out``, NaN written as null)."""
-    outcome = result.get('outcome') if result.get('outcome') in OUTCOMES else 'error'
+    reported = result.get('outcome')
+    outcome = reported if isinstance(reported, str) and reported in OUTCOMES else 'error'
     steering = result.get('steering') or {}
     latency = (result.get('latency_ms') or {}).get('mpc_node') or {}
     time = _finite(result.get('time'))

@@ -468,7 +468,7 @@ def _banded_nearest(
     padded = np.full(n + 2 * band, np.inf, dtype=np.float32)
     padded[band + points] = d32[points]
     # (2K+1, n) overlapping view, row k + K holds d_{i+k} (the constructor is ~20x cheaper than sliding_window_view)
-    window = np.ndarray((2 * band + 1, n), dtype=np.float32, buffer=padded, strides=(4, 4))
+    window: np.ndarray = np.ndarray((2 * band + 1, n), dtype=np.float32, buffer=padded, strides=(4, 4))
     offset = geometry.band_limit - band  # row 0 of the window is offset k = -K
     max_distance = np.float32(robot_radius) * geometry.band_inv_sin  # s_ij <= R  <=>  d_j <= R / sin|α_ij|
     nearest = np.full(n, np.inf, dtype=np.float32)
@@ -595,7 +595,8 @@ class _Reach:
     circle: np.ndarray  # (3m,) [rad] the sorted angles over three turns (shared)
 
     def subset(self, keep: np.ndarray) -> _Reach:
-        return _Reach(*(getattr(self, f.name)[keep] for f in dataclasses.fields(self)[:-1]), self.circle)
+        per_point = {f.name: getattr(self, f.name)[keep] for f in dataclasses.fields(self)[:-1]}
+        return _Reach(**per_point, circle=self.circle)
 
 
 def _sorted_reach(sorted_angles: np.ndarray, points: np.ndarray, d_points: np.ndarray, robot_radius: float) -> _Reach:
@@ -685,6 +686,10 @@ def _circular_band_nearest(
     padded = circular.size // 2
     nearest = np.full(m, np.inf, dtype=np.float32)
     rows = max(1, _CHUNK_PAIRS // m)
+    cj: np.ndarray
+    sj: np.ndarray
+    dj: np.ndarray
+    mj: np.ndarray
     for first in range(0, 2 * band + 1, rows):
         count = min(rows, 2 * band + 1 - first)
         # (count, m) overlapping views: row k holds the value at position i + first + k - band (mod m)
@@ -1029,12 +1034,9 @@ def compute_direction(
         raise ValueError(f'range_max must be greater than range_min, got {range_max!r} <= {range_min!r}')
     if not math.isfinite(speed):
         raise ValueError(f'speed must be finite, got {speed!r}')
-    has_goal = (
-        goal_bearing is not None
-        and goal_distance is not None
-        and math.isfinite(goal_bearing)
-        and math.isfinite(goal_distance)
-    )
+    goal_bearing = math.nan if goal_bearing is None else goal_bearing
+    goal_distance = math.nan if goal_distance is None else goal_distance
+    has_goal = math.isfinite(goal_bearing) and math.isfinite(goal_distance)
     if has_goal and goal_distance < 0.0:
         raise ValueError(f'goal_distance must be >= 0, got {goal_distance!r}')
 
