@@ -129,7 +129,9 @@ def test_bench_runs_every_episode_once_and_resumes_after_an_interrupt(tiny_suite
     summary = (out / 'summary.md').read_text()
     assert '## tiny (2 scenarios)' in summary
     for controller in CONTROLLERS:
-        assert f'| {controller} | 2 | 1.00 | 0.00 | 0.00 | 0.00 |' in summary  # episodes, success, ..., error
+        # episodes, success, success over the oracle-feasible (both worlds: a straight run, a 1.9 m gap), collision,
+        # timeout, stuck, error
+        assert f'| {controller} | 2 | 1.00 | 1.00 of 2 | 0.00 | 0.00 | 0.00 | 0.00 |' in summary
     assert 'published ROS DWA' in summary and 'did not reach the goal (0)' in summary
     assert all(
         (out / name).stat().st_size > 0
