@@ -24,7 +24,9 @@ Steps, each a function or class below:
    when even the disc inscribed in the body around base_link cannot reach the goal.
 5. :func:`hybrid_astar`: the search. The goal is the simulator's: every waypoint in turn, reached when the body
    comes within the waypoint's tolerance of it (position only). Cost = forward length + ``reverse_factor`` x
-   reverse length + ``switch_penalty`` per change of direction; the reported length is the rear axle's path length.
+   reverse length + ``switch_penalty`` per change of direction, the heuristic weighted by ``heuristic_weight``
+   (weighted A*: the path found costs at most that many times the lattice's cheapest); the reported length is the
+   rear axle's path length.
 6. :func:`feasibility`: ``yes`` (a path, its length), ``no`` (every reachable cell expanded, at the coarse and then
    at the refined resolution) or ``unknown`` (the expansion or time budget ran out first).
 7. :func:`cached_feasibility`: results stored as JSON, keyed by a hash of the world, start, waypoints, vehicle,
@@ -682,7 +684,7 @@ def hybrid_astar(
     while heap:
         _, neg_g, i = heapq.heappop(heap)
         g, k = -neg_g, wps[i]
-        if k == n_wp:  # a goal node is popped: no cheaper way to the goal remains
+        if k == n_wp:  # a goal node is popped: no way to the goal cheaper than 1 / weight of it remains
             path, j = [], i
             while j >= 0:
                 path.append((xs[j], ys[j], yaws[j], dirs[j]))
