@@ -119,8 +119,9 @@ def test_bench_runs_every_episode_once_and_resumes_after_an_interrupt(tiny_suite
     assert finished_json.stat().st_mtime_ns == stamp  # and that episode not run again
     assert processes_mentioning(str(out)) == []
 
-    # both tiny worlds are easy: every controller reaches the goal without collision
+    # both tiny worlds are easy: the oracle finds them feasible, every controller reaches the goal without collision
     assert all(r.outcome == 'reached' for r in rows), [(r.scenario, r.controller, r.outcome, r.error) for r in rows]
+    assert all(r.feasible == 'yes' and r.replay == '' for r in rows)
     for r in rows:
         assert r.family == 'barn' and r.reference_path_length == WORLDS[r.scenario]['optimal_path_length']
         assert r.path_length_ratio == pytest.approx(r.path_length / r.reference_path_length, rel=1e-5)
@@ -129,7 +130,8 @@ def test_bench_runs_every_episode_once_and_resumes_after_an_interrupt(tiny_suite
     summary = (out / 'summary.md').read_text()
     assert '## tiny (2 scenarios)' in summary
     for controller in CONTROLLERS:
-        assert f'| {controller} | 2 | 1.00 | 0.00 | 0.00 | 0.00 |' in summary  # episodes, success, ..., error
+        # episodes, success, success over the oracle-feasible scenarios, collision, timeout, stuck, error
+        assert f'| {controller} | 2 | 1.00 | 1.00 of 2 | 0.00 | 0.00 | 0.00 | 0.00 |' in summary
     assert 'published ROS DWA' in summary and 'did not reach the goal (0)' in summary
     assert all(
         (out / name).stat().st_size > 0
