@@ -16,7 +16,9 @@ Core (:func:`vphmpc_ros.core.vph.compute_direction`, in this process): ``--scans
 
 Per scan it times the whole ``compute_direction`` call, wall clock and thread CPU time (CPU time leaves out the
 time the process waits for a core on a shared machine). Prints p50/p99 per repetition, their medians over the
-repetitions, and pooled.
+repetitions, and pooled; then, as a yardstick of the machine's speed at the moment, the medians of the
+``scenes`` family with P_r at the laser (``origin_offset`` 0: evenly spaced beams, eq. 8's cheapest path), which
+is not what the node runs.
 
 Node: ``--node-runs`` times, starts ``python -m vphmpc_ros.nodes.vph_node --ros-args --params-file
 config/vph.yaml`` as a separate process in an isolated DDS domain (localhost only), sends it odometry, a goal and
@@ -34,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import array
+import dataclasses
 import math
 import os
 import subprocess
@@ -173,13 +176,16 @@ def format_ms(p50_p99: tuple[float, float]) -> str:
     return f'p50 {p50_p99[0]:7.3f} ms  p99 {p50_p99[1]:7.3f} ms'
 
 
-def bench_core(n_beams: int, family: str, scans_per_rep: int, repetitions: int, seed: int, params: VphParams) -> None:
+def bench_core(
+    n_beams: int, family: str, scans_per_rep: int, repetitions: int, seed: int, params: VphParams, label: str = ''
+) -> None:
     """Time compute_direction on ``repetitions`` x ``scans_per_rep`` scans of ``family``; print the figures."""
     rng = np.random.default_rng(seed)
     make = scene_scans if family == 'scenes' else random_scans
     angles = beam_angles(n_beams)
     pooled_wall, pooled_cpu, statuses, per_rep = [], [], {}, []
-    compute_direction(np.full(n_beams, np.inf), angles, 0.0, 10.0, 1.0, params, range_max=RANGE_MAX)  # warm cache
+    for ranges in random_scans(n_beams, 3, np.random.default_rng(seed + 1)):  # warm the per-scanner caches
+        compute_direction(ranges, angles, 0.0, 10.0, 1.0, params, range_max=RANGE_MAX)
     for rep in range(repetitions):
         scans = make(n_beams, scans_per_rep, rng)
         goals = rng.uniform(-math.pi, math.pi, scans_per_rep)
@@ -194,19 +200,21 @@ def bench_core(n_beams: int, family: str, scans_per_rep: int, repetitions: int, 
         pooled_wall += wall
         pooled_cpu += cpu
         per_rep.append((*percentiles_ms(wall), *percentiles_ms(cpu)))
-        print(
-            f'  core {n_beams:5d} beams {family:6s} rep {rep + 1}: wall {format_ms(percentiles_ms(wall))} | '
-            f'cpu {format_ms(percentiles_ms(cpu))}'
-        )
+        if not label:
+            print(
+                f'  core {n_beams:5d} beams {family:6s} rep {rep + 1}: wall {format_ms(percentiles_ms(wall))} | '
+                f'cpu {format_ms(percentiles_ms(cpu))}'
+            )
     median = np.median(np.array(per_rep), axis=0)
     print(
-        f'  core {n_beams:5d} beams {family:6s} median of {repetitions} reps: wall {format_ms(median[:2])} | '
+        f'  core {n_beams:5d} beams {family:6s}{label} median of {repetitions} reps: wall {format_ms(median[:2])} | '
         f'cpu {format_ms(median[2:])}'
     )
-    print(
-        f'  core {n_beams:5d} beams {family:6s} pooled ({len(pooled_wall)} scans): wall '
-        f'{format_ms(percentiles_ms(pooled_wall))} | cpu {format_ms(percentiles_ms(pooled_cpu))} | {statuses}'
-    )
+    if not label:
+        print(
+            f'  core {n_beams:5d} beams {family:6s} pooled ({len(pooled_wall)} scans): wall '
+            f'{format_ms(percentiles_ms(pooled_wall))} | cpu {format_ms(percentiles_ms(pooled_cpu))} | {statuses}'
+        )
 
 
 def driver_scan_message(msg, ranges: np.ndarray) -> None:
@@ -375,6 +383,13 @@ def main(argv: list[str] | None = None) -> int:
     for n_beams in SCANNERS:
         for family in ('scenes', 'random'):
             bench_core(n_beams, family, args.scans, args.repetitions, args.seed, params)
+    # not what the node runs: P_r at the laser, whose evenly spaced beams take eq. 8's cheapest path; a yardstick
+    # of this machine's speed at the moment (the machine is often shared)
+    laser_origin = dataclasses.replace(params, origin_offset=0.0)
+    for n_beams in SCANNERS:
+        bench_core(
+            n_beams, 'scenes', args.scans, args.repetitions, args.seed, laser_origin, ', reference P_r at the laser,'
+        )
     if reservation is None:
         return 0
     print(f'vph_node over DDS (domain {reservation.domain_id}, localhost only), {args.node_runs} runs per scanner:')
