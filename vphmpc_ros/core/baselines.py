@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -70,8 +72,19 @@ class ScanBaseline:
     def _params(self, vehicle, sample_time: float, speed: float):
         raise NotImplementedError
 
+    #: the baseline's decision on one scan (ftg_command, dwa_command: the same keyword call)
+    command_function: Callable[..., Any]
+
     def _decide(self, ranges, angles, bearing: float, distance: float, speed: float, steering: float):
-        raise NotImplementedError
+        return type(self).command_function(
+            ranges,
+            angles,
+            goal_bearing=bearing,
+            goal_distance=distance,
+            speed=speed,
+            steering_angle=steering,
+            params=self.params,
+        )
 
     def _predicted(self, decision, pose) -> np.ndarray | None:
         """The decision's trajectory in the world (K, 3), or None."""
@@ -149,20 +162,10 @@ class FtgController(ScanBaseline):
 
     name = 'ftg'
     source = CommandSource.FTG
+    command_function = staticmethod(ftg_command)
 
     def _params(self, vehicle, sample_time: float, speed: float) -> FtgParams:
         return FtgParams.from_vehicle(vehicle, max_speed=speed, min_speed=min(FtgParams.min_speed, speed))
-
-    def _decide(self, ranges, angles, bearing, distance, speed, steering):
-        return ftg_command(
-            ranges,
-            angles,
-            goal_bearing=bearing,
-            goal_distance=distance,
-            speed=speed,
-            steering_angle=steering,
-            params=self.params,
-        )
 
 
 class DwaController(ScanBaseline):
@@ -172,6 +175,7 @@ class DwaController(ScanBaseline):
 
     name = 'dwa'
     source = CommandSource.DWA
+    command_function = staticmethod(dwa_command)
     needs_goal = True
 
     def _params(self, vehicle, sample_time: float, speed: float) -> DwaParams:
@@ -179,14 +183,3 @@ class DwaController(ScanBaseline):
 
     def _predicted(self, decision, pose) -> np.ndarray:
         return body_to_world(decision.trajectory, pose)
-
-    def _decide(self, ranges, angles, bearing, distance, speed, steering):
-        return dwa_command(
-            ranges,
-            angles,
-            goal_bearing=bearing,
-            goal_distance=distance,
-            speed=speed,
-            steering_angle=steering,
-            params=self.params,
-        )
