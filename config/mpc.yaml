@@ -31,3 +31,4 @@ mpc_node:
     solver_tolerance: 1.0e-4       # [-] OSQP eps_abs = eps_rel
     watchdog_timeout: 0.25         # [s] brake when no VPH+ status/heading or no odometry for longer
     odom_wait: 0.05                # [s] wall time a heading waits for the odometry of its stamp (lock-step determinism)
+    clock_ahead_tolerance: 0.5     # [s] odometry, heading, scan or status stamped further ahead of the clock: dropped

@@ -19,5 +19,6 @@ vph_node:
     scan_timeout: 0.5            # [s]   no scan (or a scan older than this): scan_stale
     odom_timeout: 0.5            # [s]   odometry older than this relative to the scan: no_odom
     odom_wait: 0.05              # [s]   wall time a scan waits for the odometry of its stamp (lock-step determinism)
+    clock_ahead_tolerance: 0.5   # [s]   scan or odometry stamped further ahead of the clock: rejected (clock_ahead)
     diagnostic_period: 1.0       # [s]   /diagnostics period
     publish_visualization: true  # vph/histogram and vph/markers

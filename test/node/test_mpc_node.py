@@ -300,7 +300,13 @@ def test_the_command_log_counts_answers_and_brakes_by_reason():
     log.command(brake_result('watchdog'), 4.0, Brake(None, 'watchdog'))  # stamped now: answers no status
     log.command(brake_result('goal_reached'), 5.0, Brake(7, 'goal_reached'))
     assert log.counters == dict(
-        commands=5, status_answers=4, watchdog_brakes=1, bad_messages=0, missing_headings=1, missing_scans=1
+        commands=5,
+        status_answers=4,
+        watchdog_brakes=1,
+        bad_messages=0,
+        missing_headings=1,
+        missing_scans=1,
+        clock_ahead=0,
     )
     assert list(log.compute_times) == [1.0, 2.0, 3.0, 4.0, 5.0] and log.last.solver_status == 'goal_reached'
 

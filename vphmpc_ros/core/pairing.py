@@ -10,7 +10,8 @@ The README's topic contract, as rules (each tested in ``test/unit/test_pairing.p
      (the controller brakes or reverses);
    - scan family: an ``ok`` or ``blocked`` status needs its scan (VPH+ finding no direction does not stop a
      baseline);
-   - any other state (``no_goal``, ``goal_reached``, ``scan_stale``, ``no_odom``) brakes, with the state as reason.
+   - any other state (``no_goal``, ``goal_reached``, ``scan_stale``, ``no_odom``, ``clock_ahead``) brakes, with the
+     state as reason.
 
 2. Every status is answered exactly once, by a :class:`Solve` or a :class:`Brake` carrying its stamp:
 

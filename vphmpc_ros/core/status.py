@@ -16,6 +16,7 @@ class VphState(enum.Enum):
     NO_ODOM = 'no_odom'  # no odometry received yet
     SCAN_STALE = 'scan_stale'  # no scan newer than scan_timeout
     GOAL_REACHED = 'goal_reached'  # within the goal tolerance: stop
+    CLOCK_AHEAD = 'clock_ahead'  # the scan is stamped ahead of the node clock (core/time_sanity.py): rejected, stop
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,13 @@ pairing's actions into controller calls and messages, and the two timers the pai
 ``sample_time`` on the node clock, sim time with ``use_sim_time``; the odometry wait on the steady clock). A change of
 ``controller`` within a family applies at run time; one between the families needs a restart (other topics).
 
+Episodes and time sanity (beyond the paper, :mod:`vphmpc_ros.core.time_sanity`): a new episode id on
+``sim/episode`` (``diagnostic_msgs/DiagnosticArray``, transient local, optional: a real robot has none) or the node
+clock going back begins a new episode: the pairing, the controller (warm start, point memory, recovery), the steering
+held and the counters are rebuilt as at start (the goal stays: the next episode's goal comes before its id).
+Odometry, headings, scans and statuses stamped more than ``clock_ahead_tolerance`` ahead of the node clock are
+dropped before the pairing and counted (``clock_ahead``): the next correctly stamped status is answered as usual.
+
 Run: ``ros2 run vphmpc_ros mpc_node --ros-args --params-file config/mpc.yaml`` or
 ``python -m vphmpc_ros.nodes.mpc_node``.
 """
@@ -47,11 +54,13 @@ from vphmpc_ros.core.mpc import MpcParams, params_for_vehicle
 from vphmpc_ros.core.pairing import Brake, InputPairing, Solve
 from vphmpc_ros.core.registry import DEFAULT_CONTROLLER, Family, family_of
 from vphmpc_ros.core.status import VphStatusReport
+from vphmpc_ros.core.time_sanity import EpisodeTrigger, EpisodeWatch, stamp_ahead
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.conversions import (
     diagnostics_to_msg,
     drive_command_to_msg,
     laser_scan_to_arrays,
+    msg_to_episode_id,
     msg_to_vph_status,
     ns_to_stamp,
     odometry_to_pose2d,
@@ -249,6 +258,15 @@ NODE_SPECS = (
         0.0,
         1.0,
     ),
+    ParamSpec(
+        'clock_ahead_tolerance',
+        0.5,
+        'beyond the paper: an odometry, heading, scan or status stamped more than this ahead of the node clock is '
+        'rejected (counted as clock_ahead; the watchdog brakes while nothing else comes)',
+        's',
+        0.001,
+        3600.0,
+    ),
 )
 SPECS = NODE_SPECS + CONTROLLER_SPECS
 
@@ -256,13 +274,15 @@ SPECS = NODE_SPECS + CONTROLLER_SPECS
 @dataclass(frozen=True)
 class MpcNodeConfig:
     """Everything the node needs, validated: the controller's name, the MPC's parameters (the scan family uses only
-    their vehicle limits, ``sample_time`` and ``reference_speed``), the watchdog timeout and the odometry wait [s].
+    their vehicle limits, ``sample_time`` and ``reference_speed``), the watchdog timeout, the odometry wait and the
+    tolerance of stamps ahead of the clock [s].
     """
 
     controller: str  # a name of vphmpc_ros.core.registry
     mpc: MpcParams
     watchdog_timeout: float  # [s]
     odom_wait: float  # [s] wall
+    clock_ahead_tolerance: float = 0.5  # [s]
 
 
 def vehicle_of(values: dict):
@@ -310,7 +330,11 @@ def build_config(values: dict, vehicle=None) -> MpcNodeConfig:
     family_of(controller)
     settings = {spec.name: values[spec.name] for spec in CONTROLLER_SPECS if spec.name != 'controller'}
     return MpcNodeConfig(
-        controller, params_for_vehicle(vehicle, **settings), values['watchdog_timeout'], values['odom_wait']
+        controller,
+        params_for_vehicle(vehicle, **settings),
+        values['watchdog_timeout'],
+        values['odom_wait'],
+        values['clock_ahead_tolerance'],
     )
 
 
@@ -344,13 +368,22 @@ def health(result: ControlResult, watchdog_reason: str) -> tuple[str, str]:
 
 @dataclass
 class CommandLog:
-    """What /diagnostics tells of the node's commands: counters since start, the last command, its compute times and
-    the scan period (pure; the node feeds it).
+    """What /diagnostics tells of the node's commands: counters since the episode began, the last command, its
+    compute times and the scan period (pure; the node feeds it, and begins a new one with each episode).
     """
 
     counters: dict = field(
         default_factory=lambda: dict.fromkeys(
-            ('commands', 'status_answers', 'watchdog_brakes', 'bad_messages', 'missing_headings', 'missing_scans'), 0
+            (
+                'commands',
+                'status_answers',
+                'watchdog_brakes',
+                'bad_messages',
+                'missing_headings',
+                'missing_scans',
+                'clock_ahead',
+            ),
+            0,
         )
     )
     last: ControlResult | None = None
@@ -434,28 +467,25 @@ class MpcNode(Node):
         self._vehicle = vehicle_of(values)
         config = build_config(values, self._vehicle)
         family = family_of(config.controller)
-        self._pairing = InputPairing(family, config.watchdog_timeout, config.odom_wait)
-        self.log = CommandLog()
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
-        self._steering = 0.0  # [rad] the last commanded steering angle (held when braking)
-        self._base_frame = 'base_link'  # child frame of the newest odometry: the frame of /drive
+        # the goal is the latest of goal_pose, not episode state: a new episode's goal comes before its id
         self._goal: tuple[float, float] | None = None  # [m] of goal_pose, in the odometry frame (scan family)
         # the pairing's odometry wait: when its deadline passes, the waiting status goes with the odometry there is
-        self._odom_timer = DeadlineTimer(
-            self, self._steady_clock, lambda: self._act(self._pairing.odom_wait_over(self._times()[0]))
-        )
-        self._reported: tuple[CommandSource, str, str] | None = None  # (source, level, message) last reported
-        self._timer: Timer | None = None
-        self.config: MpcNodeConfig  # set by _apply, below
-        # odometry, heading (goal), scan, status: the executor takes ready messages in this order, the order of
-        # creation, so the odometry and the goal that come with a status are there when it is answered
+        self._odom_timer = DeadlineTimer(self, self._steady_clock, self._on_odom_wait_over)
+        self._episodes = EpisodeWatch()
+        self.config = config  # then replaced by _apply at each valid parameter change
+        self._begin_episode(None)
+        self._timer: Timer = self.create_timer(config.mpc.sample_time, self._on_timer)
+        # episode, odometry, heading (goal), scan, status: the executor takes ready messages in this order, the order
+        # of creation, so a new episode id is acted on before the data of that episode, and the odometry and the
+        # goal that come with a status are there when it is answered
+        subscribe(self, DiagnosticArray, 'sim/episode', self._on_episode, GOAL_QOS)
         subscribe(self, Odometry, 'odom', self._on_odom, QOS_DEPTH)
         if family is Family.HEADING:
             subscribe(self, PoseStamped, 'vph/desired_heading', self._on_heading, QOS_DEPTH)
         else:
             subscribe(self, PoseStamped, 'goal_pose', self._on_goal, GOAL_QOS)
         subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
-        self._apply(config)
         install_validating_callback(
             self, SPECS, lambda v: same_family(self.config, build_config(v, self._vehicle)), self._apply
         )
@@ -469,35 +499,95 @@ class MpcNode(Node):
 
     def _apply(self, config: MpcNodeConfig) -> None:
         """Use a new validated configuration: the controller (and its QP) is rebuilt once."""
-        if self._timer is None or self.config.mpc.sample_time != config.mpc.sample_time:
-            if self._timer is not None:
-                self.destroy_timer(self._timer)
+        if self.config.mpc.sample_time != config.mpc.sample_time:
+            self.destroy_timer(self._timer)
             self._timer = self.create_timer(config.mpc.sample_time, self._on_timer)
         self.config = config
         self._controller = build_controller(config.controller, config.mpc, self._vehicle)
         self._pairing.set_timeouts(config.watchdog_timeout, config.odom_wait)
 
+    # --- episodes and time sanity (core/time_sanity.py) ---------------------------------------------------------
+
+    def _begin_episode(self, trigger: EpisodeTrigger | None) -> None:
+        """Drop every piece of state of the episode (``trigger`` None: the node's start): the pairing (statuses,
+        inputs and odometry waiting, the watchdog), the controller (rebuilt: its warm start, point memory, recovery
+        and statistics), the steering held, the counters of /diagnostics and the odometry-wait timer; the goal stays.
+        """
+        config = self.config
+        self._pairing = InputPairing(family_of(config.controller), config.watchdog_timeout, config.odom_wait)
+        self._controller = build_controller(config.controller, config.mpc, self._vehicle)
+        self.log = CommandLog()
+        self._steering = 0.0  # [rad] the last commanded steering angle (held when braking)
+        self._base_frame = 'base_link'  # child frame of the newest odometry: the frame of /drive
+        self._reported: tuple[CommandSource, str, str] | None = None  # (source, level, message) last reported
+        self._odom_timer.follow(None)
+        if trigger is not None:
+            self.get_logger().info(
+                f'new episode ({trigger.value}, episode id {self._episodes.episode_id}): state reset'
+            )
+
     def _times(self) -> tuple[float, float]:
-        """(node clock, steady clock) now [s]."""
-        return self.get_clock().now().nanoseconds * 1e-9, self._steady_clock.now().nanoseconds * 1e-9
+        """(node clock, steady clock) now [s]. When the node clock went back (a simulator reset, a bag in a loop),
+        a new episode begins first: call this before touching the pairing.
+        """
+        now = self.get_clock().now().nanoseconds
+        if self._episodes.clock(now):
+            self._begin_episode(EpisodeTrigger.CLOCK_BACK)
+        return now * 1e-9, self._steady_clock.now().nanoseconds * 1e-9
+
+    def _accepted(self, stamp, now: float, what: str) -> bool:
+        """False (counted, with a throttled warning) when ``stamp`` is more than ``clock_ahead_tolerance`` ahead of
+        the node clock ``now`` [s]: the message is dropped before the pairing, where it would outrank every later one.
+        """
+        tolerance, stamp_s = self.config.clock_ahead_tolerance, stamp_to_sec(stamp)
+        if not stamp_ahead(stamp_s, now, tolerance):
+            return True
+        self.log.counters['clock_ahead'] += 1
+        self.get_logger().warn(
+            f'ignoring {what} stamped {stamp_s - now:.3f} s ahead of the clock (clock_ahead_tolerance {tolerance} s)',
+            throttle_duration_sec=5.0,
+        )
+        return False
+
+    def _on_episode(self, msg: DiagnosticArray) -> None:
+        self._times()
+        try:
+            episode_id = msg_to_episode_id(msg)
+        except ValueError as exc:
+            self.log.counters['bad_messages'] += 1
+            self.get_logger().warn(f'ignoring sim/episode: {exc}', throttle_duration_sec=5.0)
+            return
+        if self._episodes.episode(episode_id):
+            self._begin_episode(EpisodeTrigger.NEW_EPISODE)
 
     # --- messages and timers in: events of the pairing -------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
+        now, _ = self._times()
+        if not self._accepted(msg.header.stamp, now, 'odometry'):
+            return
         x, y, yaw, speed = odometry_to_pose2d(msg)
         if not all(math.isfinite(v) for v in (x, y, yaw, speed)):
             self.log.counters['bad_messages'] += 1
             return
         self._base_frame = msg.child_frame_id or 'base_link'
         odom: _OdometrySample = ((x, y, yaw), speed, msg.header.frame_id or 'odom')
-        self._act(self._pairing.odometry(stamp_to_ns(msg.header.stamp), odom, self._times()[0]))
+        self._act(self._pairing.odometry(stamp_to_ns(msg.header.stamp), odom, now))
 
     def _on_heading(self, msg: PoseStamped) -> None:
-        yaw = quaternion_to_yaw(msg.pose.orientation)
-        self._act(self._pairing.heading(stamp_to_ns(msg.header.stamp), yaw, *self._times()))
+        now, wall = self._times()
+        if self._accepted(msg.header.stamp, now, 'a desired heading'):
+            yaw = quaternion_to_yaw(msg.pose.orientation)
+            self._act(self._pairing.heading(stamp_to_ns(msg.header.stamp), yaw, now, wall))
 
     def _on_scan(self, msg: LaserScan) -> None:
-        self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), laser_scan_to_arrays(msg), *self._times()))
+        now, wall = self._times()
+        if self._accepted(msg.header.stamp, now, 'a scan'):
+            self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), laser_scan_to_arrays(msg), now, wall))
+
+    def _on_odom_wait_over(self) -> None:
+        now, _ = self._times()
+        self._act(self._pairing.odom_wait_over(now))
 
     def _on_goal(self, msg: PoseStamped) -> None:
         goal = pose_stamped_to_xy(msg)
@@ -507,6 +597,9 @@ class MpcNode(Node):
             self.get_logger().warn(f'ignoring a goal that is not finite: {goal}', throttle_duration_sec=5.0)
 
     def _on_status(self, msg: DiagnosticArray) -> None:
+        now, wall = self._times()
+        if not self._accepted(msg.header.stamp, now, 'a /vph/status'):
+            return
         warning = self.log.status(stamp_to_sec(msg.header.stamp), self.config.mpc.sample_time)
         if warning:
             self.get_logger().warn(warning, throttle_duration_sec=30.0)
@@ -514,10 +607,11 @@ class MpcNode(Node):
         if error:
             self.log.counters['bad_messages'] += 1
             self.get_logger().warn(error, throttle_duration_sec=5.0)
-        self._act(self._pairing.status(stamp_to_ns(msg.header.stamp), report, *self._times()))
+        self._act(self._pairing.status(stamp_to_ns(msg.header.stamp), report, now, wall))
 
     def _on_timer(self) -> None:
         """The pairing's tick: overdue statuses and the watchdog."""
+        self._times()
         now, before = self.get_clock().now(), self._pairing.watchdog_reason
         actions = self._pairing.tick(now.nanoseconds * 1e-9)
         reason = self._pairing.watchdog_reason
@@ -562,6 +656,7 @@ class MpcNode(Node):
         level, message = health(self.log.last, self._pairing.watchdog_reason)
         self._reported = (self.log.last.source, level, message)
         values = diagnostic_values(self.log, self.config.controller, self._vehicle.name, self._controller.stats)
+        values += self._episodes.diagnostic_values()
         stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(diagnostics_to_msg(f'{NODE_NAME}: MPC', level, message, values, stamp, NODE_NAME))
 

@@ -9,6 +9,13 @@ order; then ``vph/histogram`` and ``vph/markers`` for RViz (built only while sub
 ``/diagnostics`` reports health and compute time every ``diagnostic_period``. Topic names are relative: remap or
 namespace them.
 
+Episodes and time sanity (beyond the paper, :mod:`vphmpc_ros.core.time_sanity`): a new episode id on
+``sim/episode`` (``diagnostic_msgs/DiagnosticArray``, transient local, optional: a real robot has none) or the node
+clock going back begins a new episode: the odometry, the scan waiting for it, the previous direction, the staleness
+clock and the counters are dropped (the goal stays: the next episode's goal comes before its id). A scan or odometry
+stamped more than ``clock_ahead_tolerance`` ahead of the node clock is rejected and counted; such a scan is answered
+with ``clock_ahead``, stamped now.
+
 The node is a thin shell over :func:`vphmpc_ros.core.vph.compute_direction`. The scan is in the laser frame, the
 laser sitting ``laser_x`` ahead of ``base_link`` on the centre line (from ``config/vehicles/<vehicle>.yaml``); the
 node gives the goal's bearing and distance from the laser, with the odometry of the scan's stamp
@@ -44,6 +51,7 @@ from visualization_msgs.msg import MarkerArray
 from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.stamp_sync import OdometryWait
 from vphmpc_ros.core.status import VphState, VphStatusReport
+from vphmpc_ros.core.time_sanity import EpisodeTrigger, EpisodeWatch, stamp_ahead
 from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
 from vphmpc_ros.core.vph import (
     VphParams,
@@ -56,6 +64,7 @@ from vphmpc_ros.ros.conversions import (
     desired_heading_to_msg,
     diagnostics_to_msg,
     laser_scan_to_polar,
+    msg_to_episode_id,
     odometry_to_pose2d,
     pose_stamped_to_xy,
     stamp_to_ns,
@@ -189,6 +198,15 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             0.0,
             1.0,
         ),
+        ParamSpec(
+            'clock_ahead_tolerance',
+            0.5,
+            'beyond the paper: a scan or odometry stamped more than this ahead of the node clock is rejected '
+            '(a scan is answered with clock_ahead, stamped now)',
+            's',
+            0.001,
+            3600.0,
+        ),
         ParamSpec('diagnostic_period', 1.0, 'period of the /diagnostics report', 's', 0.1, 60.0),
         ParamSpec('publish_visualization', True, 'publish vph/histogram and vph/markers'),
     ]
@@ -202,6 +220,7 @@ class VphNodeSettings:
     scan_timeout: float  # [s]
     odom_timeout: float  # [s]
     odom_wait: float  # [s] wall
+    clock_ahead_tolerance: float  # [s]
     diagnostic_period: float  # [s]
     publish_visualization: bool
 
@@ -216,6 +235,7 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         scan_timeout=values['scan_timeout'],
         odom_timeout=values['odom_timeout'],
         odom_wait=values['odom_wait'],
+        clock_ahead_tolerance=values['clock_ahead_tolerance'],
         diagnostic_period=values['diagnostic_period'],
         publish_visualization=values['publish_visualization'],
     )
@@ -233,13 +253,16 @@ class _Odometry:
 
 @dataclass
 class _Counters:
-    """What /diagnostics reports, since start (counts) and over the last period (compute times)."""
+    """What /diagnostics reports, since the episode began (counts) and over the last period (compute times)."""
 
     scans: int = 0
     states: dict = dataclasses.field(default_factory=lambda: {state: 0 for state in VphState})
     bad_scans: int = 0
     bad_odometry: int = 0
     bad_goals: int = 0
+    bad_episodes: int = 0  # unreadable sim/episode messages
+    clock_ahead_scans: int = 0
+    clock_ahead_odometry: int = 0
     compute_times: list = dataclasses.field(default_factory=list)  # [s] this period
     last_state: VphState | None = None
     last_bad_scan: bool = False
@@ -261,13 +284,12 @@ class VphNode(Node):
             raise
         install_validating_callback(self, specs, build_settings, self._apply)
 
-        self._odom_wait: OdometryWait[LaserScan] = OdometryWait(self._settings.odom_wait)  # odometry by stamp
-        self._previous_heading: float | None = None  # [rad] odom frame: the last chosen direction (k_previous)
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._odom_timer = DeadlineTimer(self, self._steady_clock, lambda: self._process(self._odom_wait.expire()))
+        # the goal is the latest of goal_pose, not episode state: a new episode's goal comes before its id
         self._goal: tuple[str, float, float] | None = None  # (frame_id, x [m], y [m]) in odom
-        self._counters = _Counters()
-        self._last_scan_time: Time | None = None  # node clock time of the last scan; set at the first stale check too
+        self._episodes = EpisodeWatch()
+        self._begin_episode(None)
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(
@@ -278,10 +300,11 @@ class VphNode(Node):
         self._histogram_pub = advertise(self, LaserScan, 'vph/histogram', qos_profile_sensor_data)
         self._markers_pub = advertise(self, MarkerArray, 'vph/markers', reliable)
         self._diagnostics_pub = advertise(self, DiagnosticArray, '/diagnostics', reliable)
-        # goal, then odometry, then scans: the executor takes ready messages in the order their subscriptions were
-        # created, so a goal and the first scan that arrive together (a loaded machine at the start of a lock-step
-        # run) give a direction instead of no_goal, and an odometry and a scan of the same stamp pair at once,
-        # without an odom_wait timer
+        # episode, goal, then odometry, then scans: the executor takes ready messages in the order their
+        # subscriptions were created, so a new episode id is acted on before the data of that episode, a goal and
+        # the first scan that arrive together (a loaded machine at the start of a lock-step run) give a direction
+        # instead of no_goal, and an odometry and a scan of the same stamp pair at once, without an odom_wait timer
+        subscribe(self, DiagnosticArray, 'sim/episode', self._on_episode, latched)
         subscribe(self, PoseStamped, 'goal_pose', self._on_goal, latched)
         subscribe(self, Odometry, 'odom', self._on_odom, reliable)
         subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
@@ -314,9 +337,57 @@ class VphNode(Node):
         self._stale_timer = self.create_timer(0.5 * self._settings.scan_timeout, self._check_stale)
         self._diagnostics_timer = self.create_timer(self._settings.diagnostic_period, self._publish_diagnostics)
 
+    # --- episodes and time sanity (core/time_sanity.py) ---------------------------------------------------------
+
+    def _begin_episode(self, trigger: EpisodeTrigger | None) -> None:
+        """Drop every piece of state of the episode (``trigger`` None: the node's start): the odometry and the scan
+        waiting for it, the previous direction, the staleness clock and the counters; the goal stays.
+        """
+        self._odom_wait: OdometryWait[LaserScan] = OdometryWait(self._settings.odom_wait)  # odometry by stamp
+        self._odom_timer.follow(None)
+        self._previous_heading: float | None = None  # [rad] odom frame: the last chosen direction (k_previous)
+        self._counters = _Counters()
+        self._last_scan_time: Time | None = None  # node clock time of the last scan; set at the first stale check too
+        if trigger is not None:
+            self.get_logger().info(
+                f'new episode ({trigger.value}, episode id {self._episodes.episode_id}): state reset'
+            )
+
+    def _now(self) -> Time:
+        """The node clock now; when it went back (a simulator reset, a bag in a loop), a new episode begins first."""
+        now = self.get_clock().now()
+        if self._episodes.clock(now.nanoseconds):
+            self._begin_episode(EpisodeTrigger.CLOCK_BACK)
+        return now
+
+    def _ahead(self, stamp, now: Time, what: str) -> bool:
+        """True (with a throttled warning) when ``stamp`` is more than ``clock_ahead_tolerance`` ahead of ``now``."""
+        tolerance, stamp_s, now_s = self._settings.clock_ahead_tolerance, stamp_to_sec(stamp), now.nanoseconds * 1e-9
+        if not stamp_ahead(stamp_s, now_s, tolerance):
+            return False
+        self.get_logger().warning(
+            f'ignoring {what} stamped {stamp_s - now_s:.3f} s ahead of the clock (clock_ahead_tolerance {tolerance} s)',
+            throttle_duration_sec=_LOG_THROTTLE,
+        )
+        return True
+
+    def _on_episode(self, msg: DiagnosticArray) -> None:
+        self._now()
+        try:
+            episode_id = msg_to_episode_id(msg)
+        except ValueError as exc:
+            self._counters.bad_episodes += 1
+            self.get_logger().warning(f'ignoring sim/episode: {exc}', throttle_duration_sec=_LOG_THROTTLE)
+            return
+        if self._episodes.episode(episode_id):
+            self._begin_episode(EpisodeTrigger.NEW_EPISODE)
+
     # --- inputs -------------------------------------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
+        if self._ahead(msg.header.stamp, self._now(), 'odometry'):
+            self._counters.clock_ahead_odometry += 1
+            return
         x, y, yaw, speed = odometry_to_pose2d(msg)
         if not all(math.isfinite(v) for v in (x, y, yaw, speed)):
             self._counters.bad_odometry += 1
@@ -337,7 +408,17 @@ class VphNode(Node):
         self.get_logger().info(f'goal ({x:.2f}, {y:.2f}) in {msg.header.frame_id or "(no frame)"}')
 
     def _on_scan(self, msg: LaserScan) -> None:
-        self._last_scan_time = self.get_clock().now()
+        now = self._now()
+        if self._ahead(msg.header.stamp, now, 'a scan'):
+            # answered, as every scan, but stamped now: a stamp ahead would be ahead for the controller too
+            self._counters.clock_ahead_scans += 1
+            self._counters.states[VphState.CLOCK_AHEAD] += 1
+            self._counters.last_state = VphState.CLOCK_AHEAD
+            self._publish_status(
+                VphStatusReport(state=VphState.CLOCK_AHEAD, stamp=now.nanoseconds * 1e-9), now.to_msg()
+            )
+            return
+        self._last_scan_time = now
         wall = self._steady_clock.now().nanoseconds * 1e-9
         self._process(self._odom_wait.offer(stamp_to_ns(msg.header.stamp), msg, wall))
 
@@ -468,7 +549,7 @@ class VphNode(Node):
         counters.last_beams = beams
 
     def _check_stale(self) -> None:
-        now = self.get_clock().now()
+        now = self._now()
         if self._last_scan_time is None or now < self._last_scan_time:
             # the first check (with sim time, the first after /clock starts) or the clock went back (a new
             # episode): a grace period of one scan_timeout before reporting scan_stale
@@ -501,6 +582,10 @@ class VphNode(Node):
             ('bad_scans', c.bad_scans),
             ('bad_odometry', c.bad_odometry),
             ('bad_goals', c.bad_goals),
+            ('bad_episodes', c.bad_episodes),
+            ('clock_ahead_scans', c.clock_ahead_scans),
+            ('clock_ahead_odometry', c.clock_ahead_odometry),
+            *self._episodes.diagnostic_values(),
             ('compute_time_mean_ms', sum(times_ms) / len(times_ms) if times_ms else math.nan),
             ('compute_time_max_ms', times_ms[-1] if times_ms else math.nan),
             ('compute_scans_in_period', len(times_ms)),

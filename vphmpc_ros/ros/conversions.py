@@ -103,6 +103,23 @@ def msg_to_vph_status(msg):
     raise ValueError('no status named "vph" in the DiagnosticArray')
 
 
+# --- /sim/episode (diagnostic_msgs/DiagnosticArray), as vphmpc_sim.conversions.episode_to_msg builds it -----------
+
+
+def msg_to_episode_id(msg) -> int:
+    """The episode id of a ``/sim/episode`` message: the value ``episode`` of its status named ``episode``.
+
+    Raises ``ValueError`` without that status or value, or for a value that is no integer.
+    """
+    for status in msg.status:
+        if status.name == 'episode':
+            values = {kv.key: kv.value for kv in status.values}
+            if 'episode' not in values:
+                raise ValueError('episode status without the value "episode"')
+            return int(values['episode'])
+    raise ValueError('no status named "episode" in the DiagnosticArray')
+
+
 # --- vph_node: /scan, /odom, /goal_pose in; /vph/desired_heading, /vph/histogram, /vph/markers out ------------
 
 
