@@ -237,7 +237,7 @@ def test_no_goal_no_odometry_blocked_and_goal_reached_publish_no_heading(harness
     assert reached.state is VphState.GOAL_REACHED
     assert harness.statuses[-1].status[0].level == DiagnosticStatus.OK
     # the newest odometry (T0) is 1 s older than this scan: more than odom_timeout (0.5 s)
-    harness.set_time(T0 + 1.0)  # else the scan would be 1 s ahead of the clock: clock_ahead
+    harness.set_time(T0 + 0.6)  # else the scan would be 1 s ahead of the clock: clock_ahead (0.4 s is within 0.5 s)
     assert harness.scan(T0 + 1.0).state is VphState.NO_ODOM
     assert harness.statuses[-1].status[0].level == DiagnosticStatus.WARN
     assert harness.headings == []
