@@ -15,6 +15,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 
 from vphmpc_ros.core.command import DriveCommand
@@ -22,6 +23,7 @@ from vphmpc_ros.core.control import CommandSource, ControlResult
 from vphmpc_ros.core.pairing import Brake
 from vphmpc_ros.core.paths import config_dir
 from vphmpc_ros.core.status import VphState, VphStatusReport
+from vphmpc_ros.core.time_sanity import EpisodeTrigger
 from vphmpc_ros.nodes.mpc_node import GOAL_QOS, PERIOD_WINDOW, SPECS, CommandLog, MpcNode, build_config, health
 from vphmpc_ros.ros.conversions import stamp_key, vph_status_to_msg, yaw_to_quaternion
 from vphmpc_ros.ros.processes import python_module_command, spin_until
@@ -327,3 +329,97 @@ def test_health_puts_the_watchdog_first_then_fallbacks_and_brakes():
     assert health(fallback, '') == ('warn', 'fallback: solver maximum iterations reached')
     assert health(brake_result('blocked'), '') == ('ok', 'braking: blocked')
     assert health(ControlResult(DriveCommand(1.0, 0.0), CommandSource.MPC, 'solved'), '') == ('ok', 'ok')
+
+
+# --- time sanity and episodes (core/time_sanity.py) ---------------------------------------------------------------
+
+
+def episode_msg(episode_id):
+    """/sim/episode as sim_node builds it (vphmpc_sim.conversions.episode_to_msg), for a running episode."""
+    from types import SimpleNamespace
+
+    from vphmpc_sim.conversions import episode_to_msg
+
+    state = SimpleNamespace(status=SimpleNamespace(value='running'), waypoint=0, time=0.0, path_length=0.0)
+    return episode_to_msg(SimpleNamespace(**vars(state), min_clearance=0.0), Time(), episode_id)
+
+
+def ns_time(ns):
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def assert_first_mpc_step(drive):
+    """A heading 0.5 rad left, steering from 0: one rate step, and the turning law's cos(0.5) m/s."""
+    assert drive.drive.steering_angle == pytest.approx(RATE_STEP, abs=1e-4)
+    assert drive.drive.speed == pytest.approx(math.cos(0.5), abs=1e-6)
+
+
+@pytest.mark.parametrize('ahead', [5.0, 3600.0])  # [s]
+def test_messages_stamped_ahead_of_the_clock_are_dropped_and_the_next_good_status_drives(harness, ahead):
+    harness.odom(stamp=scan_stamp(0))
+    harness.spin_for(0.1)
+    bad = ns_time(harness.mpc.get_clock().now().nanoseconds + int(ahead * 1e9))  # the node runs on wall time
+    harness.odom(stamp=bad)
+    harness.heading(bad, 0.5)  # and its scan
+    harness.status(bad)
+    spin_until(harness.executor, lambda: harness.mpc.log.counters['clock_ahead'] == 4, 5.0, 'four messages ahead')
+    harness.spin_for(0.1)
+    assert harness.answers(bad) == []
+    # answered, the status ahead outranked every later one: they waited for inputs that were dropped, and braked
+    harness.odom(stamp=scan_stamp(0))  # odometry within the watchdog timeout (0.3 s)
+    stamp = scan_stamp(1)
+    harness.heading(stamp, 0.5)
+    harness.status(stamp)
+    assert_first_mpc_step(harness.wait_answer(stamp))
+
+
+def test_a_backward_clock_jump_begins_a_new_episode(ros_context, executor):
+    harness = Harness(ros_context, executor, use_sim_time=True)
+    clock_pub = harness.io.create_publisher(Clock, '/clock', 10)
+
+    def set_time(sec):
+        def arrived():
+            clock_pub.publish(Clock(clock=Time(sec=sec)))
+            return harness.mpc.get_clock().now().nanoseconds == sec * 1_000_000_000
+
+        spin_until(harness.executor, arrived, 5.0, f'mpc_node clock at {sec} s')
+
+    for sec in (100, 10):  # the same start twice: the second after the clock jumped back 90 s
+        set_time(sec)
+        stamp = Time(sec=sec)
+        harness.odom(stamp=stamp)
+        harness.heading(stamp, 0.5)
+        harness.status(stamp)
+        # kept, the state of the first would have dropped this heading (older than the status answered) and held the
+        # steering of the first answer
+        assert_first_mpc_step(harness.wait_answer(stamp))
+    assert harness.mpc.log.counters['commands'] == 1  # the counters began again
+    assert harness.mpc._episodes.triggers == {EpisodeTrigger.CLOCK_BACK: 1, EpisodeTrigger.NEW_EPISODE: 0}
+
+
+@pytest.mark.parametrize('controller', ['vphmpc', 'dwa'])
+def test_a_new_episode_id_drops_the_state_but_keeps_the_goal(ros_context, executor, controller):
+    harness = Harness(ros_context, executor, controller=controller)
+    episode_pub = harness.io.create_publisher(DiagnosticArray, '/sim/episode', GOAL_QOS)
+    episode_pub.publish(episode_msg(0))
+    spin_until(executor, lambda: harness.mpc._episodes.episode_id == 0, 5.0, 'episode 0 seen')
+    harness.goal(20.0, 0.0)
+    first = []
+    for k, episode_id in ((2, 1), (1, None)):  # episode 0 to stamp 2, then episode 1 from stamp 1 (earlier)
+        harness.odom(stamp=scan_stamp(0))
+        harness.spin_for(0.1)
+        stamp = scan_stamp(k)
+        if controller == 'vphmpc':
+            harness.heading(stamp, 0.5)
+        else:
+            harness.scan(stamp, [math.inf] * 181)
+        harness.status(stamp)
+        first.append(harness.wait_answer(stamp).drive)
+        if episode_id is not None:
+            episode_pub.publish(episode_msg(episode_id))
+            spin_until(executor, lambda: harness.mpc._episodes.episode_id == 1, 5.0, 'episode 1 seen')
+            assert harness.mpc.log.counters['commands'] == 0
+    # the same answer: from the same fresh state (kept, the earlier stamp's inputs were dropped: a brake)
+    assert first[1].speed > 0.0
+    assert (first[1].steering_angle, first[1].speed) == (first[0].steering_angle, first[0].speed)
+    assert harness.mpc._episodes.triggers == {EpisodeTrigger.CLOCK_BACK: 0, EpisodeTrigger.NEW_EPISODE: 1}

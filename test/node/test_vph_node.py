@@ -22,6 +22,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.status import VphState
+from vphmpc_ros.core.time_sanity import EpisodeTrigger
 from vphmpc_ros.nodes.vph_node import VEHICLE_SPEC, VphNode, param_specs
 from vphmpc_ros.ros.conversions import msg_to_vph_status, quaternion_to_yaw, sec_to_stamp, stamp_key, yaw_to_quaternion
 from vphmpc_ros.ros.processes import python_module_command, spin_until
@@ -406,3 +407,66 @@ def test_directions_are_planned_from_the_body_centre_by_default(ros_context, exe
     assert report.goal_bearing == pytest.approx(math.atan2(5.0, 0.45), abs=1e-6)
     assert report.goal_distance == pytest.approx(math.hypot(5.0, 0.45), abs=1e-6)
     assert report.desired_heading == pytest.approx(wrap_angle(BASE[2] + math.atan2(5.0, 0.45)), abs=math.radians(1.0))
+
+
+# --- time sanity and episodes (core/time_sanity.py) ---------------------------------------------------------------
+
+
+def episode_msg(episode_id):
+    """/sim/episode as sim_node builds it (vphmpc_sim.conversions.episode_to_msg), for a running episode."""
+    from types import SimpleNamespace
+
+    from vphmpc_sim.conversions import episode_to_msg
+
+    state = SimpleNamespace(status=SimpleNamespace(value='running'), time=0.0, path_length=0.0, min_clearance=0.0)
+    return episode_to_msg(SimpleNamespace(**vars(state), waypoint=0), sec_to_stamp(0.0), episode_id)
+
+
+@pytest.mark.parametrize('ahead', [5.0, 3600.0])  # [s]
+def test_scans_and_odometry_stamped_ahead_of_the_clock_are_rejected_and_block_nothing(harness, ahead):
+    harness.send_goal(*goal_at(0.0, 5.0))
+    counters = harness.vph._counters
+    harness.odom_pub.publish(odom_msg(T0 + ahead))
+    harness.spin(lambda: counters.clock_ahead_odometry == 1, 'the odometry ahead counted')
+    # kept, it would have been the odometry of this scan (the oldest there is): rejected, there is none
+    assert harness.scan(T0).state is VphState.NO_ODOM
+    harness.send_odom(t=T0)
+    harness.set_time(T0 + 0.1)
+    harness.scan_pub.publish(scan_msg(T0 + ahead, FREE))
+    harness.spin(lambda: harness.statuses_at(T0 + 0.1), 'the answer to the scan ahead, stamped now')
+    assert [r.state for r in harness.statuses_at(T0 + 0.1)] == [VphState.CLOCK_AHEAD]
+    assert harness.statuses_at(T0 + ahead) == [] and harness.headings == []
+    assert counters.clock_ahead_scans == 1
+    # and the next scan, stamped right, is used as if nothing had happened
+    assert harness.scan(T0 + 0.11).state is VphState.OK
+
+
+def test_a_backward_clock_jump_begins_a_new_episode_keeping_the_goal(harness):
+    harness.send_odom(t=T0)
+    harness.send_goal(*goal_at(0.0, 5.0))
+    assert harness.scan(T0).state is VphState.OK
+    t1 = 50.0  # [s] the clock jumps back 50 s (a simulator reset, a bag in a loop)
+    harness.set_time(t1)
+    # the odometry of T0 is gone: kept, it would have served this scan (the oldest there is)
+    assert harness.scan(t1).state is VphState.NO_ODOM
+    assert harness.vph._episodes.triggers == {EpisodeTrigger.CLOCK_BACK: 1, EpisodeTrigger.NEW_EPISODE: 0}
+    counters = harness.vph._counters
+    assert counters.scans == 1 and counters.states[VphState.OK] == 0  # the counters began again
+    harness.send_odom(t=t1)
+    assert harness.scan(t1 + 0.01).state is VphState.OK  # the goal stayed
+
+
+def test_a_new_episode_id_drops_the_state_but_not_the_first_id_seen(harness):
+    episode_pub = harness.node.create_publisher(DiagnosticArray, '/sim/episode', LATCHED)
+    episode_pub.publish(episode_msg(0))
+    harness.spin(lambda: harness.vph._episodes.episode_id == 0, 'episode 0 seen')
+    harness.send_odom(t=T0)
+    harness.send_goal(*goal_at(0.0, 5.0))
+    assert harness.scan(T0).state is VphState.OK
+    assert harness.vph._previous_heading is not None
+    episode_pub.publish(episode_msg(1))
+    harness.spin(lambda: harness.vph._episodes.episode_id == 1, 'episode 1 seen')
+    assert len(harness.vph._odom_wait.odometry) == 0 and harness.vph._previous_heading is None
+    assert harness.vph._counters.scans == 0
+    assert harness.scan(T0 + 0.01).state is VphState.NO_ODOM
+    assert harness.vph._episodes.triggers == {EpisodeTrigger.CLOCK_BACK: 0, EpisodeTrigger.NEW_EPISODE: 1}
