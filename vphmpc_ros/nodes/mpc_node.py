@@ -282,7 +282,7 @@ class MpcNodeConfig:
     mpc: MpcParams
     watchdog_timeout: float  # [s]
     odom_wait: float  # [s] wall
-    clock_ahead_tolerance: float = 0.5  # [s]
+    clock_ahead_tolerance: float  # [s]
 
 
 def vehicle_of(values: dict):
