@@ -335,13 +335,11 @@ def test_health_puts_the_watchdog_first_then_fallbacks_and_brakes():
 
 
 def episode_msg(episode_id):
-    """/sim/episode as sim_node builds it (vphmpc_sim.conversions.episode_to_msg), for a running episode."""
-    from types import SimpleNamespace
-
+    """/sim/episode as sim_node builds it, for a running episode."""
     from vphmpc_sim.conversions import episode_to_msg
+    from vphmpc_sim.episode import EpisodeState, EpisodeStatus
 
-    state = SimpleNamespace(status=SimpleNamespace(value='running'), waypoint=0, time=0.0, path_length=0.0)
-    return episode_to_msg(SimpleNamespace(**vars(state), min_clearance=0.0), Time(), episode_id)
+    return episode_to_msg(EpisodeState(EpisodeStatus.RUNNING, 0.0, 0.0, 0, math.inf), Time(), episode_id)
 
 
 def ns_time(ns):

@@ -413,13 +413,11 @@ def test_directions_are_planned_from_the_body_centre_by_default(ros_context, exe
 
 
 def episode_msg(episode_id):
-    """/sim/episode as sim_node builds it (vphmpc_sim.conversions.episode_to_msg), for a running episode."""
-    from types import SimpleNamespace
-
+    """/sim/episode as sim_node builds it, for a running episode."""
     from vphmpc_sim.conversions import episode_to_msg
+    from vphmpc_sim.episode import EpisodeState, EpisodeStatus
 
-    state = SimpleNamespace(status=SimpleNamespace(value='running'), time=0.0, path_length=0.0, min_clearance=0.0)
-    return episode_to_msg(SimpleNamespace(**vars(state), waypoint=0), sec_to_stamp(0.0), episode_id)
+    return episode_to_msg(EpisodeState(EpisodeStatus.RUNNING, 0.0, 0.0, 0, math.inf), sec_to_stamp(0.0), episode_id)
 
 
 @pytest.mark.parametrize('ahead', [5.0, 3600.0])  # [s]

@@ -10,6 +10,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 
 from vphmpc_ros.ros.conversions import (
     laser_scan_to_polar,
+    msg_to_episode_id,
     odometry_to_pose2d,
     quaternion_to_yaw,
     sec_to_stamp,
@@ -87,6 +88,17 @@ def test_episode_round_trip_and_levels():
     del msg.status[0].values[0]  # the id
     with pytest.raises(ValueError, match="'episode'"):
         msg_to_episode(msg)
+
+
+def test_the_controller_nodes_read_the_episode_id_of_the_simulator():
+    # vphmpc_ros.ros.conversions.msg_to_episode_id: the nodes' reader (they may not import vphmpc_sim)
+    msg = episode_to_msg(EpisodeState(EpisodeStatus.RUNNING, 1.5, 0.5, 0, math.inf), sec_to_stamp(1.5), 7)
+    assert msg_to_episode_id(msg) == 7
+    with pytest.raises(ValueError, match='no status named "episode"'):
+        msg_to_episode_id(type(msg)())
+    del msg.status[0].values[0]  # the id
+    with pytest.raises(ValueError, match='without the value'):
+        msg_to_episode_id(msg)
 
 
 def initialpose(frame, x, y, q):
