@@ -11,6 +11,7 @@ REP 117 input         :func:`interpret_ranges`     d_i [m], which beams are obst
 §B, eq. (11)          :func:`cluster_blocks`       blocks of obstacle points (beam index ranges)
 §B, Fig. 3            :func:`merge_blocks`         blocks after merging those the UGV cannot pass between
 §C                    :func:`symbol_function`      B(i) in {0, 1}: 0 on concave blocks
+§B-§C, as printed     :func:`symbol_blocks`        blocks and B in the paper-literal variant (see below)
 §D, eq. (12)          :func:`safe_distance`,       D_safe [m] from the speed; H(i) in {0, 1}
                       :func:`threshold_function`
 §E, eqs. (13)–(14)    :func:`cost_function`        C(i) [m]
@@ -82,6 +83,19 @@ Goal.
     No goal (``None`` or a non-finite bearing or distance) gives the *no_goal* status and C = 0; a goal within
     ``goal_tolerance`` of P_r gives *goal_reached*. In both, and when blocked, there is no direction.
 
+Paper-literal variant (``VphParams.variant = 'paper'``, the ``paper`` controller).
+    The readings above of §B, §C and §E (the ``'ours'`` variant, the default) go beyond the printed text in three
+    ways that change the chosen direction: the clustering and merging run on D, which §A already shrank by R, so R
+    counts twice in the gaps between blocks; a beam whose D reaches L (a free beam), or the goal's distance, keeps
+    B = 1 inside a concave block; and D is capped at L in eq. (13). With them a gap's width against R_Thr decides
+    nothing a reader of §B would expect: ``puffed_distance`` barely changes the chosen direction. The paper-literal
+    variant does what §B-§E print, with no exemption: the obstacle points are the returns with D_i < L; they are
+    clustered (eq. 11) and merged (Fig. 3) on the raw points (d_i, θ_i) seen from P_r, so that a gap between two
+    blocks is merged exactly when its physical width is below R_Thr = R + 2Δd; a block is concave when both its
+    ends are nearer than the facing ends of the adjacent blocks (:func:`paper_symbol_function`; a side without a
+    block counts as +inf); B = 0 over the whole index range of a concave block, gap beams included; eq. (13) uses
+    D uncapped. §A, §D and eq. (15) are the same in both variants.
+
 Smaller readings.
     §A's text says the LRF scans "every other degree from 0 to 180" but numbers the directions i = 0…180: read as
     181 beams 1° apart (Section IV agrees). The rolling-window radius L of §B is not the wheelbase L of eq. (4).
@@ -113,6 +127,7 @@ import numpy as np
 from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.status import VphState
 
+VPH_VARIANTS: tuple[str, ...] = ('ours', 'paper')  # VphParams.variant: the default first
 _TIE_RTOL = 1e-9  # [1] relative tolerance under which two costs are a tie (eq. 15)
 _ANGLE_TOL = 1e-6  # [rad] slack on max_direction_angle, so a +-90 deg beam built as angle_min + i*inc counts
 
@@ -138,6 +153,8 @@ class VphParams:
     origin_offset: float = 0.0  # [m] P_r this far behind the laser on its axis (0: P_r is the laser)
     k_previous: float = 0.0  # [1/rad] beyond the paper: weight of the deviation hp from the previous
     #   direction in S (VFH+'s hysteresis term); 0 is the paper's eq. (14)
+    variant: str = 'ours'  # 'ours': §B-§E as read above, with its exemptions; 'paper': §B-§E as printed, see the
+    #   module docstring's "Paper-literal variant"
 
     def __post_init__(self) -> None:
         for name in ('robot_radius', 'window_radius', 'brake_deceleration', 'k1', 'k2', 'k3', 'max_direction_angle'):
@@ -152,6 +169,8 @@ class VphParams:
         ):
             _require(name, getattr(self, name), lambda v: v >= 0.0, 'must be >= 0')
         _require('max_direction_angle', self.max_direction_angle, lambda v: v <= math.pi, 'must be <= pi')
+        if self.variant not in VPH_VARIANTS:
+            raise ValueError(f"parameter 'variant' must be one of {VPH_VARIANTS}, got {self.variant!r}")
         if not self.k1 > self.k2:
             raise ValueError(
                 f"parameter 'k1' must be greater than 'k2' (paper eq. 14: k1 > k2), got k1={self.k1}, k2={self.k2}"
@@ -832,10 +851,21 @@ def cluster_blocks(
 
     ``reachable`` (n,) D [m], ``angles`` (n,) [rad]. Returns (k, 2) int: inclusive [first, last] beam index of each
     block, in index order. d_{i,i+1}² = D_i² + D_{i+1}² − 2·D_i·D_{i+1}·cos γ_i (the law of cosines: the printed
-    eq. lost its squares), γ_i = θ_{i+1} − θ_i.
+    eq. lost its squares), γ_i = θ_{i+1} − θ_i. The polar points are (D_i, θ_i): eq. (11) as printed (the
+    ``'ours'`` variant); :func:`cluster_points` takes any distances.
     """
-    is_obstacle = obstacle_points(reachable, window_radius)
-    r = np.where(is_obstacle, reachable, 0.0)
+    return cluster_points(reachable, obstacle_points(reachable, window_radius), angles, cluster_threshold)
+
+
+def cluster_points(
+    distances: np.ndarray, is_obstacle: np.ndarray, angles: np.ndarray, cluster_threshold: float
+) -> np.ndarray:
+    """§B, eq. (11) on any polar points: runs of consecutive beams with ``is_obstacle`` (n,) bool whose points
+    (``distances`` (n,) [m], ``angles`` (n,) [rad]) are less than R_Thr = ``cluster_threshold`` [m] apart (law of
+    cosines, :func:`_distance_squared`). Returns (k, 2) int inclusive [first, last] beam indices, in index order; a
+    beam that is not an obstacle point always ends a block.
+    """
+    r = np.where(is_obstacle, distances, 0.0)
     gap2 = _distance_squared(r[:-1], r[1:], _geometry(angles).cos_step)
     linked = (gap2 < cluster_threshold * cluster_threshold) & is_obstacle[:-1] & is_obstacle[1:]
     starts = is_obstacle.copy()
@@ -843,6 +873,13 @@ def cluster_blocks(
     ends = is_obstacle.copy()
     ends[:-1] &= ~linked
     return _index_pairs(starts.nonzero()[0], ends.nonzero()[0])
+
+
+def paper_obstacle_points(reachable: np.ndarray, is_hit: np.ndarray, window_radius: float) -> np.ndarray:
+    """§B, paper-literal variant: the laser's returns O_i (``is_hit`` (n,) bool) inside the rolling window,
+    D_i < L [m] (``reachable`` (n,) D [m]); (n,) bool. A beam without a return has no point to cluster.
+    """
+    return is_hit & (reachable < window_radius)
 
 
 def _index_pairs(first: np.ndarray, last: np.ndarray) -> np.ndarray:
@@ -862,7 +899,8 @@ def merge_blocks(blocks: np.ndarray, reachable: np.ndarray, angles: np.ndarray, 
     """§B, Fig. 3: merge blocks the UGV cannot pass between. (k, 2) -> (k', 2) inclusive index ranges.
 
     For blocks a < b, when the last point of a and the first point of b are closer than R_Thr [m] (law of cosines on
-    D [m] and the beam angles [rad]), a, b and every block between them become one block [first_a, last_b].
+    the polar points (``reachable``, ``angles``) (n,) [m, rad]: D in the ``'ours'`` variant, the raw d in the
+    paper-literal one), a, b and every block between them become one block [first_a, last_b].
     """
     k = len(blocks)
     if k < 2:
@@ -922,6 +960,57 @@ def symbol_function(
     return symbol
 
 
+def paper_symbol_function(distances: np.ndarray, blocks: np.ndarray) -> np.ndarray:
+    """§C as printed (the paper-literal variant): B(i) (n,) uint8, 0 over the whole index range of every concave
+    block (merged gap beams included), 1 elsewhere; no exemption.
+
+    ``distances`` (n,) [m]: the raw d of the points, seen from P_r; ``blocks`` (k, 2) merged blocks. A block is
+    concave when "the distance of both ends of the block to the UGV are shorter than that of their adjacent
+    block's ends": its first point is nearer (strictly) than the last point of the block before it, and its last
+    point nearer than the first point of the block after it. A side without a block (the scan's edge, or no other
+    block in the window) has no obstacle end: it counts as +inf, so a lone block is concave.
+    """
+    n = distances.size
+    symbol = np.ones(n, dtype=np.uint8)
+    if len(blocks) == 0:
+        return symbol
+    first, last = blocks[:, 0], blocks[:, 1]
+    before = np.concatenate(([math.inf], distances[last[:-1]]))  # the end of the adjacent block before each
+    after = np.concatenate((distances[first[1:]], [math.inf]))  # the end of the adjacent block after each
+    concave = (distances[first] < before) & (distances[last] < after)
+    edges = np.zeros(n + 1, dtype=np.int8)  # +1 at a concave block's first beam, -1 after its last
+    edges[first[concave]] = 1
+    edges[last[concave] + 1] -= 1
+    symbol[np.cumsum(edges[:-1]) > 0] = 0
+    return symbol
+
+
+def symbol_blocks(
+    d: np.ndarray,
+    is_hit: np.ndarray,
+    reachable: np.ndarray,
+    angles: np.ndarray,
+    params: VphParams,
+    goal_distance: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """§B and §C in the variant of ``params``: (merged blocks (k, 2), B (n,) uint8).
+
+    ``d`` (n,) raw distances [m] and ``is_hit`` (n,) the returns, both seen from P_r, ``reachable`` (n,) D [m],
+    ``angles`` (n,) [rad], ``goal_distance`` [m] from P_r (inf without a goal). ``'ours'``: clustering and merging
+    on (D_i, θ_i), :func:`symbol_function` with its exemptions. ``'paper'``: clustering and merging on the raw
+    points (d_i, θ_i), :func:`paper_symbol_function`.
+    """
+    threshold = params.cluster_threshold
+    if params.variant == 'paper':
+        blocks = cluster_points(d, paper_obstacle_points(reachable, is_hit, params.window_radius), angles, threshold)
+        blocks = merge_blocks(blocks, d, angles, threshold)
+        return blocks, paper_symbol_function(d, blocks)
+    blocks = merge_blocks(
+        cluster_blocks(reachable, angles, params.window_radius, threshold), reachable, angles, threshold
+    )
+    return blocks, symbol_function(reachable, blocks, params.window_radius, goal_distance)
+
+
 # --- §D: threshold function --------------------------------------------------------------------------------------
 
 
@@ -959,7 +1048,9 @@ def cost_function(
     """Eqs. (13)–(14): C(i) = B(i)·H(i)·D̂_i / S(i) [m], S(i) = k1·hg_i + k2·ho_i + k3 [1]; (n,).
 
     hg_i = |θ_i − goal_bearing| and ho_i = |θ_i| [rad] (wrapped; the heading is 0 in the laser frame),
-    D̂_i = min(D_i, L) [m]. C = 0 where not ``admissible``. Beyond the paper, with ``k_previous`` > 0 and a
+    D̂_i = min(D_i, L) [m] (the ``'ours'`` variant) or D̂_i = D_i, uncapped (``'paper'``; +inf for a free beam of a
+    scanner without ``range_max`` gives C = +inf, and the ties of eq. 15 decide). C = 0 where not ``admissible``.
+    Beyond the paper, with ``k_previous`` > 0 and a
     ``previous_direction`` [rad] (the last chosen m in this scan's frame), S gains k_previous·hp_i with
     hp_i = |θ_i − previous_direction|: the hysteresis term of VFH+, which keeps m from jumping between gaps of
     nearly equal cost from one scan to the next.
@@ -975,7 +1066,9 @@ def cost_function(
         with np.errstate(invalid='ignore'):
             s = s + params.k_previous * _angle_magnitude(angles - previous_direction)
     gain = (symbol & threshold).view(bool) & admissible
-    return np.where(gain, np.fmin(reachable, params.window_radius) / s, 0.0)
+    distance = reachable if params.variant == 'paper' else np.fmin(reachable, params.window_radius)
+    with np.errstate(invalid='ignore'):  # NaN (unknown) beams are not admissible
+        return np.where(gain, distance / s, 0.0)
 
 
 def select_direction(cost: np.ndarray, angles: np.ndarray, goal_bearing: float) -> int | None:
@@ -1045,13 +1138,7 @@ def compute_direction(
     if has_goal and params.origin_offset > 0.0:
         goal_bearing, goal_distance = recentre_goal(goal_bearing, goal_distance, params.origin_offset)
     reachable = reachable_distances(d, is_hit, angles, params.robot_radius)
-    blocks = merge_blocks(
-        cluster_blocks(reachable, angles, params.window_radius, params.cluster_threshold),
-        reachable,
-        angles,
-        params.cluster_threshold,
-    )
-    symbol = symbol_function(reachable, blocks, params.window_radius, goal_distance if has_goal else math.inf)
+    blocks, symbol = symbol_blocks(d, is_hit, reachable, angles, params, goal_distance if has_goal else math.inf)
     d_safe = safe_distance(speed, params.brake_deceleration, params.reaction_time, params.safety_margin)
     threshold = threshold_function(reachable, d_safe)
 
