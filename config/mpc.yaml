@@ -3,7 +3,8 @@
 mpc_node:
   ros__parameters:
     vehicle: manta                 # name in config/vehicles/, or a path to a vehicle YAML (read-only)
-    controller: vphmpc             # vphmpc (MPC) | vph_only (the paper's baseline: heading error clipped, no rate limit)
+    controller: vphmpc             # vphmpc (ours: MPC + guards) | paper (the paper's MPC as printed, with vph_node
+                                   # variant: paper) | vph_only (VPH+ alone, our law: heading error clipped, no rate limit)
                                    # | ftg | dwa (benchmark baselines on /scan and /goal_pose; see vphmpc_ros/baselines.py)
     sample_time: 0.05              # [s] T: the scan period (laser at 20 Hz)
     prediction_horizon: 30         # [steps] N_p (1.5 s at T = 0.05 s)

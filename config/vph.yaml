@@ -6,6 +6,7 @@ vph_node:
     # robot_radius: 0.503        # [m]   R; default: radius of the circle around the body, sqrt(l^2 + w^2)/2
     # brake_deceleration: 2.0    # [m/s^2] a_brake; default: the vehicle file's max_deceleration
     # origin_offset: 0.45        # [m]   P_r this far behind the laser; default: the body centre (0.45 m on the manta)
+    variant: ours                # ours | paper (§B-§E as printed); vphmpc-run and sim.launch.py set it from the controller
     puffed_distance: 0.3         # [m]   Δd; R_Thr = R + 2Δd = 1.103 m for the manta (> 2R: a gap must fit the strip)
     window_radius: 5.0           # [m]   L, rolling-window radius; also caps D in the cost
     reaction_time: 0.2           # [s]   t_react in D_safe = v^2/(2 a_brake) + v t_react + margin

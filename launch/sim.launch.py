@@ -28,10 +28,11 @@ def generate_launch_description():
     record = LaunchConfiguration('record')
     seed = LaunchConfiguration('seed')
     real_time_factor = LaunchConfiguration('real_time_factor')
+    vph_variant = PythonExpression(["'paper' if '", controller, "' == 'paper' else 'ours'"])
     return LaunchDescription(
         [
             DeclareLaunchArgument('scenario', default_value='paper_like', description='scenario name or YAML path'),
-            DeclareLaunchArgument('controller', default_value='vphmpc', description='vphmpc | vph_only | ftg | dwa'),
+            DeclareLaunchArgument('controller', default_value='vphmpc', description='vphmpc|paper|vph_only|ftg|dwa'),
             DeclareLaunchArgument('vehicle', default_value='manta', description='vehicle name or YAML path'),
             DeclareLaunchArgument('record', default_value='', description='rosbag2 output folder; empty: none'),
             DeclareLaunchArgument('seed', default_value='0', description='random seed of the simulator'),
@@ -51,7 +52,11 @@ def generate_launch_description():
                 executable='vph_node',
                 name='vph_node',
                 output='screen',
-                parameters=[os.path.join(config, 'vph.yaml'), {'use_sim_time': True, 'vehicle': vehicle}],
+                parameters=[
+                    os.path.join(config, 'vph.yaml'),
+                    # the paper controller runs on the paper-literal VPH+ (vphmpc_ros.core.registry.VPH_VARIANTS)
+                    {'use_sim_time': True, 'vehicle': vehicle, 'variant': vph_variant},
+                ],
             ),
             Node(
                 package=PACKAGE,

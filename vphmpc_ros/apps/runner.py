@@ -30,7 +30,7 @@ from vphmpc_ros.apps.foxglove_bridge import DEFAULT_PORT, FoxgloveBridge, LiveVi
 from vphmpc_ros.apps.monitor import EpisodeMonitor
 from vphmpc_ros.core.paths import config_dir
 from vphmpc_ros.core.registry import CONTROLLER_NAMES as CONTROLLERS
-from vphmpc_ros.core.registry import Family, family_of
+from vphmpc_ros.core.registry import Family, family_of, vph_variant_of
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.env import configure_process_dds, dds_env, domain_for_run, isolated_env
 from vphmpc_ros.ros.processes import NodeProcess, python_module_command
@@ -189,7 +189,7 @@ def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[s
     elif name == 'mpc_node':
         overrides.update(controller=cfg.controller, vehicle=cfg.vehicle or _scenario_vehicle(cfg.scenario))
     elif name == 'vph_node':
-        overrides.update(vehicle=cfg.vehicle or _scenario_vehicle(cfg.scenario))
+        overrides.update(vehicle=cfg.vehicle or _scenario_vehicle(cfg.scenario), variant=vph_variant_of(cfg.controller))
     elif name == 'recorder_node':
         overrides.update(output=cfg.record, storage=cfg.storage)
     if name in ('vph_node', 'mpc_node') and cfg.real_time_factor == 0.0:

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 from vphmpc_ros.core.baselines import DwaController, FtgController
@@ -22,7 +23,12 @@ def build_controller(name: str, params: MpcParams, vehicle) -> Controller:
 
     - ``vphmpc``: the MPC of eq. (16) inside the guards beyond the paper (the path check with three body discs
       grown by ``path_clearance`` unless ``path_check`` is off, and the recovery);
-    - ``vph_only``: the paper's baseline, without guards;
+    - ``paper``: the paper's MPC as printed (§II, §III.F): eq. (16) linearised about the straight reference
+      (``relinearize`` off), no path check, no recovery, no turning speed law (``min_turning_speed`` raised to
+      ``reference_speed``, so v_r·cos(m − θ) never binds); the stopping-distance and goal speed laws stay (ours:
+      the paper only calls v_r "the given velocity");
+    - ``vph_only``: VPH+ alone, steering by our law (:func:`~vphmpc_ros.core.mpc.vph_only_steering`), without
+      guards;
     - ``ftg``, ``dwa``: the scan baselines, at most as fast as ``reference_speed`` (every controller of the
       benchmark has the same top speed), DWA's window spanning one ``sample_time``.
 
@@ -37,8 +43,19 @@ def build_controller(name: str, params: MpcParams, vehicle) -> Controller:
             )
             free_length = functools.partial(path_free_length, discs=discs)
         return GuardedController(MpcController(params), free_length, vehicle.laser_x)
+    if name == 'paper':
+        return MpcController(paper_params(params))
     if name == 'vph_only':
         return VphOnlyController(params)
     if name in SCAN_BASELINES:
         return SCAN_BASELINES[name](vehicle, params.sample_time, params.reference_speed)
     raise ValueError(f"parameter 'controller': {name!r} is in the registry but has no builder")
+
+
+def paper_params(params: MpcParams) -> MpcParams:
+    """``params`` as the ``paper`` controller uses them: linearised about the reference, no turning speed law, no
+    path check, no recovery (the last two are also absent because the ``paper`` MPC has no guard layer).
+    """
+    return dataclasses.replace(
+        params, relinearize=False, min_turning_speed=params.reference_speed, path_check=False, recovery_distance=0.0
+    )

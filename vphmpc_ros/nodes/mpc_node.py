@@ -79,10 +79,11 @@ CONTROLLER_SPECS = (
     ParamSpec(
         'controller',
         DEFAULT_CONTROLLER,
-        "'vphmpc': the MPC of eq. (16); 'vph_only': the paper's baseline, steering = desired heading minus "
-        "heading, clipped, no prediction and no rate limit; 'ftg' (follow-the-gap) and 'dwa' (dynamic "
-        'window): benchmark baselines deciding on /scan (a change between the heading and the scan families '
-        'needs a restart)',
+        "'vphmpc': the MPC of eq. (16) with our guards; 'paper': the MPC as printed (linearised about the "
+        "reference, no guards; run it with vph_node's variant 'paper'); 'vph_only': VPH+ alone, steering = "
+        "desired heading minus heading, clipped, no prediction and no rate limit (our law); 'ftg' "
+        "(follow-the-gap) and 'dwa' (dynamic window): benchmark baselines deciding on /scan (a change between "
+        'the heading and the scan families needs a restart)',
     ),
     ParamSpec(
         'sample_time', DEFAULTS.sample_time, 'sampling time T of the prediction model; the scan period', 's', 0.005, 1.0

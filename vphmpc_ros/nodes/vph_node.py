@@ -123,6 +123,13 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             100.0,
         ),
         ParamSpec(
+            'variant',
+            core.variant,
+            "VPH+ variant: 'ours' (our reading of §B-§E, with its exemptions) or 'paper' (§B-§E as printed: "
+            'clustering and merging on the raw points, B = 0 over merged concave blocks, D uncapped in eq. 13); '
+            "vphmpc-run sets 'paper' for the paper controller",
+        ),
+        ParamSpec(
             'puffed_distance',
             core.puffed_distance,
             'Δd: puffed distance; blocks closer than R_Thr = R + 2Δd are one obstacle (§B)',
