@@ -98,7 +98,15 @@ RESULT = {  # what vphmpc-run writes (NaN as null), trimmed to the fields the ro
     'path_length': 15.0,
     'min_clearance': 0.42,
     'missed_deadlines': 1,
-    'steering': {'rms_delta_steering_deg': 0.8, 'rate_limit_violations': 3, 'max_abs_steering_rate_deg_s': 65.0},
+    'steering': {
+        'rms_delta_steering_deg': 0.8,
+        'rate_limit_violations': 3,
+        'max_abs_steering_rate_deg_s': 65.0,
+        'rms_delta_steering_forward_deg': 0.6,
+        'steering_travel_deg': 120.0,
+        'steering_travel_forward_deg': 90.0,
+        'reversing_steps': 7,
+    },
     'latency_ms': {'mpc_node': {'p50': 1.0, 'p99': 4.5}, 'sim_node': {'p50': 9.0, 'p99': 99.0}},
     'error': '',
     'wall_time': 7.5,
@@ -111,6 +119,8 @@ def test_row_from_result_takes_the_controller_latency_and_the_path_ratio():
     assert r.path_length_ratio == pytest.approx(15.0 / 12.0)
     assert r.latency_p99_ms == 4.5  # mpc_node's, not the simulator's
     assert (r.rate_limit_violations, r.missed_deadlines, r.rms_delta_steering_deg) == (3, 1, 0.8)
+    assert (r.rms_delta_steering_forward_deg, r.steering_travel_deg, r.steering_travel_forward_deg) == (0.6, 120, 90)
+    assert r.reversing_steps == 7
     assert math.isnan(r.barn_score)  # not a BARN suite
 
 
@@ -308,6 +318,10 @@ def hand_rows():
             feasible='yes',
             reversing_share=0.1,
             recoveries=1,
+            rms_delta_steering_forward_deg=0.5,
+            steering_travel_deg=100.0,
+            steering_travel_forward_deg=50.0,
+            reversing_steps=10,
         ),
         row(
             'vphmpc',
@@ -324,6 +338,10 @@ def hand_rows():
             feasible='yes',
             reversing_share=0.3,
             recoveries=3,
+            rms_delta_steering_forward_deg=1.5,
+            steering_travel_deg=300.0,
+            steering_travel_forward_deg=150.0,
+            reversing_steps=30,
         ),
         row(
             'vphmpc',
@@ -340,6 +358,10 @@ def hand_rows():
             feasible='no',
             reversing_share=0.2,
             recoveries=2,
+            rms_delta_steering_forward_deg=1.0,
+            steering_travel_deg=200.0,
+            steering_travel_forward_deg=100.0,
+            reversing_steps=20,
         ),
         row('vphmpc', 'error', family='forest', scenario='d', error='runner exit code 2: boom', feasible='yes'),
         row(
@@ -356,6 +378,10 @@ def hand_rows():
             feasible='yes',
             reversing_share=0.0,
             recoveries=0,
+            rms_delta_steering_forward_deg=0.4,
+            steering_travel_deg=50.0,
+            steering_travel_forward_deg=25.0,
+            reversing_steps=0,
         ),
     ]
 
@@ -385,6 +411,11 @@ def test_aggregate_by_hand():
     assert vphmpc.feasible_success_rate == pytest.approx(2 / 3)
     # reversing over the three that ran: shares {0.1, 0.3, 0.2}, recoveries {1, 3, 2}
     assert vphmpc.reversing_share_mean == pytest.approx(0.2) and vphmpc.recoveries_mean == pytest.approx(2.0)
+    # forward RMS {0.5, 1.5, 1.0}, travel {100, 300, 200} (forward: half), reversing steps {10, 30, 20}
+    assert vphmpc.rms_delta_steering_forward_mean == pytest.approx(1.0)
+    assert vphmpc.steering_travel_mean == pytest.approx(200.0)
+    assert vphmpc.steering_travel_forward_mean == pytest.approx(100.0)
+    assert vphmpc.reversing_steps_mean == pytest.approx(20.0)
     # dwa: nothing reached, so no time; a clearance of inf stays inf
     assert dwa.timeout == 1 and math.isnan(dwa.time_mean) and dwa.clearance_min == math.inf
     assert dwa.feasible_success_rate == 0.0
@@ -412,14 +443,15 @@ def test_summary_holds_the_numbers_and_the_replay_commands():
     text = summary_markdown(hand_rows(), INFO)
     assert '`abc123`' in text and '`vphmpc-bench --suite x`' in text
     # controller, episodes, success, success over feasible, collision, timeout, stuck, error, time, ratio,
-    # clearance, RMS, violations, latency, reversing share / recoveries
+    # clearance, RMS, violations, latency, reversing share / recoveries, forward RMS, travel all / forward,
+    # reversing steps
     assert (
         '| vphmpc | 4 | 0.50 | 0.67 of 3 | 0.25 | 0.00 | 0.00 | 0.25 | 15.0 / 15.0 | 1.30 / 1.30 | 0.00 / 0.30 | '
-        '2.000 | 3 | 3.00 / 4.00 | 0.20 / 2.00 |'
+        '2.000 | 3 | 3.00 / 4.00 | 0.20 / 2.00 | 1.000 | 200.0 / 100.0 | 20.0 |'
     ) in text
     assert (
         '| dwa | 1 | 0.00 | 0.00 of 1 | 0.00 | 1.00 | 0.00 | 0.00 | - | - | inf / inf | 0.500 | 0 | 9.00 / 9.00 | '
-        '0.00 / 0.00 |'
+        '0.00 / 0.00 | 0.400 | 50.0 / 25.0 | 0.0 |'
     ) in text
     assert '3 of 4 scenarios feasible, 1 infeasible, 0 unknown' in text
     assert '| forest | 1/2 | 0/1 |' in text and '| gap | 1/2 | - |' in text
@@ -545,7 +577,7 @@ def test_controllers_are_checked():
     with pytest.raises(ValueError, match="'pid'"):
         parse_controllers('vphmpc,pid')
     args = build_parser().parse_args(['--suite', 'smoke', '--suite', 'barn', '--out', 'x'])
-    assert args.suite == ['smoke', 'barn'] and args.controllers == ['vphmpc', 'vph_only', 'ftg', 'dwa']
+    assert args.suite == ['smoke', 'barn'] and args.controllers == ['vphmpc', 'paper', 'vph_only', 'ftg', 'dwa']
 
 
 def test_progress_line_and_eta():

@@ -28,6 +28,31 @@ def test_steering_statistics_by_hand():
     assert stats.rate_limit_violations == 1  # 2.0 rad/s > 1.5 rad/s, 1.0 rad/s is within
 
 
+def test_steering_travel_and_forward_tracking_steps_by_hand():
+    # six commands 0.05 s apart: forward, forward, stop, reverse, reverse, forward
+    # steering 0, 0.1, 0.1, -0.2, -0.2, 0 rad: steps +0.1, 0, -0.3, 0, +0.2 (travel 0.6 rad)
+    stats = steering_statistics(
+        np.arange(6) * 0.05,
+        np.array([0.0, 0.1, 0.1, -0.2, -0.2, 0.0]),
+        max_rate=10.0,
+        speed=np.array([1.0, 1.0, 0.0, -0.3, -0.3, 0.5]),
+    )
+    assert stats.steering_travel_deg == pytest.approx(math.degrees(0.6))
+    assert stats.reversing_steps == 2
+    # only the first step runs between two forward commands
+    assert stats.forward_steps == 1
+    assert stats.rms_delta_steering_forward_deg == pytest.approx(math.degrees(0.1))
+    assert stats.steering_travel_forward_deg == pytest.approx(math.degrees(0.1))
+    assert stats.rms_delta_steering_deg == pytest.approx(math.degrees(math.sqrt((0.01 + 0.09 + 0.04) / 5)))
+
+
+def test_steering_statistics_without_speeds_has_no_forward_metrics():
+    stats = steering_statistics(np.array([0.0, 0.05]), np.array([0.0, 0.1]), max_rate=10.0)
+    assert stats.steering_travel_deg == pytest.approx(math.degrees(0.1))
+    assert stats.forward_steps == 0 and math.isnan(stats.rms_delta_steering_forward_deg)
+    assert stats.reversing_steps == 0
+
+
 def test_steering_statistics_sorts_and_deduplicates_stamps():
     # out of order, and a repeated stamp (a braking command re-sent): the later one counts
     stats = steering_statistics(np.array([0.2, 0.1, 0.2]), np.array([0.3, 0.0, 0.1]), max_rate=10.0)

@@ -72,13 +72,23 @@ class EpisodeConfig:
 
 @dataclass
 class SteeringStats:
-    """Statistics of the commanded steering, from ``/drive`` in stamp order."""
+    """Statistics of the commanded steering, from ``/drive`` in stamp order.
+
+    A control step k is the change Δδ_k = δ_k − δ_(k−1) between two successive commands; it is *forward-tracking*
+    when both commands drive forward (speed > 0): steps into, during and out of a stop or a reverse are not. The
+    forward metrics compare controllers on what they do while following the heading, without the recovery's moves.
+    """
 
     commands: int = 0
     max_abs_steering_deg: float = 0.0  # [deg]
     max_abs_steering_rate_deg_s: float = 0.0  # [deg/s] |delta_k - delta_(k-1)| / (t_k - t_(k-1))
     rms_delta_steering_deg: float = 0.0  # [deg] RMS of the change per control step
     rate_limit_violations: int = 0  # steps with |d delta / dt| above the vehicle's limit
+    steering_travel_deg: float = 0.0  # [deg] total steering travel, sum of |delta_k - delta_(k-1)| over all steps
+    forward_steps: int = 0  # forward-tracking steps (both commands with speed > 0)
+    rms_delta_steering_forward_deg: float = math.nan  # [deg] RMS of the change over forward-tracking steps
+    steering_travel_forward_deg: float = math.nan  # [deg] sum of |delta_k - delta_(k-1)| over forward-tracking steps
+    reversing_steps: int = 0  # commands with speed < 0 (the recovery's reverse)
 
 
 @dataclass
@@ -119,27 +129,42 @@ def _nan_to_none(value):
     return value
 
 
-def steering_statistics(stamps: np.ndarray, steering: np.ndarray, max_rate: float) -> SteeringStats:
-    """Steering statistics of commands ``steering`` [rad] at ``stamps`` [s] (any order; sorted here).
+def steering_statistics(
+    stamps: np.ndarray, steering: np.ndarray, max_rate: float, speed: np.ndarray | None = None
+) -> SteeringStats:
+    """Steering statistics of commands ``steering`` [rad] at ``stamps`` [s] (any order; sorted here), with their
+    ``speed`` [m/s] (None: unknown, no forward metrics and no reversing count).
 
     ``max_rate`` [rad/s] is the vehicle's steering-rate limit; a step violates it when
-    |Δδ|/Δt > max_rate·(1 + RATE_LIMIT_TOLERANCE). Commands with equal stamps count once (the last).
+    |Δδ|/Δt > max_rate·(1 + RATE_LIMIT_TOLERANCE). Commands with equal stamps count once (the last). Forward-tracking
+    steps: see :class:`SteeringStats`.
     """
     stamps = np.asarray(stamps, dtype=float)
     steering = np.asarray(steering, dtype=float)
+    speed = np.full(stamps.shape, math.nan) if speed is None else np.asarray(speed, dtype=float)
     if stamps.size == 0:
         return SteeringStats()
     order = np.argsort(stamps, kind='stable')
-    stamps, steering = stamps[order], steering[order]
+    stamps, steering, speed = stamps[order], steering[order], speed[order]
     keep = np.append(np.diff(stamps) > 0.0, True)  # the last of each group of equal stamps
-    stamps, steering = stamps[keep], steering[keep]
-    stats = SteeringStats(commands=int(stamps.size), max_abs_steering_deg=float(np.degrees(np.abs(steering).max())))
+    stamps, steering, speed = stamps[keep], steering[keep], speed[keep]
+    stats = SteeringStats(
+        commands=int(stamps.size),
+        max_abs_steering_deg=float(np.degrees(np.abs(steering).max())),
+        reversing_steps=int(np.count_nonzero(speed < 0.0)),
+    )
     if stamps.size >= 2:
         d_delta = np.diff(steering)
         rate = np.abs(d_delta) / np.diff(stamps)
         stats.max_abs_steering_rate_deg_s = float(np.degrees(rate.max()))
         stats.rms_delta_steering_deg = float(np.degrees(np.sqrt(np.mean(d_delta**2))))
         stats.rate_limit_violations = int(np.count_nonzero(rate > max_rate * (1.0 + RATE_LIMIT_TOLERANCE)))
+        stats.steering_travel_deg = float(np.degrees(np.abs(d_delta).sum()))
+        forward = (speed[:-1] > 0.0) & (speed[1:] > 0.0)
+        stats.forward_steps = int(np.count_nonzero(forward))
+        if stats.forward_steps:
+            stats.rms_delta_steering_forward_deg = float(np.degrees(np.sqrt(np.mean(d_delta[forward] ** 2))))
+            stats.steering_travel_forward_deg = float(np.degrees(np.abs(d_delta[forward]).sum()))
     return stats
 
 
@@ -405,7 +430,7 @@ def _merge_sim_result(result: EpisodeResult, path: Path, max_steering_rate: floa
             setattr(result, key, type(getattr(result, key))(sim[key]))
     result.scan_to_drive_ms = sim.get('scan_to_drive_ms') or {}
     commands = np.array(sim.get('commands', {}).get('rows') or np.empty((0, 3)), dtype=float).reshape(-1, 3)
-    result.steering = steering_statistics(commands[:, 0], commands[:, 1], max_steering_rate)
+    result.steering = steering_statistics(commands[:, 0], commands[:, 1], max_steering_rate, commands[:, 2])
     if result.outcome == 'error' and not result.error and sim.get('outcome') in TERMINAL_STATES:
         result.outcome = sim['outcome']
     if result.wall_time > 0 and math.isfinite(result.time):

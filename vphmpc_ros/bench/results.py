@@ -9,10 +9,12 @@ Missing numbers (an episode that could not run, a scenario without L*, a non-BAR
 cells, read back as NaN (floats) or None (counts); ``inf`` (e.g. the clearance of a run that never saw an
 obstacle) is written as ``inf``.
 
-Per episode beyond the runner's own numbers: the feasibility oracle's verdict on the scenario (``feasible``: yes,
-no, unknown, or empty when the oracle did not run; its path length), the share of the commands the simulator acted
-on that reverse and the number of switches into reversing (recoveries), and, for every episode that did not reach
-the goal, the ``vphmpc-run`` command that replays it with a bag.
+Per episode beyond the runner's own numbers (which include the steering statistics of
+:class:`vphmpc_ros.apps.runner.SteeringStats`: RMS Δδ and total steering travel Σ|Δδ|, over all control steps and
+over forward-tracking ones only, and the reversing steps): the feasibility oracle's verdict on the scenario
+(``feasible``: yes, no, unknown, or empty when the oracle did not run; its path length), the share of the commands
+the simulator acted on that reverse and the number of switches into reversing (recoveries), and, for every episode
+that did not reach the goal, the ``vphmpc-run`` command that replays it with a bag.
 """
 
 from __future__ import annotations
@@ -98,6 +100,9 @@ class EpisodeRow:
     path_length_ratio: float = math.nan  # [-] travelled / L*
     min_clearance: float = math.nan  # [m] smallest body-obstacle distance (inf: none seen)
     rms_delta_steering_deg: float = math.nan  # [deg] RMS of the steering change per control step
+    rms_delta_steering_forward_deg: float = math.nan  # [deg] ... over forward-tracking steps only (speed > 0)
+    steering_travel_deg: float = math.nan  # [deg] total steering travel, sum of |Δδ| over all control steps
+    steering_travel_forward_deg: float = math.nan  # [deg] ... over forward-tracking steps only
     rate_limit_violations: int | None = None  # control steps over the vehicle's steering-rate limit
     max_abs_steering_rate_deg_s: float = math.nan  # [deg/s]
     latency_p99_ms: float = math.nan  # [ms] controller (mpc_node) compute time, p99 over the episode
@@ -107,6 +112,7 @@ class EpisodeRow:
     oracle_path_length: float = math.nan  # [m] the oracle's path length (NaN unless feasible)
     reversing_share: float = math.nan  # [-] share of the commands acted on with speed < 0
     recoveries: int | None = None  # switches from forward or standing into reversing
+    reversing_steps: int | None = None  # commands acted on with speed < 0
     error: str = ''  # why the episode could not run, or what went wrong in it
     wall_time: float = math.nan  # [s] wall clock of the episode
     replay: str = ''  # the vphmpc-run command replaying the episode with a bag (episodes that did not reach)
@@ -179,6 +185,7 @@ def row_from_result(spec: EpisodeSpec, result: dict) -> EpisodeRow:
     path = _finite(result.get('path_length'))
     clearance = result.get('min_clearance')
     violations = steering.get('rate_limit_violations')
+    reversing_steps = steering.get('reversing_steps')
     deadlines = result.get('missed_deadlines')
     error = str(result.get('error') or '')
     if outcome == 'error' and not error:
@@ -198,6 +205,9 @@ def row_from_result(spec: EpisodeSpec, result: dict) -> EpisodeRow:
         # the simulator writes no clearance (null) when no obstacle was ever within its measuring range
         min_clearance=math.inf if clearance is None and outcome != 'error' else _finite(clearance),
         rms_delta_steering_deg=_finite(steering.get('rms_delta_steering_deg')),
+        rms_delta_steering_forward_deg=_finite(steering.get('rms_delta_steering_forward_deg')),
+        steering_travel_deg=_finite(steering.get('steering_travel_deg')),
+        steering_travel_forward_deg=_finite(steering.get('steering_travel_forward_deg')),
         rate_limit_violations=None if violations is None else int(violations),
         max_abs_steering_rate_deg_s=_finite(steering.get('max_abs_steering_rate_deg_s')),
         latency_p99_ms=_finite(latency.get('p99')),
@@ -207,6 +217,7 @@ def row_from_result(spec: EpisodeSpec, result: dict) -> EpisodeRow:
         oracle_path_length=spec.oracle_path_length,
         reversing_share=share,
         recoveries=recoveries,
+        reversing_steps=None if reversing_steps is None else int(reversing_steps),
         error=error,
         wall_time=_finite(result.get('wall_time')),
         replay='' if outcome == 'reached' else replay_command(spec.suite, spec.scenario, spec.controller, spec.seed),

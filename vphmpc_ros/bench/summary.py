@@ -13,6 +13,9 @@ Definitions (also printed in the report):
   the median and the largest of the per-episode p99 of mpc_node's compute time;
 - reversing share (of the commands acted on, speed < 0) and recoveries (switches into reversing): per-episode
   means over the episodes that ran;
+- RMS Δδ over forward-tracking steps (both commands with speed > 0), total steering travel Σ|Δδ| (all steps /
+  forward-tracking steps) and reversing steps (commands with speed < 0): per-episode means over the episodes that
+  ran;
 - BARN score: the mean of the per-episode challenge scores, failures (errors included) scoring 0, as the
   challenge counts them.
 """
@@ -61,6 +64,10 @@ class GroupStats:
     feasible_reached: int = 0  # ... of which reached
     reversing_share_mean: float = math.nan  # [-]
     recoveries_mean: float = math.nan  # [-] per episode
+    rms_delta_steering_forward_mean: float = math.nan  # [deg]
+    steering_travel_mean: float = math.nan  # [deg] per episode
+    steering_travel_forward_mean: float = math.nan  # [deg] per episode
+    reversing_steps_mean: float = math.nan  # [-] per episode
 
     def rate(self, count: int) -> float:
         """``count`` as a share of the episodes."""
@@ -132,6 +139,10 @@ def group_stats(suite: str, controller: str, rows: list[EpisodeRow]) -> GroupSta
         feasible_reached=sum(r.outcome == 'reached' for r in feasible),
         reversing_share_mean=_mean(r.reversing_share for r in ran),
         recoveries_mean=_mean(float(r.recoveries) for r in ran if r.recoveries is not None),
+        rms_delta_steering_forward_mean=_mean(r.rms_delta_steering_forward_deg for r in ran),
+        steering_travel_mean=_mean(r.steering_travel_deg for r in ran),
+        steering_travel_forward_mean=_mean(r.steering_travel_forward_deg for r in ran),
+        reversing_steps_mean=_mean(float(r.reversing_steps) for r in ran if r.reversing_steps is not None),
     )
 
 
@@ -202,6 +213,9 @@ def suite_table(stats: list[GroupStats]) -> list[str]:
         'rate-limit violations',
         'latency p99 median / max [ms]',
         'reversing share / recoveries mean',
+        'RMS Δδ forward mean [deg]',
+        'Σ|Δδ| mean all / forward [deg]',
+        'reversing steps mean',
     ]
     lines = [
         [
@@ -220,6 +234,9 @@ def suite_table(stats: list[GroupStats]) -> list[str]:
             str(s.rate_limit_violations),
             pair(s.latency_p99_median, s.latency_p99_max),
             pair(s.reversing_share_mean, s.recoveries_mean),
+            fmt(s.rms_delta_steering_forward_mean, 3),
+            pair(s.steering_travel_mean, s.steering_travel_forward_mean, 1),
+            fmt(s.reversing_steps_mean, 1),
         ]
         for s in stats
     ]
@@ -342,7 +359,9 @@ def summary_markdown(rows: list[EpisodeRow], info: RunInfo, barn_suites: set[str
         'only. Clearance, RMS Δδ (the change of the steering angle per control step), rate-limit violations '
         "(control steps faster than the vehicle's steering-rate limit), controller latency (p99 of mpc_node's "
         'compute time per episode), the reversing share (commands with speed < 0) and recoveries (switches into '
-        'reversing) are over the episodes that ran.',
+        'reversing), RMS Δδ over forward-tracking steps (both commands with speed > 0), the total steering '
+        'travel Σ|Δδ| (all steps / forward-tracking steps) and the reversing steps (commands with speed < 0) '
+        'are over the episodes that ran (per-episode means).',
         '',
     ]
     for suite in ordered(s.suite for s in stats):
