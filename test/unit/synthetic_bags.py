@@ -74,8 +74,8 @@ def write_bag(
     goals: Sequence[tuple[int, float, float]] = (),
     episode: dict | None = None,
 ) -> Path:
-    """A bag at ``path`` with ``odom`` (receive ns, stamp s, x, y), ``drive`` (receive ns, stamp s, steering rad)
-    and ``goals`` (receive ns, x, y), written in the order given; ``episode`` becomes ``episode.json``.
+    """A bag at ``path`` with ``odom`` (receive ns, stamp s, x, y), ``drive`` (receive ns, stamp s, steering rad
+    [, speed m/s]) and ``goals`` (receive ns, x, y), written in the order given; ``episode`` becomes ``episode.json``.
     """
     store = typestore()
     writer = open_writer(path, storage)
@@ -85,8 +85,8 @@ def write_bag(
     }
     for receive_ns, stamp, x, y in odom:
         writer.write(connections['/odom'], receive_ns, store.serialize_cdr(odom_msg(stamp, x, y), ODOM))
-    for receive_ns, stamp, steering in drive:
-        writer.write(connections['/drive'], receive_ns, store.serialize_cdr(drive_msg(stamp, steering), DRIVE))
+    for receive_ns, stamp, steering, *speed in drive:  # an optional fourth value: the speed [m/s] (default 1)
+        writer.write(connections['/drive'], receive_ns, store.serialize_cdr(drive_msg(stamp, steering, *speed), DRIVE))
     for receive_ns, x, y in goals:
         writer.write(connections['/goal_pose'], receive_ns, store.serialize_cdr(goal_msg(0.0, x, y), GOAL))
     writer.close()

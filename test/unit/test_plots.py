@@ -11,9 +11,11 @@ from synthetic_bags import write_bag
 
 from vphmpc_ros.apps.plots import (
     FIGURE_FILES,
+    Scene,
     load_scene,
     main,
     read_run,
+    reversing_intervals,
     run_labels,
     steering_change_figure,
     steering_changes,
@@ -86,6 +88,22 @@ def test_a_control_step_is_one_stamp_in_stamp_order_the_last_of_equal_stamps_cou
     np.testing.assert_allclose(run.steering.t, [0.0, 0.05, 0.10], rtol=0, atol=1e-9)
     np.testing.assert_array_equal(run.steering.delta, f32([0.0, 0.1, 0.25]))
     np.testing.assert_allclose(steering_changes(run.steering)[1], [0.1, 0.15], rtol=0, atol=1e-7)
+
+
+def test_fig8_shades_the_reversing_intervals(tmp_path):
+    # eight commands 0.05 s apart: forward x2, reverse x2 (0.10-0.15 s), forward, reverse x2 to the end
+    speeds = [1.0, 1.0, -0.3, -0.3, 0.5, 0.0, -0.3, -0.3]
+    drive = [(k, 0.05 * k, 0.0, v) for k, v in enumerate(speeds)]
+    run = read_run(write_bag(tmp_path / 'bag', 'mcap', drive=drive, episode={'controller': 'vphmpc'}))
+    np.testing.assert_allclose(run.steering.speed, f32(speeds))
+    # a run of reversing commands shades until the next command's stamp, the last one until the last stamp
+    np.testing.assert_allclose(reversing_intervals(run.steering), [(0.10, 0.20), (0.30, 0.35)], atol=1e-9)
+    ax = steering_figure([run], ['vphmpc'], Scene(None, None)).axes[0]
+    shaded = ax.patches  # nothing else is drawn as a patch in Fig. 8
+    x_ranges = [(p.get_x(), p.get_x() + p.get_width()) for p in shaded]
+    np.testing.assert_allclose(x_ranges, [(0.10, 0.20), (0.30, 0.35)], atol=1e-9)
+    labels = [p.get_label() for p in shaded]
+    assert labels == ['vphmpc: reversing (recovery)', None]  # one legend entry per run
 
 
 def test_unstamped_messages_are_placed_at_their_receive_time(tmp_path):

@@ -3,7 +3,8 @@
 - Fig. 7, ``fig7_trajectories.png``: the path of ``base_link`` from ``/odom`` over the scenario's obstacles (boxes,
   walls, cylinders) and map, start and goal (with its tolerance) marked, equal aspect.
 - Fig. 8, ``fig8_steering.png``: the commanded steering angle δ of ``/drive`` [deg] over time [s], with the
-  vehicle's ±δ_max.
+  vehicle's ±δ_max; the intervals in which a run reverses (commanded speed < 0: the recovery of ``vphmpc``) are
+  shaded in its colour, so that the recovery's steering is not read as the tracking's.
 - Fig. 9, ``fig9_steering_change.png``: the change of the control action per control step, Δδ_k = δ_k − δ_(k−1)
   [deg], with ±δ̇_max·Δt, the most one step may change under the steering-rate limit.
 
@@ -53,6 +54,7 @@ class SteeringSeries:
 
     t: np.ndarray  # (N,) [s]
     delta: np.ndarray  # (N,) [rad]
+    speed: np.ndarray | None = None  # (N,) [m/s] commanded speed; None: unknown
 
 
 @dataclass(frozen=True)
@@ -74,15 +76,30 @@ def message_times(stamps: np.ndarray, receive_ns: np.ndarray) -> np.ndarray:
     return stamps
 
 
-def steering_series(stamps: np.ndarray, delta: np.ndarray) -> SteeringSeries:
-    """Commands (stamps [s], δ [rad]) in any order -> one per control step: sorted by stamp, the last of equal
-    stamps kept.
+def steering_series(stamps: np.ndarray, delta: np.ndarray, speed: np.ndarray | None = None) -> SteeringSeries:
+    """Commands (stamps [s], δ [rad], optionally their speed [m/s]) in any order -> one per control step: sorted by
+    stamp, the last of equal stamps kept.
     """
     stamps, delta = np.asarray(stamps, dtype=float), np.asarray(delta, dtype=float)
     order = np.argsort(stamps, kind='stable')
     stamps, delta = stamps[order], delta[order]
     keep = np.append(np.diff(stamps) > 0.0, True) if stamps.size else np.zeros(0, dtype=bool)
-    return SteeringSeries(t=stamps[keep], delta=delta[keep])
+    kept_speed = None if speed is None else np.asarray(speed, dtype=float)[order][keep]
+    return SteeringSeries(t=stamps[keep], delta=delta[keep], speed=kept_speed)
+
+
+def reversing_intervals(series: SteeringSeries) -> list[tuple[float, float]]:
+    """The intervals [t_start, t_end] [s] in which the commands reverse (speed < 0): from the stamp of the first
+    reversing command of a run of them to the stamp of the next command (the last stamp when none follows).
+    None without speeds.
+    """
+    if series.speed is None or not series.t.size:
+        return []
+    reversing = series.speed < 0.0
+    edges = np.diff(np.concatenate(([0], reversing.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # ends: index after the run
+    last = series.t.size - 1
+    return [(float(series.t[a]), float(series.t[min(b, last)])) for a, b in zip(starts, ends)]
 
 
 def steering_changes(series: SteeringSeries) -> tuple[np.ndarray, np.ndarray]:
@@ -94,24 +111,26 @@ def read_run(bag: Path | str) -> RunData:
     """Read ``/odom``, ``/drive`` and ``/goal_pose`` of one bag (either storage) and its ``episode.json``."""
     bag = Path(bag)
     odom: list[tuple[float, int, float, float]] = []
-    drive: list[tuple[float, int, float]] = []
+    drive: list[tuple[float, int, float, float]] = []
     goals: list[tuple[float, float]] = []
     for m in read_messages(bag, ('/odom', '/drive', '/goal_pose')):
         if m.topic == '/odom':
             p = m.msg.pose.pose.position
             odom.append((stamp_seconds(m.msg.header.stamp), m.timestamp, p.x, p.y))
         elif m.topic == '/drive':
-            drive.append((stamp_seconds(m.msg.header.stamp), m.timestamp, m.msg.drive.steering_angle))
+            drive.append(
+                (stamp_seconds(m.msg.header.stamp), m.timestamp, m.msg.drive.steering_angle, m.msg.drive.speed)
+            )
         elif not goals or goals[-1] != (m.msg.pose.position.x, m.msg.pose.position.y):
             goals.append((m.msg.pose.position.x, m.msg.pose.position.y))
     o = np.array(odom, dtype=float).reshape(-1, 4)
     t_odom = message_times(o[:, 0], o[:, 1])
     order = np.argsort(t_odom, kind='stable')
-    d = np.array(drive, dtype=float).reshape(-1, 3)
+    d = np.array(drive, dtype=float).reshape(-1, 4)
     return RunData(
         bag=bag,
         trajectory=Trajectory(t=t_odom[order], x=o[order, 2], y=o[order, 3]),
-        steering=steering_series(message_times(d[:, 0], d[:, 1]), d[:, 2]),
+        steering=steering_series(message_times(d[:, 0], d[:, 1]), d[:, 2], d[:, 3]),
         goals=tuple(goals),
         info=read_episode_info(bag),
     )
@@ -317,7 +336,9 @@ def _no_data(ax, what: str) -> None:
 
 
 def steering_figure(runs: Sequence[RunData], labels: Sequence[str], scene: Scene) -> Figure:
-    """Fig. 8: commanded steering angle δ [deg] over time [s], held between control steps."""
+    """Fig. 8: commanded steering angle δ [deg] over time [s], held between control steps; each run's reversing
+    intervals (:func:`reversing_intervals`) shaded in its colour.
+    """
     fig = _new_figure(10.0, 5.2)
     ax = fig.add_subplot()
     drawn = 0
@@ -327,6 +348,15 @@ def steering_figure(runs: Sequence[RunData], labels: Sequence[str], scene: Scene
             _warn(f'{run.bag}: no /drive messages, no steering curve')
             continue
         ax.step(s.t, np.degrees(s.delta), where='post', color=f'C{i}', linewidth=1.4, label=label)
+        for k, (start, end) in enumerate(reversing_intervals(s)):
+            ax.axvspan(
+                start,
+                end,
+                color=f'C{i}',
+                alpha=0.15,
+                linewidth=0,
+                label=f'{label.split(" (")[0]}: reversing (recovery)' if k == 0 else None,
+            )
         drawn += 1
     if scene.vehicle is not None:
         limit = math.degrees(scene.vehicle.max_steering_angle)
