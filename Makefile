@@ -56,8 +56,8 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
 
-demo: $(STAMP)
-	$(PY) -m vphmpc_ros.apps.demo
+demo: $(STAMP)  # the README's demo table and docs/demo/results.json are this run's (test/unit/test_demo_table.py)
+	$(PY) -m vphmpc_ros.apps.demo --readme README.md --results docs/demo/results.json
 
 bench: $(STAMP)
 	rm -rf out/bench  # a fresh report of this commit: the CLI would resume the rows of an earlier one
