@@ -1,7 +1,8 @@
-# Like the paper's Fig. 6 (Liu, Gong, Chen, section IV): the manta starts at the origin and must reach a goal
-# about 40 m ahead through obstacles it has never seen: boxes, cylinders and a short wall across the direct line.
+# Our reconstruction of the paper's Fig. 6 (Liu, Gong, Chen, section IV; the figure is lost in the text we have, the
+# obstacle positions are ours): the manta starts at the origin and must reach a goal about 40 m ahead through
+# obstacles it has never seen: boxes, cylinders and a short wall across the direct line.
 name: paper_like
-description: obstacles between the start and a goal 40 m ahead (paper Fig. 6)
+description: obstacles between the start and a goal 40 m ahead (our reconstruction of the paper's Fig. 6)
 time_limit: 90.0                     # [s] sim time (40 m at ~1 m/s, with room for detours)
 vehicle: manta
 start: {x: 0.0, y: 0.0, yaw: 0.0}    # [m, m, rad]

@@ -31,7 +31,8 @@ on N_c: it is built and set up in OSQP once; each step updates q, l, u and, when
 OSQP warm-starts from the previous solution.
 
 Speed law (:func:`commanded_speed`) and fallback on a failed solve (:func:`rate_limited_steering` at reduced speed)
-complete the controller (:class:`MpcController`); the paper's baseline ``vph_only`` (:func:`vph_only_steering`) is
+complete the controller (:class:`MpcController`; both are ours: the paper gives only v_r); VPH+ alone, ``vph_only``
+(:func:`vph_only_steering`, our steering law: the paper does not say how its VPH+ baseline steers), is
 :class:`VphOnlyController`. Both answer the interface of :mod:`vphmpc_ros.core.control`. The guards beyond the paper
 (the path check against the scan and the reversing recovery) are one layer around the MPC:
 :mod:`vphmpc_ros.core.guards`.
@@ -333,7 +334,9 @@ def commanded_speed(params: MpcParams, free_distance: float, goal_distance: floa
 
 
 def vph_only_steering(heading: float, desired_heading: float, max_steering_angle: float) -> float:
-    """The paper's baseline (Figs. 7-9): δ = wrap(m − θ) clipped to ±δ_max [rad]; no prediction, no rate limit."""
+    """VPH+ alone (the paper's baseline of Figs. 7-9, steering by our law: the paper gives none): δ = wrap(m − θ)
+    clipped to ±δ_max [rad]; no prediction, no rate limit.
+    """
     return float(np.clip(wrap_angle(desired_heading - heading), -max_steering_angle, max_steering_angle))
 
 
@@ -591,7 +594,7 @@ class _HeadingFollower:
 
 
 class VphOnlyController(_HeadingFollower):
-    """The paper's baseline (Figs. 7-9): steering = desired heading minus heading, clipped (:func:`vph_only_steering`),
+    """VPH+ alone (the paper's baseline of Figs. 7-9, our steering law :func:`vph_only_steering`),
     the speed law of :func:`commanded_speed`; no prediction, no rate limit, none of the guards of ``vphmpc``.
     """
 
