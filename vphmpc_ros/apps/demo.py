@@ -68,11 +68,28 @@ def results_json(results: list[EpisodeResult]) -> str:
 
 def results_from_json(text: str) -> list[EpisodeResult]:
     """The results :func:`results_json` wrote (null as NaN), enough for :func:`format_table`."""
+
+    def number(value) -> float:
+        return math.nan if value is None else float(value)
+
     results = []
     for row in json.loads(text):
-        steering = SteeringStats(**{k: math.nan if v is None else v for k, v in row['steering'].items()})
-        values = {k: math.nan if row[k] is None else row[k] for k in ('time', 'path_length', 'min_clearance')}
-        results.append(EpisodeResult('', row['controller'], '', 0, row['outcome'], **values, steering=steering))
+        # null only where the JSON wrote NaN (float fields); counts are always numbers
+        steering_values: dict = {k: math.nan if v is None else v for k, v in row['steering'].items()}
+        steering = SteeringStats(**steering_values)
+        results.append(
+            EpisodeResult(
+                scenario='',
+                controller=row['controller'],
+                vehicle='',
+                seed=0,
+                outcome=row['outcome'],
+                time=number(row['time']),
+                path_length=number(row['path_length']),
+                min_clearance=number(row['min_clearance']),
+                steering=steering,
+            )
+        )
     return results
 
 
