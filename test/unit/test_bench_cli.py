@@ -453,6 +453,8 @@ def test_summary_holds_the_numbers_and_the_replay_commands():
         '| dwa | 1 | 0.00 | 0.00 of 1 | 0.00 | 1.00 | 0.00 | 0.00 | - | - | inf / inf | 0.500 | 0 | 9.00 / 9.00 | '
         '0.00 / 0.00 | 0.400 | 50.0 / 25.0 | 0.0 |'
     ) in text
+    header = next(line for line in text.splitlines() if line.startswith('| controller | episodes |'))
+    assert header.count('|') == 19  # 18 columns: no cell holds a bare '|'
     assert '3 of 4 scenarios feasible, 1 infeasible, 0 unknown' in text
     assert '| forest | 1/2 | 0/1 |' in text and '| gap | 1/2 | - |' in text
     assert 'BARN' not in text

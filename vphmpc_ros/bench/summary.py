@@ -214,7 +214,7 @@ def suite_table(stats: list[GroupStats]) -> list[str]:
         'latency p99 median / max [ms]',
         'reversing share / recoveries mean',
         'RMS Δδ forward mean [deg]',
-        'Σ|Δδ| mean all / forward [deg]',
+        'steering travel mean all / forward [deg]',
         'reversing steps mean',
     ]
     lines = [
