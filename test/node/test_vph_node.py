@@ -315,6 +315,9 @@ def test_run_time_parameters_are_validated_and_applied(harness):
     assert not result.successful and "'k1'" in result.reason
     result = harness.vph.set_parameters([Parameter('window_radius', value=-1.0)])[0]
     assert not result.successful and 'window_radius' in result.reason
+    result = harness.vph.set_parameters([Parameter('variant', value='literal')])[0]
+    assert not result.successful and "'variant'" in result.reason
+    assert harness.vph.set_parameters([Parameter('variant', value='paper')])[0].successful
     assert harness.vph.set_parameters([Parameter('robot_radius', value=0.8)])[0].successful
     harness.send_odom(t=T0)
     harness.send_goal(*goal_at(0.0, 5.0))

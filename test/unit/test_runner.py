@@ -87,6 +87,12 @@ def test_node_command_carries_the_overrides():
     assert 'use_sim_time:=false' in sim and 'seed:=3' in sim and 'result_path:="/tmp/r.json"' in sim
 
 
+def test_vph_node_runs_the_paper_literal_variant_only_for_the_paper_controller():
+    for controller, variant in (('paper', 'paper'), ('vphmpc', 'ours'), ('vph_only', 'ours'), ('ftg', 'ours')):
+        cfg = EpisodeConfig(scenario='/x/paper_like.yaml', controller=controller, vehicle='manta')
+        assert f'variant:="{variant}"' in node_command('vph_node', cfg, sim_result_path=None)
+
+
 def test_the_simulator_waits_for_every_scan_subscriber():
     # vph_node and mpc_node (the path check and the scan baselines read /scan) always; the recorder when recording
     for controller, record, expected in (
