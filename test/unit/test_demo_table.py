@@ -63,16 +63,18 @@ def test_table_by_hand():
     lines = format_table([row]).splitlines()
     assert len(lines) == 3 and lines[0].count('|') == lines[2].count('|') == 11
     assert lines[2] == '| paper | reached | 40.00 | 39.50 | 0.123 | 70.0 | 0.600 / 0.550 | 400.0 / 380.2 | 0 | 0 |'
-    # no forward-tracking step: '-' (the JSON's null), not 'nan'
-    no_forward = format_table([result('vph_only')]).splitlines()[2]
-    assert '0.000 / - | 0.0 / - |' in no_forward
+    # a NaN (the JSON's null: a run the simulator wrote no clearance for) is '-', not 'nan'
+    no_clearance = result('vph_only')
+    no_clearance.min_clearance = math.nan
+    assert '| 39.50 | - | 0.0 |' in format_table([no_clearance]).splitlines()[2]
 
 
 def test_results_json_round_trip_keeps_what_the_table_shows():
     rows = [result('paper', rms_delta_steering_deg=0.6, steering_travel_deg=12.5, reversing_steps=3)]
+    rows[0].time = math.nan
     back = results_from_json(results_json(rows))
     assert format_table(back) == format_table(rows)
-    assert math.isnan(back[0].steering.rms_delta_steering_forward_deg)
+    assert math.isnan(back[0].time) and back[0].steering == rows[0].steering
 
 
 def test_with_table_replaces_only_the_block():

@@ -49,7 +49,7 @@ def test_steering_travel_and_forward_tracking_steps_by_hand():
 def test_steering_statistics_without_speeds_has_no_forward_metrics():
     stats = steering_statistics(np.array([0.0, 0.05]), np.array([0.0, 0.1]), max_rate=10.0)
     assert stats.steering_travel_deg == pytest.approx(math.degrees(0.1))
-    assert stats.forward_steps == 0 and math.isnan(stats.rms_delta_steering_forward_deg)
+    assert stats.forward_steps == 0 and stats.rms_delta_steering_forward_deg == 0.0
     assert stats.reversing_steps == 0
 
 

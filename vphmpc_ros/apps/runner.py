@@ -86,8 +86,8 @@ class SteeringStats:
     rate_limit_violations: int = 0  # steps with |d delta / dt| above the vehicle's limit
     steering_travel_deg: float = 0.0  # [deg] total steering travel, sum of |delta_k - delta_(k-1)| over all steps
     forward_steps: int = 0  # forward-tracking steps (both commands with speed > 0)
-    rms_delta_steering_forward_deg: float = math.nan  # [deg] RMS of the change over forward-tracking steps
-    steering_travel_forward_deg: float = math.nan  # [deg] sum of |delta_k - delta_(k-1)| over forward-tracking steps
+    rms_delta_steering_forward_deg: float = 0.0  # [deg] RMS of the change over forward-tracking steps (0: none)
+    steering_travel_forward_deg: float = 0.0  # [deg] sum of |delta_k - delta_(k-1)| over forward-tracking steps
     reversing_steps: int = 0  # commands with speed < 0 (the recovery's reverse)
 
 
@@ -133,7 +133,8 @@ def steering_statistics(
     stamps: np.ndarray, steering: np.ndarray, max_rate: float, speed: np.ndarray | None = None
 ) -> SteeringStats:
     """Steering statistics of commands ``steering`` [rad] at ``stamps`` [s] (any order; sorted here), with their
-    ``speed`` [m/s] (None: unknown, no forward metrics and no reversing count).
+    ``speed`` [m/s] (None: unknown, no forward-tracking step and no reversing count). As for the other fields, a
+    metric over no step is 0 (not NaN, so that the statistics of two identical runs compare equal).
 
     ``max_rate`` [rad/s] is the vehicle's steering-rate limit; a step violates it when
     |Δδ|/Δt > max_rate·(1 + RATE_LIMIT_TOLERANCE). Commands with equal stamps count once (the last). Forward-tracking
