@@ -21,11 +21,13 @@ mpc_node:
     min_turning_speed: 0.3         # [m/s] v <= max(this, v_r cos(m - theta)): slow while turning (beyond the paper)
     path_check: true               # check the predicted path (at v_r) against /scan, stop before contact (beyond the paper)
     path_deceleration: 0.5         # [m/s^2] planned stop before a predicted contact: v <= sqrt(2 a s)
-    path_clearance: 0.05           # [m] added to the three body discs of the path check
-    path_memory: 3.0               # [m] the path check remembers the scan points of the last metres travelled
-    recovery_delay: 1.0            # [s] at rest with no way forward (blocked, or contact now) before reversing
+    path_clearance: 0.05           # [m] added to every side of the body rectangle in the path check
+    memory_radius: 0.0             # [m] obstacle points kept while this near the UGV; 0 = from the kinematics
+    recovery_delay: 1.0            # [s] at rest with no way forward (blocked, or contact now) before retracing
     recovery_speed: 0.3            # [m/s] reversing speed of the recovery
-    recovery_distance: 0.5         # [m] reversed per recovery (blind: the laser looks forward); 0 = never reverse
+    recovery_distance: 0.5         # [m] retraced by the first recovery at a place, k times by the k-th; 0 = none
+    recovery_attempts: 4           # [-] recoveries near one place before reporting stuck; 0 = never stuck
+    stuck_radius: 0.5              # [m] recoveries starting this near each other are at one place
     fallback_speed_factor: 0.5     # [-] speed factor while the QP does not solve
     max_iterations: 4000           # [-] OSQP iterations per step
     solver_tolerance: 1.0e-4       # [-] OSQP eps_abs = eps_rel

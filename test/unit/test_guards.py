@@ -1,6 +1,8 @@
-"""The guards of vphmpc beyond the paper (vphmpc_ros/core/guards.py): the path check against the scans and the
-reversing recovery, around the MPC, through the controller interface. Scans are hand-built; expected values come
-from the manta's geometry (0.9 m x 0.45 m body, 0.15 m behind the rear axle, laser 0.75 m ahead of it)."""
+"""The guards of vphmpc beyond the paper (vphmpc_ros/core/guards.py): the path check on the body rectangle against
+the remembered scan points, and the recovery that retraces the swept path, around the MPC, through the controller
+interface. Scans are hand-built; expected values come from the manta's geometry (0.9 m x 0.45 m body, 0.15 m behind
+the rear axle, laser 0.75 m ahead of it): with the 0.05 m clearance the checked rectangle is x in [-0.20, 0.80],
+|y| <= 0.275 m in base_link."""
 
 import math
 
@@ -9,8 +11,10 @@ import pytest
 
 from vphmpc_ros.core.control import CommandSource, ControlInputs
 from vphmpc_ros.core.controllers import build_controller
-from vphmpc_ros.core.guards import GuardedController
+from vphmpc_ros.core.footprint import vehicle_footprint
+from vphmpc_ros.core.guards import GuardedController, min_turning_radius
 from vphmpc_ros.core.mpc import MpcController, params_for_vehicle
+from vphmpc_ros.core.obstacle_memory import default_memory_radius
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.vehicle import load_vehicle
 
@@ -23,15 +27,15 @@ def guarded(**settings):
     return build_controller('vphmpc', params_for_vehicle(MANTA, **settings), MANTA)
 
 
-def ok(stamp, pose=(0.0, 0.0, 0.0), heading=0.0, ranges=FREE, steering=0.0):
+def ok(stamp, pose=(0.0, 0.0, 0.0), heading=0.0, ranges=FREE, steering=0.0, speed=0.0):
     """An ok status (10 m free, goal 20 m away) with its desired heading [rad] and scan."""
     status = VphStatusReport(VphState.OK, stamp, free_distance=10.0, goal_distance=20.0)
-    return ControlInputs(stamp, pose, 0.0, steering, status, heading, (np.asarray(ranges, dtype=float), ANGLES))
+    return ControlInputs(stamp, pose, speed, steering, status, heading, (np.asarray(ranges, dtype=float), ANGLES))
 
 
-def blocked(stamp, pose=(0.0, 0.0, 0.0), goal_bearing=math.nan):
-    status = VphStatusReport(VphState.BLOCKED, stamp, goal_bearing=goal_bearing)
-    return ControlInputs(stamp, pose, 0.0, 0.0, status)
+def blocked(stamp, pose=(0.0, 0.0, 0.0), steering=0.0):
+    status = VphStatusReport(VphState.BLOCKED, stamp)
+    return ControlInputs(stamp, pose, 0.0, steering, status)
 
 
 def beam_ahead(distance):
@@ -40,91 +44,158 @@ def beam_ahead(distance):
     return ranges
 
 
-def wall_ahead(x):
-    """A wall across the way at world x [m], seen from a vehicle at the origin facing +x: r = (x - 0.75) / cos a."""
-    return np.where(np.abs(ANGLES) < math.radians(80), (x - MANTA.laser_x) / np.cos(ANGLES), np.inf)
+def wall_seen_from(x_wall, x_ugv):
+    """A wall across the way at world x [m], seen from base_link at (x_ugv, 0) facing +x: r = (dx - 0.75) / cos a."""
+    return np.where(np.abs(ANGLES) < math.radians(80), (x_wall - x_ugv - MANTA.laser_x) / np.cos(ANGLES), np.inf)
 
 
 def test_a_point_ahead_limits_the_speed_to_stop_before_the_body_touches_it():
-    # One beam straight ahead at 0.3 m: a point 0.75 + 0.3 = 1.05 m ahead of base_link. The front body disc
-    # (centre 0.6 m, radius hypot(0.15, 0.225) + 0.05 = 0.3204 m) reaches it once base_link has moved 0.1296 m;
-    # the straight checked path has poses every 0.05 m (v_r = 1 m/s, T = 0.05 s): last free 0.10 m, so
-    # v = sqrt(2 * 0.5 m/s^2 * 0.10 m) = 0.3162 m/s.
-    result = guarded().step(ok(1.0, ranges=beam_ahead(0.3)))
+    # One beam straight ahead at 0.32 m: a point 0.75 + 0.32 = 1.07 m ahead of base_link. The front edge (0.80 m)
+    # reaches it once base_link has moved 0.27 m; the straight checked path has poses every 0.05 m (v_r = 1 m/s,
+    # T = 0.05 s): the first touching pose is at 0.30 m, the last free one at 0.25 m, so
+    # v = sqrt(2 * 0.5 m/s^2 * 0.25 m) = 0.5 m/s.
+    result = guarded().step(ok(1.0, ranges=beam_ahead(0.32)))
     assert result.source is CommandSource.MPC
-    assert result.path_free_length == pytest.approx(0.10, abs=1e-9)
-    assert result.command.speed == pytest.approx(math.sqrt(0.1), abs=1e-9)
-    # the predicted path is the plan at the commanded speed: poses sqrt(0.1) * 0.05 m apart
+    assert result.path_free_length == pytest.approx(0.25, abs=1e-9)
+    assert result.command.speed == pytest.approx(0.5, abs=1e-9)
+    # the predicted path is the plan at the commanded speed: poses 0.5 * 0.05 m apart
     steps = np.linalg.norm(np.diff(result.predicted[:, :2], axis=0), axis=1)
-    np.testing.assert_allclose(steps, math.sqrt(0.1) * 0.05, rtol=1e-9)
-    # slower than the measured 0 m/s? no: the acceleration limit stays the vehicle's acceleration
-    assert result.command.acceleration == MANTA.max_acceleration
+    np.testing.assert_allclose(steps, 0.5 * 0.05, rtol=1e-9)
+    assert result.command.acceleration == MANTA.max_acceleration  # speeding up from the measured 0 m/s
 
 
-def test_the_points_of_earlier_scans_are_remembered():
+def test_a_point_beside_the_path_does_not_stop_the_narrow_body():
+    # A point 0.30 m left of the straight path: outside the 0.275 m half width (the three discs of radius 0.32 m
+    # centred on the axis would have touched it). Beam at +90 deg... placed by hand: 1.2 m ahead, 0.30 m left of
+    # base_link is 0.45 m ahead of the laser at atan2(0.30, 0.45) = 33.69 deg, range hypot = 0.5408 m.
+    ranges = FREE.copy()
+    angle = math.degrees(math.atan2(0.30, 0.45))
+    ranges[90 + round(angle)] = math.hypot(0.45, 0.30) * math.cos(math.radians(angle - round(angle)))
+    point_y = ranges[90 + round(angle)] * math.sin(math.radians(round(angle)))
+    assert point_y > 0.275  # the hand-placed point really is outside the rectangle's side
+    assert guarded().step(ok(1.0, ranges=ranges)).path_free_length == math.inf
+
+
+def test_points_are_remembered_while_the_ugv_stays_near_them_however_far_it_shuttles():
     controller = guarded()
-    controller.step(ok(1.0, ranges=beam_ahead(0.3)))
-    later = controller.step(ok(1.05))  # the next scan sees nothing: the point is still there
-    assert later.command.speed == pytest.approx(math.sqrt(0.1), abs=1e-9)
+    controller.step(ok(1.0, ranges=beam_ahead(0.32)))  # the point at x = 1.07 m
+    # back and forth over 0.1 m, 40 times: 8 m of odometer in place (the old memory forgot after 3 m)
+    stamp = 1.0
+    for k in range(80):
+        stamp += 0.05
+        controller.step(ok(stamp, pose=(0.1 * (k % 2), 0.0, 0.0)))
+    later = controller.step(ok(stamp + 0.05))  # the scans see nothing now: the point is still there
+    assert later.path_free_length == pytest.approx(0.25, abs=1e-9)
+
+
+def test_the_memory_radius_is_derived_from_the_kinematics_unless_given():
+    params = params_for_vehicle(MANTA)
+    footprint = vehicle_footprint(MANTA, params.path_clearance)
+    expected = default_memory_radius(
+        footprint,
+        min_turning_radius(params.wheelbase, params.max_steering_angle),
+        params.recovery_distance * params.recovery_attempts,  # the longest retrace: 4 x 0.5 m
+    )
+    assert guarded().memory.radius == pytest.approx(expected)
+    assert expected == pytest.approx(2.0 + 2 * 0.6 / math.tan(math.radians(30)) + math.hypot(0.8, 0.275))
+    assert guarded(memory_radius=7.5).memory.radius == 7.5
 
 
 def test_without_the_path_check_the_scan_does_not_limit_the_speed():
-    result = guarded(path_check=False).step(ok(1.0, ranges=beam_ahead(0.3)))
+    result = guarded(path_check=False).step(ok(1.0, ranges=beam_ahead(0.32)))
     assert result.command.speed == 1.0 and result.path_free_length == math.inf
 
 
 def test_a_failed_solve_is_the_mpcs_fallback_unguarded():
-    result = guarded(max_iterations=1).step(ok(1.0, heading=math.radians(45), ranges=beam_ahead(0.3)))
+    result = guarded(max_iterations=1).step(ok(1.0, heading=math.radians(45), ranges=beam_ahead(0.32)))
     assert result.source is CommandSource.FALLBACK
     # half the speed law's v_r cos 45 deg: not limited by the point ahead
     assert result.command.speed == pytest.approx(0.5 * math.cos(math.radians(45)))
 
 
-def test_predicted_contact_stops_the_ugv_before_it_and_then_it_reverses():
-    # A wall across x = 1.5 m: the front disc touches it when base_link is at 1.5 - 0.6 - 0.3204 = 0.5796 m; the
-    # checked path at v_r = 1 m/s has poses every 0.05 m, the last free one at 0.55 m.
-    controller = guarded(path_deceleration=0.5, recovery_delay=0.5, recovery_speed=0.3, recovery_distance=0.4)
-    first = controller.step(ok(0.0, ranges=wall_ahead(1.5)))
-    assert first.path_free_length == pytest.approx(0.55, abs=1e-6)
-    assert first.command.speed == pytest.approx(math.sqrt(2 * 0.5 * 0.55), abs=1e-6)
-    # base_link at 0.58 m: already touching -> speed 0; stuck for 0.5 s of stamps -> reverse. The wanted turn is to
-    # the left (m = +0.3 rad): reverse with the steering moving to the right, one rate step
-    at_wall = (0.58, 0.0, 0.0)
-    seen = np.where(np.abs(ANGLES) < math.radians(80), (1.5 - 0.58 - MANTA.laser_x) / np.cos(ANGLES), np.inf)
-    results = [controller.step(ok(t, at_wall, 0.3, seen)) for t in np.arange(0.05, 0.6, 0.05)]
-    assert all(r.command.speed == 0.0 for r in results[:-1])
-    assert results[-1].source is CommandSource.RECOVERY and results[-1].command.speed == -0.3
-    assert results[-1].command.steering_angle == pytest.approx(-controller.params.max_steering_step)
-    # it keeps reversing until 0.4 m from where it started, even with a free scan, then drives forward again
-    assert controller.step(ok(0.6, (0.3, 0.0, 0.0))).command.speed < 0.0
-    again = controller.step(ok(0.65, (0.17, 0.0, 0.0)))
+def drive_to_the_wall(controller, x_wall, until):
+    """Drive straight along +x from the origin in 5 cm steps at 1 m/s up to base_link at ``until`` [m]."""
+    stamp = 0.0
+    for x in np.arange(0.0, until + 1e-9, 0.05):
+        controller.step(ok(stamp, (float(x), 0.0, 0.0), ranges=wall_seen_from(x_wall, x), speed=1.0))
+        stamp += 0.05
+    return stamp
+
+
+def test_predicted_contact_stops_the_ugv_then_it_retraces_its_path():
+    # A wall across x = 1.52 m: the front edge (0.80 m) touches it once base_link is at 0.72 m; the checked path at
+    # v_r = 1 m/s has poses every 0.05 m, the first touching one at 0.75 m, the last free one at 0.70 m.
+    controller = guarded(path_deceleration=0.5, recovery_delay=0.5, recovery_speed=0.3, recovery_distance=0.5)
+    first = controller.step(ok(0.0, ranges=wall_seen_from(1.52, 0.0)))
+    assert first.path_free_length == pytest.approx(0.70, abs=1e-6)
+    assert first.command.speed == pytest.approx(math.sqrt(2 * 0.5 * 0.70), abs=1e-6)
+    stamp = drive_to_the_wall(controller, 1.52, 0.65)  # at 0.65 m the next checked 5 cm are still free
+    at_wall = (0.73, 0.0, 0.0)  # touching: speed 0 at rest; after 0.5 s of stamps, the retrace
+    times = np.arange(0.0, 0.8, 0.05)
+    results = [controller.step(ok(stamp + t, at_wall, 0.3, wall_seen_from(1.52, 0.73))) for t in times]
+    sources = [r.source for r in results]
+    begins = sources.index(CommandSource.RECOVERY)
+    assert times[begins] == pytest.approx(0.5, abs=0.051)  # the first step at least 0.5 s after the first stop
+    assert all(r.command.speed == 0.0 for r in results[:begins])
+    assert results[begins].command.speed == -0.3
+    # the trail runs straight back along y = 0: straight back, whatever VPH+'s heading
+    assert results[begins].command.steering_angle == pytest.approx(0.0, abs=1e-12)
+    # it keeps reversing until 0.5 m from where it started, even with a free scan, then drives forward again
+    assert controller.step(ok(stamp + 0.8, (0.4, 0.0, 0.0))).command.speed < 0.0
+    again = controller.step(ok(stamp + 0.85, (0.22, 0.0, 0.0)))
     assert again.source is CommandSource.MPC and again.command.speed > 0.0
 
 
-def test_blocked_scans_brake_then_reverse_turning_away_from_the_goal_side():
-    controller = guarded(recovery_delay=0.2)
-    results = [controller.step(blocked(t, goal_bearing=-1.0)) for t in (0.0, 0.1, 0.2)]
-    assert [r.source for r in results] == [CommandSource.BRAKE, CommandSource.BRAKE, CommandSource.RECOVERY]
-    assert results[0].solver_status == 'blocked'
-    assert results[-1].command.steering_angle > 0.0  # goal to the right: reverse steering left
+def test_the_retrace_follows_a_curved_trail_back_within_the_rate_limit():
+    # The UGV drove a left arc of radius 2 m (centre (0, 2)): reversing along it needs the same curvature, so the
+    # pursuit asks for delta = atan(L / R) = atan(0.6 / 2) = 0.2915 rad (a target on the circle: kappa = 1/R
+    # exactly). From the wheels straight, the command is one rate step towards it: 70 deg/s * 0.05 s = 0.0611 rad.
+    controller = guarded(recovery_delay=0.0)
+    for phi in np.arange(0.0, 0.8 + 1e-9, 0.025):  # 5 cm of arc per step
+        controller.trail.add((2.0 * math.sin(phi), 2.0 - 2.0 * math.cos(phi), phi))
+    end = (2.0 * math.sin(0.8), 2.0 - 2.0 * math.cos(0.8), 0.8)
+    result = controller.step(blocked(10.0, end))
+    assert result.source is CommandSource.RECOVERY
+    assert result.command.steering_angle == pytest.approx(controller.params.max_steering_step, rel=1e-9)
+    steered = controller.step(blocked(10.05, end, steering=math.atan(0.3)))
+    assert steered.command.steering_angle == pytest.approx(math.atan(0.3), rel=1e-6)
+
+
+def test_the_retrace_stops_before_a_remembered_point_in_its_way():
+    controller = guarded(recovery_delay=0.0)
+    for x in np.arange(0.0, 0.75, 0.05):
+        controller.trail.add((float(x), 0.0, 0.0))
+    # a point 0.40 m behind base_link at 0.73: the rear edge (-0.20) reaches it after 0.13 m of the checked 0.3 m
+    controller.memory.add(np.array([[0.33, 0.0]]), (0.73, 0.0))
+    result = controller.step(blocked(1.0, (0.73, 0.0, 0.0)))
+    assert result.source is CommandSource.BRAKE and result.solver_status == 'no_way_back'
+
+
+def test_without_a_trail_the_recovery_brakes_and_after_its_attempts_the_ugv_is_stuck():
+    controller = guarded(recovery_delay=0.2, recovery_attempts=2)
+    results = [controller.step(blocked(t)) for t in np.arange(0.0, 3.0, 0.1)]
+    assert results[0].source is CommandSource.BRAKE and results[0].solver_status == 'blocked'
+    reasons = [r.solver_status for r in results]
+    # attempts at 0.2 s, 0.4 s (each: no trail to retrace), the third start at one place is the end
+    assert reasons[:2] == ['blocked', 'blocked'] and reasons[2] == 'no_way_back'
+    assert reasons.count('no_way_back') == 2 and reasons[-1] == 'stuck'
+    assert all(r.command.speed == 0.0 for r in results)
+    # stuck for good: a free way forward does not change it
+    assert controller.step(ok(5.0)).solver_status == 'stuck'
     never = guarded(recovery_delay=0.2, recovery_distance=0.0)  # 0 m: the recovery is off
-    assert all(never.step(blocked(t)).source is CommandSource.BRAKE for t in (0.0, 0.2, 5.0))
+    assert all(never.step(blocked(t)).solver_status == 'blocked' for t in (0.0, 0.2, 5.0))
 
 
 def test_vph_only_has_no_guards():
     controller = build_controller('vph_only', params_for_vehicle(MANTA, recovery_delay=0.2), MANTA)
-    assert controller.step(ok(1.0, ranges=beam_ahead(0.3))).command.speed == 1.0  # no path check
+    assert controller.step(ok(1.0, ranges=beam_ahead(0.32))).command.speed == 1.0  # no path check
     assert all(controller.step(blocked(t)).source is CommandSource.BRAKE for t in (0.0, 0.2, 5.0))  # no recovery
 
 
-def test_any_free_length_function_can_replace_the_discs():
-    calls = []
-
-    def contact_after_32_cm(poses, points, receding=False):  # a body that meets something 0.32 m along any path
-        calls.append((len(poses), receding))
-        return math.inf if receding else 0.32
-
-    controller = GuardedController(MpcController(params_for_vehicle(MANTA)), contact_after_32_cm, MANTA.laser_x)
-    # v = sqrt(2 * 0.5 m/s^2 * 0.32 m) = 0.5657 m/s, along the MPC's N_p + 1 = 31 poses checked at v_r
-    assert controller.step(ok(1.0)).command.speed == pytest.approx(math.sqrt(0.32), abs=1e-12)
-    assert calls == [(31, False)]
+def test_the_guarded_controller_takes_any_footprint():
+    # a 2 m long body: from base_link at the origin its front edge (1.8 + 0.05 m) touches the point at 1.07 m now
+    params = params_for_vehicle(MANTA)
+    long_body = vehicle_footprint(MANTA, 0.05).inflated(0.0)
+    long_body = type(long_body)(long_body.rear, 1.85, long_body.half_width)
+    controller = GuardedController(MpcController(params), long_body, MANTA.laser_x)
+    assert controller.step(ok(1.0, ranges=beam_ahead(0.32))).command.speed == 0.0

@@ -4,13 +4,11 @@
 
 from __future__ import annotations
 
-import functools
-
 from vphmpc_ros.core.baselines import DwaController, FtgController
 from vphmpc_ros.core.control import Controller
+from vphmpc_ros.core.footprint import vehicle_footprint
 from vphmpc_ros.core.guards import GuardedController
 from vphmpc_ros.core.mpc import MpcController, MpcParams, VphOnlyController
-from vphmpc_ros.core.path_safety import body_discs, path_free_length
 from vphmpc_ros.core.registry import family_of
 
 SCAN_BASELINES = {'ftg': FtgController, 'dwa': DwaController}
@@ -20,8 +18,8 @@ def build_controller(name: str, params: MpcParams, vehicle) -> Controller:
     """The controller ``name`` for ``vehicle`` (a :class:`~vphmpc_ros.core.vehicle.VehicleParams`, whose limits
     ``params`` already holds):
 
-    - ``vphmpc``: the MPC of eq. (16) inside the guards beyond the paper (the path check with three body discs
-      grown by ``path_clearance`` unless ``path_check`` is off, and the recovery);
+    - ``vphmpc``: the MPC of eq. (16) inside the guards beyond the paper (the path check on the body rectangle
+      grown by ``path_clearance`` unless ``path_check`` is off, the obstacle memory and the recovery);
     - ``vph_only``: the paper's baseline, without guards;
     - ``ftg``, ``dwa``: the scan baselines, at most as fast as ``reference_speed`` (every controller of the
       benchmark has the same top speed), DWA's window spanning one ``sample_time``.
@@ -30,13 +28,8 @@ def build_controller(name: str, params: MpcParams, vehicle) -> Controller:
     """
     family_of(name)
     if name == 'vphmpc':
-        free_length = None
-        if params.path_check:
-            discs = body_discs(
-                vehicle.body_length, vehicle.body_width, vehicle.body_rear_overhang, params.path_clearance
-            )
-            free_length = functools.partial(path_free_length, discs=discs)
-        return GuardedController(MpcController(params), free_length, vehicle.laser_x)
+        footprint = vehicle_footprint(vehicle, params.path_clearance) if params.path_check else None
+        return GuardedController(MpcController(params), footprint, vehicle.laser_x)
     if name == 'vph_only':
         return VphOnlyController(params)
     if name in SCAN_BASELINES:

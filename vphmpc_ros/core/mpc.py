@@ -94,11 +94,13 @@ class MpcParams:
     min_turning_speed: float = 0.3  # [m/s] floor of the turning reduction v_r·cos(m − θ)
     path_check: bool = True  # vphmpc: check the predicted path against the scan (path_safety)
     path_deceleration: float = 0.5  # [m/s^2] planned stop before a predicted contact: v <= sqrt(2 a s)
-    path_clearance: float = 0.05  # [m] added to the body discs of the path check
-    path_memory: float = 3.0  # [m] travel over which the path check remembers scan points
+    path_clearance: float = 0.05  # [m] added to every side of the body rectangle in the path check
+    memory_radius: float = 0.0  # [m] obstacle points kept while this near; 0 = derived from the kinematics
     recovery_delay: float = 1.0  # [s] at rest with no way forward before reversing (vphmpc)
     recovery_speed: float = 0.3  # [m/s] reversing speed of the recovery
-    recovery_distance: float = 0.5  # [m] reversed per recovery; 0 = no recovery
+    recovery_distance: float = 0.5  # [m] retraced by the first recovery at a place (k-th: k times); 0 = none
+    recovery_attempts: int = 4  # [-] recoveries near one place before the UGV is stuck; 0 = never stuck
+    stuck_radius: float = 0.5  # [m] recoveries starting this near each other are at one place
     fallback_speed_factor: float = 0.5  # [-] speed factor while the solver fails
     max_iterations: int = 4000  # [-] OSQP iteration limit per step
     solver_tolerance: float = 1e-4  # [-] OSQP eps_abs = eps_rel
@@ -128,7 +130,8 @@ class MpcParams:
             'fallback_speed_factor',
             'min_turning_speed',
             'path_clearance',
-            'path_memory',
+            'memory_radius',
+            'stuck_radius',
             'recovery_delay',
             'recovery_speed',
             'recovery_distance',
@@ -147,6 +150,10 @@ class MpcParams:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f'parameter {name!r}: must be an integer >= 1, got {value!r}')
+        if isinstance(self.recovery_attempts, bool) or not isinstance(self.recovery_attempts, int):
+            raise ValueError(f"parameter 'recovery_attempts': must be an integer >= 0, got {self.recovery_attempts!r}")
+        if self.recovery_attempts < 0:
+            raise ValueError(f"parameter 'recovery_attempts': must be an integer >= 0, got {self.recovery_attempts!r}")
         if self.control_horizon > self.prediction_horizon:
             raise ValueError(
                 f"parameter 'control_horizon': must be <= prediction_horizon "

@@ -179,16 +179,16 @@ CONTROLLER_SPECS = (
     ParamSpec(
         'path_clearance',
         DEFAULTS.path_clearance,
-        'vphmpc: clearance added to the three body discs of the path check',
+        'vphmpc: clearance added to every side of the body rectangle in the path check and the retrace',
         'm',
         0.0,
         1.0,
     ),
     ParamSpec(
-        'path_memory',
-        DEFAULTS.path_memory,
-        'vphmpc: the path check also uses the points of the scans of the last metres travelled (beside the '
-        'body, out of the laser view)',
+        'memory_radius',
+        DEFAULTS.memory_radius,
+        'vphmpc: obstacle points of earlier scans are kept while this near the UGV (beside the body, out of the '
+        'laser view); 0 = what the body can sweep in a full retrace and a full-lock turn',
         'm',
         0.0,
         30.0,
@@ -196,7 +196,7 @@ CONTROLLER_SPECS = (
     ParamSpec(
         'recovery_delay',
         DEFAULTS.recovery_delay,
-        'vphmpc: time at rest with no way forward before the recovery reverses',
+        'vphmpc: time at rest with no way forward before the recovery retraces the path',
         's',
         0.0,
         60.0,
@@ -205,10 +205,27 @@ CONTROLLER_SPECS = (
     ParamSpec(
         'recovery_distance',
         DEFAULTS.recovery_distance,
-        'vphmpc: distance reversed per recovery, blind (the laser looks forward); 0 = no recovery',
+        'vphmpc: distance retraced (reversing along the path just driven) by the first recovery at a place, k '
+        'times this by the k-th; 0 = no recovery',
         'm',
         0.0,
         5.0,
+    ),
+    ParamSpec(
+        'recovery_attempts',
+        DEFAULTS.recovery_attempts,
+        'vphmpc: recoveries near one place before the UGV reports stuck and stops; 0 = never stuck',
+        '',
+        0,
+        100,
+    ),
+    ParamSpec(
+        'stuck_radius',
+        DEFAULTS.stuck_radius,
+        'vphmpc: recoveries that start this near each other are at one place',
+        'm',
+        0.0,
+        10.0,
     ),
     ParamSpec(
         'fallback_speed_factor',

@@ -1,0 +1,115 @@
+"""The recovery that retraces the swept path (vphmpc_ros.core.recovery), against hand geometry."""
+
+import math
+
+import numpy as np
+import pytest
+
+from vphmpc_ros.core.recovery import (
+    TRAIL_SPACING,
+    Recovery,
+    RecoveryParams,
+    RecoveryPhase,
+    StuckPlaces,
+    SweptTrail,
+    reverse_pursuit_steering,
+)
+
+
+def test_the_trail_keeps_one_pose_every_spacing_and_drops_the_oldest():
+    trail = SweptTrail(max_length=1.0)  # 1 m / 0.05 m = 20 poses
+    for x in np.arange(0.0, 2.0001, 0.01):  # 1 cm steps: a pose kept at least every 5 cm, at most every 6 cm
+        trail.add((x, 0.0, 0.0))
+    poses = trail.poses
+    assert len(poses) == 20  # more were kept on the way; the oldest went first
+    gaps = np.diff(poses[:, 0])
+    assert np.all(gaps >= TRAIL_SPACING - 1e-12) and np.all(gaps <= TRAIL_SPACING + 0.01 + 1e-12)
+    assert poses[-1, 0] >= 2.0 - 0.01 - 1e-12 and trail.length == pytest.approx(gaps.sum())
+    trail.clear()
+    assert len(trail) == 0 and trail.length == 0.0
+
+
+def test_pursuit_target_drops_what_the_reversing_ugv_passed():
+    trail = SweptTrail(max_length=5.0)
+    for x in np.arange(0.0, 1.0001, 0.05):  # drove from x = 0 to x = 1 along +x
+        trail.add((x, 0.0, 0.0))
+    # UGV back at x = 0.6 facing +x: the poses at x > 0.58 are passed; the first pose >= 0.28 m behind is x = 0.3
+    target = trail.pursuit_target((0.6, 0.0, 0.0), lookahead=0.28)
+    assert target == pytest.approx([0.3, 0.0])
+    assert trail.poses[-1, 0] == pytest.approx(0.55)
+    # near the trail's start the oldest pose is the target; past it the trail is used up
+    assert trail.pursuit_target((0.1, 0.0, 0.0), lookahead=0.3) == pytest.approx([0.0, 0.0])
+    assert trail.pursuit_target((-0.1, 0.0, 0.0), lookahead=0.3) is None
+
+
+def test_reverse_pursuit_steers_onto_the_circle_through_the_target():
+    wheelbase, max_steer = 0.5, math.radians(30)
+    # target 1 m straight behind: straight back
+    assert reverse_pursuit_steering((0.0, 0.0, 0.0), (-1.0, 0.0), wheelbase, max_steer) == pytest.approx(0.0)
+    # target at (-1, 0.2) in base_link: kappa = 2 * 0.2 / 1.04 = 0.3846 /m, delta = atan(0.1923) = 0.1900 rad (left)
+    delta = reverse_pursuit_steering((0.0, 0.0, 0.0), (-1.0, 0.2), wheelbase, max_steer)
+    assert delta == pytest.approx(math.atan(0.5 * 0.4 / 1.04), rel=1e-9)
+    # the same target in a rotated world frame (UGV at (2, 3) facing +y): base_link (-1, 0.2) is world (1.8, 2)
+    rotated = reverse_pursuit_steering((2.0, 3.0, math.pi / 2), (1.8, 2.0), wheelbase, max_steer)
+    assert rotated == pytest.approx(delta, rel=1e-9)
+    # a target beside the rear axle asks for more than full lock: clipped
+    assert reverse_pursuit_steering((0.0, 0.0, 0.0), (-0.1, -0.5), wheelbase, max_steer) == pytest.approx(-max_steer)
+
+
+def test_reversing_with_the_pursuit_steering_reaches_a_target_on_the_circle():
+    # integrate eq. (1) backwards with the pursuit's constant steering: base_link passes through the target
+    wheelbase, target = 0.5, (-1.0, 0.4)
+    delta = reverse_pursuit_steering((0.0, 0.0, 0.0), target, wheelbase, math.radians(40))
+    x = y = theta = 0.0
+    closest = math.inf
+    for _ in range(4000):
+        step = -0.001  # [m] of travel
+        x, y = x + step * math.cos(theta), y + step * math.sin(theta)
+        theta += step * math.tan(delta) / wheelbase
+        closest = min(closest, math.dist((x, y), target))
+    assert closest < 2e-3
+
+
+def test_stuck_places_count_the_recoveries_near_a_place():
+    places = StuckPlaces(radius=0.5)
+    assert places.add((0.0, 0.0)) == 1
+    assert places.add((0.4, 0.0)) == 2  # 0.4 m from the first
+    assert places.add((2.0, 0.0)) == 1  # elsewhere
+    assert places.count_near((0.2, 0.0)) == 2 and places.count_near((5.0, 5.0)) == 0
+
+
+def test_recovery_waits_escalates_near_one_place_and_then_is_stuck():
+    recovery = Recovery(RecoveryParams(delay=1.0, speed=0.3, distance=0.5, attempts=2, stuck_radius=0.5))
+    assert recovery.update(0.0, (0.0, 0.0), True) is RecoveryPhase.FORWARD
+    assert recovery.update(0.5, (0.0, 0.0), False) is RecoveryPhase.FORWARD  # a way forward resets the clock
+    assert recovery.update(1.0, (0.0, 0.0), True) is RecoveryPhase.FORWARD
+    assert recovery.update(2.0, (0.0, 0.0), True) is RecoveryPhase.REVERSING  # 1 s without a way forward
+    assert recovery.count == 1 and recovery.target_distance == pytest.approx(0.5)
+    assert recovery.update(2.5, (-0.49, 0.0), True) is RecoveryPhase.REVERSING
+    assert recovery.update(2.6, (-0.5, 0.0), True) is RecoveryPhase.FORWARD  # 0.5 m back: done
+    # stuck again 0.3 m from the first place: the second recovery there retraces twice as far
+    assert recovery.update(3.0, (0.3, 0.0), True) is RecoveryPhase.FORWARD
+    assert recovery.update(4.0, (0.3, 0.0), True) is RecoveryPhase.REVERSING
+    assert recovery.level == 2 and recovery.target_distance == pytest.approx(1.0)
+    recovery.end_reversing()  # the retrace could not go on
+    assert recovery.update(5.0, (0.1, 0.0), True) is RecoveryPhase.FORWARD
+    assert recovery.update(6.0, (0.1, 0.0), True) is RecoveryPhase.STUCK  # the third near one place: given up
+    assert recovery.update(7.0, (0.1, 0.0), False) is RecoveryPhase.STUCK  # for good
+
+
+def test_recovery_elsewhere_starts_again_at_the_first_distance_and_can_be_disabled():
+    recovery = Recovery(RecoveryParams(delay=0.0, speed=0.3, distance=0.5, attempts=1, stuck_radius=0.5))
+    assert recovery.update(0.0, (0.0, 0.0), True) is RecoveryPhase.REVERSING
+    recovery.end_reversing()
+    assert recovery.update(1.0, (3.0, 0.0), True) is RecoveryPhase.REVERSING  # 3 m away: a new place
+    assert recovery.level == 1
+    never = Recovery(RecoveryParams(delay=0.0, speed=0.3, distance=0.0))
+    assert all(never.update(t, (0.0, 0.0), True) is RecoveryPhase.FORWARD for t in (0.0, 1.0, 10.0))
+    unbounded = Recovery(RecoveryParams(delay=0.0, speed=0.3, distance=0.5, attempts=0))
+    for t in range(10):
+        assert unbounded.update(float(t), (0.0, 0.0), True) is RecoveryPhase.REVERSING
+        unbounded.end_reversing()
+    with pytest.raises(ValueError):
+        RecoveryParams(delay=-1.0, speed=0.3, distance=0.5)
+    with pytest.raises(ValueError, match='recovery_attempts'):
+        RecoveryParams(delay=1.0, speed=0.3, distance=0.5, attempts=-1)
