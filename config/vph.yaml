@@ -21,3 +21,11 @@ vph_node:
     odom_wait: 0.05              # [s]   wall time a scan waits for the odometry of its stamp (lock-step determinism)
     diagnostic_period: 1.0       # [s]   /diagnostics period
     publish_visualization: true  # vph/histogram and vph/markers
+    turning_mask: true           # beyond the paper (vphmpc): only directions the car can turn to (VFH+'s mask)
+    turning_clearance: 0.05      # [m]   added to every side of the body in the turning mask
+    concave_fallback: true       # beyond the paper (vphmpc): all directions concave -> choose among them, not blocked
+    turning_memory: true         # the turning mask also uses earlier scans' points still near the UGV
+    stuck_obstacles: true        # beyond the paper (vphmpc): a virtual obstacle where the UGV began to reverse
+    stuck_obstacle_radius: 0.3   # [m]   its radius
+    stuck_attempts: 4            # recoveries begun near one place before the status is stuck (UGV stops); 0 = never
+    stuck_radius: 0.5            # [m]   recoveries begun this near each other are at one place

@@ -94,7 +94,7 @@ def test_the_memory_radius_is_derived_from_the_kinematics_unless_given():
     expected = default_memory_radius(
         footprint,
         min_turning_radius(params.wheelbase, params.max_steering_angle),
-        params.recovery_distance * params.recovery_attempts,  # the longest retrace: 4 x 0.5 m
+        params.recovery_max_distance,  # the longest retrace, 2 m
     )
     assert guarded().memory.radius == pytest.approx(expected)
     assert expected == pytest.approx(2.0 + 2 * 0.6 / math.tan(math.radians(30)) + math.hypot(0.8, 0.275))
@@ -171,17 +171,13 @@ def test_the_retrace_stops_before_a_remembered_point_in_its_way():
     assert result.source is CommandSource.BRAKE and result.solver_status == 'no_way_back'
 
 
-def test_without_a_trail_the_recovery_brakes_and_after_its_attempts_the_ugv_is_stuck():
-    controller = guarded(recovery_delay=0.2, recovery_attempts=2)
-    results = [controller.step(blocked(t)) for t in np.arange(0.0, 3.0, 0.1)]
-    assert results[0].source is CommandSource.BRAKE and results[0].solver_status == 'blocked'
+def test_without_a_trail_the_recovery_brakes():
+    controller = guarded(recovery_delay=0.2)
+    results = [controller.step(blocked(t)) for t in np.arange(0.0, 1.0, 0.1)]
     reasons = [r.solver_status for r in results]
-    # attempts at 0.2 s, 0.4 s (each: no trail to retrace), the third start at one place is the end
+    # a recovery at 0.2 s and again every 0.2 s: no trail to retrace, so each is a brake, never a blind reverse
     assert reasons[:2] == ['blocked', 'blocked'] and reasons[2] == 'no_way_back'
-    assert reasons.count('no_way_back') == 2 and reasons[-1] == 'stuck'
     assert all(r.command.speed == 0.0 for r in results)
-    # stuck for good: a free way forward does not change it
-    assert controller.step(ok(5.0)).solver_status == 'stuck'
     never = guarded(recovery_delay=0.2, recovery_distance=0.0)  # 0 m: the recovery is off
     assert all(never.step(blocked(t)).solver_status == 'blocked' for t in (0.0, 0.2, 5.0))
 

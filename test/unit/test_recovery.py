@@ -78,8 +78,8 @@ def test_stuck_places_count_the_recoveries_near_a_place():
     assert places.count_near((0.2, 0.0)) == 2 and places.count_near((5.0, 5.0)) == 0
 
 
-def test_recovery_waits_escalates_near_one_place_and_then_is_stuck():
-    recovery = Recovery(RecoveryParams(delay=1.0, speed=0.3, distance=0.5, attempts=2, stuck_radius=0.5))
+def test_recovery_waits_and_escalates_near_one_place_up_to_its_maximum():
+    recovery = Recovery(RecoveryParams(delay=1.0, speed=0.3, distance=0.5, max_distance=1.2, stuck_radius=0.5))
     assert recovery.update(0.0, (0.0, 0.0), True) is RecoveryPhase.FORWARD
     assert recovery.update(0.5, (0.0, 0.0), False) is RecoveryPhase.FORWARD  # a way forward resets the clock
     assert recovery.update(1.0, (0.0, 0.0), True) is RecoveryPhase.FORWARD
@@ -93,23 +93,78 @@ def test_recovery_waits_escalates_near_one_place_and_then_is_stuck():
     assert recovery.level == 2 and recovery.target_distance == pytest.approx(1.0)
     recovery.end_reversing()  # the retrace could not go on
     assert recovery.update(5.0, (0.1, 0.0), True) is RecoveryPhase.FORWARD
-    assert recovery.update(6.0, (0.1, 0.0), True) is RecoveryPhase.STUCK  # the third near one place: given up
-    assert recovery.update(7.0, (0.1, 0.0), False) is RecoveryPhase.STUCK  # for good
+    assert recovery.update(6.0, (0.1, 0.0), True) is RecoveryPhase.REVERSING
+    assert recovery.level == 3 and recovery.target_distance == pytest.approx(1.2)  # 1.5 m capped at 1.2 m
 
 
 def test_recovery_elsewhere_starts_again_at_the_first_distance_and_can_be_disabled():
-    recovery = Recovery(RecoveryParams(delay=0.0, speed=0.3, distance=0.5, attempts=1, stuck_radius=0.5))
+    recovery = Recovery(RecoveryParams(delay=0.0, speed=0.3, distance=0.5, stuck_radius=0.5))
     assert recovery.update(0.0, (0.0, 0.0), True) is RecoveryPhase.REVERSING
     recovery.end_reversing()
     assert recovery.update(1.0, (3.0, 0.0), True) is RecoveryPhase.REVERSING  # 3 m away: a new place
     assert recovery.level == 1
     never = Recovery(RecoveryParams(delay=0.0, speed=0.3, distance=0.0))
     assert all(never.update(t, (0.0, 0.0), True) is RecoveryPhase.FORWARD for t in (0.0, 1.0, 10.0))
-    unbounded = Recovery(RecoveryParams(delay=0.0, speed=0.3, distance=0.5, attempts=0))
-    for t in range(10):
-        assert unbounded.update(float(t), (0.0, 0.0), True) is RecoveryPhase.REVERSING
-        unbounded.end_reversing()
     with pytest.raises(ValueError):
         RecoveryParams(delay=-1.0, speed=0.3, distance=0.5)
-    with pytest.raises(ValueError, match='recovery_attempts'):
-        RecoveryParams(delay=1.0, speed=0.3, distance=0.5, attempts=-1)
+    with pytest.raises(ValueError, match='max_distance'):
+        RecoveryParams(delay=1.0, speed=0.3, distance=0.5, max_distance=math.inf)
+
+
+def test_stuck_obstacles_mark_the_front_when_reversing_begins():
+    from vphmpc_ros.core.recovery import StuckObstacles
+
+    stuck = StuckObstacles(front=0.5, radius=0.2)
+    stuck.observe((1.0, 2.0, math.pi / 2), 0.3)  # forward: nothing
+    stuck.observe((1.0, 2.0, math.pi / 2), -0.3)  # reversing begins: the front, 0.5 m along +y
+    stuck.observe((1.0, 1.9, math.pi / 2), -0.3)  # still reversing: no second mark
+    assert stuck.points == pytest.approx(np.array([[1.0, 2.5]]))
+    stuck.observe((1.0, 1.8, math.pi / 2), 0.0)
+    stuck.observe((1.0, 1.8, math.pi / 2), -0.3)  # a second recovery: a second mark
+    assert len(stuck) == 2
+    stuck.clear()
+    assert len(stuck) == 0
+
+
+def test_after_its_attempts_at_one_place_the_ugv_is_stuck():
+    from vphmpc_ros.core.recovery import StuckObstacles
+
+    stuck = StuckObstacles(front=0.5, radius=0.2, attempts=2, place_radius=0.5)
+
+    def recovery_at(x):
+        stuck.observe((x, 0.0, 0.0), 0.0)
+        stuck.observe((x, 0.0, 0.0), -0.3)
+
+    recovery_at(0.0)
+    recovery_at(3.0)  # elsewhere
+    recovery_at(0.4)  # the second at the first place
+    assert not stuck.stuck
+    recovery_at(0.2)  # the third: two attempts there did not get the UGV out
+    assert stuck.stuck
+    stuck.clear()
+    assert not stuck.stuck
+    counting_only = StuckObstacles(front=0.5, radius=0.2, attempts=1, marks=False)
+    counting_only.observe((0.0, 0.0, 0.0), -0.3)
+    counting_only.observe((0.0, 0.0, 0.0), 0.0)
+    counting_only.observe((0.0, 0.0, 0.0), -0.3)
+    assert counting_only.stuck and len(counting_only) == 0  # no virtual obstacles without marks
+
+
+def test_stuck_obstacles_shorten_the_beams_that_meet_their_discs():
+    from vphmpc_ros.core.recovery import StuckObstacles
+
+    stuck = StuckObstacles(front=0.0, radius=0.2)
+    stuck.observe((2.0, 0.0, 0.0), -0.3)  # a mark at (2, 0)
+    angles = np.array([0.0, math.atan2(0.1, 2.0), math.atan2(0.3, 2.0), math.pi / 2])
+    ranges = np.array([5.0, np.inf, 5.0, 1.0])
+    got = stuck.ranges(ranges, angles, (0.0, 0.0, 0.0))
+    # straight ahead: meets the disc at 2 - 0.2 = 1.8 m; at atan(0.1 / 2) the beam passes the centre at
+    # d = 2 sin(a) = 0.0999 m, along = 2 cos(a): t = 2 cos a - sqrt(0.04 - d^2); 0.3 m off at 2 m misses; 90 deg misses
+    a = math.atan2(0.1, 2.0)
+    assert got[0] == pytest.approx(1.8)
+    assert got[1] == pytest.approx(2 * math.cos(a) - math.sqrt(0.04 - (2 * math.sin(a)) ** 2))
+    assert got[2] == 5.0 and got[3] == 1.0
+    assert ranges[0] == 5.0  # the input is not changed
+    # a laser inside the disc ignores it; a nearer real return is kept
+    assert stuck.ranges(ranges, angles, (1.9, 0.0, 0.0))[0] == 5.0
+    assert stuck.ranges(np.array([1.0, 1.0, 1.0, 1.0]), angles, (0.0, 0.0, 0.0))[0] == 1.0

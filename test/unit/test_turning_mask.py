@@ -136,3 +136,67 @@ def test_directions_straight_behind_and_bad_input():
         turning_limits(np.zeros((1, 3)), R_MIN, R_S)
     with pytest.raises(ValueError):
         turning_limits(np.zeros((1, 2)), R_MIN, R_S, origin_x=math.nan)
+
+
+# --- the mask in VPH+ (TurningGuard, compute_direction's ``turning``) -----------------------------------------------
+
+from vphmpc_ros.core.vehicle import load_vehicle  # noqa: E402
+from vphmpc_ros.core.vph import VphParams, compute_direction  # noqa: E402
+
+MANTA = load_vehicle('manta')  # laser 0.75 m ahead of base_link; r_min = 0.6 / tan 30° = 1.0392 m
+
+
+def manta_guard(with_memory):
+    from vphmpc_ros.core.turning_mask import TurningGuard
+
+    return TurningGuard.for_vehicle(MANTA, clearance=0.05, origin_offset=0.45, with_memory=with_memory)
+
+
+def one_point_scan(x, y):
+    """A 181-beam scan with one return at base_link (x, y) [m] (its beam's angle made exact)."""
+    lx, ly = x - MANTA.laser_x, y
+    angle = math.atan2(ly, lx)
+    angles = BEAMS.copy()
+    k = int(np.argmin(np.abs(angles - angle)))
+    angles[k] = angle
+    ranges = np.full(angles.size, np.inf)
+    ranges[k] = math.hypot(lx, ly)
+    return ranges, angles
+
+
+def test_the_guard_limits_the_left_turn_at_the_bearing_from_p_r_of_a_point_in_the_left_circle():
+    guard = manta_guard(with_memory=False)
+    r_min = 0.6 / math.tan(math.radians(30.0))
+    assert guard.min_turning_radius == pytest.approx(r_min)
+    # body x in [-0.20, 0.80], |y| <= 0.275 with the clearance: R_s = hypot(0.8, r_min + 0.275) - r_min = 0.4991 m
+    assert guard.safety_radius == pytest.approx(math.hypot(0.8, r_min + 0.275) - r_min)
+    # a point at base_link (0.9, 0.5): |(0.9, 0.5) - (0, r_min)| = 1.049 < r_min + R_s = 1.538 blocks the left
+    # circle, |(0.9, 0.5) - (0, -r_min)| = 1.783 does not block the right; P_r is 0.30 m ahead of base_link, so the
+    # limit is atan2(0.5, 0.9 - 0.3) = 0.6947 rad
+    limits = guard.limits(*one_point_scan(0.9, 0.5))
+    assert limits.left == pytest.approx(math.atan2(0.5, 0.6), abs=1e-9)
+    assert limits.right == -math.pi
+
+
+def test_the_guard_remembers_a_point_the_laser_no_longer_sees():
+    guard = manta_guard(with_memory=True)
+    guard.limits(*one_point_scan(0.9, 0.5), pose=(0.0, 0.0, 0.0))
+    empty = np.full(BEAMS.size, np.inf)
+    # 0.1 m on, the scan is empty; the point is at base_link (0.8, 0.5), at atan2(0.5, 0.5) = 45° from P_r
+    limits = guard.limits(empty, BEAMS, pose=(0.1, 0.0, 0.0))
+    assert limits.left == pytest.approx(math.pi / 4, abs=1e-9)
+    assert manta_guard(with_memory=False).limits(empty, BEAMS, pose=(0.1, 0.0, 0.0)).left == math.pi
+
+
+def test_vph_chooses_only_a_direction_the_car_can_turn_to():
+    params = VphParams(robot_radius=0.503, origin_offset=0.0)
+    free = np.full(BEAMS.size, np.inf)
+    # free scan, goal 60° left: the paper's VPH+ turns to the goal; with the left turn limited at 20°, VPH+ takes
+    # the admissible beam nearest the goal, 20°
+    unmasked = compute_direction(free, BEAMS, math.radians(60), 10.0, 0.0, params)
+    assert unmasked.direction == pytest.approx(math.radians(60), abs=1e-9)
+    masked = compute_direction(
+        free, BEAMS, math.radians(60), 10.0, 0.0, params, turning=TurningLimits(math.radians(20), -math.pi)
+    )
+    assert masked.direction == pytest.approx(math.radians(20), abs=1e-9)
+    assert masked.cost[np.greater(BEAMS, math.radians(20) + 1e-9)].max() == 0.0

@@ -13,8 +13,10 @@ The guards, each switchable by parameter:
   memory radius of the UGV (:class:`~vphmpc_ros.core.obstacle_memory.ObstacleMemory`, forgets by place, not by
   odometer: a UGV shuttling in place keeps what is beside it).
 - **recovery** (``recovery_distance``): a UGV with no way forward (VPH+ ``blocked``, or a predicted contact at once)
-  for ``recovery_delay`` retraces the path its body has just swept, farther each time near one place, and reports
-  ``stuck`` after ``recovery_attempts`` (:class:`~vphmpc_ros.core.recovery.Recovery`).
+  for ``recovery_delay`` retraces the path its body has just swept, farther each time near one place
+  (:class:`~vphmpc_ros.core.recovery.Recovery`); vph_node sees the recoveries in the odometry, avoids their places
+  and, after ``stuck_attempts``, reports ``stuck``, on which this controller brakes like on any status without a
+  direction.
 
 Pure: numpy only; frames: world (the odometry's) for poses and points.
 """
@@ -59,10 +61,10 @@ class GuardedController:
         self.stats = mpc.stats
         self.footprint = footprint
         recovery = RecoveryParams(
-            p.recovery_delay, p.recovery_speed, p.recovery_distance, p.recovery_attempts, p.stuck_radius
+            p.recovery_delay, p.recovery_speed, p.recovery_distance, p.recovery_max_distance, p.stuck_radius
         )
         self.recovery = Recovery(recovery)
-        longest_retrace = p.recovery_distance * max(1, p.recovery_attempts)  # [m]
+        longest_retrace = max(p.recovery_distance, p.recovery_max_distance)  # [m]
         self.trail = SweptTrail(max(longest_retrace, 1.0))
         self._laser_x = laser_x
         radius = p.memory_radius
@@ -83,14 +85,12 @@ class GuardedController:
 
     def step(self, inputs: ControlInputs) -> ControlResult:
         """The MPC's command, its speed limited by the path check, or the recovery's retrace; for a status without a
-        direction a brake, or once stuck for ``recovery_delay``, the retrace; once given up, ``stuck``.
+        direction a brake, or once stuck for ``recovery_delay``, the retrace.
         """
         pose = np.asarray(inputs.pose, dtype=float)
         valid_pose = pose.shape == (NX,) and bool(np.all(np.isfinite(pose)))
         obstacles = self._obstacles(inputs, pose) if valid_pose else NO_POINTS
         applied = held_steering(inputs.steering, self.params.max_steering_angle)
-        if self.recovery.phase is RecoveryPhase.STUCK:
-            return self.mpc.brake(applied, 'stuck')
         reversing = self.recovery.phase is RecoveryPhase.REVERSING and valid_pose and math.isfinite(inputs.stamp)
         if reversing and self.recovery.update(inputs.stamp, pose[:2], True) is RecoveryPhase.REVERSING:
             return self._retrace(pose, applied, obstacles)
@@ -140,10 +140,11 @@ class GuardedController:
             free = free_length(self.footprint, checked, obstacles)
             speed = min(speed, path_speed(free, p.path_deceleration))
             acceleration = acceleration_limit(p, speed, inputs.speed)
-        if math.isfinite(inputs.stamp):
-            phase = self.recovery.update(inputs.stamp, state[:2], speed <= 0.0)
-            if phase is not RecoveryPhase.FORWARD:
-                return self._act_on(phase, state, held_steering(inputs.steering, p.max_steering_angle), obstacles)
+        reverse = math.isfinite(inputs.stamp) and (
+            self.recovery.update(inputs.stamp, state[:2], speed <= 0.0) is RecoveryPhase.REVERSING
+        )
+        if reverse:
+            return self._retrace(state, held_steering(inputs.steering, p.max_steering_angle), obstacles)
         # the path the UGV is predicted to drive: the plan at the speed commanded (after the path check's limit)
         predicted = result.predicted
         if speed != result.command.speed:
@@ -157,17 +158,10 @@ class GuardedController:
         """A scan on which VPH+ found no direction (``blocked``): a brake, or, once the UGV has been stuck for
         ``recovery_delay``, the retrace.
         """
-        if math.isfinite(inputs.stamp) and valid_pose:
-            phase = self.recovery.update(inputs.stamp, pose[:2], True)
-            if phase is not RecoveryPhase.FORWARD:
-                return self._act_on(phase, pose, applied, obstacles)
+        reverse = math.isfinite(inputs.stamp) and valid_pose
+        if reverse and self.recovery.update(inputs.stamp, pose[:2], True) is RecoveryPhase.REVERSING:
+            return self._retrace(pose, applied, obstacles)
         return self.mpc.brake(applied, 'blocked')
-
-    def _act_on(self, phase: RecoveryPhase, pose: np.ndarray, applied: float, obstacles: np.ndarray) -> ControlResult:
-        """The command of a recovery ``phase`` that has just begun: the retrace, or the brake of ``stuck``."""
-        if phase is RecoveryPhase.STUCK:
-            return self.mpc.brake(applied, 'stuck')
-        return self._retrace(pose, applied, obstacles)
 
     def _retrace(self, pose: np.ndarray, applied: float, obstacles: np.ndarray) -> ControlResult:
         """The recovery's command: −recovery_speed, steering by reverse pure pursuit of the trail

@@ -99,7 +99,7 @@ class MpcParams:
     recovery_delay: float = 1.0  # [s] at rest with no way forward before reversing (vphmpc)
     recovery_speed: float = 0.3  # [m/s] reversing speed of the recovery
     recovery_distance: float = 0.5  # [m] retraced by the first recovery at a place (k-th: k times); 0 = none
-    recovery_attempts: int = 4  # [-] recoveries near one place before the UGV is stuck; 0 = never stuck
+    recovery_max_distance: float = 2.0  # [m] the most one recovery retraces
     stuck_radius: float = 0.5  # [m] recoveries starting this near each other are at one place
     fallback_speed_factor: float = 0.5  # [-] speed factor while the solver fails
     max_iterations: int = 4000  # [-] OSQP iteration limit per step
@@ -132,6 +132,7 @@ class MpcParams:
             'path_clearance',
             'memory_radius',
             'stuck_radius',
+            'recovery_max_distance',
             'recovery_delay',
             'recovery_speed',
             'recovery_distance',
@@ -150,10 +151,6 @@ class MpcParams:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f'parameter {name!r}: must be an integer >= 1, got {value!r}')
-        if isinstance(self.recovery_attempts, bool) or not isinstance(self.recovery_attempts, int):
-            raise ValueError(f"parameter 'recovery_attempts': must be an integer >= 0, got {self.recovery_attempts!r}")
-        if self.recovery_attempts < 0:
-            raise ValueError(f"parameter 'recovery_attempts': must be an integer >= 0, got {self.recovery_attempts!r}")
         if self.control_horizon > self.prediction_horizon:
             raise ValueError(
                 f"parameter 'control_horizon': must be <= prediction_horizon "

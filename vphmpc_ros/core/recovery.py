@@ -11,9 +11,10 @@ This recovery:
   laser nor the memory has seen. It steers by pure pursuit of the trail in reverse (:func:`reverse_pursuit_steering`),
   within the steering rate limit like any other command;
 - **escalates**: the k-th recovery that starts within ``stuck_radius`` of earlier ones retraces k times
-  ``distance`` (:class:`StuckPlaces`), so that VPH+ sees the place from farther back;
-- **gives up**: after ``attempts`` recoveries near one place the UGV is ``stuck``: it stops and says so, instead of
-  shuttling until the time limit.
+  ``distance`` (:class:`StuckPlaces`), at most ``max_distance``, so that VPH+ sees the place from farther back;
+- is **seen by VPH+** in the odometry (:class:`StuckObstacles`, in vph_node): the place becomes a virtual obstacle,
+  so VPH+ leads elsewhere, and after ``stuck_attempts`` recoveries near one place vph_node reports ``stuck``: the UGV
+  stops and says so, instead of shuttling until the time limit.
 
 Pure numpy. Frames: world (the odometry's) for poses (x, y, θ) [m, m, rad] of base_link.
 """
@@ -37,7 +38,6 @@ class RecoveryPhase(enum.Enum):
 
     FORWARD = 'forward'  # normal driving (or at rest, counting how long)
     REVERSING = 'reversing'  # retracing the trail
-    STUCK = 'stuck'  # given up: stopped for the rest of the episode
 
 
 @dataclass(frozen=True)
@@ -47,16 +47,14 @@ class RecoveryParams:
     delay: float  # [s] at rest with no way forward before a recovery starts
     speed: float  # [m/s] reversing speed (> 0; the command is −speed)
     distance: float  # [m] retraced by the first recovery at a place; the k-th near it retraces k·distance
-    attempts: int = 4  # [-] recoveries near one place before the UGV is stuck; 0 = never stuck
+    max_distance: float = 2.0  # [m] the most one recovery retraces
     stuck_radius: float = 0.5  # [m] recoveries starting within this of each other are at one place
 
     def __post_init__(self) -> None:
-        for name in ('delay', 'speed', 'distance', 'stuck_radius'):
+        for name in ('delay', 'speed', 'distance', 'max_distance', 'stuck_radius'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'parameter {name!r} of the recovery: must be a finite number >= 0, got {value!r}')
-        if isinstance(self.attempts, bool) or not isinstance(self.attempts, int) or self.attempts < 0:
-            raise ValueError(f"parameter 'recovery_attempts': must be an integer >= 0, got {self.attempts!r}")
 
     @property
     def enabled(self) -> bool:
@@ -164,8 +162,8 @@ class StuckPlaces:
 
 class Recovery:
     """When the UGV has had no way forward for ``delay`` seconds of the stamps it is given, it retraces its trail
-    (``level``·``distance`` metres, ``level`` the number of recoveries started near here), then tries forward
-    again; after ``attempts`` recoveries near one place it is :attr:`RecoveryPhase.STUCK` for good.
+    (``level``·``distance`` metres, at most ``max_distance``, ``level`` the number of recoveries started near here),
+    then tries forward again.
     """
 
     def __init__(self, params: RecoveryParams) -> None:
@@ -180,7 +178,7 @@ class Recovery:
     @property
     def target_distance(self) -> float:
         """[m] to retrace in the current recovery."""
-        return self.level * self.params.distance
+        return min(self.level * self.params.distance, self.params.max_distance)
 
     def end_reversing(self) -> None:
         """Back to forward driving (the retrace is done or cannot go on), the stuck time forgotten."""
@@ -190,9 +188,9 @@ class Recovery:
 
     def update(self, stamp: float, position, blocked: bool) -> RecoveryPhase:
         """One step at ``stamp`` [s] and ``position`` (x, y) [m]; ``blocked`` = no way forward now. Returns the
-        phase to act on: REVERSING while the retrace goes on, STUCK once given up, else FORWARD.
+        phase to act on: REVERSING while the retrace goes on, else FORWARD.
         """
-        if self.phase is RecoveryPhase.STUCK or not self.params.enabled:
+        if not self.params.enabled:
             return self.phase
         if self.phase is RecoveryPhase.REVERSING:
             if self._start is None:  # set together with the phase below; None only if someone broke that
@@ -211,8 +209,96 @@ class Recovery:
         start = (float(position[0]), float(position[1]))
         self.count += 1
         self.level = self.places.add(start)
-        if self.params.attempts and self.level > self.params.attempts:
-            self.phase = RecoveryPhase.STUCK
-            return self.phase
         self.phase, self._start = RecoveryPhase.REVERSING, start
         return self.phase
+
+
+REVERSING_SPEED = 0.05  # [m/s] measured speed below −this: the UGV is reversing (a recovery)
+
+
+class StuckObstacles:
+    """Beyond the paper, for ``vphmpc``'s VPH+: where the UGV got stuck, as virtual obstacles, so that VPH+ does not
+    lead it back there after a recovery.
+
+    VPH+ sees only the scan: after the recovery has retraced the path, the scan from a few decimetres back looks like
+    the one that led the UGV in, and VPH+ chooses the same way again (measured: BARN and built-in dead ends, the
+    recovery shuttling until the time limit). VPH+ is told nothing by mpc_node; it sees the recovery in the odometry:
+    when the UGV starts reversing (speed below −:data:`REVERSING_SPEED` after not), :meth:`observe` marks the point
+    ``front`` [m] ahead of base_link (the front of the body, where it was blocked) and :meth:`ranges` shortens
+    every beam that meets a disc of ``radius`` [m] around a marked point, as if an obstacle stood there. The marks
+    stay for the episode (at most ``capacity``, the oldest dropped first). After ``attempts`` recoveries that began
+    within ``place_radius`` [m] of one another (base_link positions) the UGV is :attr:`stuck` (0: never); without
+    ``marks`` only that count is kept (no virtual obstacles).
+    """
+
+    def __init__(
+        self,
+        front: float,
+        radius: float,
+        attempts: int = 0,
+        place_radius: float = 0.5,
+        capacity: int = 32,
+        marks: bool = True,
+    ) -> None:
+        if not (math.isfinite(front) and math.isfinite(radius) and radius > 0.0):
+            raise ValueError(f'stuck obstacles: need a finite front and a radius > 0, got {front!r}, {radius!r}')
+        self.front, self.radius, self.attempts, self.marks = front, radius, attempts, marks
+        self._points: deque[tuple[float, float]] = deque(maxlen=capacity)
+        self.places = StuckPlaces(place_radius)
+        self._reversing = False
+        self.stuck = False  # given up: the status says so for the rest of the episode
+
+    def __len__(self) -> int:
+        return len(self._points)
+
+    @property
+    def points(self) -> np.ndarray:
+        """The marked points (P, 2) [m], world frame, oldest first."""
+        return np.array(self._points, dtype=float).reshape(-1, 2)
+
+    def clear(self) -> None:
+        """Forget every mark (a new episode)."""
+        self._points.clear()
+        self.places.clear()
+        self._reversing = False
+        self.stuck = False
+
+    def observe(self, pose, speed: float) -> None:
+        """The odometry of a scan: base_link ``pose`` (x, y, θ) [m, m, rad] and forward ``speed`` [m/s]."""
+        reversing = speed < -REVERSING_SPEED
+        if reversing and not self._reversing:
+            x, y, theta = (float(v) for v in pose)
+            if self.marks:
+                self._points.append((x + self.front * math.cos(theta), y + self.front * math.sin(theta)))
+            if self.places.add((x, y)) > self.attempts > 0:
+                self.stuck = True
+        self._reversing = reversing
+
+    def ranges(self, ranges, angles, laser_pose) -> np.ndarray:
+        """``ranges`` (n,) [m] of beams at ``angles`` (n,) [rad, laser frame] from a laser at ``laser_pose``
+        (x, y, θ) [m, m, rad, world], each shortened to its first meeting with a marked disc: along a beam of unit
+        direction u from the laser L, a disc of centre c meets it at t = (c − L)·u − √(ρ² − d²) where
+        d² = |c − L|² − ((c − L)·u)² ≤ ρ² and t > 0. A disc that holds the laser is ignored (the UGV is at the place
+        again: VPH+ must still see). A copy; the input is returned unchanged without marks.
+        """
+        ranges = np.asarray(ranges, dtype=float)
+        if not self._points:
+            return ranges
+        x, y, theta = (float(v) for v in laser_pose)
+        offsets = self.points - (x, y)  # (P, 2)
+        distance2 = np.einsum('ij,ij->i', offsets, offsets)
+        outside = distance2 > self.radius * self.radius
+        if not outside.any():
+            return ranges
+        offsets, distance2 = offsets[outside], distance2[outside]
+        world = theta + np.asarray(angles, dtype=float)  # (n,)
+        along = np.cos(world)[:, None] * offsets[:, 0] + np.sin(world)[:, None] * offsets[:, 1]  # (n, P)
+        miss2 = distance2[None, :] - along * along
+        with np.errstate(invalid='ignore'):
+            meet = along - np.sqrt(np.maximum(self.radius * self.radius - miss2, 0.0))
+        hits = (miss2 <= self.radius * self.radius) & (along > 0.0)
+        nearest = np.where(hits, meet, np.inf).min(axis=1)  # (n,)
+        shortened = ranges.copy()
+        closer = nearest < np.where(np.isnan(shortened), np.inf, shortened)
+        shortened[closer] = nearest[closer]
+        return shortened

@@ -16,6 +16,7 @@ class VphState(enum.Enum):
     NO_ODOM = 'no_odom'  # no odometry received yet
     SCAN_STALE = 'scan_stale'  # no scan newer than scan_timeout
     GOAL_REACHED = 'goal_reached'  # within the goal tolerance: stop
+    STUCK = 'stuck'  # beyond the paper: recoveries at one place did not get the UGV out: stop for the episode
 
 
 @dataclass(frozen=True)

@@ -54,8 +54,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vphmpc_ros.core.footprint import Footprint
+from vphmpc_ros.core.footprint import Footprint, vehicle_footprint
+from vphmpc_ros.core.obstacle_memory import ObstacleMemory
 from vphmpc_ros.core.scan_arrays import finite_points
+from vphmpc_ros.core.vehicle import VehicleParams
 
 _ANGLE_TOL = 1e-9  # [rad] a beam exactly at a limit's angle (up to rounding) stays admissible
 
@@ -157,3 +159,62 @@ def turning_mask(
     [m, base_link]: :func:`admissible_turns` of :func:`turning_limits` (same parameters); (n,) bool.
     """
     return admissible_turns(angles, turning_limits(points, min_turning_radius, safety_radius, origin_x, front))
+
+
+class TurningGuard:
+    """Beyond the paper, for ``vphmpc``'s VPH+: the turning limits (:func:`turning_limits`) of each scan, from its
+    points and, with a ``memory``, the points of earlier scans still near the UGV (beside and behind the body,
+    where the laser does not look).
+
+    ``footprint`` (base_link, clearance included) and ``min_turning_radius`` r_min [m] give R_s
+    (:func:`sweep_safety_radius`); ``laser_x`` [m] places the laser ahead of base_link, ``origin_offset`` [m] P_r
+    behind the laser (VPH+'s origin, whose bearings the limits are in).
+    """
+
+    def __init__(
+        self,
+        footprint: Footprint,
+        min_turning_radius: float,
+        laser_x: float,
+        origin_offset: float,
+        memory=None,
+    ) -> None:
+        self.footprint = footprint
+        self.min_turning_radius = min_turning_radius
+        self.safety_radius = sweep_safety_radius(footprint, min_turning_radius)
+        self.laser_x = laser_x
+        self.origin_x = laser_x - origin_offset  # [m] P_r in base_link
+        self.memory = memory  # an ObstacleMemory (world frame) or None
+
+    @classmethod
+    def for_vehicle(cls, vehicle: VehicleParams, clearance: float, origin_offset: float, with_memory: bool = True):
+        """The guard of ``vehicle``'s body grown by ``clearance`` [m], r_min = L / tan δ_max (eq. 1 at full lock),
+        and, ``with_memory``, a memory that keeps every point within the reach of a full-lock turn either way:
+        2·r_min + R_s of base_link.
+        """
+        footprint = vehicle_footprint(vehicle, clearance)
+        r_min = vehicle.wheelbase / math.tan(vehicle.max_steering_angle)  # [m]
+        memory = ObstacleMemory(2.0 * r_min + sweep_safety_radius(footprint, r_min)) if with_memory else None
+        return cls(footprint, r_min, vehicle.laser_x, origin_offset, memory)
+
+    def limits(self, ranges, angles, pose=None) -> TurningLimits:
+        """φ_l, φ_r for a scan (``ranges``, ``angles`` (n,) [m, rad], laser frame, REP 117) taken at ``pose`` (x, y, θ)
+        [m, m, rad] of base_link (world frame; needed only with a memory, which it updates).
+        """
+        ranges = np.asarray(ranges, dtype=float)
+        angles = np.asarray(angles, dtype=float)
+        hit = np.isfinite(ranges) & np.isfinite(angles)
+        r, a = ranges[hit], angles[hit]
+        points = np.column_stack((self.laser_x + r * np.cos(a), r * np.sin(a)))  # base_link
+        if self.memory is not None and pose is not None:
+            x, y, theta = (float(v) for v in pose)
+            c, s = math.cos(theta), math.sin(theta)
+            self.memory.add(
+                np.column_stack((x + c * points[:, 0] - s * points[:, 1], y + s * points[:, 0] + c * points[:, 1])),
+                (x, y),
+            )
+            reach = self.min_turning_radius * 2.0 + self.safety_radius
+            world = self.memory.within((x, y), reach)
+            dx, dy = world[:, 0] - x, world[:, 1] - y
+            points = np.column_stack((c * dx + s * dy, -s * dx + c * dy))
+        return turning_limits(points, self.min_turning_radius, self.safety_radius, self.origin_x, self.footprint.front)

@@ -112,6 +112,7 @@ import numpy as np
 
 from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.status import VphState
+from vphmpc_ros.core.turning_mask import TurningLimits, admissible_turns
 
 _TIE_RTOL = 1e-9  # [1] relative tolerance under which two costs are a tie (eq. 15)
 _ANGLE_TOL = 1e-6  # [rad] slack on max_direction_angle, so a +-90 deg beam built as angle_min + i*inc counts
@@ -978,6 +979,35 @@ def cost_function(
     return np.where(gain, np.fmin(reachable, params.window_radius) / s, 0.0)
 
 
+def concave_fallback_cost(
+    reachable: np.ndarray,
+    angles: np.ndarray,
+    threshold: np.ndarray,
+    admissible: np.ndarray,
+    goal_bearing: float,
+    params: VphParams,
+    previous_direction: float | None = None,
+) -> np.ndarray:
+    """Beyond the paper: eq. (13) with B ≡ 1, the cost when every direction with D > D_safe lies on a concave
+    block. §C's concave rule keeps the UGV out of traps; but in clutter denser than the window (a BARN field seen
+    from its edge: every beam meets a cylinder within L, the gaps between them narrower than R_Thr) the whole scan
+    is one concave block and the paper's UGV stops for good (measured: barn_145, ``blocked`` at the start for the
+    whole episode). Then the concave rule only ranks: the strips that reach farthest, nearest the goal, are the
+    candidates, and the recovery and the stuck places (:mod:`vphmpc_ros.core.recovery`) handle a trap entered so.
+    (n,) [m].
+    """
+    return cost_function(
+        reachable,
+        angles,
+        np.ones(reachable.size, dtype=np.uint8),
+        threshold,
+        admissible,
+        goal_bearing,
+        params,
+        previous_direction,
+    )
+
+
 def select_direction(cost: np.ndarray, angles: np.ndarray, goal_bearing: float) -> int | None:
     """Eq. (15): index m of the maximum of C [m], or None when no C(i) > 0.
 
@@ -1011,13 +1041,19 @@ def compute_direction(
     range_min: float = 0.0,
     range_max: float = math.inf,
     previous_direction: float | None = None,
+    turning: TurningLimits | None = None,
+    concave_fallback: bool = False,
 ) -> VphResult:
     """VPH+ on one scan: §A–§E in order, eqs. (8)–(15).
 
     ``ranges`` (n,) [m] (REP 117) and ``angles`` (n,) [rad] per beam in the laser frame; ``goal_bearing`` [rad] and
     ``goal_distance`` [m] of the goal from the laser (None or NaN: no goal); ``speed`` [m/s] the UGV's current
     speed; ``range_min``/``range_max`` [m] the scanner's limits; ``previous_direction`` [rad] the last
-    chosen direction in this scan's frame (used only with ``k_previous`` > 0, see :func:`cost_function`).
+    chosen direction in this scan's frame (used only with ``k_previous`` > 0, see :func:`cost_function`);
+    ``turning`` (beyond the paper, :mod:`vphmpc_ros.core.turning_mask`): only the directions between its limits
+    (bearings from P_r) are admissible, the car's masked histogram of VFH+; None: the paper's VPH+.
+    ``concave_fallback`` (beyond the paper): when no direction has C > 0 but some would with B ≡ 1, those are the
+    candidates (:func:`concave_fallback_cost`); False: the paper's VPH+, ``blocked``.
     Raises ``ValueError`` for arrays of different shapes or more than one dimension, a non-finite speed, a
     negative goal distance or invalid range limits; any range values (NaN, ±inf, out of range) and any beam count,
     including none, are handled.
@@ -1062,7 +1098,13 @@ def compute_direction(
     else:
         goal_bearing = wrap_angle(goal_bearing)
         admissible = admissible_directions(angles, is_known, params.max_direction_angle)
+        if turning is not None:
+            admissible &= admissible_turns(angles, turning)
         cost = cost_function(reachable, angles, symbol, threshold, admissible, goal_bearing, params, previous_direction)
+        if concave_fallback and not cost.any():
+            cost = concave_fallback_cost(
+                reachable, angles, threshold, admissible, goal_bearing, params, previous_direction
+            )
         if goal_distance <= params.goal_tolerance:
             status = VphState.GOAL_REACHED
         else:

@@ -212,12 +212,12 @@ CONTROLLER_SPECS = (
         5.0,
     ),
     ParamSpec(
-        'recovery_attempts',
-        DEFAULTS.recovery_attempts,
-        'vphmpc: recoveries near one place before the UGV reports stuck and stops; 0 = never stuck',
-        '',
-        0,
-        100,
+        'recovery_max_distance',
+        DEFAULTS.recovery_max_distance,
+        'vphmpc: the most one recovery retraces (the k-th at one place: k times recovery_distance)',
+        'm',
+        0.0,
+        20.0,
     ),
     ParamSpec(
         'stuck_radius',

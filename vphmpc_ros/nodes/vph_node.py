@@ -42,8 +42,10 @@ from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import MarkerArray
 
 from vphmpc_ros.core.angles import wrap_angle
+from vphmpc_ros.core.recovery import StuckObstacles
 from vphmpc_ros.core.stamp_sync import OdometryWait
 from vphmpc_ros.core.status import VphState, VphStatusReport
+from vphmpc_ros.core.turning_mask import TurningGuard
 from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
 from vphmpc_ros.core.vph import (
     VphParams,
@@ -191,6 +193,63 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
         ),
         ParamSpec('diagnostic_period', 1.0, 'period of the /diagnostics report', 's', 0.1, 60.0),
         ParamSpec('publish_visualization', True, 'publish vph/histogram and vph/markers'),
+        ParamSpec(
+            'turning_mask',
+            True,
+            'beyond the paper (vphmpc): only directions the car can turn to past the obstacles inside its '
+            "turning circles are admissible (VFH+'s masked histogram); false = the paper's VPH+",
+        ),
+        ParamSpec(
+            'concave_fallback',
+            True,
+            'beyond the paper (vphmpc): when every direction lies on a concave block (clutter denser than the '
+            "window), choose among them instead of blocked; false = the paper's VPH+",
+        ),
+        ParamSpec(
+            'turning_clearance',
+            0.05,
+            'beyond the paper: clearance added to every side of the body in the turning mask',
+            'm',
+            0.0,
+            1.0,
+        ),
+        ParamSpec(
+            'stuck_obstacles',
+            True,
+            'beyond the paper (vphmpc): where the UGV began to reverse (a recovery), a virtual obstacle at the '
+            'front of its body, so that VPH+ does not lead it back there',
+        ),
+        ParamSpec(
+            'stuck_obstacle_radius',
+            0.3,
+            'beyond the paper: radius of the virtual obstacle of a place the UGV got stuck',
+            'm',
+            0.01,
+            5.0,
+        ),
+        ParamSpec(
+            'stuck_attempts',
+            4,
+            'beyond the paper (vphmpc): recoveries (the UGV reversing) begun near one place after which the status '
+            'is stuck for the rest of the episode and the UGV stops; 0 = never',
+            '',
+            0,
+            1000,
+        ),
+        ParamSpec(
+            'stuck_radius',
+            0.5,
+            'beyond the paper: recoveries begun this near each other are at one place',
+            'm',
+            0.0,
+            10.0,
+        ),
+        ParamSpec(
+            'turning_memory',
+            True,
+            'beyond the paper: the turning mask also uses the points of earlier scans still near the UGV '
+            '(beside and behind the body, out of the laser view)',
+        ),
     ]
 
 
@@ -204,6 +263,14 @@ class VphNodeSettings:
     odom_wait: float  # [s] wall
     diagnostic_period: float  # [s]
     publish_visualization: bool
+    turning_mask: bool = True  # beyond the paper: the car's masked histogram (core/turning_mask.py)
+    turning_clearance: float = 0.05  # [m]
+    concave_fallback: bool = True  # beyond the paper: vph.concave_fallback_cost
+    turning_memory: bool = True
+    stuck_obstacles: bool = True  # beyond the paper: core/recovery.StuckObstacles
+    stuck_obstacle_radius: float = 0.3  # [m]
+    stuck_attempts: int = 4  # [-]
+    stuck_radius: float = 0.5  # [m]
 
 
 _CORE_FIELDS = tuple(f.name for f in dataclasses.fields(VphParams))
@@ -218,7 +285,42 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         odom_wait=values['odom_wait'],
         diagnostic_period=values['diagnostic_period'],
         publish_visualization=values['publish_visualization'],
+        turning_mask=values['turning_mask'],
+        turning_clearance=values['turning_clearance'],
+        concave_fallback=values['concave_fallback'],
+        turning_memory=values['turning_memory'],
+        stuck_obstacles=values['stuck_obstacles'],
+        stuck_obstacle_radius=values['stuck_obstacle_radius'],
+        stuck_attempts=values['stuck_attempts'],
+        stuck_radius=values['stuck_radius'],
     )
+
+
+def turning_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> TurningGuard | None:
+    """The turning mask of ``settings`` for ``vehicle`` (None when off), with its memory of earlier scans."""
+    if not settings.turning_mask:
+        return None
+    return TurningGuard.for_vehicle(
+        vehicle, settings.turning_clearance, settings.vph.origin_offset, with_memory=settings.turning_memory
+    )
+
+
+def stuck_obstacles(vehicle: VehicleParams, settings: VphNodeSettings) -> StuckObstacles | None:
+    """The virtual obstacles of the places the UGV got stuck (None when off)."""
+    if not settings.stuck_obstacles and not settings.stuck_attempts:
+        return None
+    return StuckObstacles(
+        vehicle.body_length - vehicle.body_rear_overhang,
+        settings.stuck_obstacle_radius,
+        settings.stuck_attempts,
+        settings.stuck_radius,
+        marks=settings.stuck_obstacles,
+    )
+
+
+def laser_pose_of(x: float, y: float, yaw: float, laser_x: float) -> tuple[float, float, float]:
+    """The laser's pose (world) for base_link at (x, y, yaw) [m, m, rad], the laser ``laser_x`` [m] ahead."""
+    return x + laser_x * math.cos(yaw), y + laser_x * math.sin(yaw), yaw
 
 
 @dataclass(frozen=True)
@@ -262,6 +364,8 @@ class VphNode(Node):
         install_validating_callback(self, specs, build_settings, self._apply)
 
         self._odom_wait: OdometryWait[LaserScan] = OdometryWait(self._settings.odom_wait)  # odometry by stamp
+        self._turning = turning_guard(self._vehicle, self._settings)
+        self._stuck = stuck_obstacles(self._vehicle, self._settings)
         self._previous_heading: float | None = None  # [rad] odom frame: the last chosen direction (k_previous)
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._odom_timer = DeadlineTimer(self, self._steady_clock, lambda: self._process(self._odom_wait.expire()))
@@ -303,6 +407,8 @@ class VphNode(Node):
         )
         self._settings = settings
         self._odom_wait.wait = settings.odom_wait
+        self._turning = turning_guard(self._vehicle, settings)
+        self._stuck = stuck_obstacles(self._vehicle, settings)
         if retime:
             self._start_timers()
 
@@ -359,6 +465,11 @@ class VphNode(Node):
 
         scan = laser_scan_to_polar(msg)
         start = time.perf_counter()
+        ranges = scan.ranges
+        if self._stuck is not None and odom is not None:
+            self._stuck.observe((odom.x, odom.y, odom.yaw), odom.speed)
+            laser_pose = laser_pose_of(odom.x, odom.y, odom.yaw, self._vehicle.laser_x)
+            ranges = self._stuck.ranges(ranges, scan.angles, laser_pose)
         try:
             previous = (
                 None
@@ -366,7 +477,7 @@ class VphNode(Node):
                 else wrap_angle(self._previous_heading - odom.yaw)
             )
             result = compute_direction(
-                scan.ranges,
+                ranges,
                 scan.angles,
                 bearing,
                 distance,
@@ -375,6 +486,12 @@ class VphNode(Node):
                 range_min=scan.range_min,
                 range_max=scan.range_max,
                 previous_direction=previous,
+                concave_fallback=settings.concave_fallback,
+                turning=None
+                if self._turning is None
+                else self._turning.limits(
+                    scan.ranges, scan.angles, None if odom is None else (odom.x, odom.y, odom.yaw)
+                ),
             )
         except ValueError as exc:  # a malformed scan (range limits): no direction, the vehicle brakes
             result = None
@@ -387,6 +504,8 @@ class VphNode(Node):
             self.get_logger().warning(
                 f'scan {age:.3f} s old (> scan_timeout {settings.scan_timeout} s)', throttle_duration_sec=_LOG_THROTTLE
             )
+        elif self._stuck is not None and self._stuck.stuck:
+            state = VphState.STUCK
         elif result is None:
             state = VphState.BLOCKED
         elif odom is None:
