@@ -21,6 +21,7 @@ vph_node:
     odom_wait: 0.05              # [s]   wall time a scan waits for the odometry of its stamp (lock-step determinism)
     diagnostic_period: 1.0       # [s]   /diagnostics period
     publish_visualization: true  # vph/histogram and vph/markers
+    guards: true                 # beyond the paper: the four guards below (vphmpc-run sets false but for vphmpc)
     turning_mask: true           # beyond the paper (vphmpc): only directions the car can turn to (VFH+'s mask)
     turning_clearance: 0.05      # [m]   added to every side of the body in the turning mask
     concave_fallback: true       # beyond the paper (vphmpc): all directions concave -> choose among them, not blocked

@@ -29,6 +29,7 @@ class EpisodeStatus(enum.Enum):
     REACHED = 'reached'
     COLLISION = 'collision'
     TIMEOUT = 'timeout'
+    STUCK = 'stuck'  # the controller reported that it gave up (``stuck`` on /vph/status)
 
 
 @dataclass(frozen=True)
@@ -110,7 +111,7 @@ class Episode:
 
     @property
     def running(self) -> bool:
-        """True until reached, collided or timed out."""
+        """True until reached, collided, timed out or given up."""
         return self._status is EpisodeStatus.RUNNING
 
     @property
@@ -122,6 +123,11 @@ class Episode:
         """The episode at simulated time ``time`` [s] (frozen at the time it ended)."""
         t = self._end_time if self._end_time is not None else time
         return EpisodeState(self._status, t, self._path_length, self._waypoint, self._min_clearance, self._collision)
+
+    def give_up(self, time: float) -> None:
+        """The controller reported at ``time`` [s] that it gave up: the running episode ends as ``stuck``."""
+        if self.running:
+            self._finish(EpisodeStatus.STUCK, time)
 
     def update(self, time: float, pose: Pose2D, contact: tuple[float, float] | None, sample_path: bool) -> None:
         """One physics step: base_link at ``pose`` at ``time`` [s]; ``contact`` is where the body touches an

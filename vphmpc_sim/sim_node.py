@@ -3,8 +3,9 @@
 Publishes ``/clock``, ``/odom``, ``/tf`` (odom -> base_link, base_link -> laser), ``/scan`` (sensor-data QoS), the
 current goal on ``/goal_pose`` and the episode on ``/sim/episode`` (both reliable, transient local, depth 1; the
 episode when its status or waypoint changes and every second of sim time), and
-its health on ``/diagnostics``; subscribes ``/drive``. Every laser period it publishes clock, odometry and tf, then
-the scan, all stamped with the same simulated time t.
+its health on ``/diagnostics``; subscribes ``/drive`` and, as the benchmark's referee, ``/vph/status``: a ``stuck``
+status of the episode (the controller gave up) ends it as ``stuck``. Every laser period it publishes clock,
+odometry and tf, then the scan, all stamped with the same simulated time t.
 
 Time: ``real_time_factor`` > 0 advances one laser period every period / factor of wall time. 0 is lock-step, as
 fast as the controller answers: after the scan stamped t the simulation waits until a ``/drive`` stamped >= t
@@ -63,8 +64,15 @@ from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
+from vphmpc_ros.core.status import VphState
 from vphmpc_ros.core.vehicle import VehicleConfigError, load_vehicle
-from vphmpc_ros.ros.conversions import diagnostics_to_msg, sec_to_stamp, stamp_key, stamp_to_sec
+from vphmpc_ros.ros.conversions import (
+    diagnostics_to_msg,
+    msg_to_vph_status,
+    sec_to_stamp,
+    stamp_key,
+    stamp_to_sec,
+)
 from vphmpc_ros.ros.events import advertise, subscribe
 from vphmpc_ros.ros.node_main import CONFIGURATION_ERRORS, run_node
 from vphmpc_ros.ros.params import ParameterError, ParamSpec, declare_params, install_validating_callback
@@ -276,6 +284,8 @@ class SimNode(Node):
         self._diag_pub = advertise(self, DiagnosticArray, '/diagnostics', 10)
         self._drive_sub = subscribe(self, AckermannDriveStamped, 'drive', self._on_drive, 10)
         subscribe(self, PoseWithCovarianceStamped, 'initialpose', self._on_initialpose, 10)
+        # the referee's one look at the controller: an episode whose controller reports stuck ends as stuck
+        subscribe(self, DiagnosticArray, 'vph/status', self._on_vph_status, 10)
         self.create_service(Trigger, 'sim/reset', self._on_reset)
         self.finished = Future()
         # process lifetime counters (/diagnostics); those of one episode are in _begin_node_episode
@@ -513,6 +523,20 @@ class SimNode(Node):
             self.missed_deadlines += 1
             self._episode_counts['missed_deadlines'] += 1
             self._advance()
+
+    def _on_vph_status(self, msg: DiagnosticArray) -> None:
+        """End the episode as ``stuck`` on a ``stuck`` status of one of its scans (a stamp after the clock now is
+        one of an earlier episode, whose clock ran further).
+        """
+        if self._done or not self._started:
+            return
+        try:
+            report = msg_to_vph_status(msg)
+        except ValueError:
+            return  # not the referee's business: mpc_node reports unreadable statuses
+        if report.state is VphState.STUCK and report.stamp <= self.sim.time:
+            self.sim.controller_gave_up()
+            self._finish()
 
     def _on_drive(self, msg) -> None:
         self.commands_received += 1

@@ -355,6 +355,10 @@ class Simulator:
         """The episode so far (frozen at the time it ended)."""
         return self._episode.state(self.time)
 
+    def controller_gave_up(self) -> None:
+        """End the running episode as ``stuck`` now (the controller says it cannot go on)."""
+        self._episode.give_up(self.time)
+
     @property
     def current_goal(self) -> Waypoint:
         """The waypoint being driven to now."""

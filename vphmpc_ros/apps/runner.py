@@ -30,10 +30,11 @@ from vphmpc_ros.apps.foxglove_bridge import DEFAULT_PORT, FoxgloveBridge, LiveVi
 from vphmpc_ros.apps.monitor import EpisodeMonitor
 from vphmpc_ros.core.paths import config_dir
 from vphmpc_ros.core.registry import CONTROLLER_NAMES as CONTROLLERS
-from vphmpc_ros.core.registry import Family, family_of
+from vphmpc_ros.core.registry import GUARDED_CONTROLLERS, Family, family_of
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.env import configure_process_dds, dds_env, domain_for_run, isolated_env
 from vphmpc_ros.ros.processes import NodeProcess, python_module_command
+from vphmpc_sim.episode import EpisodeStatus
 from vphmpc_sim.scenario import ScenarioError, load_scenario, scenario_path
 
 NODE_MODULES = {
@@ -42,7 +43,7 @@ NODE_MODULES = {
     'mpc_node': 'vphmpc_ros.nodes.mpc_node',
     'recorder_node': 'vphmpc_ros.nodes.recorder_node',
 }
-TERMINAL_STATES = ('reached', 'collision', 'timeout')
+TERMINAL_STATES = tuple(s.value for s in EpisodeStatus if s is not EpisodeStatus.RUNNING)  # how an episode ends
 LOCKSTEP_ODOM_WAIT = 1.0  # [s] wall, see node_command
 RATE_LIMIT_TOLERANCE = 1e-3  # [-] relative slack on the steering-rate check (float32 commands)
 
@@ -189,7 +190,9 @@ def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[s
     elif name == 'mpc_node':
         overrides.update(controller=cfg.controller, vehicle=cfg.vehicle or _scenario_vehicle(cfg.scenario))
     elif name == 'vph_node':
-        overrides.update(vehicle=cfg.vehicle or _scenario_vehicle(cfg.scenario))
+        overrides.update(
+            vehicle=cfg.vehicle or _scenario_vehicle(cfg.scenario), guards=cfg.controller in GUARDED_CONTROLLERS
+        )
     elif name == 'recorder_node':
         overrides.update(output=cfg.record, storage=cfg.storage)
     if name in ('vph_node', 'mpc_node') and cfg.real_time_factor == 0.0:

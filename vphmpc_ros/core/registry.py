@@ -34,6 +34,9 @@ CONTROLLERS: dict[str, Family] = {
 }
 CONTROLLER_NAMES: tuple[str, ...] = tuple(CONTROLLERS)
 DEFAULT_CONTROLLER = 'vphmpc'
+#: The controllers with the guards beyond the paper: mpc_node's (path check, recovery) and vph_node's (its
+#: ``guards`` parameter: turning mask, concave fallback, stuck places); the others run the VPH+ of the paper.
+GUARDED_CONTROLLERS: tuple[str, ...] = ('vphmpc',)
 #: The paper's comparison (Figs. 7-9): its baseline, then its method.
 PAPER_CONTROLLERS: tuple[str, ...] = ('vph_only', 'vphmpc')
 

@@ -194,6 +194,12 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
         ParamSpec('diagnostic_period', 1.0, 'period of the /diagnostics report', 's', 0.1, 60.0),
         ParamSpec('publish_visualization', True, 'publish vph/histogram and vph/markers'),
         ParamSpec(
+            'guards',
+            True,
+            "beyond the paper: vphmpc's guards of VPH+ (turning_mask, concave_fallback, stuck_obstacles, "
+            "stuck_attempts), each also switchable alone; false = none of them, the paper's VPH+ (vph_only)",
+        ),
+        ParamSpec(
             'turning_mask',
             True,
             'beyond the paper (vphmpc): only directions the car can turn to past the obstacles inside its '
@@ -263,6 +269,7 @@ class VphNodeSettings:
     odom_wait: float  # [s] wall
     diagnostic_period: float  # [s]
     publish_visualization: bool
+    guards: bool = True  # beyond the paper: the switches below count only with it
     turning_mask: bool = True  # beyond the paper: the car's masked histogram (core/turning_mask.py)
     turning_clearance: float = 0.05  # [m]
     concave_fallback: bool = True  # beyond the paper: vph.concave_fallback_cost
@@ -285,6 +292,7 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         odom_wait=values['odom_wait'],
         diagnostic_period=values['diagnostic_period'],
         publish_visualization=values['publish_visualization'],
+        guards=values['guards'],
         turning_mask=values['turning_mask'],
         turning_clearance=values['turning_clearance'],
         concave_fallback=values['concave_fallback'],
@@ -298,7 +306,7 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
 
 def turning_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> TurningGuard | None:
     """The turning mask of ``settings`` for ``vehicle`` (None when off), with its memory of earlier scans."""
-    if not settings.turning_mask:
+    if not (settings.guards and settings.turning_mask):
         return None
     return TurningGuard.for_vehicle(
         vehicle, settings.turning_clearance, settings.vph.origin_offset, with_memory=settings.turning_memory
@@ -307,7 +315,7 @@ def turning_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> TurningG
 
 def stuck_obstacles(vehicle: VehicleParams, settings: VphNodeSettings) -> StuckObstacles | None:
     """The virtual obstacles of the places the UGV got stuck (None when off)."""
-    if not settings.stuck_obstacles and not settings.stuck_attempts:
+    if not settings.guards or not (settings.stuck_obstacles or settings.stuck_attempts):
         return None
     return StuckObstacles(
         vehicle.body_length - vehicle.body_rear_overhang,
@@ -486,7 +494,7 @@ class VphNode(Node):
                 range_min=scan.range_min,
                 range_max=scan.range_max,
                 previous_direction=previous,
-                concave_fallback=settings.concave_fallback,
+                concave_fallback=settings.guards and settings.concave_fallback,
                 turning=None
                 if self._turning is None
                 else self._turning.limits(
