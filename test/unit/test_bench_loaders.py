@@ -4,6 +4,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vphmpc_ros.bench import BENCHMARKS_ENV, BenchmarkDataError, benchmarks_dir
@@ -214,3 +215,49 @@ def test_broken_mrpb_tests_name_the_field(tmp_path):
         (tmp_path / 'tests.json').write_text(json.dumps([data]))
         with pytest.raises(BenchmarkDataError, match=field):
             load_mrpb_tests(tmp_path, with_reference=False)
+
+
+def test_points_along_a_polyline_by_hand():
+    from vphmpc_ros.bench.mrpb import points_along
+
+    # an L: 0 -> (4, 0) -> (4, 3), 7 m; every 3 m: (3, 0), (4, 2), then the end (4, 3)
+    path = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]])
+    np.testing.assert_allclose(points_along(path, 3.0), [[3.0, 0.0], [4.0, 2.0], [4.0, 3.0]])
+    # a mark exactly on the end is the end, once
+    np.testing.assert_allclose(points_along(np.array([[0.0, 0.0], [6.0, 0.0]]), 3.0), [[3.0, 0.0], [6.0, 0.0]])
+    np.testing.assert_allclose(points_along(np.array([[0.0, 0.0], [1.0, 0.0]]), 3.0), [[1.0, 0.0]])  # shorter
+    with pytest.raises(ValueError):
+        points_along(path, 0.0)
+
+
+@needs_data
+def test_mrpb_with_a_global_path_follows_waypoints_on_the_tests_map():
+    from vphmpc_ros.bench.mrpb import GLOBAL_PATH_TOLERANCE
+    from vphmpc_ros.bench.rasterize import rasterize, world_to_cell
+    from vphmpc_ros.bench.suites import mrpb_suite
+
+    plain = mrpb_suite(DATA / 'mrpb', 'mrpb', names=('mrpb_maze_1',)).scenarios[0]
+    (followed,) = mrpb_suite(DATA / 'mrpb', 'mrpb', names=('mrpb_maze_1',), global_path=3.0).scenarios
+    assert 'goal' not in followed and followed[BENCHMARK_KEY]['global_path'] == 3.0
+    waypoints = followed['waypoints']
+    assert waypoints[-1] == plain['goal']  # the goal last, with its own tolerance
+    assert all(w['tolerance'] == GLOBAL_PATH_TOLERANCE for w in waypoints[:-1]) and len(waypoints) >= 3
+    points = [(followed['start']['x'], followed['start']['y'])] + [(w['x'], w['y']) for w in waypoints]
+    gaps = [math.dist(a, b) for a, b in zip(points, points[1:], strict=False)]
+    assert max(gaps) <= 3.0 + 1e-6  # along the path every 3 m: straight-line gaps are no longer
+    # every waypoint is free on the test's own map (what the global planner was given)
+    test_map = {**plain, 'world': {'map': plain[BENCHMARK_KEY]['test_map']}}
+    grid = rasterize(parse_scenario(test_map))
+    assert not any(grid.blocked[world_to_cell(grid, x, y)] for x, y in points[1:])
+    # the world stays the full scene; the reference path runs through points of the same A* path: as long, to the
+    # few per cent by which a shortcut A* polyline through them differs
+    assert followed['world'] == plain['world']
+    assert reference_length(followed) == pytest.approx(reference_length(plain), rel=0.05)
+    # the partially unknown office: its goal lies in a part of the test's map that is not free, so there is no
+    # global path (unknown cells block, as everywhere): the goal is kept, and the scenario says so
+    (unknown,) = mrpb_suite(
+        DATA / 'mrpb', 'mrpb', names=('mrpb_office02_partially_unknown_1',), global_path=3.0
+    ).scenarios
+    assert 'goal' in unknown and unknown[BENCHMARK_KEY]['global_path'] == 'none'
+    with pytest.raises(ValueError, match='mrpb-global-path'):
+        mrpb_suite(DATA / 'mrpb', 'mrpb', names=('mrpb_maze_1',), global_path=-1.0)

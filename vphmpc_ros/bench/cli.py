@@ -333,6 +333,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--out', required=True, metavar='DIR', help='output folder; re-use it to resume')
     p.add_argument('--limit', type=int, default=None, metavar='K', help='at most K scenarios per suite')
     p.add_argument('--seed', type=int, default=0, help='seed of the built-in suite and of every episode')
+    p.add_argument(
+        '--mrpb-global-path',
+        type=float,
+        default=0.0,
+        metavar='M',
+        help="MRPB as its protocol intends: follow waypoints every M metres along an A* path on the test's map "
+        '(default 0: drive to the goal only)',
+    )
     p.add_argument('--record', action='store_true', help='record a rosbag2 of every episode under DIR/bags')
     p.add_argument('--retry-errors', action='store_true', help='run again the planned episodes whose rows are errors')
     p.add_argument('--dry-run', action='store_true', help='list the planned episodes and exit')
@@ -479,7 +487,7 @@ def main(argv: list[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         done = read_rows(out / RESULTS_FILE)
         print('vphmpc-bench: loading the suites ...', file=sys.stderr)
-        suites = load_suites(args.suite, args.seed, args.limit)
+        suites = load_suites(args.suite, args.seed, args.limit, args.mrpb_global_path)
         plan = plan_episodes(suites, args.controllers, args.seed, out)
     except (BenchmarkDataError, ResultsFileError, OSError, ValueError) as exc:
         print(f'vphmpc-bench: {exc}', file=sys.stderr)

@@ -12,6 +12,12 @@ plus ``margin`` (:func:`vphmpc_ros.bench.astar.reference_path`) and the time lim
 :func:`vphmpc_ros.bench.scenarios.time_limit_for` of it. A test without an A* path is kept, not dropped, with
 ``reference_path_length`` None and the time limit of twice its straight-line distance; the goal's yaw is dropped
 (the simulator's goal is a position with a tolerance).
+
+MRPB's protocol (a local planner that follows a global path): with ``global_path`` > 0 [m] the scenario's goal
+becomes waypoints every ``global_path`` metres along the A* path on the *test's* map (what a map-based global
+planner is given: a partially unknown test's map lacks some obstacles), the goal last with its own tolerance
+(:func:`with_global_path`). The controllers are unchanged: they drive to each waypoint the simulator publishes on
+``goal_pose`` in turn.
 """
 
 from __future__ import annotations
@@ -20,12 +26,15 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 from vphmpc_ros.bench import BenchmarkDataError, benchmarks_dir
 from vphmpc_ros.bench.astar import reference_path
 from vphmpc_ros.bench.scenarios import BENCHMARK_KEY, make_scenario, time_limit_for
 from vphmpc_ros.core.vehicle import load_vehicle
 
 MRPB_VEHICLE = 'f1tenth'
+GLOBAL_PATH_TOLERANCE = 1.0  # [m] an intermediate waypoint of the global path is passed this near (the goal's own)
 PARTIALLY_UNKNOWN_SUFFIX = '_partially_unknown'
 
 
@@ -62,6 +71,47 @@ def _pose(entry: dict, key: str, fields: tuple[str, str, str], source: str) -> t
     return first, second, third
 
 
+def points_along(path: np.ndarray, spacing: float) -> np.ndarray:
+    """Points (K, 2) [m] every ``spacing`` [m] of arc length along the polyline ``path`` (M, 2) [m], its first
+    point excluded and its last included (K ≥ 1; the last gap is at most ``spacing``).
+    """
+    if not (math.isfinite(spacing) and spacing > 0.0):
+        raise ValueError(f'global path spacing must be finite and > 0, got {spacing!r}')
+    path = np.asarray(path, dtype=float).reshape(-1, 2)
+    if len(path) < 2:
+        return path[-1:]
+    steps = np.hypot(*np.diff(path, axis=0).T)
+    along = np.concatenate(([0.0], np.cumsum(steps)))  # [m] arc length at each vertex
+    total = float(along[-1])
+    marks = np.arange(spacing, total, spacing)
+    if total - (marks[-1] if len(marks) else 0.0) < 1e-9 and len(marks):
+        marks = marks[:-1]  # a mark on the end: the end itself follows
+    x = np.interp(marks, along, path[:, 0])
+    y = np.interp(marks, along, path[:, 1])
+    return np.vstack((np.column_stack((x, y)), path[-1:]))
+
+
+def with_global_path(scenario: dict, spacing: float, half_width: float, margin: float = 0.05) -> dict:
+    """``scenario`` (an MRPB scenario dict) with its goal replaced by waypoints every ``spacing`` [m] along the A*
+    path from the start on its test's map (``benchmark.test_map``), inflated by ``half_width + margin`` [m]; the
+    intermediate ones with :data:`GLOBAL_PATH_TOLERANCE`, the goal last with its own tolerance. Without an A* path
+    on the test map the goal is kept (``benchmark.global_path`` says so).
+    """
+    bench = scenario[BENCHMARK_KEY]
+    on_test_map = {**scenario, 'world': {'map': bench['test_map']}}
+    planned = reference_path(on_test_map, half_width, margin)
+    result = {**scenario, BENCHMARK_KEY: {**bench, 'global_path': spacing if planned.feasible else 'none'}}
+    if not planned.feasible:
+        return result
+    goal = scenario['goal']
+    points = points_along(planned.path, spacing)
+    waypoints = [{'x': float(x), 'y': float(y), 'tolerance': GLOBAL_PATH_TOLERANCE} for x, y in points[:-1]]
+    waypoints.append(dict(goal))
+    del result['goal']
+    result['waypoints'] = waypoints
+    return result
+
+
 def mrpb_test_scenario(
     entry: dict,
     directory: Path,
@@ -69,10 +119,12 @@ def mrpb_test_scenario(
     with_reference: bool = True,
     margin: float = 0.05,
     source: str = 'tests.json',
+    global_path: float = 0.0,
 ) -> dict:
     """One ``tests.json`` entry -> a benchmark scenario dict (suite ``mrpb``, family = the world scene). With
     ``with_reference`` the A* L* and the time limit are computed (a fraction of a second per test); without, both
-    are left out (``reference_path_length`` None, ``time_limit`` from the straight-line distance).
+    are left out (``reference_path_length`` None, ``time_limit`` from the straight-line distance). ``global_path``
+    > 0 [m]: the goal becomes waypoints along the global path (:func:`with_global_path`); L* then runs through them.
     """
     if not isinstance(entry, dict):
         raise BenchmarkDataError(f'{source}: expected an object, got {entry!r}')
@@ -100,6 +152,12 @@ def mrpb_test_scenario(
         source=source,
         test_map=str((directory / _field(entry, 'map', where, str)).resolve()),
     )
+    if not (math.isfinite(global_path) and global_path >= 0.0):
+        raise ValueError(
+            f'the global path spacing (--mrpb-global-path) must be a finite number >= 0, got {global_path}'
+        )
+    if global_path > 0.0:
+        scenario = with_global_path(scenario, global_path, load_vehicle(vehicle).half_width, margin)
     if with_reference:
         result = reference_path(scenario, load_vehicle(vehicle).half_width, margin)
         if result.feasible:

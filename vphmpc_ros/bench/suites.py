@@ -109,8 +109,16 @@ def barn_suite(folder: str | Path, label: str, limit: int | None = None, names: 
     return Suite(label, BARN_KIND, tuple(load_barn_world(p) for p in chosen))
 
 
-def mrpb_suite(folder: str | Path, label: str, limit: int | None = None, names: tuple[str, ...] | None = None) -> Suite:
-    """The MRPB tests of ``folder/tests.json``: ``limit`` of them spread over the file, or those named."""
+def mrpb_suite(
+    folder: str | Path,
+    label: str,
+    limit: int | None = None,
+    names: tuple[str, ...] | None = None,
+    global_path: float = 0.0,
+) -> Suite:
+    """The MRPB tests of ``folder/tests.json``: ``limit`` of them spread over the file, or those named; with
+    ``global_path`` > 0 [m], following a global path (:func:`vphmpc_ros.bench.mrpb.with_global_path`).
+    """
     folder = Path(folder)
     path = folder / 'tests.json'
     try:
@@ -127,7 +135,8 @@ def mrpb_suite(folder: str | Path, label: str, limit: int | None = None, names: 
         chosen = [index[n] for n in names]
     else:
         chosen = spread(len(entries), limit)
-    return Suite(label, MRPB_KIND, tuple(mrpb_test_scenario(entries[i], folder, source=f'{path}[{i}]') for i in chosen))
+    scenarios = (mrpb_test_scenario(entries[i], folder, source=f'{path}[{i}]', global_path=global_path) for i in chosen)
+    return Suite(label, MRPB_KIND, tuple(scenarios))
 
 
 def folder_suite(folder: str | Path, limit: int | None = None) -> Suite:
@@ -150,9 +159,12 @@ def smoke_suites(seed: int, limit: int | None = None) -> list[Suite]:
     ]
 
 
-def load_suites(names_or_dirs: list[str], seed: int, limit: int | None = None) -> list[Suite]:
+def load_suites(
+    names_or_dirs: list[str], seed: int, limit: int | None = None, mrpb_global_path: float = 0.0
+) -> list[Suite]:
     """Each ``--suite`` argument -> its suites, in order (``smoke`` gives three). A name that is not a suite name
-    is a folder; :class:`~vphmpc_ros.bench.BenchmarkDataError` naming it when it is neither.
+    is a folder; :class:`~vphmpc_ros.bench.BenchmarkDataError` naming it when it is neither. ``mrpb_global_path``
+    [m]: the spacing of the global path's waypoints in the ``mrpb`` suite (0: the goal only).
     """
     suites: list[Suite] = []
     for item in names_or_dirs:
@@ -161,7 +173,7 @@ def load_suites(names_or_dirs: list[str], seed: int, limit: int | None = None) -
         elif item == 'barn':
             suites.append(barn_suite(barn_dir(), 'barn', limit))
         elif item == 'mrpb':
-            suites.append(mrpb_suite(mrpb_dir(), 'mrpb', limit))
+            suites.append(mrpb_suite(mrpb_dir(), 'mrpb', limit, global_path=mrpb_global_path))
         elif item == 'smoke':
             suites.extend(smoke_suites(seed, limit))
         else:
