@@ -29,4 +29,5 @@ vph_node:
     stuck_obstacles: true        # beyond the paper (vphmpc): a virtual obstacle where the UGV began to reverse
     stuck_obstacle_radius: 0.3   # [m]   its radius
     stuck_attempts: 4            # recoveries begun near one place before the status is stuck (UGV stops); 0 = never
+    stuck_timeout: 20.0          # [s]   stuck too once the UGV has stayed within stuck_radius of one place this long
     stuck_radius: 0.5            # [m]   recoveries begun this near each other are at one place

@@ -168,3 +168,23 @@ def test_stuck_obstacles_shorten_the_beams_that_meet_their_discs():
     # a laser inside the disc ignores it; a nearer real return is kept
     assert stuck.ranges(ranges, angles, (1.9, 0.0, 0.0))[0] == 5.0
     assert stuck.ranges(np.array([1.0, 1.0, 1.0, 1.0]), angles, (0.0, 0.0, 0.0))[0] == 1.0
+
+
+def test_a_ugv_that_stays_at_one_place_while_meant_to_move_is_stuck_after_the_timeout():
+    from vphmpc_ros.core.recovery import StuckObstacles
+
+    stuck = StuckObstacles(front=0.5, radius=0.2, place_radius=0.5, timeout=10.0)
+    for t in range(0, 30):  # waiting for a goal (stamp None): no time counts
+        stuck.observe((0.0, 0.0, 0.0), 0.0, None)
+    assert not stuck.stuck
+    stuck.observe((0.0, 0.0, 0.0), 0.0, 100.0)
+    stuck.observe((0.4, 0.0, 0.0), 0.1, 105.0)  # 0.4 m on: still at the place
+    stuck.observe((0.6, 0.0, 0.0), 0.1, 109.0)  # 0.6 m from where the time began: a new place from 109 s
+    stuck.observe((0.6, 0.3, 0.0), 0.0, 118.9)
+    assert not stuck.stuck
+    stuck.observe((0.6, 0.3, 0.0), 0.0, 119.0)  # 10 s within 0.5 m of (0.6, 0)
+    assert stuck.stuck
+    never = StuckObstacles(front=0.5, radius=0.2, timeout=0.0)
+    never.observe((0.0, 0.0, 0.0), 0.0, 0.0)
+    never.observe((0.0, 0.0, 0.0), 0.0, 1e6)
+    assert not never.stuck

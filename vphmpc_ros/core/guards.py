@@ -36,6 +36,7 @@ from vphmpc_ros.core.obstacle_memory import ObstacleMemory, default_memory_radiu
 from vphmpc_ros.core.path_safety import path_speed, scan_points_world
 from vphmpc_ros.core.recovery import Recovery, RecoveryParams, RecoveryPhase, SweptTrail, reverse_pursuit_steering
 
+TRAIL_RETRACES = 5  # [-] longest retraces the trail holds
 PATH_CHECK_MARGIN = 2.0  # [m] beyond the checked path's length: covers the body's length
 FORWARD_SPEED = 0.02  # [m/s] measured speed above which the UGV drives forward (its poses join the trail)
 RETRACE_CHECK_LENGTH = 0.3  # [m] of the reverse arc ahead checked against the memory at each retrace step
@@ -65,7 +66,9 @@ class GuardedController:
         )
         self.recovery = Recovery(recovery)
         longest_retrace = max(p.recovery_distance, p.recovery_max_distance)  # [m]
-        self.trail = SweptTrail(max(longest_retrace, 1.0))
+        # the trail holds several longest retraces: recoveries one after the other back out farther than one
+        # (measured: a 1.6 m wide dead end, 4 m deep, took five; a trail of one retrace was used up inside it)
+        self.trail = SweptTrail(TRAIL_RETRACES * max(longest_retrace, 1.0))
         self._laser_x = laser_x
         radius = p.memory_radius
         if radius == 0.0 and footprint is not None:

@@ -226,9 +226,11 @@ class StuckObstacles:
     when the UGV starts reversing (speed below −:data:`REVERSING_SPEED` after not), :meth:`observe` marks the point
     ``front`` [m] ahead of base_link (the front of the body, where it was blocked) and :meth:`ranges` shortens
     every beam that meets a disc of ``radius`` [m] around a marked point, as if an obstacle stood there. The marks
-    stay for the episode (at most ``capacity``, the oldest dropped first). After ``attempts`` recoveries that began
-    within ``place_radius`` [m] of one another (base_link positions) the UGV is :attr:`stuck` (0: never); without
-    ``marks`` only that count is kept (no virtual obstacles).
+    stay for the episode (at most ``capacity``, the oldest dropped first). The UGV is :attr:`stuck` after
+    ``attempts`` recoveries that began within ``place_radius`` [m] of one another (base_link positions; 0: never),
+    or once it has stayed within ``place_radius`` of one place for ``timeout`` [s] of stamps (0: never; a
+    recovery that finds no way back, or a UGV that creeps in place, reverses too little to be counted); without
+    ``marks`` only these counts are kept (no virtual obstacles).
     """
 
     def __init__(
@@ -239,6 +241,7 @@ class StuckObstacles:
         place_radius: float = 0.5,
         capacity: int = 32,
         marks: bool = True,
+        timeout: float = 0.0,
     ) -> None:
         if not (math.isfinite(front) and math.isfinite(radius) and radius > 0.0):
             raise ValueError(f'stuck obstacles: need a finite front and a radius > 0, got {front!r}, {radius!r}')
@@ -247,6 +250,8 @@ class StuckObstacles:
         self.places = StuckPlaces(place_radius)
         self._reversing = False
         self.stuck = False  # given up: the status says so for the rest of the episode
+        self.timeout = timeout  # [s]
+        self._anchor: tuple[float, float, float] | None = None  # (x [m], y [m], stamp [s]) where the UGV stays
 
     def __len__(self) -> int:
         return len(self._points)
@@ -262,9 +267,21 @@ class StuckObstacles:
         self.places.clear()
         self._reversing = False
         self.stuck = False
+        self._anchor = None
 
-    def observe(self, pose, speed: float) -> None:
-        """The odometry of a scan: base_link ``pose`` (x, y, θ) [m, m, rad] and forward ``speed`` [m/s]."""
+    def observe(self, pose, speed: float, stamp: float | None = None) -> None:
+        """The odometry of a scan at ``stamp`` [s]: base_link ``pose`` (x, y, θ) [m, m, rad] and forward ``speed``
+        [m/s]; ``stamp`` None while the UGV is not meant to move (no goal, or at it).
+        """
+        x, y = float(pose[0]), float(pose[1])
+        if stamp is None:  # the UGV is not meant to move (no goal, or at it): no time at one place counts
+            self._anchor = None
+        elif self.timeout > 0.0:
+            anchor = self._anchor
+            if anchor is None or math.dist((x, y), anchor[:2]) > self.places.radius or stamp < anchor[2]:
+                self._anchor = (x, y, stamp)
+            elif stamp - anchor[2] >= self.timeout:
+                self.stuck = True
         reversing = speed < -REVERSING_SPEED
         if reversing and not self._reversing:
             x, y, theta = (float(v) for v in pose)

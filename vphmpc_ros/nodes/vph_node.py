@@ -243,6 +243,15 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             1000,
         ),
         ParamSpec(
+            'stuck_timeout',
+            20.0,
+            'beyond the paper (vphmpc): the status is stuck once the UGV has stayed within stuck_radius of one '
+            'place this long; 0 = never',
+            's',
+            0.0,
+            3600.0,
+        ),
+        ParamSpec(
             'stuck_radius',
             0.5,
             'beyond the paper: recoveries begun this near each other are at one place',
@@ -277,6 +286,7 @@ class VphNodeSettings:
     stuck_obstacles: bool = True  # beyond the paper: core/recovery.StuckObstacles
     stuck_obstacle_radius: float = 0.3  # [m]
     stuck_attempts: int = 4  # [-]
+    stuck_timeout: float = 20.0  # [s]
     stuck_radius: float = 0.5  # [m]
 
 
@@ -300,6 +310,7 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         stuck_obstacles=values['stuck_obstacles'],
         stuck_obstacle_radius=values['stuck_obstacle_radius'],
         stuck_attempts=values['stuck_attempts'],
+        stuck_timeout=values['stuck_timeout'],
         stuck_radius=values['stuck_radius'],
     )
 
@@ -315,7 +326,7 @@ def turning_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> TurningG
 
 def stuck_obstacles(vehicle: VehicleParams, settings: VphNodeSettings) -> StuckObstacles | None:
     """The virtual obstacles of the places the UGV got stuck (None when off)."""
-    if not settings.guards or not (settings.stuck_obstacles or settings.stuck_attempts):
+    if not settings.guards or not (settings.stuck_obstacles or settings.stuck_attempts or settings.stuck_timeout):
         return None
     return StuckObstacles(
         vehicle.body_length - vehicle.body_rear_overhang,
@@ -323,6 +334,7 @@ def stuck_obstacles(vehicle: VehicleParams, settings: VphNodeSettings) -> StuckO
         settings.stuck_attempts,
         settings.stuck_radius,
         marks=settings.stuck_obstacles,
+        timeout=settings.stuck_timeout,
     )
 
 
@@ -475,7 +487,8 @@ class VphNode(Node):
         start = time.perf_counter()
         ranges = scan.ranges
         if self._stuck is not None and odom is not None:
-            self._stuck.observe((odom.x, odom.y, odom.yaw), odom.speed)
+            driving = self._counters.last_state in (VphState.OK, VphState.BLOCKED)  # meant to move: time counts
+            self._stuck.observe((odom.x, odom.y, odom.yaw), odom.speed, scan_stamp if driving else None)
             laser_pose = laser_pose_of(odom.x, odom.y, odom.yaw, self._vehicle.laser_x)
             ranges = self._stuck.ranges(ranges, scan.angles, laser_pose)
         try:
