@@ -95,11 +95,13 @@ class MpcParams:
     min_turning_speed: float = 0.3  # [m/s] floor of the turning reduction v_r·cos(m − θ)
     path_check: bool = True  # vphmpc: check the predicted path against the scan (path_safety)
     path_deceleration: float = 0.5  # [m/s^2] planned stop before a predicted contact: v <= sqrt(2 a s)
-    path_clearance: float = 0.05  # [m] added to the body discs of the path check
-    path_memory: float = 3.0  # [m] travel over which the path check remembers scan points
+    path_clearance: float = 0.05  # [m] added to every side of the body rectangle in the path check
+    memory_radius: float = 0.0  # [m] obstacle points kept while this near; 0 = derived from the kinematics
     recovery_delay: float = 1.0  # [s] at rest with no way forward before reversing (vphmpc)
     recovery_speed: float = 0.3  # [m/s] reversing speed of the recovery
-    recovery_distance: float = 0.5  # [m] reversed per recovery; 0 = no recovery
+    recovery_distance: float = 0.5  # [m] retraced by the first recovery at a place (k-th: k times); 0 = none
+    recovery_max_distance: float = 2.0  # [m] the most one recovery retraces
+    stuck_radius: float = 0.5  # [m] recoveries starting this near each other are at one place
     fallback_speed_factor: float = 0.5  # [-] speed factor while the solver fails
     max_iterations: int = 4000  # [-] OSQP iteration limit per step
     solver_tolerance: float = 1e-4  # [-] OSQP eps_abs = eps_rel
@@ -129,7 +131,9 @@ class MpcParams:
             'fallback_speed_factor',
             'min_turning_speed',
             'path_clearance',
-            'path_memory',
+            'memory_radius',
+            'stuck_radius',
+            'recovery_max_distance',
             'recovery_delay',
             'recovery_speed',
             'recovery_distance',

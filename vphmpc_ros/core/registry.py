@@ -37,6 +37,10 @@ CONTROLLERS: dict[str, Family] = {
 }
 CONTROLLER_NAMES: tuple[str, ...] = tuple(CONTROLLERS)
 DEFAULT_CONTROLLER = 'vphmpc'
+#: The controllers with the guards beyond the paper: mpc_node's (path check, recovery) and vph_node's (its
+#: ``guards`` parameter: turning mask, concave fallback, stuck places); the others run the VPH+ of the paper
+#: (``vph_only``, ``ftg`` and ``dwa`` on our variant with its documented exemptions, ``paper`` on the printed one).
+GUARDED_CONTROLLERS: tuple[str, ...] = ('vphmpc',)
 #: The demo's comparison (Figs. 7-9): the paper's baseline (VPH+ alone), the paper's method, then ours.
 PAPER_CONTROLLERS: tuple[str, ...] = ('vph_only', 'paper', 'vphmpc')
 #: The VPH+ variant (``vphmpc_ros.core.vph.VphParams.variant``, vph_node's ``variant``) each controller runs on;

@@ -17,6 +17,7 @@ class VphState(enum.Enum):
     SCAN_STALE = 'scan_stale'  # no scan newer than scan_timeout
     GOAL_REACHED = 'goal_reached'  # within the goal tolerance: stop
     CLOCK_AHEAD = 'clock_ahead'  # the scan is stamped ahead of the node clock (core/time_sanity.py): rejected, stop
+    STUCK = 'stuck'  # beyond the paper: recoveries at one place did not get the UGV out: stop for the episode
 
 
 @dataclass(frozen=True)
