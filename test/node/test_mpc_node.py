@@ -14,7 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
 from vphmpc_ros.core.command import DriveCommand
@@ -22,8 +22,9 @@ from vphmpc_ros.core.control import CommandSource, ControlResult
 from vphmpc_ros.core.pairing import Brake
 from vphmpc_ros.core.paths import config_dir
 from vphmpc_ros.core.status import VphState, VphStatusReport
-from vphmpc_ros.nodes.mpc_node import GOAL_QOS, PERIOD_WINDOW, SPECS, CommandLog, MpcNode, build_config, health
+from vphmpc_ros.nodes.mpc_node import PERIOD_WINDOW, SPECS, CommandLog, MpcNode, build_config, health
 from vphmpc_ros.ros.conversions import stamp_key, vph_status_to_msg, yaw_to_quaternion
+from vphmpc_ros.ros.goals import LATCHED_GOAL_QOS
 from vphmpc_ros.ros.processes import python_module_command, spin_until
 
 RATE_STEP = math.radians(70.0) * 0.05  # [rad] manta: 70°/s over T = 0.05 s
@@ -44,7 +45,7 @@ class Harness:
         self.status_pub = self.io.create_publisher(DiagnosticArray, '/vph/status', 10)
         self.heading_pub = self.io.create_publisher(PoseStamped, '/vph/desired_heading', 10)
         self.scan_pub = self.io.create_publisher(LaserScan, '/scan', qos_profile_sensor_data)
-        self.goal_pub = self.io.create_publisher(PoseStamped, '/goal_pose', GOAL_QOS)
+        self.goal_pub = self.io.create_publisher(PoseStamped, '/goal_pose', LATCHED_GOAL_QOS)
         scan_mode = overrides.get('controller') in ('ftg', 'dwa')  # these pair statuses with scans, not headings
         # the heading modes pair a heading with the scan of its stamp too (the path check)
         inputs = (self.scan_pub, self.goal_pub) if scan_mode else (self.heading_pub, self.scan_pub)
@@ -270,6 +271,44 @@ def test_dwa_turns_towards_a_goal_on_the_right_by_one_rate_step_and_publishes_it
     assert path.poses[-1].pose.position.y < 0.0  # bending right
 
 
+@pytest.mark.parametrize('durability', [DurabilityPolicy.VOLATILE, DurabilityPolicy.TRANSIENT_LOCAL])
+def test_a_goal_sent_once_by_a_volatile_or_a_latched_publisher_is_followed(ros_context, executor, durability):
+    # RViz's 2D Goal Pose and `ros2 topic pub --once` publish volatile, the simulator latched: a goal sent once by
+    # either, 5 m to the right, makes DWA turn right (one rate step from straight ahead, nothing in sight)
+    harness = Harness(ros_context, executor, controller='dwa')
+    harness.odom()
+    pub = harness.io.create_publisher(
+        PoseStamped, '/goal_pose', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+    )
+    spin_until(executor, lambda: pub.get_subscription_count() >= 1, 5.0, 'the goal publisher matched')
+    msg = PoseStamped()
+    msg.header.frame_id = 'odom'
+    msg.pose.position.x, msg.pose.position.y = 0.0, -5.0
+    pub.publish(msg)
+    spin_until(executor, lambda: harness.mpc._goal == (0.0, -5.0), 5.0, 'the goal taken')
+    stamp = scan_stamp(1)
+    harness.scan(stamp, [math.inf] * len(SCAN_ANGLES))
+    harness.status(stamp)
+    assert harness.wait_answer(stamp).drive.steering_angle == pytest.approx(-MANTA_RATE_STEP, abs=1e-6)
+
+
+def test_a_goal_in_another_frame_is_not_used_and_the_scan_baseline_brakes(ros_context, executor):
+    harness = scan_harness(ros_context, executor, 'ftg')
+    assert harness.mpc._goal == (20.0, 0.0)
+    msg = PoseStamped()
+    msg.header.frame_id = 'map'
+    msg.pose.position.x = 3.0
+    harness.goal_pub.publish(msg)
+    spin_until(executor, lambda: harness.mpc.log.counters['bad_goals'] == 1, 5.0, 'the goal in map refused')
+    assert harness.mpc._goal is None  # not the previous goal either: the sender meant to replace it
+    stamp = scan_stamp(1)
+    harness.scan(stamp, [math.inf] * len(SCAN_ANGLES))
+    harness.status(stamp)
+    drive = harness.wait_answer(stamp)
+    assert drive.drive.speed == 0.0
+    assert harness.mpc.log.last.solver_status == 'no_goal'
+
+
 def test_a_switch_between_heading_and_scan_modes_needs_a_restart(ros_context, executor):
     harness = Harness(ros_context, executor)
     result = harness.mpc.set_parameters([Parameter('controller', value='dwa')])[0]
@@ -300,7 +339,13 @@ def test_the_command_log_counts_answers_and_brakes_by_reason():
     log.command(brake_result('watchdog'), 4.0, Brake(None, 'watchdog'))  # stamped now: answers no status
     log.command(brake_result('goal_reached'), 5.0, Brake(7, 'goal_reached'))
     assert log.counters == dict(
-        commands=5, status_answers=4, watchdog_brakes=1, bad_messages=0, missing_headings=1, missing_scans=1
+        commands=5,
+        status_answers=4,
+        watchdog_brakes=1,
+        bad_messages=0,
+        bad_goals=0,
+        missing_headings=1,
+        missing_scans=1,
     )
     assert list(log.compute_times) == [1.0, 2.0, 3.0, 4.0, 5.0] and log.last.solver_status == 'goal_reached'
 

@@ -261,6 +261,55 @@ def test_bad_odometry_and_goals_in_another_frame_are_not_used(harness):
     assert harness.headings == []
 
 
+VOLATILE = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+@pytest.mark.parametrize('qos', [VOLATILE, LATCHED], ids=['volatile', 'latched'])
+def test_a_goal_sent_once_by_a_volatile_or_a_latched_publisher_is_followed(harness, qos):
+    # RViz's 2D Goal Pose and `ros2 topic pub --once` publish volatile, the simulator latched: either, sent once,
+    # gives a direction towards it (30 deg right of the laser, nothing in view: the -30 deg beam)
+    publisher = harness.node.create_publisher(PoseStamped, '/goal_pose', qos)
+    harness.spin(lambda: publisher.get_subscription_count() >= 1, 'the goal publisher matched')
+    harness.send_odom(t=T0)
+    publisher.publish(goal_msg(*goal_at(math.radians(-30.0), 6.0)))
+    harness.spin(lambda: harness.vph._goal is not None, 'the goal taken')
+    report = harness.scan(T0 + 0.01)
+    assert report.state is VphState.OK
+    assert report.desired_heading == pytest.approx(BASE[2] - math.radians(30.0), abs=1e-6)
+
+
+def test_a_latched_goal_reaches_both_subscriptions_and_is_taken_once(harness):
+    harness.send_goal(*goal_at(0.0, 6.0))
+    samples = harness.vph._goal_samples
+    harness.spin(lambda: samples.duplicates == 1, 'the second copy of the latched goal')
+    harness.spin_for(0.2)
+    assert samples.duplicates == 1 and samples.stale == 0
+
+
+def test_a_goal_latched_before_the_node_started_is_taken(ros_context, executor):
+    # the simulator's goal, published before vph_node exists: only the transient-local subscription gets it
+    early = rclpy.create_node('early_sim', context=ros_context)
+    executor.add_node(early)
+    early.create_publisher(PoseStamped, '/goal_pose', LATCHED).publish(goal_msg(*goal_at(0.0, 6.0)))
+    harness = Harness(ros_context, executor)
+    harness.spin(lambda: harness.vph._goal is not None, 'the latched goal')
+    harness.send_odom(t=T0)
+    assert harness.scan(T0 + 0.01).state is VphState.OK
+
+
+def test_a_goal_in_another_frame_stops_the_vehicle_until_one_in_odom_arrives(harness):
+    harness.send_odom(t=T0)
+    harness.send_goal(*goal_at(0.0, 5.0))
+    assert harness.scan(T0 + 0.01).state is VphState.OK
+    harness.send_goal(*goal_at(0.0, 8.0), frame='map')
+    assert harness.vph._counters.bad_goals == 1
+    # not the previous goal: its sender meant to replace it
+    assert harness.scan(T0 + 0.02).state is VphState.NO_GOAL
+    harness.send_goal(*goal_at(0.0, 8.0))
+    report = harness.scan(T0 + 0.03)
+    assert report.state is VphState.OK and report.goal_distance == pytest.approx(8.0)
+
+
 def test_stale_scan_gets_scan_stale_with_its_own_stamp(harness):
     harness.send_odom(t=T0)
     harness.send_goal(*goal_at(0.0, 5.0))

@@ -75,12 +75,13 @@ def test_the_simulator_waits_for_every_scan_subscriber():
 
 
 def test_the_simulator_waits_for_every_goal_subscriber():
-    # vph_node always; mpc_node in the scan baselines, which steer towards the goal; the recorder when recording
+    # vph_node always; mpc_node in the scan baselines, which steer towards the goal (each node two subscriptions:
+    # latched and volatile); the recorder's one when recording
     for controller, record, expected in (
-        ('vphmpc', '', 1),
-        ('vph_only', '/tmp/bag', 2),
-        ('ftg', '', 2),
-        ('dwa', '/tmp/bag', 3),
+        ('vphmpc', '', 2),
+        ('vph_only', '/tmp/bag', 3),
+        ('ftg', '', 4),
+        ('dwa', '/tmp/bag', 5),
     ):
         cfg = EpisodeConfig(scenario='/x/s.yaml', controller=controller, vehicle='manta', record=record)
         assert f'min_goal_subscribers:={expected}' in node_command('sim_node', cfg, sim_result_path='/tmp/r.json')

@@ -33,6 +33,7 @@ from vphmpc_ros.core.registry import CONTROLLER_NAMES as CONTROLLERS
 from vphmpc_ros.core.registry import Family, family_of
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.env import configure_process_dds, dds_env, domain_for_run, isolated_env
+from vphmpc_ros.ros.goals import GOAL_SUBSCRIPTIONS
 from vphmpc_ros.ros.processes import NodeProcess, python_module_command
 from vphmpc_sim.scenario import ScenarioError, load_scenario, scenario_path
 
@@ -162,11 +163,12 @@ def scan_subscribers(cfg: EpisodeConfig) -> int:
 
 
 def goal_subscribers(cfg: EpisodeConfig) -> int:
-    """How many ``/goal_pose`` subscribers the simulator waits for before its first scan: vph_node, mpc_node in the
-    scan baselines (they steer towards the goal) and the recorder when recording. Each topic is matched on its own:
-    waiting for the scan's subscribers alone can let the first scans reach vph_node before the latched goal.
+    """How many ``/goal_pose`` subscriptions the simulator waits for before its first scan: vph_node's and, in the
+    scan baselines (they steer towards the goal), mpc_node's, :data:`~vphmpc_ros.ros.goals.GOAL_SUBSCRIPTIONS` each
+    (latched and volatile), and the recorder's when recording. Each topic is matched on its own: waiting for the
+    scan's subscribers alone can let the first scans reach vph_node before the latched goal.
     """
-    return 1 + (family_of(cfg.controller) is Family.SCAN) + bool(cfg.record)
+    return GOAL_SUBSCRIPTIONS * (1 + (family_of(cfg.controller) is Family.SCAN)) + bool(cfg.record)
 
 
 def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:

@@ -3,10 +3,12 @@
 Topics are relative (remap or namespace them), but ``/diagnostics``. Subscribes ``odom`` (``nav_msgs/Odometry``),
 ``vph/status`` (``diagnostic_msgs/DiagnosticArray``), ``scan`` (``sensor_msgs/LaserScan``, sensor-data QoS) and, by
 the controller's family (:mod:`vphmpc_ros.core.registry`), ``vph/desired_heading`` (``geometry_msgs/PoseStamped``;
-``vphmpc``, ``vph_only``) or ``goal_pose`` (``geometry_msgs/PoseStamped``, transient local, in the odometry frame;
-``ftg``, ``dwa``). Publishes ``drive`` (``ackermann_msgs/AckermannDriveStamped``), ``mpc/predicted_path``
-(``nav_msgs/Path``, built only while subscribed) and ``/diagnostics`` (the last command, compute and solve times,
-counters: at once when the command's source or state changes, else every second of wall time).
+``vphmpc``, ``vph_only``) or ``goal_pose`` (``geometry_msgs/PoseStamped`` in the odometry frame, from a volatile or a
+latched publisher: :mod:`vphmpc_ros.ros.goals`; ``ftg``, ``dwa``; a goal in another frame is not used: no goal, a
+brake, until one in the odometry frame arrives). Publishes ``drive`` (``ackermann_msgs/AckermannDriveStamped``),
+``mpc/predicted_path`` (``nav_msgs/Path``, built only while subscribed) and ``/diagnostics`` (the last command,
+compute and solve times, counters: at once when the command's source or state changes, else every second of wall
+time).
 
 The topic contract (README): every status is answered with exactly one ``drive`` stamped with it, the controller's
 command or a brake (speed 0, steering held) with a reason; while data is missing, a watchdog brake stamped now every
@@ -37,7 +39,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import qos_profile_sensor_data
 from rclpy.timer import Timer
 from sensor_msgs.msg import LaserScan
 
@@ -62,13 +64,14 @@ from vphmpc_ros.ros.conversions import (
     stamp_to_sec,
 )
 from vphmpc_ros.ros.events import advertise, subscribe
+from vphmpc_ros.ros.goals import subscribe_goal
 from vphmpc_ros.ros.node_main import run_node
 from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_callback
 from vphmpc_ros.ros.timers import DeadlineTimer
 
 NODE_NAME = 'mpc_node'
 QOS_DEPTH = 10
-GOAL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+ODOM_FRAME = 'odom'  # the frame of goals while no odometry has told its frame
 PERIOD_WINDOW = 20  # statuses over which the scan period is measured
 COMPUTE_WINDOW = 20000  # commands over which /diagnostics gives the compute-time percentiles (16 min at 20 Hz)
 DIAGNOSTIC_PERIOD = 1.0  # [s] wall (steady clock, so that reports go on while sim time stands still)
@@ -350,7 +353,16 @@ class CommandLog:
 
     counters: dict = field(
         default_factory=lambda: dict.fromkeys(
-            ('commands', 'status_answers', 'watchdog_brakes', 'bad_messages', 'missing_headings', 'missing_scans'), 0
+            (
+                'commands',
+                'status_answers',
+                'watchdog_brakes',
+                'bad_messages',
+                'bad_goals',
+                'missing_headings',
+                'missing_scans',
+            ),
+            0,
         )
     )
     last: ControlResult | None = None
@@ -439,6 +451,7 @@ class MpcNode(Node):
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._steering = 0.0  # [rad] the last commanded steering angle (held when braking)
         self._base_frame = 'base_link'  # child frame of the newest odometry: the frame of /drive
+        self._odom_frame = ODOM_FRAME  # header frame of the newest odometry: the frame goals must be in
         self._goal: tuple[float, float] | None = None  # [m] of goal_pose, in the odometry frame (scan family)
         # the pairing's odometry wait: when its deadline passes, the waiting status goes with the odometry there is
         self._odom_timer = DeadlineTimer(
@@ -453,7 +466,7 @@ class MpcNode(Node):
         if family is Family.HEADING:
             subscribe(self, PoseStamped, 'vph/desired_heading', self._on_heading, QOS_DEPTH)
         else:
-            subscribe(self, PoseStamped, 'goal_pose', self._on_goal, GOAL_QOS)
+            self._goal_samples = subscribe_goal(self, self._on_goal)
         subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         self._apply(config)
         install_validating_callback(
@@ -489,6 +502,7 @@ class MpcNode(Node):
             self.log.counters['bad_messages'] += 1
             return
         self._base_frame = msg.child_frame_id or 'base_link'
+        self._odom_frame = msg.header.frame_id or ODOM_FRAME
         odom: _OdometrySample = ((x, y, yaw), speed, msg.header.frame_id or 'odom')
         self._act(self._pairing.odometry(stamp_to_ns(msg.header.stamp), odom, self._times()[0]))
 
@@ -501,10 +515,20 @@ class MpcNode(Node):
 
     def _on_goal(self, msg: PoseStamped) -> None:
         goal = pose_stamped_to_xy(msg)
-        if all(math.isfinite(v) for v in goal):
-            self._goal = goal
-        else:
+        frame_id = msg.header.frame_id
+        if not all(math.isfinite(v) for v in goal):
+            self.log.counters['bad_goals'] += 1
             self.get_logger().warn(f'ignoring a goal that is not finite: {goal}', throttle_duration_sec=5.0)
+        elif frame_id and frame_id != self._odom_frame:
+            # no transform to the odometry frame here: stop rather than go on to the goal the sender replaced
+            self.log.counters['bad_goals'] += 1
+            self._goal = None
+            self.get_logger().warn(
+                f'goal ({goal[0]:.2f}, {goal[1]:.2f}) is in frame {frame_id!r}, not in the odometry frame '
+                f'{self._odom_frame!r}: not used, no goal (braking) until one in the odometry frame arrives'
+            )
+        else:
+            self._goal = goal
 
     def _on_status(self, msg: DiagnosticArray) -> None:
         warning = self.log.status(stamp_to_sec(msg.header.stamp), self.config.mpc.sample_time)

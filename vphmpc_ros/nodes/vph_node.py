@@ -1,7 +1,9 @@
 """vph_node: VPH+ (paper §III.A–E) on every laser scan -> the desired heading, and a status the controller obeys.
 
 Subscribes ``scan`` (``sensor_msgs/LaserScan``, sensor-data QoS), ``odom`` (``nav_msgs/Odometry``) and ``goal_pose``
-(``geometry_msgs/PoseStamped`` in the odom frame, reliable + transient local, as RViz's "2D Goal Pose" sends it).
+(``geometry_msgs/PoseStamped`` in the odometry frame, from a volatile publisher such as RViz's "2D Goal Pose" or a
+latched one such as the simulator: :mod:`vphmpc_ros.ros.goals`). A goal in another frame is not used: the status is
+``no_goal`` (the vehicle stops) until a goal in the odometry frame arrives.
 For each scan it publishes exactly one ``vph/status`` (``diagnostic_msgs/DiagnosticArray``, stamp = the scan's) and,
 only when that status is ``ok``, one ``vph/desired_heading`` (``geometry_msgs/PoseStamped``, same stamp), in that
 order; then ``vph/histogram`` and ``vph/markers`` for RViz (built only while subscribed). A timer on the node clock
@@ -35,7 +37,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.time import Time
 from rclpy.timer import Timer
 from sensor_msgs.msg import LaserScan
@@ -65,11 +67,13 @@ from vphmpc_ros.ros.conversions import (
     vph_status_to_msg,
 )
 from vphmpc_ros.ros.events import advertise, subscribe
+from vphmpc_ros.ros.goals import subscribe_goal
 from vphmpc_ros.ros.node_main import run_node
 from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_callback
 from vphmpc_ros.ros.timers import DeadlineTimer
 
 NODE_NAME = 'vph_node'
+ODOM_FRAME = 'odom'  # the frame of goals while no odometry has told its frame
 _LOG_THROTTLE = 5.0  # [s] (steady clock) at most one repeated warning per this long
 
 VEHICLE_SPEC = ParamSpec(
@@ -270,9 +274,6 @@ class VphNode(Node):
         self._last_scan_time: Time | None = None  # node clock time of the last scan; set at the first stale check too
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
-        )
         self._status_pub = advertise(self, DiagnosticArray, 'vph/status', reliable)
         self._heading_pub = advertise(self, PoseStamped, 'vph/desired_heading', reliable)
         self._histogram_pub = advertise(self, LaserScan, 'vph/histogram', qos_profile_sensor_data)
@@ -282,7 +283,7 @@ class VphNode(Node):
         # created, so a goal and the first scan that arrive together (a loaded machine at the start of a lock-step
         # run) give a direction instead of no_goal, and an odometry and a scan of the same stamp pair at once,
         # without an odom_wait timer
-        subscribe(self, PoseStamped, 'goal_pose', self._on_goal, latched)
+        self._goal_samples = subscribe_goal(self, self._on_goal)
         subscribe(self, Odometry, 'odom', self._on_odom, reliable)
         subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         self._stale_timer: Timer | None = None
@@ -333,8 +334,22 @@ class VphNode(Node):
             self._counters.bad_goals += 1
             self.get_logger().warning(f'ignoring a goal with a non-finite position ({x}, {y})')
             return
-        self._goal = (msg.header.frame_id, x, y)
-        self.get_logger().info(f'goal ({x:.2f}, {y:.2f}) in {msg.header.frame_id or "(no frame)"}')
+        frame_id = msg.header.frame_id
+        odom = self._odom_wait.odometry.newest
+        odom_frame = odom.frame_id if odom is not None and odom.frame_id else ODOM_FRAME
+        if frame_id and frame_id != odom_frame:
+            # no transform to odom here (a goal in map needs a localisation this stack does not have): stop rather
+            # than drive to the previous goal, which the sender meant to replace
+            self._counters.bad_goals += 1
+            self.get_logger().warning(
+                f'goal ({x:.2f}, {y:.2f}) is in frame {frame_id!r}, not in the odometry frame {odom_frame!r}: not '
+                "used, no goal until one in the odometry frame arrives (RViz: set the Fixed Frame to 'odom')"
+            )
+        elif self._goal == (frame_id, x, y):
+            return  # the same goal again (a latched publisher republishing it): nothing new to say
+        self._goal = (frame_id, x, y)
+        if not frame_id or frame_id == odom_frame:
+            self.get_logger().info(f'goal ({x:.2f}, {y:.2f}) in {frame_id or "(no frame: read as odometry frame)"}')
 
     def _on_scan(self, msg: LaserScan) -> None:
         self._last_scan_time = self.get_clock().now()
