@@ -407,6 +407,18 @@ def test_invalid_parameter_at_start_up_exits_with_a_message(node_processes):
     assert 'Traceback' not in log
 
 
+def test_an_override_of_an_undeclared_parameter_exits_with_a_message(node_processes, tmp_path):
+    # ROS would ignore it without a word: a misspelt parameter (k_prevoius) must not pass unseen
+    params = tmp_path / 'vph.yaml'
+    params.write_text('vph_node:\n  ros__parameters:\n    k_prevoius: 0.5\n')
+    cmd = python_module_command('vphmpc_ros.nodes.vph_node', '--ros-args', '--params-file', str(params))
+    proc = node_processes('vph_typo', cmd)
+    assert proc.popen.wait(timeout=30) == 2
+    log = proc.log()
+    assert "invalid configuration: parameter 'k_prevoius': not a parameter of vph_node" in log
+    assert 'Traceback' not in log
+
+
 def test_node_process_stops_cleanly_on_sigint(node_processes):
     proc = node_processes('vph', python_module_command('vphmpc_ros.nodes.vph_node'))
     end = time.monotonic() + 30.0

@@ -2,6 +2,7 @@
 suite detection and selection, the episode plan, the progress line, and the scheduler with fake runners (no ROS)."""
 
 import dataclasses
+import hashlib
 import io
 import json
 import math
@@ -632,3 +633,68 @@ def test_episode_command_runs_vphmpc_run_with_the_episode_files(tmp_path):
     }
     assert episode_timeout(s) == 60.0 + 3.0 * 30.0  # 60 s plus 3 wall seconds per simulated second
     assert EpisodeFiles.of(s, tmp_path, record=False).bag is None
+
+
+# --- parameter overrides of every episode ----------------------------------------------------------------------
+
+
+def test_overrides_are_checked_passed_to_every_runner_and_described(tmp_path):
+    from vphmpc_ros.bench.cli import Overrides, episode_command
+
+    params = tmp_path / 'vph.yaml'
+    params.write_text('vph_node:\n  ros__parameters:\n    k_previous: 0.5\n')
+    overrides = Overrides.of(['mpc_node:q_heading=4.0'], [f'vph_node={params}'])
+    cmd = episode_command(spec(), EpisodeFiles.of(spec(), tmp_path, record=False), overrides.arguments())
+    assert cmd[-4:] == ['--params-file', f'vph_node={params}', '--param', 'mpc_node:q_heading=4.0']
+    digest = hashlib.sha256(params.read_bytes()).hexdigest()
+    assert overrides.describe() == f'`mpc_node:q_heading=4.0`, `vph_node={params}` (sha256 {digest[:12]})'
+    assert Overrides().describe() == 'none (the config files)'
+    with pytest.raises(ValueError, match="unknown node 'vhp_node'"):
+        Overrides.of(['vhp_node:k1=2.0'], [])
+    with pytest.raises(ValueError, match='has no parameters for mpc_node'):
+        Overrides.of([], [f'mpc_node={params}'])
+
+
+def test_one_output_folder_holds_one_parameter_set(tmp_path):
+    from vphmpc_ros.bench.cli import Overrides, check_same_overrides
+
+    first, second = Overrides.of(['vph_node:k_previous=0.5'], []), Overrides.of(['vph_node:k_previous=1.0'], [])
+    dry = tmp_path / 'dry'
+    dry.mkdir()
+    check_same_overrides(dry, first, record=False)
+    assert not (dry / 'parameters.json').exists()  # a dry run records nothing
+    check_same_overrides(tmp_path, first)
+    assert json.loads((tmp_path / 'parameters.json').read_text())['params'] == ['vph_node:k_previous=0.5']
+    check_same_overrides(tmp_path, first)  # resuming with the same set
+    with pytest.raises(ValueError, match='holds results of other parameter overrides'):
+        check_same_overrides(tmp_path, second)
+    older = tmp_path / 'older'  # rows of a run before parameters.json existed: the config files' parameters
+    older.mkdir()
+    (older / 'results.csv').write_text('')
+    with pytest.raises(ValueError, match='holds results without parameter overrides'):
+        check_same_overrides(older, first)
+
+
+def test_a_rejected_configuration_stops_the_bench_without_a_row(tmp_path):
+    from vphmpc_ros.bench.cli import ConfigurationRejectedError
+
+    message = "vphmpc-run: invalid configuration of vph_node: parameter 'k9': not a parameter of vph_node"
+
+    def command(spec_, files):
+        return [sys.executable, '-c', f'import sys; print({message!r}); sys.exit(2)']
+
+    rows: list[EpisodeRow] = []
+    with pytest.raises(ConfigurationRejectedError, match="parameter 'k9'"):
+        run_episodes(
+            [spec('a'), spec('b')], tmp_path, 1, Progress(2, io.StringIO(), FakeClock()), rows, command=command
+        )
+    assert rows == [] and not (tmp_path / 'results.csv').exists()
+
+
+def test_a_bad_param_stops_the_bench_before_anything_runs(tmp_path, capsys):
+    from vphmpc_ros.bench.cli import main
+
+    out = tmp_path / 'out'
+    assert main(['--suite', 'smoke', '--out', str(out), '--param', 'vph_node:k1']) == 2
+    assert 'expected NODE:NAME=VALUE' in capsys.readouterr().err
+    assert not out.exists()

@@ -105,3 +105,78 @@ def test_a_bad_dds_variable_stops_the_runner_before_any_node(monkeypatch, capsys
     monkeypatch.setenv(variable, value)
     assert main(['--scenario', 'empty']) == 2
     assert message in capsys.readouterr().err
+
+
+# --- parameter overrides: --param NODE:NAME=VALUE, --params-file NODE=FILE -----------------------------------
+
+
+def test_param_overrides_reach_their_node_after_the_config_and_the_runners_own():
+    args = build_parser().parse_args(
+        ['--scenario', 'x', '--param', 'vph_node:k_previous=0.5', '--param', 'mpc_node:q_heading=4.0']
+        + ['--param', 'vph_node:k_previous=0.25', '--param', 'vph_node:odom_wait=0.2']
+    )
+    cfg = config_from_args(args)
+    assert cfg.params == {'vph_node': {'k_previous': '0.25', 'odom_wait': '0.2'}, 'mpc_node': {'q_heading': '4.0'}}
+    cfg.scenario, cfg.vehicle = '/x/s.yaml', 'manta'
+    vph = node_command('vph_node', cfg, sim_result_path=None)
+    # after the runner's lock-step odom_wait: of two -p for one name ROS takes the last, so the user's wins
+    assert vph.index('odom_wait:=1.0') < vph.index('odom_wait:=0.2')
+    assert vph[-4:] == ['-p', 'k_previous:=0.25', '-p', 'odom_wait:=0.2']
+    assert 'q_heading:=4.0' in node_command('mpc_node', cfg, sim_result_path=None)
+    assert not any('k_previous' in a for a in node_command('mpc_node', cfg, sim_result_path=None))
+
+
+@pytest.mark.parametrize(
+    'item, message',
+    [
+        ('vph_node:k1', 'expected NODE:NAME=VALUE'),
+        ('k1=2.0', 'expected NODE:NAME=VALUE'),
+        ('vph_node:k1=', 'expected NODE:NAME=VALUE'),
+        ('vhp_node:k1=2.0', "unknown node 'vhp_node'"),
+        ('vph_node:2k=2.0', "'2k' is not a parameter name"),
+        ('mpc_node:controller=dwa', 'vphmpc-run sets mpc_node:controller itself, from --controller'),
+        ('sim_node:seed=4', 'from --seed'),
+        ('vph_node:use_sim_time=false', 'vphmpc-run sets vph_node:use_sim_time itself'),
+    ],
+)
+def test_a_bad_param_is_refused_before_any_node_starts(capsys, item, message):
+    assert main(['--scenario', 'paper_like', '--param', item]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_params_files_are_checked_and_passed_in_order(tmp_path, capsys):
+    first, second = tmp_path / 'a.yaml', tmp_path / 'b.yaml'
+    first.write_text('vph_node:\n  ros__parameters:\n    k_previous: 0.5\n    vehicle: f1tenth\n')
+    second.write_text('/**:\n  ros__parameters:\n    window_radius: 4.0\n')
+    args = build_parser().parse_args(
+        ['--scenario', 'x', '--params-file', f'vph_node={first}', '--params-file', f'vph_node={second}']
+    )
+    cfg = config_from_args(args)
+    assert 'vph_node:vehicle is set by vphmpc-run from --vehicle' in capsys.readouterr().err
+    cfg.scenario, cfg.vehicle = '/x/s.yaml', 'manta'
+    cmd = node_command('vph_node', cfg, sim_result_path=None)
+    files = [cmd[i + 1] for i, a in enumerate(cmd) if a == '--params-file']
+    assert files[0].endswith('config/vph.yaml') and files[1:] == [str(first), str(second)]
+    assert cmd.index(str(second)) < cmd.index('vehicle:="manta"')  # the runner's -p after every file
+
+
+@pytest.mark.parametrize(
+    'content, message',
+    [
+        (None, 'cannot read'),
+        ('mpc_node:\n  ros__parameters:\n    q_heading: 1.0\n', 'has no parameters for vph_node'),
+        ('vph_node:\n  k1: 1.0\n', 'has no parameters for vph_node'),
+        ('[1, 2', 'cannot read'),
+    ],
+)
+def test_a_params_file_without_parameters_for_its_node_is_refused(tmp_path, capsys, content, message):
+    path = tmp_path / 'p.yaml'
+    if content is not None:
+        path.write_text(content)
+    assert main(['--scenario', 'paper_like', '--params-file', f'vph_node={path}']) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_recorder_parameters_need_a_recording(capsys):
+    assert main(['--scenario', 'paper_like', '--param', 'recorder_node:max_cache_size=0']) == 2
+    assert 'the recorder runs only with --record' in capsys.readouterr().err

@@ -17,6 +17,7 @@ import argparse
 import contextlib
 import json
 import math
+import re
 import signal
 import sys
 import tempfile
@@ -25,6 +26,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from vphmpc_ros.apps.foxglove_bridge import DEFAULT_PORT, FoxgloveBridge, LiveViewError, port_argument
 from vphmpc_ros.apps.monitor import EpisodeMonitor
@@ -34,6 +36,7 @@ from vphmpc_ros.core.registry import Family, family_of
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.env import configure_process_dds, dds_env, domain_for_run, isolated_env
 from vphmpc_ros.ros.goals import GOAL_SUBSCRIPTIONS
+from vphmpc_ros.ros.node_main import EXIT_BAD_CONFIGURATION
 from vphmpc_ros.ros.processes import NodeProcess, python_module_command
 from vphmpc_sim.scenario import ScenarioError, load_scenario, scenario_path
 
@@ -69,6 +72,9 @@ class EpisodeConfig:
     log_dir: str = ''  # node logs; empty: a temporary folder
     startup_timeout: float = 60.0  # [s] wall clock for every node to come up
     foxglove_port: int | None = None  # serve the live view on 127.0.0.1:PORT (0: a free port); None: no live view
+    # --param: node -> {parameter: value as YAML text}, after the config file and --params-file (ROS: -p wins)
+    params: dict[str, dict[str, str]] = field(default_factory=dict)
+    params_files: dict[str, list[str]] = field(default_factory=dict)  # --params-file: node -> files, in order
 
 
 @dataclass
@@ -198,9 +204,106 @@ def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[s
         # lock-step: the odometry of each scan's stamp always comes, and waiting for it costs no sim time; a long
         # wait keeps runs identical even on a loaded machine (the 0.05 s default suits a real robot)
         overrides['odom_wait'] = LOCKSTEP_ODOM_WAIT
+    for file in cfg.params_files.get(name, []):
+        args += ['--params-file', file]
     for key, value in overrides.items():
         args += ['-p', f'{key}:={_param_literal(value)}']
+    for key, text in cfg.params.get(name, {}).items():  # the user's last: of two -p for one name, the last wins
+        args += ['-p', f'{key}:={text}']
     return python_module_command(NODE_MODULES[name], *args)
+
+
+#: the parameters vphmpc-run sets from its own options (node -> parameter -> the option): a --param for one of them
+#: is refused (the runner relies on them: the controller's family decides which subscribers the simulator awaits)
+RUNNER_PARAMETERS = {
+    'sim_node': {
+        'scenario': '--scenario',
+        'seed': '--seed',
+        'vehicle': '--vehicle',
+        'real_time_factor': '--real-time-factor',
+        'result_path': '(the runner)',
+        'startup_timeout': '(the runner)',
+        'min_scan_subscribers': '(the runner)',
+        'min_goal_subscribers': '(the runner)',
+    },
+    'vph_node': {'vehicle': '--vehicle'},
+    'mpc_node': {'vehicle': '--vehicle', 'controller': '--controller'},
+    'recorder_node': {'output': '--record', 'storage': '--storage'},
+}
+_PARAM_NAME = re.compile(r'[A-Za-z][A-Za-z0-9_.]*')
+
+
+def _check_node(option: str, item: str, node: str) -> None:
+    if node not in NODE_MODULES:
+        raise RunnerError(f'{option} {item!r}: unknown node {node!r} (nodes: {", ".join(NODE_MODULES)})')
+
+
+def parse_param(item: str) -> tuple[str, str, str]:
+    """``NODE:NAME=VALUE`` (``--param``) -> (node, name, value); :class:`RunnerError` naming what is wrong. VALUE is
+    YAML, as after ``-p NAME:=`` (``2.0``, ``true``, ``forest``); the node checks it as at start-up.
+    """
+    node, colon, rest = item.partition(':')
+    name, equals, value = rest.partition('=')
+    if not (colon and equals) or not value.strip():
+        raise RunnerError(f'--param {item!r}: expected NODE:NAME=VALUE (e.g. vph_node:k_previous=0.5)')
+    _check_node('--param', item, node)
+    if not _PARAM_NAME.fullmatch(name):
+        raise RunnerError(f'--param {item!r}: {name!r} is not a parameter name')
+    option = RUNNER_PARAMETERS[node].get(name) or ('(the runner)' if name == 'use_sim_time' else None)
+    if option is not None:
+        raise RunnerError(f'--param {item!r}: vphmpc-run sets {node}:{name} itself, from {option}')
+    return node, name, value.strip()
+
+
+def parse_params_file(item: str) -> tuple[str, str]:
+    """``NODE=FILE`` (``--params-file``) -> (node, absolute path); :class:`RunnerError` unless FILE is a ROS 2
+    parameter file (YAML) with a section for NODE (``NODE:`` or ``/**:``, with ``ros__parameters``).
+    """
+    node, equals, file = item.partition('=')
+    if not (equals and file):
+        raise RunnerError(f'--params-file {item!r}: expected NODE=FILE (e.g. vph_node=my_vph.yaml)')
+    _check_node('--params-file', item, node)
+    path = Path(file).expanduser().resolve()
+    try:
+        content = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise RunnerError(f'--params-file {item!r}: cannot read {path}: {exc}') from None
+    sections = (
+        {key: value for key, value in (content or {}).items() if key in (node, f'/{node}', '/**')}
+        if isinstance(content, dict)
+        else {}
+    )
+    parameters = [v.get('ros__parameters') for v in sections.values() if isinstance(v, dict)]
+    if not any(isinstance(p, dict) for p in parameters):
+        keys = ', '.join(map(str, content)) if isinstance(content, dict) else type(content).__name__
+        raise RunnerError(
+            f'--params-file {item!r}: {path} has no parameters for {node} (a "{node}:" or "/**:" section with '
+            f'"ros__parameters:"; top level: {keys or "empty"})'
+        )
+    for names in parameters:
+        for name in names or {}:
+            if name in RUNNER_PARAMETERS[node]:
+                print(
+                    f'vphmpc-run: warning: --params-file {item}: {node}:{name} is set by vphmpc-run from '
+                    f"{RUNNER_PARAMETERS[node][name]}; the file's value is not used",
+                    file=sys.stderr,
+                )
+    return node, str(path)
+
+
+def overrides_from_args(params: list[str], params_files: list[str]) -> tuple[dict, dict]:
+    """The ``--param`` and ``--params-file`` items -> (:attr:`EpisodeConfig.params`,
+    :attr:`EpisodeConfig.params_files`); :class:`RunnerError` for a bad one.
+    """
+    by_node: dict[str, dict[str, str]] = {}
+    for item in params:
+        node, name, value = parse_param(item)
+        by_node.setdefault(node, {})[name] = value
+    files: dict[str, list[str]] = {}
+    for item in params_files:
+        node, path = parse_params_file(item)
+        files.setdefault(node, []).append(path)
+    return by_node, files
 
 
 def _param_literal(value) -> str:
@@ -232,6 +335,8 @@ def resolve_config(cfg: EpisodeConfig) -> EpisodeConfig:
     for node in cfg.kill:
         if node not in NODE_MODULES:
             raise RunnerError(f'--kill {node}: not a node of the stack ({", ".join(NODE_MODULES)})')
+    if not cfg.record and ('recorder_node' in cfg.params or 'recorder_node' in cfg.params_files):
+        raise RunnerError('--param/--params-file recorder_node: the recorder runs only with --record')
     return cfg
 
 
@@ -335,6 +440,7 @@ def _wait_for_publishers(
     deadline = time.monotonic() + cfg.startup_timeout
     while not all(monitor.node.count_publishers(t) > 0 for t in topics):
         for name, proc in procs.items():
+            _raise_if_misconfigured(name, proc)
             if proc.returncode is not None:
                 raise RunnerError(
                     f'{name} exited with code {proc.returncode} during start-up; its log: '
@@ -347,6 +453,18 @@ def _wait_for_publishers(
             )
         monitor.spin_for(0.05)
     monitor.spin_for(0.2)  # let the matching subscriptions settle
+
+
+def _raise_if_misconfigured(name: str, proc: NodeProcess) -> None:
+    """:class:`RunnerError` ``invalid configuration of NODE: ...`` when ``proc`` exited with the nodes' code for a
+    configuration that does not validate (a --param, a --params-file), with the node's own message.
+    """
+    if proc.returncode != EXIT_BAD_CONFIGURATION:
+        return
+    log = proc.log()
+    found = re.findall(r'invalid configuration: (.*)', log)
+    reason = found[-1].strip() if found else f'exit code {proc.returncode}\n{log[-2000:]}'
+    raise RunnerError(f'invalid configuration of {name}: {reason} (its log: {proc.log_path})')
 
 
 def _watch(
@@ -370,6 +488,7 @@ def _watch(
                     setattr(result, key, float(monitor.episode[key]))
             return
         for name, proc in procs.items():
+            _raise_if_misconfigured(name, proc)  # the simulator starts last: its parameters are checked here
             if proc.returncode is not None and not any(d['node'] == name for d in result.dead_nodes):
                 result.dead_nodes.append({'node': name, 'exit_code': proc.returncode, 'sim_time': monitor.sim_time})
                 crash_time = monitor.sim_time if crash_time is None else crash_time
@@ -435,6 +554,21 @@ def build_parser() -> argparse.ArgumentParser:
         help='fault injection: SIGKILL NODE at sim time T [s] (e.g. vph_node@5)',
     )
     p.add_argument(
+        '--param',
+        action='append',
+        default=[],
+        metavar='NODE:NAME=VALUE',
+        help='set a parameter of a node (vph_node, mpc_node, sim_node, recorder_node), after its config file; '
+        'VALUE as in -p NAME:=VALUE; repeatable; the node checks it (a bad one: exit 2 naming it)',
+    )
+    p.add_argument(
+        '--params-file',
+        action='append',
+        default=[],
+        metavar='NODE=FILE',
+        help='a ROS 2 parameter file for a node, after its config file (--param still wins); repeatable',
+    )
+    p.add_argument(
         '--foxglove',
         nargs='?',
         const=DEFAULT_PORT,
@@ -454,6 +588,7 @@ def config_from_args(args: argparse.Namespace) -> EpisodeConfig:
             kill[node] = float(at)
         except ValueError:
             raise RunnerError(f'--kill {item!r}: expected NODE@SECONDS') from None
+    params, params_files = overrides_from_args(args.param, args.params_file)
     return EpisodeConfig(
         scenario=args.scenario,
         controller=args.controller,
@@ -466,6 +601,8 @@ def config_from_args(args: argparse.Namespace) -> EpisodeConfig:
         kill=kill,
         log_dir=args.log_dir,
         foxglove_port=args.foxglove,
+        params=params,
+        params_files=params_files,
     )
 
 

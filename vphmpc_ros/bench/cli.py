@@ -13,8 +13,9 @@ row carries its scenario's verdict and the summary the success over the feasible
 
 Output folder: ``results.csv``, ``summary.md``, ``*.png``; ``scenarios/<suite>/<name>.yaml`` (the simulator's
 scenario files, to replay any episode with ``vphmpc-run``), ``episodes/<suite>/<episode>.json`` (the runner's full
-results), ``logs/<suite>/<episode>/`` (runner and node logs), ``oracle/`` (the oracle's cache) and, with
-``--record``, ``bags/<suite>/<episode>/``.
+results), ``logs/<suite>/<episode>/`` (runner and node logs), ``oracle/`` (the oracle's cache), ``parameters.json``
+(the ``--param``/``--params-file`` overrides of every episode, also in the report: one folder holds one parameter set;
+a node that rejects them stops the run, exit 2) and, with ``--record``, ``bags/<suite>/<episode>/``.
 
 Exit code 0 when every planned episode ran (whatever its outcome), 1 when some could not (rows with outcome
 ``error`` from this run), 2 for bad arguments or data, 130 when interrupted.
@@ -25,6 +26,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
+import functools
+import hashlib
 import json
 import math
 import os
@@ -38,6 +41,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from vphmpc_ros.apps.runner import RunnerError, parse_param, parse_params_file
 from vphmpc_ros.bench import BenchmarkDataError
 from vphmpc_ros.bench.figures import write_figures
 from vphmpc_ros.bench.oracle import OracleParams, OracleResult, judge_files, write_oracle_table
@@ -61,6 +65,7 @@ from vphmpc_ros.ros.processes import NodeProcess, python_module_command
 
 SUMMARY_FILE = 'summary.md'
 ORACLE_FILE = 'oracle.csv'  # the oracle's verdict on every planned scenario
+PARAMETERS_FILE = 'parameters.json'  # the parameter overrides of the rows of results.csv
 EPISODE_TIMEOUT_BASE = 60.0  # [s] wall clock granted to every episode (start-up and shut-down of four processes)
 EPISODE_TIMEOUT_FACTOR = 3.0  # [s wall / s sim] on top, per second of the scenario's time limit
 KILL_GRACE = 30.0  # [s] after the runner's own wall-clock timeout, before it is killed
@@ -176,8 +181,10 @@ def episode_timeout(spec: EpisodeSpec) -> float:
     return EPISODE_TIMEOUT_BASE + EPISODE_TIMEOUT_FACTOR * spec.time_limit
 
 
-def episode_command(spec: EpisodeSpec, files: EpisodeFiles) -> list[str]:
-    """The ``vphmpc-run`` command line of one episode."""
+def episode_command(spec: EpisodeSpec, files: EpisodeFiles, overrides: tuple[str, ...] = ()) -> list[str]:
+    """The ``vphmpc-run`` command line of one episode; ``overrides``: the ``--param``/``--params-file`` arguments
+    (:func:`override_arguments`), the same for every episode.
+    """
     args = [
         '--scenario',
         spec.scenario_file,
@@ -194,7 +201,86 @@ def episode_command(spec: EpisodeSpec, files: EpisodeFiles) -> list[str]:
     ]
     if files.bag is not None:
         args += ['--record', str(files.bag)]
-    return python_module_command('vphmpc_ros.apps.runner', *args)
+    return python_module_command('vphmpc_ros.apps.runner', *args, *overrides)
+
+
+@dataclass(frozen=True)
+class Overrides:
+    """The parameter overrides of a bench run (``--param``, ``--params-file``), checked as ``vphmpc-run`` checks them;
+    every episode gets them, and the report and ``parameters.json`` record them.
+    """
+
+    params: tuple[str, ...] = ()  # NODE:NAME=VALUE
+    params_files: tuple[tuple[str, str, str], ...] = ()  # (node, absolute path, sha256 of the content)
+
+    @classmethod
+    def of(cls, params: list[str], params_files: list[str]) -> Overrides:
+        """Check the items (``ValueError`` naming a bad one) and take each file's path and content hash."""
+        try:
+            for item in params:
+                parse_param(item)
+            files = [parse_params_file(item) for item in params_files]
+        except RunnerError as exc:
+            raise ValueError(str(exc)) from None
+        hashed = tuple((node, path, hashlib.sha256(Path(path).read_bytes()).hexdigest()) for node, path in files)
+        return cls(tuple(params), hashed)
+
+    def arguments(self) -> tuple[str, ...]:
+        """The ``vphmpc-run`` arguments."""
+        args: list[str] = []
+        for node, path, _ in self.params_files:
+            args += ['--params-file', f'{node}={path}']
+        for item in self.params:
+            args += ['--param', item]
+        return tuple(args)
+
+    def describe(self) -> str:
+        """One line for the report: every override, or ``none``."""
+        items = [f'`{item}`' for item in self.params]
+        items += [f'`{node}={path}` (sha256 {digest[:12]})' for node, path, digest in self.params_files]
+        return ', '.join(items) or 'none (the config files)'
+
+    def to_json(self) -> dict:
+        """What ``parameters.json`` holds."""
+        return {
+            'params': list(self.params),
+            'params_files': [{'node': n, 'path': p, 'sha256': d} for n, p, d in self.params_files],
+        }
+
+
+def check_same_overrides(out: Path, overrides: Overrides, record: bool = True) -> None:
+    """Check ``overrides`` are those of the rows already in ``out`` (``ValueError``: rows of two parameter sets in one
+    report could not be told apart; use another ``--out``); ``record``: write them to ``out/parameters.json``.
+    """
+    path = out / PARAMETERS_FILE
+    wanted = overrides.to_json()
+    if path.exists():
+        try:
+            recorded = json.loads(path.read_text())
+        except ValueError as exc:
+            raise ValueError(f'{path}: unreadable: {exc}') from None
+        if recorded != wanted:
+            raise ValueError(
+                f'{out} holds results of other parameter overrides ({path}: {json.dumps(recorded)}; this run: '
+                f'{json.dumps(wanted)}): compare two parameter sets in two output folders'
+            )
+    elif (out / RESULTS_FILE).exists() and (overrides.params or overrides.params_files):
+        raise ValueError(
+            f'{out} holds results without parameter overrides: compare two parameter sets in two output folders'
+        )
+    elif record:
+        path.write_text(json.dumps(wanted, indent=2) + '\n')
+
+
+class ConfigurationRejectedError(RuntimeError):
+    """A runner said a node rejected its configuration (a --param or --params-file): every episode would."""
+
+
+def rejected_configuration(row: EpisodeRow) -> bool:
+    """Whether ``row`` is the error of a runner whose node rejected its parameters (``vphmpc-run`` says
+    ``invalid configuration of NODE: ...``), rather than the failure of one episode.
+    """
+    return row.outcome == 'error' and 'invalid configuration of ' in row.error
 
 
 def last_message(log: str) -> str:
@@ -282,6 +368,11 @@ def run_episodes(
                 else:
                     job.process.stop()  # reaps anything left in its process group, closes the log
                     row = finished_row(job.spec, code, job.files, job.process.log(), wall)
+                if rejected_configuration(row):
+                    for other in running:
+                        other.process.stop(grace=STOP_GRACE)
+                    running.clear()
+                    raise ConfigurationRejectedError(row.error)
                 append_row(out / RESULTS_FILE, row)
                 rows.append(row)
                 progress.finished(row, len(running))
@@ -365,6 +456,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument('--oracle-cache', default='', metavar='DIR', help='the oracle cache (default: DIR/oracle)')
     p.add_argument('--oracle-only', action='store_true', help='judge the planned scenarios, write oracle.csv, exit')
+    p.add_argument(
+        '--param',
+        action='append',
+        default=[],
+        metavar='NODE:NAME=VALUE',
+        help="a node's parameter for every episode, as vphmpc-run's --param; repeatable; recorded in the report",
+    )
+    p.add_argument(
+        '--params-file',
+        action='append',
+        default=[],
+        metavar='NODE=FILE',
+        help="a node's parameter file for every episode, as vphmpc-run's --params-file; repeatable",
+    )
     return p
 
 
@@ -473,10 +578,16 @@ def main(argv: list[str] | None = None) -> int:
         if value is not None and value < low:
             print(f'vphmpc-bench: {name} must be >= {low}, got {value}', file=sys.stderr)
             return 2
+    try:
+        overrides = Overrides.of(args.param, args.params_file)
+    except ValueError as exc:
+        print(f'vphmpc-bench: {exc}', file=sys.stderr)
+        return 2
     out = Path(args.out).resolve()
     started = time.monotonic()
     try:
         out.mkdir(parents=True, exist_ok=True)
+        check_same_overrides(out, overrides, record=not args.dry_run)
         done = read_rows(out / RESULTS_FILE)
         print('vphmpc-bench: loading the suites ...', file=sys.stderr)
         suites = load_suites(args.suite, args.seed, args.limit)
@@ -515,6 +626,7 @@ def main(argv: list[str] | None = None) -> int:
         cpus=os.cpu_count() or 1,
         skipped=len(plan) - len(todo),
         scenario_dir=SCENARIO_DIR,
+        overrides=overrides.describe(),
     )
     barn_suites = {s.label for s in suites if s.kind == 'barn'}
     previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -535,9 +647,15 @@ def main(argv: list[str] | None = None) -> int:
             if args.oracle_only:
                 print(f'vphmpc-bench: oracle: {out / ORACLE_FILE}', file=sys.stderr)
                 return 0
-        run_episodes(todo, out, args.jobs, Progress(len(todo)), new_rows, args.record)
+        command = functools.partial(episode_command, overrides=overrides.arguments())
+        run_episodes(todo, out, args.jobs, Progress(len(todo)), new_rows, args.record, command)
     except KeyboardInterrupt:
         interrupted = True
+    except ConfigurationRejectedError as exc:
+        print(f'vphmpc-bench: {exc}; no episode can run with these parameters, none more is run', file=sys.stderr)
+        if not read_rows(out / RESULTS_FILE):  # a fresh folder: the corrected command may use it again
+            (out / PARAMETERS_FILE).unlink(missing_ok=True)
+        return 2
     finally:
         signal.signal(signal.SIGTERM, previous_term)
         signal.signal(signal.SIGINT, previous_int)

@@ -318,6 +318,7 @@ class RunInfo:
     ran: int  # episodes run by this invocation
     skipped: int  # planned episodes already in results.csv
     scenario_dir: str = 'scenarios'  # where the scenario files are, relative to the report
+    overrides: str = 'none (the config files)'  # the parameter overrides of every episode (--param, --params-file)
 
 
 def summary_markdown(rows: list[EpisodeRow], info: RunInfo, barn_suites: set[str] | None = None) -> str:
@@ -333,6 +334,7 @@ def summary_markdown(rows: list[EpisodeRow], info: RunInfo, barn_suites: set[str
         f'- command: `{info.command}`',
         f'- commit: `{info.commit}`',
         f'- date: {info.date}; {info.cpus} CPU cores, {info.jobs} parallel episodes',
+        f'- parameter overrides: {info.overrides}',
         f'- this run: {info.ran} episodes run in {info.wall_time / 60.0:.1f} min, {info.skipped} already in '
         f'results.csv; the report covers all {len(rows)} rows of results.csv',
         '',

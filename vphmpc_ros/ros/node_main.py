@@ -1,9 +1,9 @@
 """The one ``main()`` shape of every node: init, build the node, spin, shut down, and a defined exit code.
 
 Exit codes (the same for every node): 0 after a normal shutdown (Ctrl-C, SIGTERM, ``rclpy.shutdown``), 2 when the
-node cannot be built from its configuration (a parameter, vehicle, scenario or map file that does not validate; the
-message names it, without a traceback), or whatever the node's ``finish`` hook returns (the recorder: 1 after a write
-error).
+node cannot be built from its configuration (a parameter, vehicle, scenario or map file that does not validate, or
+an override of a parameter the node does not declare; the message names it, without a traceback), or whatever the
+node's ``finish`` hook returns (the recorder: 1 after a write error).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from rclpy.logging import get_logger
 from rclpy.node import Node
 
 from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+from vphmpc_ros.ros.params import check_overrides
 
 EXIT_OK = 0
 EXIT_BAD_CONFIGURATION = 2
@@ -55,6 +56,7 @@ def run_node(
     try:
         try:
             node = make_node()
+            check_overrides(node)
         except configuration_errors as exc:
             get_logger(name).fatal(f'invalid configuration: {exc}')
             return EXIT_BAD_CONFIGURATION

@@ -96,3 +96,26 @@ def install_validating_callback(
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)
+
+
+def undeclared_overrides(node: Node) -> list[str]:
+    """The names of the parameter overrides ``node`` was started with (``-p NAME:=VALUE``, a ``--params-file``) that
+    it does not declare, sorted. ROS ignores such an override without a word; a node of this package calls it a
+    configuration error (:func:`vphmpc_ros.ros.node_main.run_node`), so a misspelt parameter cannot pass unseen.
+    """
+    # rclpy keeps the overrides of the command line and the files in this (private) mapping, by parameter name
+    overrides = getattr(node, '_parameter_overrides', {})
+    return sorted(name for name in overrides if not node.has_parameter(name))
+
+
+def check_overrides(node: Node) -> None:
+    """Raise :class:`ParameterError` naming the first override ``node`` does not declare (see
+    :func:`undeclared_overrides`).
+    """
+    unknown = undeclared_overrides(node)
+    if unknown:
+        more = f' (and {", ".join(map(repr, unknown[1:]))})' if len(unknown) > 1 else ''
+        raise ParameterError(
+            f'parameter {unknown[0]!r}{more}: not a parameter of {node.get_name()} '
+            f'(`ros2 param list /{node.get_name()}` lists them)'
+        )
