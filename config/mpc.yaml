@@ -3,6 +3,7 @@
 mpc_node:
   ros__parameters:
     vehicle: manta                 # name in config/vehicles/, or a path to a vehicle YAML (read-only)
+    laser_frame: laser             # the scan frame the vehicle file's laser_x describes (/tf_static wins) (read-only)
     controller: vphmpc             # vphmpc (MPC) | vph_only (the paper's baseline: heading error clipped, no rate limit)
                                    # | ftg | dwa (benchmark baselines on /scan and /goal_pose; see vphmpc_ros/baselines.py)
     sample_time: 0.05              # [s] T: the scan period (laser at 20 Hz)

@@ -17,6 +17,7 @@ recorder_node:
       - /drive
       - /mpc/predicted_path
       - /tf
+      - /tf_static
       - /clock
       - /diagnostics
       - /sim/episode

@@ -3,6 +3,7 @@
 vph_node:
   ros__parameters:
     vehicle: manta               # config/vehicles/<name>.yaml: laser_x, and the defaults of the two lines below
+    laser_frame: laser           # the scan frame that laser_x describes; /tf_static's pose of the scan frame wins
     # robot_radius: 0.503        # [m]   R; default: radius of the circle around the body, sqrt(l^2 + w^2)/2
     # brake_deceleration: 2.0    # [m/s^2] a_brake; default: the vehicle file's max_deceleration
     # origin_offset: 0.45        # [m]   P_r this far behind the laser; default: the body centre (0.45 m on the manta)

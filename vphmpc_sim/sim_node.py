@@ -1,6 +1,7 @@
 """``sim_node``: the PyBullet simulator on ROS 2. A thin node over :class:`vphmpc_sim.simulator.Simulator`.
 
-Publishes ``/clock``, ``/odom``, ``/tf`` (odom -> base_link, base_link -> laser), ``/scan`` (sensor-data QoS), the
+Publishes ``/clock``, ``/odom``, ``/tf`` (odom -> base_link), ``/tf_static`` (base_link -> laser, latched, at each
+episode's start: vph_node and mpc_node take the laser's pose from it), ``/scan`` (sensor-data QoS), the
 current goal on ``/goal_pose`` and the episode on ``/sim/episode`` (both reliable, transient local, depth 1; the
 episode when its status or waypoint changes and every second of sim time), and
 its health on ``/diagnostics``; subscribes ``/drive``. Every laser period it publishes clock, odometry and tf, then
@@ -68,6 +69,7 @@ from vphmpc_ros.ros.conversions import diagnostics_to_msg, sec_to_stamp, stamp_k
 from vphmpc_ros.ros.events import advertise, subscribe
 from vphmpc_ros.ros.node_main import CONFIGURATION_ERRORS, run_node
 from vphmpc_ros.ros.params import ParameterError, ParamSpec, declare_params, install_validating_callback
+from vphmpc_ros.ros.tf_static import TF_STATIC_QOS
 from vphmpc_sim.conversions import (
     clock_to_msg,
     drive_msg_to_command,
@@ -270,6 +272,7 @@ class SimNode(Node):
         self._scan_pub = advertise(self, LaserScan, 'scan', qos_profile_sensor_data)
         self._odom_pub = advertise(self, Odometry, 'odom', 10)
         self._tf_pub = advertise(self, TFMessage, '/tf', 100)
+        self._tf_static_pub = advertise(self, TFMessage, '/tf_static', TF_STATIC_QOS)
         self._clock_pub = advertise(self, ClockMsg, '/clock', 10)
         self._goal_pub = advertise(self, PoseStamped, 'goal_pose', latched)
         self._episode_pub = advertise(self, DiagnosticArray, 'sim/episode', latched)
@@ -326,6 +329,12 @@ class SimNode(Node):
         self._commands: list[tuple[float, float, float]] = []  # (stamp [s], steering [rad], speed [m/s]) acted on
         self._episode_wall: tuple[float, float | None] | None = None  # [s] monotonic: first scan, end
         self._goal_index = -1
+        laser = self.sim.layout.laser  # fixed on the body: one static transform (REP 105), latched
+        self._tf_static_pub.publish(
+            transforms_to_tf_message(
+                [planar_transform_to_msg(laser[0], laser[1], laser[2], 0.0, self._stamp(), BASE_FRAME, LASER_FRAME)]
+            )
+        )
         self._episode_sent: tuple[str, int, float] | None = None  # (status, waypoint, sim time [s]) last published
         period_ns = int(STARTUP_POLL * 1e9)
         if self._watchdog.timer_period_ns != period_ns:
@@ -555,7 +564,6 @@ class SimNode(Node):
     def _state_messages(self) -> list[tuple[Any, Any]]:
         """(publisher, message) of clock, odometry and tf, stamped with the simulated time now."""
         stamp, state = self._stamp(), self.sim.state()
-        laser = self.sim.layout.laser
         return [
             (self._clock_pub, clock_to_msg(self.sim.time)),
             (self._odom_pub, vehicle_state_to_odometry(state, stamp, ODOM_FRAME, BASE_FRAME)),
@@ -566,7 +574,6 @@ class SimNode(Node):
                         planar_transform_to_msg(
                             state.pose.x, state.pose.y, state.z, state.pose.yaw, stamp, ODOM_FRAME, BASE_FRAME
                         ),
-                        planar_transform_to_msg(laser[0], laser[1], laser[2], 0.0, stamp, BASE_FRAME, LASER_FRAME),
                     ]
                 ),
             ),

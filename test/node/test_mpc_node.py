@@ -344,6 +344,7 @@ def test_the_command_log_counts_answers_and_brakes_by_reason():
         watchdog_brakes=1,
         bad_messages=0,
         bad_goals=0,
+        unknown_frame_scans=0,
         missing_headings=1,
         missing_scans=1,
     )
@@ -366,3 +367,42 @@ def test_health_puts_the_watchdog_first_then_fallbacks_and_brakes():
     assert health(fallback, '') == ('warn', 'fallback: solver maximum iterations reached')
     assert health(brake_result('blocked'), '') == ('ok', 'braking: blocked')
     assert health(ControlResult(DriveCommand(1.0, 0.0), CommandSource.MPC, 'solved'), '') == ('ok', 'ok')
+
+
+def test_the_laser_pose_comes_from_tf_static_and_scans_in_unknown_frames_are_dropped(ros_context, executor):
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    from vphmpc_ros.ros.tf_static import TF_STATIC_QOS
+
+    harness = scan_harness(ros_context, executor, 'ftg')
+    mpc = harness.mpc
+    assert mpc._laser_x == 0.75  # the manta's vehicle file
+    before = mpc._controller
+    stamp = scan_stamp(1)
+    harness.scan(stamp, [math.inf] * len(SCAN_ANGLES))
+    harness.status(stamp)
+    harness.wait_answer(stamp)
+    assert mpc._controller is before  # the vehicle file's pose: nothing rebuilt
+    # a robot whose laser sits 0.30 m ahead: the controller is rebuilt with it before the next scan
+    t = TransformStamped(child_frame_id='laser')
+    t.header.frame_id = 'base_link'
+    t.transform.translation.x, t.transform.rotation.w = 0.30, 1.0
+    harness.io.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS).publish(TFMessage(transforms=[t]))
+    spin_until(executor, lambda: len(mpc._tf_static.tree) == 1, 5.0, '/tf_static taken')
+    stamp = scan_stamp(2)
+    harness.scan(stamp, [math.inf] * len(SCAN_ANGLES))
+    harness.status(stamp)
+    harness.wait_answer(stamp)
+    assert mpc._laser_x == 0.30 and mpc._controller is not before
+    assert mpc._controller.params.laser_x == 0.30
+    assert mpc._laser_pose == 'tf_static (laser: 0.300 m ahead of base_link)'
+    # a scan in a frame neither /tf_static nor the vehicle file knows is not used: the status waits for its scan
+    stamp = scan_stamp(3)
+    msg_count = mpc.log.counters['unknown_frame_scans']
+    scan = LaserScan(angle_min=-math.pi / 2, angle_max=math.pi / 2, angle_increment=math.pi / 180, range_max=30.0)
+    scan.ranges = [math.inf] * len(SCAN_ANGLES)
+    scan.header.stamp, scan.header.frame_id = stamp, 'front_laser'
+    harness.scan_pub.publish(scan)
+    spin_until(executor, lambda: mpc.log.counters['unknown_frame_scans'] == msg_count + 1, 5.0, 'the scan dropped')
+    assert mpc._laser_pose.startswith("unknown frame 'front_laser'")

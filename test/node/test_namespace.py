@@ -21,7 +21,13 @@ from vphmpc_ros.ros.processes import spin_until
 T0 = 100.0  # [s] sim time
 NAMESPACE = ['--ros-args', '-r', '__ns:=/r1']
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-ABSOLUTE = {'/diagnostics', '/clock', '/parameter_events', '/rosout'}  # the last two: every rclpy node's own
+ABSOLUTE = {
+    '/diagnostics',
+    '/clock',
+    '/tf_static',
+    '/parameter_events',
+    '/rosout',
+}  # the last two: every rclpy node's own
 
 
 def topics_of(names_and_types):

@@ -26,6 +26,7 @@ from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.conversions import quaternion_to_yaw, stamp_key, stamp_to_sec, yaw_to_quaternion
 from vphmpc_ros.ros.params import ParameterError
 from vphmpc_ros.ros.processes import python_module_command, spin_until
+from vphmpc_ros.ros.tf_static import TF_STATIC_QOS
 from vphmpc_sim.conversions import msg_to_episode
 from vphmpc_sim.sim_node import SimNode
 
@@ -62,6 +63,8 @@ class Driver:
         n.create_subscription(Odometry, '/odom', self.odoms.append, 100)
         n.create_subscription(Clock, '/clock', self.clocks.append, 100)
         n.create_subscription(TFMessage, '/tf', self.tfs.append, 100)
+        self.tf_statics = []
+        n.create_subscription(TFMessage, '/tf_static', self.tf_statics.append, TF_STATIC_QOS)
         n.create_subscription(PoseStamped, '/goal_pose', self.on_goal, LATCHED)
         n.create_subscription(DiagnosticArray, '/sim/episode', self.episodes.append, EPISODES)
         n.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)
@@ -175,21 +178,20 @@ def test_lockstep_streams_share_stamps_and_frames(ros_context, executor, tmp_pat
         assert scan.angle_min == pytest.approx(-math.pi / 2) and scan.angle_increment == pytest.approx(math.pi / 180)
         odom = odom_by_stamp[key]
         assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
-        base, laser = tf_by_stamp[key].transforms
-        assert (base.header.frame_id, base.child_frame_id, laser.header.frame_id, laser.child_frame_id) == (
-            'odom',
-            'base_link',
-            'base_link',
-            'laser',
-        )
+        (base,) = tf_by_stamp[key].transforms
+        assert (base.header.frame_id, base.child_frame_id) == ('odom', 'base_link')
         assert base.transform.translation.x == odom.pose.pose.position.x
-        assert (laser.transform.translation.x, laser.transform.translation.z) == pytest.approx(
-            (MANTA.laser_x, MANTA.laser_z - MANTA.wheel_radius)
-        )
         # the beam along the heading from the laser (laser_x ahead of base_link) to the wall's face at x = 7.9
         yaw = quaternion_to_yaw(odom.pose.pose.orientation)
         laser_world_x = odom.pose.pose.position.x + MANTA.laser_x * math.cos(yaw)
         assert scan.ranges[90] == pytest.approx((7.9 - laser_world_x) / math.cos(yaw), abs=1e-3)
+    # the laser is fixed on the body: one latched static transform (what vph_node and mpc_node read its pose from)
+    spin_until(executor, lambda: driver.tf_statics, 5.0, '/tf_static')
+    (laser,) = driver.tf_statics[-1].transforms
+    assert (laser.header.frame_id, laser.child_frame_id) == ('base_link', 'laser')
+    assert (laser.transform.translation.x, laser.transform.translation.z) == pytest.approx(
+        (MANTA.laser_x, MANTA.laser_z - MANTA.wheel_radius)
+    )
     last = odom_by_stamp[stamp_key(driver.scans[19].header.stamp)]
     assert last.pose.pose.position.x > 0.1 and last.twist.twist.linear.x > 0.5  # the answers drive it
 

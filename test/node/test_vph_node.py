@@ -22,7 +22,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.status import VphState
-from vphmpc_ros.nodes.vph_node import VEHICLE_SPEC, VphNode, param_specs
+from vphmpc_ros.nodes.vph_node import LASER_FRAME_SPEC, VEHICLE_SPEC, VphNode, param_specs
 from vphmpc_ros.ros.conversions import msg_to_vph_status, quaternion_to_yaw, sec_to_stamp, stamp_key, yaw_to_quaternion
 from vphmpc_ros.ros.processes import python_module_command, spin_until
 
@@ -375,7 +375,7 @@ def test_config_file_is_read_and_complete(ros_context, executor):
     node = VphNode(context=ros_context, cli_args=['--ros-args', '--params-file', str(path)])
     executor.add_node(node)
     values = yaml.safe_load(path.read_text())['vph_node']['ros__parameters']
-    declared = {spec.name for spec in [VEHICLE_SPEC, *param_specs(node._vehicle)]}
+    declared = {spec.name for spec in [VEHICLE_SPEC, LASER_FRAME_SPEC, *param_specs(node._vehicle)]}
     # every parameter of the file is declared, and every declared one is in the file
     assert set(values) <= declared
     assert declared - set(values) == {'robot_radius', 'brake_deceleration', 'origin_offset'}  # three as comments
@@ -466,3 +466,70 @@ def test_directions_are_planned_from_the_body_centre_by_default(ros_context, exe
     assert report.goal_bearing == pytest.approx(math.atan2(5.0, 0.45), abs=1e-6)
     assert report.goal_distance == pytest.approx(math.hypot(5.0, 0.45), abs=1e-6)
     assert report.desired_heading == pytest.approx(wrap_angle(BASE[2] + math.atan2(5.0, 0.45)), abs=math.radians(1.0))
+
+
+# --- the laser's pose: /tf_static, else the vehicle file -------------------------------------------------------
+
+
+def tf_static_msg(child, x, parent='base_link'):
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    t = TransformStamped(child_frame_id=child)
+    t.header.frame_id = parent
+    t.transform.translation.x, t.transform.translation.z = x, 0.16
+    t.transform.rotation.w = 1.0
+    return TFMessage(transforms=[t])
+
+
+def send_tf_static(harness, child, x):
+    from tf2_msgs.msg import TFMessage
+
+    from vphmpc_ros.ros.tf_static import TF_STATIC_QOS
+
+    publisher = harness.node.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS)
+    version = harness.vph._tf_static.tree.version
+    publisher.publish(tf_static_msg(child, x))
+    harness.spin(lambda: harness.vph._tf_static.tree.version > version, '/tf_static taken')
+
+
+def last_diagnostics(harness):
+    before = len(harness.diagnostics)
+    harness.vph._publish_diagnostics()  # its timer runs on sim time, which stands still here
+    harness.spin(lambda: len(harness.diagnostics) > before, 'a /diagnostics report', timeout=5.0)
+    (status,) = harness.diagnostics[-1].status
+    return status, {kv.key: kv.value for kv in status.values}
+
+
+def test_the_laser_pose_of_tf_static_wins_over_the_vehicle_file(harness):
+    # the vehicle file puts the laser 0.75 m ahead of base_link; /tf_static says 0.30 m. A goal 6 m straight ahead
+    # of the 0.75 m position is then 6.45 m from the laser, dead ahead
+    harness.send_odom(t=T0)
+    harness.send_goal(*goal_at(0.0, 6.0))
+    assert harness.scan(T0 + 0.01).goal_distance == pytest.approx(6.0)
+    _, values = last_diagnostics(harness)
+    assert values['laser_pose'] == 'vehicle file (laser: 0.750 m ahead of base_link)'
+    send_tf_static(harness, 'laser', 0.30)
+    report = harness.scan(T0 + 0.02)
+    assert report.state is VphState.OK
+    assert (report.goal_distance, report.goal_bearing) == (pytest.approx(6.45), pytest.approx(0.0, abs=1e-9))
+    _, values = last_diagnostics(harness)
+    assert values['laser_pose'] == 'tf_static (laser: 0.300 m ahead of base_link)'
+
+
+def test_a_scan_in_an_unknown_frame_gets_unknown_frame_until_tf_static_names_it(harness):
+    harness.send_odom(t=T0)
+    harness.send_goal(*goal_at(0.0, 6.0))
+    msg = scan_msg(T0 + 0.01, FREE)
+    msg.header.frame_id = 'front_laser'
+    harness.scan_pub.publish(msg)
+    harness.spin(lambda: harness.statuses_at(T0 + 0.01), 'the status of the scan in front_laser')
+    assert harness.statuses_at(T0 + 0.01)[0].state is VphState.UNKNOWN_FRAME
+    assert harness.headings == [] and harness.vph._counters.unknown_frame_scans == 1
+    status, values = last_diagnostics(harness)
+    assert status.level == DiagnosticStatus.ERROR and values['laser_pose'].startswith("unknown frame 'front_laser'")
+    send_tf_static(harness, 'front_laser', 0.75)
+    msg.header.stamp = sec_to_stamp(T0 + 0.02)
+    harness.scan_pub.publish(msg)
+    harness.spin(lambda: harness.statuses_at(T0 + 0.02), 'the status of the next scan')
+    assert harness.statuses_at(T0 + 0.02)[0].state is VphState.OK

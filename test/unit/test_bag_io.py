@@ -54,7 +54,7 @@ def readme_topic_table():
 
 def test_the_recorded_topics_are_the_readme_contract():
     table = readme_topic_table()
-    assert len(table) == 13
+    assert len(table) == 14
     assert sorted((s.name, s.msgtype, s.qos) for s in CONTRACT_TOPICS) == sorted(table)
 
 

@@ -16,6 +16,7 @@ class VphState(enum.Enum):
     NO_ODOM = 'no_odom'  # no odometry received yet
     SCAN_STALE = 'scan_stale'  # no scan newer than scan_timeout
     GOAL_REACHED = 'goal_reached'  # within the goal tolerance: stop
+    UNKNOWN_FRAME = 'unknown_frame'  # the scan's frame has no laser pose (core.laser_pose): not used, stop
 
 
 @dataclass(frozen=True)

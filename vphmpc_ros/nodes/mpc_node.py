@@ -15,7 +15,10 @@ command or a brake (speed 0, steering held) with a reason; while data is missing
 ``sample_time``, never before the first status. The rules are :mod:`vphmpc_ros.core.pairing`'s, the controllers
 :mod:`vphmpc_ros.core.controllers`'. This node is the adapter between them: messages into pairing events, the
 pairing's actions into controller calls and messages, and the two timers the pairing needs (its tick every
-``sample_time`` on the node clock, sim time with ``use_sim_time``; the odometry wait on the steady clock). A change of
+``sample_time`` on the node clock, sim time with ``use_sim_time``; the odometry wait on the steady clock). The laser
+sits ``laser_x`` ahead of base_link (where the controllers place the scan's points): from ``/tf_static`` when it
+holds the scan's frame, else the vehicle file's for a scan in ``laser_frame``; scans in another frame are not used
+(:mod:`vphmpc_ros.core.laser_pose`; ``/diagnostics`` says which). A change of
 ``controller`` within a family applies at run time; one between the families needs a restart (other topics).
 
 Run: ``ros2 run vphmpc_ros mpc_node --ros-args --params-file config/mpc.yaml`` or
@@ -24,6 +27,7 @@ Run: ``ros2 run vphmpc_ros mpc_node --ros-args --params-file config/mpc.yaml`` o
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import statistics
 import sys
@@ -45,6 +49,8 @@ from sensor_msgs.msg import LaserScan
 
 from vphmpc_ros.core.control import CommandSource, ControlInputs, ControlResult
 from vphmpc_ros.core.controllers import build_controller
+from vphmpc_ros.core.laser_pose import LaserPoses
+from vphmpc_ros.core.laser_pose import describe as describe_laser_pose
 from vphmpc_ros.core.mpc import MpcParams, params_for_vehicle
 from vphmpc_ros.core.pairing import Brake, InputPairing, Solve
 from vphmpc_ros.core.registry import DEFAULT_CONTROLLER, Family, family_of
@@ -67,6 +73,7 @@ from vphmpc_ros.ros.events import advertise, subscribe
 from vphmpc_ros.ros.goals import subscribe_goal
 from vphmpc_ros.ros.node_main import run_node
 from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_callback
+from vphmpc_ros.ros.tf_static import static_transform_reader
 from vphmpc_ros.ros.timers import DeadlineTimer
 
 NODE_NAME = 'mpc_node'
@@ -236,6 +243,13 @@ NODE_SPECS = (
         'vehicle', 'manta', 'vehicle name (config/vehicles/<name>.yaml) or path of a vehicle YAML file', read_only=True
     ),
     ParamSpec(
+        'laser_frame',
+        'laser',
+        "the scan frame the vehicle file's laser_x describes, used while /tf_static has no transform from base_link "
+        'to it; scans in a frame that neither knows are not used',
+        read_only=True,
+    ),
+    ParamSpec(
         'watchdog_timeout',
         0.25,
         'brake when no VPH+ status or heading, or no odometry, arrived for longer',
@@ -359,6 +373,7 @@ class CommandLog:
                 'watchdog_brakes',
                 'bad_messages',
                 'bad_goals',
+                'unknown_frame_scans',
                 'missing_headings',
                 'missing_scans',
             ),
@@ -403,10 +418,13 @@ class CommandLog:
         return statistics.median(self.periods) if self.periods else math.nan
 
 
-def diagnostic_values(log: CommandLog, controller: str, vehicle: str, stats) -> list[tuple[str, object]]:
+def diagnostic_values(
+    log: CommandLog, controller: str, vehicle: str, stats, laser_pose: str = ''
+) -> list[tuple[str, object]]:
     """The key-value pairs of the /diagnostics report: the last command (``log.last``, not None), the compute times
     of the last ``COMPUTE_WINDOW`` commands and the solve times of the last 1000 solves (``stats``, the controller's
-    :class:`~vphmpc_ros.core.control.ControllerStats`), p50 and p99 [ms], and the counters.
+    :class:`~vphmpc_ros.core.control.ControllerStats`), p50 and p99 [ms], where the laser pose comes from
+    (``laser_pose``, :func:`vphmpc_ros.core.laser_pose.describe`) and the counters.
     """
     result = log.last
     if result is None:
@@ -431,6 +449,7 @@ def diagnostic_values(log: CommandLog, controller: str, vehicle: str, stats) -> 
         ('brakes', stats.brakes),
         ('invalid_inputs', stats.invalid_inputs),
         ('scan_period_s', log.scan_period()),
+        ('laser_pose', laser_pose or 'no scan yet'),
         *log.counters.items(),
     ]
 
@@ -444,6 +463,9 @@ class MpcNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         values = declare_params(self, SPECS)
         self._vehicle = vehicle_of(values)
+        self._laser_poses = LaserPoses(self._vehicle.laser_x, values['laser_frame'])
+        self._laser_x = self._vehicle.laser_x  # [m] ahead of base_link: the vehicle file's, or /tf_static's
+        self._laser_pose = ''  # where the laser pose of the last scan came from, for /diagnostics
         config = build_config(values, self._vehicle)
         family = family_of(config.controller)
         self._pairing = InputPairing(family, config.watchdog_timeout, config.odom_wait)
@@ -460,8 +482,9 @@ class MpcNode(Node):
         self._reported: tuple[CommandSource, str, str] | None = None  # (source, level, message) last reported
         self._timer: Timer | None = None
         self.config: MpcNodeConfig  # set by _apply, below
-        # odometry, heading (goal), scan, status: the executor takes ready messages in this order, the order of
-        # creation, so the odometry and the goal that come with a status are there when it is answered
+        # laser pose, odometry, heading (goal), scan, status: the executor takes ready messages in this order, the
+        # order of creation, so the odometry and the goal that come with a status are there when it is answered
+        self._tf_static = static_transform_reader(self)
         subscribe(self, Odometry, 'odom', self._on_odom, QOS_DEPTH)
         if family is Family.HEADING:
             subscribe(self, PoseStamped, 'vph/desired_heading', self._on_heading, QOS_DEPTH)
@@ -487,8 +510,35 @@ class MpcNode(Node):
                 self.destroy_timer(self._timer)
             self._timer = self.create_timer(config.mpc.sample_time, self._on_timer)
         self.config = config
-        self._controller = build_controller(config.controller, config.mpc, self._vehicle)
+        self._controller = build_controller(config.controller, config.mpc, self._laser_vehicle())
         self._pairing.set_timeouts(config.watchdog_timeout, config.odom_wait)
+
+    def _laser_vehicle(self):
+        """The vehicle file with the laser where it is (``laser_x`` from /tf_static when that says so)."""
+        if self._laser_x == self._vehicle.laser_x:
+            return self._vehicle
+        return dataclasses.replace(self._vehicle, laser_x=self._laser_x)
+
+    def _scan_laser_x(self, frame_id: str) -> float | None:
+        """The laser's position ahead of base_link [m] for a scan in ``frame_id``, None for an unknown frame; a new
+        position (/tf_static differs from the vehicle file) rebuilds the controller once, before this scan.
+        """
+        pose, warnings = self._laser_poses.pose_for(frame_id, self._tf_static.static_tree(frame_id))
+        for warning in warnings:
+            self.get_logger().warn(warning)
+        self._laser_pose = describe_laser_pose(pose, frame_id)
+        if pose is None:
+            self.log.counters['unknown_frame_scans'] += 1
+            self.get_logger().warn(
+                f'scan in frame {frame_id!r}: no /tf_static transform from base_link to it, and the vehicle file '
+                f'describes {self._laser_poses.laser_frame!r} (parameter laser_frame): not used',
+                throttle_duration_sec=5.0,
+            )
+            return None
+        if pose.x != self._laser_x:
+            self._laser_x = pose.x
+            self._controller = build_controller(self.config.controller, self.config.mpc, self._laser_vehicle())
+        return pose.x
 
     def _times(self) -> tuple[float, float]:
         """(node clock, steady clock) now [s]."""
@@ -511,6 +561,8 @@ class MpcNode(Node):
         self._act(self._pairing.heading(stamp_to_ns(msg.header.stamp), yaw, *self._times()))
 
     def _on_scan(self, msg: LaserScan) -> None:
+        if self._scan_laser_x(msg.header.frame_id) is None:
+            return  # as if it never came: the pairing brakes for the missing scan where the controller needs one
         self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), laser_scan_to_arrays(msg), *self._times()))
 
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -585,7 +637,9 @@ class MpcNode(Node):
             return
         level, message = health(self.log.last, self._pairing.watchdog_reason)
         self._reported = (self.log.last.source, level, message)
-        values = diagnostic_values(self.log, self.config.controller, self._vehicle.name, self._controller.stats)
+        values = diagnostic_values(
+            self.log, self.config.controller, self._vehicle.name, self._controller.stats, self._laser_pose
+        )
         stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(diagnostics_to_msg(f'{NODE_NAME}: MPC', level, message, values, stamp, NODE_NAME))
 

@@ -12,7 +12,9 @@ order; then ``vph/histogram`` and ``vph/markers`` for RViz (built only while sub
 namespace them.
 
 The node is a thin shell over :func:`vphmpc_ros.core.vph.compute_direction`. The scan is in the laser frame, the
-laser sitting ``laser_x`` ahead of ``base_link`` on the centre line (from ``config/vehicles/<vehicle>.yaml``); the
+laser sitting ``x`` ahead of ``base_link`` on the centre line: from ``/tf_static`` when it holds the scan's frame
+(the simulator publishes it), else ``laser_x`` of ``config/vehicles/<vehicle>.yaml`` for a scan in ``laser_frame``;
+``/diagnostics`` says which (:mod:`vphmpc_ros.core.laser_pose`; a scan in another frame gets ``unknown_frame``). The
 node gives the goal's bearing and distance from the laser, with the odometry of the scan's stamp
 (:class:`~vphmpc_ros.core.stamp_sync.OdometryWait`), and VPH+ plans from P_r, its origin ``origin_offset`` behind the
 laser (by default the body centre): the goal distance, the goal tolerance and the reported goal values are measured
@@ -44,12 +46,13 @@ from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import MarkerArray
 
 from vphmpc_ros.core.angles import wrap_angle
+from vphmpc_ros.core.laser_pose import LaserPose, LaserPoses
+from vphmpc_ros.core.laser_pose import describe as describe_laser_pose
 from vphmpc_ros.core.stamp_sync import OdometryWait
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
 from vphmpc_ros.core.vph import (
     VphParams,
-    VphResult,
     compute_direction,
     goal_in_laser_frame,
     heading_free_distance,
@@ -70,6 +73,7 @@ from vphmpc_ros.ros.events import advertise, subscribe
 from vphmpc_ros.ros.goals import subscribe_goal
 from vphmpc_ros.ros.node_main import run_node
 from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_callback
+from vphmpc_ros.ros.tf_static import static_transform_reader
 from vphmpc_ros.ros.timers import DeadlineTimer
 
 NODE_NAME = 'vph_node'
@@ -81,6 +85,13 @@ VEHICLE_SPEC = ParamSpec(
     'manta',
     'vehicle name (config/vehicles/<name>.yaml) or path of a vehicle '
     'YAML: gives laser_x and the defaults of robot_radius and brake_deceleration',
+    read_only=True,
+)
+LASER_FRAME_SPEC = ParamSpec(
+    'laser_frame',
+    'laser',
+    "the scan frame the vehicle file's laser_x describes, used while /tf_static has no transform from base_link to "
+    'it; a scan in a frame that neither knows is not used (unknown_frame)',
     read_only=True,
 )
 
@@ -225,6 +236,10 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
     )
 
 
+class _UnknownFrameError(Exception):
+    """The scan's frame has no laser pose: VPH+ is not run on it."""
+
+
 @dataclass(frozen=True)
 class _Odometry:
     stamp: float  # [s]
@@ -244,6 +259,8 @@ class _Counters:
     bad_scans: int = 0
     bad_odometry: int = 0
     bad_goals: int = 0
+    unknown_frame_scans: int = 0
+    laser_pose: str = 'no scan yet'  # where the laser pose of the last scan came from (core.laser_pose.describe)
     compute_times: list = dataclasses.field(default_factory=list)  # [s] this period
     last_state: VphState | None = None
     last_bad_scan: bool = False
@@ -256,8 +273,8 @@ class VphNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
         try:
-            vehicle_name = declare_params(self, [VEHICLE_SPEC])['vehicle']
-            self._vehicle = load_vehicle(vehicle_name)
+            fixed = declare_params(self, [VEHICLE_SPEC, LASER_FRAME_SPEC])
+            self._vehicle = load_vehicle(fixed['vehicle'])
             specs = param_specs(self._vehicle)
             self._settings = build_settings(declare_params(self, specs))
         except (ValueError, ParameterException):
@@ -271,6 +288,7 @@ class VphNode(Node):
         self._odom_timer = DeadlineTimer(self, self._steady_clock, lambda: self._process(self._odom_wait.expire()))
         self._goal: tuple[str, float, float] | None = None  # (frame_id, x [m], y [m]) in odom
         self._counters = _Counters()
+        self._laser_poses = LaserPoses(self._vehicle.laser_x, fixed['laser_frame'])
         self._last_scan_time: Time | None = None  # node clock time of the last scan; set at the first stale check too
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -279,10 +297,11 @@ class VphNode(Node):
         self._histogram_pub = advertise(self, LaserScan, 'vph/histogram', qos_profile_sensor_data)
         self._markers_pub = advertise(self, MarkerArray, 'vph/markers', reliable)
         self._diagnostics_pub = advertise(self, DiagnosticArray, '/diagnostics', reliable)
-        # goal, then odometry, then scans: the executor takes ready messages in the order their subscriptions were
-        # created, so a goal and the first scan that arrive together (a loaded machine at the start of a lock-step
-        # run) give a direction instead of no_goal, and an odometry and a scan of the same stamp pair at once,
-        # without an odom_wait timer
+        # the laser pose, goal, then odometry, then scans: the executor takes ready messages in the order their
+        # subscriptions were created, so a goal and the first scan that arrive together (a loaded machine at the
+        # start of a lock-step run) give a direction instead of no_goal, and an odometry and a scan of the same
+        # stamp pair at once, without an odom_wait timer
+        self._tf_static = static_transform_reader(self)
         self._goal_samples = subscribe_goal(self, self._on_goal)
         subscribe(self, Odometry, 'odom', self._on_odom, reliable)
         subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
@@ -291,7 +310,8 @@ class VphNode(Node):
         self._start_timers()
         p = self._settings.vph
         self.get_logger().info(
-            f'vehicle {self._vehicle.name} (laser_x {self._vehicle.laser_x} m); R {p.robot_radius} m, '
+            f'vehicle {self._vehicle.name} (laser_x {self._vehicle.laser_x} m in {fixed["laser_frame"]!r} unless '
+            f'/tf_static says otherwise); R {p.robot_radius} m, '
             f'R_Thr {p.cluster_threshold:.3f} m, L {p.window_radius} m, a_brake {p.brake_deceleration} m/s^2'
         )
 
@@ -364,17 +384,35 @@ class VphNode(Node):
             self._process_scan(msg)
         self._odom_timer.follow(self._odom_wait.deadline)
 
+    def _laser_pose(self, frame_id: str) -> LaserPose | None:
+        """The laser pose for a scan in ``frame_id`` (None: unknown frame), with its warnings said once."""
+        pose, warnings = self._laser_poses.pose_for(frame_id, self._tf_static.static_tree(frame_id))
+        for warning in warnings:
+            self.get_logger().warning(warning)
+        self._counters.laser_pose = describe_laser_pose(pose, frame_id)
+        if pose is None:
+            self._counters.unknown_frame_scans += 1
+            self.get_logger().warning(
+                f'scan in frame {frame_id!r}: no /tf_static transform from base_link to it, and the vehicle '
+                f'file describes {self._laser_poses.laser_frame!r} (parameter laser_frame): not used, unknown_frame',
+                throttle_duration_sec=_LOG_THROTTLE,
+            )
+        return pose
+
     def _process_scan(self, msg: LaserScan) -> None:
         now = self.get_clock().now()
         scan_stamp = stamp_to_sec(msg.header.stamp)
         settings = self._settings
+        laser = self._laser_pose(msg.header.frame_id)
         odom = self._fresh_odometry(scan_stamp, stamp_to_ns(msg.header.stamp))
-        goal = self._goal_from_laser(odom)
+        goal = None if laser is None else self._goal_from_laser(odom, laser.x)
         bearing, distance = goal if goal is not None else (None, None)
 
         scan = laser_scan_to_polar(msg)
         start = time.perf_counter()
         try:
+            if laser is None:
+                raise _UnknownFrameError
             previous = (
                 None
                 if self._previous_heading is None or odom is None
@@ -391,10 +429,13 @@ class VphNode(Node):
                 range_max=scan.range_max,
                 previous_direction=previous,
             )
+        except _UnknownFrameError:
+            result = None
         except ValueError as exc:  # a malformed scan (range limits): no direction, the vehicle brakes
             result = None
             self.get_logger().warning(f'cannot use the scan: {exc}', throttle_duration_sec=_LOG_THROTTLE)
-        self._counters.compute_times.append(time.perf_counter() - start)
+        if laser is not None:
+            self._counters.compute_times.append(time.perf_counter() - start)
 
         age = now.nanoseconds * 1e-9 - scan_stamp
         if age > settings.scan_timeout:
@@ -402,6 +443,8 @@ class VphNode(Node):
             self.get_logger().warning(
                 f'scan {age:.3f} s old (> scan_timeout {settings.scan_timeout} s)', throttle_duration_sec=_LOG_THROTTLE
             )
+        elif laser is None:
+            state = VphState.UNKNOWN_FRAME
         elif result is None:
             state = VphState.BLOCKED
         elif odom is None:
@@ -435,7 +478,7 @@ class VphNode(Node):
         )
         if heading_msg is not None:
             self._heading_pub.publish(heading_msg)
-        self._count_scan(state, result, scan.ranges.size)
+        self._count_scan(state, laser is not None and result is None, scan.ranges.size)
         if result is not None and settings.publish_visualization:
             # built only for a subscriber (RViz, a recorder): unsubscribed they would cost each scan for nothing
             if self._histogram_pub.get_subscription_count() > 0:
@@ -454,8 +497,10 @@ class VphNode(Node):
             return None
         return odom
 
-    def _goal_from_laser(self, odom: _Odometry | None) -> tuple[float, float] | None:
-        """(bearing [rad], distance [m]) of the goal from the laser, or None without odometry or goal."""
+    def _goal_from_laser(self, odom: _Odometry | None, laser_x: float) -> tuple[float, float] | None:
+        """(bearing [rad], distance [m]) of the goal from the laser ``laser_x`` [m] ahead of base_link, or None
+        without odometry or goal.
+        """
         if odom is None or self._goal is None:
             return None
         frame_id, x, y = self._goal
@@ -466,20 +511,21 @@ class VphNode(Node):
                 throttle_duration_sec=_LOG_THROTTLE,
             )
             return None
-        return goal_in_laser_frame(odom.x, odom.y, odom.yaw, self._vehicle.laser_x, x, y)
+        return goal_in_laser_frame(odom.x, odom.y, odom.yaw, laser_x, x, y)
 
     # --- outputs ------------------------------------------------------------------------------------------------
 
     def _publish_status(self, report: VphStatusReport, stamp) -> None:
         self._status_pub.publish(vph_status_to_msg(report, stamp))
 
-    def _count_scan(self, state: VphState, result: VphResult | None, beams: int) -> None:
+    def _count_scan(self, state: VphState, malformed: bool, beams: int) -> None:
+        """Count a scan (``malformed``: one VPH+ refused)."""
         counters = self._counters
         counters.scans += 1
         counters.states[state] += 1
         counters.last_state = state
-        counters.last_bad_scan = result is None
-        counters.bad_scans += result is None
+        counters.last_bad_scan = malformed
+        counters.bad_scans += malformed
         counters.last_beams = beams
 
     def _check_stale(self) -> None:
@@ -516,10 +562,14 @@ class VphNode(Node):
             ('bad_scans', c.bad_scans),
             ('bad_odometry', c.bad_odometry),
             ('bad_goals', c.bad_goals),
+            ('unknown_frame_scans', c.unknown_frame_scans),
+            ('laser_pose', c.laser_pose),
             ('compute_time_mean_ms', sum(times_ms) / len(times_ms) if times_ms else math.nan),
             ('compute_time_max_ms', times_ms[-1] if times_ms else math.nan),
             ('compute_scans_in_period', len(times_ms)),
         ]
+        if state is VphState.UNKNOWN_FRAME:
+            level = 'error'
         message = 'malformed scan' if c.last_bad_scan else (state.value if state else 'no scan yet')
         self._diagnostics_pub.publish(
             diagnostics_to_msg(f'{NODE_NAME}: VPH+', level, message, values, self.get_clock().now().to_msg(), 'vph')

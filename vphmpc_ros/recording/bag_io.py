@@ -50,6 +50,7 @@ SENSOR_DATA_QOS = TopicQos(reliable=False, transient_local=False, depth=5)  # rc
 RELIABLE_QOS = TopicQos(reliable=True, transient_local=False, depth=10)
 LATCHED_QOS = TopicQos(reliable=True, transient_local=True, depth=1)
 TF_QOS = TopicQos(reliable=True, transient_local=False, depth=100)
+TF_STATIC_QOS = TopicQos(reliable=True, transient_local=True, depth=100)  # as static broadcasters (and tf2) have it
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,7 @@ CONTRACT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec('/drive', 'ackermann_msgs/msg/AckermannDriveStamped', RELIABLE_QOS),
     TopicSpec('/mpc/predicted_path', 'nav_msgs/msg/Path', RELIABLE_QOS),
     TopicSpec('/tf', 'tf2_msgs/msg/TFMessage', TF_QOS),
+    TopicSpec('/tf_static', 'tf2_msgs/msg/TFMessage', TF_STATIC_QOS),
     TopicSpec('/clock', 'rosgraph_msgs/msg/Clock', RELIABLE_QOS),
     TopicSpec('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE_QOS),
     TopicSpec('/sim/episode', 'diagnostic_msgs/msg/DiagnosticArray', LATCHED_QOS),
