@@ -556,12 +556,10 @@ def _sorted_nearest(
         nearest = _circular_band_nearest(c, s, d_sorted, points[~wide], band, robot_radius)  # by sorted position
     else:
         nearest = np.full(beams.size, np.inf, dtype=np.float32)
-    if not wide.any():
-        pass
-    elif tiled:
+    if wide.any() and tiled:
         upper = np.minimum(d[beams], nearest)  # [m] no result exceeds it: the own range, what the band found
         np.minimum(nearest, _tiled_nearest(c, s, d_sorted, upper, reach.subset(wide), robot_radius), out=nearest)
-    else:
+    elif wide.any():
         np.minimum(nearest, _rows_nearest(c, s, d_sorted, points[wide], robot_radius), out=nearest)
     by_beam = np.full(d.size, np.inf, dtype=np.float32)
     by_beam[beams] = nearest
@@ -595,6 +593,7 @@ class _Reach:
     circle: np.ndarray  # (3m,) [rad] the sorted angles over three turns (shared)
 
     def subset(self, keep: np.ndarray) -> _Reach:
+        """The points selected by ``keep`` (p,) bool."""
         per_point = {f.name: getattr(self, f.name)[keep] for f in dataclasses.fields(self)[:-1]}
         return _Reach(**per_point, circle=self.circle)
 
