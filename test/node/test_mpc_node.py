@@ -14,7 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 
@@ -24,8 +24,9 @@ from vphmpc_ros.core.pairing import Brake
 from vphmpc_ros.core.paths import config_dir
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.time_sanity import EpisodeTrigger
-from vphmpc_ros.nodes.mpc_node import GOAL_QOS, PERIOD_WINDOW, SPECS, CommandLog, MpcNode, build_config, health
+from vphmpc_ros.nodes.mpc_node import PERIOD_WINDOW, SPECS, CommandLog, MpcNode, build_config, health
 from vphmpc_ros.ros.conversions import stamp_key, vph_status_to_msg, yaw_to_quaternion
+from vphmpc_ros.ros.goals import LATCHED_GOAL_QOS
 from vphmpc_ros.ros.processes import python_module_command, spin_until
 
 RATE_STEP = math.radians(70.0) * 0.05  # [rad] manta: 70°/s over T = 0.05 s
@@ -46,7 +47,7 @@ class Harness:
         self.status_pub = self.io.create_publisher(DiagnosticArray, '/vph/status', 10)
         self.heading_pub = self.io.create_publisher(PoseStamped, '/vph/desired_heading', 10)
         self.scan_pub = self.io.create_publisher(LaserScan, '/scan', qos_profile_sensor_data)
-        self.goal_pub = self.io.create_publisher(PoseStamped, '/goal_pose', GOAL_QOS)
+        self.goal_pub = self.io.create_publisher(PoseStamped, '/goal_pose', LATCHED_GOAL_QOS)
         scan_mode = overrides.get('controller') in ('ftg', 'dwa')  # these pair statuses with scans, not headings
         # the heading modes pair a heading with the scan of its stamp too (the path check)
         inputs = (self.scan_pub, self.goal_pub) if scan_mode else (self.heading_pub, self.scan_pub)
@@ -272,6 +273,44 @@ def test_dwa_turns_towards_a_goal_on_the_right_by_one_rate_step_and_publishes_it
     assert path.poses[-1].pose.position.y < 0.0  # bending right
 
 
+@pytest.mark.parametrize('durability', [DurabilityPolicy.VOLATILE, DurabilityPolicy.TRANSIENT_LOCAL])
+def test_a_goal_sent_once_by_a_volatile_or_a_latched_publisher_is_followed(ros_context, executor, durability):
+    # RViz's 2D Goal Pose and `ros2 topic pub --once` publish volatile, the simulator latched: a goal sent once by
+    # either, 5 m to the right, makes DWA turn right (one rate step from straight ahead, nothing in sight)
+    harness = Harness(ros_context, executor, controller='dwa')
+    harness.odom()
+    pub = harness.io.create_publisher(
+        PoseStamped, '/goal_pose', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+    )
+    spin_until(executor, lambda: pub.get_subscription_count() >= 1, 5.0, 'the goal publisher matched')
+    msg = PoseStamped()
+    msg.header.frame_id = 'odom'
+    msg.pose.position.x, msg.pose.position.y = 0.0, -5.0
+    pub.publish(msg)
+    spin_until(executor, lambda: harness.mpc._goal == (0.0, -5.0), 5.0, 'the goal taken')
+    stamp = scan_stamp(1)
+    harness.scan(stamp, [math.inf] * len(SCAN_ANGLES))
+    harness.status(stamp)
+    assert harness.wait_answer(stamp).drive.steering_angle == pytest.approx(-MANTA_RATE_STEP, abs=1e-6)
+
+
+def test_a_goal_in_another_frame_is_not_used_and_the_scan_baseline_brakes(ros_context, executor):
+    harness = scan_harness(ros_context, executor, 'ftg')
+    assert harness.mpc._goal == (20.0, 0.0)
+    msg = PoseStamped()
+    msg.header.frame_id = 'map'
+    msg.pose.position.x = 3.0
+    harness.goal_pub.publish(msg)
+    spin_until(executor, lambda: harness.mpc.log.counters['bad_goals'] == 1, 5.0, 'the goal in map refused')
+    assert harness.mpc._goal is None  # not the previous goal either: the sender meant to replace it
+    stamp = scan_stamp(1)
+    harness.scan(stamp, [math.inf] * len(SCAN_ANGLES))
+    harness.status(stamp)
+    drive = harness.wait_answer(stamp)
+    assert drive.drive.speed == 0.0
+    assert harness.mpc.log.last.solver_status == 'no_goal'
+
+
 def test_a_switch_between_heading_and_scan_modes_needs_a_restart(ros_context, executor):
     harness = Harness(ros_context, executor)
     result = harness.mpc.set_parameters([Parameter('controller', value='dwa')])[0]
@@ -306,6 +345,8 @@ def test_the_command_log_counts_answers_and_brakes_by_reason():
         status_answers=4,
         watchdog_brakes=1,
         bad_messages=0,
+        bad_goals=0,
+        unknown_frame_scans=0,
         missing_headings=1,
         missing_scans=1,
         clock_ahead=0,
@@ -398,7 +439,7 @@ def test_a_backward_clock_jump_begins_a_new_episode(ros_context, executor):
 @pytest.mark.parametrize('controller', ['vphmpc', 'dwa'])
 def test_a_new_episode_id_drops_the_state_but_keeps_the_goal(ros_context, executor, controller):
     harness = Harness(ros_context, executor, controller=controller)
-    episode_pub = harness.io.create_publisher(DiagnosticArray, '/sim/episode', GOAL_QOS)
+    episode_pub = harness.io.create_publisher(DiagnosticArray, '/sim/episode', LATCHED_GOAL_QOS)
     episode_pub.publish(episode_msg(0))
     spin_until(executor, lambda: harness.mpc._episodes.episode_id == 0, 5.0, 'episode 0 seen')
     harness.goal(20.0, 0.0)
@@ -421,3 +462,42 @@ def test_a_new_episode_id_drops_the_state_but_keeps_the_goal(ros_context, execut
     assert first[1].speed > 0.0
     assert (first[1].steering_angle, first[1].speed) == (first[0].steering_angle, first[0].speed)
     assert harness.mpc._episodes.triggers == {EpisodeTrigger.CLOCK_BACK: 0, EpisodeTrigger.NEW_EPISODE: 1}
+
+
+def test_the_laser_pose_comes_from_tf_static_and_scans_in_unknown_frames_are_dropped(ros_context, executor):
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    from vphmpc_ros.ros.tf_static import TF_STATIC_QOS
+
+    harness = scan_harness(ros_context, executor, 'ftg')
+    mpc = harness.mpc
+    assert mpc._laser_x == 0.75  # the manta's vehicle file
+    before = mpc._controller
+    stamp = scan_stamp(1)
+    harness.scan(stamp, [math.inf] * len(SCAN_ANGLES))
+    harness.status(stamp)
+    harness.wait_answer(stamp)
+    assert mpc._controller is before  # the vehicle file's pose: nothing rebuilt
+    # a robot whose laser sits 0.30 m ahead: the controller is rebuilt with it before the next scan
+    t = TransformStamped(child_frame_id='laser')
+    t.header.frame_id = 'base_link'
+    t.transform.translation.x, t.transform.rotation.w = 0.30, 1.0
+    harness.io.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS).publish(TFMessage(transforms=[t]))
+    spin_until(executor, lambda: len(mpc._tf_static.tree) == 1, 5.0, '/tf_static taken')
+    stamp = scan_stamp(2)
+    harness.scan(stamp, [math.inf] * len(SCAN_ANGLES))
+    harness.status(stamp)
+    harness.wait_answer(stamp)
+    assert mpc._laser_x == 0.30 and mpc._controller is not before
+    assert mpc._controller.params.laser_x == 0.30
+    assert mpc._laser_pose == 'tf_static (laser: 0.300 m ahead of base_link)'
+    # a scan in a frame neither /tf_static nor the vehicle file knows is not used: the status waits for its scan
+    stamp = scan_stamp(3)
+    msg_count = mpc.log.counters['unknown_frame_scans']
+    scan = LaserScan(angle_min=-math.pi / 2, angle_max=math.pi / 2, angle_increment=math.pi / 180, range_max=30.0)
+    scan.ranges = [math.inf] * len(SCAN_ANGLES)
+    scan.header.stamp, scan.header.frame_id = stamp, 'front_laser'
+    harness.scan_pub.publish(scan)
+    spin_until(executor, lambda: mpc.log.counters['unknown_frame_scans'] == msg_count + 1, 5.0, 'the scan dropped')
+    assert mpc._laser_pose.startswith("unknown frame 'front_laser'")

@@ -23,7 +23,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.status import VphState
 from vphmpc_ros.core.time_sanity import EpisodeTrigger
-from vphmpc_ros.nodes.vph_node import VEHICLE_SPEC, VphNode, param_specs
+from vphmpc_ros.nodes.vph_node import LASER_FRAME_SPEC, VEHICLE_SPEC, VphNode, param_specs
 from vphmpc_ros.ros.conversions import msg_to_vph_status, quaternion_to_yaw, sec_to_stamp, stamp_key, yaw_to_quaternion
 from vphmpc_ros.ros.processes import python_module_command, spin_until
 
@@ -263,6 +263,55 @@ def test_bad_odometry_and_goals_in_another_frame_are_not_used(harness):
     assert harness.headings == []
 
 
+VOLATILE = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+@pytest.mark.parametrize('qos', [VOLATILE, LATCHED], ids=['volatile', 'latched'])
+def test_a_goal_sent_once_by_a_volatile_or_a_latched_publisher_is_followed(harness, qos):
+    # RViz's 2D Goal Pose and `ros2 topic pub --once` publish volatile, the simulator latched: either, sent once,
+    # gives a direction towards it (30 deg right of the laser, nothing in view: the -30 deg beam)
+    publisher = harness.node.create_publisher(PoseStamped, '/goal_pose', qos)
+    harness.spin(lambda: publisher.get_subscription_count() >= 1, 'the goal publisher matched')
+    harness.send_odom(t=T0)
+    publisher.publish(goal_msg(*goal_at(math.radians(-30.0), 6.0)))
+    harness.spin(lambda: harness.vph._goal is not None, 'the goal taken')
+    report = harness.scan(T0 + 0.01)
+    assert report.state is VphState.OK
+    assert report.desired_heading == pytest.approx(BASE[2] - math.radians(30.0), abs=1e-6)
+
+
+def test_a_latched_goal_reaches_both_subscriptions_and_is_taken_once(harness):
+    harness.send_goal(*goal_at(0.0, 6.0))
+    samples = harness.vph._goal_samples
+    harness.spin(lambda: samples.duplicates == 1, 'the second copy of the latched goal')
+    harness.spin_for(0.2)
+    assert samples.duplicates == 1 and samples.stale == 0
+
+
+def test_a_goal_latched_before_the_node_started_is_taken(ros_context, executor):
+    # the simulator's goal, published before vph_node exists: only the transient-local subscription gets it
+    early = rclpy.create_node('early_sim', context=ros_context)
+    executor.add_node(early)
+    early.create_publisher(PoseStamped, '/goal_pose', LATCHED).publish(goal_msg(*goal_at(0.0, 6.0)))
+    harness = Harness(ros_context, executor)
+    harness.spin(lambda: harness.vph._goal is not None, 'the latched goal')
+    harness.send_odom(t=T0)
+    assert harness.scan(T0 + 0.01).state is VphState.OK
+
+
+def test_a_goal_in_another_frame_stops_the_vehicle_until_one_in_odom_arrives(harness):
+    harness.send_odom(t=T0)
+    harness.send_goal(*goal_at(0.0, 5.0))
+    assert harness.scan(T0 + 0.01).state is VphState.OK
+    harness.send_goal(*goal_at(0.0, 8.0), frame='map')
+    assert harness.vph._counters.bad_goals == 1
+    # not the previous goal: its sender meant to replace it
+    assert harness.scan(T0 + 0.02).state is VphState.NO_GOAL
+    harness.send_goal(*goal_at(0.0, 8.0))
+    report = harness.scan(T0 + 0.03)
+    assert report.state is VphState.OK and report.goal_distance == pytest.approx(8.0)
+
+
 def test_stale_scan_gets_scan_stale_with_its_own_stamp(harness):
     harness.send_odom(t=T0)
     harness.send_goal(*goal_at(0.0, 5.0))
@@ -331,7 +380,7 @@ def test_config_file_is_read_and_complete(ros_context, executor):
     node = VphNode(context=ros_context, cli_args=['--ros-args', '--params-file', str(path)])
     executor.add_node(node)
     values = yaml.safe_load(path.read_text())['vph_node']['ros__parameters']
-    declared = {spec.name for spec in [VEHICLE_SPEC, *param_specs(node._vehicle)]}
+    declared = {spec.name for spec in [VEHICLE_SPEC, LASER_FRAME_SPEC, *param_specs(node._vehicle)]}
     # every parameter of the file is declared, and every declared one is in the file
     assert set(values) <= declared
     assert declared - set(values) == {'robot_radius', 'brake_deceleration', 'origin_offset'}  # three as comments
@@ -360,6 +409,18 @@ def test_invalid_parameter_at_start_up_exits_with_a_message(node_processes):
     assert proc.popen.wait(timeout=30) == 2
     log = proc.log()
     assert "'k1' must be greater than 'k2'" in log
+    assert 'Traceback' not in log
+
+
+def test_an_override_of_an_undeclared_parameter_exits_with_a_message(node_processes, tmp_path):
+    # ROS would ignore it without a word: a misspelt parameter (k_prevoius) must not pass unseen
+    params = tmp_path / 'vph.yaml'
+    params.write_text('vph_node:\n  ros__parameters:\n    k_prevoius: 0.5\n')
+    cmd = python_module_command('vphmpc_ros.nodes.vph_node', '--ros-args', '--params-file', str(params))
+    proc = node_processes('vph_typo', cmd)
+    assert proc.popen.wait(timeout=30) == 2
+    log = proc.log()
+    assert "invalid configuration: parameter 'k_prevoius': not a parameter of vph_node" in log
     assert 'Traceback' not in log
 
 
@@ -471,3 +532,70 @@ def test_a_new_episode_id_drops_the_state_but_not_the_first_id_seen(harness):
     assert harness.vph._counters.scans == 0
     assert harness.scan(T0 + 0.01).state is VphState.NO_ODOM
     assert harness.vph._episodes.triggers == {EpisodeTrigger.CLOCK_BACK: 0, EpisodeTrigger.NEW_EPISODE: 1}
+
+
+# --- the laser's pose: /tf_static, else the vehicle file -------------------------------------------------------
+
+
+def tf_static_msg(child, x, parent='base_link'):
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    t = TransformStamped(child_frame_id=child)
+    t.header.frame_id = parent
+    t.transform.translation.x, t.transform.translation.z = x, 0.16
+    t.transform.rotation.w = 1.0
+    return TFMessage(transforms=[t])
+
+
+def send_tf_static(harness, child, x):
+    from tf2_msgs.msg import TFMessage
+
+    from vphmpc_ros.ros.tf_static import TF_STATIC_QOS
+
+    publisher = harness.node.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS)
+    version = harness.vph._tf_static.tree.version
+    publisher.publish(tf_static_msg(child, x))
+    harness.spin(lambda: harness.vph._tf_static.tree.version > version, '/tf_static taken')
+
+
+def last_diagnostics(harness):
+    before = len(harness.diagnostics)
+    harness.vph._publish_diagnostics()  # its timer runs on sim time, which stands still here
+    harness.spin(lambda: len(harness.diagnostics) > before, 'a /diagnostics report', timeout=5.0)
+    (status,) = harness.diagnostics[-1].status
+    return status, {kv.key: kv.value for kv in status.values}
+
+
+def test_the_laser_pose_of_tf_static_wins_over_the_vehicle_file(harness):
+    # the vehicle file puts the laser 0.75 m ahead of base_link; /tf_static says 0.30 m. A goal 6 m straight ahead
+    # of the 0.75 m position is then 6.45 m from the laser, dead ahead
+    harness.send_odom(t=T0)
+    harness.send_goal(*goal_at(0.0, 6.0))
+    assert harness.scan(T0 + 0.01).goal_distance == pytest.approx(6.0)
+    _, values = last_diagnostics(harness)
+    assert values['laser_pose'] == 'vehicle file (laser: 0.750 m ahead of base_link)'
+    send_tf_static(harness, 'laser', 0.30)
+    report = harness.scan(T0 + 0.02)
+    assert report.state is VphState.OK
+    assert (report.goal_distance, report.goal_bearing) == (pytest.approx(6.45), pytest.approx(0.0, abs=1e-9))
+    _, values = last_diagnostics(harness)
+    assert values['laser_pose'] == 'tf_static (laser: 0.300 m ahead of base_link)'
+
+
+def test_a_scan_in_an_unknown_frame_gets_unknown_frame_until_tf_static_names_it(harness):
+    harness.send_odom(t=T0)
+    harness.send_goal(*goal_at(0.0, 6.0))
+    msg = scan_msg(T0 + 0.01, FREE)
+    msg.header.frame_id = 'front_laser'
+    harness.scan_pub.publish(msg)
+    harness.spin(lambda: harness.statuses_at(T0 + 0.01), 'the status of the scan in front_laser')
+    assert harness.statuses_at(T0 + 0.01)[0].state is VphState.UNKNOWN_FRAME
+    assert harness.headings == [] and harness.vph._counters.unknown_frame_scans == 1
+    status, values = last_diagnostics(harness)
+    assert status.level == DiagnosticStatus.ERROR and values['laser_pose'].startswith("unknown frame 'front_laser'")
+    send_tf_static(harness, 'front_laser', 0.75)
+    msg.header.stamp = sec_to_stamp(T0 + 0.02)
+    harness.scan_pub.publish(msg)
+    harness.spin(lambda: harness.statuses_at(T0 + 0.02), 'the status of the next scan')
+    assert harness.statuses_at(T0 + 0.02)[0].state is VphState.OK

@@ -18,6 +18,7 @@ class VphState(enum.Enum):
     GOAL_REACHED = 'goal_reached'  # within the goal tolerance: stop
     CLOCK_AHEAD = 'clock_ahead'  # the scan is stamped ahead of the node clock (core/time_sanity.py): rejected, stop
     STUCK = 'stuck'  # beyond the paper: recoveries at one place did not get the UGV out: stop for the episode
+    UNKNOWN_FRAME = 'unknown_frame'  # the scan's frame has no laser pose (core.laser_pose): not used, stop
 
 
 @dataclass(frozen=True)

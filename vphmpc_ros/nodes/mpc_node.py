@@ -3,17 +3,22 @@
 Topics are relative (remap or namespace them), but ``/diagnostics``. Subscribes ``odom`` (``nav_msgs/Odometry``),
 ``vph/status`` (``diagnostic_msgs/DiagnosticArray``), ``scan`` (``sensor_msgs/LaserScan``, sensor-data QoS) and, by
 the controller's family (:mod:`vphmpc_ros.core.registry`), ``vph/desired_heading`` (``geometry_msgs/PoseStamped``;
-``vphmpc``, ``vph_only``) or ``goal_pose`` (``geometry_msgs/PoseStamped``, transient local, in the odometry frame;
-``ftg``, ``dwa``). Publishes ``drive`` (``ackermann_msgs/AckermannDriveStamped``), ``mpc/predicted_path``
-(``nav_msgs/Path``, built only while subscribed) and ``/diagnostics`` (the last command, compute and solve times,
-counters: at once when the command's source or state changes, else every second of wall time).
+``vphmpc``, ``vph_only``) or ``goal_pose`` (``geometry_msgs/PoseStamped`` in the odometry frame, from a volatile or a
+latched publisher: :mod:`vphmpc_ros.ros.goals`; ``ftg``, ``dwa``; a goal in another frame is not used: no goal, a
+brake, until one in the odometry frame arrives). Publishes ``drive`` (``ackermann_msgs/AckermannDriveStamped``),
+``mpc/predicted_path`` (``nav_msgs/Path``, built only while subscribed) and ``/diagnostics`` (the last command,
+compute and solve times, counters: at once when the command's source or state changes, else every second of wall
+time).
 
 The topic contract (README): every status is answered with exactly one ``drive`` stamped with it, the controller's
 command or a brake (speed 0, steering held) with a reason; while data is missing, a watchdog brake stamped now every
 ``sample_time``, never before the first status. The rules are :mod:`vphmpc_ros.core.pairing`'s, the controllers
 :mod:`vphmpc_ros.core.controllers`'. This node is the adapter between them: messages into pairing events, the
 pairing's actions into controller calls and messages, and the two timers the pairing needs (its tick every
-``sample_time`` on the node clock, sim time with ``use_sim_time``; the odometry wait on the steady clock). A change of
+``sample_time`` on the node clock, sim time with ``use_sim_time``; the odometry wait on the steady clock). The laser
+sits ``laser_x`` ahead of base_link (where the controllers place the scan's points): from ``/tf_static`` when it
+holds the scan's frame, else the vehicle file's for a scan in ``laser_frame``; scans in another frame are not used
+(:mod:`vphmpc_ros.core.laser_pose`; ``/diagnostics`` says which). A change of
 ``controller`` within a family applies at run time; one between the families needs a restart (other topics).
 
 Episodes and time sanity (beyond the paper, :mod:`vphmpc_ros.core.time_sanity`): a new episode id on
@@ -29,6 +34,7 @@ Run: ``ros2 run vphmpc_ros mpc_node --ros-args --params-file config/mpc.yaml`` o
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import statistics
 import sys
@@ -44,12 +50,14 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import qos_profile_sensor_data
 from rclpy.timer import Timer
 from sensor_msgs.msg import LaserScan
 
 from vphmpc_ros.core.control import CommandSource, ControlInputs, ControlResult
 from vphmpc_ros.core.controllers import build_controller
+from vphmpc_ros.core.laser_pose import LaserPoses
+from vphmpc_ros.core.laser_pose import describe as describe_laser_pose
 from vphmpc_ros.core.mpc import MpcParams, params_for_vehicle
 from vphmpc_ros.core.pairing import Brake, InputPairing, Solve
 from vphmpc_ros.core.registry import DEFAULT_CONTROLLER, Family, family_of
@@ -71,13 +79,15 @@ from vphmpc_ros.ros.conversions import (
     stamp_to_sec,
 )
 from vphmpc_ros.ros.events import advertise, subscribe
+from vphmpc_ros.ros.goals import LATCHED_GOAL_QOS, subscribe_goal
 from vphmpc_ros.ros.node_main import run_node
 from vphmpc_ros.ros.params import ParamSpec, declare_params, install_validating_callback
+from vphmpc_ros.ros.tf_static import static_transform_reader
 from vphmpc_ros.ros.timers import DeadlineTimer
 
 NODE_NAME = 'mpc_node'
 QOS_DEPTH = 10
-GOAL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+ODOM_FRAME = 'odom'  # the frame of goals while no odometry has told its frame
 PERIOD_WINDOW = 20  # statuses over which the scan period is measured
 COMPUTE_WINDOW = 20000  # commands over which /diagnostics gives the compute-time percentiles (16 min at 20 Hz)
 DIAGNOSTIC_PERIOD = 1.0  # [s] wall (steady clock, so that reports go on while sim time stands still)
@@ -260,6 +270,13 @@ NODE_SPECS = (
         'vehicle', 'manta', 'vehicle name (config/vehicles/<name>.yaml) or path of a vehicle YAML file', read_only=True
     ),
     ParamSpec(
+        'laser_frame',
+        'laser',
+        "the scan frame the vehicle file's laser_x describes, used while /tf_static has no transform from base_link "
+        'to it; scans in a frame that neither knows are not used',
+        read_only=True,
+    ),
+    ParamSpec(
         'watchdog_timeout',
         0.25,
         'brake when no VPH+ status or heading, or no odometry, arrived for longer',
@@ -397,6 +414,8 @@ class CommandLog:
                 'status_answers',
                 'watchdog_brakes',
                 'bad_messages',
+                'bad_goals',
+                'unknown_frame_scans',
                 'missing_headings',
                 'missing_scans',
                 'clock_ahead',
@@ -442,10 +461,13 @@ class CommandLog:
         return statistics.median(self.periods) if self.periods else math.nan
 
 
-def diagnostic_values(log: CommandLog, controller: str, vehicle: str, stats) -> list[tuple[str, object]]:
+def diagnostic_values(
+    log: CommandLog, controller: str, vehicle: str, stats, laser_pose: str = ''
+) -> list[tuple[str, object]]:
     """The key-value pairs of the /diagnostics report: the last command (``log.last``, not None), the compute times
     of the last ``COMPUTE_WINDOW`` commands and the solve times of the last 1000 solves (``stats``, the controller's
-    :class:`~vphmpc_ros.core.control.ControllerStats`), p50 and p99 [ms], and the counters.
+    :class:`~vphmpc_ros.core.control.ControllerStats`), p50 and p99 [ms], where the laser pose comes from
+    (``laser_pose``, :func:`vphmpc_ros.core.laser_pose.describe`) and the counters.
     """
     result = log.last
     if result is None:
@@ -470,6 +492,7 @@ def diagnostic_values(log: CommandLog, controller: str, vehicle: str, stats) -> 
         ('brakes', stats.brakes),
         ('invalid_inputs', stats.invalid_inputs),
         ('scan_period_s', log.scan_period()),
+        ('laser_pose', laser_pose or 'no scan yet'),
         *log.counters.items(),
     ]
 
@@ -483,9 +506,13 @@ class MpcNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         values = declare_params(self, SPECS)
         self._vehicle = vehicle_of(values)
+        self._laser_poses = LaserPoses(self._vehicle.laser_x, values['laser_frame'])
+        self._laser_x = self._vehicle.laser_x  # [m] ahead of base_link: the vehicle file's, or /tf_static's
+        self._laser_pose = ''  # where the laser pose of the last scan came from, for /diagnostics
         config = build_config(values, self._vehicle)
         family = family_of(config.controller)
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self._odom_frame = ODOM_FRAME  # header frame of the newest odometry: the frame goals must be in
         # the goal is the latest of goal_pose, not episode state: a new episode's goal comes before its id
         self._goal: tuple[float, float] | None = None  # [m] of goal_pose, in the odometry frame (scan family)
         # the pairing's odometry wait: when its deadline passes, the waiting status goes with the odometry there is
@@ -494,15 +521,16 @@ class MpcNode(Node):
         self.config = config  # then replaced by _apply at each valid parameter change
         self._begin_episode(None)
         self._timer: Timer = self.create_timer(config.mpc.sample_time, self._on_timer)
-        # episode, odometry, heading (goal), scan, status: the executor takes ready messages in this order, the order
-        # of creation, so a new episode id is acted on before the data of that episode, and the odometry and the
-        # goal that come with a status are there when it is answered
-        subscribe(self, DiagnosticArray, 'sim/episode', self._on_episode, GOAL_QOS)
+        # episode, laser pose, odometry, heading (goal), scan, status: the executor takes ready messages in this
+        # order, the order of creation, so a new episode id is acted on before the data of that episode, and the
+        # odometry and the goal that come with a status are there when it is answered
+        subscribe(self, DiagnosticArray, 'sim/episode', self._on_episode, LATCHED_GOAL_QOS)
+        self._tf_static = static_transform_reader(self)
         subscribe(self, Odometry, 'odom', self._on_odom, QOS_DEPTH)
         if family is Family.HEADING:
             subscribe(self, PoseStamped, 'vph/desired_heading', self._on_heading, QOS_DEPTH)
         else:
-            subscribe(self, PoseStamped, 'goal_pose', self._on_goal, GOAL_QOS)
+            self._goal_samples = subscribe_goal(self, self._on_goal)
         subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         install_validating_callback(
             self, SPECS, lambda v: same_family(self.config, build_config(v, self._vehicle)), self._apply
@@ -521,19 +549,47 @@ class MpcNode(Node):
             self.destroy_timer(self._timer)
             self._timer = self.create_timer(config.mpc.sample_time, self._on_timer)
         self.config = config
-        self._controller = build_controller(config.controller, config.mpc, self._vehicle)
+        self._controller = build_controller(config.controller, config.mpc, self._laser_vehicle())
         self._pairing.set_timeouts(config.watchdog_timeout, config.odom_wait)
+
+    def _laser_vehicle(self):
+        """The vehicle file with the laser where it is (``laser_x`` from /tf_static when that says so)."""
+        if self._laser_x == self._vehicle.laser_x:
+            return self._vehicle
+        return dataclasses.replace(self._vehicle, laser_x=self._laser_x)
+
+    def _scan_laser_x(self, frame_id: str) -> float | None:
+        """The laser's position ahead of base_link [m] for a scan in ``frame_id``, None for an unknown frame; a new
+        position (/tf_static differs from the vehicle file) rebuilds the controller once, before this scan.
+        """
+        pose, warnings = self._laser_poses.pose_for(frame_id, self._tf_static.static_tree(frame_id))
+        for warning in warnings:
+            self.get_logger().warn(warning)
+        self._laser_pose = describe_laser_pose(pose, frame_id)
+        if pose is None:
+            self.log.counters['unknown_frame_scans'] += 1
+            self.get_logger().warn(
+                f'scan in frame {frame_id!r}: no /tf_static transform from base_link to it, and the vehicle file '
+                f'describes {self._laser_poses.laser_frame!r} (parameter laser_frame): not used',
+                throttle_duration_sec=5.0,
+            )
+            return None
+        if pose.x != self._laser_x:
+            self._laser_x = pose.x
+            self._controller = build_controller(self.config.controller, self.config.mpc, self._laser_vehicle())
+        return pose.x
 
     # --- episodes and time sanity (core/time_sanity.py) ---------------------------------------------------------
 
     def _begin_episode(self, trigger: EpisodeTrigger | None) -> None:
         """Drop every piece of state of the episode (``trigger`` None: the node's start): the pairing (statuses,
         inputs and odometry waiting, the watchdog), the controller (rebuilt: its warm start, point memory, recovery
-        and statistics), the steering held, the counters of /diagnostics and the odometry-wait timer; the goal stays.
+        and statistics), the steering held, the counters of /diagnostics and the odometry-wait timer; the goal and
+        the laser pose stay.
         """
         config = self.config
         self._pairing = InputPairing(family_of(config.controller), config.watchdog_timeout, config.odom_wait)
-        self._controller = build_controller(config.controller, config.mpc, self._vehicle)
+        self._controller = build_controller(config.controller, config.mpc, self._laser_vehicle())
         self.log = CommandLog()
         self._steering = 0.0  # [rad] the last commanded steering angle (held when braking)
         self._base_frame = 'base_link'  # child frame of the newest odometry: the frame of /drive
@@ -589,6 +645,7 @@ class MpcNode(Node):
             self.log.counters['bad_messages'] += 1
             return
         self._base_frame = msg.child_frame_id or 'base_link'
+        self._odom_frame = msg.header.frame_id or ODOM_FRAME
         odom: _OdometrySample = ((x, y, yaw), speed, msg.header.frame_id or 'odom')
         self._act(self._pairing.odometry(stamp_to_ns(msg.header.stamp), odom, now))
 
@@ -600,8 +657,11 @@ class MpcNode(Node):
 
     def _on_scan(self, msg: LaserScan) -> None:
         now, wall = self._times()
-        if self._accepted(msg.header.stamp, now, 'a scan'):
-            self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), laser_scan_to_arrays(msg), now, wall))
+        if not self._accepted(msg.header.stamp, now, 'a scan'):
+            return
+        if self._scan_laser_x(msg.header.frame_id) is None:
+            return  # as if it never came: the pairing brakes for the missing scan where the controller needs one
+        self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), laser_scan_to_arrays(msg), now, wall))
 
     def _on_odom_wait_over(self) -> None:
         now, _ = self._times()
@@ -609,10 +669,20 @@ class MpcNode(Node):
 
     def _on_goal(self, msg: PoseStamped) -> None:
         goal = pose_stamped_to_xy(msg)
-        if all(math.isfinite(v) for v in goal):
-            self._goal = goal
-        else:
+        frame_id = msg.header.frame_id
+        if not all(math.isfinite(v) for v in goal):
+            self.log.counters['bad_goals'] += 1
             self.get_logger().warn(f'ignoring a goal that is not finite: {goal}', throttle_duration_sec=5.0)
+        elif frame_id and frame_id != self._odom_frame:
+            # no transform to the odometry frame here: stop rather than go on to the goal the sender replaced
+            self.log.counters['bad_goals'] += 1
+            self._goal = None
+            self.get_logger().warn(
+                f'goal ({goal[0]:.2f}, {goal[1]:.2f}) is in frame {frame_id!r}, not in the odometry frame '
+                f'{self._odom_frame!r}: not used, no goal (braking) until one in the odometry frame arrives'
+            )
+        else:
+            self._goal = goal
 
     def _on_status(self, msg: DiagnosticArray) -> None:
         now, wall = self._times()
@@ -673,7 +743,9 @@ class MpcNode(Node):
             return
         level, message = health(self.log.last, self._pairing.watchdog_reason)
         self._reported = (self.log.last.source, level, message)
-        values = diagnostic_values(self.log, self.config.controller, self._vehicle.name, self._controller.stats)
+        values = diagnostic_values(
+            self.log, self.config.controller, self._vehicle.name, self._controller.stats, self._laser_pose
+        )
         values += self._episodes.diagnostic_values()
         stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(diagnostics_to_msg(f'{NODE_NAME}: MPC', level, message, values, stamp, NODE_NAME))
