@@ -64,6 +64,17 @@ def test_vphmpc_reaches_the_goal_without_collision_within_the_steering_limits(ep
     assert_within_steering_limits(result)
 
 
+def test_vphmpc_backs_out_of_a_dead_end_and_reaches_the_goal(episodes):
+    """Issue 15: a 1.6 m wide corridor closed at its far end lies straight between the start and the goal. The
+    manta cannot turn inside it (its turning circle is 2.08 m across), so the only way to the goal is out backwards
+    and round: the retracing recovery must reverse (along the path it came), and no reverse may touch a wall."""
+    result = episodes('dead_end')
+    assert result.outcome == 'reached', result.error or result.sim.get('collision')
+    assert result.steering.reversing_steps > 0
+    assert result.min_clearance > 0.0 and result.missed_deadlines == 0
+    assert_within_steering_limits(result)
+
+
 def test_vph_only_jumps_where_vphmpc_is_smooth(episodes):
     """The paper's Fig. 9 claim. vph_only commands the heading error clipped to ±30° with no rate limit: wherever
     VPH+ switches direction by more than 3.5° (70°/s over one 0.05 s step) it jumps, so it must break the rate
