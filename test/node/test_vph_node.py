@@ -289,7 +289,7 @@ def test_malformed_scan_brakes_and_is_counted(harness):
     harness.send_odom(t=T0)
     harness.send_goal(*goal_at(0.0, 5.0))
     report = harness.scan(T0, range_min=5.0, range_max=1.0)  # range_max below range_min
-    assert report.state is VphState.BLOCKED
+    assert report.state is VphState.BAD_SCAN and report.reason.startswith('range_max')
     assert harness.vph._counters.bad_scans == 1
     assert harness.scan(T0 + 0.01).state is VphState.OK  # and the next good scan is used
 

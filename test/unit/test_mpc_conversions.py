@@ -53,6 +53,7 @@ def test_laser_scan_to_arrays_reads_out_of_limit_values_as_vph_does():
 
     msg = LaserScan(
         angle_min=-0.5,
+        angle_max=1.5,  # the fifth beam: a consistent header (test_bad_inputs.py for inconsistent ones)
         angle_increment=0.5,
         range_min=0.1,
         range_max=10.0,

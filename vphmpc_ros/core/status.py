@@ -16,6 +16,7 @@ class VphState(enum.Enum):
     NO_ODOM = 'no_odom'  # no odometry received yet
     SCAN_STALE = 'scan_stale'  # no scan newer than scan_timeout
     GOAL_REACHED = 'goal_reached'  # within the goal tolerance: stop
+    BAD_SCAN = 'bad_scan'  # the scan's header is inconsistent (``reason`` names the field): stop
 
 
 @dataclass(frozen=True)
@@ -29,3 +30,4 @@ class VphStatusReport:
     desired_heading: float = math.nan  # [rad] odom frame
     goal_bearing: float = math.nan  # [rad] vehicle frame, seen from P_r
     heading_free_distance: float = math.inf  # [m] D straight ahead (where the UGV goes until it has turned to m)
+    reason: str = ''  # why the state (bad_scan: the field of the header that is wrong); '' when it says itself

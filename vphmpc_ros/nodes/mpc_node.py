@@ -49,6 +49,7 @@ from vphmpc_ros.core.registry import DEFAULT_CONTROLLER, Family, family_of
 from vphmpc_ros.core.status import VphStatusReport
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.conversions import (
+    InputError,
     diagnostics_to_msg,
     drive_command_to_msg,
     laser_scan_to_arrays,
@@ -56,8 +57,8 @@ from vphmpc_ros.ros.conversions import (
     ns_to_stamp,
     odometry_to_pose2d,
     pose_stamped_to_xy,
+    pose_stamped_to_yaw,
     predicted_path_to_msg,
-    quaternion_to_yaw,
     stamp_to_ns,
     stamp_to_sec,
 )
@@ -354,6 +355,7 @@ class CommandLog:
         )
     )
     last: ControlResult | None = None
+    last_bad_message: str = ''  # '<topic>: <why>' of the last message not used (bad_messages counts them all)
     # [ms] status (or watchdog) -> command published, the last COMPUTE_WINDOW (bounded: nodes run for hours)
     compute_times: deque = field(default_factory=lambda: deque(maxlen=COMPUTE_WINDOW))
     periods: deque = field(default_factory=lambda: deque(maxlen=PERIOD_WINDOW))  # [s] between consecutive statuses
@@ -372,6 +374,12 @@ class CommandLog:
                 self.counters[counter] += 1
         self.last = result
         self.compute_times.append(compute_ms)
+
+    def bad_message(self, topic: str, reason: str) -> str:
+        """Count a message of ``topic`` that cannot be used because of ``reason``; the log line to write."""
+        self.counters['bad_messages'] += 1
+        self.last_bad_message = f'{topic}: {reason}'
+        return f'ignoring a message on {self.last_bad_message}'
 
     def status(self, stamp: float, sample_time: float) -> str:
         """A status stamped ``stamp`` [s]: a warning when the median period of the last statuses differs from the
@@ -420,6 +428,7 @@ def diagnostic_values(log: CommandLog, controller: str, vehicle: str, stats) -> 
         ('invalid_inputs', stats.invalid_inputs),
         ('scan_period_s', log.scan_period()),
         *log.counters.items(),
+        ('last_bad_message', log.last_bad_message or '-'),
     ]
 
 
@@ -484,27 +493,40 @@ class MpcNode(Node):
     # --- messages and timers in: events of the pairing -------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
-        x, y, yaw, speed = odometry_to_pose2d(msg)
-        if not all(math.isfinite(v) for v in (x, y, yaw, speed)):
-            self.log.counters['bad_messages'] += 1
+        try:
+            x, y, yaw, speed = odometry_to_pose2d(msg)
+        except InputError as exc:  # a non-finite pose or speed, a quaternion that is no rotation
+            self._bad_message('odom', exc)
             return
         self._base_frame = msg.child_frame_id or 'base_link'
         odom: _OdometrySample = ((x, y, yaw), speed, msg.header.frame_id or 'odom')
         self._act(self._pairing.odometry(stamp_to_ns(msg.header.stamp), odom, self._times()[0]))
 
     def _on_heading(self, msg: PoseStamped) -> None:
-        yaw = quaternion_to_yaw(msg.pose.orientation)
+        try:
+            yaw = pose_stamped_to_yaw(msg)
+        except InputError as exc:  # its status is answered with a brake (heading_missing)
+            self._bad_message('vph/desired_heading', exc)
+            return
         self._act(self._pairing.heading(stamp_to_ns(msg.header.stamp), yaw, *self._times()))
 
     def _on_scan(self, msg: LaserScan) -> None:
-        self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), laser_scan_to_arrays(msg), *self._times()))
+        try:
+            scan = laser_scan_to_arrays(msg)  # the header checked, the beams in increasing order
+        except InputError as exc:  # vph_node answers the scan with bad_scan (a brake); no input for the pairing
+            self._bad_message('scan', exc)
+            return
+        self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), scan, *self._times()))
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        goal = pose_stamped_to_xy(msg)
-        if all(math.isfinite(v) for v in goal):
-            self._goal = goal
-        else:
-            self.get_logger().warn(f'ignoring a goal that is not finite: {goal}', throttle_duration_sec=5.0)
+        try:
+            self._goal = pose_stamped_to_xy(msg)
+        except InputError as exc:  # the previous goal stays
+            self._bad_message('goal_pose', exc)
+
+    def _bad_message(self, topic: str, reason: Exception) -> None:
+        """A message of ``topic`` that cannot be used: counted (/diagnostics), a throttled warning naming the field."""
+        self.get_logger().warn(self.log.bad_message(topic, str(reason)), throttle_duration_sec=5.0)
 
     def _on_status(self, msg: DiagnosticArray) -> None:
         warning = self.log.status(stamp_to_sec(msg.header.stamp), self.config.mpc.sample_time)

@@ -53,6 +53,7 @@ from vphmpc_ros.core.vph import (
     heading_free_distance,
 )
 from vphmpc_ros.ros.conversions import (
+    InputError,
     desired_heading_to_msg,
     diagnostics_to_msg,
     laser_scan_to_polar,
@@ -242,7 +243,7 @@ class _Counters:
     bad_goals: int = 0
     compute_times: list = dataclasses.field(default_factory=list)  # [s] this period
     last_state: VphState | None = None
-    last_bad_scan: bool = False
+    last_bad_scan: str = ''  # why the last scan could not be used, '' when it could
     last_beams: int = 0
 
 
@@ -317,21 +318,21 @@ class VphNode(Node):
     # --- inputs -------------------------------------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
-        x, y, yaw, speed = odometry_to_pose2d(msg)
-        if not all(math.isfinite(v) for v in (x, y, yaw, speed)):
+        try:
+            x, y, yaw, speed = odometry_to_pose2d(msg)
+        except InputError as exc:  # a non-finite pose or speed, a quaternion that is no rotation
             self._counters.bad_odometry += 1
-            self.get_logger().warning(
-                'ignoring odometry with a non-finite pose or speed', throttle_duration_sec=_LOG_THROTTLE
-            )
+            self.get_logger().warning(f'ignoring odometry: {exc}', throttle_duration_sec=_LOG_THROTTLE)
             return
         odom = _Odometry(stamp_to_sec(msg.header.stamp), msg.header.frame_id, x, y, yaw, speed)
         self._process(self._odom_wait.add_odometry(stamp_to_ns(msg.header.stamp), odom))
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        x, y = pose_stamped_to_xy(msg)
-        if not (math.isfinite(x) and math.isfinite(y)):
+        try:
+            x, y = pose_stamped_to_xy(msg)
+        except InputError as exc:  # a non-finite position, a quaternion that is no rotation: the previous goal stays
             self._counters.bad_goals += 1
-            self.get_logger().warning(f'ignoring a goal with a non-finite position ({x}, {y})')
+            self.get_logger().warning(f'ignoring a goal: {exc}', throttle_duration_sec=_LOG_THROTTLE)
             return
         self._goal = (msg.header.frame_id, x, y)
         self.get_logger().info(f'goal ({x:.2f}, {y:.2f}) in {msg.header.frame_id or "(no frame)"}')
@@ -357,9 +358,11 @@ class VphNode(Node):
         goal = self._goal_from_laser(odom)
         bearing, distance = goal if goal is not None else (None, None)
 
-        scan = laser_scan_to_polar(msg)
         start = time.perf_counter()
+        result: VphResult | None = None
+        bad_scan = ''  # why the scan cannot be used (naming the field), '' when it can
         try:
+            scan = laser_scan_to_polar(msg)  # the header checked, the beams in increasing order
             previous = (
                 None
                 if self._previous_heading is None or odom is None
@@ -376,19 +379,19 @@ class VphNode(Node):
                 range_max=scan.range_max,
                 previous_direction=previous,
             )
-        except ValueError as exc:  # a malformed scan (range limits): no direction, the vehicle brakes
-            result = None
-            self.get_logger().warning(f'cannot use the scan: {exc}', throttle_duration_sec=_LOG_THROTTLE)
+        except ValueError as exc:  # a malformed scan (InputError: its header): no direction, the vehicle brakes
+            bad_scan = str(exc)
+            self.get_logger().warning(f'bad scan: {bad_scan}; braking', throttle_duration_sec=_LOG_THROTTLE)
         self._counters.compute_times.append(time.perf_counter() - start)
 
         age = now.nanoseconds * 1e-9 - scan_stamp
-        if age > settings.scan_timeout:
+        if result is None:  # a bad scan
+            state = VphState.BAD_SCAN
+        elif age > settings.scan_timeout:
             state = VphState.SCAN_STALE
             self.get_logger().warning(
                 f'scan {age:.3f} s old (> scan_timeout {settings.scan_timeout} s)', throttle_duration_sec=_LOG_THROTTLE
             )
-        elif result is None:
-            state = VphState.BLOCKED
         elif odom is None:
             state = VphState.NO_ODOM
         elif goal is None:
@@ -415,12 +418,13 @@ class VphNode(Node):
                 desired_heading=heading,
                 goal_bearing=math.nan if goal is None or result is None else result.goal_bearing,
                 heading_free_distance=0.0 if result is None else heading_free_distance(result.reachable, result.angles),
+                reason=bad_scan,
             ),
             msg.header.stamp,
         )
         if heading_msg is not None:
             self._heading_pub.publish(heading_msg)
-        self._count_scan(state, result, scan.ranges.size)
+        self._count_scan(state, bad_scan, len(msg.ranges))
         if result is not None and settings.publish_visualization:
             # built only for a subscriber (RViz, a recorder): unsubscribed they would cost each scan for nothing
             if self._histogram_pub.get_subscription_count() > 0:
@@ -458,13 +462,13 @@ class VphNode(Node):
     def _publish_status(self, report: VphStatusReport, stamp) -> None:
         self._status_pub.publish(vph_status_to_msg(report, stamp))
 
-    def _count_scan(self, state: VphState, result: VphResult | None, beams: int) -> None:
+    def _count_scan(self, state: VphState, bad_scan: str, beams: int) -> None:
         counters = self._counters
         counters.scans += 1
         counters.states[state] += 1
         counters.last_state = state
-        counters.last_bad_scan = result is None
-        counters.bad_scans += result is None
+        counters.last_bad_scan = bad_scan
+        counters.bad_scans += bool(bad_scan)
         counters.last_beams = beams
 
     def _check_stale(self) -> None:
@@ -505,7 +509,7 @@ class VphNode(Node):
             ('compute_time_max_ms', times_ms[-1] if times_ms else math.nan),
             ('compute_scans_in_period', len(times_ms)),
         ]
-        message = 'malformed scan' if c.last_bad_scan else (state.value if state else 'no scan yet')
+        message = f'bad scan: {c.last_bad_scan}' if c.last_bad_scan else (state.value if state else 'no scan yet')
         self._diagnostics_pub.publish(
             diagnostics_to_msg(f'{NODE_NAME}: VPH+', level, message, values, self.get_clock().now().to_msg(), 'vph')
         )

@@ -2,6 +2,10 @@
 
 Nodes import from here; cores never see a message type. Keep each function small and symmetric where a
 round trip makes sense (tests check the round trips).
+
+Inputs are checked here, once, for every node: a scan's header (:mod:`vphmpc_ros.core.scan_header`) and every
+quaternion read (:mod:`vphmpc_ros.core.orientation`). What cannot be used raises :class:`InputError` (a
+``ValueError``) whose message names the field; the node counts it, warns (throttled) and does what is safe.
 """
 
 from __future__ import annotations
@@ -19,9 +23,15 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from vphmpc_ros.core.orientation import OrientationError, planar_yaw
 from vphmpc_ros.core.scan_arrays import limited_ranges
+from vphmpc_ros.core.scan_header import beams_in_increasing_order, scan_header_problem
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.vph import PolarScan
+
+
+class InputError(ValueError):
+    """A message field that cannot be used; the message names the field (``angle_increment: 0 with 181 beams``)."""
 
 
 def stamp_to_sec(stamp: Time) -> float:
@@ -64,9 +74,15 @@ def float32_array(values):
     return array.array('f', np.asarray(values, dtype=np.float32).tobytes())
 
 
-def quaternion_to_yaw(q: Quaternion) -> float:
-    """Unit quaternion -> yaw [rad] in (-pi, pi] (the rotation about z; roll and pitch ignored)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+def quaternion_to_yaw(q: Quaternion, field: str = 'orientation') -> float:
+    """Quaternion -> yaw [rad] in (-pi, pi] (the rotation about z; roll and pitch ignored), read as its normalised
+    self (:func:`vphmpc_ros.core.orientation.planar_yaw`). Raises :class:`InputError` naming ``field`` for a zero,
+    non-finite or far-from-unit quaternion.
+    """
+    try:
+        return planar_yaw(q.x, q.y, q.z, q.w)
+    except OrientationError as exc:
+        raise InputError(f'{field}: {exc}') from None
 
 
 # --- /vph/status (diagnostic_msgs/DiagnosticArray) ------------------------------------------------------------
@@ -76,14 +92,17 @@ _VPH_STATUS_FLOATS = ('free_distance', 'goal_distance', 'desired_heading', 'goal
 
 
 def vph_status_to_msg(report, stamp: Time):
-    """:class:`~vphmpc_ros.core.status.VphStatusReport` -> ``DiagnosticArray`` with one status named ``vph``."""
+    """:class:`~vphmpc_ros.core.status.VphStatusReport` -> ``DiagnosticArray`` with one status named ``vph``; the
+    report's ``reason``, when it has one, as the value ``reason``.
+    """
     level = DiagnosticStatus.OK if report.state in (VphState.OK, VphState.GOAL_REACHED) else DiagnosticStatus.WARN
     status = DiagnosticStatus(
         level=level,
         name=VPH_STATUS_NAME,
         message=report.state.value,
         hardware_id='vph',
-        values=[KeyValue(key=k, value=repr(float(getattr(report, k)))) for k in _VPH_STATUS_FLOATS],
+        values=[KeyValue(key=k, value=repr(float(getattr(report, k)))) for k in _VPH_STATUS_FLOATS]
+        + ([KeyValue(key='reason', value=report.reason)] if report.reason else []),
     )
     msg = DiagnosticArray(status=[status])
     msg.header.stamp = stamp
@@ -99,7 +118,12 @@ def msg_to_vph_status(msg):
         if status.name == VPH_STATUS_NAME:
             values = {kv.key: kv.value for kv in status.values}
             floats = {k: float(values[k]) for k in _VPH_STATUS_FLOATS if k in values}
-            return VphStatusReport(state=VphState(status.message), stamp=stamp_to_sec(msg.header.stamp), **floats)
+            return VphStatusReport(
+                state=VphState(status.message),
+                stamp=stamp_to_sec(msg.header.stamp),
+                reason=values.get('reason', ''),
+                **floats,
+            )
     raise ValueError('no status named "vph" in the DiagnosticArray')
 
 
@@ -108,17 +132,37 @@ def msg_to_vph_status(msg):
 
 def laser_scan_to_polar(msg):
     """``sensor_msgs/LaserScan`` -> :class:`~vphmpc_ros.core.vph.PolarScan`: float64 ranges [m] as sent (REP 117) and
-    beam angles [rad] ``angle_min + i * angle_increment``, with ``range_min``/``range_max`` [m].
+    beam angles [rad] ``angle_min + i * angle_increment``, in increasing order (a scan with a negative increment is
+    reversed, each range kept with its angle), with ``range_min``/``range_max`` [m].
+
+    Raises :class:`InputError` naming the field when the header is inconsistent
+    (:func:`vphmpc_ros.core.scan_header.scan_header_problem`: the angles, the range count, the range limits).
     """
     ranges = np.asarray(msg.ranges, dtype=np.float32).astype(np.float64)
-    angles = msg.angle_min + np.arange(ranges.size) * msg.angle_increment
+    problem = scan_header_problem(
+        msg.angle_min, msg.angle_max, msg.angle_increment, ranges.size, msg.range_min, msg.range_max
+    )
+    if problem is not None:
+        raise InputError(problem)
+    ranges, angles = beams_in_increasing_order(ranges, msg.angle_min, msg.angle_increment)
     return PolarScan(ranges=ranges, angles=angles, range_min=float(msg.range_min), range_max=float(msg.range_max))
+
+
+def increasing_scan_geometry(msg) -> tuple[float, float, float]:
+    """(angle_min, angle_max, angle_increment) [rad] of ``msg``'s beams in the increasing order of
+    :func:`laser_scan_to_polar`: the header itself for a positive increment, the last beam first otherwise.
+    """
+    if msg.angle_increment >= 0.0:
+        return msg.angle_min, msg.angle_max, msg.angle_increment
+    last = msg.angle_min + (len(msg.ranges) - 1) * msg.angle_increment  # [rad] the smallest angle
+    return last, msg.angle_min, -msg.angle_increment
 
 
 def laser_scan_to_arrays(msg):
     """``sensor_msgs/LaserScan`` -> (ranges (N,) [m], angles (N,) [rad]) for the scan baselines (ftg, dwa): as
-    :func:`laser_scan_to_polar`, with finite readings beyond the scanner's limits read as VPH+ reads them
-    (:func:`vphmpc_ros.core.scan_arrays.limited_ranges`: above ``range_max`` +inf, below ``range_min`` NaN).
+    :func:`laser_scan_to_polar` (increasing angles; :class:`InputError` for a bad header), with finite readings
+    beyond the scanner's limits read as VPH+ reads them (:func:`vphmpc_ros.core.scan_arrays.limited_ranges`:
+    above ``range_max`` +inf, below ``range_min`` NaN).
     """
     scan = laser_scan_to_polar(msg)
     return limited_ranges(scan.ranges, scan.range_min, scan.range_max), scan.angles
@@ -126,15 +170,36 @@ def laser_scan_to_arrays(msg):
 
 def odometry_to_pose2d(msg) -> tuple[float, float, float, float]:
     """``nav_msgs/Odometry`` -> (x [m], y [m], yaw [rad], forward speed [m/s]): the child frame's planar pose in
-    the header frame and ``twist.linear.x`` (body frame).
+    the header frame and ``twist.linear.x`` (body frame). Raises :class:`InputError` naming the field for a
+    non-finite position or speed, or an orientation that is no rotation (:func:`quaternion_to_yaw`).
     """
     pose = msg.pose.pose
-    return pose.position.x, pose.position.y, quaternion_to_yaw(pose.orientation), msg.twist.twist.linear.x
+    yaw = quaternion_to_yaw(pose.orientation, 'pose.orientation')
+    x, y, speed = pose.position.x, pose.position.y, msg.twist.twist.linear.x
+    for name, value in (('pose.position.x', x), ('pose.position.y', y), ('twist.linear.x', speed)):
+        if not math.isfinite(value):
+            raise InputError(f'{name}: not finite ({value})')
+    return x, y, yaw, speed
 
 
 def pose_stamped_to_xy(msg) -> tuple[float, float]:
-    """``geometry_msgs/PoseStamped`` -> its position (x [m], y [m]) in ``msg.header.frame_id``."""
-    return msg.pose.position.x, msg.pose.position.y
+    """``geometry_msgs/PoseStamped`` (a goal) -> its position (x [m], y [m]) in ``msg.header.frame_id``. Raises
+    :class:`InputError` naming the field for a non-finite position or an orientation that is no rotation (the goal's
+    orientation is not used, but a message with a broken one is a broken message).
+    """
+    quaternion_to_yaw(msg.pose.orientation, 'pose.orientation')
+    x, y = msg.pose.position.x, msg.pose.position.y
+    for name, value in (('pose.position.x', x), ('pose.position.y', y)):
+        if not math.isfinite(value):
+            raise InputError(f'{name}: not finite ({value})')
+    return x, y
+
+
+def pose_stamped_to_yaw(msg) -> float:
+    """``geometry_msgs/PoseStamped`` (a desired heading) -> the yaw [rad] of its orientation; :class:`InputError`
+    naming the field for a quaternion that is no rotation.
+    """
+    return quaternion_to_yaw(msg.pose.orientation, 'pose.orientation')
 
 
 def desired_heading_to_msg(x: float, y: float, heading: float, stamp: Time, frame_id: str):
@@ -150,13 +215,15 @@ def desired_heading_to_msg(x: float, y: float, heading: float, stamp: Time, fram
 
 def vph_histogram_to_msg(result, scan_msg):
     """:class:`~vphmpc_ros.core.vph.VphResult` of ``scan_msg`` -> ``sensor_msgs/LaserScan`` (/vph/histogram): the scan's
-    header and angles, ``ranges`` = D_i [m] (NaN on unknown beams), ``intensities`` = C(i) [m].
+    header and angles in increasing order (as VPH+ saw them: :func:`increasing_scan_geometry`), ``ranges`` = D_i [m]
+    (NaN on unknown beams), ``intensities`` = C(i) [m].
     """
+    angle_min, angle_max, angle_increment = increasing_scan_geometry(scan_msg)
     return LaserScan(
         header=scan_msg.header,
-        angle_min=scan_msg.angle_min,
-        angle_max=scan_msg.angle_max,
-        angle_increment=scan_msg.angle_increment,
+        angle_min=angle_min,
+        angle_max=angle_max,
+        angle_increment=angle_increment,
         time_increment=scan_msg.time_increment,
         scan_time=scan_msg.scan_time,
         range_min=0.0,
