@@ -17,7 +17,8 @@ Format (lengths [m], angles [rad], time [s] of simulated time)::
         - {type: wall, x1: 0.0, y1: 3.0, x2: 10.0, y2: 3.0, thickness: 0.2}
 
 A wall is a box from (x1, y1) to (x2, y2), lengthened by ``thickness/2`` at both ends so that walls sharing an end
-point close their corner. Every error names the file and the field (``world.obstacles[2].radius``).
+point close their corner. A goal or waypoint inside an obstacle (or on its edge) is an error: it cannot be reached.
+Every error names the file and the field (``world.obstacles[2].radius``).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from vphmpc_ros.core.paths import config_dir, resolve_config_file
@@ -37,6 +39,7 @@ from vphmpc_sim.geometry import (
     box_clearance,
     boxes_array,
     cylinders_array,
+    point_to_box_distance,
     vehicle_footprint,
 )
 from vphmpc_sim.maps import MapError, OccupancyGrid, grid_boxes, load_map
@@ -244,6 +247,13 @@ def scenario_from_dict(
     world = World.with_grid(
         [s for s in shapes if isinstance(s, Box)], [s for s in shapes if isinstance(s, Cylinder)], grid
     )
+    for i, point in enumerate(waypoints):
+        where = _obstacle_at(point.x, point.y, shapes, world.map_boxes)
+        if where is not None:
+            raise r.fail(
+                'goal' if 'goal' in top else f'waypoints[{i}]',
+                f'({point.x}, {point.y}) lies inside an obstacle ({where}): it cannot be reached',
+            )
     scenario = Scenario(
         name=name,
         time_limit=time_limit,
@@ -261,6 +271,27 @@ def scenario_from_dict(
             raise r.fail('vehicle', str(exc)) from exc
         check_start_clear(scenario, params)
     return scenario
+
+
+def _obstacle_at(x: float, y: float, shapes: list[Box | Cylinder], map_boxes: tuple[Box, ...]) -> str | None:
+    """The field of an obstacle that holds the point (x, y) [m] (inside or on its edge): ``world.obstacles[i]`` of
+    the primitives ``shapes`` (in file order), ``world.map`` for a blocked cell of the map; None when it is free.
+    """
+    for i, shape in enumerate(shapes):
+        if isinstance(shape, Cylinder):
+            inside = math.hypot(x - shape.x, y - shape.y) <= shape.radius
+        else:
+            inside = point_to_box_distance(x, y, shape) == 0.0
+        if inside:
+            return f'world.obstacles[{i}]'
+    if map_boxes:
+        cells = boxes_array(map_boxes)  # (N, 5): x [m], y [m], yaw [rad], size_x [m], size_y [m]
+        dx, dy = x - cells[:, 0], y - cells[:, 1]
+        c, s = np.cos(cells[:, 2]), np.sin(cells[:, 2])
+        along, across = np.abs(c * dx + s * dy), np.abs(-s * dx + c * dy)  # [m] in each box's own axes
+        if np.any((along <= 0.5 * cells[:, 3]) & (across <= 0.5 * cells[:, 4])):
+            return 'world.map'
+    return None
 
 
 def footprint_clearance(world: World, vehicle: VehicleParams, pose: Pose2D) -> float:

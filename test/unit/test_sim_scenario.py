@@ -139,3 +139,51 @@ def test_file_errors_name_the_file_and_relative_paths_resolve_against_it(tmp_pat
 def test_start_clear_check_can_be_skipped_for_foreign_vehicles():
     data = with_change(('start',), {'x': 5.0, 'y': 1.0})  # inside the box
     assert scenario_from_dict(data, check_vehicle=False).start.x == 5.0
+
+
+@pytest.mark.parametrize(
+    ('goal', 'obstacle'),
+    [
+        # the box of GOOD: centre (5, 1), 1 x 2 m turned by 0.5 rad; its centre and a point 0.9 m along its long
+        # side (inside: 0.9 < 1.0), which the unturned box (half size_y 1.0 along y) would also hold
+        ((5.0, 1.0), 'world.obstacles[0]'),
+        ((5.0 - 0.9 * math.sin(0.5), 1.0 + 0.9 * math.cos(0.5)), 'world.obstacles[0]'),
+        ((8.0, -1.5), 'world.obstacles[1]'),  # on the cylinder's edge (radius 0.5 about (8, -1))
+        ((0.05, 8.0), 'world.obstacles[2]'),  # inside the 0.2 m wall x = 0, y 3..13
+    ],
+)
+def test_a_goal_inside_an_obstacle_is_rejected_naming_the_file_the_field_and_the_obstacle(goal, obstacle):
+    data = with_change(('goal',), {'x': goal[0], 'y': goal[1]})
+    with pytest.raises(
+        ScenarioError, match=rf"my\.yaml: field 'goal': .* inside an obstacle \({re.escape(obstacle)}\)"
+    ):
+        scenario_from_dict(data, 'my.yaml', check_vehicle=False)
+
+
+def test_a_waypoint_inside_an_obstacle_is_rejected_and_points_just_outside_are_not():
+    data = with_change(('goal',), ...)
+    data['waypoints'] = [{'x': 3.0, 'y': 0.0}, {'x': 8.0, 'y': -1.0}, {'x': 10.0, 'y': 0.0}]  # the second: cylinder
+    with pytest.raises(ScenarioError, match=r"field 'waypoints\[1\]': \(8.0, -1.0\) lies inside an obstacle"):
+        scenario_from_dict(data, check_vehicle=False)
+    data['waypoints'][1] = {'x': 8.0, 'y': -1.51}  # 1 cm outside the cylinder's edge
+    assert len(scenario_from_dict(data, check_vehicle=False).waypoints) == 3
+    # 1 cm beyond the box's long side (half size 1.0 m along its turned y axis): free
+    beside = {'x': 5.0 - 1.01 * math.sin(0.5), 'y': 1.0 + 1.01 * math.cos(0.5)}
+    assert scenario_from_dict(with_change(('goal',), beside), check_vehicle=False).goal.x == pytest.approx(beside['x'])
+
+
+def test_a_goal_in_a_blocked_map_cell_is_rejected(tmp_path):
+    (tmp_path / 'm.pgm').write_bytes(
+        b'P5\n10 10\n255\n'
+        + np.where(np.arange(10) == 9, 0, 254).astype(np.uint8).reshape(1, 10).repeat(10, axis=0).tobytes()
+    )
+    (tmp_path / 'm.yaml').write_text(
+        'image: m.pgm\nresolution: 1.0\norigin: [-5.0, -5.0, 0.0]\nnegate: 0\n'
+        'occupied_thresh: 0.65\nfree_thresh: 0.196\n'
+    )
+    data = with_change(('world', 'map'), 'm.yaml')
+    data['goal'] = {'x': 4.5, 'y': 0.0}  # the map's right-most column, x from 4 to 5 m, is blocked
+    with pytest.raises(ScenarioError, match=r"field 'goal': .* inside an obstacle \(world\.map\)"):
+        scenario_from_dict(data, str(tmp_path / 's.yaml'), base_dir=tmp_path, check_vehicle=False)
+    data['goal'] = {'x': 3.9, 'y': 0.0}
+    assert scenario_from_dict(data, str(tmp_path / 's.yaml'), base_dir=tmp_path, check_vehicle=False).goal.x == 3.9
