@@ -9,8 +9,9 @@ the scan, all stamped with the same simulated time t.
 Time: ``real_time_factor`` > 0 advances one laser period every period / factor of wall time. 0 is lock-step, as
 fast as the controller answers: after the scan stamped t the simulation waits until a ``/drive`` stamped >= t
 arrives (or ``lockstep_timeout`` of wall time passes: a missed deadline), then advances one laser period. Before
-the first scan it waits (up to ``startup_timeout``) for ``/scan`` subscribers, a ``/drive`` publisher and
-``/goal_pose`` subscribers that have acknowledged the goal (``min_scan_subscribers``, ``min_goal_subscribers``).
+the first scan, in both modes (the episode clock starts when the controller is connected), it waits (up to
+``startup_timeout``) for ``/scan`` subscribers, a ``/drive`` publisher and ``/goal_pose`` subscribers that have
+acknowledged the goal (``min_scan_subscribers``, ``min_goal_subscribers``).
 Commands act ``actuation_delay`` after they arrive (in simulated time). A non-finite command still answers its scan
 but is ignored (the previous command stays in force) and counted. When the episode ends the simulation stops; the result
 JSON (``result_path``) is written then and again at exit, with the episode's wall time (first scan to end) and, in
@@ -19,7 +20,7 @@ lock-step, the wall time from each scan's publication to the arrival of its /dri
 Episodes (ids 0, 1, 2, ... in ``/sim/episode``, the result and ``/diagnostics``): the first begins at start-up;
 each of these begins the next, without a restart of the process, in the same way as the first: sim time from 0
 (the clock jumps back), the vehicle at rest at its start, the noise generator reseeded with ``seed``, the goal
-republished, and, in lock-step, the same wait as at start-up (the goal, and the new ``/sim/episode``, acknowledged
+republished, and the same wait as at start-up (the goal, and the new ``/sim/episode``, acknowledged
 by their subscribers) before the first scan. So an episode is the same, bit for bit, whether it is a process's
 first or follows others. ``/drive`` commands that arrive before an episode's first scan are dropped (counted):
 they answer the previous episode.
@@ -138,8 +139,8 @@ SPECS = (
     ParamSpec(
         'startup_timeout',
         10.0,
-        'lock-step: wall time to wait for a /scan subscriber and a /drive '
-        'publisher before the first scan (0 = do not wait)',
+        'wall time to wait for a /scan subscriber and a /drive '
+        'publisher before the first scan, in lock-step and in real time (0 = do not wait)',
         's',
         0.0,
         600.0,
@@ -148,7 +149,7 @@ SPECS = (
     ParamSpec(
         'min_scan_subscribers',
         1,
-        'lock-step: /scan subscribers to wait for before the first scan (the '
+        '/scan subscribers to wait for before the first scan (the '
         'episode runner counts vph_node, mpc_node, itself and the recorder, so that none misses the start)',
         '-',
         0,
@@ -158,7 +159,7 @@ SPECS = (
     ParamSpec(
         'min_goal_subscribers',
         0,
-        'lock-step: /goal_pose subscribers to wait for, and to have acknowledged the '
+        '/goal_pose subscribers to wait for, and to have acknowledged the '
         'goal, before the first scan (the episode runner counts vph_node, the scan baselines and the '
         'recorder: a first scan before vph_node had the goal was answered with a brake, and the run differed '
         'from the next one; a latched sample missed at the match is resent only at the next DDS heartbeat, '
@@ -473,9 +474,9 @@ class SimNode(Node):
         return sec_to_stamp(self.sim.time)
 
     def _peers_ready(self) -> bool:
-        """Lock-step start of an episode: enough /scan subscribers, a /drive publisher, and the /goal_pose
-        subscribers (and, from the second episode on, those of /sim/episode, which tells the controllers that a
-        new episode began) have acknowledged the latest sample. At start-up /sim/episode is not waited for: a
+        """The start of an episode (lock-step and real time): enough /scan subscribers, a /drive publisher, and the
+        /goal_pose subscribers (and, from the second episode on, those of /sim/episode, which tells the controllers
+        that a new episode began) have acknowledged the latest sample. At start-up /sim/episode is not waited for: a
         latched sample missed at the match is resent only at the next DDS heartbeat (seen 3 s later).
         """
         return (
@@ -491,7 +492,9 @@ class SimNode(Node):
             return
         now = time.monotonic()
         if not self._started:
-            if self.cfg.real_time_factor > 0.0 or self.cfg.startup_timeout == 0.0:
+            # in real time too: the episode clock starts once the controller is connected, so that its first
+            # seconds are not driven by nobody (beyond startup_timeout it starts anyway, with a warning)
+            if self.cfg.startup_timeout == 0.0:
                 self._start()
             elif self._peers_ready():
                 if self._peers_seen_at is None:

@@ -267,6 +267,22 @@ def test_real_time_factor_paces_against_the_wall_clock(ros_context, executor, tm
     assert int(driver.sim_values().get('missed_deadlines', 0)) == 0
 
 
+def test_in_real_time_the_episode_clock_starts_when_the_controller_is_connected(ros_context, executor, tmp_path):
+    # a reader of /scan and /clock, but no /drive publisher yet: no scan, the clock does not run
+    listener = rclpy.create_node('test_listener', context=ros_context)
+    executor.add_node(listener)
+    scans = []
+    listener.create_subscription(LaserScan, '/scan', scans.append, qos_profile_sensor_data)
+    start_sim(ros_context, executor, scenario=write_scenario(tmp_path), real_time_factor=4.0, startup_timeout=30.0)
+    end = time.monotonic() + 1.0  # 4 s of sim time at the factor 4, had the clock started
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+    assert scans == []
+    driver = Driver(ros_context, executor, answer=False)  # the controller connects
+    spin_until(executor, lambda: len(driver.scans) >= 3, 5.0, 'scans once the controller is there')
+    assert stamp_to_sec(driver.scans[0].header.stamp) == 0.0  # the episode began with it, at sim time 0
+
+
 def deterministic_run(context, executor, scenario):
     def policy(scan):  # steer towards the more open side: the trajectory depends on every scan
         ranges = np.nan_to_num(np.array(scan.ranges), posinf=80.0)
