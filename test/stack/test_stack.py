@@ -146,6 +146,8 @@ def test_killing_vph_node_brakes_the_vehicle_and_the_runner_names_the_dead_node(
     assert [d['node'] for d in result.dead_nodes] == ['vph_node']
     assert result.dead_nodes[0]['exit_code'] == -9
     assert result.outcome == 'error' and 'vph_node' in result.error
+    (kill,) = result.kills  # the runner reports the kill it did
+    assert kill['node'] == 'vph_node' and kill['killed'] and kill['at'] == 5.0 and kill['sim_time'] >= 5.0
     death = result.dead_nodes[0]['sim_time']
     odom = [(stamp_to_sec(m.msg.header.stamp), m.msg.twist.twist.linear.x) for m in _bag(result, '/odom')]
     speed_at_death = max(v for t, v in odom if t <= death)

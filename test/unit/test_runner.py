@@ -1,13 +1,20 @@
-"""The runner's pure parts: steering statistics, percentiles, command lines, configuration checks."""
+"""The runner's pure parts: steering statistics, percentiles, command lines, configuration checks, the output paths
+checked before any process starts, the --kill report and the partial result of an interrupted episode."""
 
+import json
 import math
+import os
+import signal
 
 import numpy as np
 import pytest
 
+from vphmpc_ros.apps import runner
 from vphmpc_ros.apps.runner import (
     EpisodeConfig,
+    EpisodeInterrupted,
     EpisodeResult,
+    KillSchedule,
     RunnerError,
     build_parser,
     config_from_args,
@@ -104,3 +111,108 @@ def test_a_bad_dds_variable_stops_the_runner_before_any_node(monkeypatch, capsys
     monkeypatch.setenv(variable, value)
     assert main(['--scenario', 'empty']) == 2
     assert message in capsys.readouterr().err
+
+
+# --- hygiene: paths, --kill, interrupted episodes ----------------------------------------------------------------
+
+
+@pytest.fixture
+def nothing_starts(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError('a process was started before the arguments were checked')
+
+    monkeypatch.setattr(runner, 'NodeProcess', refuse)
+    monkeypatch.setattr(runner, 'EpisodeMonitor', refuse)
+    monkeypatch.setattr(runner, 'domain_for_run', refuse)
+
+
+@pytest.mark.parametrize(
+    ('option', 'where', 'message'),
+    [
+        ('--out', 'missing/result.json', 'missing/result.json: the folder {tmp}/missing does not exist'),
+        ('--out', '.', '--out {tmp}: is a folder'),
+        ('--record', 'missing/bag', 'missing/bag: the folder {tmp}/missing does not exist'),
+        ('--record', 'existing', 'existing: exists already'),
+        ('--log-dir', 'a_file/logs', '--log-dir {tmp}/a_file/logs: cannot create it'),
+        ('--log-dir', 'a_file', '--log-dir {tmp}/a_file: is a file, not a folder'),
+    ],
+)
+def test_output_paths_are_checked_before_any_process_starts(
+    tmp_path, monkeypatch, capsys, nothing_starts, option, where, message
+):
+    (tmp_path / 'existing').mkdir()
+    (tmp_path / 'a_file').write_text('')
+    monkeypatch.chdir(tmp_path)
+    assert main(['--scenario', 'empty', option, where]) == 2
+    assert message.format(tmp=tmp_path) in capsys.readouterr().err
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason='root may write into any folder')
+def test_an_output_folder_without_write_permission_is_refused(tmp_path, capsys, nothing_starts):
+    locked = tmp_path / 'locked'
+    locked.mkdir(mode=0o500)
+    assert main(['--scenario', 'empty', '--out', str(locked / 'r.json')]) == 2
+    assert f'--out {locked}/r.json: the folder {locked} is not writable' in capsys.readouterr().err
+
+
+def test_a_new_log_folder_is_created_with_its_parents(tmp_path):
+    cfg = EpisodeConfig(scenario='empty', log_dir=str(tmp_path / 'a' / 'b'), out=str(tmp_path / 'r.json'))
+    runner.resolve_config(cfg)
+    assert (tmp_path / 'a' / 'b').is_dir() and cfg.out == str(tmp_path / 'r.json')
+
+
+@pytest.mark.parametrize(
+    ('kills', 'record', 'message'),
+    [
+        (['recorder_node@1'], '', 'the recorder runs only with --record'),
+        (['vph_node@-1'], '', 'vph_node@-1.0: the sim time must be'),
+        (['vph_node@nan'], '', 'vph_node@nan: the sim time must be'),
+        (['vph_node@1', 'vph_node@2'], '', '--kill vph_node: given twice'),
+        (['planner@1'], '', '--kill planner: not a node of the stack'),
+    ],
+)
+def test_kills_that_cannot_be_done_are_refused_before_the_episode(capsys, nothing_starts, kills, record, message):
+    args = ['--scenario', 'empty'] + [a for k in kills for a in ('--kill', k)]
+    assert main(args) == 2
+    assert message in capsys.readouterr().err
+
+
+class FakeProcess:
+    def __init__(self, returncode=None):
+        self.returncode, self.signals = returncode, []
+        self.popen = self
+
+    def send_signal(self, signum):
+        self.signals.append(signum)
+
+
+def test_the_kill_schedule_kills_on_time_or_says_why_not():
+    procs = {'vph_node': FakeProcess(), 'mpc_node': FakeProcess(returncode=1), 'sim_node': FakeProcess()}
+    kills = KillSchedule({'vph_node': 5.0, 'mpc_node': 2.0, 'sim_node': 30.0})
+    kills.due(procs, 1.9)
+    assert kills.report == [] and procs['vph_node'].signals == []
+    kills.due(procs, 5.0)  # both due: vph_node killed, mpc_node had died on its own
+    assert procs['vph_node'].signals == [signal.SIGKILL]
+    by_node = {k['node']: k for k in kills.report}
+    assert by_node['vph_node']['killed'] and by_node['vph_node']['sim_time'] == 5.0
+    assert not by_node['mpc_node']['killed'] and 'had exited already (exit code 1)' in by_node['mpc_node']['reason']
+    kills.finish(12.5, 'episode reached')  # sim_node@30 never came
+    last = kills.report[-1]
+    assert last['node'] == 'sim_node' and not last['killed'] and procs['sim_node'].signals == []
+    assert last['reason'] == 'the episode ended (episode reached) at sim time 12.50 s, before 30.0 s'
+
+
+def test_an_interrupted_episode_writes_its_partial_result_and_exits_128_plus_the_signal(tmp_path, monkeypatch, capsys):
+    partial = EpisodeResult(
+        scenario='s', controller='vphmpc', vehicle='manta', seed=0, outcome='interrupted', time=3.5, error='by SIGINT'
+    )
+
+    def interrupted(cfg):
+        raise EpisodeInterrupted(partial, signal.SIGINT)
+
+    monkeypatch.setattr(runner, 'run_episode', interrupted)
+    out = tmp_path / 'r.json'
+    assert main(['--scenario', 'empty', '--out', str(out)]) == 130
+    written = json.loads(out.read_text())
+    assert written['outcome'] == 'interrupted' and written['time'] == 3.5
+    assert 'interrupted' in capsys.readouterr().err

@@ -7,8 +7,10 @@ time on ``/clock``, and stops every process when the episode ends, when a node d
 timeout or on Ctrl-C. It writes a JSON result (see :class:`EpisodeResult`). The process handling and the
 statistics are plain Python; only :class:`~vphmpc_ros.apps.monitor.EpisodeMonitor` touches rclpy (in its own context).
 
-Exit code 0 when the episode ran, whatever its outcome; 2 when it could not run (bad scenario, nodes that never
-came up), with a message naming the cause.
+Exit code 0 when the episode ran, whatever its outcome (``wall_timeout`` included); 2 when it could not run (bad
+scenario, an output path that cannot be written, nodes that never came up), with a message naming the cause, before
+any process starts when the cause is in the arguments; 128 + the signal (130 for Ctrl-C) when interrupted, after
+writing the partial result (outcome ``interrupted``) like a finished one.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import signal
 import sys
 import tempfile
@@ -43,12 +46,23 @@ NODE_MODULES = {
     'recorder_node': 'vphmpc_ros.nodes.recorder_node',
 }
 TERMINAL_STATES = ('reached', 'collision', 'timeout')
+#: the runner's own outcomes of an episode it ended: --timeout of wall clock (not the scenario's ``timeout`` of sim
+#: time, which is the controller's failure), and a signal (Ctrl-C, SIGTERM)
+WALL_TIMEOUT, INTERRUPTED = 'wall_timeout', 'interrupted'
 LOCKSTEP_ODOM_WAIT = 1.0  # [s] wall, see node_command
 RATE_LIMIT_TOLERANCE = 1e-3  # [-] relative slack on the steering-rate check (float32 commands)
 
 
 class RunnerError(RuntimeError):
     """The episode could not be run (as opposed to an episode that ran and failed)."""
+
+
+class EpisodeInterrupted(KeyboardInterrupt):
+    """A signal ended the episode; ``result`` is what it had done (outcome ``interrupted``), ``signum`` the signal."""
+
+    def __init__(self, result: EpisodeResult, signum: int) -> None:
+        super().__init__(f'interrupted by signal {signum}')
+        self.result, self.signum = result, signum
 
 
 @dataclass
@@ -66,6 +80,7 @@ class EpisodeConfig:
     crash_grace: float = 2.0  # [s] sim time the episode goes on after a node died (watchdog at work)
     kill: dict[str, float] = field(default_factory=dict)  # fault injection: node -> sim time [s] to SIGKILL it
     log_dir: str = ''  # node logs; empty: a temporary folder
+    out: str = ''  # the JSON result file (written by main); empty: stdout. Checked with the other paths
     startup_timeout: float = 60.0  # [s] wall clock for every node to come up
     foxglove_port: int | None = None  # serve the live view on 127.0.0.1:PORT (0: a free port); None: no live view
 
@@ -89,7 +104,7 @@ class EpisodeResult:
     controller: str
     vehicle: str
     seed: int
-    outcome: str  # reached | collision | timeout | error
+    outcome: str  # reached | collision | timeout (the scenario's, sim time) | wall_timeout | interrupted | error
     time: float = math.nan  # [s] sim time at the end
     path_length: float = math.nan  # [m]
     min_clearance: float = math.nan  # [m] smallest distance between the body and an obstacle
@@ -98,6 +113,7 @@ class EpisodeResult:
     scan_to_drive_ms: dict[str, float] = field(default_factory=dict)  # {p50, p99, n} [ms] wall, at sim_node
     missed_deadlines: int = 0
     dead_nodes: list[dict] = field(default_factory=list)  # [{node, exit_code, sim_time}]
+    kills: list[dict] = field(default_factory=list)  # --kill: [{node, at, killed, sim_time, reason}] (KillSchedule)
     error: str = ''
     wall_time: float = 0.0  # [s]
     real_time_factor: float = math.nan  # [-] sim time / wall time of the episode
@@ -223,14 +239,95 @@ def resolve_config(cfg: EpisodeConfig) -> EpisodeConfig:
     except (ScenarioError, OSError) as exc:
         raise RunnerError(f'scenario: {exc}') from exc
     cfg.scenario = str(Path(path).resolve())
-    if cfg.record:
-        cfg.record = str(Path(cfg.record).resolve())
-        if Path(cfg.record).exists():
-            raise RunnerError(f'--record {cfg.record}: exists already (rosbag2 writes a new folder)')
-    for node in cfg.kill:
+    check_output_paths(cfg)
+    for node, at in cfg.kill.items():
         if node not in NODE_MODULES:
             raise RunnerError(f'--kill {node}: not a node of the stack ({", ".join(NODE_MODULES)})')
+        if node == 'recorder_node' and not cfg.record:
+            raise RunnerError('--kill recorder_node: the recorder runs only with --record')
+        if not (math.isfinite(at) and at >= 0.0):
+            raise RunnerError(f'--kill {node}@{at}: the sim time must be a finite number of seconds >= 0')
     return cfg
+
+
+def _writable_folder(option: str, path: Path, folder: Path) -> None:
+    """Raise :class:`RunnerError` naming ``option`` and ``path`` unless ``folder`` is a folder this process may write
+    in.
+    """
+    if not folder.is_dir():
+        raise RunnerError(f'{option} {path}: the folder {folder} does not exist')
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise RunnerError(f'{option} {path}: the folder {folder} is not writable')
+
+
+def check_output_paths(cfg: EpisodeConfig) -> None:
+    """``--out``, ``--record`` and ``--log-dir`` made absolute and checked before any process starts, so that an
+    episode never runs to its end only to fail writing: the result file's folder exists and is writable (and the
+    file is not a folder), the bag folder does not exist yet and its parent is writable, the log folder is created
+    (with its parents) and writable. :class:`RunnerError` naming the option and the path otherwise.
+    """
+    if cfg.out:
+        out = Path(cfg.out).resolve()
+        if out.is_dir():
+            raise RunnerError(f'--out {out}: is a folder (give a file name)')
+        _writable_folder('--out', out, out.parent)
+        cfg.out = str(out)
+    if cfg.record:
+        record = Path(cfg.record).resolve()
+        if record.exists():
+            raise RunnerError(f'--record {record}: exists already (rosbag2 writes a new folder)')
+        _writable_folder('--record', record, record.parent)
+        cfg.record = str(record)
+    if cfg.log_dir:
+        log_dir = Path(cfg.log_dir).resolve()
+        if log_dir.exists() and not log_dir.is_dir():
+            raise RunnerError(f'--log-dir {log_dir}: is a file, not a folder')
+        try:
+            log_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RunnerError(f'--log-dir {log_dir}: cannot create it: {exc.strerror or exc}') from None
+        _writable_folder('--log-dir', log_dir, log_dir)
+        cfg.log_dir = str(log_dir)
+
+
+class KillSchedule:
+    """``--kill``: SIGKILL each node at its sim time, and say for each whether it was done and, if not, why
+    (:attr:`report`, the result's ``kills``). Pure bookkeeping: the caller passes the processes and the sim time.
+    """
+
+    def __init__(self, kill: dict[str, float]) -> None:
+        self.pending = dict(kill)  # node -> sim time [s]
+        self.report: list[dict] = []
+
+    def due(self, procs: dict, sim_time: float) -> None:
+        """Kill every pending node whose time has come (``procs``: name -> process with ``returncode`` and
+        ``popen``), or record why it cannot be (it had exited already, or the signal failed).
+        """
+        for name, at in list(self.pending.items()):
+            if sim_time < at:
+                continue
+            del self.pending[name]
+            proc = procs.get(name)
+            if proc is None:
+                self._record(name, at, sim_time, f'{name} was not started')
+            elif proc.returncode is not None:
+                self._record(name, at, sim_time, f'{name} had exited already (exit code {proc.returncode})')
+            else:
+                try:
+                    proc.popen.send_signal(signal.SIGKILL)
+                except OSError as exc:
+                    self._record(name, at, sim_time, f'SIGKILL failed: {exc}')
+                else:
+                    self._record(name, at, sim_time, '', killed=True)
+
+    def finish(self, sim_time: float, why: str) -> None:
+        """The episode ended (``why``) at ``sim_time`` [s]: every kill still pending is reported as not done."""
+        for name, at in self.pending.items():
+            self._record(name, at, sim_time, f'the episode ended ({why}) at sim time {sim_time:.2f} s, before {at} s')
+        self.pending.clear()
+
+    def _record(self, name: str, at: float, sim_time: float, reason: str, killed: bool = False) -> None:
+        self.report.append({'node': name, 'at': at, 'killed': killed, 'sim_time': sim_time, 'reason': reason})
 
 
 def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
@@ -246,8 +343,7 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
         raise RunnerError(str(exc)) from None
     env = isolated_env(reservation.domain_id, env)
     print(f'vphmpc-run: {reservation.describe()}', file=sys.stderr, flush=True)
-    log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix='vphmpc_run_'))
-    log_dir.mkdir(parents=True, exist_ok=True)
+    log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix='vphmpc_run_'))  # checked (created) by resolve_config
     sim_result_path = log_dir / 'sim_result.json'
     result = EpisodeResult(
         scenario=cfg.scenario,
@@ -268,6 +364,7 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
     configure_process_dds()  # the monitor's own participant: same transports as the nodes
     monitor = EpisodeMonitor(reservation.domain_id)
     procs: dict[str, NodeProcess] = {}
+    kills = KillSchedule(cfg.kill)
     wall_start = time.monotonic()
     bridge = None
     try:
@@ -278,14 +375,17 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
             procs[name] = NodeProcess(name, node_command(name, cfg, sim_result_path), env, log_dir)
         # the simulator last, once the monitor sees the controller's topics: it starts the clock, and the
         # monitor must not miss the first commands
-        _wait_for_publishers(monitor, procs, cfg, ['/drive', '/vph/status'])
-        procs['sim_node'] = NodeProcess('sim_node', node_command('sim_node', cfg, sim_result_path), env, log_dir)
-        _watch(cfg, monitor, procs, result, interrupted, wall_start)
+        _wait_for_publishers(monitor, procs, cfg, ['/drive', '/vph/status'], interrupted)
+        if not interrupted:
+            procs['sim_node'] = NodeProcess('sim_node', node_command('sim_node', cfg, sim_result_path), env, log_dir)
+            _watch(cfg, monitor, procs, result, interrupted, wall_start, kills)
     finally:
         for name in ['sim_node', 'vph_node', 'mpc_node', 'recorder_node']:  # the recorder last: it sees all
             if name in procs:
                 procs[name].stop(grace=10.0)
         monitor.spin_for(0.2)
+        kills.finish(monitor.sim_time, result.error or ('interrupted' if interrupted else f'episode {result.outcome}'))
+        result.kills = kills.report
         result.wall_time = time.monotonic() - wall_start
         result.latency_ms = {node: percentiles_ms(samples) for node, samples in monitor.latency_samples.items()}
         result.latency_ms.update(monitor.latency_percentiles)
@@ -312,7 +412,9 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
             )
         )
     if interrupted:
-        raise KeyboardInterrupt
+        if result.outcome != INTERRUPTED:  # during start-up, before the episode was watched
+            result.outcome, result.error = INTERRUPTED, f'interrupted by {signal.Signals(interrupted[0]).name}'
+        raise EpisodeInterrupted(result, interrupted[0])
     return result
 
 
@@ -327,11 +429,17 @@ def _start_live_view(port: int, domain_id: int) -> FoxgloveBridge:
 
 
 def _wait_for_publishers(
-    monitor: EpisodeMonitor, procs: dict[str, NodeProcess], cfg: EpisodeConfig, topics: list[str]
+    monitor: EpisodeMonitor,
+    procs: dict[str, NodeProcess],
+    cfg: EpisodeConfig,
+    topics: list[str],
+    interrupted: list[int],
 ) -> None:
-    """Spin until every topic has a publisher; raise :class:`RunnerError` when a node dies or time runs out."""
+    """Spin until every topic has a publisher or a signal came (``interrupted``); raise :class:`RunnerError` when a
+    node dies or time runs out.
+    """
     deadline = time.monotonic() + cfg.startup_timeout
-    while not all(monitor.node.count_publishers(t) > 0 for t in topics):
+    while not interrupted and not all(monitor.node.count_publishers(t) > 0 for t in topics):
         for name, proc in procs.items():
             if proc.returncode is not None:
                 raise RunnerError(
@@ -354,10 +462,12 @@ def _watch(
     result: EpisodeResult,
     interrupted: list[int],
     wall_start: float,
+    kills: KillSchedule,
 ) -> None:
-    """Wait for the episode to end, a node to die (then ``crash_grace`` more sim seconds), a timeout or a signal."""
+    """Wait for the episode to end, a node to die (then ``crash_grace`` more sim seconds), a timeout or a signal;
+    carry out the ``kills`` on the way.
+    """
     crash_time: float | None = None  # [s] sim time of the first node death seen (set with result.dead_nodes)
-    pending_kills = dict(cfg.kill)
     while not interrupted:
         monitor.spin_for(0.05)
         state = monitor.episode.get('state', '')
@@ -371,10 +481,7 @@ def _watch(
             if proc.returncode is not None and not any(d['node'] == name for d in result.dead_nodes):
                 result.dead_nodes.append({'node': name, 'exit_code': proc.returncode, 'sim_time': monitor.sim_time})
                 crash_time = monitor.sim_time if crash_time is None else crash_time
-        for name, at in list(pending_kills.items()):
-            if monitor.sim_time >= at:
-                procs[name].popen.send_signal(signal.SIGKILL)
-                del pending_kills[name]
+        kills.due(procs, monitor.sim_time)
         if crash_time is not None:  # a node died
             sim_alive = procs['sim_node'].returncode is None
             if (
@@ -386,9 +493,11 @@ def _watch(
                 result.error = f'node died: {died}'
                 return
         if time.monotonic() - wall_start > cfg.wall_timeout:
-            result.error = f'wall-clock timeout after {cfg.wall_timeout:.0f} s'
+            result.outcome = WALL_TIMEOUT
+            result.error = f'wall-clock timeout after {cfg.wall_timeout:.0f} s (--timeout)'
             return
-    result.error = 'interrupted'
+    result.outcome = INTERRUPTED
+    result.error = f'interrupted by {signal.Signals(interrupted[0]).name}'
 
 
 def _merge_sim_result(result: EpisodeResult, path: Path, max_steering_rate: float) -> None:
@@ -445,9 +554,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def config_from_args(args: argparse.Namespace) -> EpisodeConfig:
     """Command-line arguments -> :class:`EpisodeConfig`."""
-    kill = {}
+    kill: dict[str, float] = {}
     for item in args.kill:
         node, _, at = item.partition('@')
+        if node in kill:
+            raise RunnerError(f'--kill {node}: given twice')
         try:
             kill[node] = float(at)
         except ValueError:
@@ -463,6 +574,7 @@ def config_from_args(args: argparse.Namespace) -> EpisodeConfig:
         wall_timeout=args.timeout,
         kill=kill,
         log_dir=args.log_dir,
+        out=args.out,
         foxglove_port=args.foxglove,
     )
 
@@ -470,24 +582,29 @@ def config_from_args(args: argparse.Namespace) -> EpisodeConfig:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``vphmpc-run``."""
     args = build_parser().parse_args(argv)
+    code = 0
     try:
-        result = run_episode(config_from_args(args))
+        cfg = config_from_args(args)
+        result = run_episode(cfg)
     except RunnerError as exc:
         print(f'vphmpc-run: {exc}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except EpisodeInterrupted as exc:
         print('vphmpc-run: interrupted; every node was stopped', file=sys.stderr)
-        return 130
+        result, code = exc.result, 128 + exc.signum
     text = result.to_json()
-    if args.out:
-        Path(args.out).write_text(text + '\n')
+    if cfg.out:  # checked before the episode (check_output_paths)
+        Path(cfg.out).write_text(text + '\n')
     else:
         print(text)
     summary = f'{result.outcome} after {result.time:.2f} s sim, path {result.path_length:.2f} m'
     if result.error:
         summary += f' ({result.error})'
+    for kill in result.kills:
+        if not kill['killed']:
+            print(f'vphmpc-run: --kill {kill["node"]}@{kill["at"]:g} not done: {kill["reason"]}', file=sys.stderr)
     print(f'vphmpc-run: {summary}', file=sys.stderr)
-    return 0
+    return code
 
 
 if __name__ == '__main__':
