@@ -18,6 +18,7 @@ from test_vph_node import BASE, RANGE_MAX, T0, Harness, goal_at, goal_msg, odom_
 
 from vphmpc_ros.core.status import VphState
 from vphmpc_ros.ros.conversions import msg_to_vph_status, sec_to_stamp, stamp_key
+from vphmpc_ros.ros.processes import spin_until
 
 DEG = math.pi / 180.0  # [rad]
 
@@ -248,6 +249,16 @@ def test_mpc_node_rejects_a_desired_heading_that_is_no_rotation_and_brakes(mpc):
     assert mpc.mpc.log.counters['missing_headings'] == 1
     assert mpc.mpc.log.last_bad_message.startswith('vph/desired_heading: pose.orientation: quaternion norm 2')
     assert mpc.log.warnings('vph/desired_heading')
+
+
+def test_mpc_node_brakes_on_a_bad_scan_status_with_it_as_the_reason(mpc):
+    mpc.odom()
+    mpc.spin_for(0.1)
+    stamp = scan_stamp(1)
+    mpc.status(stamp, state=VphState.BAD_SCAN)
+    assert mpc.wait_answer(stamp).drive.speed == 0.0
+    spin_until(mpc.executor, lambda: mpc.mpc.log.last is not None, 2.0, 'the brake logged')
+    assert mpc.mpc.log.last.solver_status == 'bad_scan'
 
 
 def test_mpc_node_rejects_odometry_that_is_no_rotation(mpc):
