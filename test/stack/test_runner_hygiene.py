@@ -60,13 +60,14 @@ def test_ctrl_c_writes_the_partial_result_and_exits_130(tmp_path):
 
 
 def test_the_wall_clock_timeout_writes_the_partial_result(tmp_path):
-    proc = start_runner(tmp_path, *SLOW, '--timeout', '25')
+    # --timeout counts from the runner's start, the nodes' start-up included (25 s on a machine loaded 20-fold)
+    proc = start_runner(tmp_path, *SLOW, '--timeout', '60')
     try:
-        assert proc.wait(timeout=120) == 0
+        assert proc.wait(timeout=180) == 0
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     result = json.loads((tmp_path / 'result.json').read_text())
     assert result['outcome'] == 'wall_timeout' and '--timeout' in result['error']
-    # the simulator ran for part of the 25 s (after the nodes' start-up) at half real time: less than 12.5 s
-    assert 0.5 < result['time'] < 12.5
+    # the simulator ran for part of the 60 s at half real time (less than 30 s of sim time), not to the goal
+    assert 0.0 < result['time'] < 30.0 and result['path_length'] < 19.0
