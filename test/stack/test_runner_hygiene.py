@@ -61,7 +61,8 @@ def test_ctrl_c_writes_the_partial_result_and_exits_130(tmp_path):
 
 def test_the_wall_clock_timeout_writes_the_partial_result(tmp_path):
     # --timeout counts from the runner's start, the nodes' start-up included (25 s on a machine loaded 20-fold)
-    proc = start_runner(tmp_path, *SLOW, '--timeout', '60')
+    # at a fifth of real time the 20 m take at least 100 s of wall time: never reached within the 60 s
+    proc = start_runner(tmp_path, '--scenario', 'empty', '--real-time-factor', '0.2', '--timeout', '60')
     try:
         assert proc.wait(timeout=180) == 0
     finally:
@@ -69,5 +70,5 @@ def test_the_wall_clock_timeout_writes_the_partial_result(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     result = json.loads((tmp_path / 'result.json').read_text())
     assert result['outcome'] == 'wall_timeout' and '--timeout' in result['error']
-    # the simulator ran for part of the 60 s at half real time (less than 30 s of sim time), not to the goal
-    assert 0.0 < result['time'] < 30.0 and result['path_length'] < 19.0
+    # the simulator ran for part of the 60 s at a fifth of real time (less than 12 s of sim time), not to the goal
+    assert 0.0 < result['time'] < 12.0 and result['path_length'] < 19.0
