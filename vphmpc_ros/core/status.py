@@ -19,6 +19,7 @@ class VphState(enum.Enum):
     CLOCK_AHEAD = 'clock_ahead'  # the scan is stamped ahead of the node clock (core/time_sanity.py): rejected, stop
     STUCK = 'stuck'  # beyond the paper: recoveries at one place did not get the UGV out: stop for the episode
     UNKNOWN_FRAME = 'unknown_frame'  # the scan's frame has no laser pose (core.laser_pose): not used, stop
+    BAD_SCAN = 'bad_scan'  # the scan's header is inconsistent (``reason`` names the field): stop
 
 
 @dataclass(frozen=True)
@@ -32,3 +33,4 @@ class VphStatusReport:
     desired_heading: float = math.nan  # [rad] odom frame
     goal_bearing: float = math.nan  # [rad] vehicle frame, seen from P_r
     heading_free_distance: float = math.inf  # [m] D straight ahead (where the UGV goes until it has turned to m)
+    reason: str = ''  # why the state (bad_scan: the field of the header that is wrong); '' when it says itself

@@ -65,6 +65,7 @@ from vphmpc_ros.core.status import VphStatusReport
 from vphmpc_ros.core.time_sanity import EpisodeTrigger, EpisodeWatch, stamp_ahead
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.conversions import (
+    InputError,
     diagnostics_to_msg,
     drive_command_to_msg,
     laser_scan_to_arrays,
@@ -73,8 +74,8 @@ from vphmpc_ros.ros.conversions import (
     ns_to_stamp,
     odometry_to_pose2d,
     pose_stamped_to_xy,
+    pose_stamped_to_yaw,
     predicted_path_to_msg,
-    quaternion_to_yaw,
     stamp_to_ns,
     stamp_to_sec,
 )
@@ -424,6 +425,7 @@ class CommandLog:
         )
     )
     last: ControlResult | None = None
+    last_bad_message: str = ''  # '<topic>: <why>' of the last message not used (bad_messages counts them all)
     # [ms] status (or watchdog) -> command published, the last COMPUTE_WINDOW (bounded: nodes run for hours)
     compute_times: deque = field(default_factory=lambda: deque(maxlen=COMPUTE_WINDOW))
     periods: deque = field(default_factory=lambda: deque(maxlen=PERIOD_WINDOW))  # [s] between consecutive statuses
@@ -442,6 +444,12 @@ class CommandLog:
                 self.counters[counter] += 1
         self.last = result
         self.compute_times.append(compute_ms)
+
+    def bad_message(self, topic: str, reason: str) -> str:
+        """Count a message of ``topic`` that cannot be used because of ``reason``; the log line to write."""
+        self.counters['bad_messages'] += 1
+        self.last_bad_message = f'{topic}: {reason}'
+        return f'ignoring a message on {self.last_bad_message}'
 
     def status(self, stamp: float, sample_time: float) -> str:
         """A status stamped ``stamp`` [s]: a warning when the median period of the last statuses differs from the
@@ -494,6 +502,7 @@ def diagnostic_values(
         ('scan_period_s', log.scan_period()),
         ('laser_pose', laser_pose or 'no scan yet'),
         *log.counters.items(),
+        ('last_bad_message', log.last_bad_message or '-'),
     ]
 
 
@@ -640,9 +649,10 @@ class MpcNode(Node):
         now, _ = self._times()
         if not self._accepted(msg.header.stamp, now, 'odometry'):
             return
-        x, y, yaw, speed = odometry_to_pose2d(msg)
-        if not all(math.isfinite(v) for v in (x, y, yaw, speed)):
-            self.log.counters['bad_messages'] += 1
+        try:
+            x, y, yaw, speed = odometry_to_pose2d(msg)
+        except InputError as exc:  # a non-finite pose or speed, a quaternion that is no rotation
+            self._bad_message('odom', exc)
             return
         self._base_frame = msg.child_frame_id or 'base_link'
         self._odom_frame = msg.header.frame_id or ODOM_FRAME
@@ -651,9 +661,14 @@ class MpcNode(Node):
 
     def _on_heading(self, msg: PoseStamped) -> None:
         now, wall = self._times()
-        if self._accepted(msg.header.stamp, now, 'a desired heading'):
-            yaw = quaternion_to_yaw(msg.pose.orientation)
-            self._act(self._pairing.heading(stamp_to_ns(msg.header.stamp), yaw, now, wall))
+        if not self._accepted(msg.header.stamp, now, 'a desired heading'):
+            return
+        try:
+            yaw = pose_stamped_to_yaw(msg)
+        except InputError as exc:  # its status is answered with a brake (heading_missing)
+            self._bad_message('vph/desired_heading', exc)
+            return
+        self._act(self._pairing.heading(stamp_to_ns(msg.header.stamp), yaw, now, wall))
 
     def _on_scan(self, msg: LaserScan) -> None:
         now, wall = self._times()
@@ -661,19 +676,25 @@ class MpcNode(Node):
             return
         if self._scan_laser_x(msg.header.frame_id) is None:
             return  # as if it never came: the pairing brakes for the missing scan where the controller needs one
-        self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), laser_scan_to_arrays(msg), now, wall))
+        try:
+            scan = laser_scan_to_arrays(msg)  # the header checked, the beams in increasing order
+        except InputError as exc:  # vph_node answers the scan with bad_scan (a brake); no input for the pairing
+            self._bad_message('scan', exc)
+            return
+        self._act(self._pairing.scan(stamp_to_ns(msg.header.stamp), scan, now, wall))
 
     def _on_odom_wait_over(self) -> None:
         now, _ = self._times()
         self._act(self._pairing.odom_wait_over(now))
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        goal = pose_stamped_to_xy(msg)
+        try:
+            goal = pose_stamped_to_xy(msg)
+        except InputError as exc:  # the previous goal stays
+            self._bad_message('goal_pose', exc)
+            return
         frame_id = msg.header.frame_id
-        if not all(math.isfinite(v) for v in goal):
-            self.log.counters['bad_goals'] += 1
-            self.get_logger().warn(f'ignoring a goal that is not finite: {goal}', throttle_duration_sec=5.0)
-        elif frame_id and frame_id != self._odom_frame:
+        if frame_id and frame_id != self._odom_frame:
             # no transform to the odometry frame here: stop rather than go on to the goal the sender replaced
             self.log.counters['bad_goals'] += 1
             self._goal = None
@@ -683,6 +704,10 @@ class MpcNode(Node):
             )
         else:
             self._goal = goal
+
+    def _bad_message(self, topic: str, reason: Exception) -> None:
+        """A message of ``topic`` that cannot be used: counted (/diagnostics), a throttled warning naming the field."""
+        self.get_logger().warn(self.log.bad_message(topic, str(reason)), throttle_duration_sec=5.0)
 
     def _on_status(self, msg: DiagnosticArray) -> None:
         now, wall = self._times()

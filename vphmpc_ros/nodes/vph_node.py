@@ -63,11 +63,13 @@ from vphmpc_ros.core.turning_mask import TurningGuard
 from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
 from vphmpc_ros.core.vph import (
     VphParams,
+    VphResult,
     compute_direction,
     goal_in_laser_frame,
     heading_free_distance,
 )
 from vphmpc_ros.ros.conversions import (
+    InputError,
     desired_heading_to_msg,
     diagnostics_to_msg,
     laser_scan_to_polar,
@@ -415,7 +417,7 @@ class _Counters:
     laser_pose: str = 'no scan yet'  # where the laser pose of the last scan came from (core.laser_pose.describe)
     compute_times: list = dataclasses.field(default_factory=list)  # [s] this period
     last_state: VphState | None = None
-    last_bad_scan: bool = False
+    last_bad_scan: str = ''  # why the last scan could not be used, '' when it could
     last_beams: int = 0
 
 
@@ -543,21 +545,21 @@ class VphNode(Node):
         if self._ahead(msg.header.stamp, self._now(), 'odometry'):
             self._counters.clock_ahead_odometry += 1
             return
-        x, y, yaw, speed = odometry_to_pose2d(msg)
-        if not all(math.isfinite(v) for v in (x, y, yaw, speed)):
+        try:
+            x, y, yaw, speed = odometry_to_pose2d(msg)
+        except InputError as exc:  # a non-finite pose or speed, a quaternion that is no rotation
             self._counters.bad_odometry += 1
-            self.get_logger().warning(
-                'ignoring odometry with a non-finite pose or speed', throttle_duration_sec=_LOG_THROTTLE
-            )
+            self.get_logger().warning(f'ignoring odometry: {exc}', throttle_duration_sec=_LOG_THROTTLE)
             return
         odom = _Odometry(stamp_to_sec(msg.header.stamp), msg.header.frame_id, x, y, yaw, speed)
         self._process(self._odom_wait.add_odometry(stamp_to_ns(msg.header.stamp), odom))
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        x, y = pose_stamped_to_xy(msg)
-        if not (math.isfinite(x) and math.isfinite(y)):
+        try:
+            x, y = pose_stamped_to_xy(msg)
+        except InputError as exc:  # a non-finite position, a quaternion that is no rotation: the previous goal stays
             self._counters.bad_goals += 1
-            self.get_logger().warning(f'ignoring a goal with a non-finite position ({x}, {y})')
+            self.get_logger().warning(f'ignoring a goal: {exc}', throttle_duration_sec=_LOG_THROTTLE)
             return
         frame_id = msg.header.frame_id
         odom = self._odom_wait.odometry.newest
@@ -623,16 +625,18 @@ class VphNode(Node):
         goal = None if laser is None else self._goal_from_laser(odom, laser.x)
         bearing, distance = goal if goal is not None else (None, None)
 
-        scan = laser_scan_to_polar(msg)
         start = time.perf_counter()
-        ranges = scan.ranges
-        if self._stuck is not None and odom is not None and laser is not None:
-            driving = self._counters.last_state in (VphState.OK, VphState.BLOCKED)  # meant to move: time counts
-            self._stuck.observe((odom.x, odom.y, odom.yaw), odom.speed, scan_stamp if driving else None)
-            ranges = self._stuck.ranges(ranges, scan.angles, laser_pose_of(odom.x, odom.y, odom.yaw, laser.x))
+        result: VphResult | None = None
+        bad_scan = ''  # why the scan cannot be used (naming the field), '' when it can
         try:
+            scan = laser_scan_to_polar(msg)  # the header checked, the beams in increasing order
             if laser is None:
                 raise _UnknownFrameError
+            ranges = scan.ranges
+            if self._stuck is not None and odom is not None:
+                driving = self._counters.last_state in (VphState.OK, VphState.BLOCKED)  # meant to move: time counts
+                self._stuck.observe((odom.x, odom.y, odom.yaw), odom.speed, scan_stamp if driving else None)
+                ranges = self._stuck.ranges(ranges, scan.angles, laser_pose_of(odom.x, odom.y, odom.yaw, laser.x))
             previous = (
                 None
                 if self._previous_heading is None or odom is None
@@ -656,24 +660,26 @@ class VphNode(Node):
                 ),
             )
         except _UnknownFrameError:
-            result = None
-        except ValueError as exc:  # a malformed scan (range limits): no direction, the vehicle brakes
-            result = None
-            self.get_logger().warning(f'cannot use the scan: {exc}', throttle_duration_sec=_LOG_THROTTLE)
+            pass
+        except ValueError as exc:  # a malformed scan (InputError: its header): no direction, the vehicle brakes
+            bad_scan = str(exc)
+            self.get_logger().warning(f'bad scan: {bad_scan}; braking', throttle_duration_sec=_LOG_THROTTLE)
         if laser is not None:
             self._counters.compute_times.append(time.perf_counter() - start)
 
         age = now.nanoseconds * 1e-9 - scan_stamp
-        if age > settings.scan_timeout:
+        if bad_scan:
+            state = VphState.BAD_SCAN
+        elif laser is None:
+            state = VphState.UNKNOWN_FRAME
+        elif age > settings.scan_timeout:
             state = VphState.SCAN_STALE
             self.get_logger().warning(
                 f'scan {age:.3f} s old (> scan_timeout {settings.scan_timeout} s)', throttle_duration_sec=_LOG_THROTTLE
             )
-        elif laser is None:
-            state = VphState.UNKNOWN_FRAME
         elif self._stuck is not None and self._stuck.stuck:
             state = VphState.STUCK
-        elif result is None:
+        elif result is None:  # no direction computed (unreachable: every failure above has its state)
             state = VphState.BLOCKED
         elif odom is None:
             state = VphState.NO_ODOM
@@ -701,12 +707,13 @@ class VphNode(Node):
                 desired_heading=heading,
                 goal_bearing=math.nan if goal is None or result is None else result.goal_bearing,
                 heading_free_distance=0.0 if result is None else heading_free_distance(result.reachable, result.angles),
+                reason=bad_scan,
             ),
             msg.header.stamp,
         )
         if heading_msg is not None:
             self._heading_pub.publish(heading_msg)
-        self._count_scan(state, laser is not None and result is None, scan.ranges.size)
+        self._count_scan(state, bad_scan, len(msg.ranges))
         if result is not None and settings.publish_visualization:
             # built only for a subscriber (RViz, a recorder): unsubscribed they would cost each scan for nothing
             if self._histogram_pub.get_subscription_count() > 0:
@@ -746,14 +753,13 @@ class VphNode(Node):
     def _publish_status(self, report: VphStatusReport, stamp) -> None:
         self._status_pub.publish(vph_status_to_msg(report, stamp))
 
-    def _count_scan(self, state: VphState, malformed: bool, beams: int) -> None:
-        """Count a scan (``malformed``: one VPH+ refused)."""
+    def _count_scan(self, state: VphState, bad_scan: str, beams: int) -> None:
         counters = self._counters
         counters.scans += 1
         counters.states[state] += 1
         counters.last_state = state
-        counters.last_bad_scan = malformed
-        counters.bad_scans += malformed
+        counters.last_bad_scan = bad_scan
+        counters.bad_scans += bool(bad_scan)
         counters.last_beams = beams
 
     def _check_stale(self) -> None:
@@ -802,7 +808,7 @@ class VphNode(Node):
         ]
         if state is VphState.UNKNOWN_FRAME:
             level = 'error'
-        message = 'malformed scan' if c.last_bad_scan else (state.value if state else 'no scan yet')
+        message = f'bad scan: {c.last_bad_scan}' if c.last_bad_scan else (state.value if state else 'no scan yet')
         self._diagnostics_pub.publish(
             diagnostics_to_msg(f'{NODE_NAME}: VPH+', level, message, values, self.get_clock().now().to_msg(), 'vph')
         )
