@@ -32,6 +32,7 @@ from vphmpc_ros.bench import BenchmarkDataError, benchmarks_dir
 from vphmpc_ros.bench.astar import reference_path
 from vphmpc_ros.bench.scenarios import BENCHMARK_KEY, make_scenario, time_limit_for
 from vphmpc_ros.core.vehicle import load_vehicle
+from vphmpc_sim.scenario import ScenarioError
 
 MRPB_VEHICLE = 'f1tenth'
 GLOBAL_PATH_TOLERANCE = 1.0  # [m] an intermediate waypoint of the global path is passed this near (the goal's own)
@@ -83,8 +84,8 @@ def points_along(path: np.ndarray, spacing: float) -> np.ndarray:
     steps = np.hypot(*np.diff(path, axis=0).T)
     along = np.concatenate(([0.0], np.cumsum(steps)))  # [m] arc length at each vertex
     total = float(along[-1])
-    marks = np.arange(spacing, total, spacing)
-    if total - (marks[-1] if len(marks) else 0.0) < 1e-9 and len(marks):
+    marks: np.ndarray = np.arange(spacing, total, spacing)
+    if len(marks) and total - marks[-1] < 1e-9:
         marks = marks[:-1]  # a mark on the end: the end itself follows
     x = np.interp(marks, along, path[:, 0])
     y = np.interp(marks, along, path[:, 1])
@@ -95,16 +96,21 @@ def with_global_path(scenario: dict, spacing: float, half_width: float, margin: 
     """``scenario`` (an MRPB scenario dict) with its goal replaced by waypoints every ``spacing`` [m] along the A*
     path from the start on its test's map (``benchmark.test_map``), inflated by ``half_width + margin`` [m]; the
     intermediate ones with :data:`GLOBAL_PATH_TOLERANCE`, the goal last with its own tolerance. Without an A* path
-    on the test map the goal is kept (``benchmark.global_path`` says so).
+    on the test map (also when its start or goal lies on a blocked cell of it: the loader refuses such a
+    scenario) the goal is kept (``benchmark.global_path`` says so).
     """
     bench = scenario[BENCHMARK_KEY]
     on_test_map = {**scenario, 'world': {'map': bench['test_map']}}
-    planned = reference_path(on_test_map, half_width, margin)
-    result = {**scenario, BENCHMARK_KEY: {**bench, 'global_path': spacing if planned.feasible else 'none'}}
-    if not planned.feasible:
+    try:
+        planned = reference_path(on_test_map, half_width, margin)
+        feasible, path = planned.feasible, planned.path
+    except ScenarioError:  # the goal (or start) on a blocked cell of the test's map
+        feasible, path = False, np.empty((0, 2))
+    result = {**scenario, BENCHMARK_KEY: {**bench, 'global_path': spacing if feasible else 'none'}}
+    if not feasible:
         return result
     goal = scenario['goal']
-    points = points_along(planned.path, spacing)
+    points = points_along(path, spacing)
     waypoints = [{'x': float(x), 'y': float(y), 'tolerance': GLOBAL_PATH_TOLERANCE} for x, y in points[:-1]]
     waypoints.append(dict(goal))
     del result['goal']
