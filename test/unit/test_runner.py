@@ -5,6 +5,7 @@ import json
 import math
 import os
 import signal
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -254,10 +255,13 @@ def test_output_paths_are_checked_before_any_process_starts(
     assert message.format(tmp=tmp_path) in capsys.readouterr().err
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason='root may write into any folder')
-def test_an_output_folder_without_write_permission_is_refused(tmp_path, capsys, nothing_starts):
+def test_an_output_folder_without_write_permission_is_refused(tmp_path, monkeypatch, capsys, nothing_starts):
     locked = tmp_path / 'locked'
-    locked.mkdir(mode=0o500)
+    locked.mkdir()
+    # the permission check says no for `locked`, as for a user without write permission there (set here rather
+    # than by the folder's mode: root, as in CI, may write into any folder whatever its mode)
+    real_access = os.access
+    monkeypatch.setattr(os, 'access', lambda p, mode: False if Path(p) == locked else real_access(p, mode))
     assert main(['--scenario', 'empty', '--out', str(locked / 'r.json')]) == 2
     assert f'--out {locked}/r.json: the folder {locked} is not writable' in capsys.readouterr().err
 
