@@ -45,7 +45,7 @@ def wait_for_sim_time(tmp_path: Path, proc: subprocess.Popen, seconds: float) ->
 def test_ctrl_c_writes_the_partial_result_and_exits_130(tmp_path):
     proc = start_runner(tmp_path, *SLOW, '--kill', 'vph_node@300')
     try:
-        wait_for_sim_time(tmp_path, proc, 4.0)
+        wait_for_sim_time(tmp_path, proc, 8.0)  # the clock starts once the controller is connected: seconds more
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=60) == 130
     finally:
@@ -53,7 +53,9 @@ def test_ctrl_c_writes_the_partial_result_and_exits_130(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     result = json.loads((tmp_path / 'result.json').read_text())
     assert result['outcome'] == 'interrupted' and result['error'] == 'interrupted by SIGINT'
-    assert result['time'] > 0.5 and result['path_length'] > 0.0  # what the episode did before Ctrl-C
+    # what the episode did before Ctrl-C: it ran (a loaded machine connects the controller late, so little sim time
+    # may have passed: 0.3 s once in CI after 4 s of wall time) and the vehicle moved
+    assert result['time'] > 0.1 and result['path_length'] > 0.0
     (kill,) = result['kills']
     assert kill['node'] == 'vph_node' and not kill['killed'] and 'before 300.0 s' in kill['reason']
     assert '--kill vph_node@300 not done' in (tmp_path / 'runner.log').read_text()
