@@ -46,6 +46,7 @@ class EpisodeMonitor:
         self.latency_samples: dict[str, list[float]] = {}  # node -> compute times [s], one per report
         self.latency_percentiles: dict[str, dict[str, float]] = {}  # node -> its own {p50, p99} [ms] since start
         self._taken = 0  # messages taken, so that a poll knows when it has taken all
+        self._clients: dict[str, object] = {}  # service name -> client (a long-lived stack's episodes reuse them)
         for msg_type, topic, callback, qos in (
             (DiagnosticArray, '/sim/episode', self._on_episode, latched),
             (Clock, '/clock', self._on_clock, 1),  # only the newest time counts
@@ -80,6 +81,12 @@ class EpisodeMonitor:
                     }
                 else:
                     self.latency_samples.setdefault(node, []).append(float(sample) * 1e-3)
+
+    def client(self, srv_type, name: str):
+        """A client of the service ``name`` (made once; :meth:`spin_for` takes its answers)."""
+        if name not in self._clients:
+            self._clients[name] = self.node.create_client(srv_type, name)
+        return self._clients[name]
 
     def spin_for(self, seconds: float) -> None:
         """Sleep ``seconds`` of wall time, then take every message that came meanwhile (see the module docstring)."""

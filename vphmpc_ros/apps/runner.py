@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import math
 import signal
@@ -45,6 +46,8 @@ NODE_MODULES = {
 TERMINAL_STATES = ('reached', 'collision', 'timeout')
 LOCKSTEP_ODOM_WAIT = 1.0  # [s] wall, see node_command
 RATE_LIMIT_TOLERANCE = 1e-3  # [-] relative slack on the steering-rate check (float32 commands)
+WATCH_PERIOD = 0.02  # [s] wall between two looks of the runner at the episode (the monitor polls, see there)
+LAYOUTS = ('one-process', 'processes')  # every node in one process on one executor | each node its own process
 
 
 class RunnerError(RuntimeError):
@@ -68,6 +71,7 @@ class EpisodeConfig:
     log_dir: str = ''  # node logs; empty: a temporary folder
     startup_timeout: float = 60.0  # [s] wall clock for every node to come up
     foxglove_port: int | None = None  # serve the live view on 127.0.0.1:PORT (0: a free port); None: no live view
+    layout: str = LAYOUTS[0]  # how the nodes run (LAYOUTS); fault injection (kill) needs 'processes'
 
 
 @dataclass
@@ -169,8 +173,8 @@ def goal_subscribers(cfg: EpisodeConfig) -> int:
     return 1 + (family_of(cfg.controller) is Family.SCAN) + bool(cfg.record)
 
 
-def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
-    """The command line of one node: its module, its parameter file from ``config/``, and the overrides."""
+def node_args(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
+    """The ``--ros-args`` of one node: its parameter file from ``config/``, and the overrides."""
     conf = config_dir()
     args = ['--ros-args', '--params-file', str(conf / f'{name.removesuffix("_node")}.yaml')]
     overrides: dict[str, object] = {'use_sim_time': name != 'sim_node'}
@@ -198,7 +202,29 @@ def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[s
         overrides['odom_wait'] = LOCKSTEP_ODOM_WAIT
     for key, value in overrides.items():
         args += ['-p', f'{key}:={_param_literal(value)}']
-    return python_module_command(NODE_MODULES[name], *args)
+    return args
+
+
+def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
+    """The command line of one node as its own process (the ``processes`` layout): its module and
+    :func:`node_args`.
+    """
+    return python_module_command(NODE_MODULES[name], *node_args(name, cfg, sim_result_path))
+
+
+def stack_nodes(cfg: EpisodeConfig) -> list[str]:
+    """The nodes of the stack of ``cfg``, in start order: the recorder first (it must see everything)."""
+    return (['recorder_node'] if cfg.record else []) + ['mpc_node', 'vph_node', 'sim_node']
+
+
+def stack_command(cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
+    """The command line of the whole stack in one process (the ``one-process`` layout, :mod:`vphmpc_ros.apps.stack`):
+    every node of :func:`stack_nodes` with its :func:`node_args`.
+    """
+    args: list[str] = []
+    for name in stack_nodes(cfg):
+        args += ['--node', name, json.dumps(node_args(name, cfg, sim_result_path))]
+    return python_module_command('vphmpc_ros.apps.stack', *args)
 
 
 def _param_literal(value) -> str:
@@ -230,33 +256,18 @@ def resolve_config(cfg: EpisodeConfig) -> EpisodeConfig:
     for node in cfg.kill:
         if node not in NODE_MODULES:
             raise RunnerError(f'--kill {node}: not a node of the stack ({", ".join(NODE_MODULES)})')
+    if cfg.layout not in LAYOUTS:
+        raise RunnerError(f'unknown layout {cfg.layout!r}; choose one of {", ".join(LAYOUTS)}')
+    if cfg.kill:
+        cfg.layout = 'processes'  # a node to kill must be a process of its own
     return cfg
 
 
 def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
-    """Run one episode; never leaves a process behind. Raises :class:`RunnerError` when it cannot run."""
+    """Run one episode on a fresh stack; never leaves a process behind. Raises :class:`RunnerError` when it cannot
+    run, ``KeyboardInterrupt`` after SIGINT or SIGTERM (every node stopped first).
+    """
     cfg = resolve_config(cfg)
-
-    vehicle_name = cfg.vehicle or _scenario_vehicle(cfg.scenario)
-    vehicle = load_vehicle(vehicle_name)
-    try:
-        env = dds_env()
-        reservation = domain_for_run()  # the user's ROS_DOMAIN_ID, else a free one
-    except ValueError as exc:
-        raise RunnerError(str(exc)) from None
-    env = isolated_env(reservation.domain_id, env)
-    print(f'vphmpc-run: {reservation.describe()}', file=sys.stderr, flush=True)
-    log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix='vphmpc_run_'))
-    log_dir.mkdir(parents=True, exist_ok=True)
-    sim_result_path = log_dir / 'sim_result.json'
-    result = EpisodeResult(
-        scenario=cfg.scenario,
-        controller=cfg.controller,
-        vehicle=vehicle.name,
-        seed=cfg.seed,
-        outcome='error',
-        bag=cfg.record,
-    )
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     interrupted: list[int] = []
 
@@ -265,37 +276,16 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
 
     for s in previous:
         signal.signal(s, on_signal)
-    configure_process_dds()  # the monitor's own participant: same transports as the nodes
-    monitor = EpisodeMonitor(reservation.domain_id)
-    procs: dict[str, NodeProcess] = {}
-    wall_start = time.monotonic()
-    bridge = None
     try:
-        if cfg.foxglove_port is not None:  # before any node: a port that is taken stops the run here
-            bridge = _start_live_view(cfg.foxglove_port, reservation.domain_id)
-        names = (['recorder_node'] if cfg.record else []) + ['mpc_node', 'vph_node']
-        for name in names:
-            procs[name] = NodeProcess(name, node_command(name, cfg, sim_result_path), env, log_dir)
-        # the simulator last, once the monitor sees the controller's topics: it starts the clock, and the
-        # monitor must not miss the first commands
-        _wait_for_publishers(monitor, procs, cfg, ['/drive', '/vph/status'])
-        procs['sim_node'] = NodeProcess('sim_node', node_command('sim_node', cfg, sim_result_path), env, log_dir)
-        _watch(cfg, monitor, procs, result, interrupted, wall_start)
+        session = StackSession(cfg, interrupted)
+        try:
+            result = session.run(cfg.scenario, cfg.seed)
+        finally:
+            session.close()
+        session.complete(result)
     finally:
-        for name in ['sim_node', 'vph_node', 'mpc_node', 'recorder_node']:  # the recorder last: it sees all
-            if name in procs:
-                procs[name].stop(grace=10.0)
-        monitor.spin_for(0.2)
-        result.wall_time = time.monotonic() - wall_start
-        result.latency_ms = {node: percentiles_ms(samples) for node, samples in monitor.latency_samples.items()}
-        result.latency_ms.update(monitor.latency_percentiles)
-        monitor.close()
-        if bridge is not None:
-            bridge.close()
-        reservation.release()
         for s, handler in previous.items():
             signal.signal(s, handler)
-    _merge_sim_result(result, sim_result_path, vehicle.max_steering_rate)
     if cfg.record:
         (Path(cfg.record) / 'episode.json').write_text(
             json.dumps(
@@ -304,7 +294,7 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
                         'scenario': cfg.scenario,
                         'controller': cfg.controller,
                         'seed': cfg.seed,
-                        'vehicle': vehicle.name,
+                        'vehicle': result.vehicle,
                         'result': asdict(result),
                     }
                 ),
@@ -314,6 +304,180 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
     if interrupted:
         raise KeyboardInterrupt
     return result
+
+
+class StackSession:
+    """One running stack (its DDS domain, its node processes in ``cfg.layout``, the monitor) and its episodes, one
+    after another: the first is the one the nodes start with, each later one is begun on the running stack by
+    setting sim_node's ``result_path``, ``seed`` and ``scenario`` parameters at once (or, for the scenario it holds,
+    by ``sim/reset``): sim_node begins a new episode, its id one higher on ``/sim/episode`` (see its docstring).
+    Its result is the simulator's result file of that episode, which sim_node writes when it ends.
+
+    ``interrupted`` is the runner's list of signals received: a signal ends the episode being watched. A session
+    whose episode ended with an error (a node died, a wall-clock timeout) is to be closed: its stack is not trusted.
+    """
+
+    def __init__(self, cfg: EpisodeConfig, interrupted: list[int] | None = None) -> None:
+        self.cfg = cfg  # resolved (resolve_config)
+        self.interrupted = interrupted if interrupted is not None else []
+        self.vehicle = load_vehicle(cfg.vehicle or _scenario_vehicle(cfg.scenario))
+        try:
+            env = dds_env()
+            self.reservation = domain_for_run()  # the user's ROS_DOMAIN_ID, else a free one
+        except ValueError as exc:
+            raise RunnerError(str(exc)) from None
+        self.env = isolated_env(self.reservation.domain_id, env)
+        print(f'vphmpc-run: {self.reservation.describe()}', file=sys.stderr, flush=True)
+        self.log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix='vphmpc_run_'))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.procs: dict[str, NodeProcess] = {}
+        self.monitor: EpisodeMonitor | None = None
+        self.bridge: FoxgloveBridge | None = None
+        self.episode_id = -1  # sim_node's id of the episode last begun
+        self.result_path = self.log_dir / 'sim_result.json'
+        self.scenario = ''  # the scenario sim_node holds
+        self.started = time.monotonic()
+
+    def _start(self, scenario: str, seed: int, result_path: Path) -> None:
+        """Start the monitor and the nodes on the first episode (all at once: sim_node waits for its peers)."""
+        configure_process_dds()  # the monitor's own participant: same transports as the nodes
+        self.monitor = EpisodeMonitor(self.reservation.domain_id)
+        if self.cfg.foxglove_port is not None:  # before any node: a port that is taken stops the run here
+            self.bridge = _start_live_view(self.cfg.foxglove_port, self.reservation.domain_id)
+        first = dataclasses.replace(self.cfg, scenario=scenario, seed=seed)
+        if self.cfg.layout == 'one-process':
+            self.procs['stack'] = NodeProcess('stack', stack_command(first, result_path), self.env, self.log_dir)
+        else:
+            for name in stack_nodes(first):
+                self.procs[name] = NodeProcess(name, node_command(name, first, result_path), self.env, self.log_dir)
+        _wait_for_publishers(self.monitor, self.procs, self.cfg, ['/drive', '/vph/status', '/sim/episode'])
+
+    @property
+    def sim_process(self) -> NodeProcess:
+        """The process that holds sim_node."""
+        return self.procs.get('sim_node') or self.procs['stack']
+
+    def alive(self) -> bool:
+        """Whether every process of the stack runs (False before the first episode)."""
+        return bool(self.procs) and all(p.returncode is None for p in self.procs.values())
+
+    def run(self, scenario: str, seed: int, result_path: Path | None = None, wall_timeout: float | None = None):
+        """Run one episode of ``scenario`` (an absolute path) with laser seed ``seed`` on this stack, its simulator
+        result written to ``result_path`` (default: ``sim_result.json`` in the log folder), and return its
+        :class:`EpisodeResult` (the simulator's result merged when the episode came to an end; else call
+        :meth:`complete` after :meth:`close`). Raises :class:`RunnerError` when the stack cannot start or the
+        simulator rejects the episode.
+        """
+        self.result_path = Path(result_path) if result_path is not None else self.log_dir / 'sim_result.json'
+        self.result_path.unlink(missing_ok=True)
+        timeout = self.cfg.wall_timeout if wall_timeout is None else wall_timeout
+        result = EpisodeResult(
+            scenario=scenario,
+            controller=self.cfg.controller,
+            vehicle=self.vehicle.name,
+            seed=seed,
+            outcome='error',
+            bag=self.cfg.record,
+        )
+        self.started = time.monotonic()
+        if self.monitor is None:
+            self._start(scenario, seed, self.result_path)
+        else:
+            self._begin(scenario, seed)
+        self.episode_id += 1
+        self.scenario = scenario
+        monitor = self.monitor
+        assert monitor is not None
+        monitor.latency_samples.clear()
+        monitor.latency_percentiles.clear()
+        _watch(self.cfg, monitor, self.procs, result, self.interrupted, self.started, timeout, self.episode_id)
+        if result.outcome in TERMINAL_STATES and self._wait_for_result_file():
+            self.complete(result)
+        return result
+
+    def _begin(self, scenario: str, seed: int) -> None:
+        """A new episode on the running stack (class docstring)."""
+        from rclpy.parameter import Parameter
+
+        values = [Parameter('result_path', value=str(self.result_path)), Parameter('seed', value=int(seed))]
+        if scenario != self.scenario:
+            values.append(Parameter('scenario', value=scenario))
+        self._set_sim_parameters(values)
+        if scenario == self.scenario:
+            self._reset_sim()
+
+    def _call(self, client, request, what: str):
+        """Call a service of the running stack from the monitor's node; :class:`RunnerError` on a timeout."""
+        assert self.monitor is not None
+        deadline = time.monotonic() + self.cfg.startup_timeout
+        while not client.service_is_ready():
+            if time.monotonic() > deadline or not self.alive():
+                raise RunnerError(f'{what}: the service is not available')
+            self.monitor.spin_for(0.005)
+        future = client.call_async(request)
+        while not future.done():
+            if time.monotonic() > deadline or not self.alive():
+                raise RunnerError(f'{what}: no answer within {self.cfg.startup_timeout:.0f} s')
+            self.monitor.spin_for(0.002)
+        return future.result()
+
+    def _set_sim_parameters(self, values) -> None:
+        from rcl_interfaces.srv import SetParametersAtomically
+
+        assert self.monitor is not None
+        client = self.monitor.client(SetParametersAtomically, '/sim_node/set_parameters_atomically')
+        request = SetParametersAtomically.Request(parameters=[v.to_parameter_msg() for v in values])
+        answer = self._call(client, request, 'sim_node set_parameters_atomically').result
+        if not answer.successful:
+            raise RunnerError(f'sim_node rejected the episode: {answer.reason}')
+
+    def _reset_sim(self) -> None:
+        from std_srvs.srv import Trigger
+
+        assert self.monitor is not None
+        answer = self._call(self.monitor.client(Trigger, '/sim/reset'), Trigger.Request(), 'sim/reset')
+        if not answer.success:
+            raise RunnerError(f'sim/reset failed: {answer.message}')
+
+    def _wait_for_result_file(self, timeout: float = 5.0) -> bool:
+        """Wait until sim_node has written this episode's ended result (it writes it just after the episode's last
+        message); False after ``timeout`` [s] wall or when its process ended.
+        """
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                sim = json.loads(self.result_path.read_text())
+            except (OSError, ValueError):
+                sim = {}
+            if sim.get('episode') == self.episode_id and sim.get('outcome') in TERMINAL_STATES:
+                return True
+            if self.sim_process.returncode is not None:
+                return False
+            time.sleep(0.002)
+        return False
+
+    def complete(self, result: EpisodeResult) -> None:
+        """Merge the simulator's result file and the latencies into ``result``, with the wall time from the start
+        of the episode (of the stack, for the first) to now.
+        """
+        result.wall_time = time.monotonic() - self.started
+        if self.monitor is not None:
+            result.latency_ms = {n: percentiles_ms(s) for n, s in self.monitor.latency_samples.items()}
+            result.latency_ms.update(self.monitor.latency_percentiles)
+        _merge_sim_result(result, self.result_path, self.vehicle.max_steering_rate)
+
+    def close(self) -> None:
+        """Stop every process (the simulator first, the recorder last: it sees all), the monitor and the domain."""
+        order = ['stack', 'sim_node', 'vph_node', 'mpc_node', 'recorder_node']
+        for name in order:
+            if name in self.procs:
+                self.procs[name].stop(grace=10.0)
+        if self.monitor is not None:
+            self.monitor.spin_for(0.0)  # the last diagnostics
+            self.monitor.close()
+        if self.bridge is not None:
+            self.bridge.close()
+        self.reservation.release()
 
 
 def _start_live_view(port: int, domain_id: int) -> FoxgloveBridge:
@@ -329,7 +493,9 @@ def _start_live_view(port: int, domain_id: int) -> FoxgloveBridge:
 def _wait_for_publishers(
     monitor: EpisodeMonitor, procs: dict[str, NodeProcess], cfg: EpisodeConfig, topics: list[str]
 ) -> None:
-    """Spin until every topic has a publisher; raise :class:`RunnerError` when a node dies or time runs out."""
+    """Spin until every topic has a publisher; raise :class:`RunnerError` when a node dies or time runs out. No
+    settling wait after: the monitor takes the episode from the latched ``/sim/episode`` and needs no command.
+    """
     deadline = time.monotonic() + cfg.startup_timeout
     while not all(monitor.node.count_publishers(t) > 0 for t in topics):
         for name, proc in procs.items():
@@ -343,8 +509,7 @@ def _wait_for_publishers(
                 f'nodes did not come up within {cfg.startup_timeout:.0f} s (logs in '
                 f'{procs[next(iter(procs))].log_path.parent})'
             )
-        monitor.spin_for(0.05)
-    monitor.spin_for(0.2)  # let the matching subscriptions settle
+        monitor.spin_for(WATCH_PERIOD)
 
 
 def _watch(
@@ -354,13 +519,21 @@ def _watch(
     result: EpisodeResult,
     interrupted: list[int],
     wall_start: float,
+    wall_timeout: float,
+    episode_id: int = 0,
 ) -> None:
-    """Wait for the episode to end, a node to die (then ``crash_grace`` more sim seconds), a timeout or a signal."""
+    """Wait for episode ``episode_id`` to end, a node to die (then ``crash_grace`` more sim seconds), a timeout
+    (``wall_timeout`` [s] from ``wall_start``) or a signal. Messages of an earlier episode (the latched
+    ``/sim/episode`` of the last one, its clock) do not count.
+    """
     crash_time: float | None = None  # [s] sim time of the first node death seen (set with result.dead_nodes)
     pending_kills = dict(cfg.kill)
+    sim_process = procs.get('sim_node') or procs['stack']
     while not interrupted:
-        monitor.spin_for(0.05)
-        state = monitor.episode.get('state', '')
+        monitor.spin_for(WATCH_PERIOD)
+        current = monitor.episode.get('episode') == str(episode_id)
+        state = monitor.episode.get('state', '') if current else ''
+        sim_time = monitor.sim_time if current else 0.0  # [s]
         if state in TERMINAL_STATES:
             result.outcome = state
             for key in ('time', 'path_length', 'min_clearance'):
@@ -369,24 +542,22 @@ def _watch(
             return
         for name, proc in procs.items():
             if proc.returncode is not None and not any(d['node'] == name for d in result.dead_nodes):
-                result.dead_nodes.append({'node': name, 'exit_code': proc.returncode, 'sim_time': monitor.sim_time})
-                crash_time = monitor.sim_time if crash_time is None else crash_time
+                result.dead_nodes.append({'node': name, 'exit_code': proc.returncode, 'sim_time': sim_time})
+                crash_time = sim_time if crash_time is None else crash_time
         for name, at in list(pending_kills.items()):
-            if monitor.sim_time >= at:
+            if current and sim_time >= at:
                 procs[name].popen.send_signal(signal.SIGKILL)
                 del pending_kills[name]
-        if crash_time is not None:  # a node died
-            sim_alive = procs['sim_node'].returncode is None
-            if (
-                not sim_alive
-                or monitor.sim_time >= crash_time + cfg.crash_grace
-                or time.monotonic() - wall_start > cfg.wall_timeout
-            ):
-                died = ', '.join(f'{d["node"]} (exit code {d["exit_code"]})' for d in result.dead_nodes)
-                result.error = f'node died: {died}'
-                return
-        if time.monotonic() - wall_start > cfg.wall_timeout:
-            result.error = f'wall-clock timeout after {cfg.wall_timeout:.0f} s'
+        if crash_time is not None and (  # a node died
+            sim_process.returncode is not None
+            or sim_time >= crash_time + cfg.crash_grace
+            or time.monotonic() - wall_start > wall_timeout
+        ):
+            died = ', '.join(f'{d["node"]} (exit code {d["exit_code"]})' for d in result.dead_nodes)
+            result.error = f'node died: {died}'
+            return
+        if time.monotonic() - wall_start > wall_timeout:
+            result.error = f'wall-clock timeout after {wall_timeout:.0f} s'
             return
     result.error = 'interrupted'
 
@@ -426,6 +597,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--timeout', type=float, default=600.0, help='wall-clock limit [s]')
     p.add_argument('--log-dir', default='', help='folder for the node logs (default: a temporary one)')
     p.add_argument(
+        '--layout',
+        default=LAYOUTS[0],
+        choices=LAYOUTS,
+        help='every node in one process on one executor, or each node its own process (--kill: always the latter)',
+    )
+    p.add_argument(
         '--kill',
         action='append',
         default=[],
@@ -464,6 +641,7 @@ def config_from_args(args: argparse.Namespace) -> EpisodeConfig:
         kill=kill,
         log_dir=args.log_dir,
         foxglove_port=args.foxglove,
+        layout=args.layout,
     )
 
 
