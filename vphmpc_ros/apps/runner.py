@@ -191,9 +191,9 @@ def node_args(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]
         if cfg.vehicle:
             overrides['vehicle'] = cfg.vehicle
     elif name == 'mpc_node':
-        overrides.update(controller=cfg.controller, vehicle=cfg.vehicle or _scenario_vehicle(cfg.scenario))
+        overrides.update(controller=cfg.controller, vehicle=cfg.vehicle or scenario_vehicle(cfg.scenario))
     elif name == 'vph_node':
-        overrides.update(vehicle=cfg.vehicle or _scenario_vehicle(cfg.scenario))
+        overrides.update(vehicle=cfg.vehicle or scenario_vehicle(cfg.scenario))
     elif name == 'recorder_node':
         overrides.update(output=cfg.record, storage=cfg.storage)
     if name in ('vph_node', 'mpc_node') and cfg.real_time_factor == 0.0:
@@ -235,7 +235,8 @@ def _param_literal(value) -> str:
     return repr(value)
 
 
-def _scenario_vehicle(scenario: str) -> str:
+def scenario_vehicle(scenario: str) -> str:
+    """The vehicle (name or YAML path) the scenario file names."""
     return load_scenario(scenario, check_vehicle=False).vehicle
 
 
@@ -320,7 +321,8 @@ class StackSession:
     def __init__(self, cfg: EpisodeConfig, interrupted: list[int] | None = None) -> None:
         self.cfg = cfg  # resolved (resolve_config)
         self.interrupted = interrupted if interrupted is not None else []
-        self.vehicle = load_vehicle(cfg.vehicle or _scenario_vehicle(cfg.scenario))
+        self.vehicle_spec = cfg.vehicle or scenario_vehicle(cfg.scenario)  # a name or a YAML path
+        self.vehicle = load_vehicle(self.vehicle_spec)
         try:
             env = dds_env()
             self.reservation = domain_for_run()  # the user's ROS_DOMAIN_ID, else a free one

@@ -1,8 +1,13 @@
 """``vphmpc-bench``: run every (scenario, controller) episode of benchmark suites and report on them.
 
-Each episode is one ``vphmpc-run`` (``python -m vphmpc_ros.apps.runner``) in its own process: the same lock-step runner
-and nodes as a single run, its own DDS domain (localhost only), ``--jobs`` at a time. A crashed or failed runner
-gives a row with outcome ``error`` and its message; the other episodes go on. Every finished episode is appended to
+The episodes run on ``--jobs`` long-lived stacks at a time (:mod:`vphmpc_ros.bench.worker`): each stack is the
+stack of ``vphmpc-run`` (sim_node, vph_node, mpc_node; ``--layout``: in one process on one executor, the default,
+or each node a process) for one controller, in its own DDS domain (localhost only), and runs one episode after
+another, each begun by sim_node's ``scenario``/``seed``/``result_path`` parameters; a stack that crashes or hangs
+gives its episode a row with outcome ``error`` and is replaced by a fresh one for the next episode.
+``--fresh-processes`` (and ``--record``) runs every episode as a ``vphmpc-run`` of its own
+(``python -m vphmpc_ros.apps.runner``), fresh processes each time; a crashed or failed runner gives an ``error``
+row. Either way the other episodes go on. Every finished episode is appended to
 ``<out>/results.csv`` at once, so an interrupted run (Ctrl-C, SIGTERM, a reboot) is resumed by running the same
 command again: episodes whose rows are in the file are skipped (``--retry-errors`` runs the ``error`` ones again).
 At the end (also after Ctrl-C) it writes ``summary.md`` and the figures over all rows of ``results.csv``.
@@ -13,7 +18,9 @@ row carries its scenario's verdict and the summary the success over the feasible
 
 Output folder: ``results.csv``, ``summary.md``, ``*.png``; ``scenarios/<suite>/<name>.yaml`` (the simulator's
 scenario files, to replay any episode with ``vphmpc-run``), ``episodes/<suite>/<episode>.json`` (the runner's full
-results), ``logs/<suite>/<episode>/`` (runner and node logs), ``oracle/`` (the oracle's cache) and, with
+results), ``logs/<suite>/<episode>/`` (the simulator's result file; with fresh processes the runner and node logs,
+on a long-lived stack ``stack_logs.txt`` naming the stack's log folder ``logs/stacks/<job>_<n>_<controller>/``),
+``oracle/`` (the oracle's cache) and, with
 ``--record``, ``bags/<suite>/<episode>/``.
 
 Exit code 0 when every planned episode ran (whatever its outcome), 1 when some could not (rows with outcome
@@ -38,6 +45,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from vphmpc_ros.apps.runner import LAYOUTS
 from vphmpc_ros.bench import BenchmarkDataError
 from vphmpc_ros.bench.figures import write_figures
 from vphmpc_ros.bench.oracle import OracleParams, OracleResult, judge_files, write_oracle_table
@@ -66,6 +74,8 @@ EPISODE_TIMEOUT_FACTOR = 3.0  # [s wall / s sim] on top, per second of the scena
 KILL_GRACE = 30.0  # [s] after the runner's own wall-clock timeout, before it is killed
 STOP_GRACE = 20.0  # [s] for a runner to stop its nodes after SIGINT
 POLL_PERIOD = 0.2  # [s]
+POLL_PERIOD_STACKS = 0.02  # [s] a long-lived stack's episode takes a fraction of a second: look often
+STACK_LOGS_FILE = 'stack_logs.txt'  # in an episode's log folder on a long-lived stack: where the stack's logs are
 PROGRESS_WIDTH = 24  # [characters] of the bar
 
 
@@ -294,6 +304,159 @@ def run_episodes(
         progress.close()
 
 
+# --- long-lived stacks ----------------------------------------------------------------------------------------
+
+
+def worker_command(controller: str, layout: str, log_dir: Path) -> list[str]:
+    """The command line of one long-lived stack (:mod:`vphmpc_ros.bench.worker`)."""
+    args = ['--controller', controller, '--layout', layout, '--log-dir', str(log_dir)]
+    return python_module_command('vphmpc_ros.bench.worker', *args)
+
+
+def episode_request(spec: EpisodeSpec, files: EpisodeFiles) -> str:
+    """The line that asks a worker for the episode ``spec`` (see :mod:`vphmpc_ros.bench.worker`)."""
+    return json.dumps(
+        {
+            'scenario': spec.scenario_file,
+            'seed': spec.seed,
+            'timeout': episode_timeout(spec),
+            'out': str(files.result),
+            'logs': str(files.logs),
+        }
+    )
+
+
+@dataclass
+class _Stack:
+    controller: str
+    process: NodeProcess
+    log_dir: Path  # the worker's log and its nodes' logs
+
+
+@dataclass
+class _Slot:
+    """One of the ``--jobs`` places an episode runs in: its stack (None until the first, and after a crash) and the
+    episode running on it.
+    """
+
+    index: int
+    stack: _Stack | None = None
+    job: _Job | None = None
+    stacks_started: int = 0
+
+
+WorkerBuilder = Callable[[str, Path], list[str]]  # (controller, log folder) -> the worker's command line
+
+
+def _next_for(slot: _Slot, queue: list[EpisodeSpec]) -> EpisodeSpec:
+    """The next episode for ``slot``: the first of its stack's controller, else the first in the queue."""
+    if slot.stack is not None:
+        for i, spec in enumerate(queue):
+            if spec.controller == slot.stack.controller:
+                return queue.pop(i)
+    return queue.pop(0)
+
+
+def _start_stack(slot: _Slot, controller: str, out: Path, command: WorkerBuilder) -> _Stack:
+    log_dir = out / 'logs' / 'stacks' / f'job{slot.index}_{slot.stacks_started}_{safe_name(controller)}'
+    if log_dir.exists():  # left by an earlier run of the bench
+        shutil.rmtree(log_dir)
+    log_dir.mkdir(parents=True)
+    slot.stacks_started += 1
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}  # each stack reserves its own domain
+    process = NodeProcess('worker', command(controller, log_dir), env, log_dir, stdin_pipe=True)
+    return _Stack(controller, process, log_dir)
+
+
+def _stop_stack(slot: _Slot) -> None:
+    if slot.stack is not None:
+        slot.stack.process.stop(grace=STOP_GRACE)
+        slot.stack = None
+
+
+def _send(slot: _Slot, spec: EpisodeSpec, out: Path, record: bool) -> _Job:
+    """Hand ``spec`` to the slot's stack (its files prepared as for a fresh runner)."""
+    assert slot.stack is not None
+    files = EpisodeFiles.of(spec, out, record)
+    if files.logs.exists():
+        shutil.rmtree(files.logs)
+    files.logs.mkdir(parents=True)
+    files.result.parent.mkdir(parents=True, exist_ok=True)
+    files.result.unlink(missing_ok=True)
+    (files.logs / STACK_LOGS_FILE).write_text(f'{slot.stack.log_dir}\n')
+    slot.stack.process.send(episode_request(spec, files))  # a closed stdin: the worker died, seen at the next poll
+    now = time.monotonic()
+    return _Job(spec, files, slot.stack.process, now, now + episode_timeout(spec) + KILL_GRACE)
+
+
+def _finished_on_stack(slot: _Slot) -> EpisodeRow | None:
+    """The row of the slot's episode when it is over (the stack is stopped when it crashed or hung), else None."""
+    job, stack = slot.job, slot.stack
+    assert job is not None and stack is not None
+    wall = time.monotonic() - job.started
+    if job.files.result.exists():
+        return finished_row(job.spec, 0, job.files, '', wall)
+    code = stack.process.returncode
+    if code is not None:
+        row = error_row(job.spec, f'stack exited with code {code}: {last_message(stack.process.log())}', wall)
+    elif time.monotonic() > job.deadline:
+        row = error_row(job.spec, f'killed after {wall:.0f} s wall clock (stack hung)', wall)
+    else:
+        return None
+    _stop_stack(slot)
+    return row
+
+
+def run_on_stacks(
+    todo: list[EpisodeSpec],
+    out: Path,
+    jobs: int,
+    progress: Progress,
+    rows: list[EpisodeRow],
+    layout: str = LAYOUTS[0],
+    command: WorkerBuilder | None = None,
+) -> None:
+    """Run the episodes of ``todo`` on ``jobs`` long-lived stacks (:mod:`vphmpc_ros.bench.worker`), each in its own
+    DDS domain and for one controller, appending each row to ``out/results.csv`` and to ``rows`` as it finishes. A
+    slot takes the next episode of its stack's controller, else the next one (and a stack of that controller). A
+    stack that crashed or hung (the episode's row: ``error``) is replaced by a fresh one for the next episode. On
+    ``KeyboardInterrupt`` the stacks are stopped (SIGINT) and the running episodes get no row.
+    """
+    build = command or (lambda controller, log_dir: worker_command(controller, layout, log_dir))
+    queue = list(todo)
+    slots = [_Slot(i) for i in range(jobs)]
+    try:
+        while queue or any(slot.job for slot in slots):
+            for slot in slots:
+                if slot.job is not None or not queue:
+                    continue
+                spec = _next_for(slot, queue)
+                stack = slot.stack
+                if stack is not None and (stack.controller != spec.controller or stack.process.returncode is not None):
+                    _stop_stack(slot)
+                if slot.stack is None:
+                    slot.stack = _start_stack(slot, spec.controller, out, build)
+                slot.job = _send(slot, spec, out, False)
+            time.sleep(POLL_PERIOD_STACKS)
+            running = sum(slot.job is not None for slot in slots)
+            for slot in slots:
+                if slot.job is None:
+                    continue
+                row = _finished_on_stack(slot)
+                if row is None:
+                    continue
+                slot.job = None
+                running -= 1
+                append_row(out / RESULTS_FILE, row)
+                rows.append(row)
+                progress.finished(row, running)
+            progress.tick(running)
+    finally:
+        for slot in slots:
+            _stop_stack(slot)
+        progress.close()
+
+
 # --- the command line ------------------------------------------------------------------------------------------
 
 
@@ -333,7 +496,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--out', required=True, metavar='DIR', help='output folder; re-use it to resume')
     p.add_argument('--limit', type=int, default=None, metavar='K', help='at most K scenarios per suite')
     p.add_argument('--seed', type=int, default=0, help='seed of the built-in suite and of every episode')
-    p.add_argument('--record', action='store_true', help='record a rosbag2 of every episode under DIR/bags')
+    p.add_argument(
+        '--record',
+        action='store_true',
+        help='record a rosbag2 of every episode under DIR/bags (each episode on fresh processes)',
+    )
+    p.add_argument(
+        '--fresh-processes',
+        action='store_true',
+        help='every episode a vphmpc-run of its own (fresh processes), not on a long-lived stack',
+    )
+    p.add_argument(
+        '--layout',
+        default=LAYOUTS[0],
+        choices=LAYOUTS,
+        help=f'the long-lived stacks: every node in one process, or each its own (default {LAYOUTS[0]})',
+    )
     p.add_argument('--retry-errors', action='store_true', help='run again the planned episodes whose rows are errors')
     p.add_argument('--dry-run', action='store_true', help='list the planned episodes and exit')
     p.add_argument(
@@ -535,7 +713,10 @@ def main(argv: list[str] | None = None) -> int:
             if args.oracle_only:
                 print(f'vphmpc-bench: oracle: {out / ORACLE_FILE}', file=sys.stderr)
                 return 0
-        run_episodes(todo, out, args.jobs, Progress(len(todo)), new_rows, args.record)
+        if args.fresh_processes or args.record:
+            run_episodes(todo, out, args.jobs, Progress(len(todo)), new_rows, args.record)
+        else:
+            run_on_stacks(todo, out, args.jobs, Progress(len(todo)), new_rows, args.layout)
     except KeyboardInterrupt:
         interrupted = True
     finally:

@@ -28,7 +28,10 @@ def spin_until(executor: Executor, predicate: Callable[[], bool], timeout: float
 class NodeProcess:
     """A child process (a node or a tool) in its own session, with its output captured to a log file."""
 
-    def __init__(self, name: str, args: Sequence[str], env: dict[str, str], log_dir: Path) -> None:
+    def __init__(
+        self, name: str, args: Sequence[str], env: dict[str, str], log_dir: Path, stdin_pipe: bool = False
+    ) -> None:
+        """Start ``args``; ``stdin_pipe``: its stdin is a pipe (:meth:`send`), else ``/dev/null``."""
         self.name = name
         self.log_path = Path(log_dir) / f'{name}.log'
         self._log = open(self.log_path, 'wb')  # noqa: SIM115 - closed in stop()
@@ -37,7 +40,7 @@ class NodeProcess:
             env=env,
             stdout=self._log,
             stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
+            stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL,
             start_new_session=True,
         )
 
@@ -45,6 +48,16 @@ class NodeProcess:
     def returncode(self) -> int | None:
         """Exit code, or None while running."""
         return self.popen.poll()
+
+    def send(self, line: str) -> bool:
+        """Write ``line`` and a newline to the process' stdin (``stdin_pipe``); False when it has closed it."""
+        assert self.popen.stdin is not None, 'started without stdin_pipe'
+        try:
+            self.popen.stdin.write(line.encode() + b'\n')
+            self.popen.stdin.flush()
+        except (BrokenPipeError, ValueError):
+            return False
+        return True
 
     def log(self) -> str:
         """Everything the process printed so far."""
@@ -63,6 +76,9 @@ class NodeProcess:
                 self.popen.wait()
         # reap anything the child left in its group
         _signal_group(self.popen.pid, signal.SIGKILL)
+        if self.popen.stdin is not None:
+            with contextlib.suppress(OSError):
+                self.popen.stdin.close()
         self._log.close()
         return self.popen.returncode
 
