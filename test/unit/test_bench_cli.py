@@ -632,3 +632,111 @@ def test_episode_command_runs_vphmpc_run_with_the_episode_files(tmp_path):
     }
     assert episode_timeout(s) == 60.0 + 3.0 * 30.0  # 60 s plus 3 wall seconds per simulated second
     assert EpisodeFiles.of(s, tmp_path, record=False).bag is None
+
+
+# --- long-lived stacks (fake workers: a stdin loop in plain Python) -----------------------------------------------
+
+FAKE_WORKER = r"""
+import json, pathlib, sys
+plan = json.loads(sys.argv[1])  # scenario -> result JSON text, or an exit code (a crash)
+print('worker up', flush=True)
+for line in sys.stdin:
+    request = json.loads(line)
+    name = pathlib.Path(request['scenario']).stem
+    what = plan[name]
+    if isinstance(what, int):
+        print(f'Fatal Python error: boom in {name}', flush=True)
+        sys.exit(what)
+    pathlib.Path(request['out']).write_text(what)
+    print(f'served {name}', flush=True)
+"""
+
+
+def fake_workers(plan: dict):
+    """A worker builder standing in for bench/worker.py: each episode's result from ``plan``, or a crash."""
+    started: list[str] = []
+
+    def command(controller, log_dir):
+        started.append(controller)
+        return [sys.executable, '-c', FAKE_WORKER, json.dumps(plan)]
+
+    return command, started
+
+
+def test_stacks_serve_many_episodes_and_a_crash_costs_one_row_and_a_fresh_stack(tmp_path):
+    from vphmpc_ros.bench.cli import run_on_stacks
+
+    plan = {
+        'a': json.dumps(RESULT),
+        'b': 1,  # the stack dies during b
+        'c': json.dumps({**RESULT, 'outcome': 'collision'}),
+        'd': json.dumps(RESULT),
+    }
+    command, started = fake_workers(plan)
+    rows: list[EpisodeRow] = []
+    todo = [spec(n) for n in 'abcd']
+    run_on_stacks(todo, tmp_path, 1, Progress(4, io.StringIO(), FakeClock()), rows, command=command)
+    by_name = {r.scenario: r for r in rows}
+    assert [r.scenario for r in rows] == ['a', 'b', 'c', 'd']  # one job: in order
+    assert by_name['a'].outcome == 'reached' and by_name['c'].outcome == 'collision'
+    assert by_name['b'].outcome == 'error'
+    assert by_name['b'].error == 'stack exited with code 1: Fatal Python error: boom in b'
+    assert started == ['vphmpc', 'vphmpc']  # a, b on the first stack; c, d on the fresh one
+    assert sorted(r.scenario for r in read_rows(tmp_path / 'results.csv')) == ['a', 'b', 'c', 'd']
+    stack_logs = (tmp_path / 'logs' / 'builtin' / 'd__vphmpc__s0' / 'stack_logs.txt').read_text().strip()
+    assert Path(stack_logs).name == 'job0_1_vphmpc' and (Path(stack_logs) / 'worker.log').is_file()
+
+
+def test_a_stack_keeps_its_controller_while_the_queue_has_episodes_of_it(tmp_path):
+    from vphmpc_ros.bench.cli import run_on_stacks
+
+    plan = {n: json.dumps(RESULT) for n in 'abc'}
+    command, started = fake_workers(plan)
+    rows: list[EpisodeRow] = []
+    # scenario-major plan: a x (vphmpc, dwa), b x (...), c x (...); one job
+    todo = [spec(n, c) for n in 'abc' for c in ('vphmpc', 'dwa')]
+    run_on_stacks(todo, tmp_path, 1, Progress(6, io.StringIO(), FakeClock()), rows, command=command)
+    assert [(r.scenario, r.controller) for r in rows] == [
+        ('a', 'vphmpc'),
+        ('b', 'vphmpc'),
+        ('c', 'vphmpc'),
+        ('a', 'dwa'),
+        ('b', 'dwa'),
+        ('c', 'dwa'),
+    ]
+    assert started == ['vphmpc', 'dwa']  # one stack per controller, not one per switch
+
+
+def test_an_error_result_retires_its_stack_before_the_next_episode(tmp_path):
+    from vphmpc_ros.bench.cli import run_on_stacks
+
+    # the real worker writes an error result, then stops its stack and exits: the next episode needs a new one
+    plan = {'a': json.dumps({**RESULT, 'outcome': 'error', 'error': 'wall-clock timeout after 60 s'})}
+    plan['b'] = json.dumps(RESULT)
+    command, started = fake_workers(plan)
+    rows: list[EpisodeRow] = []
+    run_on_stacks([spec('a'), spec('b')], tmp_path, 1, Progress(2, io.StringIO(), FakeClock()), rows, command=command)
+    assert [(r.scenario, r.outcome) for r in rows] == [('a', 'error'), ('b', 'reached')]
+    assert rows[0].error == 'wall-clock timeout after 60 s'
+    assert started == ['vphmpc', 'vphmpc']
+
+
+def test_the_episode_request_names_the_episode_files(tmp_path):
+    from vphmpc_ros.bench.cli import episode_request, episode_timeout
+
+    s = spec('barn_7')
+    files = EpisodeFiles.of(s, tmp_path, record=False)
+    assert json.loads(episode_request(s, files)) == {
+        'scenario': '/nowhere/barn_7.yaml',
+        'seed': 0,
+        'timeout': episode_timeout(s),
+        'out': str(files.result),
+        'logs': str(files.logs),
+    }
+
+
+def test_fresh_processes_and_layout_options():
+    args = build_parser().parse_args(['--suite', 'smoke', '--out', 'x'])
+    assert not args.fresh_processes and args.layout == 'one-process'
+    args = build_parser().parse_args(['--suite', 'smoke', '--out', 'x', '--fresh-processes', '--layout', 'processes'])
+    assert args.fresh_processes and args.layout == 'processes'

@@ -94,9 +94,10 @@ def run_stack(nodes: list[tuple[str, list[str]]]) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RCLError:
+    except (RCLError, RuntimeError):
         if rclpy.ok():
             raise
+        # a signal shut the context down while the executor waited or took a message: a normal shutdown
     finally:
         for node in reversed(built):
             if hasattr(node, 'close_bag') and node.close_bag().error:  # the recorder's exit code, as in its main

@@ -395,7 +395,10 @@ def _finished_on_stack(slot: _Slot) -> EpisodeRow | None:
     assert job is not None and stack is not None
     wall = time.monotonic() - job.started
     if job.files.result.exists():
-        return finished_row(job.spec, 0, job.files, '', wall)
+        row = finished_row(job.spec, 0, job.files, '', wall)
+        if row.outcome == 'error':  # the worker restarts after it (bench/worker.py): no episode for it now
+            _stop_stack(slot)
+        return row
     code = stack.process.returncode
     if code is not None:
         row = error_row(job.spec, f'stack exited with code {code}: {last_message(stack.process.log())}', wall)
