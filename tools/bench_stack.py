@@ -1,6 +1,7 @@
 """Benchmark of the whole stack over DDS (prints figures, asserts nothing).
 
-For several lock-step episodes with every node a separate process:
+For several lock-step episodes of ``vphmpc-run``'s stack (``--layout``: every node in one process on one executor,
+the default, or each node a process of its own):
 
 - scan->drive: the wall time from a scan's publication to the arrival of the /drive answering it, both at
   sim_node (one process, one clock: ``scan_to_drive_ms`` of the result), p50/p99 per run and their medians;
@@ -11,7 +12,8 @@ For several lock-step episodes with every node a separate process:
   live view and the viewer), per lock-step cycle: start-up included, but less sensitive to the machine's load
   than wall times.
 
-    .venv/bin/python tools/bench_stack.py [--scenario empty] [--runs 3] [--foxglove [watched|idle]]
+    .venv/bin/python tools/bench_stack.py [--scenario empty] [--runs 3] [--layout one-process|processes]
+        [--foxglove [watched|idle]]
 
 ``--foxglove`` serves each run's live view (``vphmpc-run --foxglove``); ``watched`` (the default) also connects a
 headless viewer that subscribes every topic of ``config/foxglove_layout.json``, as the Foxglove app showing that
@@ -26,7 +28,7 @@ import socket
 import statistics
 
 from vphmpc_ros.apps.foxglove_viewer import FoxgloveViewer, layout_topics
-from vphmpc_ros.apps.runner import EpisodeConfig, run_episode
+from vphmpc_ros.apps.runner import LAYOUTS, EpisodeConfig, run_episode
 from vphmpc_ros.core.paths import config_dir
 
 
@@ -49,12 +51,13 @@ def main() -> None:
     parser.add_argument('--scenario', default='empty')
     parser.add_argument('--controller', default='vphmpc')
     parser.add_argument('--runs', type=int, default=3)
+    parser.add_argument('--layout', default=LAYOUTS[0], choices=LAYOUTS)
     parser.add_argument('--foxglove', nargs='?', const='watched', choices=('watched', 'idle'), default=None)
     args = parser.parse_args()
     viewed = sorted(layout_topics(json.loads((config_dir() / 'foxglove_layout.json').read_text())))
     figures: dict[str, list[float]] = {}
     for k in range(args.runs):
-        cfg = EpisodeConfig(scenario=args.scenario, controller=args.controller)
+        cfg = EpisodeConfig(scenario=args.scenario, controller=args.controller, layout=args.layout)
         viewer = None
         if args.foxglove:
             cfg.foxglove_port = free_port()
@@ -87,8 +90,8 @@ def main() -> None:
         )
     m = {key: statistics.median(values) for key, values in figures.items()}
     print(
-        f'median over {args.runs} runs: scan->drive p50 {m["p50"]:.2f} ms, p99 {m["p99"]:.2f} ms; real-time factor '
-        f'{m["rtf"]:.1f}x (episode), {m["rtf sim"]:.1f}x (sim_node lifetime), {m["rtf all"]:.1f}x (whole run); '
+        f'{args.layout}, median over {args.runs} runs: scan->drive p50 {m["p50"]:.2f} ms, p99 {m["p99"]:.2f} ms; '
+        f'real-time factor {m["rtf"]:.1f}x (episode), {m["rtf sim"]:.1f}x (sim_node lifetime), {m["rtf all"]:.1f}x (whole run); '
         f'CPU {m["cpu"]:.2f} ms per cycle; load average {os.getloadavg()[0]:.2f} (1 min)'
     )
 
