@@ -92,7 +92,8 @@ def main() -> None:
     print(
         f'{args.layout}, median over {args.runs} runs: scan->drive p50 {m["p50"]:.2f} ms, p99 {m["p99"]:.2f} ms; '
         f'real-time factor {m["rtf"]:.1f}x (episode), {m["rtf sim"]:.1f}x (sim_node lifetime), '
-        f'{m["rtf all"]:.1f}x (whole run); CPU {m["cpu"]:.2f} ms per cycle; load average {os.getloadavg()[0]:.2f} (1 min)'
+        f'{m["rtf all"]:.1f}x (whole run); CPU {m["cpu"]:.2f} ms per cycle; '
+        f'load average {os.getloadavg()[0]:.2f} (1 min)'
     )
 
 
