@@ -341,10 +341,12 @@ class StackSession:
         self.started = time.monotonic()
 
     def _start(self, scenario: str, seed: int, result_path: Path) -> None:
-        """Start the monitor and the nodes on the first episode (all at once: sim_node waits for its peers)."""
-        configure_process_dds()  # the monitor's own participant: same transports as the nodes
-        self.monitor = EpisodeMonitor(self.reservation.domain_id)
+        """Start the nodes on the first episode (all at once: sim_node waits for its peers), then the monitor: rclpy
+        loads in this process while the nodes load theirs (the monitor takes the episode from the latched
+        ``/sim/episode``, whenever it joins).
+        """
         if self.cfg.foxglove_port is not None:  # before any node: a port that is taken stops the run here
+            configure_process_dds()
             self.bridge = _start_live_view(self.cfg.foxglove_port, self.reservation.domain_id)
         first = dataclasses.replace(self.cfg, scenario=scenario, seed=seed)
         if self.cfg.layout == 'one-process':
@@ -352,6 +354,8 @@ class StackSession:
         else:
             for name in stack_nodes(first):
                 self.procs[name] = NodeProcess(name, node_command(name, first, result_path), self.env, self.log_dir)
+        configure_process_dds()  # the monitor's own participant: same transports as the nodes
+        self.monitor = EpisodeMonitor(self.reservation.domain_id)
         _wait_for_publishers(self.monitor, self.procs, self.cfg, ['/drive', '/vph/status', '/sim/episode'])
 
     @property

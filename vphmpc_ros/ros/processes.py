@@ -10,8 +10,10 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from rclpy.executors import Executor
+if TYPE_CHECKING:  # rclpy loads only where a node spins: the runner starts its stack before it needs rclpy
+    from rclpy.executors import Executor
 
 
 def spin_until(executor: Executor, predicate: Callable[[], bool], timeout: float, what: str = 'condition') -> None:
