@@ -1,7 +1,9 @@
 """vphmpc-bench end to end: two tiny scenarios in a BARN-format folder, two controllers, every episode a real
-lock-step run of the stack over DDS. The CSV and the summary hold exactly those episodes; a run interrupted after
-its first episode resumes without redoing it; no process is left behind."""
+lock-step run of the stack over DDS (on long-lived stacks, and on fresh processes). The CSV and the summary hold
+exactly those episodes; a run interrupted after its first episode resumes without redoing it; no process is left
+behind; long-lived stacks give the rows of fresh processes."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -50,7 +52,7 @@ def tiny_suite(tmp_path):
     return folder
 
 
-def bench(suite: Path, out: Path, jobs: int) -> subprocess.Popen:
+def bench(suite: Path, out: Path, jobs: int, *extra: str) -> subprocess.Popen:
     argv = [
         sys.executable,
         '-m',
@@ -63,6 +65,7 @@ def bench(suite: Path, out: Path, jobs: int) -> subprocess.Popen:
         str(jobs),
         '--out',
         str(out),
+        *extra,
     ]
     return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -137,3 +140,26 @@ def test_bench_runs_every_episode_once_and_resumes_after_an_interrupt(tiny_suite
         (out / name).stat().st_size > 0
         for name in ('success_per_family.png', 'time_distribution.png', 'path_length_ratio.png')
     )
+
+
+TIMING_FIELDS = {'wall_time', 'latency_p99_ms'}  # wall-clock measurements: they differ from run to run
+
+
+def test_long_lived_stacks_give_the_rows_of_fresh_processes(tiny_suite, tmp_path):
+    """One stack per controller runs both worlds one after the other (one job): the second episode on a stack that
+    ran the first must come out as on fresh processes, field for field (the wall-clock timings aside)."""
+    outs = {}
+    for mode, jobs, extra in (('stacks', 1, []), ('fresh', 2, ['--fresh-processes'])):
+        outs[mode] = tmp_path / mode
+        run = bench(tiny_suite, outs[mode], jobs, *extra)
+        _, stderr = run.communicate(timeout=150.0)
+        assert run.returncode == 0, stderr
+    assert processes_mentioning(str(tmp_path)) == []
+    stacks = sorted(outs['stacks'].glob('logs/stacks/*'))
+    assert [p.name for p in stacks] == ['job0_0_vphmpc', 'job0_1_ftg']  # one stack per controller, each kept
+
+    def table(out):
+        return {r.key: {k: v for k, v in dataclasses.asdict(r).items() if k not in TIMING_FIELDS} for r in rows_in(out)}
+
+    long_lived, fresh = table(outs['stacks']), table(outs['fresh'])
+    assert len(fresh) == 4 and long_lived == fresh
