@@ -78,6 +78,7 @@ def run_stack(nodes: list[tuple[str, list[str]]]) -> int:
     from vphmpc_ros.ros.node_main import CONFIGURATION_ERRORS
     from vphmpc_sim.world import SimulatorError
 
+    refused: tuple[type[BaseException], ...] = (*CONFIGURATION_ERRORS, SimulatorError)
     rclpy.init(args=[])
     built = []
     code = EXIT_OK
@@ -86,7 +87,7 @@ def run_stack(nodes: list[tuple[str, list[str]]]) -> int:
         for name, args in nodes:
             try:
                 node = node_class(name)(cli_args=args)
-            except (*CONFIGURATION_ERRORS, SimulatorError) as exc:
+            except refused as exc:
                 get_logger(name).fatal(f'invalid configuration: {exc}')
                 return EXIT_BAD_CONFIGURATION
             built.append(node)
