@@ -1,7 +1,7 @@
 """Benchmark of the whole stack over DDS (prints figures, asserts nothing).
 
-For several lock-step episodes of ``vphmpc-run``'s stack (``--layout``: every node in one process on one executor,
-the default, or each node a process of its own):
+For several lock-step episodes of ``vphmpc-run``'s stack (``--layout``: each node a process of its own, the
+default, or every node in one process on one executor):
 
 - scan->drive: the wall time from a scan's publication to the arrival of the /drive answering it, both at
   sim_node (one process, one clock: ``scan_to_drive_ms`` of the result), p50/p99 per run and their medians;
@@ -28,7 +28,7 @@ import socket
 import statistics
 
 from vphmpc_ros.apps.foxglove_viewer import FoxgloveViewer, layout_topics
-from vphmpc_ros.apps.runner import LAYOUTS, EpisodeConfig, run_episode
+from vphmpc_ros.apps.runner import LAYOUTS, RUN_LAYOUT, EpisodeConfig, run_episode
 from vphmpc_ros.core.paths import config_dir
 
 
@@ -51,7 +51,7 @@ def main() -> None:
     parser.add_argument('--scenario', default='empty')
     parser.add_argument('--controller', default='vphmpc')
     parser.add_argument('--runs', type=int, default=3)
-    parser.add_argument('--layout', default=LAYOUTS[0], choices=LAYOUTS)
+    parser.add_argument('--layout', default=RUN_LAYOUT, choices=LAYOUTS)
     parser.add_argument('--foxglove', nargs='?', const='watched', choices=('watched', 'idle'), default=None)
     args = parser.parse_args()
     viewed = sorted(layout_topics(json.loads((config_dir() / 'foxglove_layout.json').read_text())))

@@ -1,7 +1,6 @@
 """One ``vphmpc-run`` episode, recorded, watched from this process: every process of the stack (the runner with its
-monitor, and the one-process stack of sim_node, vph_node, mpc_node and recorder_node) binds its sockets to the
-loopback interface only, from start-up to shutdown, and the run uses the ``ROS_DOMAIN_ID`` it was given, so that
-another terminal can watch it.
+monitor, sim_node, vph_node, mpc_node, recorder_node) binds its sockets to the loopback interface only, from start-up
+to shutdown, and the run uses the ``ROS_DOMAIN_ID`` it was given, so that another terminal can watch it.
 """
 
 import json
@@ -16,7 +15,7 @@ from proc_sockets import descendants, sockets_of
 from vphmpc_ros.ros.processes import NodeProcess
 
 pytestmark = pytest.mark.stack
-STACK = 2  # processes with DDS sockets: the runner (its monitor) and the stack (four nodes in one process)
+STACK = 5  # processes with DDS sockets: the runner (its monitor) and four nodes
 SAMPLE_PERIOD = 0.2  # [s] wall, between two readings of /proc: light on a loaded machine
 
 

@@ -1,5 +1,4 @@
-"""The whole stack over DDS: sim_node, vph_node, mpc_node and recorder_node in lock-step, in one process (the
-runner's default layout) or, with a node to kill, as separate processes.
+"""The whole stack over DDS: sim_node, vph_node, mpc_node and recorder_node as separate processes, in lock-step.
 
 Episodes are run once per session through the episode runner and shared by the tests below.
 """

@@ -53,6 +53,7 @@ def test_the_stack_command_carries_each_node_with_the_arguments_of_its_own_proce
 
 def test_a_kill_needs_processes_and_an_unknown_layout_is_refused():
     assert resolve_config(EpisodeConfig(scenario='empty', kill={'vph_node': 5.0})).layout == 'processes'
-    assert resolve_config(EpisodeConfig(scenario='empty')).layout == 'one-process'
+    assert resolve_config(EpisodeConfig(scenario='empty')).layout == 'processes'  # vphmpc-run's default
+    assert resolve_config(EpisodeConfig(scenario='empty', layout='one-process')).layout == 'one-process'
     with pytest.raises(RunnerError, match="unknown layout 'threads'"):
         resolve_config(EpisodeConfig(scenario='empty', layout='threads'))

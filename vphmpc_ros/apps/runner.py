@@ -48,6 +48,10 @@ LOCKSTEP_ODOM_WAIT = 1.0  # [s] wall, see node_command
 RATE_LIMIT_TOLERANCE = 1e-3  # [-] relative slack on the steering-rate check (float32 commands)
 WATCH_PERIOD = 0.02  # [s] wall between two looks of the runner at the episode (the monitor polls, see there)
 LAYOUTS = ('one-process', 'processes')  # every node in one process on one executor | each node its own process
+# vphmpc-run's default: on this 2-core machine under load its cold start and lock-step cycle measured faster with a
+# process per node (README "Process layout and start-up": vphmpc-run, make bench-stack), the bench's long-lived
+# stacks with one process (vphmpc-bench's BENCH_LAYOUT)
+RUN_LAYOUT = 'processes'
 
 
 class RunnerError(RuntimeError):
@@ -71,7 +75,7 @@ class EpisodeConfig:
     log_dir: str = ''  # node logs; empty: a temporary folder
     startup_timeout: float = 60.0  # [s] wall clock for every node to come up
     foxglove_port: int | None = None  # serve the live view on 127.0.0.1:PORT (0: a free port); None: no live view
-    layout: str = LAYOUTS[0]  # how the nodes run (LAYOUTS); fault injection (kill) needs 'processes'
+    layout: str = RUN_LAYOUT  # how the nodes run (LAYOUTS); fault injection (kill) needs 'processes'
 
 
 @dataclass
@@ -604,9 +608,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--log-dir', default='', help='folder for the node logs (default: a temporary one)')
     p.add_argument(
         '--layout',
-        default=LAYOUTS[0],
+        default=RUN_LAYOUT,
         choices=LAYOUTS,
-        help='every node in one process on one executor, or each node its own process (--kill: always the latter)',
+        help=f'every node in one process on one executor, or each node its own process (default {RUN_LAYOUT}; '
+        '--kill: always the latter)',
     )
     p.add_argument(
         '--kill',

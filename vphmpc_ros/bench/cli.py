@@ -75,6 +75,7 @@ KILL_GRACE = 30.0  # [s] after the runner's own wall-clock timeout, before it is
 STOP_GRACE = 20.0  # [s] for a runner to stop its nodes after SIGINT
 POLL_PERIOD = 0.2  # [s]
 POLL_PERIOD_STACKS = 0.02  # [s] a long-lived stack's episode takes a fraction of a second: look often
+BENCH_LAYOUT = 'one-process'  # the long-lived stacks' (docs/benchmarks, "Long-lived stacks against fresh processes")
 STACK_LOGS_FILE = 'stack_logs.txt'  # in an episode's log folder on a long-lived stack: where the stack's logs are
 PROGRESS_WIDTH = 24  # [characters] of the bar
 
@@ -416,7 +417,7 @@ def run_on_stacks(
     jobs: int,
     progress: Progress,
     rows: list[EpisodeRow],
-    layout: str = LAYOUTS[0],
+    layout: str = BENCH_LAYOUT,
     command: WorkerBuilder | None = None,
 ) -> None:
     """Run the episodes of ``todo`` on ``jobs`` long-lived stacks (:mod:`vphmpc_ros.bench.worker`), each in its own
@@ -511,9 +512,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         '--layout',
-        default=LAYOUTS[0],
+        default=BENCH_LAYOUT,
         choices=LAYOUTS,
-        help=f'the long-lived stacks: every node in one process, or each its own (default {LAYOUTS[0]})',
+        help=f'the long-lived stacks: every node in one process, or each its own (default {BENCH_LAYOUT})',
     )
     p.add_argument('--retry-errors', action='store_true', help='run again the planned episodes whose rows are errors')
     p.add_argument('--dry-run', action='store_true', help='list the planned episodes and exit')

@@ -50,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The command line (module docstring)."""
     p = argparse.ArgumentParser(prog='python -m vphmpc_ros.bench.worker', description=__doc__.split('\n\n')[0])
     p.add_argument('--controller', required=True, choices=CONTROLLER_NAMES)
-    p.add_argument('--layout', default=LAYOUTS[0], choices=LAYOUTS)
+    p.add_argument('--layout', default='one-process', choices=LAYOUTS)
     p.add_argument('--log-dir', required=True, help="the stack's node logs")
     return p
 
