@@ -46,6 +46,7 @@ NODE_MODULES = {
 TERMINAL_STATES = ('reached', 'collision', 'timeout')
 LOCKSTEP_ODOM_WAIT = 1.0  # [s] wall, see node_command
 RATE_LIMIT_TOLERANCE = 1e-3  # [-] relative slack on the steering-rate check (float32 commands)
+PROCESS_SETTLE = 0.2  # [s] wall, a process per node: from the controllers' topics seen to sim_node's start
 WATCH_PERIOD = 0.02  # [s] wall between two looks of the runner at the episode (the monitor polls, see there)
 LAYOUTS = ('one-process', 'processes')  # every node in one process on one executor | each node its own process
 # vphmpc-run's default: on this 2-core machine under load its cold start and lock-step cycle measured faster with a
@@ -345,22 +346,30 @@ class StackSession:
         self.started = time.monotonic()
 
     def _start(self, scenario: str, seed: int, result_path: Path) -> None:
-        """Start the nodes on the first episode (all at once: sim_node waits for its peers), then the monitor: rclpy
-        loads in this process while the nodes load theirs (the monitor takes the episode from the latched
-        ``/sim/episode``, whenever it joins).
+        """Start the nodes on the first episode, then the monitor (rclpy loads in this process while the nodes load
+        theirs; the monitor takes the episode from the latched ``/sim/episode`` whenever it joins). One process:
+        all nodes at once, one DDS participant. A process per node: the controllers first, sim_node once their
+        topics are seen and 0.2 s more, as before the one-process layout: started together with them, sim_node's
+        first scans could go out before the controllers' readers had matched its writer, and under load the
+        episode missed lock-step deadlines (and differed from the same episode on one process).
         """
         if self.cfg.foxglove_port is not None:  # before any node: a port that is taken stops the run here
             configure_process_dds()
             self.bridge = _start_live_view(self.cfg.foxglove_port, self.reservation.domain_id)
         first = dataclasses.replace(self.cfg, scenario=scenario, seed=seed)
-        if self.cfg.layout == 'one-process':
+        one_process = self.cfg.layout == 'one-process'
+        if one_process:
             self.procs['stack'] = NodeProcess('stack', stack_command(first, result_path), self.env, self.log_dir)
         else:
-            for name in stack_nodes(first):
+            for name in stack_nodes(first)[:-1]:  # sim_node is last
                 self.procs[name] = NodeProcess(name, node_command(name, first, result_path), self.env, self.log_dir)
         configure_process_dds()  # the monitor's own participant: same transports as the nodes
         self.monitor = EpisodeMonitor(self.reservation.domain_id)
-        _wait_for_publishers(self.monitor, self.procs, self.cfg, ['/drive', '/vph/status', '/sim/episode'])
+        _wait_for_publishers(self.monitor, self.procs, self.cfg, ['/drive', '/vph/status'])
+        if not one_process:
+            self.monitor.spin_for(PROCESS_SETTLE)
+            sim = NodeProcess('sim_node', node_command('sim_node', first, result_path), self.env, self.log_dir)
+            self.procs['sim_node'] = sim
 
     @property
     def sim_process(self) -> NodeProcess:
