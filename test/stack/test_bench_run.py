@@ -154,6 +154,9 @@ def test_long_lived_stacks_give_the_rows_of_fresh_processes(tiny_suite, tmp_path
         run = bench(tiny_suite, outs[mode], jobs, *extra)
         _, stderr = run.communicate(timeout=150.0)
         assert run.returncode == 0, stderr
+    deadline = time.monotonic() + 10.0  # a process of the last episode may still be exiting
+    while processes_mentioning(str(tmp_path)) and time.monotonic() < deadline:
+        time.sleep(0.2)
     assert processes_mentioning(str(tmp_path)) == []
     stacks = sorted(outs['stacks'].glob('logs/stacks/*'))
     assert [p.name for p in stacks] == ['job0_0_vphmpc', 'job0_1_ftg']  # one stack per controller, each kept
