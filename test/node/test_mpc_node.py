@@ -375,12 +375,13 @@ def test_health_puts_the_watchdog_first_then_fallbacks_and_brakes():
 # --- time sanity and episodes (core/time_sanity.py) ---------------------------------------------------------------
 
 
-def episode_msg(episode_id):
-    """/sim/episode as sim_node builds it, for a running episode."""
+def episode_msg(episode_id, status_name='RUNNING'):
+    """/sim/episode as sim_node builds it, for an episode in state ``status_name`` (an EpisodeStatus member)."""
     from vphmpc_sim.conversions import episode_to_msg
     from vphmpc_sim.episode import EpisodeState, EpisodeStatus
 
-    return episode_to_msg(EpisodeState(EpisodeStatus.RUNNING, 0.0, 0.0, 0, math.inf), Time(), episode_id)
+    state = EpisodeState(EpisodeStatus[status_name], 0.0, 0.0, 0, math.inf)
+    return episode_to_msg(state, Time(), episode_id)
 
 
 def ns_time(ns):
@@ -501,3 +502,23 @@ def test_the_laser_pose_comes_from_tf_static_and_scans_in_unknown_frames_are_dro
     harness.scan_pub.publish(scan)
     spin_until(executor, lambda: mpc.log.counters['unknown_frame_scans'] == msg_count + 1, 5.0, 'the scan dropped')
     assert mpc._laser_pose.startswith("unknown frame 'front_laser'")
+
+
+def test_the_end_of_an_episode_is_reported_at_once_with_its_id_and_state(ros_context, executor):
+    # a long-lived stack's runner waits for this report: an episode can end before the periodic one (1 s wall)
+    harness = Harness(ros_context, executor)
+    episode_pub = harness.io.create_publisher(DiagnosticArray, '/sim/episode', LATCHED_GOAL_QOS)
+    episode_pub.publish(episode_msg(3))
+    spin_until(executor, lambda: harness.mpc._episodes.episode_id == 3, 5.0, 'episode 3 seen')
+    harness.odom(stamp=scan_stamp(0))
+    harness.spin_for(0.1)
+    harness.heading(scan_stamp(1), 0.5)
+    harness.status(scan_stamp(1))
+    harness.wait_answer(scan_stamp(1))
+    spin_until(executor, lambda: harness.diagnostics, 5.0, 'the report of the first command')
+    assert harness.diagnostics[-1]['episode_state'] == 'running'
+    reports = len(harness.diagnostics)
+    episode_pub.publish(episode_msg(3, 'REACHED'))
+    spin_until(executor, lambda: len(harness.diagnostics) > reports, 0.5, 'a report within 0.5 s of the end')
+    final = harness.diagnostics[-1]
+    assert (final['episode'], final['episode_state'], final['commands']) == ('3', 'reached', '1')

@@ -45,6 +45,8 @@ class EpisodeMonitor:
         self.sim_time = 0.0
         self.latency_samples: dict[str, list[float]] = {}  # node -> compute times [s], one per report
         self.latency_percentiles: dict[str, dict[str, float]] = {}  # node -> its own {p50, p99} [ms] since start
+        # node -> (episode id, episode state) its newest percentiles were reported in ('' where it did not say)
+        self.latency_episode: dict[str, tuple[str, str]] = {}
         self._taken = 0  # messages taken, so that a poll knows when it has taken all
         self._clients: dict[str, object] = {}  # service name -> client (a long-lived stack's episodes reuse them)
         for msg_type, topic, callback, qos in (
@@ -79,6 +81,7 @@ class EpisodeMonitor:
                         'p99': float(values['compute_time_p99_ms']),
                         'n': int(values.get('commands', 0)),
                     }
+                    self.latency_episode[node] = (values.get('episode', ''), values.get('episode_state', ''))
                 else:
                     self.latency_samples.setdefault(node, []).append(float(sample) * 1e-3)
 

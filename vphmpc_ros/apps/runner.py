@@ -16,7 +16,6 @@ writing the partial result (outcome ``interrupted``) like a finished one.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import json
 import math
@@ -648,15 +647,32 @@ class StackSession:
         assert monitor is not None
         monitor.latency_samples.clear()
         monitor.latency_percentiles.clear()
+        monitor.latency_episode.clear()
         kills = KillSchedule(self.cfg.kill)
         if not self.interrupted:  # a signal during the start: no episode to watch
-            _watch(self.cfg, monitor, self.procs, result, self.interrupted, self.started, timeout, kills, self.episode_id)
+            _watch(
+                self.cfg, monitor, self.procs, result, self.interrupted, self.started, timeout, kills, self.episode_id
+            )
         why = result.error or ('interrupted' if self.interrupted else f'episode {result.outcome}')
         kills.finish(monitor.sim_time, why)
         result.kills = kills.report
         if result.outcome in TERMINAL_STATES and self._wait_for_result_file():
+            self._wait_for_final_report()
             self.complete(result)
         return result
+
+    def _wait_for_final_report(self, node: str = 'mpc_node', timeout: float = 2.0) -> None:
+        """Spin until ``node`` has reported its compute-time percentiles of the episode after its end (mpc_node
+        does so when sim/episode says it ended), at most ``timeout`` [s] wall: on a long-lived stack no shutdown
+        report follows, and an episode can end before the first periodic one.
+        """
+        assert self.monitor is not None
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            episode, state = self.monitor.latency_episode.get(node, ('', ''))
+            if episode == str(self.episode_id) and state in TERMINAL_STATES:
+                return
+            self.monitor.spin_for(0.002)
 
     def _begin(self, scenario: str, seed: int) -> None:
         """A new episode on the running stack (class docstring)."""

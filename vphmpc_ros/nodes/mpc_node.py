@@ -70,6 +70,7 @@ from vphmpc_ros.ros.conversions import (
     drive_command_to_msg,
     laser_scan_to_arrays,
     msg_to_episode_id,
+    msg_to_episode_state,
     msg_to_vph_status,
     ns_to_stamp,
     odometry_to_pose2d,
@@ -91,6 +92,7 @@ QOS_DEPTH = 10
 ODOM_FRAME = 'odom'  # the frame of goals while no odometry has told its frame
 PERIOD_WINDOW = 20  # statuses over which the scan period is measured
 COMPUTE_WINDOW = 20000  # commands over which /diagnostics gives the compute-time percentiles (16 min at 20 Hz)
+EPISODE_RUNNING = 'running'  # sim/episode's state while an episode runs (every other state: it ended)
 DIAGNOSTIC_PERIOD = 1.0  # [s] wall (steady clock, so that reports go on while sim time stands still)
 DEFAULTS = MpcParams()
 
@@ -603,6 +605,7 @@ class MpcNode(Node):
         self._steering = 0.0  # [rad] the last commanded steering angle (held when braking)
         self._base_frame = 'base_link'  # child frame of the newest odometry: the frame of /drive
         self._reported: tuple[CommandSource, str, str] | None = None  # (source, level, message) last reported
+        self._episode_state = EPISODE_RUNNING  # how sim/episode says the episode stands (a real robot: running)
         self._odom_timer.follow(None)
         if trigger is not None:
             self.get_logger().info(
@@ -642,6 +645,11 @@ class MpcNode(Node):
             return
         if self._episodes.episode(episode_id):
             self._begin_episode(EpisodeTrigger.NEW_EPISODE)
+        state = msg_to_episode_state(msg)
+        if state != self._episode_state:
+            self._episode_state = state
+            if state != EPISODE_RUNNING:  # the episode ended: its final report, which a benchmark waits for
+                self._publish_diagnostics()
 
     # --- messages and timers in: events of the pairing -------------------------------------------------------
 
@@ -772,6 +780,7 @@ class MpcNode(Node):
             self.log, self.config.controller, self._vehicle.name, self._controller.stats, self._laser_pose
         )
         values += self._episodes.diagnostic_values()
+        values.append(('episode_state', self._episode_state))
         stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(diagnostics_to_msg(f'{NODE_NAME}: MPC', level, message, values, stamp, NODE_NAME))
 

@@ -144,6 +144,16 @@ def msg_to_episode_id(msg) -> int:
     raise ValueError('no status named "episode" in the DiagnosticArray')
 
 
+def msg_to_episode_state(msg) -> str:
+    """How the episode of a ``/sim/episode`` message stands: the ``message`` of its status named ``episode``
+    (``running``, or how it ended: ``reached``, ``collision``, ``timeout``, ``stuck``); '' without that status.
+    """
+    for status in msg.status:
+        if status.name == 'episode':
+            return str(status.message)
+    return ''
+
+
 # --- vph_node: /scan, /odom, /goal_pose in; /vph/desired_heading, /vph/histogram, /vph/markers out ------------
 
 
