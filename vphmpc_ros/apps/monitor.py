@@ -45,7 +45,10 @@ class EpisodeMonitor:
         self.sim_time = 0.0
         self.latency_samples: dict[str, list[float]] = {}  # node -> compute times [s], one per report
         self.latency_percentiles: dict[str, dict[str, float]] = {}  # node -> its own {p50, p99} [ms] since start
+        # node -> (episode id, episode state) its newest percentiles were reported in ('' where it did not say)
+        self.latency_episode: dict[str, tuple[str, str]] = {}
         self._taken = 0  # messages taken, so that a poll knows when it has taken all
+        self._clients: dict[str, object] = {}  # service name -> client (a long-lived stack's episodes reuse them)
         for msg_type, topic, callback, qos in (
             (DiagnosticArray, '/sim/episode', self._on_episode, latched),
             (Clock, '/clock', self._on_clock, 1),  # only the newest time counts
@@ -78,8 +81,15 @@ class EpisodeMonitor:
                         'p99': float(values['compute_time_p99_ms']),
                         'n': int(values.get('commands', 0)),
                     }
+                    self.latency_episode[node] = (values.get('episode', ''), values.get('episode_state', ''))
                 else:
                     self.latency_samples.setdefault(node, []).append(float(sample) * 1e-3)
+
+    def client(self, srv_type, name: str):
+        """A client of the service ``name`` (made once; :meth:`spin_for` takes its answers)."""
+        if name not in self._clients:
+            self._clients[name] = self.node.create_client(srv_type, name)
+        return self._clients[name]
 
     def spin_for(self, seconds: float) -> None:
         """Sleep ``seconds`` of wall time, then take every message that came meanwhile (see the module docstring)."""

@@ -16,7 +16,7 @@ writing the partial result (outcome ``interrupted``) like a finished one.
 from __future__ import annotations
 
 import argparse
-import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -56,6 +56,13 @@ TERMINAL_STATES = tuple(s.value for s in EpisodeStatus if s is not EpisodeStatus
 WALL_TIMEOUT, INTERRUPTED = 'wall_timeout', 'interrupted'
 LOCKSTEP_ODOM_WAIT = 1.0  # [s] wall, see node_command
 RATE_LIMIT_TOLERANCE = 1e-3  # [-] relative slack on the steering-rate check (float32 commands)
+PROCESS_SETTLE = 0.2  # [s] wall, a process per node: from the controllers' topics seen to sim_node's start
+WATCH_PERIOD = 0.02  # [s] wall between two looks of the runner at the episode (the monitor polls, see there)
+LAYOUTS = ('one-process', 'processes')  # every node in one process on one executor | each node its own process
+# vphmpc-run's default: on this 2-core machine under load its cold start and lock-step cycle measured faster with a
+# process per node (README "Process layout and start-up": vphmpc-run, make bench-stack), the bench's long-lived
+# stacks with one process (vphmpc-bench's BENCH_LAYOUT)
+RUN_LAYOUT = 'processes'
 
 
 class RunnerError(RuntimeError):
@@ -88,6 +95,7 @@ class EpisodeConfig:
     out: str = ''  # the JSON result file (written by main); empty: stdout. Checked with the other paths
     startup_timeout: float = 60.0  # [s] wall clock for every node to come up
     foxglove_port: int | None = None  # serve the live view on 127.0.0.1:PORT (0: a free port); None: no live view
+    layout: str = RUN_LAYOUT  # how the nodes run (LAYOUTS); fault injection (kill) needs 'processes'
     # --param: node -> {parameter: value as YAML text}, after the config file and --params-file (ROS: -p wins)
     params: dict[str, dict[str, str]] = field(default_factory=dict)
     params_files: dict[str, list[str]] = field(default_factory=dict)  # --params-file: node -> files, in order
@@ -220,8 +228,10 @@ def goal_subscribers(cfg: EpisodeConfig) -> int:
     return GOAL_SUBSCRIPTIONS * (1 + (family_of(cfg.controller) is Family.SCAN)) + bool(cfg.record)
 
 
-def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
-    """The command line of one node: its module, its parameter file from ``config/``, and the overrides."""
+def node_args(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
+    """The ``--ros-args`` of one node: its parameter file from ``config/``, the ``--params-file`` and ``--param``
+    overrides, and what the runner sets itself.
+    """
     conf = config_dir()
     args = ['--ros-args', '--params-file', str(conf / f'{name.removesuffix("_node")}.yaml')]
     overrides: dict[str, object] = {'use_sim_time': name != 'sim_node'}
@@ -238,10 +248,10 @@ def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[s
         if cfg.vehicle:
             overrides['vehicle'] = cfg.vehicle
     elif name == 'mpc_node':
-        overrides.update(controller=cfg.controller, vehicle=cfg.vehicle or _scenario_vehicle(cfg.scenario))
+        overrides.update(controller=cfg.controller, vehicle=cfg.vehicle or scenario_vehicle(cfg.scenario))
     elif name == 'vph_node':
         overrides.update(
-            vehicle=cfg.vehicle or _scenario_vehicle(cfg.scenario),
+            vehicle=cfg.vehicle or scenario_vehicle(cfg.scenario),
             variant=vph_variant_of(cfg.controller),
             guards=cfg.controller in GUARDED_CONTROLLERS,
         )
@@ -257,7 +267,29 @@ def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[s
         args += ['-p', f'{key}:={_param_literal(value)}']
     for key, text in cfg.params.get(name, {}).items():  # the user's last: of two -p for one name, the last wins
         args += ['-p', f'{key}:={text}']
-    return python_module_command(NODE_MODULES[name], *args)
+    return args
+
+
+def node_command(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
+    """The command line of one node as its own process (the ``processes`` layout): its module and
+    :func:`node_args`.
+    """
+    return python_module_command(NODE_MODULES[name], *node_args(name, cfg, sim_result_path))
+
+
+def stack_nodes(cfg: EpisodeConfig) -> list[str]:
+    """The nodes of the stack of ``cfg``, in start order: the recorder first (it must see everything)."""
+    return (['recorder_node'] if cfg.record else []) + ['mpc_node', 'vph_node', 'sim_node']
+
+
+def stack_command(cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
+    """The command line of the whole stack in one process (the ``one-process`` layout, :mod:`vphmpc_ros.apps.stack`):
+    every node of :func:`stack_nodes` with its :func:`node_args`.
+    """
+    args: list[str] = []
+    for name in stack_nodes(cfg):
+        args += ['--node', name, json.dumps(node_args(name, cfg, sim_result_path))]
+    return python_module_command('vphmpc_ros.apps.stack', *args)
 
 
 #: the parameters vphmpc-run sets from its own options (node -> parameter -> the option): a --param for one of them
@@ -361,7 +393,8 @@ def _param_literal(value) -> str:
     return repr(value)
 
 
-def _scenario_vehicle(scenario: str) -> str:
+def scenario_vehicle(scenario: str) -> str:
+    """The vehicle (name or YAML path) the scenario file names."""
     return load_scenario(scenario, check_vehicle=False).vehicle
 
 
@@ -385,6 +418,10 @@ def resolve_config(cfg: EpisodeConfig) -> EpisodeConfig:
             raise RunnerError(f'--kill {node}@{at}: the sim time must be a finite number of seconds >= 0')
     if not cfg.record and ('recorder_node' in cfg.params or 'recorder_node' in cfg.params_files):
         raise RunnerError('--param/--params-file recorder_node: the recorder runs only with --record')
+    if cfg.layout not in LAYOUTS:
+        raise RunnerError(f'unknown layout {cfg.layout!r}; choose one of {", ".join(LAYOUTS)}')
+    if cfg.kill:
+        cfg.layout = 'processes'  # a node to kill must be a process of its own
     return cfg
 
 
@@ -469,28 +506,10 @@ class KillSchedule:
 
 
 def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
-    """Run one episode; never leaves a process behind. Raises :class:`RunnerError` when it cannot run."""
+    """Run one episode on a fresh stack; never leaves a process behind. Raises :class:`RunnerError` when it cannot
+    run, :class:`EpisodeInterrupted` after SIGINT or SIGTERM (every node stopped first, the partial result in it).
+    """
     cfg = resolve_config(cfg)
-
-    vehicle_name = cfg.vehicle or _scenario_vehicle(cfg.scenario)
-    vehicle = load_vehicle(vehicle_name)
-    try:
-        env = dds_env()
-        reservation = domain_for_run()  # the user's ROS_DOMAIN_ID, else a free one
-    except ValueError as exc:
-        raise RunnerError(str(exc)) from None
-    env = isolated_env(reservation.domain_id, env)
-    print(f'vphmpc-run: {reservation.describe()}', file=sys.stderr, flush=True)
-    log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix='vphmpc_run_'))  # checked (created) by resolve_config
-    sim_result_path = log_dir / 'sim_result.json'
-    result = EpisodeResult(
-        scenario=cfg.scenario,
-        controller=cfg.controller,
-        vehicle=vehicle.name,
-        seed=cfg.seed,
-        outcome='error',
-        bag=cfg.record,
-    )
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     interrupted: list[int] = []
 
@@ -499,41 +518,16 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
 
     for s in previous:
         signal.signal(s, on_signal)
-    configure_process_dds()  # the monitor's own participant: same transports as the nodes
-    monitor = EpisodeMonitor(reservation.domain_id)
-    procs: dict[str, NodeProcess] = {}
-    kills = KillSchedule(cfg.kill)
-    wall_start = time.monotonic()
-    bridge = None
     try:
-        if cfg.foxglove_port is not None:  # before any node: a port that is taken stops the run here
-            bridge = _start_live_view(cfg.foxglove_port, reservation.domain_id)
-        names = (['recorder_node'] if cfg.record else []) + ['mpc_node', 'vph_node']
-        for name in names:
-            procs[name] = NodeProcess(name, node_command(name, cfg, sim_result_path), env, log_dir)
-        # the simulator last, once the monitor sees the controller's topics: it starts the clock, and the
-        # monitor must not miss the first commands
-        _wait_for_publishers(monitor, procs, cfg, ['/drive', '/vph/status'], interrupted)
-        if not interrupted:
-            procs['sim_node'] = NodeProcess('sim_node', node_command('sim_node', cfg, sim_result_path), env, log_dir)
-            _watch(cfg, monitor, procs, result, interrupted, wall_start, kills)
+        session = StackSession(cfg, interrupted)
+        try:
+            result = session.run(cfg.scenario, cfg.seed)
+        finally:
+            session.close()
+        session.complete(result)
     finally:
-        for name in ['sim_node', 'vph_node', 'mpc_node', 'recorder_node']:  # the recorder last: it sees all
-            if name in procs:
-                procs[name].stop(grace=10.0)
-        monitor.spin_for(0.2)
-        kills.finish(monitor.sim_time, result.error or ('interrupted' if interrupted else f'episode {result.outcome}'))
-        result.kills = kills.report
-        result.wall_time = time.monotonic() - wall_start
-        result.latency_ms = {node: percentiles_ms(samples) for node, samples in monitor.latency_samples.items()}
-        result.latency_ms.update(monitor.latency_percentiles)
-        monitor.close()
-        if bridge is not None:
-            bridge.close()
-        reservation.release()
         for s, handler in previous.items():
             signal.signal(s, handler)
-    _merge_sim_result(result, sim_result_path, vehicle.max_steering_rate)
     if cfg.record:
         (Path(cfg.record) / 'episode.json').write_text(
             json.dumps(
@@ -542,7 +536,7 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
                         'scenario': cfg.scenario,
                         'controller': cfg.controller,
                         'seed': cfg.seed,
-                        'vehicle': vehicle.name,
+                        'vehicle': result.vehicle,
                         'result': asdict(result),
                     }
                 ),
@@ -554,6 +548,215 @@ def run_episode(cfg: EpisodeConfig) -> EpisodeResult:
             result.outcome, result.error = INTERRUPTED, f'interrupted by {signal.Signals(interrupted[0]).name}'
         raise EpisodeInterrupted(result, interrupted[0])
     return result
+
+
+class StackSession:
+    """One running stack (its DDS domain, its node processes in ``cfg.layout``, the monitor) and its episodes, one
+    after another: the first is the one the nodes start with, each later one is begun on the running stack by
+    setting sim_node's ``result_path``, ``seed`` and ``scenario`` parameters at once (or, for the scenario it holds,
+    by ``sim/reset``): sim_node begins a new episode, its id one higher on ``/sim/episode`` (see its docstring).
+    Its result is the simulator's result file of that episode, which sim_node writes when it ends.
+
+    ``interrupted`` is the runner's list of signals received: a signal ends the episode being watched. A session
+    whose episode ended with an error (a node died, a wall-clock timeout) is to be closed: its stack is not trusted.
+    """
+
+    def __init__(self, cfg: EpisodeConfig, interrupted: list[int] | None = None) -> None:
+        self.cfg = cfg  # resolved (resolve_config)
+        self.interrupted = interrupted if interrupted is not None else []
+        self.vehicle_spec = cfg.vehicle or scenario_vehicle(cfg.scenario)  # a name or a YAML path
+        self.vehicle = load_vehicle(self.vehicle_spec)
+        try:
+            env = dds_env()
+            self.reservation = domain_for_run()  # the user's ROS_DOMAIN_ID, else a free one
+        except ValueError as exc:
+            raise RunnerError(str(exc)) from None
+        self.env = isolated_env(self.reservation.domain_id, env)
+        print(f'vphmpc-run: {self.reservation.describe()}', file=sys.stderr, flush=True)
+        self.log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix='vphmpc_run_'))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.procs: dict[str, NodeProcess] = {}
+        self.monitor: EpisodeMonitor | None = None
+        self.bridge: FoxgloveBridge | None = None
+        self.episode_id = -1  # sim_node's id of the episode last begun
+        self.result_path = self.log_dir / 'sim_result.json'
+        self.scenario = ''  # the scenario sim_node holds
+        self.started = time.monotonic()
+
+    def _start(self, scenario: str, seed: int, result_path: Path) -> None:
+        """Start the nodes on the first episode, then the monitor (rclpy loads in this process while the nodes load
+        theirs; the monitor takes the episode from the latched ``/sim/episode`` whenever it joins). One process:
+        all nodes at once, one DDS participant. A process per node: the controllers first, sim_node once their
+        topics are seen and 0.2 s more, as before the one-process layout: started together with them, sim_node's
+        first scans could go out before the controllers' readers had matched its writer, and under load the
+        episode missed lock-step deadlines (and differed from the same episode on one process).
+        """
+        if self.cfg.foxglove_port is not None:  # before any node: a port that is taken stops the run here
+            configure_process_dds()
+            self.bridge = _start_live_view(self.cfg.foxglove_port, self.reservation.domain_id)
+        first = dataclasses.replace(self.cfg, scenario=scenario, seed=seed)
+        one_process = self.cfg.layout == 'one-process'
+        if one_process:
+            self.procs['stack'] = NodeProcess('stack', stack_command(first, result_path), self.env, self.log_dir)
+        else:
+            for name in stack_nodes(first)[:-1]:  # sim_node is last
+                self.procs[name] = NodeProcess(name, node_command(name, first, result_path), self.env, self.log_dir)
+        configure_process_dds()  # the monitor's own participant: same transports as the nodes
+        self.monitor = EpisodeMonitor(self.reservation.domain_id)
+        _wait_for_publishers(self.monitor, self.procs, self.cfg, ['/drive', '/vph/status'], self.interrupted)
+        if not one_process and not self.interrupted:
+            self.monitor.spin_for(PROCESS_SETTLE)
+            sim = NodeProcess('sim_node', node_command('sim_node', first, result_path), self.env, self.log_dir)
+            self.procs['sim_node'] = sim
+
+    @property
+    def sim_process(self) -> NodeProcess:
+        """The process that holds sim_node."""
+        return self.procs.get('sim_node') or self.procs['stack']
+
+    def alive(self) -> bool:
+        """Whether every process of the stack runs (False before the first episode)."""
+        return bool(self.procs) and all(p.returncode is None for p in self.procs.values())
+
+    def run(self, scenario: str, seed: int, result_path: Path | None = None, wall_timeout: float | None = None):
+        """Run one episode of ``scenario`` (an absolute path) with laser seed ``seed`` on this stack, its simulator
+        result written to ``result_path`` (default: ``sim_result.json`` in the log folder), and return its
+        :class:`EpisodeResult` (the simulator's result merged when the episode came to an end; else call
+        :meth:`complete` after :meth:`close`). Raises :class:`RunnerError` when the stack cannot start or the
+        simulator rejects the episode.
+        """
+        self.result_path = Path(result_path) if result_path is not None else self.log_dir / 'sim_result.json'
+        self.result_path.unlink(missing_ok=True)
+        timeout = self.cfg.wall_timeout if wall_timeout is None else wall_timeout
+        result = EpisodeResult(
+            scenario=scenario,
+            controller=self.cfg.controller,
+            vehicle=self.vehicle.name,
+            seed=seed,
+            outcome='error',
+            bag=self.cfg.record,
+        )
+        self.started = time.monotonic()
+        if self.monitor is None:
+            self._start(scenario, seed, self.result_path)
+        else:
+            self._begin(scenario, seed)
+        self.episode_id += 1
+        self.scenario = scenario
+        monitor = self.monitor
+        assert monitor is not None
+        monitor.latency_samples.clear()
+        monitor.latency_percentiles.clear()
+        monitor.latency_episode.clear()
+        kills = KillSchedule(self.cfg.kill)
+        if not self.interrupted:  # a signal during the start: no episode to watch
+            _watch(
+                self.cfg, monitor, self.procs, result, self.interrupted, self.started, timeout, kills, self.episode_id
+            )
+        why = result.error or ('interrupted' if self.interrupted else f'episode {result.outcome}')
+        kills.finish(monitor.sim_time, why)
+        result.kills = kills.report
+        if result.outcome in TERMINAL_STATES and self._wait_for_result_file():
+            self._wait_for_final_report()
+            self.complete(result)
+        return result
+
+    def _wait_for_final_report(self, node: str = 'mpc_node', timeout: float = 2.0) -> None:
+        """Spin until ``node`` has reported its compute-time percentiles of the episode after its end (mpc_node
+        does so when sim/episode says it ended), at most ``timeout`` [s] wall: on a long-lived stack no shutdown
+        report follows, and an episode can end before the first periodic one.
+        """
+        assert self.monitor is not None
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            episode, state = self.monitor.latency_episode.get(node, ('', ''))
+            if episode == str(self.episode_id) and state in TERMINAL_STATES:
+                return
+            self.monitor.spin_for(0.002)
+
+    def _begin(self, scenario: str, seed: int) -> None:
+        """A new episode on the running stack (class docstring)."""
+        from rclpy.parameter import Parameter
+
+        values = [Parameter('result_path', value=str(self.result_path)), Parameter('seed', value=int(seed))]
+        if scenario != self.scenario:
+            values.append(Parameter('scenario', value=scenario))
+        self._set_sim_parameters(values)
+        if scenario == self.scenario:
+            self._reset_sim()
+
+    def _call(self, client, request, what: str):
+        """Call a service of the running stack from the monitor's node; :class:`RunnerError` on a timeout."""
+        assert self.monitor is not None
+        deadline = time.monotonic() + self.cfg.startup_timeout
+        while not client.service_is_ready():
+            if time.monotonic() > deadline or not self.alive():
+                raise RunnerError(f'{what}: the service is not available')
+            self.monitor.spin_for(0.005)
+        future = client.call_async(request)
+        while not future.done():
+            if time.monotonic() > deadline or not self.alive():
+                raise RunnerError(f'{what}: no answer within {self.cfg.startup_timeout:.0f} s')
+            self.monitor.spin_for(0.002)
+        return future.result()
+
+    def _set_sim_parameters(self, values) -> None:
+        from rcl_interfaces.srv import SetParametersAtomically
+
+        assert self.monitor is not None
+        client = self.monitor.client(SetParametersAtomically, '/sim_node/set_parameters_atomically')
+        request = SetParametersAtomically.Request(parameters=[v.to_parameter_msg() for v in values])
+        answer = self._call(client, request, 'sim_node set_parameters_atomically').result
+        if not answer.successful:
+            raise RunnerError(f'sim_node rejected the episode: {answer.reason}')
+
+    def _reset_sim(self) -> None:
+        from std_srvs.srv import Trigger
+
+        assert self.monitor is not None
+        answer = self._call(self.monitor.client(Trigger, '/sim/reset'), Trigger.Request(), 'sim/reset')
+        if not answer.success:
+            raise RunnerError(f'sim/reset failed: {answer.message}')
+
+    def _wait_for_result_file(self, timeout: float = 5.0) -> bool:
+        """Wait until sim_node has written this episode's ended result (it writes it just after the episode's last
+        message); False after ``timeout`` [s] wall or when its process ended.
+        """
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                sim = json.loads(self.result_path.read_text())
+            except (OSError, ValueError):
+                sim = {}
+            if sim.get('episode') == self.episode_id and sim.get('outcome') in TERMINAL_STATES:
+                return True
+            if self.sim_process.returncode is not None:
+                return False
+            time.sleep(0.002)
+        return False
+
+    def complete(self, result: EpisodeResult) -> None:
+        """Merge the simulator's result file and the latencies into ``result``, with the wall time from the start
+        of the episode (of the stack, for the first) to now.
+        """
+        result.wall_time = time.monotonic() - self.started
+        if self.monitor is not None:
+            result.latency_ms = {n: percentiles_ms(s) for n, s in self.monitor.latency_samples.items()}
+            result.latency_ms.update(self.monitor.latency_percentiles)
+        _merge_sim_result(result, self.result_path, self.vehicle.max_steering_rate)
+
+    def close(self) -> None:
+        """Stop every process (the simulator first, the recorder last: it sees all), the monitor and the domain."""
+        order = ['stack', 'sim_node', 'vph_node', 'mpc_node', 'recorder_node']
+        for name in order:
+            if name in self.procs:
+                self.procs[name].stop(grace=10.0)
+        if self.monitor is not None:
+            self.monitor.spin_for(0.0)  # the last diagnostics
+            self.monitor.close()
+        if self.bridge is not None:
+            self.bridge.close()
+        self.reservation.release()
 
 
 def _start_live_view(port: int, domain_id: int) -> FoxgloveBridge:
@@ -574,7 +777,8 @@ def _wait_for_publishers(
     interrupted: list[int],
 ) -> None:
     """Spin until every topic has a publisher or a signal came (``interrupted``); raise :class:`RunnerError` when a
-    node dies or time runs out.
+    node dies or time runs out. No settling wait after: the monitor takes the episode from the latched
+    ``/sim/episode`` and needs no command.
     """
     deadline = time.monotonic() + cfg.startup_timeout
     while not interrupted and not all(monitor.node.count_publishers(t) > 0 for t in topics):
@@ -590,8 +794,7 @@ def _wait_for_publishers(
                 f'nodes did not come up within {cfg.startup_timeout:.0f} s (logs in '
                 f'{procs[next(iter(procs))].log_path.parent})'
             )
-        monitor.spin_for(0.05)
-    monitor.spin_for(0.2)  # let the matching subscriptions settle
+        monitor.spin_for(WATCH_PERIOD)
 
 
 def _raise_if_misconfigured(name: str, proc: NodeProcess) -> None:
@@ -613,40 +816,45 @@ def _watch(
     result: EpisodeResult,
     interrupted: list[int],
     wall_start: float,
+    wall_timeout: float,
     kills: KillSchedule,
+    episode_id: int = 0,
 ) -> None:
-    """Wait for the episode to end, a node to die (then ``crash_grace`` more sim seconds), a timeout or a signal;
-    carry out the ``kills`` on the way.
+    """Wait for episode ``episode_id`` to end, a node to die (then ``crash_grace`` more sim seconds), a timeout
+    (``wall_timeout`` [s] from ``wall_start``) or a signal; carry out the ``kills`` on the way. Messages of an
+    earlier episode (the latched ``/sim/episode`` of the last one, its clock) do not count.
     """
     crash_time: float | None = None  # [s] sim time of the first node death seen (set with result.dead_nodes)
+    sim_process = procs.get('sim_node') or procs['stack']
     while not interrupted:
-        monitor.spin_for(0.05)
-        state = monitor.episode.get('state', '')
+        monitor.spin_for(WATCH_PERIOD)
+        current = monitor.episode.get('episode') == str(episode_id)
+        state = monitor.episode.get('state', '') if current else ''
+        sim_time = monitor.sim_time if current else 0.0  # [s]
         if state in TERMINAL_STATES:
             result.outcome = state
             for key in ('time', 'path_length', 'min_clearance'):
-                with contextlib.suppress(KeyError, ValueError):
+                if key in monitor.episode:
                     setattr(result, key, float(monitor.episode[key]))
             return
         for name, proc in procs.items():
             _raise_if_misconfigured(name, proc)  # the simulator starts last: its parameters are checked here
             if proc.returncode is not None and not any(d['node'] == name for d in result.dead_nodes):
-                result.dead_nodes.append({'node': name, 'exit_code': proc.returncode, 'sim_time': monitor.sim_time})
-                crash_time = monitor.sim_time if crash_time is None else crash_time
-        kills.due(procs, monitor.sim_time)
-        if crash_time is not None:  # a node died
-            sim_alive = procs['sim_node'].returncode is None
-            if (
-                not sim_alive
-                or monitor.sim_time >= crash_time + cfg.crash_grace
-                or time.monotonic() - wall_start > cfg.wall_timeout
-            ):
-                died = ', '.join(f'{d["node"]} (exit code {d["exit_code"]})' for d in result.dead_nodes)
-                result.error = f'node died: {died}'
-                return
-        if time.monotonic() - wall_start > cfg.wall_timeout:
+                result.dead_nodes.append({'node': name, 'exit_code': proc.returncode, 'sim_time': sim_time})
+                crash_time = sim_time if crash_time is None else crash_time
+        if current:
+            kills.due(procs, sim_time)
+        if crash_time is not None and (  # a node died
+            sim_process.returncode is not None
+            or sim_time >= crash_time + cfg.crash_grace
+            or time.monotonic() - wall_start > wall_timeout
+        ):
+            died = ', '.join(f'{d["node"]} (exit code {d["exit_code"]})' for d in result.dead_nodes)
+            result.error = f'node died: {died}'
+            return
+        if time.monotonic() - wall_start > wall_timeout:
             result.outcome = WALL_TIMEOUT
-            result.error = f'wall-clock timeout after {cfg.wall_timeout:.0f} s (--timeout)'
+            result.error = f'wall-clock timeout after {wall_timeout:.0f} s (--timeout)'
             return
     result.outcome = INTERRUPTED
     result.error = f'interrupted by {signal.Signals(interrupted[0]).name}'
@@ -686,6 +894,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--timeout', type=float, default=600.0, help='wall-clock limit [s]')
     p.add_argument('--log-dir', default='', help='folder for the node logs (default: a temporary one)')
+    p.add_argument(
+        '--layout',
+        default=RUN_LAYOUT,
+        choices=LAYOUTS,
+        help=f'every node in one process on one executor, or each node its own process (default {RUN_LAYOUT}; '
+        '--kill: always the latter)',
+    )
     p.add_argument(
         '--kill',
         action='append',
@@ -744,6 +959,7 @@ def config_from_args(args: argparse.Namespace) -> EpisodeConfig:
         log_dir=args.log_dir,
         out=args.out,
         foxglove_port=args.foxglove,
+        layout=args.layout,
         params=params,
         params_files=params_files,
     )
