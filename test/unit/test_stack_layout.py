@@ -45,15 +45,16 @@ def test_the_stack_command_carries_each_node_with_the_arguments_of_its_own_proce
     cmd = stack_command(cfg, tmp_path / 'r.json')
     assert cmd[1:3] == ['-m', 'vphmpc_ros.apps.stack']
     triples = cmd[3:]
-    assert triples[0::3] == ['--node'] * 4
-    assert triples[1::3] == stack_nodes(cfg) == ['recorder_node', 'mpc_node', 'vph_node', 'sim_node']
+    assert stack_nodes(cfg) == ['recorder_node', 'mpc_node', 'vph_node', 'sim_node']
+    assert triples[0::3] == ['--node'] * 3
+    assert triples[1::3] == ['mpc_node', 'vph_node', 'sim_node']  # the recorder in its own process, stopped last
     for name, args in zip(triples[1::3], triples[2::3]):
         assert json.loads(args) == node_args(name, cfg, tmp_path / 'r.json')
 
 
 def test_a_kill_needs_processes_and_an_unknown_layout_is_refused():
     assert resolve_config(EpisodeConfig(scenario='empty', kill={'vph_node': 5.0})).layout == 'processes'
-    assert resolve_config(EpisodeConfig(scenario='empty')).layout == 'processes'  # vphmpc-run's default
-    assert resolve_config(EpisodeConfig(scenario='empty', layout='one-process')).layout == 'one-process'
+    assert resolve_config(EpisodeConfig(scenario='empty')).layout == 'one-process'  # vphmpc-run's default
+    assert resolve_config(EpisodeConfig(scenario='empty', layout='processes')).layout == 'processes'
     with pytest.raises(RunnerError, match="unknown layout 'threads'"):
         resolve_config(EpisodeConfig(scenario='empty', layout='threads'))

@@ -196,22 +196,29 @@ class FoxgloveBridge:
                 return
 
     def poll(self) -> None:
-        """Take the sim time; once a clock has come, subscribe the topics clients watch (and unsubscribe the
-        others); forward the newest message of each watched topic, then send the sim time. Called by the polling
-        thread; call it directly only when the thread is not running.
+        """Take the messages of the watched topics, then the sim time; once a clock has come, subscribe the topics
+        clients watch (and unsubscribe the others); forward the messages, logged at the sim time, then send the sim
+        time. Called by the polling thread; call it directly only when the thread is not running.
+
+        The clock is taken after the messages: the simulator publishes the clock of each step before its other
+        messages, so a message taken has its clock published already, and is logged no earlier than its stamp
+        (taken first, the clock could miss a step whose scan then came in the same poll).
         """
+        taken = []
+        for bridged in self._bridged:
+            if bridged.subscription is None:
+                continue
+            while (data := take_newest(bridged.subscription)) is not None:
+                taken.append((bridged, data))
         clock = take_newest(self._clock)
         if clock is not None:
             self._sim_time_ns = clock.clock.sec * 1_000_000_000 + clock.clock.nanosec
             self._clock_seen = True
         if self._clock_seen:
             self._follow_clients()
-        for bridged in self._bridged:
-            if bridged.subscription is None:
-                continue
-            while (data := take_newest(bridged.subscription)) is not None:
-                bridged.channel.log(data, log_time=self._sim_time_ns)
-                self.forwarded += 1
+        for bridged, data in taken:
+            bridged.channel.log(data, log_time=self._sim_time_ns)
+            self.forwarded += 1
         if self._sim_time_ns != self._time_sent_ns:
             self.server.broadcast_time(self._sim_time_ns)
             self._time_sent_ns = self._sim_time_ns

@@ -59,10 +59,9 @@ RATE_LIMIT_TOLERANCE = 1e-3  # [-] relative slack on the steering-rate check (fl
 PROCESS_SETTLE = 0.2  # [s] wall, a process per node: from the controllers' topics seen to sim_node's start
 WATCH_PERIOD = 0.02  # [s] wall between two looks of the runner at the episode (the monitor polls, see there)
 LAYOUTS = ('one-process', 'processes')  # every node in one process on one executor | each node its own process
-# vphmpc-run's default: on this 2-core machine under load its cold start and lock-step cycle measured faster with a
-# process per node (README "Process layout and start-up": vphmpc-run, make bench-stack), the bench's long-lived
-# stacks with one process (vphmpc-bench's BENCH_LAYOUT)
-RUN_LAYOUT = 'processes'
+# vphmpc-run's default, as the bench's long-lived stacks (vphmpc-bench's BENCH_LAYOUT): one process needs about a
+# quarter less CPU per run and was as fast or faster in wall time (README "Process layout and start-up")
+RUN_LAYOUT = 'one-process'
 
 
 class RunnerError(RuntimeError):
@@ -283,11 +282,15 @@ def stack_nodes(cfg: EpisodeConfig) -> list[str]:
 
 
 def stack_command(cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
-    """The command line of the whole stack in one process (the ``one-process`` layout, :mod:`vphmpc_ros.apps.stack`):
-    every node of :func:`stack_nodes` with its :func:`node_args`.
+    """The command line of the stack in one process (the ``one-process`` layout, :mod:`vphmpc_ros.apps.stack`): every
+    node of :func:`stack_nodes` with its :func:`node_args`, but the recorder. The recorder runs in a process of its
+    own, as a rosbag2 recorder does: stopped after the others, it takes every message they sent (in their process
+    it stopped with them, and the messages of the last step were lost).
     """
     args: list[str] = []
     for name in stack_nodes(cfg):
+        if name == 'recorder_node':
+            continue
         args += ['--node', name, json.dumps(node_args(name, cfg, sim_result_path))]
     return python_module_command('vphmpc_ros.apps.stack', *args)
 
@@ -597,6 +600,9 @@ class StackSession:
         first = dataclasses.replace(self.cfg, scenario=scenario, seed=seed)
         one_process = self.cfg.layout == 'one-process'
         if one_process:
+            if first.record:  # its own process in either layout (stack_command), started first: it sees everything
+                recorder = node_command('recorder_node', first, result_path)
+                self.procs['recorder_node'] = NodeProcess('recorder_node', recorder, self.env, self.log_dir)
             self.procs['stack'] = NodeProcess('stack', stack_command(first, result_path), self.env, self.log_dir)
         else:
             for name in stack_nodes(first)[:-1]:  # sim_node is last
