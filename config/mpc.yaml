@@ -24,6 +24,7 @@ mpc_node:
     path_check: true               # check the predicted path (at v_r) against /scan, stop before contact (beyond the paper)
     path_deceleration: 0.5         # [m/s^2] planned stop before a predicted contact: v <= sqrt(2 a s)
     path_clearance: 0.05           # [m] added to every side of the body rectangle in the path check
+    path_receding: true            # a point already within the clearance stops the UGV only where the path nears it
     memory_radius: 0.0             # [m] obstacle points kept while this near the UGV; 0 = from the kinematics
     recovery_delay: 1.0            # [s] at rest with no way forward (blocked, or contact now) before retracing
     recovery_speed: 0.3            # [m/s] reversing speed of the recovery

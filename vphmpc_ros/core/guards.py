@@ -8,7 +8,12 @@ The guards, each switchable by parameter:
 - **path check** (``path_check``): the MPC's steering plan, rolled out at v_r (not at the commanded speed, so that
   the checked length does not shrink with the speed), is checked against the obstacle points the UGV has seen and
   the speed limited to stop before the first contact, v ≤ √(2·a·s) (:func:`~vphmpc_ros.core.path_safety.path_speed`).
-  The body is its exact rectangle grown by ``path_clearance`` (:mod:`vphmpc_ros.core.footprint`).
+  The body is its exact rectangle grown by ``path_clearance`` (:mod:`vphmpc_ros.core.footprint`). With
+  ``path_receding``, a point the grown rectangle already holds at the current pose (inside the clearance, not
+  touching) is a contact only at the poses where it lies deeper than now (the retrace's rule): the UGV may drive
+  on along or away from it, not towards it. Without it such a point makes the free length 0 where the UGV stands,
+  for good (measured: paper_like, the thin wall's end 4.4 cm beside the body after a full-lock turn round it; the
+  UGV stopped and the recovery reversed 37 steps, 45.75 s instead of 40.9 s).
 - **obstacle memory** (``memory_radius``): the points are those of every scan, kept while they lie within the
   memory radius of the UGV (:class:`~vphmpc_ros.core.obstacle_memory.ObstacleMemory`, forgets by place, not by
   odometer: a UGV shuttling in place keeps what is beside it).
@@ -140,7 +145,7 @@ class GuardedController:
         free = math.inf
         if self.footprint is not None:
             checked = plan_path(p, state, heading, plan, p.reference_speed)
-            free = free_length(self.footprint, checked, obstacles)
+            free = free_length(self.footprint, checked, obstacles, receding=p.path_receding)
             speed = min(speed, path_speed(free, p.path_deceleration))
             acceleration = acceleration_limit(p, speed, inputs.speed)
         reverse = math.isfinite(inputs.stamp) and (

@@ -96,6 +96,7 @@ class MpcParams:
     path_check: bool = True  # vphmpc: check the predicted path against the scan (path_safety)
     path_deceleration: float = 0.5  # [m/s^2] planned stop before a predicted contact: v <= sqrt(2 a s)
     path_clearance: float = 0.05  # [m] added to every side of the body rectangle in the path check
+    path_receding: bool = True  # vphmpc: a point already within the clearance counts only where the path nears it
     memory_radius: float = 0.0  # [m] obstacle points kept while this near; 0 = derived from the kinematics
     recovery_delay: float = 1.0  # [s] at rest with no way forward before reversing (vphmpc)
     recovery_speed: float = 0.3  # [m/s] reversing speed of the recovery

@@ -206,6 +206,12 @@ CONTROLLER_SPECS = (
         1.0,
     ),
     ParamSpec(
+        'path_receding',
+        DEFAULTS.path_receding,
+        'vphmpc: a point the grown body already holds at the current pose is a contact only where the path '
+        'brings it deeper (as in the retrace); false = every such point stops the UGV where it stands',
+    ),
+    ParamSpec(
         'memory_radius',
         DEFAULTS.memory_radius,
         'vphmpc: obstacle points of earlier scans are kept while this near the UGV (beside the body, out of the '
