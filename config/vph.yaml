@@ -24,10 +24,12 @@ vph_node:
     clock_ahead_tolerance: 0.5   # [s]   scan or odometry stamped further ahead of the clock: rejected (clock_ahead)
     diagnostic_period: 1.0       # [s]   /diagnostics period
     publish_visualization: true  # vph/histogram and vph/markers
-    guards: true                 # beyond the paper: the four guards below (vphmpc-run sets false but for vphmpc)
+    guards: true                 # beyond the paper: the guards below (vphmpc-run sets false but for vphmpc)
     turning_mask: true           # beyond the paper (vphmpc): only directions the car can turn to (VFH+'s mask)
     turning_clearance: 0.05      # [m]   added to every side of the body in the turning mask
     concave_fallback: true       # beyond the paper (vphmpc): all directions concave -> choose among them, not blocked
+    body_strip: true             # beyond the paper (vphmpc): R = strip_half_width, the body's straight sweep
+    # strip_half_width: 0.275    # [m]   default: half the body width + 0.05 m (robot_radius stays the paper's R)
     turning_memory: true         # the turning mask also uses earlier scans' points still near the UGV
     stuck_obstacles: true        # beyond the paper (vphmpc): a virtual obstacle where the UGV began to reverse
     stuck_obstacle_radius: 0.3   # [m]   its radius

@@ -114,6 +114,16 @@ def vehicle_radius(vehicle: VehicleParams) -> float:
     return round(0.5 * math.hypot(vehicle.body_length, vehicle.body_width), 3)
 
 
+STRIP_CLEARANCE = 0.05  # [m] the default strip's clearance on each side of the body: the path check's (mpc.yaml)
+
+
+def body_strip_half_width(vehicle: VehicleParams) -> float:
+    """Beyond the paper (vphmpc): the half-width [m] of what the body sweeps driving straight along a direction,
+    half its width plus :data:`STRIP_CLEARANCE`, to the mm (0.275 m on the manta's 0.45 m body).
+    """
+    return round(0.5 * vehicle.body_width + STRIP_CLEARANCE, 3)
+
+
 def body_centre_offset(vehicle: VehicleParams) -> float:
     """How far the body's centre lies behind the laser [m]: the default P_r of VPH+ (``vph.recentre``)."""
     return round(vehicle.laser_x - (0.5 * vehicle.body_length - vehicle.body_rear_overhang), 3)
@@ -238,8 +248,9 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
         ParamSpec(
             'guards',
             True,
-            "beyond the paper: vphmpc's guards of VPH+ (turning_mask, concave_fallback, stuck_obstacles, "
-            "stuck_attempts), each also switchable alone; false = none of them, the paper's VPH+ (vph_only)",
+            "beyond the paper: vphmpc's guards of VPH+ (turning_mask, concave_fallback, body_strip, "
+            'stuck_obstacles, stuck_attempts), each also switchable alone; false = none of them, '
+            "the paper's VPH+ (vph_only)",
         ),
         ParamSpec(
             'turning_mask',
@@ -302,6 +313,21 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             10.0,
         ),
         ParamSpec(
+            'body_strip',
+            True,
+            'beyond the paper (vphmpc): the strip of eqs. 8-10 is what the body sweeps driving straight, R = '
+            'strip_half_width, not the circumscribed radius robot_radius (which closes gaps the body fits through); '
+            "the turning mask and mpc_node's path check cover the turning sweep; false = the paper's R",
+        ),
+        ParamSpec(
+            'strip_half_width',
+            body_strip_half_width(vehicle),
+            'beyond the paper: R of VPH+ with body_strip; default: half the body width plus 0.05 m',
+            'm',
+            0.01,
+            5.0,
+        ),
+        ParamSpec(
             'turning_memory',
             True,
             'beyond the paper: the turning mask also uses the points of earlier scans still near the UGV '
@@ -331,15 +357,22 @@ class VphNodeSettings:
     stuck_attempts: int = 4  # [-]
     stuck_timeout: float = 20.0  # [s]
     stuck_radius: float = 0.5  # [m]
+    body_strip: bool = True  # beyond the paper: vph.robot_radius is the body's straight sweep, strip_half_width
 
 
 _CORE_FIELDS = tuple(f.name for f in dataclasses.fields(VphParams))
 
 
 def build_settings(values: dict[str, Any]) -> VphNodeSettings:
-    """Parameter values by name -> :class:`VphNodeSettings`; ``ValueError`` naming the parameter when invalid."""
+    """Parameter values by name -> :class:`VphNodeSettings`; ``ValueError`` naming the parameter when invalid.
+    With ``guards`` and ``body_strip`` VPH+'s R is ``strip_half_width``, else ``robot_radius``.
+    """
+    core = {name: values[name] for name in _CORE_FIELDS}
+    body_strip = values['guards'] and values['body_strip']
+    if body_strip:
+        core['robot_radius'] = values['strip_half_width']
     return VphNodeSettings(
-        vph=VphParams(**{name: values[name] for name in _CORE_FIELDS}),
+        vph=VphParams(**core),
         scan_timeout=values['scan_timeout'],
         odom_timeout=values['odom_timeout'],
         odom_wait=values['odom_wait'],
@@ -356,6 +389,7 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         stuck_attempts=values['stuck_attempts'],
         stuck_timeout=values['stuck_timeout'],
         stuck_radius=values['stuck_radius'],
+        body_strip=body_strip,
     )
 
 
