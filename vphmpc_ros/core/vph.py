@@ -156,6 +156,8 @@ class VphParams:
     #   direction in S (VFH+'s hysteresis term); 0 is the paper's eq. (14)
     variant: str = 'ours'  # 'ours': §B-§E as read above, with its exemptions; 'paper': §B-§E as printed, see the
     #   module docstring's "Paper-literal variant"
+    strip_half_width: float | None = None  # [m] beyond the paper: half-width of eq. (8)'s strip through gaps, the
+    #   margin at its end and R_Thr staying R (see :func:`strip_distances`); None: R, the paper's
 
     def __post_init__(self) -> None:
         for name in ('robot_radius', 'window_radius', 'brake_deceleration', 'k1', 'k2', 'k3', 'max_direction_angle'):
@@ -170,6 +172,10 @@ class VphParams:
         ):
             _require(name, getattr(self, name), lambda v: v >= 0.0, 'must be >= 0')
         _require('max_direction_angle', self.max_direction_angle, lambda v: v <= math.pi, 'must be <= pi')
+        if self.strip_half_width is not None:
+            _require(
+                'strip_half_width', self.strip_half_width, lambda v: 0.0 < v <= self.robot_radius, 'must be in (0, R]'
+            )
         if self.variant not in VPH_VARIANTS:
             raise ValueError(f"parameter 'variant' must be one of {VPH_VARIANTS}, got {self.variant!r}")
         if not self.k1 > self.k2:
@@ -391,6 +397,46 @@ def recentre_goal(goal_bearing: float, goal_distance: float, offset: float) -> t
 
 
 # --- §A: modification of original information ---------------------------------------------------------------------
+
+
+def strip_distances(
+    d: np.ndarray,
+    is_hit: np.ndarray,
+    angles: np.ndarray,
+    robot_radius: float,
+    strip_half_width: float | None = None,
+    reach: float = math.inf,
+) -> np.ndarray:
+    """Beyond the paper: eqs. (8)–(10), with a strip narrower than R through gaps. D_i [m], (n,).
+
+    Why: the paper's disc of radius R (the circle round the body, 0.503 m on the manta) sweeps a 1.01 m strip,
+    which closes gaps the 0.45 m body drives straight through. But its extra width is also the slack a car needs
+    beside an obstacle it turns past (its body off-tracks, and the laser does not see beside it): measured with a
+    narrow strip everywhere, paper_like and wall_gap got stuck at corners VPH+ led the UGV past. So the narrow strip
+    counts in gaps only: D is the paper's (:func:`reachable_distances` with R), except on every run of adjacent
+    beams whose strip of half-width w = ``strip_half_width`` [m] reaches ``reach`` [m] (the window radius L, or the
+    goal if nearer) while the paper's does not, and which is bounded on both sides by a beam whose w-strip does not
+    reach it either (a gap, not the side of a single obstacle). There D_i = max(D_i(w) − (R − w), 0): the w-strip's
+    obstacles block it, and the margin kept at its end stays R (eq. 10). None or w ≥ R: the paper's D.
+    """
+    wide = reachable_distances(d, is_hit, angles, robot_radius)
+    if strip_half_width is None or strip_half_width >= robot_radius or wide.size < 3:
+        return wide
+    narrow = np.maximum(
+        reachable_distances(d, is_hit, angles, strip_half_width) - (robot_radius - strip_half_width), 0.0
+    )
+    with np.errstate(invalid='ignore'):
+        opens = narrow >= reach  # NaN (unknown): False
+        only_narrow = opens & ~(wide >= reach)
+    if not only_narrow.any():
+        return wide
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], only_narrow.view(np.int8), [0]))))
+    result = wide.copy()
+    for first, end in zip(edges[::2], edges[1::2], strict=True):  # runs [first, end) of narrow-only beams
+        bounded = first > 0 and end < wide.size and not opens[first - 1] and not opens[end]
+        if bounded:
+            result[first:end] = narrow[first:end]
+    return result
 
 
 def reachable_distances(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, robot_radius: float) -> np.ndarray:
@@ -1172,7 +1218,8 @@ def compute_direction(
     d, angles = recentre(d, angles, params.origin_offset)
     if has_goal and params.origin_offset > 0.0:
         goal_bearing, goal_distance = recentre_goal(goal_bearing, goal_distance, params.origin_offset)
-    reachable = reachable_distances(d, is_hit, angles, params.robot_radius)
+    reach = min(params.window_radius, goal_distance) if has_goal else params.window_radius
+    reachable = strip_distances(d, is_hit, angles, params.robot_radius, params.strip_half_width, reach)
     blocks, symbol = symbol_blocks(d, is_hit, reachable, angles, params, goal_distance if has_goal else math.inf)
     d_safe = safe_distance(speed, params.brake_deceleration, params.reaction_time, params.safety_margin)
     threshold = threshold_function(reachable, d_safe)

@@ -322,7 +322,7 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
         ParamSpec(
             'strip_half_width',
             body_strip_half_width(vehicle),
-            'beyond the paper: R of VPH+ with body_strip; default: half the body width plus 0.05 m',
+            'beyond the paper: half-width of the strip of eq. 8 with body_strip; default: half the body width + 0.05 m',
             'm',
             0.01,
             5.0,
@@ -357,7 +357,7 @@ class VphNodeSettings:
     stuck_attempts: int = 4  # [-]
     stuck_timeout: float = 20.0  # [s]
     stuck_radius: float = 0.5  # [m]
-    body_strip: bool = True  # beyond the paper: vph.robot_radius is the body's straight sweep, strip_half_width
+    body_strip: bool = True  # beyond the paper: vph.strip_half_width set, the body's straight sweep
 
 
 _CORE_FIELDS = tuple(f.name for f in dataclasses.fields(VphParams))
@@ -365,12 +365,13 @@ _CORE_FIELDS = tuple(f.name for f in dataclasses.fields(VphParams))
 
 def build_settings(values: dict[str, Any]) -> VphNodeSettings:
     """Parameter values by name -> :class:`VphNodeSettings`; ``ValueError`` naming the parameter when invalid.
-    With ``guards`` and ``body_strip`` VPH+'s R is ``strip_half_width``, else ``robot_radius``.
+    With ``guards`` and ``body_strip`` VPH+'s strip (eq. 8) is ``strip_half_width`` wide each side (at most R), the
+    margin at its end and R_Thr stay ``robot_radius`` (``vph.strip_distances``).
     """
-    core = {name: values[name] for name in _CORE_FIELDS}
+    core = {name: values[name] for name in _CORE_FIELDS if name != 'strip_half_width'}
     body_strip = values['guards'] and values['body_strip']
-    if body_strip:
-        core['robot_radius'] = values['strip_half_width']
+    if body_strip:  # narrower than R only: a wider strip than the paper's disc is not what this guard is for
+        core['strip_half_width'] = min(values['strip_half_width'], values['robot_radius'])
     return VphNodeSettings(
         vph=VphParams(**core),
         scan_timeout=values['scan_timeout'],
