@@ -195,3 +195,36 @@ def test_the_guarded_controller_takes_any_footprint():
     long_body = type(long_body)(long_body.rear, 1.85, long_body.half_width)
     controller = GuardedController(MpcController(params), long_body, MANTA.laser_x)
     assert controller.step(ok(1.0, ranges=beam_ahead(0.32))).command.speed == 0.0
+
+
+# A point beside the body's right side: base_link at (0.7, 0), the point at (1.0, -0.25) is 0.30 m ahead of the rear
+# axle and 0.25 m right of the centre line: 2.5 cm outside the 0.225 m half-width, 2.5 cm inside the checked
+# 0.275 m (within the clearance, not touching). The laser (0.75 m ahead) cannot see it; the memory holds it.
+BESIDE_POSE = (0.7, 0.0, 0.0)
+BESIDE_POINT = np.array([[1.0, -0.25]])
+
+
+def beside(**settings):
+    controller = guarded(**settings)
+    controller.memory.add(BESIDE_POINT, BESIDE_POSE[:2])
+    return controller
+
+
+def test_a_point_already_within_the_clearance_does_not_stop_a_ugv_that_drives_along_it():
+    # Straight ahead the point stays 0.25 m from the centre line while it moves back along the side and out past the
+    # rear edge: never deeper than now, so no contact and the full MPC speed.
+    result = beside().step(ok(1.0, pose=BESIDE_POSE))
+    assert result.path_free_length == math.inf
+    assert result.command.speed > 0.0
+    # without the receding rule it is a contact at the first pose: free length 0, the UGV stays where it is
+    stopped = beside(path_receding=False).step(ok(1.0, pose=BESIDE_POSE))
+    assert stopped.path_free_length == 0.0 and stopped.command.speed == 0.0
+
+
+def test_a_point_already_within_the_clearance_stops_a_ugv_that_turns_towards_it():
+    # Turning right about (0, -r_min), r_min = 0.6 / tan 30 deg = 1.039 m: the point, 0.845 m from the centre, keeps
+    # that distance while it moves back along the body, so its distance from the centre line grows to
+    # r_min - sqrt(0.845^2 - x^2) -> 0.195 m at x = 0, inside the body: deeper, a contact within the checked path.
+    result = beside().step(ok(1.0, pose=BESIDE_POSE, heading=-math.radians(60)))
+    assert result.path_free_length < 1.0
+    assert result.command.speed < beside().step(ok(1.0, pose=BESIDE_POSE)).command.speed

@@ -11,7 +11,8 @@ The guards, each switchable by parameter:
   The body is its exact rectangle grown by ``path_clearance`` (:mod:`vphmpc_ros.core.footprint`). With
   ``path_receding``, a point the grown rectangle already holds at the current pose (inside the clearance, not
   touching) is a contact only at the poses where it lies deeper than now (the retrace's rule): the UGV may drive
-  on along or away from it, not towards it. Without it such a point makes the free length 0 where the UGV stands,
+  on along or away from it, not towards it; a point inside the body itself (the rectangle without the clearance)
+  is a contact wherever it lies. Without it such a point makes the free length 0 where the UGV stands,
   for good (measured: paper_like, the thin wall's end 4.4 cm beside the body after a full-lock turn round it; the
   UGV stopped and the recovery reversed 37 steps, 45.75 s instead of 40.9 s).
 - **obstacle memory** (``memory_radius``): the points are those of every scan, kept while they lie within the
@@ -54,6 +55,15 @@ def min_turning_radius(wheelbase: float, max_steering_angle: float) -> float:
     return wheelbase / math.tan(max_steering_angle)
 
 
+def _shrunk(footprint: Footprint | None, clearance: float) -> Footprint | None:
+    """``footprint`` with every side pulled in by ``clearance`` [m] (the body without the path check's clearance);
+    None without a footprint or when nothing would be left.
+    """
+    if footprint is None or not footprint.half_width > clearance or not footprint.half_length > clearance:
+        return None
+    return Footprint(footprint.rear + clearance, footprint.front - clearance, footprint.half_width - clearance)
+
+
 class GuardedController:
     """The MPC (:class:`~vphmpc_ros.core.mpc.MpcController`) with the path check on the exact ``footprint`` (None:
     no path check, and the recovery's retrace is checked against nothing), the obstacle memory and the recovery (off
@@ -66,6 +76,7 @@ class GuardedController:
         self.mpc = mpc
         self.stats = mpc.stats
         self.footprint = footprint
+        self.body = _shrunk(footprint, p.path_clearance) if p.path_receding else None
         recovery = RecoveryParams(
             p.recovery_delay, p.recovery_speed, p.recovery_distance, p.recovery_max_distance, p.stuck_radius
         )
@@ -146,6 +157,8 @@ class GuardedController:
         if self.footprint is not None:
             checked = plan_path(p, state, heading, plan, p.reference_speed)
             free = free_length(self.footprint, checked, obstacles, receding=p.path_receding)
+            if self.body is not None:  # a point inside the body itself stops the UGV, deeper or not
+                free = min(free, free_length(self.body, checked, obstacles))
             speed = min(speed, path_speed(free, p.path_deceleration))
             acceleration = acceleration_limit(p, speed, inputs.speed)
         reverse = math.isfinite(inputs.stamp) and (

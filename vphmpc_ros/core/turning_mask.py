@@ -43,6 +43,18 @@ The adaptation to a car and to VPH+, and why:
    a left turn moves the right side away from them (except for the rear overhang's tail swing, 1.5 cm on the
    manta, within its clearance).
 
+5. **The side swings into points beside it** (optional, with ``half_width``). A point beside the body, ahead of the
+   rear axle (0 < x ≤ ``front``), on the side of a turn, in the annulus the body sweeps at full lock that way
+   (r_min − half_width ≤ |O − c| < r_min + R_s), is met by the body's side: turning about c keeps its distance ρ
+   from c while it moves back along the body, and its distance from the centre line shrinks to r_min − ρ <
+   half_width when it passes the rear axle (a gentler turn, on a circle of radius r > r_min, approaches less but
+   still approaches). VFH+'s own-side rule limits that side at the point's bearing from P_r, which beside the body
+   is ±90° or more: no limit at all. Such a point limits its own side at straight ahead (φ = 0): the car drives
+   on straight until the point is behind its rear axle, where a turn swings the side away from it. Measured:
+   paper_like, the UGV turned at full lock round the thin wall's end, which then lay 4 cm inside the path check's
+   clearance beside the rear axle; the path check stopped it (and, before ``path_receding``, the recovery
+   reversed); with this rule it passes the end 28 cm clear (the in-process run of the README's "Beyond the paper").
+
 VPH+'s own admissibility stays as the paper has it; this mask is an extra condition (AND) for the modes that
 want it, and leaves ``vph_only`` and the paper's mode unchanged. Pure numpy.
 """
@@ -107,15 +119,22 @@ def _blocking(points: np.ndarray, min_turning_radius: float, safety_radius: floa
 
 
 def turning_limits(
-    points, min_turning_radius: float, safety_radius: float, origin_x: float = 0.0, front: float | None = None
+    points,
+    min_turning_radius: float,
+    safety_radius: float,
+    origin_x: float = 0.0,
+    front: float | None = None,
+    half_width: float | None = None,
 ) -> TurningLimits:
     """φ_l and φ_r (VFH+ §3.3, adapted: see the module docstring) for obstacle ``points`` (M, 2) [m] in base_link
     (x forward, y left; non-finite rows ignored), ``min_turning_radius`` r_min [m], ``safety_radius`` R_s [m]
     (:func:`sweep_safety_radius` for a footprint), P_r at (``origin_x``, 0) [m] in base_link and, optionally, the
-    body's ``front`` edge at x [m] in base_link (``Footprint.front``; None: VFH+'s own-side rule only).
+    body's ``front`` edge at x [m] in base_link (``Footprint.front``; None: VFH+'s own-side rule only) and, with
+    ``front``, its ``half_width`` [m] (``Footprint.half_width``; None: no rule 5).
 
     φ_l = the smallest bearing from P_r among the points with y ≥ 0 that block the left circle, 0 if a point with
-    y < 0 and x > ``front`` blocks it, π if none; φ_r the mirror image, −π if none.
+    y < 0 and x > ``front`` blocks it or (rule 5) a point with y > 0 and 0 < x ≤ ``front`` lies in the annulus
+    r_min − half_width ≤ |O − c_left| < r_min + R_s, π if none; φ_r the mirror image, −π if none.
     """
     points = _checked(points, min_turning_radius, safety_radius)
     if not math.isfinite(origin_x) or (front is not None and not math.isfinite(front)):
@@ -125,8 +144,16 @@ def turning_limits(
     # |bearing| from P_r: atan2 gives -0.0 or -π for y = -0.0, so the sign of y, not of atan2, decides the side
     off_axis = np.abs(np.arctan2(y, x - origin_x))  # [rad] in [0, π]
     ahead = np.zeros(len(points), dtype=bool) if front is None else x > front
-    left = _limit(off_axis, blocks_left & (y >= 0.0), blocks_left & (y < 0.0) & ahead)
-    right = _limit(off_axis, blocks_right & (y <= 0.0), blocks_right & (y > 0.0) & ahead)
+    stop_left = blocks_left & (y < 0.0) & ahead
+    stop_right = blocks_right & (y > 0.0) & ahead
+    if half_width is not None and front is not None:
+        # rule 5: beside the body ahead of the rear axle, in the annulus the full-lock sweep covers
+        inner2 = max(min_turning_radius - half_width, 0.0) ** 2
+        beside = (x > 0.0) & (x <= front)
+        stop_left |= blocks_left & (y > 0.0) & beside & (x * x + (y - min_turning_radius) ** 2 >= inner2)
+        stop_right |= blocks_right & (y < 0.0) & beside & (x * x + (y + min_turning_radius) ** 2 >= inner2)
+    left = _limit(off_axis, blocks_left & (y >= 0.0), stop_left)
+    right = _limit(off_axis, blocks_right & (y <= 0.0), stop_right)
     return TurningLimits(left, -right)
 
 
@@ -178,8 +205,10 @@ class TurningGuard:
         laser_x: float,
         origin_offset: float,
         memory=None,
+        beside: bool = True,
     ) -> None:
         self.footprint = footprint
+        self.beside = beside  # rule 5 of the module docstring
         self.min_turning_radius = min_turning_radius
         self.safety_radius = sweep_safety_radius(footprint, min_turning_radius)
         self.laser_x = laser_x
@@ -187,7 +216,14 @@ class TurningGuard:
         self.memory = memory  # an ObstacleMemory (world frame) or None
 
     @classmethod
-    def for_vehicle(cls, vehicle: VehicleParams, clearance: float, origin_offset: float, with_memory: bool = True):
+    def for_vehicle(
+        cls,
+        vehicle: VehicleParams,
+        clearance: float,
+        origin_offset: float,
+        with_memory: bool = True,
+        beside: bool = True,
+    ):
         """The guard of ``vehicle``'s body grown by ``clearance`` [m], r_min = L / tan δ_max (eq. 1 at full lock),
         and, ``with_memory``, a memory that keeps every point within the reach of a full-lock turn either way:
         2·r_min + R_s of base_link.
@@ -195,7 +231,7 @@ class TurningGuard:
         footprint = vehicle_footprint(vehicle, clearance)
         r_min = vehicle.wheelbase / math.tan(vehicle.max_steering_angle)  # [m]
         memory = ObstacleMemory(2.0 * r_min + sweep_safety_radius(footprint, r_min)) if with_memory else None
-        return cls(footprint, r_min, vehicle.laser_x, origin_offset, memory)
+        return cls(footprint, r_min, vehicle.laser_x, origin_offset, memory, beside)
 
     def limits(self, ranges, angles, pose=None) -> TurningLimits:
         """φ_l, φ_r for a scan (``ranges``, ``angles`` (n,) [m, rad], laser frame, REP 117) taken at ``pose`` (x, y, θ)
@@ -217,4 +253,11 @@ class TurningGuard:
             world = self.memory.within((x, y), reach)
             dx, dy = world[:, 0] - x, world[:, 1] - y
             points = np.column_stack((c * dx + s * dy, -s * dx + c * dy))
-        return turning_limits(points, self.min_turning_radius, self.safety_radius, self.origin_x, self.footprint.front)
+        return turning_limits(
+            points,
+            self.min_turning_radius,
+            self.safety_radius,
+            self.origin_x,
+            self.footprint.front,
+            self.footprint.half_width if self.beside else None,
+        )

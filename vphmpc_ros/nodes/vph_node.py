@@ -313,6 +313,12 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             10.0,
         ),
         ParamSpec(
+            'turning_beside',
+            True,
+            'beyond the paper (vphmpc): in the turning mask, a point beside the body ahead of the rear axle that the '
+            'full-lock sweep towards it covers blocks every turn that way (the side would swing into it)',
+        ),
+        ParamSpec(
             'body_strip',
             True,
             'beyond the paper (vphmpc): the strip of eqs. 8-10 is what the body sweeps driving straight, R = '
@@ -352,6 +358,7 @@ class VphNodeSettings:
     turning_clearance: float = 0.05  # [m]
     concave_fallback: bool = True  # beyond the paper: vph.concave_fallback_cost
     turning_memory: bool = True
+    turning_beside: bool = True  # beyond the paper: rule 5 of core/turning_mask.py
     stuck_obstacles: bool = True  # beyond the paper: core/recovery.StuckObstacles
     stuck_obstacle_radius: float = 0.3  # [m]
     stuck_attempts: int = 4  # [-]
@@ -385,6 +392,7 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         turning_clearance=values['turning_clearance'],
         concave_fallback=values['concave_fallback'],
         turning_memory=values['turning_memory'],
+        turning_beside=values['turning_beside'],
         stuck_obstacles=values['stuck_obstacles'],
         stuck_obstacle_radius=values['stuck_obstacle_radius'],
         stuck_attempts=values['stuck_attempts'],
@@ -399,7 +407,11 @@ def turning_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> TurningG
     if not (settings.guards and settings.turning_mask):
         return None
     return TurningGuard.for_vehicle(
-        vehicle, settings.turning_clearance, settings.vph.origin_offset, with_memory=settings.turning_memory
+        vehicle,
+        settings.turning_clearance,
+        settings.vph.origin_offset,
+        with_memory=settings.turning_memory,
+        beside=settings.turning_beside,
     )
 
 
