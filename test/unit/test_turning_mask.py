@@ -146,10 +146,10 @@ from vphmpc_ros.core.vph import VphParams, compute_direction  # noqa: E402
 MANTA = load_vehicle('manta')  # laser 0.75 m ahead of base_link; r_min = 0.6 / tan 30° = 1.0392 m
 
 
-def manta_guard(with_memory):
+def manta_guard(with_memory, beside=True):
     from vphmpc_ros.core.turning_mask import TurningGuard
 
-    return TurningGuard.for_vehicle(MANTA, clearance=0.05, origin_offset=0.45, with_memory=with_memory)
+    return TurningGuard.for_vehicle(MANTA, clearance=0.05, origin_offset=0.45, with_memory=with_memory, beside=beside)
 
 
 def one_point_scan(x, y):
@@ -179,13 +179,18 @@ def test_the_guard_limits_the_left_turn_at_the_bearing_from_p_r_of_a_point_in_th
 
 
 def test_the_guard_remembers_a_point_the_laser_no_longer_sees():
-    guard = manta_guard(with_memory=True)
+    guard = manta_guard(with_memory=True, beside=False)
     guard.limits(*one_point_scan(0.9, 0.5), pose=(0.0, 0.0, 0.0))
     empty = np.full(BEAMS.size, np.inf)
     # 0.1 m on, the scan is empty; the point is at base_link (0.8, 0.5), at atan2(0.5, 0.5) = 45° from P_r
     limits = guard.limits(empty, BEAMS, pose=(0.1, 0.0, 0.0))
     assert limits.left == pytest.approx(math.pi / 4, abs=1e-9)
     assert manta_guard(with_memory=False).limits(empty, BEAMS, pose=(0.1, 0.0, 0.0)).left == math.pi
+    # beside the front edge (x = 0.8 m) and hypot(0.8, 1.039 - 0.5) = 0.965 m from the left centre, in the
+    # full-lock sweep [0.764, 1.538) m: with rule 5 the remembered point blocks every left turn
+    ruled = manta_guard(with_memory=True)
+    ruled.limits(*one_point_scan(0.9, 0.5), pose=(0.0, 0.0, 0.0))
+    assert ruled.limits(empty, BEAMS, pose=(0.1, 0.0, 0.0)).left == 0.0
 
 
 def test_vph_chooses_only_a_direction_the_car_can_turn_to():
@@ -200,3 +205,38 @@ def test_vph_chooses_only_a_direction_the_car_can_turn_to():
     )
     assert masked.direction == pytest.approx(math.radians(20), abs=1e-9)
     assert masked.cost[np.greater(BEAMS, math.radians(20) + 1e-9)].max() == 0.0
+
+
+# Rule 5 with the manta's checked body (x in [-0.20, 0.80], |y| <= 0.275 m) and r_min = 0.6 / tan 30° = 1.039 m:
+# the right full-lock sweep covers radii from 1.039 - 0.275 = 0.764 m to r_min + R_s about (0, -1.039).
+MANTA_BODY = body_footprint(0.9, 0.45, 0.15, 0.05)
+MANTA_R_MIN = 0.6 / math.tan(math.radians(30.0))
+MANTA_R_S = sweep_safety_radius(MANTA_BODY, MANTA_R_MIN)
+
+
+def beside_limits(point, half_width=MANTA_BODY.half_width):
+    return turning_limits(
+        np.array([point]), MANTA_R_MIN, MANTA_R_S, origin_x=0.3, front=MANTA_BODY.front, half_width=half_width
+    )
+
+
+def test_a_point_beside_the_body_in_the_full_lock_sweep_blocks_every_turn_towards_it():
+    # (0.43, -0.33): |(0.43, -0.33) - (0, -1.039)| = hypot(0.43, 0.709) = 0.829 m, in [0.764, r_min + R_s): the
+    # sweep covers it. Its bearing from P_r, atan2(-0.33, 0.43 - 0.3) = -68.5°, was the only limit (VFH+'s rule).
+    point = (0.43, -0.33)
+    assert beside_limits(point, half_width=None).right == pytest.approx(math.atan2(-0.33, 0.13))
+    limits = beside_limits(point)
+    assert limits.right == 0.0 and limits.left == math.pi
+    # and the swept arc confirms it: at full lock right the checked body meets the point within a quarter turn
+    arc = arc_poses((0.0, 0.0, 0.0), -1.0 / MANTA_R_MIN, MANTA_R_MIN * math.pi / 2, 200)
+    assert first_contact(MANTA_BODY, arc, np.array([point])) is not None
+
+
+def test_a_point_beside_the_body_outside_the_sweep_or_behind_the_axle_keeps_vfh_plus_rule():
+    # 0.5 m right of the centre line: hypot(0.43, 0.539) = 0.690 m < 0.764 m, inside the sweep's inner edge, which
+    # a full-lock turn passes outside of; its bearing from P_r is beyond -90°: no limit
+    assert beside_limits((0.43, -0.5)).right == pytest.approx(math.atan2(-0.5, 0.13))
+    # behind the rear axle (x = -0.1): a right turn swings the side away from it
+    assert beside_limits((-0.1, -0.33)).right == pytest.approx(-math.pi + math.atan2(0.33, 0.4), abs=1e-9)
+    # ahead of the front edge it is rule 4's or VFH+'s business, not rule 5's
+    assert beside_limits((0.9, -0.33)).right == pytest.approx(math.atan2(-0.33, 0.6))

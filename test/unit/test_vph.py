@@ -738,3 +738,72 @@ def test_hysteresis_term_keeps_the_previous_direction_when_two_gaps_cost_nearly_
     assert math.degrees(plain.direction) == pytest.approx(-30.0)
     assert math.degrees(sticky.direction) == pytest.approx(30.0)
     assert sticky.cost[120] == pytest.approx(5.0 / (1.5 * math.radians(30.0) + 0.5))
+
+
+# --- beyond the paper: the body's strip through gaps (vph.strip_distances) ---------------------------------------
+
+STRIP_BEAMS = np.radians(np.arange(-90.0, 91.0))  # 1° apart, index 90 straight ahead
+
+
+def wall_with_gap(distance, half_gap, right_wall=True):
+    """A wall across the way ``distance`` [m] ahead of P_r (the laser), open for |y| < ``half_gap`` [m]; without
+    ``right_wall`` only its left half (y >= half_gap) stands. Ranges r = distance / cos θ where the beam meets it."""
+    with np.errstate(divide='ignore'):
+        y = distance * np.tan(STRIP_BEAMS)
+    on_wall = (np.abs(STRIP_BEAMS) < math.radians(80)) & ((y >= half_gap) | ((y <= -half_gap) & right_wall))
+    return np.where(on_wall, distance / np.cos(STRIP_BEAMS), np.inf)
+
+
+def strips(ranges, w, reach=5.0, robot_radius=0.503):
+    d, is_hit, _ = vph.interpret_ranges(ranges, STRIP_BEAMS, 0.0, math.inf)
+    wide = vph.reachable_distances(d, is_hit, STRIP_BEAMS, robot_radius)
+    return wide, vph.strip_distances(d, is_hit, STRIP_BEAMS, robot_radius, w, reach)
+
+
+def test_the_body_strip_opens_a_gap_the_paper_strip_closes():
+    # A 0.675 m gap (1.5 x the manta's 0.45 m) 3 m ahead: its edges at atan(0.3375 / 3) = 6.42°, so the wall's
+    # nearest points are the beams at ±7°, y = 3 tan 7° = 0.368 m. Straight ahead the paper's strip (R = 0.503 m)
+    # meets them: D = 3 - 0.503 = 2.497 m. The body's strip (w = 0.275 m) misses every wall point along 0° and ±1°
+    # (0.368 - 3 tan 1° = 0.316 m > w), meets the nearer edge along ±2° (0.368 - 3 tan 2° = 0.263 m < w).
+    wide, narrow = strips(wall_with_gap(3.0, 0.3375), w=0.275)
+    assert wide[90] == pytest.approx(3.0 - 0.503, abs=1e-6)
+    assert np.isinf(narrow[89:92]).all()
+    # everywhere else, the side beams bounding the gap included, the paper's D
+    np.testing.assert_array_equal(np.delete(narrow, [89, 90, 91]), np.delete(wide, [89, 90, 91]))
+
+
+def test_the_body_strip_keeps_its_end_margin_r():
+    # With the goal 3.5 m away (reach 3.5 m) a far wall behind the gap bounds the strip: 4 m ahead, across
+    # everything. Along 0° the body's strip meets it at 4 m: D = 4 - R = 3.497 m (the margin stays R, not w).
+    ranges = np.minimum(
+        wall_with_gap(3.0, 0.3375), np.where(np.abs(STRIP_BEAMS) < 1.3, 4.0 / np.cos(STRIP_BEAMS), np.inf)
+    )
+    _, narrow = strips(ranges, w=0.275, reach=3.4)
+    assert narrow[90] == pytest.approx(4.0 - 0.503, abs=1e-6)
+
+
+def test_the_side_of_a_single_obstacle_keeps_the_paper_strip():
+    # Only the left half of the wall: straight ahead the paper's strip still meets its edge (D = 2.497 m < L) and the
+    # body's strip does not, but the beams right of them are free with the paper's strip too (along -10° the edge
+    # point (3, 0.368) lies 0.368 cos 10° + 3 sin 10° = 0.883 m > R off the line): the run the body's strip alone
+    # clears is not bounded on both sides, a line grazing one obstacle, not a gap. D stays the paper's.
+    ranges = wall_with_gap(3.0, 0.3375, right_wall=False)
+    wide, narrow = strips(ranges, w=0.275)
+    d, is_hit, _ = vph.interpret_ranges(ranges, STRIP_BEAMS, 0.0, math.inf)
+    assert wide[90] == pytest.approx(3.0 - 0.503, abs=1e-6)
+    assert np.isinf(vph.reachable_distances(d, is_hit, STRIP_BEAMS, 0.275)[90])
+    np.testing.assert_array_equal(narrow, wide)
+
+
+def test_without_a_narrower_strip_d_is_the_papers():
+    ranges = wall_with_gap(3.0, 0.3375)
+    wide, _ = strips(ranges, w=0.275)
+    np.testing.assert_array_equal(strips(ranges, w=None)[1], wide)
+    np.testing.assert_array_equal(strips(ranges, w=0.503)[1], wide)
+
+
+def test_strip_half_width_is_checked():
+    with pytest.raises(ValueError, match='strip_half_width'):
+        VphParams(robot_radius=0.503, strip_half_width=0.6)
+    with pytest.raises(ValueError, match='strip_half_width'):
+        VphParams(robot_radius=0.503, strip_half_width=0.0)
