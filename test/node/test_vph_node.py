@@ -383,7 +383,7 @@ def test_config_file_is_read_and_complete(ros_context, executor):
     declared = {spec.name for spec in [VEHICLE_SPEC, LASER_FRAME_SPEC, *param_specs(node._vehicle)]}
     # every parameter of the file is declared, and every declared one is in the file
     assert set(values) <= declared
-    assert declared - set(values) == {'robot_radius', 'brake_deceleration', 'origin_offset'}  # three as comments
+    assert declared - set(values) == {'robot_radius', 'brake_deceleration', 'origin_offset', 'strip_half_width'}
     for name, value in values.items():
         assert node.get_parameter(name).value == value, name
     # defaults from the vehicle: the circle around the manta's 0.9 m x 0.45 m body, its max_deceleration
@@ -391,6 +391,21 @@ def test_config_file_is_read_and_complete(ros_context, executor):
     assert node.get_parameter('brake_deceleration').value == pytest.approx(2.0)
     # P_r at the body centre: laser 0.75 m ahead of the rear axle, body from -0.15 m to 0.75 m, centre at 0.3 m
     assert node.get_parameter('origin_offset').value == pytest.approx(0.45)
+    # beyond the paper: the body's strip, half the 0.45 m width + 0.05 m, used (guards and body_strip on)
+    assert node.get_parameter('strip_half_width').value == pytest.approx(0.275)
+    assert node._settings.vph.strip_half_width == pytest.approx(0.275)
+    assert node._settings.vph.robot_radius == pytest.approx(RADIUS)  # R itself stays the paper's
+
+
+def test_the_body_strip_is_a_guard_of_vphmpc_only(ros_context, executor):
+    # vphmpc-run sets guards false but for vphmpc: then VPH+ is the paper's, with no narrower strip
+    node = VphNode(context=ros_context, parameter_overrides=[Parameter('guards', value=False)])
+    executor.add_node(node)
+    assert node._settings.vph.strip_half_width is None
+    assert node.set_parameters([Parameter('guards', value=True)])[0].successful
+    assert node._settings.vph.strip_half_width == pytest.approx(0.275)
+    assert node.set_parameters([Parameter('body_strip', value=False)])[0].successful
+    assert node._settings.vph.strip_half_width is None
 
 
 def test_vehicle_gives_laser_position_and_defaults(ros_context, executor):
@@ -402,6 +417,7 @@ def test_vehicle_gives_laser_position_and_defaults(ros_context, executor):
     assert node._vehicle.laser_x == pytest.approx(0.275)
     # body from -0.125 m to 0.455 m: centre 0.165 m, 0.11 m behind the laser
     assert node.get_parameter('origin_offset').value == pytest.approx(0.11)
+    assert node.get_parameter('strip_half_width').value == pytest.approx(0.31 / 2 + 0.05)
 
 
 def test_invalid_parameter_at_start_up_exits_with_a_message(node_processes):

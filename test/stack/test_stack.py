@@ -18,6 +18,8 @@ from vphmpc_ros.apps.runner import EpisodeConfig, run_episode
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.recording.bag_io import read_messages
 from vphmpc_ros.ros.conversions import stamp_to_sec
+from vphmpc_sim.geometry import boxes_array, boxes_corners
+from vphmpc_sim.scenario import load_scenario
 
 pytestmark = pytest.mark.stack
 MANTA = load_vehicle('manta')
@@ -73,6 +75,42 @@ def test_vphmpc_backs_out_of_a_dead_end_and_reaches_the_goal(episodes):
     assert result.steering.reversing_steps > 0
     assert result.min_clearance > 0.0 and result.missed_deadlines == 0
     assert_within_steering_limits(result)
+
+
+def test_the_narrow_gap_is_half_again_the_body_width_straight_ahead():
+    # the two wall boxes (walls lengthened by thickness/2 at each end): the gap between their facing ends is
+    # 1.5 x 0.45 m = 0.675 m, centred on the line from the start to the goal, which it crosses at right angles
+    scenario = load_scenario('narrow_gap')
+    corners = boxes_corners(boxes_array(scenario.world.boxes))  # (2, 4, 2)
+    lower, upper = sorted(corners, key=lambda c: c[:, 1].mean())
+    gap = upper[:, 1].min() - lower[:, 1].max()
+    assert gap == pytest.approx(1.5 * MANTA.body_width, abs=1e-9)
+    assert 0.5 * (upper[:, 1].min() + lower[:, 1].max()) == pytest.approx(scenario.start.y) == scenario.goal.y
+    assert lower[:, 0].min() > scenario.start.x + 1.0 and lower[:, 0].max() < scenario.goal.x - 1.0
+    # round a wall end and back (2 x hypot(6, 25) = 51 m): farther than the UGV drives within the time limit at the
+    # MPC's reference speed, 1 m/s (config/mpc.yaml)
+    detour = 2.0 * np.hypot(0.5 * (scenario.goal.x - scenario.start.x), upper[:, 1].max())
+    assert detour > scenario.time_limit * 1.0
+
+
+def test_vphmpc_drives_through_a_gap_half_again_the_body_width(episodes):
+    """Issue 15: the paper's strip, 2R = 1.01 m wide (R the circle round the body), closes a 0.675 m gap by
+    construction; vphmpc's VPH+ uses the body's strip (0.275 m each side) through gaps, and the path check and the
+    turning mask keep the body off the wall's ends. No contact, no recovery."""
+    result = episodes('narrow_gap')
+    assert result.outcome == 'reached', result.error or result.sim.get('collision')
+    assert result.min_clearance > 0.0 and result.steering.reversing_steps == 0
+    assert_within_steering_limits(result)
+
+
+def test_vphmpc_drives_the_demo_without_reversing(episodes):
+    """Issue 15: on paper_like (``make demo``) vphmpc reverses at no step, and reaches within 5 % of vph_only's
+    time (the same VPH+ without the MPC)."""
+    result = episodes('paper_like', record=True)
+    baseline = episodes('paper_like', 'vph_only')
+    assert result.outcome == baseline.outcome == 'reached'
+    assert result.steering.reversing_steps == 0
+    assert result.time <= 1.05 * baseline.time
 
 
 def test_vph_only_jumps_where_vphmpc_is_smooth(episodes):

@@ -187,10 +187,11 @@ def test_the_guard_remembers_a_point_the_laser_no_longer_sees():
     assert limits.left == pytest.approx(math.pi / 4, abs=1e-9)
     assert manta_guard(with_memory=False).limits(empty, BEAMS, pose=(0.1, 0.0, 0.0)).left == math.pi
     # beside the front edge (x = 0.8 m) and hypot(0.8, 1.039 - 0.5) = 0.965 m from the left centre, in the
-    # full-lock sweep [0.764, 1.538) m: with rule 5 the remembered point blocks every left turn
+    # full-lock sweep [0.764, 1.538) m: with rule 5 the remembered point limits the left turn where the side meets
+    # it, asin(0.764 / 0.965) - atan2(0.539, 0.8) = 52.4° - 34.0° = 18.4°, short of the 45° bearing
     ruled = manta_guard(with_memory=True)
     ruled.limits(*one_point_scan(0.9, 0.5), pose=(0.0, 0.0, 0.0))
-    assert ruled.limits(empty, BEAMS, pose=(0.1, 0.0, 0.0)).left == 0.0
+    assert ruled.limits(empty, BEAMS, pose=(0.1, 0.0, 0.0)).left == pytest.approx(math.radians(18.4), abs=2e-3)
 
 
 def test_vph_chooses_only_a_direction_the_car_can_turn_to():
@@ -220,16 +221,28 @@ def beside_limits(point, half_width=MANTA_BODY.half_width):
     )
 
 
-def test_a_point_beside_the_body_in_the_full_lock_sweep_blocks_every_turn_towards_it():
+def full_lock_right_contact(point, heading_change):
+    """Whether the checked body, turning right at full lock by ``heading_change`` [rad], meets ``point``."""
+    arc = arc_poses((0.0, 0.0, 0.0), -1.0 / MANTA_R_MIN, MANTA_R_MIN * heading_change, 400)
+    return first_contact(MANTA_BODY, arc, np.array([point])) is not None
+
+
+def test_a_point_beside_the_body_limits_the_turn_towards_it_where_the_side_meets_it():
     # (0.43, -0.33): |(0.43, -0.33) - (0, -1.039)| = hypot(0.43, 0.709) = 0.829 m, in [0.764, r_min + R_s): the
-    # sweep covers it. Its bearing from P_r, atan2(-0.33, 0.43 - 0.3) = -68.5°, was the only limit (VFH+'s rule).
+    # full-lock sweep covers it. Its bearing from P_r, atan2(-0.33, 0.43 - 0.3) = -68.5°, was VFH+'s only limit.
+    # About the centre it sits at atan2(0.709, 0.43) = 58.8° from the axle's line and enters the body's side
+    # (0.764 m from the centre on that line) at asin(0.764 / 0.829) = 67.1°: after a turn of 8.3°.
     point = (0.43, -0.33)
     assert beside_limits(point, half_width=None).right == pytest.approx(math.atan2(-0.33, 0.13))
-    limits = beside_limits(point)
-    assert limits.right == 0.0 and limits.left == math.pi
-    # and the swept arc confirms it: at full lock right the checked body meets the point within a quarter turn
-    arc = arc_poses((0.0, 0.0, 0.0), -1.0 / MANTA_R_MIN, MANTA_R_MIN * math.pi / 2, 200)
-    assert first_contact(MANTA_BODY, arc, np.array([point])) is not None
+    limit = -beside_limits(point).right
+    inner = MANTA_R_MIN - MANTA_BODY.half_width
+    rho = math.hypot(0.43, MANTA_R_MIN - 0.33)
+    assert limit == pytest.approx(math.asin(inner / rho) - math.atan2(MANTA_R_MIN - 0.33, 0.43), abs=1e-12)
+    assert limit == pytest.approx(math.radians(8.3), abs=math.radians(0.1))
+    # the swept arc agrees: a full-lock turn of 1° less misses the point, 1° more meets it
+    assert not full_lock_right_contact(point, limit - math.radians(1.0))
+    assert full_lock_right_contact(point, limit + math.radians(1.0))
+    assert beside_limits(point).left == math.pi
 
 
 def test_a_point_beside_the_body_outside_the_sweep_or_behind_the_axle_keeps_vfh_plus_rule():

@@ -46,14 +46,14 @@ The adaptation to a car and to VPH+, and why:
 5. **The side swings into points beside it** (optional, with ``half_width``). A point beside the body, ahead of the
    rear axle (0 < x ≤ ``front``), on the side of a turn, in the annulus the body sweeps at full lock that way
    (r_min − half_width ≤ |O − c| < r_min + R_s), is met by the body's side: turning about c keeps its distance ρ
-   from c while it moves back along the body, and its distance from the centre line shrinks to r_min − ρ <
-   half_width when it passes the rear axle (a gentler turn, on a circle of radius r > r_min, approaches less but
-   still approaches). VFH+'s own-side rule limits that side at the point's bearing from P_r, which beside the body
-   is ±90° or more: no limit at all. Such a point limits its own side at straight ahead (φ = 0): the car drives
-   on straight until the point is behind its rear axle, where a turn swings the side away from it. Measured:
-   paper_like, the UGV turned at full lock round the thin wall's end, which then lay 4 cm inside the path check's
-   clearance beside the rear axle; the path check stopped it (and, before ``path_receding``, the recovery
-   reversed); with this rule it passes the end 28 cm clear (the in-process run of the README's "Beyond the paper").
+   from c while it moves back along the body, and its distance from the centre line shrinks to r_min − ρ ≤
+   half_width by the time it passes the rear axle. VFH+'s own-side rule limits that side at the point's bearing
+   from P_r, which beside the body is ±90° or more: no limit at all. Here it limits its side at the heading change
+   after which the full-lock turn's side meets it (:func:`contact_turn`; the full-lock turn is the one that sweeps
+   farthest inwards), as VFH+'s bearing does for a disc robot. Measured: paper_like, the UGV turned at full lock
+   round the thin wall's end, which then lay 4 cm inside the path check's clearance beside the rear axle; the
+   path check stopped it (and, before ``path_receding``, the recovery reversed). Blocking the whole side instead
+   (φ = 0) cost BARN's clutter dearly (barn_1: a timeout after 15 recoveries instead of 9 s).
 
 VPH+'s own admissibility stays as the paper has it; this mask is an extra condition (AND) for the modes that
 want it, and leaves ``vph_only`` and the paper's mode unchanged. Pure numpy.
@@ -133,8 +133,9 @@ def turning_limits(
     ``front``, its ``half_width`` [m] (``Footprint.half_width``; None: no rule 5).
 
     φ_l = the smallest bearing from P_r among the points with y ≥ 0 that block the left circle, 0 if a point with
-    y < 0 and x > ``front`` blocks it or (rule 5) a point with y > 0 and 0 < x ≤ ``front`` lies in the annulus
-    r_min − half_width ≤ |O − c_left| < r_min + R_s, π if none; φ_r the mirror image, −π if none.
+    y < 0 and x > ``front`` blocks it, π if none; with rule 5 at most the heading change at which a full-lock left
+    turn brings the body's side onto a blocking point with y > 0 and 0 < x ≤ ``front`` (:func:`contact_turn`);
+    φ_r the mirror image, −π if none.
     """
     points = _checked(points, min_turning_radius, safety_radius)
     if not math.isfinite(origin_x) or (front is not None and not math.isfinite(front)):
@@ -144,17 +145,35 @@ def turning_limits(
     # |bearing| from P_r: atan2 gives -0.0 or -π for y = -0.0, so the sign of y, not of atan2, decides the side
     off_axis = np.abs(np.arctan2(y, x - origin_x))  # [rad] in [0, π]
     ahead = np.zeros(len(points), dtype=bool) if front is None else x > front
-    stop_left = blocks_left & (y < 0.0) & ahead
-    stop_right = blocks_right & (y > 0.0) & ahead
-    if half_width is not None and front is not None:
-        # rule 5: beside the body ahead of the rear axle, in the annulus the full-lock sweep covers
-        inner2 = max(min_turning_radius - half_width, 0.0) ** 2
+    left = _limit(off_axis, blocks_left & (y >= 0.0), blocks_left & (y < 0.0) & ahead)
+    right = _limit(off_axis, blocks_right & (y <= 0.0), blocks_right & (y > 0.0) & ahead)
+    if half_width is not None and front is not None:  # rule 5: beside the body, ahead of the rear axle
         beside = (x > 0.0) & (x <= front)
-        stop_left |= blocks_left & (y > 0.0) & beside & (x * x + (y - min_turning_radius) ** 2 >= inner2)
-        stop_right |= blocks_right & (y < 0.0) & beside & (x * x + (y + min_turning_radius) ** 2 >= inner2)
-    left = _limit(off_axis, blocks_left & (y >= 0.0), stop_left)
-    right = _limit(off_axis, blocks_right & (y <= 0.0), stop_right)
+        left_side, right_side = blocks_left & beside & (y > 0.0), blocks_right & beside & (y < 0.0)
+        left = min(left, contact_turn(x[left_side], y[left_side], min_turning_radius, half_width))
+        right = min(right, contact_turn(x[right_side], -y[right_side], min_turning_radius, half_width))
     return TurningLimits(left, -right)
+
+
+def contact_turn(x: np.ndarray, beside: np.ndarray, min_turning_radius: float, half_width: float) -> float:
+    """Rule 5: the smallest heading change ψ* [rad] of a full-lock turn towards points at ``x`` (K,) [m] ahead of
+    base_link and ``beside`` (K,) [m] > 0 off the centre line on the turn's side, before the body's side (at
+    ``half_width`` [m]) meets one; π if none is met. About the turning centre c, r_min to that side, a point lies
+    at ρ = |O − c| and at the angle β0 = atan2(r_min − beside, x) from the axle's line; the turn rotates it on its
+    circle towards the body, which it enters through the side b = r_min − half_width at β = asin((r_min −
+    half_width)/ρ): ψ* = β − β0 (0 for a point already within the width), for ρ ≥ r_min − half_width (a point
+    nearer c is passed outside of).
+    """
+    if x.size == 0:
+        return math.pi
+    inner = min_turning_radius - half_width  # [m] radius of the body's side at full lock, on the axle's line
+    across = min_turning_radius - beside  # [m]
+    rho = np.hypot(x, across)
+    met = rho >= inner
+    if not met.any():
+        return math.pi
+    turn = np.arcsin(np.minimum(inner / rho[met], 1.0)) - np.arctan2(across[met], x[met])
+    return float(max(turn.min(), 0.0))
 
 
 def _limit(off_axis: np.ndarray, own_side: np.ndarray, across_ahead: np.ndarray) -> float:
