@@ -812,6 +812,10 @@ def _raise_if_misconfigured(name: str, proc: NodeProcess) -> None:
     log = proc.log()
     found = re.findall(r'invalid configuration: (.*)', log)
     reason = found[-1].strip() if found else f'exit code {proc.returncode}\n{log[-2000:]}'
+    if name == 'stack' and found:  # one process: the stack names the node (vphmpc_ros.apps.stack)
+        node, _, rest = reason.partition(': ')
+        if node in NODE_MODULES:
+            name, reason = node, rest
     raise RunnerError(f'invalid configuration of {name}: {reason} (its log: {proc.log_path})')
 
 

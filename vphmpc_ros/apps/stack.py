@@ -15,8 +15,9 @@ The nodes are found by module name, as the runner starts them (``NODE_CLASSES``)
 keep ``vphmpc_ros.apps`` from importing the nodes' modules.
 
 Exit codes: those of :func:`vphmpc_ros.ros.node_main.run_node` (0 after a normal shutdown, 2 when a node cannot be
-built from its configuration: the message names the node and the cause), 1 when a callback raised (the traceback is
-printed: one crashing node takes the stack down, and whoever started it starts a fresh one).
+built from its configuration, a misspelt parameter included: the message, ``invalid configuration: NODE: cause``,
+names the node and the cause), 1 when a callback raised (the traceback is printed: one crashing node takes the
+stack down, and whoever started it starts a fresh one).
 """
 
 from __future__ import annotations
@@ -76,6 +77,7 @@ def run_stack(nodes: list[tuple[str, list[str]]]) -> int:
 
     from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
     from vphmpc_ros.ros.node_main import CONFIGURATION_ERRORS
+    from vphmpc_ros.ros.params import check_overrides
     from vphmpc_sim.world import SimulatorError
 
     refused: tuple[type[BaseException], ...] = (*CONFIGURATION_ERRORS, SimulatorError)
@@ -87,10 +89,11 @@ def run_stack(nodes: list[tuple[str, list[str]]]) -> int:
         for name, args in nodes:
             try:
                 node = node_class(name)(cli_args=args)
+                built.append(node)
+                check_overrides(node)  # as run_node: a misspelt parameter is an error, not ignored
             except refused as exc:
-                get_logger(name).fatal(f'invalid configuration: {exc}')
+                get_logger(name).fatal(f'invalid configuration: {name}: {exc}')
                 return EXIT_BAD_CONFIGURATION
-            built.append(node)
             executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
