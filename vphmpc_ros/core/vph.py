@@ -780,7 +780,9 @@ def _tiled_nearest(
     if keep.size == 0:
         return nearest[:m]
     c_all, s_all = np.concatenate((c, c, c, padding)), np.concatenate((s, s, s, padding))
-    _evaluate_tile_pairs(nearest, c_all, s_all, c, s, d32, robot_radius, reach.position[j[keep]], start[keep])
+    # the kept pairs by tile (a radix sort of small integers), so that each tile's minimum is one reduction
+    keep = keep[np.argsort(tile[keep].astype(np.uint16 if tiles <= 0xFFFF else np.intp), kind='stable')]
+    _evaluate_tile_pairs(nearest, c_all, s_all, c, s, d32, robot_radius, reach.position[j[keep]], tile[keep])
     return nearest[:turns].reshape(3, m).min(axis=0)
 
 
@@ -793,22 +795,35 @@ def _evaluate_tile_pairs(
     d32: np.ndarray,
     robot_radius: float,
     own: np.ndarray,
-    first_position: np.ndarray,
+    tile: np.ndarray,
 ) -> None:
     """Lower ``nearest`` (circle positions,) [m] float32 in place by the projections of the points at sorted
-    positions ``own`` (q,) on the _TILE directions from ``first_position`` (q,) on (unit vectors ``c_all``,
-    ``s_all`` over the circle; ``c``, ``s`` (m,) of the directions, ``d32`` (m,) [m] float32).
+    positions ``own`` (q,) on the _TILE directions of their ``tile`` (q,) of the circle, sorted by tile (unit
+    vectors ``c_all``, ``s_all`` over the circle; ``c``, ``s`` (m,) of the directions, ``d32`` (m,) [m] float32).
+
+    One row per pair, the tile's directions along it: the directions' unit vectors are gathered a tile (a row) at a
+    time, and as the pairs of one tile are consecutive rows, each chunk's minimum per tile is one
+    ``minimum.reduceat`` over its rows (a scatter with ``minimum.at`` costs several times more per pair); the tiles
+    of a chunk are distinct, so one assignment stores them.
     """
-    cj, sj, dj = c[own], s[own], d32[own]
+    cj, sj, dj = c[own][:, None], s[own][:, None], d32[own][:, None]
     mj = _strip_sin(dj, robot_radius)
-    offsets = np.arange(_TILE)[:, None]
-    columns = max(1, _CHUNK_PAIRS // _TILE)
-    for first in range(0, own.size, columns):
-        part = slice(first, first + columns)
-        # (_TILE, pairs): row b holds direction b of each pair's tile; a point's quantities run along the row
-        direction = first_position[part] + offsets
-        projections = _strip_projections(cj[part], sj[part], dj[part], mj[part], c_all[direction], s_all[direction])
-        np.minimum.at(nearest, direction.ravel(), projections.ravel())
+    by_tile = nearest.reshape(-1, _TILE)  # views: row t holds the directions of tile t
+    c_tiles, s_tiles = c_all.reshape(-1, _TILE), s_all.reshape(-1, _TILE)
+    new_tile = np.empty(tile.size, dtype=bool)  # the first pair of each tile
+    new_tile[0] = True
+    np.not_equal(tile[1:], tile[:-1], out=new_tile[1:])
+    rows = max(1, _CHUNK_PAIRS // _TILE)
+    for first in range(0, own.size, rows):
+        part = slice(first, first + rows)
+        tiles = tile[part]
+        # (pairs, _TILE): row k holds pair k's point against each direction of its tile
+        projections = _strip_projections(cj[part], sj[part], dj[part], mj[part], c_tiles[tiles], s_tiles[tiles])
+        starts = new_tile[part]  # a view
+        starts[0] = True  # the chunk's first tile may continue from the previous chunk
+        group = starts.nonzero()[0]
+        touched = tiles[group]
+        by_tile[touched] = np.minimum(by_tile[touched], np.minimum.reduceat(projections, group, axis=0))
 
 
 def _strip_projections(
