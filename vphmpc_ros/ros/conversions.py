@@ -11,6 +11,7 @@ quaternion read (:mod:`vphmpc_ros.core.orientation`). What cannot be used raises
 from __future__ import annotations
 
 import array
+import functools
 import math
 
 import numpy as np
@@ -155,14 +156,28 @@ def laser_scan_to_polar(msg):
     Raises :class:`InputError` naming the field when the header is inconsistent
     (:func:`vphmpc_ros.core.scan_header.scan_header_problem`: the angles, the range count, the range limits).
     """
+    # rclpy keeps a float32 sequence as an array('f'): read through its buffer, one copy to float64
     ranges = np.asarray(msg.ranges, dtype=np.float32).astype(np.float64)
     problem = scan_header_problem(
         msg.angle_min, msg.angle_max, msg.angle_increment, ranges.size, msg.range_min, msg.range_max
     )
     if problem is not None:
         raise InputError(problem)
-    ranges, angles = beams_in_increasing_order(ranges, msg.angle_min, msg.angle_increment)
+    if msg.angle_increment < 0.0:
+        ranges = ranges[::-1].copy()
+    angles = _increasing_beam_angles(float(msg.angle_min), float(msg.angle_increment), ranges.size)
     return PolarScan(ranges=ranges, angles=angles, range_min=float(msg.range_min), range_max=float(msg.range_max))
+
+
+@functools.lru_cache(maxsize=8)
+def _increasing_beam_angles(angle_min: float, angle_increment: float, count: int) -> np.ndarray:
+    """The beam angles (count,) [rad] of a scan header in increasing order
+    (:func:`~vphmpc_ros.core.scan_header.beams_in_increasing_order`), read-only: computed once per scanner, since a
+    scanner's header repeats scan after scan (and VPH+'s per-scanner constants are keyed by these angles).
+    """
+    _, angles = beams_in_increasing_order(np.zeros(count), angle_min, angle_increment)
+    angles.flags.writeable = False  # shared by every scan of the scanner
+    return angles
 
 
 def increasing_scan_geometry(msg) -> tuple[float, float, float]:
@@ -258,8 +273,9 @@ def vph_markers_to_msg(result, angles, header, window_radius: float):
     """:class:`~vphmpc_ros.core.vph.VphResult` -> ``visualization_msgs/MarkerArray`` (/vph/markers) in the scan's frame.
 
     A DELETEALL first (so blocks of the previous scan vanish), then each block as a line through its points at the
-    reachable distance D_i (capped at ``window_radius`` L [m]), red when concave (B = 0), amber otherwise, and the
-    chosen direction as a green arrow of length min(D, L) [m]. ``angles`` (n,) [rad].
+    reachable distance D_i (capped at ``window_radius`` L [m]; unknown beams inside a merged block have none), red when
+    concave (B = 0), amber otherwise, and the chosen direction as a green arrow of length min(D, L) [m]. ``angles``
+    (n,) [rad].
     """
 
     def line_marker(ns: str, marker_id: int, kind: int, color: ColorRGBA, points: list) -> Marker:
@@ -268,18 +284,22 @@ def vph_markers_to_msg(result, angles, header, window_radius: float):
         marker.scale.x, marker.scale.y, marker.scale.z = 0.05, 0.12, 0.12  # [m] line width; arrow head
         return marker
 
-    distance = np.fmin(result.reachable, window_radius)
-    xs, ys = distance * np.cos(angles), distance * np.sin(angles)
+    distance = np.minimum(result.reachable, window_radius)  # NaN stays NaN (fmin would draw it at L)
+    with np.errstate(invalid='ignore'):  # NaN (unknown) beams: no point
+        xs, ys = distance * np.cos(angles), distance * np.sin(angles)
+    # the points of every block at once, as Python floats: the per-point work left is the Point itself
+    finite = np.isfinite(distance)
+    beams = finite.nonzero()[0]
+    xs_list, ys_list = xs[beams].tolist(), ys[beams].tolist()
+    blocks = np.asarray(result.blocks, dtype=np.intp).reshape(-1, 2)
+    begin = np.searchsorted(beams, blocks[:, 0], side='left').tolist()  # first finite beam of each block
+    end = np.searchsorted(beams, blocks[:, 1], side='right').tolist()  # after its last
+    concave_blocks = (result.symbol[blocks[:, 0]] == 0).tolist()
     markers = [Marker(header=header, action=Marker.DELETEALL)]
-    for k, (first, last) in enumerate(result.blocks):
-        beams = [i for i in range(first, last + 1) if np.isfinite(distance[i])]
-        concave = result.symbol[first] == 0
-        color = ColorRGBA(r=0.9, g=0.1, b=0.1, a=1.0) if concave else ColorRGBA(r=1.0, g=0.65, b=0.0, a=1.0)
-        markers.append(
-            line_marker(
-                VPH_MARKER_BLOCKS, k, Marker.LINE_STRIP, color, [Point(x=float(xs[i]), y=float(ys[i])) for i in beams]
-            )
-        )
+    for k in range(len(blocks)):
+        color = ColorRGBA(r=0.9, g=0.1, b=0.1, a=1.0) if concave_blocks[k] else ColorRGBA(r=1.0, g=0.65, b=0.0, a=1.0)
+        points = [Point(x=x, y=y) for x, y in zip(xs_list[begin[k] : end[k]], ys_list[begin[k] : end[k]])]
+        markers.append(line_marker(VPH_MARKER_BLOCKS, k, Marker.LINE_STRIP, color, points))
     if result.direction is not None:
         length = float(min(result.free_distance, window_radius))
         tip = Point(x=length * math.cos(result.direction), y=length * math.sin(result.direction))
