@@ -337,16 +337,15 @@ def interpret_ranges(
     ``is_hit``: the beam is an obstacle point O_j (a return or ``-inf``). ``is_known``: ``d`` is not NaN.
     """
     d = np.array(ranges, dtype=np.float64)
-    miss = (d > range_max) | (d == np.inf)  # +inf: no return, even when range_max is +inf
-    below = d < range_min  # -inf included
-    too_close = d == -np.inf
-    d[miss] = range_max
+    miss = d > range_max if range_max < math.inf else d == math.inf  # +inf: no return, even when range_max is +inf
+    too_close = d == -math.inf
+    d[d < range_min] = math.nan  # -inf included, set to range_min next (miss and below are disjoint)
     d[too_close] = range_min
-    d[below & ~too_close] = np.nan
+    d[miss] = range_max
     angle_ok = np.isfinite(angles)
     if not angle_ok.all():
-        d[~angle_ok] = np.nan
-    is_known = ~np.isnan(d)
+        d[~angle_ok] = math.nan
+    is_known = d == d  # not NaN
     return d, is_known & ~miss, is_known
 
 
