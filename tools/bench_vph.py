@@ -25,7 +25,11 @@ config/vph.yaml`` as a separate process in an isolated DDS domain (localhost onl
 then ``--node-scans`` scans from the ``scenes`` family at the scanner's rate from a driver-like publisher node in
 this process (``ranges`` filled from a float32 buffer as an ``array('f')``, as a driver fills its message), and
 times each scan from just before ``publish`` to the arrival of the ``vph/desired_heading`` with the scan's stamp
-(scans that are not ``ok`` are counted, not timed). Prints p50/p99 per run and their medians. Asserts nothing.
+(scans that are not ``ok`` are counted, not timed). Each scan is of another world, so the odometry puts it
+``PLACE_SPACING`` from the previous scan's place (alternately x = 0 and 10 m, the goal ahead of both): the turning
+mask's memory (on by default) then holds the points of the scan's own world, as a real UGV's holds those of the one
+world it drives through, instead of piling up those of every earlier world at one place (thousands of points, up
+to twice the mask's time). Prints p50/p99 per run and their medians. Asserts nothing.
 Usage:
 
     .venv/bin/python tools/bench_vph.py [--scans 1000] [--repetitions 5] [--node-scans 400] [--node-runs 3]
@@ -57,6 +61,9 @@ SCAN_RATES = {181: 20.0, 1081: 40.0}  # beams -> [Hz] the paper's laser; a Hokuy
 RANGE_MAX = 80.0  # [m] the paper's laser
 NOISE = 0.01  # [m] range noise, standard deviation
 NAN_SHARE = 0.01  # share of NaN beams
+PLACE_SPACING = 10.0  # [m] between the places of consecutive scans sent to vph_node: more than the reach of the
+#   turning mask's memory (3.42 m on the manta), which forgets by place
+GOAL_X = 30.0  # [m] the goal of the node benchmark in odom, ahead of both places
 
 
 # --- synthetic scans ---------------------------------------------------------------------------------------------
@@ -284,7 +291,7 @@ def bench_node(n_beams: int, count: int, rate: float, seed: int, env: dict) -> t
         )
         goal = PoseStamped()
         goal.header.frame_id = 'odom'
-        goal.pose.position.x = 20.0
+        goal.pose.position.x = GOAL_X
         goal.pose.orientation.w = 1.0
         goal_pub.publish(goal)
 
@@ -299,6 +306,7 @@ def bench_node(n_beams: int, count: int, rate: float, seed: int, env: dict) -> t
             stamp = node.get_clock().now().to_msg()
             odom = Odometry()
             odom.header.stamp, odom.header.frame_id = stamp, 'odom'
+            odom.pose.pose.position.x = PLACE_SPACING * (k % 2)  # a new world: away from the last one's points
             odom.pose.pose.orientation.w = 1.0
             odom.twist.twist.linear.x = 1.0
             odom_pub.publish(odom)
