@@ -33,7 +33,10 @@ to twice the mask's time). Prints p50/p99 per run and their medians. Asserts not
 Usage:
 
     .venv/bin/python tools/bench_vph.py [--scans 1000] [--repetitions 5] [--node-scans 400] [--node-runs 3]
-        [--no-node]
+        [--no-node] [--stages]
+
+``--stages`` also prints the mean time of each step of ``compute_direction`` (REP 117, recentring, §A, §B-§C,
+§D-§E) on ``--scans`` scenes: where the core's time goes.
 """
 
 from __future__ import annotations
@@ -224,6 +227,56 @@ def bench_core(
         )
 
 
+def stage_times(n_beams: int, scans_count: int, seed: int, params: VphParams) -> dict[str, float]:
+    """Mean thread CPU time [s] per scan of each step of ``compute_direction`` on ``scans_count`` scenes, the steps
+    called one after the other as ``compute_direction`` calls them (without its input checks, the turning mask and
+    the concave fallback).
+    """
+    from vphmpc_ros.core import vph
+    from vphmpc_ros.core.angles import wrap_angle
+
+    rng = np.random.default_rng(seed)
+    angles = beam_angles(n_beams)
+    scans = scene_scans(n_beams, scans_count, rng)
+    goals = rng.uniform(-math.pi, math.pi, scans_count)
+    speeds = rng.uniform(0.0, 2.0, scans_count)
+    totals: dict[str, float] = {}
+
+    def step(name: str, started: float) -> float:
+        now = time.thread_time()
+        totals[name] = totals.get(name, 0.0) + now - started
+        return now
+
+    for ranges, goal, speed in zip(scans, goals, speeds):
+        t = time.thread_time()
+        d, is_hit, is_known = vph.interpret_ranges(ranges, angles, 0.0, RANGE_MAX)
+        t = step('REP 117 (interpret_ranges)', t)
+        d, recentred = vph.recentre(d, angles, params.origin_offset)
+        bearing, distance = vph.recentre_goal(goal, 20.0, params.origin_offset)
+        t = step('recentring on P_r', t)
+        reachable = vph.reachable_distances(d, is_hit, recentred, params.robot_radius)
+        t = step('§A eq. 8-10 (reachable_distances)', t)
+        _, symbol = vph.symbol_blocks(d, is_hit, reachable, recentred, params, distance)
+        t = step('§B-§C (symbol_blocks)', t)
+        d_safe = vph.safe_distance(speed, params.brake_deceleration, params.reaction_time, params.safety_margin)
+        threshold = vph.threshold_function(reachable, d_safe)
+        bearing = wrap_angle(bearing)
+        admissible = vph.admissible_directions(recentred, is_known, params.max_direction_angle)
+        cost = vph.cost_function(reachable, recentred, symbol, threshold, admissible, bearing, params)
+        vph.select_direction(cost, recentred, bearing)
+        step('§D-§E (threshold, cost, direction)', t)
+    return {name: total / scans_count for name, total in totals.items()}
+
+
+def print_stages(n_beams: int, scans_count: int, seed: int, params: VphParams) -> None:
+    """Print :func:`stage_times`: mean [ms] and share of each step."""
+    times = stage_times(n_beams, scans_count, seed, params)
+    whole = sum(times.values())
+    print(f'  steps of compute_direction, {n_beams} beams, {scans_count} scenes (mean cpu per scan):')
+    for name, seconds in times.items():
+        print(f'    {name:38s} {seconds * 1e3:7.3f} ms  {100.0 * seconds / whole:5.1f} %')
+
+
 def driver_scan_message(msg, ranges: np.ndarray) -> None:
     """Fill ``msg.ranges`` as a driver does: from a float32 buffer, as an ``array('f')`` (no list, no per-value
     checks in the message's setter).
@@ -374,6 +427,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--node-runs', type=int, default=3, help='vph_node runs (a fresh process each) per scanner')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--no-node', action='store_true', help='only the core')
+    parser.add_argument(
+        '--stages', action='store_true', help="also the mean time of each step of compute_direction (P_r's defaults)"
+    )
     args = parser.parse_args(argv)
 
     reservation = None
@@ -398,6 +454,9 @@ def main(argv: list[str] | None = None) -> int:
         bench_core(
             n_beams, 'scenes', args.scans, args.repetitions, args.seed, laser_origin, ', reference P_r at the laser,'
         )
+    if args.stages:
+        for n_beams in SCANNERS:
+            print_stages(n_beams, args.scans, args.seed, params)
     if reservation is None:
         return 0
     print(f'vph_node over DDS (domain {reservation.domain_id}, localhost only), {args.node_runs} runs per scanner:')
