@@ -679,6 +679,18 @@ def test_reachable_matches_eq8_pair_by_pair_on_recentred_scans(scanner, plan, mo
     assert shortened > angles.size // 4
 
 
+def test_reachable_matches_eq8_when_a_tile_spans_chunks(monkeypatch):
+    # every point in tiles, and chunks of 3 pairs (rows) of a tile each: most tiles' pairs are split over several
+    # chunks, whose minima must combine into the same D as the literal double loop
+    monkeypatch.setattr(vph, '_sorted_plan', PLANS['all in tiles'])
+    monkeypatch.setattr(vph, '_CHUNK_PAIRS', 3 * vph._TILE)
+    rng = np.random.default_rng(7)
+    d, is_hit, recentred_angles = recentred_scan(rng, SCANNERS['541 / 270 deg'], 0.45, 0.05)
+    expected = literal_reachable(d, is_hit, recentred_angles, 0.5)
+    np.testing.assert_allclose(reachable_distances(d, is_hit, recentred_angles, 0.5), expected, atol=2e-5)
+    assert np.sum((expected > 0.0) & (expected < d - 0.5 - 1e-3)) > 20  # beams cut by other points
+
+
 # --- P_r behind the laser (recentre) --------------------------------------------------------------------------
 
 
