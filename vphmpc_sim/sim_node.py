@@ -654,6 +654,9 @@ class SimNode(Node):
         self._episode_pub.publish(episode_to_msg(episode, self._stamp(), self.episode_id))
 
     def _finish(self) -> None:
+        # an end outside a cycle (the controller gave up) has not been published yet: every reader of sim/episode
+        # (the runner of a long-lived stack, the controllers' final reports) learns of the end from this message
+        self._publish_episode()
         self._done = True
         self._awaiting = None
         self._watchdog.cancel()

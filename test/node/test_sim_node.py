@@ -22,8 +22,15 @@ from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
+from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.vehicle import load_vehicle
-from vphmpc_ros.ros.conversions import quaternion_to_yaw, stamp_key, stamp_to_sec, yaw_to_quaternion
+from vphmpc_ros.ros.conversions import (
+    quaternion_to_yaw,
+    stamp_key,
+    stamp_to_sec,
+    vph_status_to_msg,
+    yaw_to_quaternion,
+)
 from vphmpc_ros.ros.params import ParameterError
 from vphmpc_ros.ros.processes import python_module_command, spin_until
 from vphmpc_ros.ros.tf_static import TF_STATIC_QOS
@@ -235,6 +242,21 @@ def test_goal_waypoints_episode_and_result(ros_context, executor, tmp_path):
     late.create_subscription(PoseStamped, '/goal_pose', latched.append, LATCHED)
     spin_until(executor, lambda: latched, 5.0, 'the latched goal')
     assert latched[-1].pose.position.x == 6.0
+
+
+def test_a_stuck_status_ends_the_episode_and_sim_episode_says_so(ros_context, executor, tmp_path):
+    # the controller gives up between two cycles: the end must still reach sim/episode's readers (a long-lived
+    # stack's runner waits for it; the result file alone came only when a fresh sim_node exited)
+    result_path = tmp_path / 'result.json'
+    driver = Driver(ros_context, executor, policy=lambda scan: (0.5, 0.0))
+    status_pub = driver.node.create_publisher(DiagnosticArray, '/vph/status', 10)
+    sim = start_sim(ros_context, executor, scenario=write_scenario(tmp_path), result_path=str(result_path))
+    spin_until(executor, lambda: len(driver.scans) >= 3, 15.0, 'three scans')
+    stamp = stamp_to_sec(driver.scans[1].header.stamp)
+    report = VphStatusReport(state=VphState.STUCK, stamp=stamp, free_distance=0.0, goal_distance=50.0)
+    status_pub.publish(vph_status_to_msg(report, driver.scans[1].header.stamp))
+    spin_until(executor, lambda: msg_to_episode(driver.episodes[-1])['status'] == 'stuck', 5.0, 'stuck on sim/episode')
+    assert sim._done and json.loads(result_path.read_text())['outcome'] == 'stuck'
 
 
 def test_nonfinite_commands_are_ignored_and_counted(ros_context, executor, tmp_path):

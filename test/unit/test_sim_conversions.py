@@ -11,6 +11,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from vphmpc_ros.ros.conversions import (
     laser_scan_to_polar,
     msg_to_episode_id,
+    msg_to_episode_state,
     odometry_to_pose2d,
     quaternion_to_yaw,
     sec_to_stamp,
@@ -88,6 +89,16 @@ def test_episode_round_trip_and_levels():
     del msg.status[0].values[0]  # the id
     with pytest.raises(ValueError, match="'episode'"):
         msg_to_episode(msg)
+
+
+@pytest.mark.parametrize('status', list(EpisodeStatus))
+def test_every_episode_status_goes_on_sim_episode_as_its_name(status):
+    # an end the referee declares (stuck) is published like the others; the controllers read it by name
+    state = EpisodeState(status, 4.0, 2.0, 0, 1.0)
+    msg = episode_to_msg(state, sec_to_stamp(4.0), 1)
+    assert msg_to_episode(msg)['status'] == status.value == msg_to_episode_state(msg)
+    expected = {'collision': DiagnosticStatus.ERROR, 'timeout': DiagnosticStatus.WARN, 'stuck': DiagnosticStatus.WARN}
+    assert msg.status[0].level == expected.get(status.value, DiagnosticStatus.OK)
 
 
 def test_the_controller_nodes_read_the_episode_id_of_the_simulator():
