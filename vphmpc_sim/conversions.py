@@ -98,8 +98,8 @@ def goal_to_msg(x: float, y: float, stamp: Time, frame_id: str):
 def episode_to_msg(episode, stamp: Time, episode_id: int):
     """:class:`~vphmpc_sim.episode.EpisodeState` of episode ``episode_id`` -> ``DiagnosticArray`` for
     ``/sim/episode``: one status named ``episode``; ``message`` running | reached | collision | timeout | stuck;
-    ``values`` ``episode`` (the id: 0, 1, 2, ... per sim_node process), ``time`` [s], ``path_length`` [m], ``waypoint`` (index
-    of the current goal), ``min_clearance`` [m] (``inf`` without obstacles).
+    ``values`` ``episode`` (the id: 0, 1, 2, ... per sim_node process), ``time`` [s], ``path_length`` [m],
+    ``waypoint`` (index of the current goal), ``min_clearance`` [m] (``inf`` without obstacles).
     Level OK while running or reached, WARN on timeout or stuck (the controller gave up), ERROR on collision.
     """
     level = {
