@@ -156,6 +156,8 @@ class VphParams:
     #   direction in S (VFH+'s hysteresis term); 0 is the paper's eq. (14)
     variant: str = 'ours'  # 'ours': §B-§E as read above, with its exemptions; 'paper': §B-§E as printed, see the
     #   module docstring's "Paper-literal variant"
+    strip_half_width: float | None = None  # [m] beyond the paper: half-width of eq. (8)'s strip through gaps, the
+    #   margin at its end and R_Thr staying R (see :func:`strip_distances`); None: R, the paper's
 
     def __post_init__(self) -> None:
         for name in ('robot_radius', 'window_radius', 'brake_deceleration', 'k1', 'k2', 'k3', 'max_direction_angle'):
@@ -170,6 +172,10 @@ class VphParams:
         ):
             _require(name, getattr(self, name), lambda v: v >= 0.0, 'must be >= 0')
         _require('max_direction_angle', self.max_direction_angle, lambda v: v <= math.pi, 'must be <= pi')
+        if self.strip_half_width is not None:
+            _require(
+                'strip_half_width', self.strip_half_width, lambda v: 0.0 < v <= self.robot_radius, 'must be in (0, R]'
+            )
         if self.variant not in VPH_VARIANTS:
             raise ValueError(f"parameter 'variant' must be one of {VPH_VARIANTS}, got {self.variant!r}")
         if not self.k1 > self.k2:
@@ -337,16 +343,15 @@ def interpret_ranges(
     ``is_hit``: the beam is an obstacle point O_j (a return or ``-inf``). ``is_known``: ``d`` is not NaN.
     """
     d = np.array(ranges, dtype=np.float64)
-    miss = (d > range_max) | (d == np.inf)  # +inf: no return, even when range_max is +inf
-    below = d < range_min  # -inf included
-    too_close = d == -np.inf
-    d[miss] = range_max
+    miss = d > range_max if range_max < math.inf else d == math.inf  # +inf: no return, even when range_max is +inf
+    too_close = d == -math.inf
+    d[d < range_min] = math.nan  # -inf included, set to range_min next (miss and below are disjoint)
     d[too_close] = range_min
-    d[below & ~too_close] = np.nan
+    d[miss] = range_max
     angle_ok = np.isfinite(angles)
     if not angle_ok.all():
-        d[~angle_ok] = np.nan
-    is_known = ~np.isnan(d)
+        d[~angle_ok] = math.nan
+    is_known = d == d  # not NaN
     return d, is_known & ~miss, is_known
 
 
@@ -391,6 +396,46 @@ def recentre_goal(goal_bearing: float, goal_distance: float, offset: float) -> t
 
 
 # --- §A: modification of original information ---------------------------------------------------------------------
+
+
+def strip_distances(
+    d: np.ndarray,
+    is_hit: np.ndarray,
+    angles: np.ndarray,
+    robot_radius: float,
+    strip_half_width: float | None = None,
+    reach: float = math.inf,
+) -> np.ndarray:
+    """Beyond the paper: eqs. (8)–(10), with a strip narrower than R through gaps. D_i [m], (n,).
+
+    Why: the paper's disc of radius R (the circle round the body, 0.503 m on the manta) sweeps a 1.01 m strip,
+    which closes gaps the 0.45 m body drives straight through. But its extra width is also the slack a car needs
+    beside an obstacle it turns past (its body off-tracks, and the laser does not see beside it): measured with a
+    narrow strip everywhere, paper_like and wall_gap got stuck at corners VPH+ led the UGV past. So the narrow strip
+    counts in gaps only: D is the paper's (:func:`reachable_distances` with R), except on every run of adjacent
+    beams whose strip of half-width w = ``strip_half_width`` [m] reaches ``reach`` [m] (the window radius L, or the
+    goal if nearer) while the paper's does not, and which is bounded on both sides by a beam whose w-strip does not
+    reach it either (a gap, not the side of a single obstacle). There D_i = max(D_i(w) − (R − w), 0): the w-strip's
+    obstacles block it, and the margin kept at its end stays R (eq. 10). None or w ≥ R: the paper's D.
+    """
+    wide = reachable_distances(d, is_hit, angles, robot_radius)
+    if strip_half_width is None or strip_half_width >= robot_radius or wide.size < 3:
+        return wide
+    narrow = np.maximum(
+        reachable_distances(d, is_hit, angles, strip_half_width) - (robot_radius - strip_half_width), 0.0
+    )
+    with np.errstate(invalid='ignore'):
+        opens = narrow >= reach  # NaN (unknown): False
+        only_narrow = opens & ~(wide >= reach)
+    if not only_narrow.any():
+        return wide
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], only_narrow.view(np.int8), [0]))))
+    result = wide.copy()
+    for first, end in zip(edges[::2], edges[1::2], strict=True):  # runs [first, end) of narrow-only beams
+        bounded = first > 0 and end < wide.size and not opens[first - 1] and not opens[end]
+        if bounded:
+            result[first:end] = narrow[first:end]
+    return result
 
 
 def reachable_distances(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, robot_radius: float) -> np.ndarray:
@@ -780,7 +825,9 @@ def _tiled_nearest(
     if keep.size == 0:
         return nearest[:m]
     c_all, s_all = np.concatenate((c, c, c, padding)), np.concatenate((s, s, s, padding))
-    _evaluate_tile_pairs(nearest, c_all, s_all, c, s, d32, robot_radius, reach.position[j[keep]], start[keep])
+    # the kept pairs by tile (a radix sort of small integers), so that each tile's minimum is one reduction
+    keep = keep[np.argsort(tile[keep].astype(np.uint16 if tiles <= 0xFFFF else np.intp), kind='stable')]
+    _evaluate_tile_pairs(nearest, c_all, s_all, c, s, d32, robot_radius, reach.position[j[keep]], tile[keep])
     return nearest[:turns].reshape(3, m).min(axis=0)
 
 
@@ -793,22 +840,35 @@ def _evaluate_tile_pairs(
     d32: np.ndarray,
     robot_radius: float,
     own: np.ndarray,
-    first_position: np.ndarray,
+    tile: np.ndarray,
 ) -> None:
     """Lower ``nearest`` (circle positions,) [m] float32 in place by the projections of the points at sorted
-    positions ``own`` (q,) on the _TILE directions from ``first_position`` (q,) on (unit vectors ``c_all``,
-    ``s_all`` over the circle; ``c``, ``s`` (m,) of the directions, ``d32`` (m,) [m] float32).
+    positions ``own`` (q,) on the _TILE directions of their ``tile`` (q,) of the circle, sorted by tile (unit
+    vectors ``c_all``, ``s_all`` over the circle; ``c``, ``s`` (m,) of the directions, ``d32`` (m,) [m] float32).
+
+    One row per pair, the tile's directions along it: the directions' unit vectors are gathered a tile (a row) at a
+    time, and as the pairs of one tile are consecutive rows, each chunk's minimum per tile is one
+    ``minimum.reduceat`` over its rows (a scatter with ``minimum.at`` costs several times more per pair); the tiles
+    of a chunk are distinct, so one assignment stores them.
     """
-    cj, sj, dj = c[own], s[own], d32[own]
+    cj, sj, dj = c[own][:, None], s[own][:, None], d32[own][:, None]
     mj = _strip_sin(dj, robot_radius)
-    offsets = np.arange(_TILE)[:, None]
-    columns = max(1, _CHUNK_PAIRS // _TILE)
-    for first in range(0, own.size, columns):
-        part = slice(first, first + columns)
-        # (_TILE, pairs): row b holds direction b of each pair's tile; a point's quantities run along the row
-        direction = first_position[part] + offsets
-        projections = _strip_projections(cj[part], sj[part], dj[part], mj[part], c_all[direction], s_all[direction])
-        np.minimum.at(nearest, direction.ravel(), projections.ravel())
+    by_tile = nearest.reshape(-1, _TILE)  # views: row t holds the directions of tile t
+    c_tiles, s_tiles = c_all.reshape(-1, _TILE), s_all.reshape(-1, _TILE)
+    new_tile = np.empty(tile.size, dtype=bool)  # the first pair of each tile
+    new_tile[0] = True
+    np.not_equal(tile[1:], tile[:-1], out=new_tile[1:])
+    rows = max(1, _CHUNK_PAIRS // _TILE)
+    for first in range(0, own.size, rows):
+        part = slice(first, first + rows)
+        tiles = tile[part]
+        # (pairs, _TILE): row k holds pair k's point against each direction of its tile
+        projections = _strip_projections(cj[part], sj[part], dj[part], mj[part], c_tiles[tiles], s_tiles[tiles])
+        starts = new_tile[part]  # a view
+        starts[0] = True  # the chunk's first tile may continue from the previous chunk
+        group = starts.nonzero()[0]
+        touched = tiles[group]
+        by_tile[touched] = np.minimum(by_tile[touched], np.minimum.reduceat(projections, group, axis=0))
 
 
 def _strip_projections(
@@ -1172,7 +1232,8 @@ def compute_direction(
     d, angles = recentre(d, angles, params.origin_offset)
     if has_goal and params.origin_offset > 0.0:
         goal_bearing, goal_distance = recentre_goal(goal_bearing, goal_distance, params.origin_offset)
-    reachable = reachable_distances(d, is_hit, angles, params.robot_radius)
+    reach = min(params.window_radius, goal_distance) if has_goal else params.window_radius
+    reachable = strip_distances(d, is_hit, angles, params.robot_radius, params.strip_half_width, reach)
     blocks, symbol = symbol_blocks(d, is_hit, reachable, angles, params, goal_distance if has_goal else math.inf)
     d_safe = safe_distance(speed, params.brake_deceleration, params.reaction_time, params.safety_margin)
     threshold = threshold_function(reachable, d_safe)
