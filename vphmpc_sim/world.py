@@ -34,7 +34,9 @@ SOLVER_ITERATIONS = 20  # [-] constraint solver iterations per step
 OBSTACLE_COLOUR = (0.5, 0.5, 0.55, 1.0)  # [-] RGBA of the obstacles in the GUI
 # Collision filter groups: rays test only obstacles, never the ground or the vehicle itself. Bullet's ray
 # callbacks carry group 1 (btBroadphaseProxy::DefaultFilter), so obstacles must accept that group.
-RAY_QUERY_GROUP, GROUND_GROUP, OBSTACLE_GROUP, VEHICLE_GROUP = 1, 2, 4, 8
+RAY_QUERY_GROUP, GROUND_GROUP, OBSTACLE_GROUP, VEHICLE_GROUP, WHEEL_GROUP = 1, 2, 4, 8, 16
+# PyBullet lets two bodies collide when either one's group is in the other's mask (its default filter is an OR):
+# the wheels have a group of their own that no obstacle's mask holds, or they touch obstacles (the vehicle's)
 RAY_FILTER_MASK = OBSTACLE_GROUP  # what a laser ray may hit
 
 
@@ -85,7 +87,7 @@ def add_ground(client: int) -> int:
         0.0, pybullet.createCollisionShape(pybullet.GEOM_PLANE, physicsClientId=client), physicsClientId=client
     )
     pybullet.changeDynamics(ground, -1, lateralFriction=TYRE_FRICTION, physicsClientId=client)
-    pybullet.setCollisionFilterGroupMask(ground, -1, GROUND_GROUP, VEHICLE_GROUP, physicsClientId=client)
+    pybullet.setCollisionFilterGroupMask(ground, -1, GROUND_GROUP, VEHICLE_GROUP | WHEEL_GROUP, physicsClientId=client)
     return ground
 
 
@@ -135,8 +137,10 @@ def load_vehicle_body(client: int, vehicle: VehicleParams, pose: Pose2D) -> Vehi
     links = [-1, *joints.values()]
     wheels = set(rear + front)
     for link in links:
-        touches = GROUND_GROUP if link in wheels else GROUND_GROUP | OBSTACLE_GROUP
-        pybullet.setCollisionFilterGroupMask(body, link, VEHICLE_GROUP, touches, physicsClientId=client)
+        group, touches = (
+            (WHEEL_GROUP, GROUND_GROUP) if link in wheels else (VEHICLE_GROUP, GROUND_GROUP | OBSTACLE_GROUP)
+        )
+        pybullet.setCollisionFilterGroupMask(body, link, group, touches, physicsClientId=client)
     for link in links:
         pybullet.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0, physicsClientId=client)
     for j in rear + front:

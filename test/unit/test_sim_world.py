@@ -60,6 +60,19 @@ def test_a_body_overlapping_an_obstacle_touches_it_on_the_obstacle():
     assert 0.2 - 1e-6 <= x <= 0.4 + 1e-6 and abs(y) <= MANTA.half_width + 1e-6
 
 
+def test_the_wheels_touch_the_ground_only_and_the_chassis_the_obstacles():
+    # a post 1 cm beside the chassis (|y| <= 0.225 m) at the rear axle, 6 cm from the rear left wheel's centre
+    # (y = 0.175 m): inside that wheel's collision sphere (radius 0.09 m), so only the wheel could touch it
+    post = Box(0.0, 0.245, 0.0, 0.1, 0.02)  # x in [-0.05, 0.05], y in [0.235, 0.255]
+    with PhysicsWorld.build(World((post,)), physics_dt=0.01) as physics:
+        body = physics.add_vehicle(MANTA, Pose2D(0.0, 0.0, 0.0))
+        for _ in range(5):
+            pybullet.stepSimulation(physicsClientId=physics.client)
+        assert physics.obstacle_contact(body.body) is None
+        com, q = pybullet.getBasePositionAndOrientation(body.body, physicsClientId=physics.client)
+    assert base_link_from_com(com, q, body.inertial_offset)[2] == pytest.approx(MANTA.wheel_radius, abs=2e-3)
+
+
 def test_holds_only_the_same_obstacles():
     boxes, cylinders = (Box(5.0, 0.0, 0.0, 1.0, 1.0),), (Cylinder(8.0, 1.0, 0.5),)
     with PhysicsWorld.build(World(boxes, cylinders), physics_dt=0.01) as physics:
