@@ -30,10 +30,17 @@ times each scan from just before ``publish`` to the arrival of the ``vph/desired
 mask's memory (on by default) then holds the points of the scan's own world, as a real UGV's holds those of the one
 world it drives through, instead of piling up those of every earlier world at one place (thousands of points, up
 to twice the mask's time). Prints p50/p99 per run and their medians. Asserts nothing.
+
+Floor (with the node): the same harness, scans and rates against a *responder* instead of vph_node
+(``tools/bench_vph.py --responder``, a separate process spinning the nodes' executor) that answers each scan at
+once with an ``ok`` status and a heading of the same message types and sizes, computing nothing. Its latency is
+the two DDS hops, rclpy's executors and message conversion on both ends: the part of the node's figure that no
+change inside vph_node can remove on this machine. Printed after the node's figures, with vph_node's figure less
+the floor's (per percentile, a rough estimate of the node's own share).
 Usage:
 
     .venv/bin/python tools/bench_vph.py [--scans 1000] [--repetitions 5] [--node-scans 400] [--node-runs 3]
-        [--no-node] [--stages]
+        [--no-node] [--no-floor] [--stages]
 
 ``--stages`` also prints the mean time of each step of ``compute_direction`` (REP 117, recentring, §A, §B-§C,
 §D-§E) on ``--scans`` scenes: where the core's time goes.
@@ -43,6 +50,7 @@ from __future__ import annotations
 
 import argparse
 import array
+import contextlib
 import dataclasses
 import math
 import os
@@ -289,9 +297,12 @@ def driver_scan_message(msg, ranges: np.ndarray) -> None:
 # --- the node over DDS -------------------------------------------------------------------------------------------
 
 
-def bench_node(n_beams: int, count: int, rate: float, seed: int, env: dict) -> tuple[float, float] | None:
-    """Time vph_node (a separate process in ``env``, started with config/vph.yaml) from scan to heading over DDS,
-    ``count`` scans at ``rate`` [Hz]; print the figures and return (p50, p99) [ms] (None without a heading).
+def bench_node(
+    n_beams: int, count: int, rate: float, seed: int, env: dict, responder: bool = False
+) -> tuple[float, float] | None:
+    """Time vph_node (a separate process in ``env``, started with config/vph.yaml; ``responder``: the floor's
+    responder instead, see the module docstring) from scan to heading over DDS, ``count`` scans at ``rate`` [Hz];
+    print the figures and return (p50, p99) [ms] (None without a heading).
     """
     import rclpy  # here, after main() has isolated this process's DDS environment
     from diagnostic_msgs.msg import DiagnosticArray
@@ -307,7 +318,11 @@ def bench_node(n_beams: int, count: int, rate: float, seed: int, env: dict) -> t
 
     log_dir = tempfile.TemporaryDirectory(prefix='bench_vph_')
     args = ['--ros-args', '--params-file', str(node_config_file())]
-    proc = NodeProcess('vph_node', python_module_command('vphmpc_ros.nodes.vph_node', *args), env, log_dir.name)
+    if responder:
+        command = [sys.executable, str(Path(__file__).resolve()), '--responder']
+    else:
+        command = python_module_command('vphmpc_ros.nodes.vph_node', *args)
+    proc = NodeProcess('vph_node', command, env, log_dir.name)
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node('bench_vph', context=context)
@@ -389,7 +404,7 @@ def bench_node(n_beams: int, count: int, rate: float, seed: int, env: dict) -> t
         counts = {}
         for k in sent:
             counts[states[k].value] = counts.get(states[k].value, 0) + 1
-        label = f'  node {n_beams:5d} beams at {rate:g} Hz, seed {seed}:'
+        label = f'  {"floor" if responder else "node"} {n_beams:5d} beams at {rate:g} Hz, seed {seed}:'
         if not latencies:
             print(f'{label} no heading | statuses {counts}, lost {lost}')
             return None
@@ -405,6 +420,42 @@ def bench_node(n_beams: int, count: int, rate: float, seed: int, env: dict) -> t
         rclpy.try_shutdown(context=context)
         proc.stop()
         log_dir.cleanup()
+
+
+def run_responder() -> int:
+    """The floor's responder (``--responder``): a node named vph_node with vph_node's topics and QoS that answers
+    each scan at once with an ``ok`` status (the scan's stamp) and a desired heading, computing nothing; spun by the
+    nodes' executor until SIGINT/SIGTERM.
+    """
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import LaserScan
+
+    from vphmpc_ros.core.status import VphStatusReport
+    from vphmpc_ros.ros.conversions import desired_heading_to_msg, stamp_to_sec, vph_status_to_msg
+    from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+
+    rclpy.init()
+    node = rclpy.create_node('vph_node')
+    status_pub = node.create_publisher(DiagnosticArray, 'vph/status', 10)
+    heading_pub = node.create_publisher(PoseStamped, 'vph/desired_heading', 10)
+
+    def answer(msg: LaserScan) -> None:
+        report = VphStatusReport(state=VphState.OK, stamp=stamp_to_sec(msg.header.stamp))
+        status_pub.publish(vph_status_to_msg(report, msg.header.stamp))
+        heading_pub.publish(desired_heading_to_msg(0.0, 0.0, 0.0, msg.header.stamp, 'odom'))
+
+    node.create_subscription(LaserScan, 'scan', answer, qos_profile_sensor_data)
+    node.create_subscription(Odometry, 'odom', lambda _msg: None, 10)
+    node.create_subscription(PoseStamped, 'goal_pose', lambda _msg: None, 10)
+    executor = SingleThreadedNoWakeExecutor()
+    with contextlib.suppress(KeyboardInterrupt, ExternalShutdownException):  # how a stop ends the spin
+        rclpy.spin(node, executor=executor)
+    return 0
 
 
 def commit() -> str:
@@ -427,10 +478,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--node-runs', type=int, default=3, help='vph_node runs (a fresh process each) per scanner')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--no-node', action='store_true', help='only the core')
+    parser.add_argument('--no-floor', action='store_true', help="not the DDS floor's responder after the node")
+    parser.add_argument('--responder', action='store_true', help=argparse.SUPPRESS)  # the floor's child process
     parser.add_argument(
         '--stages', action='store_true', help="also the mean time of each step of compute_direction (P_r's defaults)"
     )
     args = parser.parse_args(argv)
+    if args.responder:
+        return run_responder()
 
     reservation = None
     if not args.no_node:
@@ -460,13 +515,31 @@ def main(argv: list[str] | None = None) -> int:
     if reservation is None:
         return 0
     print(f'vph_node over DDS (domain {reservation.domain_id}, localhost only), {args.node_runs} runs per scanner:')
+    node_medians = {}
     for n_beams in SCANNERS:
         rate = SCAN_RATES[n_beams]
         runs = [bench_node(n_beams, args.node_scans, rate, args.seed + run, env) for run in range(args.node_runs)]
         runs = [figures for figures in runs if figures is not None]
         if runs:
-            median = np.median(np.array(runs), axis=0)
-            print(f'  node {n_beams:5d} beams at {rate:g} Hz, median of {len(runs)} runs: {format_ms(median)}')
+            node_medians[n_beams] = np.median(np.array(runs), axis=0)
+            median = format_ms(node_medians[n_beams])
+            print(f'  node {n_beams:5d} beams at {rate:g} Hz, median of {len(runs)} runs: {median}')
+    if not args.no_floor:
+        print('floor: the same harness against a responder that computes nothing (module docstring):')
+        for n_beams in SCANNERS:
+            rate = SCAN_RATES[n_beams]
+            runs = [
+                bench_node(n_beams, args.node_scans, rate, args.seed + run, env, responder=True)
+                for run in range(args.node_runs)
+            ]
+            runs = [figures for figures in runs if figures is not None]
+            if not runs:
+                continue
+            floor = np.median(np.array(runs), axis=0)
+            line = f'  floor {n_beams:5d} beams at {rate:g} Hz, median of {len(runs)} runs: {format_ms(floor)}'
+            if n_beams in node_medians:
+                line += f' | vph_node less the floor: {format_ms(node_medians[n_beams] - floor)}'
+            print(line)
     reservation.release()
     return 0
 
