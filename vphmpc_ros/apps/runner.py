@@ -1,8 +1,9 @@
-"""``vphmpc-run``: one episode of the whole stack, every node a separate process talking over DDS.
+"""``vphmpc-run``: one episode of the whole stack, its nodes talking over DDS.
 
 The runner takes the user's ``ROS_DOMAIN_ID`` or else reserves a free one (and prints which), keeps DDS on this
-machine (``vphmpc_ros/ros/env.py``), starts ``sim_node``, ``vph_node``, ``mpc_node`` and (on request)
-``recorder_node`` with the parameter files from ``config/``, watches the episode on ``/sim/episode`` and the sim
+machine (``vphmpc_ros/ros/env.py``), starts ``sim_node``, ``vph_node`` and ``mpc_node`` with the parameter files
+from ``config/`` (``--layout``: all three in one process on one executor, the default, or each its own process)
+and, on request, ``recorder_node`` (always a process of its own), watches the episode on ``/sim/episode`` and the sim
 time on ``/clock``, and stops every process when the episode ends, when a node dies, on a wall-clock
 timeout or on Ctrl-C. It writes a JSON result (see :class:`EpisodeResult`). The process handling and the
 statistics are plain Python; only :class:`~vphmpc_ros.apps.monitor.EpisodeMonitor` touches rclpy (in its own context).
