@@ -24,7 +24,7 @@ vph_node:
     clock_ahead_tolerance: 0.5   # [s]   scan or odometry stamped further ahead of the clock: rejected (clock_ahead)
     diagnostic_period: 1.0       # [s]   /diagnostics period
     publish_visualization: true  # vph/histogram and vph/markers
-    guards: true                 # beyond the paper: the four guards below (vphmpc-run sets false but for vphmpc)
+    guards: true                 # beyond the paper: the guards below (vphmpc-run sets false but for vphmpc)
     turning_mask: true           # beyond the paper (vphmpc): only directions the car can turn to (VFH+'s mask)
     turning_clearance: 0.05      # [m]   added to every side of the body in the turning mask
     concave_fallback: true       # beyond the paper (vphmpc): all directions concave -> choose among them, not blocked
@@ -34,3 +34,6 @@ vph_node:
     stuck_attempts: 4            # recoveries begun near one place before the status is stuck (UGV stops); 0 = never
     stuck_timeout: 20.0          # [s]   stuck too once the UGV has stayed within stuck_radius of one place this long
     stuck_radius: 0.5            # [m]   recoveries begun this near each other are at one place
+    local_planner: true          # beyond the paper (vphmpc): VPH+ leads nowhere -> a sub-goal planned on the seen map
+    planner_clearance: 0.05      # [m]   the planned path keeps the body's half width + this from what was seen
+    planner_lookahead: 1.5       # [m]   the sub-goal lies this far along the path

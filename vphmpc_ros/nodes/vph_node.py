@@ -55,6 +55,7 @@ from visualization_msgs.msg import MarkerArray
 from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.laser_pose import LaserPose, LaserPoses
 from vphmpc_ros.core.laser_pose import describe as describe_laser_pose
+from vphmpc_ros.core.local_planner import PlannerParams, SubgoalGuard
 from vphmpc_ros.core.recovery import StuckObstacles
 from vphmpc_ros.core.stamp_sync import OdometryWait
 from vphmpc_ros.core.status import VphState, VphStatusReport
@@ -67,6 +68,7 @@ from vphmpc_ros.core.vph import (
     compute_direction,
     goal_in_laser_frame,
     heading_free_distance,
+    recentre_goal,
 )
 from vphmpc_ros.ros.conversions import (
     InputError,
@@ -302,6 +304,29 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             10.0,
         ),
         ParamSpec(
+            'local_planner',
+            True,
+            'beyond the paper (vphmpc): when VPH+ leads nowhere (blocked, the goal outside its window, no progress), '
+            'plan on the seen map (core/local_planner.py) and give VPH+ a sub-goal on that path instead of the goal',
+        ),
+        ParamSpec(
+            'planner_clearance',
+            0.05,
+            "beyond the paper: the local planner keeps its path this far beyond the body's half width from what the "
+            'laser saw',
+            'm',
+            0.0,
+            1.0,
+        ),
+        ParamSpec(
+            'planner_lookahead',
+            1.5,
+            "beyond the paper: the local planner's sub-goal lies this far along its path",
+            'm',
+            0.1,
+            20.0,
+        ),
+        ParamSpec(
             'turning_memory',
             True,
             'beyond the paper: the turning mask also uses the points of earlier scans still near the UGV '
@@ -331,6 +356,9 @@ class VphNodeSettings:
     stuck_attempts: int = 4  # [-]
     stuck_timeout: float = 20.0  # [s]
     stuck_radius: float = 0.5  # [m]
+    local_planner: bool = True  # beyond the paper: core/local_planner.SubgoalGuard
+    planner_clearance: float = 0.05  # [m]
+    planner_lookahead: float = 1.5  # [m]
 
 
 _CORE_FIELDS = tuple(f.name for f in dataclasses.fields(VphParams))
@@ -356,6 +384,9 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         stuck_attempts=values['stuck_attempts'],
         stuck_timeout=values['stuck_timeout'],
         stuck_radius=values['stuck_radius'],
+        local_planner=values['local_planner'],
+        planner_clearance=values['planner_clearance'],
+        planner_lookahead=values['planner_lookahead'],
     )
 
 
@@ -380,6 +411,47 @@ def stuck_obstacles(vehicle: VehicleParams, settings: VphNodeSettings) -> StuckO
         marks=settings.stuck_obstacles,
         timeout=settings.stuck_timeout,
     )
+
+
+def subgoal_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> SubgoalGuard | None:
+    """The local planner of ``settings`` for ``vehicle`` (None when off): the path kept the body's half width plus
+    ``planner_clearance`` from what was seen; the body's centre line marked free where the UGV stands.
+    """
+    if not (settings.guards and settings.local_planner):
+        return None
+    params = PlannerParams(
+        inflation=0.5 * vehicle.body_width + settings.planner_clearance,
+        lookahead=settings.planner_lookahead,
+        max_direction_angle=settings.vph.max_direction_angle,
+    )
+    return SubgoalGuard(params, -vehicle.body_rear_overhang, vehicle.body_length - vehicle.body_rear_overhang)
+
+
+def planned_goal(
+    planner: SubgoalGuard,
+    scan,
+    base_pose: tuple[float, float, float],
+    laser_x: float,
+    origin_offset: float,
+    goal_xy: tuple[float, float],
+    stamp: float,
+    driving: bool,
+    avoid=(),
+) -> tuple[float, float] | None:
+    """Beyond the paper: the local planner's step on one scan (``scan`` with ``ranges``, ``angles``, ``range_max``,
+    laser frame) taken with base_link at ``base_pose`` (x, y, θ) [m, m, rad], the laser ``laser_x`` [m] ahead, P_r
+    ``origin_offset`` [m] behind the laser: the scan goes into the seen map, then (bearing [rad], distance [m]) from
+    the laser of the sub-goal VPH+ is to steer to instead of ``goal_xy`` (x, y) [m], or None (steer to the goal).
+    ``avoid`` (P, 2) [m]: places the UGV got stuck.
+    """
+    x, y, yaw = base_pose
+    planner.observe(scan.ranges, scan.angles, laser_pose_of(x, y, yaw, laser_x), base_pose, scan.range_max)
+    reach = laser_x - origin_offset  # [m] P_r ahead of base_link
+    origin = (x + reach * math.cos(yaw), y + reach * math.sin(yaw))
+    subgoal = planner.subgoal(stamp, origin, yaw, goal_xy, driving, avoid)
+    if subgoal is None:
+        return None
+    return goal_in_laser_frame(x, y, yaw, laser_x, subgoal[0], subgoal[1])
 
 
 def laser_pose_of(x: float, y: float, yaw: float, laser_x: float) -> tuple[float, float, float]:
@@ -480,6 +552,7 @@ class VphNode(Node):
         self._odom_wait.wait = settings.odom_wait
         self._turning = turning_guard(self._vehicle, settings)
         self._stuck = stuck_obstacles(self._vehicle, settings)
+        self._planner = subgoal_guard(self._vehicle, settings)
         if retime:
             self._start_timers()
 
@@ -503,6 +576,7 @@ class VphNode(Node):
         self._previous_heading: float | None = None  # [rad] odom frame: the last chosen direction (k_previous)
         self._turning = turning_guard(self._vehicle, self._settings)  # its memory of earlier scans
         self._stuck = stuck_obstacles(self._vehicle, self._settings)  # the places the UGV got stuck
+        self._planner = subgoal_guard(self._vehicle, self._settings)  # its map of what the laser has seen
         self._counters = _Counters()
         self._last_scan_time: Time | None = None  # node clock time of the last scan; set at the first stale check too
         if trigger is not None:
@@ -624,6 +698,7 @@ class VphNode(Node):
         odom = self._fresh_odometry(scan_stamp, stamp_to_ns(msg.header.stamp))
         goal = None if laser is None else self._goal_from_laser(odom, laser.x)
         bearing, distance = goal if goal is not None else (None, None)
+        subgoal: tuple[float, float] | None = None  # (bearing [rad], distance [m]) from the laser: the local planner's
 
         start = time.perf_counter()
         result: VphResult | None = None
@@ -633,8 +708,20 @@ class VphNode(Node):
             if laser is None:
                 raise _UnknownFrameError
             ranges = scan.ranges
+            driving = self._counters.last_state in (VphState.OK, VphState.BLOCKED)  # meant to move: time counts
+            if self._planner is not None and odom is not None and goal is not None and self._goal is not None:
+                subgoal = planned_goal(
+                    self._planner,
+                    scan,
+                    (odom.x, odom.y, odom.yaw),
+                    laser.x,
+                    settings.vph.origin_offset,
+                    self._goal[1:],
+                    scan_stamp,
+                    driving,
+                    () if self._stuck is None else self._stuck.points,
+                )
             if self._stuck is not None and odom is not None:
-                driving = self._counters.last_state in (VphState.OK, VphState.BLOCKED)  # meant to move: time counts
                 self._stuck.observe((odom.x, odom.y, odom.yaw), odom.speed, scan_stamp if driving else None)
                 ranges = self._stuck.ranges(ranges, scan.angles, laser_pose_of(odom.x, odom.y, odom.yaw, laser.x))
             previous = (
@@ -642,23 +729,34 @@ class VphNode(Node):
                 if self._previous_heading is None or odom is None
                 else wrap_angle(self._previous_heading - odom.yaw)
             )
-            result = compute_direction(
-                ranges,
-                scan.angles,
-                bearing,
-                distance,
-                odom.speed if odom is not None else 0.0,
-                settings.vph,
-                range_min=scan.range_min,
-                range_max=scan.range_max,
-                previous_direction=previous,
-                concave_fallback=settings.guards and settings.concave_fallback,
-                turning=None
+            turning = (
+                None
                 if self._turning is None
-                else self._turning.limits(
-                    scan.ranges, scan.angles, None if odom is None else (odom.x, odom.y, odom.yaw)
-                ),
+                else self._turning.limits(scan.ranges, scan.angles, None if odom is None else (odom.x, odom.y, odom.yaw))
             )
+
+            def vph_towards(target: tuple[float | None, float | None]) -> VphResult:
+                return compute_direction(
+                    ranges,
+                    scan.angles,
+                    target[0],
+                    target[1],
+                    odom.speed if odom is not None else 0.0,
+                    settings.vph,
+                    range_min=scan.range_min,
+                    range_max=scan.range_max,
+                    previous_direction=previous,
+                    concave_fallback=settings.guards and settings.concave_fallback,
+                    turning=turning,
+                )
+
+            result = vph_towards(subgoal if subgoal is not None else (bearing, distance))
+            if subgoal is not None and self._planner is not None and result.status is VphState.GOAL_REACHED:
+                # at the sub-goal (the end of a short path): the goal again, never goal_reached for a sub-goal
+                self._planner.release()
+                subgoal, result = None, vph_towards((bearing, distance))
+            if self._planner is not None and subgoal is None:
+                self._planner.report_blocked(result.status is VphState.BLOCKED)
         except _UnknownFrameError:
             pass
         except ValueError as exc:  # a malformed scan (InputError: its header): no direction, the vehicle brakes
@@ -698,14 +796,19 @@ class VphNode(Node):
             heading, free_distance = wrap_angle(odom.yaw + result.direction), result.free_distance
             heading_msg = desired_heading_to_msg(odom.x, odom.y, heading, msg.header.stamp, odom.frame_id or 'odom')
         self._previous_heading = heading if ok else None
+        goal_bearing = math.nan if goal is None or result is None else result.goal_bearing
+        goal_distance = math.nan if goal is None or result is None else result.goal_distance
+        if subgoal is not None and goal is not None and result is not None:
+            # VPH+ steered to a sub-goal: the status still tells the goal's bearing and distance (the speed law)
+            goal_bearing, goal_distance = recentre_goal(goal[0], goal[1], settings.vph.origin_offset)
         self._publish_status(
             VphStatusReport(
                 state=state,
                 stamp=scan_stamp,
                 free_distance=free_distance,
-                goal_distance=math.nan if goal is None or result is None else result.goal_distance,
+                goal_distance=goal_distance,
                 desired_heading=heading,
-                goal_bearing=math.nan if goal is None or result is None else result.goal_bearing,
+                goal_bearing=goal_bearing,
                 heading_free_distance=0.0 if result is None else heading_free_distance(result.reachable, result.angles),
                 reason=bad_scan,
             ),

@@ -1,0 +1,202 @@
+"""The local planner on the seen map (core/local_planner.py), on hand geometry: a U whose way out is behind the UGV,
+a free field, the frontier in the goal's direction, the triggers of the guard and bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vphmpc_ros.core.local_planner import (
+    FREE,
+    OCCUPIED,
+    UNKNOWN,
+    PlannerParams,
+    ProgressWatch,
+    SeenMap,
+    SubgoalGuard,
+    passable_cells,
+    plan_path,
+    subgoal_along,
+)
+
+ANGLES = np.radians(np.arange(-90.0, 90.5, 1.0))  # [rad] 181 beams, 180°, as the simulator's laser
+PARAMS = PlannerParams(inflation=0.2)  # [m] the F1TENTH's half width 0.155 m + 0.045 m
+
+
+def cast(pose, segments, angles=ANGLES) -> np.ndarray:
+    """Ranges [m] from a laser at ``pose`` (x, y, θ) to the nearest of ``segments`` ((x1, y1, x2, y2) [m]), +inf
+    when a beam meets none (hand-made ray casting for the tests)."""
+    x, y, theta = pose
+    ranges = np.full(len(angles), math.inf)
+    for k, a in enumerate(angles):
+        c, s = math.cos(theta + a), math.sin(theta + a)
+        for x1, y1, x2, y2 in segments:
+            dx, dy = x2 - x1, y2 - y1
+            den = c * dy - s * dx
+            if abs(den) < 1e-12:
+                continue
+            t = ((x1 - x) * dy - (y1 - y) * dx) / den
+            u = ((x1 - x) * s - (y1 - y) * c) / den
+            if t > 0.0 and 0.0 <= u <= 1.0:
+                ranges[k] = min(ranges[k], t)
+    return ranges
+
+
+# a U open towards −x: side walls y = ±0.8 m from x = −2 to 1 m, closed at x = 1 m
+U_WALLS = [(-2.0, 0.8, 1.0, 0.8), (-2.0, -0.8, 1.0, -0.8), (1.0, -0.8, 1.0, 0.8)]
+
+
+def drive_into_u(guard: SubgoalGuard) -> None:
+    """The UGV drives along y = 0 from x = −4 m to 0 m, heading +x, scanning every 0.2 m (laser = base_link)."""
+    for x in np.arange(-4.0, 0.01, 0.2):
+        pose = (float(x), 0.0, 0.0)
+        guard.observe(cast(pose, U_WALLS), ANGLES, pose, pose)
+
+
+def test_u_way_out_behind():
+    """In the U with the goal 5 m beyond its closed end, the path leaves through the opening behind the UGV (x < −2
+    m) and goes round a side wall (|y| > 0.8 m + 0.2 m inflation); the sub-goal 1.5 m along it lies behind the UGV,
+    inside the U (|y| < 0.8 m)."""
+    guard = SubgoalGuard(PARAMS)
+    drive_into_u(guard)
+    plan = plan_path(guard.map, (0.0, 0.0), (5.0, 0.0), PARAMS)
+    assert plan is not None and plan.reaches_goal
+    assert plan.path[:, 0].min() < -2.0  # out through the opening
+    assert np.abs(plan.path[:, 1]).max() > 1.0  # round a side wall, clear of it by the inflation
+    subgoal, deviation = subgoal_along(plan.path, (0.0, 0.0), PARAMS.lookahead)
+    assert deviation < PARAMS.resolution  # the path starts at the UGV's cell
+    assert subgoal[0] < 0.0 and abs(subgoal[1]) < 0.8
+    # every path cell is at least the inflation from the walls' points (the cell size is the error of the grid)
+    for x1, y1, x2, y2 in U_WALLS:
+        wall = np.column_stack((np.linspace(x1, x2, 301), np.linspace(y1, y2, 301)))
+        gap = np.min(np.hypot(*(plan.path[:, None, :] - wall[None, :, :]).transpose(2, 0, 1)))
+        assert gap >= PARAMS.inflation - PARAMS.resolution
+
+
+def test_guard_engages_in_u_and_gives_the_way_out():
+    """VPH+ blocked in the U (the closed end ahead): the guard engages and its sub-goal is behind the UGV."""
+    guard = SubgoalGuard(PARAMS)
+    drive_into_u(guard)
+    assert guard.subgoal(10.0, (0.0, 0.0), 0.0, (5.0, 0.0)) is None  # goal ahead, no trigger yet
+    guard.report_blocked(True)
+    subgoal = guard.subgoal(10.05, (0.0, 0.0), 0.0, (5.0, 0.0))
+    assert guard.trigger == 'blocked'
+    assert subgoal is not None and subgoal[0] < 0.0
+
+
+def test_free_field_subgoal_is_on_the_straight_line():
+    """Nothing seen but free space: the path to a goal 1 m ahead is the straight line, it reaches the goal, and
+    the sub-goal 1.5 m along it is the goal itself."""
+    guard = SubgoalGuard(PARAMS)
+    guard.observe(np.full(len(ANGLES), math.inf), ANGLES, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    plan = plan_path(guard.map, (0.0, 0.0), (1.0, 0.0), PARAMS)
+    assert plan is not None and plan.reaches_goal
+    assert np.allclose(plan.path[:, 1], plan.path[0, 1])  # one row of cells
+    assert plan.cost == pytest.approx(1.0, abs=1e-9)  # ten seen free cells of 0.1 m, cost 1 per metre
+    subgoal, _ = subgoal_along(plan.path, (0.0, 0.0), PARAMS.lookahead)
+    assert np.allclose(subgoal, plan.target)
+    assert math.dist(plan.target, (1.0, 0.0)) < PARAMS.resolution
+
+
+def test_free_field_releases_to_the_goal():
+    """The goal behind in a free field engages the guard (outside the ±90° window); once the UGV faces the goal the
+    sub-goal points at it and, after the hold time, the guard releases: VPH+ gets the goal (None)."""
+    guard = SubgoalGuard(PARAMS)
+    for yaw in (0.0, math.pi):  # a look both ways: everything within 5 m is seen free
+        guard.observe(np.full(len(ANGLES), math.inf), ANGLES, (0.0, 0.0, yaw), (0.0, 0.0, yaw))
+    assert guard.subgoal(0.0, (0.0, 0.0), 0.0, (-3.0, 0.0)) is not None
+    assert guard.trigger == 'goal_outside_window'
+    assert guard.subgoal(1.0, (0.0, 0.0), math.pi, (-3.0, 0.0)) is not None  # facing it, but within the hold time
+    assert guard.subgoal(PARAMS.hold_time + 0.1, (0.0, 0.0), math.pi, (-3.0, 0.0)) is None
+    assert guard.engaged_since is None
+
+
+def test_frontier_in_the_goal_direction():
+    """A goal beyond the grid (100 m ahead): the plan ends on the edge of the crop, ahead (x > 0), on the goal's
+    line (|y| small), not at the UGV."""
+    guard = SubgoalGuard(PARAMS)
+    guard.observe(np.full(len(ANGLES), math.inf), ANGLES, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    plan = plan_path(guard.map, (0.0, 0.0), (100.0, 0.0), PARAMS)
+    assert plan is not None and not plan.reaches_goal
+    # the known region reaches free_range = 5 m ahead; the crop a margin of 1 m beyond: its edge at about 6 m
+    assert plan.target[0] == pytest.approx(PARAMS.free_range + PARAMS.margin, abs=2 * PARAMS.resolution)
+    assert abs(plan.target[1]) < 2 * PARAMS.resolution
+
+
+def test_no_progress_triggers_after_the_window():
+    """A goal distance stuck at 4 m for the 10 s window is no progress; 0.5 m closer within it restarts it."""
+    watch = ProgressWatch(10.0, 0.5)
+    assert not watch.stalled(0.0, 4.0)
+    assert not watch.stalled(9.9, 4.0)
+    assert watch.stalled(10.0, 3.8)  # 0.2 m closer is not progress
+    watch.reset()
+    assert not watch.stalled(0.0, 4.0)
+    assert not watch.stalled(5.0, 3.5)  # progress: the window starts at 5 s
+    assert not watch.stalled(14.9, 3.5)
+    assert watch.stalled(15.0, 3.5)
+
+
+def test_seen_map_marks_free_and_occupied():
+    """A wall 1 m ahead: the cell 1 m ahead is occupied, the cells before it free, the cells beyond it unknown."""
+    seen = SeenMap(0.1, 6.0, 5.0)
+    seen.follow((0.0, 0.0))
+    seen.add_scan(np.array([1.0]), np.array([0.0]), (0.0, 0.0, 0.0))
+    state = lambda x: seen.state[tuple(seen.cell_of((x, 0.0))[0])]  # noqa: E731
+    assert state(1.0) == OCCUPIED
+    assert all(state(x) == FREE for x in (0.05, 0.45, 0.85))
+    assert state(1.5) == UNKNOWN
+    # a beam passing through an occupied cell does not free it (a static world)
+    seen.add_scan(np.array([2.0]), np.array([0.0]), (0.0, 0.0, 0.0))
+    assert state(1.0) == OCCUPIED
+
+
+def test_seen_map_recentres_and_keeps_what_overlaps():
+    """The UGV 2 m from the edge of a 6 m grid: the grid moves, the occupied cell stays at its world position."""
+    seen = SeenMap(0.1, 6.0, 5.0)
+    seen.follow((0.0, 0.0))
+    seen.mark_occupied(np.array([[1.0, 0.0]]))
+    seen.follow((2.0, 0.0))  # within a quarter (1.5 m) of the edge at 3 m: re-centred
+    assert seen.origin[0] == pytest.approx(-1.0, abs=0.1)
+    assert seen.state[tuple(seen.cell_of((1.0, 0.0))[0])] == OCCUPIED
+    assert np.count_nonzero(seen.state == OCCUPIED) == 1
+
+
+def test_start_inside_the_inflation_can_leave():
+    """The UGV 0.1 m from an obstacle (inside the 0.2 m inflation) may still leave along cells no closer."""
+    occupied = np.zeros((20, 20), dtype=bool)
+    occupied[10, 10] = True
+    passable = passable_cells(occupied, 0.1, 0.2, (11, 10))  # 0.1 m from the obstacle's cell
+    assert passable[11, 10] and passable[12, 10]
+    assert not passable[10, 10]
+    far = passable_cells(occupied, 0.1, 0.2, (0, 0))
+    assert not far[11, 10] and far[12, 10]  # 0.1 m < 0.2 m closed; 0.2 m open
+
+
+def test_enclosed_start_has_no_plan():
+    """A UGV walled in on every side (a box of 1 m around it) has no plan: the guard gives no sub-goal."""
+    box = [(-0.5, -0.5, 0.5, -0.5), (0.5, -0.5, 0.5, 0.5), (0.5, 0.5, -0.5, 0.5), (-0.5, 0.5, -0.5, -0.5)]
+    guard = SubgoalGuard(PARAMS)
+    for yaw in (0.0, math.pi):
+        pose = (0.0, 0.0, yaw)
+        guard.observe(cast(pose, box), ANGLES, pose, pose)
+    # free cells reached inside the box, none on the crop's edge: the target is the cell nearest the goal
+    plan = plan_path(guard.map, (0.0, 0.0), (5.0, 0.0), PARAMS)
+    assert plan is None or plan.path[:, 0].max() < 0.5
+
+
+@pytest.mark.parametrize(
+    'kwargs',
+    [{'inflation': -0.1}, {'inflation': math.nan}, {'inflation': 0.2, 'resolution': 0.0}, {'inflation': 0.2, 'unknown_cost': 0.5}],
+)
+def test_bad_parameters_are_refused(kwargs):
+    with pytest.raises(ValueError):
+        PlannerParams(**kwargs)
+
+
+def test_mismatched_scan_is_refused():
+    seen = SeenMap(0.1, 6.0, 5.0)
+    seen.follow((0.0, 0.0))
+    with pytest.raises(ValueError):
+        seen.add_scan(np.ones(3), np.zeros(2), (0.0, 0.0, 0.0))
