@@ -188,7 +188,12 @@ def test_enclosed_start_has_no_plan():
 
 @pytest.mark.parametrize(
     'kwargs',
-    [{'inflation': -0.1}, {'inflation': math.nan}, {'inflation': 0.2, 'resolution': 0.0}, {'inflation': 0.2, 'unknown_cost': 0.5}],
+    [
+        {'inflation': -0.1},
+        {'inflation': math.nan},
+        {'inflation': 0.2, 'resolution': 0.0},
+        {'inflation': 0.2, 'unknown_cost': 0.5},
+    ],
 )
 def test_bad_parameters_are_refused(kwargs):
     with pytest.raises(ValueError):

@@ -14,8 +14,10 @@ shuttled inside the U. This guard remembers what the laser has seen and, when VP
   cells (1 seen, ``unknown_cost`` unseen: unseen cells are passable, the free-space assumption of D* Lite, but
   dearer), in a crop of the grid around the known region. The target is the reached cell c minimising
   g(c) + ``unknown_cost``·|c − goal| (the goal itself when it is reached more cheaply than via any other cell;
-  otherwise the frontier of the known region in the goal's direction). Places where the UGV got stuck
-  (``avoid``) are dearer (``avoid_cost``), not closed: they may be the only way.
+  otherwise the frontier of the known region in the goal's direction). Cells within ``comfort`` beyond the
+  inflation cost more (a costmap's inflation gradient): the path keeps to the middle of a passage. The places where
+  the UGV got stuck (``avoid``, vph_node's stuck marks) are obstacles of radius ``avoid_radius``, as VPH+ sees
+  them: a plan that VPH+ could not follow would leave the UGV circling.
 - :func:`subgoal_along`: the point ``lookahead`` metres along that path from the point of the path nearest the UGV.
 - :class:`SubgoalGuard`: when to plan. It engages when VPH+ leads nowhere: no admissible direction (``blocked``),
   the goal outside VPH+'s window (|bearing| > ``max_direction_angle``), or no progress towards the goal
@@ -52,15 +54,18 @@ class PlannerParams:
     margin: float = 1.0  # [m] the planning crop reaches this far beyond the known region
     plan_radius: float = 12.0  # [m] and no farther than this from the UGV (bounds the work of a plan)
     unknown_cost: float = 2.0  # [-] cost per metre of an unseen cell, relative to a seen free one
-    avoid_radius: float = 0.5  # [m] cells this near a place the UGV got stuck cost avoid_cost
-    avoid_cost: float = 5.0  # [-]
+    comfort: float = 0.3  # [m] cells less than inflation + this from an obstacle cost more, up to 1 + comfort_cost
+    comfort_cost: float = 2.0  # [-] (a path through the middle of a passage, with room for the car to turn)
+    avoid_radius: float = 0.3  # [m] discs around the places the UGV got stuck are obstacles (vph_node's stuck marks)
     lookahead: float = 1.5  # [m] the sub-goal lies this far along the path
     replan_period: float = 1.0  # [s] replan this often while engaged
     max_deviation: float = 0.5  # [m] replan too when the UGV is farther than this from the path
     progress_window: float = 10.0  # [s] no progress: the goal distance not progress_distance shorter in this long
     progress_distance: float = 0.5  # [m]
-    release_angle: float = 0.35  # [rad] release when the sub-goal's bearing is this near the goal's
+    release_angle: float = 0.35  # [rad] release when the path's end is in this of the goal's bearing
+    release_width: float = 0.3  # [m] and the whole path within this of the straight line to its end
     hold_time: float = 3.0  # [s] engaged at least this long
+    hold_behind: float = 10.0  # [s] a sub-goal outside VPH+'s window is kept (not moved) this long at most
     max_direction_angle: float = math.pi / 2  # [rad] VPH+'s window (VphParams.max_direction_angle)
 
     def __post_init__(self) -> None:
@@ -70,8 +75,8 @@ class PlannerParams:
         for name in ('resolution', 'map_size', 'lookahead'):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f'local planner: {name!r} must be > 0, got {getattr(self, name)!r}')
-        if self.unknown_cost < 1.0 or self.avoid_cost < 1.0:
-            raise ValueError('local planner: unknown_cost and avoid_cost must be >= 1 (a seen free cell costs 1)')
+        if self.unknown_cost < 1.0:
+            raise ValueError('local planner: unknown_cost must be >= 1 (a seen free cell costs 1)')
         if self.map_size < 4.0 * self.resolution:
             raise ValueError('local planner: map_size must hold at least 4 cells')
 
@@ -170,7 +175,8 @@ class SeenMap:
     def add_scan(self, ranges, angles, laser_pose, range_max: float = math.inf) -> None:
         """A scan (``ranges``, ``angles`` (n,) [m, rad], laser frame, REP 117) from ``laser_pose`` (x, y, θ) [m, m,
         rad]: the cells each beam passes are free up to ``free_range`` (a beam without return, +inf, passes them
-        all), its end's cell occupied when the range is finite and below ``range_max``; NaN beams are skipped.
+        all), its end's cell occupied when the range is below ``range_max`` and ``free_range``; NaN beams are
+        skipped.
         Call :meth:`follow` first.
         """
         ranges = np.asarray(ranges, dtype=float).reshape(-1)
@@ -181,14 +187,17 @@ class SeenMap:
         usable = ~np.isnan(ranges) & np.isfinite(angles)
         r, a = ranges[usable], theta + angles[usable]
         c, s = np.cos(a), np.sin(a)
-        hit = np.isfinite(r) & (r < range_max)
+        hit = np.isfinite(r) & (r < min(range_max, self.free_range))  # farther points: not needed for a local plan
         self.mark_occupied(np.column_stack((x + r[hit] * c[hit], y + r[hit] * s[hit])))
         # free up to half a cell before the end (the end's cell is the obstacle's)
         reach = np.minimum(np.where(np.isfinite(r), r - 0.5 * self.resolution, np.inf), self.free_range)
         steps = np.arange(0.5 * self.resolution, self.free_range, self.resolution)  # [m] along every beam
         along = steps[None, :] <= reach[:, None]  # (beams, steps)
         t = np.broadcast_to(steps, along.shape)[along]
-        beam_c, beam_s = np.broadcast_to(c[:, None], along.shape)[along], np.broadcast_to(s[:, None], along.shape)[along]
+        beam_c, beam_s = (
+            np.broadcast_to(c[:, None], along.shape)[along],
+            np.broadcast_to(s[:, None], along.shape)[along],
+        )
         self.mark_free(np.column_stack((x + t * beam_c, y + t * beam_s)))
 
 
@@ -211,13 +220,19 @@ def _crop(seen: SeenMap, start_cell: np.ndarray, goal_cell: np.ndarray, params: 
 
 
 def passable_cells(occupied: np.ndarray, resolution: float, inflation: float, start) -> np.ndarray:
+    """:func:`clearance_and_passable`'s passable cells alone."""
+    return clearance_and_passable(occupied, resolution, inflation, start)[1]
+
+
+def clearance_and_passable(occupied: np.ndarray, resolution: float, inflation: float, start):
     """Cells (H, W) bool whose centre lies at least ``inflation`` [m] from every occupied cell's centre
     (``occupied`` (H, W) bool, cells of ``resolution`` [m]); near ``start`` (i, j) (within 2·inflation) the bound
     is the start's own distance when that is smaller, so that a UGV already closer than ``inflation`` to an
-    obstacle can still leave along cells no closer than it is.
+    obstacle can still leave along cells no closer than it is. Returns (the distance [m] of each cell's centre from
+    the nearest occupied cell's, +inf without any; passable) (H, W) each.
     """
     if not occupied.any():
-        return np.ones(occupied.shape, dtype=bool)
+        return np.full(occupied.shape, np.inf), np.ones(occupied.shape, dtype=bool)
     distance = ndimage.distance_transform_edt(~occupied) * resolution  # [m]
     passable = distance >= inflation
     i, j = int(start[0]), int(start[1])
@@ -227,7 +242,7 @@ def passable_cells(occupied: np.ndarray, resolution: float, inflation: float, st
         window = (slice(max(0, i - reach), i + reach + 1), slice(max(0, j - reach), j + reach + 1))
         passable[window] |= (distance[window] >= own) & ~occupied[window]
         passable[i, j] = True
-    return passable
+    return distance, passable
 
 
 def _grid_graph(passable: np.ndarray, cost: np.ndarray, resolution: float):
@@ -260,7 +275,7 @@ def _grid_graph(passable: np.ndarray, cost: np.ndarray, resolution: float):
 def plan_path(seen: SeenMap, start, goal, params: PlannerParams, avoid=()) -> Plan | None:
     """A path on ``seen`` from ``start`` (x, y) [m] towards ``goal`` (x, y) [m] (see the module docstring:
     Dijkstra over the passable cells of a crop, the target the reached cell minimising g + unknown_cost·|c − goal|),
-    cells within ``avoid_radius`` of the points ``avoid`` (P, 2) [m] costing ``avoid_cost``. None when the start
+    the discs of ``avoid_radius`` around the points ``avoid`` (P, 2) [m] obstacles too. None when the start
     is off the grid or no cell but the start is reached.
     """
     if seen.origin is None:
@@ -272,16 +287,18 @@ def plan_path(seen: SeenMap, start, goal, params: PlannerParams, avoid=()) -> Pl
     i0, i1, j0, j1 = _crop(seen, start_cell, goal_cell, params)
     state = seen.state[i0:i1, j0:j1]
     local_start = start_cell - (i0, j0)
-    passable = passable_cells(state == OCCUPIED, seen.resolution, params.inflation, local_start)
-    cost = np.where(state == FREE, 1.0, params.unknown_cost)
     centres_i = seen.origin[0] + (np.arange(i0, i1) + 0.5) * seen.resolution  # [m] x of the crop's rows
     centres_j = seen.origin[1] + (np.arange(j0, j1) + 0.5) * seen.resolution  # [m] y of its columns
+    occupied = state == OCCUPIED
     avoid = np.asarray(avoid, dtype=float).reshape(-1, 2)
-    if len(avoid) and params.avoid_radius > 0.0:
-        near = np.zeros(state.shape, dtype=bool)
-        for ax, ay in avoid:
-            near |= (centres_i[:, None] - ax) ** 2 + (centres_j[None, :] - ay) ** 2 <= params.avoid_radius**2
-        cost = np.where(near, np.maximum(cost, params.avoid_cost), cost)
+    for ax, ay in avoid if params.avoid_radius > 0.0 else ():
+        occupied |= (centres_i[:, None] - ax) ** 2 + (centres_j[None, :] - ay) ** 2 <= params.avoid_radius**2
+    clearance, passable = clearance_and_passable(occupied, seen.resolution, params.inflation, local_start)
+    cost = np.where(state == FREE, 1.0, params.unknown_cost)
+    if params.comfort > 0.0:
+        # costmap inflation beyond the hard bound: 1 + comfort_cost at the bound, falling linearly to 1 at comfort
+        tight = np.clip(1.0 - (clearance - params.inflation) / params.comfort, 0.0, 1.0)
+        cost = cost * (1.0 + params.comfort_cost * tight)
     h, w = state.shape
     graph, node = _grid_graph(passable, cost, seen.resolution)
     start_node = int(node[local_start[0], local_start[1]])
@@ -319,7 +336,7 @@ def _target(distance: np.ndarray, goal_local, shape, centres_i, centres_j, goal,
     if 0 <= gi < h and 0 <= gj < w and math.isfinite(distance[gi * w + gj]):
         return gi * w + gj
     gx, gy = float(goal[0]), float(goal[1])
-    score = (distance.reshape(h, w) + unknown_cost * np.hypot(centres_i[:, None] - gx, centres_j[None, :] - gy))
+    score = distance.reshape(h, w) + unknown_cost * np.hypot(centres_i[:, None] - gx, centres_j[None, :] - gy)
     edge = np.zeros((h, w), dtype=bool)
     edge[[0, -1], :] = True
     edge[:, [0, -1]] = True
@@ -358,6 +375,7 @@ class ProgressWatch:
         self.reset()
 
     def reset(self) -> None:
+        """Start the window anew (engaged, released, or the UGV not meant to move)."""
         self._best: float | None = None  # [m]
         self._since: float | None = None  # [s] stamp of the last improvement
 
@@ -395,6 +413,7 @@ class SubgoalGuard:
         self.plan: Plan | None = None
         self._plan_stamp = -math.inf  # [s]
         self._blocked = False  # VPH+ had no direction for the goal at the last scan
+        self._held: tuple[float, float, float] | None = None  # (x [m], y [m], since [s]): a sub-goal kept behind
         self.trigger = ''  # why it engaged last
 
     def observe(self, ranges, angles, laser_pose, base_pose, range_max: float = math.inf) -> None:
@@ -439,27 +458,70 @@ class SubgoalGuard:
             if not self.trigger:
                 return None
             self.engaged_since, self.plan = stamp, None
-        offset = None
+        offset, due = None, stamp - self._plan_stamp >= p.replan_period or stamp < self._plan_stamp
         if self.plan is not None:
             point, deviation = subgoal_along(self.plan.path, (ox, oy), p.lookahead)
-            offset = None if deviation > p.max_deviation else point
-        if offset is None or stamp - self._plan_stamp >= p.replan_period or stamp < self._plan_stamp:
+            offset = point
+            # off the path: replan, but at most four times a replan period (each plan costs tens of ms)
+            due = due or (deviation > p.max_deviation and stamp - self._plan_stamp >= 0.25 * p.replan_period)
+        if offset is None or due:
             self.plan = plan_path(self.map, (ox, oy), (gx, gy), p, avoid)
             self._plan_stamp = stamp
             self.plans += 1
             offset = None if self.plan is None else subgoal_along(self.plan.path, (ox, oy), p.lookahead)[0]
         if offset is None:
             return None  # no path on the map: VPH+ keeps the goal; the next period replans
-        bearing = _wrap(math.atan2(offset[1] - oy, offset[0] - ox) - heading)
-        aligned = abs(_wrap(bearing - goal_bearing)) <= p.release_angle
-        if aligned and abs(goal_bearing) <= p.max_direction_angle and stamp - self.engaged_since >= p.hold_time:
+        offset = self._hold_behind(stamp, (ox, oy), heading, offset)
+        if (
+            self.plan is not None
+            and stamp - self.engaged_since >= p.hold_time
+            and abs(goal_bearing) <= p.max_direction_angle
+            and self._straight_to_goal((ox, oy), goal_bearing, heading)
+        ):
             self.release()
             return None
         return float(offset[0]), float(offset[1])
 
+    def _hold_behind(self, stamp: float, origin, heading: float, offset) -> np.ndarray:
+        """The sub-goal to give: while the one given last lies outside VPH+'s window (behind the UGV, which turns at
+        full lock towards it), that one, for at most ``hold_behind``; else ``offset``. A sub-goal recomputed from
+        the nearest path point moves with the turning UGV and can stay behind it for ever (measured: BARN, the UGV
+        circling at full lock in the start area); a fixed point comes into the window within one turn.
+        """
+        held = self._held
+        if held is not None:
+            bearing = _wrap(math.atan2(held[1] - origin[1], held[0] - origin[0]) - heading)
+            if abs(bearing) > self.params.max_direction_angle and stamp - held[2] < self.params.hold_behind:
+                return np.array(held[:2])
+        bearing = _wrap(math.atan2(offset[1] - origin[1], offset[0] - origin[0]) - heading)
+        behind = abs(bearing) > self.params.max_direction_angle
+        self._held = (float(offset[0]), float(offset[1]), stamp) if behind else None
+        return offset
+
+    def _straight_to_goal(self, origin, goal_bearing: float, heading: float) -> bool:
+        """The plan is the straight way to the goal: its end lies within ``release_angle`` of the goal's bearing
+        (the goal itself, or the frontier towards it) and every point of the path within ``release_width`` of
+        the segment from ``origin`` to its end; VPH+ alone then does what the plan would.
+        """
+        p, plan = self.params, self.plan
+        if plan is None:
+            return False
+        start = np.asarray(origin, dtype=float)
+        end = np.asarray(plan.target, dtype=float)
+        along = end - start
+        length = float(np.hypot(*along))
+        if length < 1e-9:
+            return True
+        end_bearing = _wrap(math.atan2(along[1], along[0]) - heading)
+        if abs(_wrap(end_bearing - goal_bearing)) > p.release_angle:
+            return False
+        offsets = plan.path - start
+        across = np.abs(offsets[:, 0] * along[1] - offsets[:, 1] * along[0]) / length  # [m] from the line
+        return bool(across.max() <= p.release_width)
+
     def release(self) -> None:
         """Give VPH+ the goal again; the progress window starts anew."""
-        self.engaged_since, self.plan, self._plan_stamp = None, None, -math.inf
+        self.engaged_since, self.plan, self._plan_stamp, self._held = None, None, -math.inf, None
         self.progress.reset()
 
 

@@ -320,10 +320,11 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
         ),
         ParamSpec(
             'planner_lookahead',
-            1.5,
-            "beyond the paper: the local planner's sub-goal lies this far along its path",
+            0.0,
+            "beyond the paper: the local planner's sub-goal lies this far along its path; 0 = three minimum turning "
+            'radii (a pure-pursuit target nearer than two circles the car round it)',
             'm',
-            0.1,
+            0.0,
             20.0,
         ),
         ParamSpec(
@@ -358,7 +359,7 @@ class VphNodeSettings:
     stuck_radius: float = 0.5  # [m]
     local_planner: bool = True  # beyond the paper: core/local_planner.SubgoalGuard
     planner_clearance: float = 0.05  # [m]
-    planner_lookahead: float = 1.5  # [m]
+    planner_lookahead: float = 0.0  # [m] 0: 3·r_min
 
 
 _CORE_FIELDS = tuple(f.name for f in dataclasses.fields(VphParams))
@@ -419,9 +420,10 @@ def subgoal_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> SubgoalG
     """
     if not (settings.guards and settings.local_planner):
         return None
+    r_min = vehicle.wheelbase / math.tan(vehicle.max_steering_angle)  # [m] eq. (1) at full lock
     params = PlannerParams(
         inflation=0.5 * vehicle.body_width + settings.planner_clearance,
-        lookahead=settings.planner_lookahead,
+        lookahead=settings.planner_lookahead or 3.0 * r_min,
         max_direction_angle=settings.vph.max_direction_angle,
     )
     return SubgoalGuard(params, -vehicle.body_rear_overhang, vehicle.body_length - vehicle.body_rear_overhang)
@@ -732,7 +734,9 @@ class VphNode(Node):
             turning = (
                 None
                 if self._turning is None
-                else self._turning.limits(scan.ranges, scan.angles, None if odom is None else (odom.x, odom.y, odom.yaw))
+                else self._turning.limits(
+                    scan.ranges, scan.angles, None if odom is None else (odom.x, odom.y, odom.yaw)
+                )
             )
 
             def vph_towards(target: tuple[float | None, float | None]) -> VphResult:
