@@ -205,3 +205,14 @@ def test_mismatched_scan_is_refused():
     seen.follow((0.0, 0.0))
     with pytest.raises(ValueError):
         seen.add_scan(np.ones(3), np.zeros(2), (0.0, 0.0, 0.0))
+
+
+def test_at_the_goal_no_subgoal():
+    """Engaged (VPH+ blocked), then the goal within goal_tolerance of P_r: no sub-goal, the guard released (VPH+
+    reports goal_reached)."""
+    guard = SubgoalGuard(PARAMS)
+    guard.observe(np.full(len(ANGLES), math.inf), ANGLES, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    guard.report_blocked(True)
+    assert guard.subgoal(0.0, (0.0, 0.0), 0.0, (3.0, 0.0)) is not None
+    assert guard.subgoal(0.05, (0.0, 0.0), 0.0, (PARAMS.goal_tolerance - 0.05, 0.0)) is None
+    assert guard.engaged_since is None

@@ -67,6 +67,7 @@ class PlannerParams:
     hold_time: float = 3.0  # [s] engaged at least this long
     hold_behind: float = 10.0  # [s] a sub-goal outside VPH+'s window is kept (not moved) this long at most
     max_direction_angle: float = math.pi / 2  # [rad] VPH+'s window (VphParams.max_direction_angle)
+    goal_tolerance: float = 0.25  # [m] the goal this near P_r is reached: never a sub-goal (VphParams')
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -453,6 +454,9 @@ class SubgoalGuard:
         gx, gy = float(goal[0]), float(goal[1])
         goal_bearing = _wrap(math.atan2(gy - oy, gx - ox) - heading)
         goal_distance = math.hypot(gx - ox, gy - oy)
+        if goal_distance <= p.goal_tolerance:  # at the goal: VPH+ says goal_reached, whatever led there
+            self.release()
+            return None
         if self.engaged_since is None:
             self.trigger = self._trigger(stamp, goal_bearing, goal_distance, driving)
             if not self.trigger:

@@ -425,6 +425,7 @@ def subgoal_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> SubgoalG
         inflation=0.5 * vehicle.body_width + settings.planner_clearance,
         lookahead=settings.planner_lookahead or 3.0 * r_min,
         max_direction_angle=settings.vph.max_direction_angle,
+        goal_tolerance=settings.vph.goal_tolerance,
     )
     return SubgoalGuard(params, -vehicle.body_rear_overhang, vehicle.body_length - vehicle.body_rear_overhang)
 
