@@ -426,6 +426,7 @@ def subgoal_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> SubgoalG
         lookahead=settings.planner_lookahead or 3.0 * r_min,
         max_direction_angle=settings.vph.max_direction_angle,
         goal_tolerance=settings.vph.goal_tolerance,
+        avoid_radius=settings.stuck_obstacle_radius,  # the stuck marks as VPH+ sees them
     )
     return SubgoalGuard(params, -vehicle.body_rear_overhang, vehicle.body_length - vehicle.body_rear_overhang)
 
