@@ -40,7 +40,8 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-UNKNOWN, FREE, OCCUPIED = 0, 1, 2  # cell states of SeenMap.state
+UNKNOWN, FREE, OCCUPIED = 0, 1, 2  # cell states of SeenMap.state (OCCUPIED > FREE > UNKNOWN: see add_scan)
+FREE_EVERY = 2  # [scans] the free cells of every second scan only (the UGV moves ≤ 0.1 m between two at 20 Hz)
 
 
 @dataclass(frozen=True)
@@ -173,12 +174,11 @@ class SeenMap:
         self._grow_known(cells)
         self.state[cells[:, 0], cells[:, 1]] = OCCUPIED
 
-    def add_scan(self, ranges, angles, laser_pose, range_max: float = math.inf) -> None:
+    def add_scan(self, ranges, angles, laser_pose, range_max: float = math.inf, free: bool = True) -> None:
         """A scan (``ranges``, ``angles`` (n,) [m, rad], laser frame, REP 117) from ``laser_pose`` (x, y, θ) [m, m,
         rad]: the cells each beam passes are free up to ``free_range`` (a beam without return, +inf, passes them
         all), its end's cell occupied when the range is below ``range_max`` and ``free_range``; NaN beams are
-        skipped.
-        Call :meth:`follow` first.
+        skipped. ``free`` False: only the occupied cells (the cheap half). Call :meth:`follow` first.
         """
         ranges = np.asarray(ranges, dtype=float).reshape(-1)
         angles = np.asarray(angles, dtype=float).reshape(-1)
@@ -190,16 +190,22 @@ class SeenMap:
         c, s = np.cos(a), np.sin(a)
         hit = np.isfinite(r) & (r < min(range_max, self.free_range))  # farther points: not needed for a local plan
         self.mark_occupied(np.column_stack((x + r[hit] * c[hit], y + r[hit] * s[hit])))
-        # free up to half a cell before the end (the end's cell is the obstacle's)
+        if not free:
+            return
+        # free up to half a cell before the end (the end's cell is the obstacle's), in cell units throughout
         reach = np.minimum(np.where(np.isfinite(r), r - 0.5 * self.resolution, np.inf), self.free_range)
-        steps = np.arange(0.5 * self.resolution, self.free_range, self.resolution)  # [m] along every beam
-        along = steps[None, :] <= reach[:, None]  # (beams, steps)
-        t = np.broadcast_to(steps, along.shape)[along]
-        beam_c, beam_s = (
-            np.broadcast_to(c[:, None], along.shape)[along],
-            np.broadcast_to(s[:, None], along.shape)[along],
-        )
-        self.mark_free(np.column_stack((x + t * beam_c, y + t * beam_s)))
+        steps = np.arange(0.5, self.free_range / self.resolution, 1.0)  # [cells] along every beam
+        along = steps[None, :] * self.resolution <= reach[:, None]  # (beams, steps)
+        fx = (x - self.origin[0]) / self.resolution + steps[None, :] * c[:, None]  # [cells] (beams, steps)
+        fy = (y - self.origin[1]) / self.resolution + steps[None, :] * s[:, None]
+        i, j = np.floor(fx[along]).astype(np.intp), np.floor(fy[along]).astype(np.intp)
+        inside = (i >= 0) & (i < self.cells) & (j >= 0) & (j < self.cells)
+        cells = np.column_stack((i[inside], j[inside]))
+        if len(cells):
+            self._grow_known(cells)
+            flat = cells[:, 0] * self.cells + cells[:, 1]
+            state = self.state.reshape(-1)  # a view
+            state[flat] = np.maximum(state[flat], FREE)  # OCCUPIED (2) stays, UNKNOWN (0) and FREE become FREE
 
 
 def _crop(seen: SeenMap, start_cell: np.ndarray, goal_cell: np.ndarray, params: PlannerParams):
@@ -410,6 +416,7 @@ class SubgoalGuard:
         """Forget the map and the engagement (a new episode)."""
         self.map.clear()
         self.progress.reset()
+        self._scans = 0  # observed this episode
         self.engaged_since: float | None = None  # [s] stamp of engaging; None: VPH+ has the goal
         self.plan: Plan | None = None
         self._plan_stamp = -math.inf  # [s]
@@ -426,7 +433,8 @@ class SubgoalGuard:
         c, s = math.cos(theta), math.sin(theta)
         bx, by = self.body_points[:, 0], self.body_points[:, 1]
         self.map.mark_free(np.column_stack((x + c * bx - s * by, y + s * bx + c * by)))
-        self.map.add_scan(ranges, angles, laser_pose, range_max)
+        self.map.add_scan(ranges, angles, laser_pose, range_max, free=self._scans % FREE_EVERY == 0)
+        self._scans += 1
 
     def report_blocked(self, blocked: bool) -> None:
         """What VPH+ said for the goal on this scan: no admissible direction (``blocked``) or one."""
