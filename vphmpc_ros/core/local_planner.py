@@ -129,10 +129,12 @@ class SeenMap:
 
     def centre_of(self, cells) -> np.ndarray:
         """World centres (M, 2) [m] of cells (M, 2)."""
+        if self.origin is None:
+            raise ValueError('seen map: no update yet, the grid has no origin')
         return self.origin + (np.asarray(cells, dtype=float).reshape(-1, 2) + 0.5) * self.resolution
 
     def _inside(self, cells: np.ndarray) -> np.ndarray:
-        return ((cells >= 0) & (cells < self.cells)).all(axis=1)
+        return np.asarray(((cells >= 0) & (cells < self.cells)).all(axis=1), dtype=bool)
 
     def follow(self, position) -> None:
         """Place the grid around ``position`` (x, y) [m] at the first call, and re-centre it (whole cells, what falls
@@ -190,7 +192,7 @@ class SeenMap:
         c, s = np.cos(a), np.sin(a)
         hit = np.isfinite(r) & (r < min(range_max, self.free_range))  # farther points: not needed for a local plan
         self.mark_occupied(np.column_stack((x + r[hit] * c[hit], y + r[hit] * s[hit])))
-        if not free:
+        if not free or self.origin is None:
             return
         # free up to half a cell before the end (the end's cell is the obstacle's), in cell units throughout
         reach = np.minimum(np.where(np.isfinite(r), r - 0.5 * self.resolution, np.inf), self.free_range)
