@@ -50,10 +50,11 @@ class PlannerParams:
 
     inflation: float  # [m] cells nearer an occupied cell than this are closed: body half width + clearance
     resolution: float = 0.1  # [m] grid cell
+    coarsening: int = 2  # [cells] 1 or 2: the planning graph's cell is this many map cells a side (see coarsen)
     map_size: float = 24.0  # [m] side of the square grid around the UGV
     free_range: float = 5.0  # [m] beams mark the cells they pass as free up to this range
     margin: float = 1.0  # [m] the planning crop reaches this far beyond the known region
-    plan_radius: float = 12.0  # [m] and no farther than this from the UGV (bounds the work of a plan)
+    plan_radius: float = 6.0  # [m] and no farther than this from the UGV (bounds the work of a plan: see plan_path)
     unknown_cost: float = 2.0  # [-] cost per metre of an unseen cell, relative to a seen free one
     comfort: float = 0.3  # [m] cells less than inflation + this from an obstacle cost more, up to 1 + comfort_cost
     comfort_cost: float = 2.0  # [-] (a path through the middle of a passage, with room for the car to turn)
@@ -81,35 +82,55 @@ class PlannerParams:
             raise ValueError('local planner: unknown_cost must be >= 1 (a seen free cell costs 1)')
         if self.map_size < 4.0 * self.resolution:
             raise ValueError('local planner: map_size must hold at least 4 cells')
+        if self.coarsening not in (1, 2):
+            raise ValueError(f'local planner: coarsening must be 1 or 2 (cells), got {self.coarsening!r}')
 
 
 @dataclass(frozen=True)
 class Plan:
     """A path on the seen map: ``path`` (K, 2) [m] world, from the UGV's cell to ``target``; ``reaches_goal``
-    when the target is the goal's cell; ``cost`` [m] its weighted length.
+    when the target is the goal's cell; ``cost`` [m] its weighted length; ``nodes`` the graph's node count (the
+    work of the plan).
     """
 
     path: np.ndarray
     target: tuple[float, float]
     reaches_goal: bool
     cost: float
+    nodes: int = 0
 
 
 class SeenMap:
     """What the laser has seen, on a grid of ``resolution`` [m] cells, ``size`` [m] square around the UGV:
     :attr:`state` (N, N) int8 of UNKNOWN / FREE / OCCUPIED, indexed [i, j] with x = x0 + (i + ½)·resolution.
+
+    With ``clearance_range`` [m] > 0 it also keeps :attr:`clearance` (N, N) float32 [m]: each cell centre's distance
+    to the nearest occupied cell's centre, capped at ``clearance_range`` (the Euclidean distance transform of the
+    occupied cells, up to the cap), updated as cells become occupied (a disc of offsets stamped around each new
+    one), so that a plan need not compute it anew: occupied cells only ever appear (a static world).
     """
 
-    def __init__(self, resolution: float, size: float, free_range: float) -> None:
-        if not (resolution > 0.0 and size > 0.0 and free_range >= 0.0):
-            raise ValueError(f'seen map: need resolution, size > 0 and free_range >= 0, got {resolution, size}')
+    def __init__(self, resolution: float, size: float, free_range: float, clearance_range: float = 0.0) -> None:
+        if not (resolution > 0.0 and size > 0.0 and free_range >= 0.0 and clearance_range >= 0.0):
+            raise ValueError(
+                'seen map: need resolution, size > 0 and free_range, clearance_range >= 0, got '
+                f'{resolution, size, free_range, clearance_range}'
+            )
         self.resolution, self.free_range = float(resolution), float(free_range)
+        self.clearance_range = float(clearance_range)  # [m]
         self.cells = max(4, int(math.ceil(size / resolution)))
+        reach = int(math.ceil(self.clearance_range / self.resolution))  # [cells]
+        di, dj = np.mgrid[-reach : reach + 1, -reach : reach + 1]
+        distance = np.hypot(di, dj).reshape(-1) * self.resolution  # [m] of each offset
+        inside = distance < self.clearance_range
+        self._disc_offsets = np.column_stack((di.reshape(-1), dj.reshape(-1)))[inside]  # (K, 2) [cells]
+        self._disc_distance = distance[inside].astype(np.float32)  # (K,) [m]
         self.clear()
 
     def clear(self) -> None:
         """Forget everything (a new episode)."""
         self.state = np.zeros((self.cells, self.cells), dtype=np.int8)
+        self.clearance = np.full((self.cells, self.cells), self.clearance_range, dtype=np.float32)  # [m]
         self.origin: np.ndarray | None = None  # (2,) [m] world corner of cell (0, 0); None before the first update
         self.known_lo: np.ndarray | None = None  # (2,) int: the smallest (i, j) of a known cell (a bound), or None
         self.known_hi: np.ndarray | None = None  # (2,) int: the largest
@@ -150,12 +171,14 @@ class SeenMap:
             return
         shift = np.floor(offset - 0.5 * self.cells).astype(int)  # [cells] new origin - old origin
         moved = np.zeros_like(self.state)
+        moved_clearance = np.full_like(self.clearance, self.clearance_range)
         n = self.cells
         src = [slice(max(0, s), min(n, n + s)) for s in shift]
         dst = [slice(max(0, -s), min(n, n - s)) for s in shift]
         if all(a.stop > a.start for a in src):
             moved[dst[0], dst[1]] = self.state[src[0], src[1]]
-        self.state = moved
+            moved_clearance[dst[0], dst[1]] = self.clearance[src[0], src[1]]
+        self.state, self.clearance = moved, moved_clearance
         self.origin = self.origin + shift * self.resolution
         if self.known_lo is not None and self.known_hi is not None:
             self.known_lo = np.clip(self.known_lo - shift, 0, n - 1)
@@ -174,7 +197,22 @@ class SeenMap:
         cells = self.cell_of(points)
         cells = cells[self._inside(cells)]
         self._grow_known(cells)
+        new = cells[self.state[cells[:, 0], cells[:, 1]] != OCCUPIED]
         self.state[cells[:, 0], cells[:, 1]] = OCCUPIED
+        self._stamp_clearance(new)
+
+    def _stamp_clearance(self, cells: np.ndarray) -> None:
+        """:attr:`clearance` lowered to each cell's distance [m] from the new occupied ``cells`` (M, 2), within
+        ``clearance_range`` (a cell seen twice in one scan is stamped twice: the same minimum).
+        """
+        if not len(cells) or not len(self._disc_offsets):
+            return
+        n = self.cells
+        targets = (cells[:, None, :] + self._disc_offsets[None, :, :]).reshape(-1, 2)  # (M·K, 2)
+        distance = np.broadcast_to(self._disc_distance, (len(cells), len(self._disc_distance))).reshape(-1)
+        inside = ((targets >= 0) & (targets < n)).all(axis=1)
+        flat = targets[inside, 0] * n + targets[inside, 1]
+        np.minimum.at(self.clearance.reshape(-1), flat, distance[inside])
 
     def add_scan(self, ranges, angles, laser_pose, range_max: float = math.inf, free: bool = True) -> None:
         """A scan (``ranges``, ``angles`` (n,) [m, rad], laser frame, REP 117) from ``laser_pose`` (x, y, θ) [m, m,
@@ -213,7 +251,8 @@ class SeenMap:
 def _crop(seen: SeenMap, start_cell: np.ndarray, goal_cell: np.ndarray, params: PlannerParams):
     """Index ranges (i0, i1, j0, j1) of the planning crop: the known cells, the start and the goal (when within
     ``plan_radius`` of the start), grown by ``margin``, no farther than ``plan_radius`` from the start, within the
-    grid.
+    grid; i0 and j0 multiples of ``coarsening`` (the planning cells are whole blocks of the grid's; i1 − i0 and
+    j1 − j0 need not be multiples, the last block is then cut by the grid's edge).
     """
     n = seen.cells
     radius = int(math.ceil(params.plan_radius / seen.resolution))  # [cells]
@@ -225,6 +264,7 @@ def _crop(seen: SeenMap, start_cell: np.ndarray, goal_cell: np.ndarray, params: 
     grow = int(math.ceil(params.margin / seen.resolution))
     lo = np.maximum(np.maximum(lo - grow, start_cell - radius), 0)
     hi = np.minimum(np.minimum(hi + grow, start_cell + radius), n - 1)
+    lo = lo - lo % params.coarsening
     return int(lo[0]), int(hi[0]) + 1, int(lo[1]), int(hi[1]) + 1
 
 
@@ -235,50 +275,186 @@ def passable_cells(occupied: np.ndarray, resolution: float, inflation: float, st
 
 def clearance_and_passable(occupied: np.ndarray, resolution: float, inflation: float, start):
     """Cells (H, W) bool whose centre lies at least ``inflation`` [m] from every occupied cell's centre
-    (``occupied`` (H, W) bool, cells of ``resolution`` [m]); near ``start`` (i, j) (within 2·inflation) the bound
-    is the start's own distance when that is smaller, so that a UGV already closer than ``inflation`` to an
-    obstacle can still leave along cells no closer than it is. Returns (the distance [m] of each cell's centre from
-    the nearest occupied cell's, +inf without any; passable) (H, W) each.
+    (``occupied`` (H, W) bool, cells of ``resolution`` [m]), with :func:`passable_near_start`'s exception at
+    ``start`` (i, j). Returns (the distance [m] of each cell's centre from the nearest occupied cell's, +inf
+    without any; passable) (H, W) each.
     """
     if not occupied.any():
         return np.full(occupied.shape, np.inf), np.ones(occupied.shape, dtype=bool)
     distance = ndimage.distance_transform_edt(~occupied) * resolution  # [m]
-    passable = distance >= inflation
+    return distance, passable_near_start(distance, occupied, resolution, inflation, start)
+
+
+def passable_near_start(clearance: np.ndarray, occupied: np.ndarray, resolution: float, inflation: float, start):
+    """Cells (H, W) bool whose ``clearance`` (H, W) [m] is at least ``inflation`` [m]; near ``start`` (i, j) (within
+    2·inflation) the bound is the start's own clearance when that is smaller, so that a UGV already closer than
+    ``inflation`` to an obstacle can still leave along cells no closer than it is (never through an ``occupied``
+    (H, W) bool cell).
+    """
+    passable = clearance >= inflation
     i, j = int(start[0]), int(start[1])
-    own = distance[i, j]
+    own = clearance[i, j]
     if own < inflation:
         reach = int(math.ceil(2.0 * inflation / resolution))
         window = (slice(max(0, i - reach), i + reach + 1), slice(max(0, j - reach), j + reach + 1))
-        passable[window] |= (distance[window] >= own) & ~occupied[window]
+        passable[window] |= (clearance[window] >= own) & ~occupied[window]
         passable[i, j] = True
-    return distance, passable
+    return passable
 
 
-def _grid_graph(passable: np.ndarray, cost: np.ndarray, resolution: float):
-    """The 8-connected graph of the passable cells (H, W) bool, both directions of each step, its weight the step's
-    length [m] times the mean ``cost`` (H, W) of its two cells: (CSR matrix over the passable cells, the node of
-    each cell (H, W) int, −1 for an impassable one). Built row by row in node order, so no sorting is needed.
+def _crop_clearance(seen: SeenMap, crop, params: PlannerParams, avoid: np.ndarray, centres_i, centres_j):
+    """(clearance (H, W) [m], occupied (H, W) bool) of the ``crop`` (i0, i1, j0, j1) of ``seen``, the discs of
+    ``avoid_radius`` [m] around the points ``avoid`` (P, 2) [m] obstacles too. The map's own clearance when it
+    reaches inflation + comfort (a cell's distance to a disc: to its centre less the radius), else the crop's
+    Euclidean distance transform (the cell centres within the radius occupied).
     """
-    h, w = passable.shape
-    node = np.full((h + 2, w + 2), -1, dtype=np.int64)  # a border of −1 around the crop
-    count = int(np.count_nonzero(passable))
-    node[1:-1, 1:-1][passable] = np.arange(count)
-    padded_cost = np.zeros((h + 2, w + 2))
-    padded_cost[1:-1, 1:-1] = cost
-    own_cost = cost[passable]
-    neighbours, weights = [], []
-    for di in (-1, 0, 1):
-        for dj in (-1, 0, 1):
-            if di == 0 and dj == 0:
+    i0, i1, j0, j1 = crop
+    state = seen.state[i0:i1, j0:j1]
+    discs = avoid if params.avoid_radius > 0.0 else np.empty((0, 2))
+    if seen.clearance_range > 0.0 and seen.clearance_range >= params.inflation + params.comfort:
+        clearance = seen.clearance[i0:i1, j0:j1].astype(float)
+        occupied = state == OCCUPIED
+        reach = params.avoid_radius + seen.clearance_range  # [m] beyond this a disc changes nothing
+        for ax, ay in discs:
+            rows = np.flatnonzero(np.abs(centres_i - ax) <= reach)
+            cols = np.flatnonzero(np.abs(centres_j - ay) <= reach)
+            if not (len(rows) and len(cols)):
                 continue
-            window = (slice(1 + di, h + 1 + di), slice(1 + dj, w + 1 + dj))
-            neighbours.append(node[window][passable])
-            weights.append(resolution * math.hypot(di, dj) * 0.5 * (own_cost + padded_cost[window][passable]))
-    neighbours_a, weights_a = np.column_stack(neighbours), np.column_stack(weights)  # (count, 8)
-    valid = neighbours_a >= 0
-    indptr = np.concatenate(([0], np.cumsum(np.count_nonzero(valid, axis=1))))
-    graph = csr_matrix((weights_a[valid], neighbours_a[valid], indptr), shape=(count, count))
-    return graph, node[1:-1, 1:-1]
+            window = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+            centre = np.hypot(centres_i[window[0], None] - ax, centres_j[None, window[1]] - ay)  # [m]
+            inside = centre <= params.avoid_radius
+            occupied[window] |= inside
+            clearance[window] = np.minimum(clearance[window], np.where(inside, 0.0, centre - params.avoid_radius))
+        return clearance, occupied
+    occupied = state == OCCUPIED
+    for ax, ay in discs:
+        occupied |= (centres_i[:, None] - ax) ** 2 + (centres_j[None, :] - ay) ** 2 <= params.avoid_radius**2
+    if not occupied.any():
+        return np.full(occupied.shape, np.inf), occupied
+    return ndimage.distance_transform_edt(~occupied) * seen.resolution, occupied
+
+
+def coarsen(passable: np.ndarray, cost: np.ndarray, k: int, prefer=(0, 0)):
+    """Blocks of ``k`` × ``k`` cells (k 1 or 2) of ``passable`` (H, W) bool and ``cost`` (H, W) [-] as one planning
+    cell each: a block is passable when any of its cells is (a passage one cell wide stays open), at the least cost
+    of its passable cells; two neighbouring blocks are linked when a passable cell of one is 8-adjacent to a passable
+    cell of the other. Every cell of a 2 × 2 block is adjacent to every other, so a path from block to linked block
+    is a path of passable cells: the blocks' graph has the connectivity of the cells' own (none through the corner
+    of an obstacle's closed disc), on k² times fewer nodes.
+
+    Returns (passable (H', W') bool, cost (H', W') (+inf where impassable), the cell to stand for each block
+    (H', W') int, its index k·a + b in the block: the cell at ``prefer`` (a, b) when passable and cheapest, so that a
+    straight row of cells stays one, else the cheapest passable one; links (8, H', W') bool, to the neighbour
+    (di, dj) in the order of :data:`STEPS`), H' = ⌈H/k⌉, W' = ⌈W/k⌉ (blocks cut by the edge padded with
+    impassable cells).
+    """
+    if k not in (1, 2):
+        raise ValueError(f'coarsen: blocks of 1 or 2 cells a side, got {k!r}')
+    h, w = passable.shape
+    hb, wb = -(-h // k), -(-w // k)
+    open_cells = np.zeros((hb * k, wb * k), dtype=bool)
+    open_cells[:h, :w] = passable
+    open_cost = np.full((hb * k, wb * k), np.inf)
+    open_cost[:h, :w] = np.where(passable, cost, np.inf)
+    # the block's cells by their place (a, b): strided views, a·k + b in the order of the returned index
+    cells = [open_cells[a::k, b::k] for a in range(k) for b in range(k)]
+    costs = [open_cost[a::k, b::k] for a in range(k) for b in range(k)]
+    block_passable = np.logical_or.reduce(cells)
+    block_cost = np.minimum.reduce(costs)
+    cheapest = np.argmin(np.stack(costs), axis=0)
+    preferred = int(prefer[0]) * k + int(prefer[1])
+    cell = np.where(cells[preferred] & (costs[preferred] <= block_cost), preferred, cheapest)
+    last = k - 1
+
+    def at(a: int, b: int) -> np.ndarray:
+        return cells[a * k + b]
+
+    side = {  # a passable cell on a block's side (di, dj): (H', W') bool
+        (1, 0): np.logical_or.reduce([at(last, b) for b in range(k)]),
+        (-1, 0): np.logical_or.reduce([at(0, b) for b in range(k)]),
+        (0, 1): np.logical_or.reduce([at(a, last) for a in range(k)]),
+        (0, -1): np.logical_or.reduce([at(a, 0) for a in range(k)]),
+    }
+    links = np.zeros((len(STEPS), hb, wb), dtype=bool)
+    for n, (di, dj) in enumerate(STEPS):
+        if di and dj:  # diagonal: the two corner cells facing each other
+            own = at(last if di > 0 else 0, last if dj > 0 else 0)
+            other = at(0 if di > 0 else last, 0 if dj > 0 else last)
+        else:
+            own, other = side[(di, dj)], side[(-di, -dj)]
+        links[n] = own & _shifted(other, di, dj)
+    return block_passable, np.where(block_passable, block_cost, np.inf), cell, links
+
+
+STEPS = tuple((di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj)  # the 8 neighbours (di, dj)
+GRAPH_QUANTUM = 8  # [cells] graph shapes rounded up to multiples of this: few shapes, each graph built once
+
+
+def _shifted(values: np.ndarray, di: int, dj: int) -> np.ndarray:
+    """``values`` (H, W) bool moved so that [i, j] holds values[i + di, j + dj] (False beyond the edge)."""
+    h, w = values.shape
+    out = np.zeros_like(values)
+    out[max(0, -di) : h - max(0, di), max(0, -dj) : w - max(0, dj)] = values[
+        max(0, di) : h + min(0, di), max(0, dj) : w + min(0, dj)
+    ]
+    return out
+
+
+@dataclass(frozen=True)
+class GridGraph:
+    """The 8-connected grid graph of every cell of an (H, W) grid in CSR form: node i·W + j, each with 8 steps in
+    the order of :data:`STEPS` (``indptr`` (H·W + 1,) = 0, 8, 16, ...; ``indices`` (8·H·W,) the steps' ends, a step
+    off the grid pointing back to its start, weighted +inf). Built once per shape (:func:`grid_graph`); a plan only
+    fills in the weights (:func:`weighted_graph`).
+    """
+
+    shape: tuple[int, int]
+    indptr: np.ndarray
+    indices: np.ndarray
+
+
+_GRAPHS: dict[tuple[int, int], GridGraph] = {}
+_GRAPHS_KEPT = 16  # [-] shapes kept (a crop grows in steps of GRAPH_QUANTUM: a handful per episode)
+_STEP_LENGTHS = np.array([math.hypot(di, dj) for di, dj in STEPS])  # [cells] (8,)
+
+
+def grid_graph(shape: tuple[int, int]) -> GridGraph:
+    """The :class:`GridGraph` of ``shape`` (H, W), from a cache of the last :data:`_GRAPHS_KEPT` shapes."""
+    graph = _GRAPHS.get(shape)
+    if graph is not None:
+        return graph
+    h, w = shape
+    i, j = np.divmod(np.arange(h * w), w)
+    ends = []
+    for di, dj in STEPS:
+        inside = (i + di >= 0) & (i + di < h) & (j + dj >= 0) & (j + dj < w)
+        ends.append(np.where(inside, (i + di) * w + (j + dj), i * w + j))
+    graph = GridGraph(
+        shape=(h, w),
+        indptr=np.arange(0, 8 * h * w + 1, 8, dtype=np.int32),
+        indices=np.column_stack(ends).reshape(-1).astype(np.int32),  # node-major, then STEPS order
+    )
+    if len(_GRAPHS) >= _GRAPHS_KEPT:
+        _GRAPHS.pop(next(iter(_GRAPHS)))
+    _GRAPHS[shape] = graph
+    return graph
+
+
+def weighted_graph(cost: np.ndarray, resolution: float, links: np.ndarray | None = None) -> csr_matrix:
+    """The grid graph of ``cost`` (H, W) [-] (+inf: impassable) for Dijkstra: each step's weight its length [m] (cells
+    of ``resolution`` [m]) times the mean cost of its two cells; +inf (no step) into or out of an impassable cell,
+    off the grid, and where ``links`` (8, H, W) bool (order of :data:`STEPS`), when given, is False. Node i·W + j is
+    cell (i, j).
+    """
+    h, w = cost.shape
+    graph = grid_graph((h, w))
+    padded = np.full((h + 2, w + 2), np.inf)
+    padded[1:-1, 1:-1] = cost
+    weights = np.empty((h, w, len(STEPS)))
+    for n, (di, dj) in enumerate(STEPS):
+        step = resolution * _STEP_LENGTHS[n] * 0.5 * (cost + padded[1 + di : h + 1 + di, 1 + dj : w + 1 + dj])
+        weights[:, :, n] = step if links is None else np.where(links[n], step, np.inf)
+    return csr_matrix((weights.reshape(-1), graph.indices, graph.indptr), shape=(h * w, h * w))
 
 
 def plan_path(seen: SeenMap, start, goal, params: PlannerParams, avoid=()) -> Plan | None:
@@ -286,9 +462,16 @@ def plan_path(seen: SeenMap, start, goal, params: PlannerParams, avoid=()) -> Pl
     Dijkstra over the passable cells of a crop, the target the reached cell minimising g + unknown_cost·|c − goal|),
     the discs of ``avoid_radius`` around the points ``avoid`` (P, 2) [m] obstacles too. None when the start
     is off the grid or no cell but the start is reached.
+
+    The graph's cells are blocks of ``coarsening`` × ``coarsening`` map cells (:func:`coarsen`; 1: the map's own
+    cells): passability and cost are the map cells' (clearance at 0.1 m, so narrow passages stay open), the
+    Dijkstra runs on k² times fewer nodes (its time grows with them). Each block of the path is given by its centre
+    when all its cells are passable, else by its cheapest passable cell's centre; the start's block by the start's
+    cell, the goal's by the goal's cell when that is passable.
     """
     if seen.origin is None:
         return None
+    k = params.coarsening
     start_cell = seen.cell_of(start)[0]
     goal_cell = seen.cell_of(goal)[0]
     if not ((start_cell >= 0) & (start_cell < seen.cells)).all():
@@ -296,42 +479,55 @@ def plan_path(seen: SeenMap, start, goal, params: PlannerParams, avoid=()) -> Pl
     i0, i1, j0, j1 = _crop(seen, start_cell, goal_cell, params)
     state = seen.state[i0:i1, j0:j1]
     local_start = start_cell - (i0, j0)
+    local_goal = goal_cell - (i0, j0)
     centres_i = seen.origin[0] + (np.arange(i0, i1) + 0.5) * seen.resolution  # [m] x of the crop's rows
     centres_j = seen.origin[1] + (np.arange(j0, j1) + 0.5) * seen.resolution  # [m] y of its columns
-    occupied = state == OCCUPIED
     avoid = np.asarray(avoid, dtype=float).reshape(-1, 2)
-    for ax, ay in avoid if params.avoid_radius > 0.0 else ():
-        occupied |= (centres_i[:, None] - ax) ** 2 + (centres_j[None, :] - ay) ** 2 <= params.avoid_radius**2
-    clearance, passable = clearance_and_passable(occupied, seen.resolution, params.inflation, local_start)
+    clearance, occupied = _crop_clearance(seen, (i0, i1, j0, j1), params, avoid, centres_i, centres_j)
+    passable = passable_near_start(clearance, occupied, seen.resolution, params.inflation, local_start)
     cost = np.where(state == FREE, 1.0, params.unknown_cost)
     if params.comfort > 0.0:
         # costmap inflation beyond the hard bound: 1 + comfort_cost at the bound, falling linearly to 1 at comfort
         tight = np.clip(1.0 - (clearance - params.inflation) / params.comfort, 0.0, 1.0)
         cost = cost * (1.0 + params.comfort_cost * tight)
-    h, w = state.shape
-    graph, node = _grid_graph(passable, cost, seen.resolution)
-    start_node = int(node[local_start[0], local_start[1]])
-    reached = np.full(h * w, np.inf)
-    predecessors = np.full(h * w, -9999, dtype=np.int64)
-    node_distance, node_predecessors = dijkstra(graph, indices=start_node, return_predecessors=True)
-    cell_of_node = np.flatnonzero(node.reshape(-1) >= 0)  # flat cell index of each node
-    reached[cell_of_node] = node_distance
-    known = node_predecessors >= 0
-    predecessors[cell_of_node[known]] = cell_of_node[node_predecessors[known]]
-    distance = reached
-    start_index = int(local_start[0] * w + local_start[1])
-    target = _target(distance, goal_cell - (i0, j0), (h, w), centres_i, centres_j, goal, params.unknown_cost)
+    block_passable, block_cost, block_cell, links = coarsen(passable, cost, k, local_start % k)
+    hb, wb = block_passable.shape
+    # padded with impassable blocks to a shape whose graph is cached
+    shape = (-(-hb // GRAPH_QUANTUM) * GRAPH_QUANTUM, -(-wb // GRAPH_QUANTUM) * GRAPH_QUANTUM)
+    padded_cost = np.full(shape, np.inf)
+    padded_cost[:hb, :wb] = block_cost
+    padded_links = np.zeros((len(STEPS), *shape), dtype=bool)
+    padded_links[:, :hb, :wb] = links
+    graph = weighted_graph(padded_cost, k * seen.resolution, padded_links if k > 1 else None)
+    start_block, goal_block = local_start // k, local_goal // k
+    reached, padded_predecessors = dijkstra(
+        graph, indices=int(start_block[0] * shape[1] + start_block[1]), return_predecessors=True
+    )
+    # back to the crop's blocks, flat index i·wb + j; an unreached block's predecessor is meaningless
+    distance = reached.reshape(shape)[:hb, :wb].reshape(-1)
+    pi, pj = np.divmod(padded_predecessors.reshape(shape)[:hb, :wb].reshape(-1), shape[1])
+    predecessors = np.where(np.isfinite(distance), pi * wb + pj, -9999)
+    nodes = int(np.count_nonzero(block_passable))
+    block_x = seen.origin[0] + (i0 + (np.arange(hb) + 0.5) * k) * seen.resolution  # [m] block centres' x
+    block_y = seen.origin[1] + (j0 + (np.arange(wb) + 0.5) * k) * seen.resolution  # [m] and y
+    start_index = int(start_block[0] * wb + start_block[1])
+    target = _target(distance, goal_block, (hb, wb), block_x, block_y, goal, params.unknown_cost)
     if target is None or target == start_index:
         return None
     chain = [target]
     while chain[-1] != start_index:
         chain.append(int(predecessors[chain[-1]]))
     chain.reverse()
-    cells = np.column_stack(np.divmod(np.array(chain), w))
-    path = np.column_stack((centres_i[cells[:, 0]], centres_j[cells[:, 1]]))
-    goal_local = goal_cell - (i0, j0)
-    reaches_goal = bool(cells[-1, 0] == goal_local[0] and cells[-1, 1] == goal_local[1])
-    return Plan(path, (float(path[-1, 0]), float(path[-1, 1])), reaches_goal, float(distance[target]))
+    blocks = np.column_stack(np.divmod(np.array(chain), wb))
+    # each block by the cell that stands for it, the start's by the start's cell
+    cell = block_cell[blocks[:, 0], blocks[:, 1]]
+    path = np.column_stack((centres_i[blocks[:, 0] * k + cell // k], centres_j[blocks[:, 1] * k + cell % k]))
+    path[0] = centres_i[local_start[0]], centres_j[local_start[1]]
+    reaches_goal = bool(blocks[-1, 0] == goal_block[0] and blocks[-1, 1] == goal_block[1])
+    goal_inside = bool(((local_goal >= 0) & (local_goal < passable.shape)).all())
+    if reaches_goal and goal_inside and passable[local_goal[0], local_goal[1]]:
+        path[-1] = centres_i[local_goal[0]], centres_j[local_goal[1]]
+    return Plan(path, (float(path[-1, 0]), float(path[-1, 1])), reaches_goal, float(distance[target]), nodes)
 
 
 def _target(distance: np.ndarray, goal_local, shape, centres_i, centres_j, goal, unknown_cost: float) -> int | None:
@@ -407,7 +603,7 @@ class SubgoalGuard:
 
     def __init__(self, params: PlannerParams, body_rear: float = 0.0, body_front: float = 0.0) -> None:
         self.params = params
-        self.map = SeenMap(params.resolution, params.map_size, params.free_range)
+        self.map = SeenMap(params.resolution, params.map_size, params.free_range, params.inflation + params.comfort)
         count = max(2, math.ceil((body_front - body_rear) / params.resolution) + 1)
         self.body_points = np.column_stack((np.linspace(body_rear, body_front, count), np.zeros(count)))
         self.progress = ProgressWatch(params.progress_window, params.progress_distance)
