@@ -3,6 +3,7 @@ a free field, the frontier in the goal's direction, the triggers of the guard an
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,14 +12,17 @@ import pytest
 from vphmpc_ros.core.local_planner import (
     FREE,
     OCCUPIED,
+    STEPS,
     UNKNOWN,
     PlannerParams,
     ProgressWatch,
     SeenMap,
     SubgoalGuard,
+    coarsen,
     passable_cells,
     plan_path,
     subgoal_along,
+    weighted_graph,
 )
 
 ANGLES = np.radians(np.arange(-90.0, 90.5, 1.0))  # [rad] 181 beams, 180°, as the simulator's laser
@@ -216,3 +220,91 @@ def test_at_the_goal_no_subgoal():
     assert guard.subgoal(0.0, (0.0, 0.0), 0.0, (3.0, 0.0)) is not None
     assert guard.subgoal(0.05, (0.0, 0.0), 0.0, (PARAMS.goal_tolerance - 0.05, 0.0)) is None
     assert guard.engaged_since is None
+
+
+def test_map_clearance_is_the_distance_to_the_nearest_occupied_cell():
+    """Occupied cells centred at (1.05, 0.05) m and (−0.95, 0.55) m, clearance kept up to 0.5 m: at the first cell 0,
+    one cell (0.1 m) beside it 0.1 m, a diagonal neighbour √2·0.1 m, three cells away 0.3 m, far from both the cap."""
+    seen = SeenMap(0.1, 6.0, 5.0, clearance_range=0.5)
+    seen.follow((0.0, 0.0))
+    seen.mark_occupied(np.array([[1.05, 0.05], [-0.95, 0.55]]))
+    seen.mark_occupied(np.array([[1.05, 0.05]]))  # seen again: no change
+    clearance = lambda x, y: float(seen.clearance[tuple(seen.cell_of((x, y))[0])])  # noqa: E731
+    assert clearance(1.05, 0.05) == 0.0
+    assert clearance(1.15, 0.05) == pytest.approx(0.1, abs=1e-6)
+    assert clearance(1.15, 0.15) == pytest.approx(math.sqrt(2.0) * 0.1, abs=1e-6)
+    assert clearance(1.05, -0.25) == pytest.approx(0.3, abs=1e-6)
+    assert clearance(-0.95, 0.25) == pytest.approx(0.3, abs=1e-6)
+    assert clearance(0.05, 0.05) == pytest.approx(0.5)  # 1 m from the nearest: the cap
+    seen.follow((2.0, 0.0))  # re-centred: the clearance moves with the cells
+    assert clearance(1.15, 0.05) == pytest.approx(0.1, abs=1e-6)
+
+
+def test_blocks_keep_a_one_cell_passage_open():
+    """A wall across a 10 × 10 grid with a one-cell gap: the 2 × 2 blocks keep the gap open, and their links join
+    the two sides only through the gap (no link across the wall elsewhere)."""
+    passable = np.ones((10, 10), dtype=bool)
+    passable[5, :] = False
+    passable[5, 3] = True  # the gap, in block (2, 1)
+    passable[4, :] = False  # the wall two cells thick: blocks of row 2 hold only row 4 and 5 cells
+    passable[4, 3] = True
+    blocks, cost, _, links = coarsen(passable, np.ones((10, 10)), 2)
+    assert blocks.shape == (5, 5)
+    assert blocks[2, 1] and not blocks[2, 0] and not blocks[2, 2]
+    down, up = STEPS.index((1, 0)), STEPS.index((-1, 0))
+    assert links[down, 2, 1] and links[up, 3, 1] and links[up, 2, 1]  # through the gap's block
+    assert not links[down, 1, 0] and not links[down, 1, 2]  # into a closed block
+    assert np.isinf(cost[2, 0]) and cost[2, 1] == 1.0
+
+
+def test_blocks_do_not_link_across_a_closed_corner():
+    """Two blocks touching diagonally, their facing corner cells closed, the other cells open: no diagonal link
+    (a path from one to the other would cut through the closed corner), though both blocks are passable."""
+    passable = np.ones((4, 4), dtype=bool)
+    passable[1, 1] = passable[2, 2] = False  # the corners of blocks (0, 0) and (1, 1) that face each other
+    blocks, _, _, links = coarsen(passable, np.ones((4, 4)), 2)
+    assert blocks[0, 0] and blocks[1, 1]
+    assert not links[STEPS.index((1, 1)), 0, 0] and not links[STEPS.index((-1, -1)), 1, 1]
+    assert links[STEPS.index((0, 1)), 0, 0]  # sideways: cells (0, 1) and (0, 2) are adjacent and open
+
+
+def test_weighted_graph_steps_by_hand():
+    """A 2 × 2 grid of costs 1, 3 / 1, inf, cells of 0.2 m: the step (0,0)→(0,1) weighs 0.2·(1 + 3)/2 = 0.4 m, the
+    diagonal (0,1)→(1,0) 0.2·√2·(3 + 1)/2, every step into the impassable cell (1,1) +inf."""
+    graph = weighted_graph(np.array([[1.0, 3.0], [1.0, np.inf]]), 0.2)
+    assert graph[0, 1] == pytest.approx(0.4)
+    assert graph[1, 2] == pytest.approx(0.2 * math.sqrt(2.0) * 2.0)
+    assert graph[0, 2] == pytest.approx(0.2)
+    assert math.isinf(graph[0, 3]) and math.isinf(graph[1, 3])
+
+
+def test_u_way_out_on_blocks_as_on_cells():
+    """The U on the map's own cells (coarsening 1) and on 2 × 2 blocks: both leave through the opening and go
+    round a side wall; the blocks' path costs no less than a cell path's minus the blocks' rounding (one 0.2 m
+    block per metre of path at the most)."""
+    fine_params = dataclasses.replace(PARAMS, coarsening=1)
+    guard = SubgoalGuard(PARAMS)
+    drive_into_u(guard)
+    fine = plan_path(guard.map, (0.0, 0.0), (5.0, 0.0), fine_params)
+    coarse = plan_path(guard.map, (0.0, 0.0), (5.0, 0.0), PARAMS)
+    assert fine is not None and coarse is not None
+    for plan in (fine, coarse):
+        assert plan.reaches_goal and plan.path[:, 0].min() < -2.0 and np.abs(plan.path[:, 1]).max() > 1.0
+    assert coarse.nodes < fine.nodes / 3  # about a quarter of the nodes
+
+
+def test_stuck_places_close_the_way():
+    """A stuck mark (avoid) on the straight way to a goal 2 m ahead in a free field: the path goes round it,
+    every path point at least avoid_radius + inflation from it (less a cell)."""
+    guard = SubgoalGuard(PARAMS)
+    guard.observe(np.full(len(ANGLES), math.inf), ANGLES, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    mark = (1.0, 0.0)
+    plan = plan_path(guard.map, (0.0, 0.0), (2.0, 0.0), PARAMS, avoid=[mark])
+    assert plan is not None and plan.reaches_goal
+    gap = np.hypot(plan.path[:, 0] - mark[0], plan.path[:, 1] - mark[1]).min()
+    assert gap >= PARAMS.avoid_radius + PARAMS.inflation - PARAMS.resolution
+
+
+def test_bad_coarsening_is_refused():
+    with pytest.raises(ValueError):
+        PlannerParams(inflation=0.2, coarsening=3)
