@@ -10,14 +10,17 @@ shuttled inside the U. This guard remembers what the laser has seen and, when VP
   through it, or the body stood on it) or occupied (a beam ended in it). Static world: an occupied cell stays
   occupied; the grid re-centres on the UGV when it nears an edge (what falls off is forgotten).
 - :func:`plan_path`: Dijkstra from the UGV's cell over the cells farther than ``inflation`` (the body's half width
-  + a clearance) from every occupied cell, 8-connected, each step's length weighted by the mean cost of its two
-  cells (1 seen, ``unknown_cost`` unseen: unseen cells are passable, the free-space assumption of D* Lite, but
-  dearer), in a crop of the grid around the known region. The target is the reached cell c minimising
-  g(c) + ``unknown_cost``·|c − goal| (the goal itself when it is reached more cheaply than via any other cell;
-  otherwise the frontier of the known region in the goal's direction). Cells within ``comfort`` beyond the
-  inflation cost more (a costmap's inflation gradient): the path keeps to the middle of a passage. The places where
-  the UGV got stuck (``avoid``, vph_node's stuck marks) are obstacles of radius ``avoid_radius``, as VPH+ sees
-  them: a plan that VPH+ could not follow would leave the UGV circling.
+  + a clearance) from every occupied cell (the map keeps each cell's clearance as cells become occupied), on 2 × 2
+  blocks of them (:func:`coarsen`: the cells' connectivity on a quarter of the nodes), 8-connected, each step's
+  length weighted by the mean cost of its two cells (1 seen, ``unknown_cost`` unseen: unseen cells are passable,
+  the free-space assumption of D* Lite, but dearer), in a crop of the grid around the known region no farther than
+  ``plan_radius`` from the UGV (the Dijkstra's time grows with its nodes: at most (2·plan_radius / 0.2 m)²
+  blocks). The target is the reached cell c minimising g(c) + ``unknown_cost``·|c − goal| (the goal itself when it
+  is reached more cheaply than via any other cell; otherwise the frontier of the known region in the goal's
+  direction). Cells within ``comfort`` beyond the inflation cost more (a costmap's inflation gradient): the path
+  keeps to the middle of a passage. The places where the UGV got stuck (``avoid``, vph_node's stuck marks) are
+  obstacles of radius ``avoid_radius``, as VPH+ sees them: a plan that VPH+ could not follow would leave the UGV
+  circling.
 - :func:`subgoal_along`: the point ``lookahead`` metres along that path from the point of the path nearest the UGV.
 - :class:`SubgoalGuard`: when to plan. It engages when VPH+ leads nowhere: no admissible direction (``blocked``),
   the goal outside VPH+'s window (|bearing| > ``max_direction_angle``), or no progress towards the goal
@@ -315,7 +318,7 @@ def _crop_clearance(seen: SeenMap, crop, params: PlannerParams, avoid: np.ndarra
         clearance = seen.clearance[i0:i1, j0:j1].astype(float)
         occupied = state == OCCUPIED
         reach = params.avoid_radius + seen.clearance_range  # [m] beyond this a disc changes nothing
-        for ax, ay in discs:
+        for ax, ay in zip(map(float, discs[:, 0]), map(float, discs[:, 1])):
             rows = np.flatnonzero(np.abs(centres_i - ax) <= reach)
             cols = np.flatnonzero(np.abs(centres_j - ay) <= reach)
             if not (len(rows) and len(cols)):
@@ -327,7 +330,7 @@ def _crop_clearance(seen: SeenMap, crop, params: PlannerParams, avoid: np.ndarra
             clearance[window] = np.minimum(clearance[window], np.where(inside, 0.0, centre - params.avoid_radius))
         return clearance, occupied
     occupied = state == OCCUPIED
-    for ax, ay in discs:
+    for ax, ay in zip(map(float, discs[:, 0]), map(float, discs[:, 1])):
         occupied |= (centres_i[:, None] - ax) ** 2 + (centres_j[None, :] - ay) ** 2 <= params.avoid_radius**2
     if not occupied.any():
         return np.full(occupied.shape, np.inf), occupied
