@@ -97,7 +97,7 @@ def walk(scenario: dict, step: float, max_plans: int, stats: dict) -> bool:
         stats['plan'].append((time.perf_counter() - wall, time.thread_time() - cpu))
         if plan is None:
             return False
-        stats['cells'].append(getattr(plan, 'cells', 0))
+        stats['cells'].append(getattr(plan, 'nodes', 0))
         path = plan.path
         along = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))))
         k = int(np.searchsorted(along, step))

@@ -81,7 +81,7 @@ def test_u_way_out_behind():
 
 def test_guard_engages_in_u_and_gives_the_way_out():
     """VPH+ blocked in the U (the closed end ahead): the guard engages and its sub-goal is behind the UGV."""
-    guard = SubgoalGuard(PARAMS)
+    guard = SubgoalGuard(dataclasses.replace(PARAMS, engage_blocked=True))
     drive_into_u(guard)
     assert guard.subgoal(10.0, (0.0, 0.0), 0.0, (5.0, 0.0)) is None  # goal ahead, no trigger yet
     guard.report_blocked(True)
@@ -214,7 +214,7 @@ def test_mismatched_scan_is_refused():
 def test_at_the_goal_no_subgoal():
     """Engaged (VPH+ blocked), then the goal within goal_tolerance of P_r: no sub-goal, the guard released (VPH+
     reports goal_reached)."""
-    guard = SubgoalGuard(PARAMS)
+    guard = SubgoalGuard(dataclasses.replace(PARAMS, engage_blocked=True))
     guard.observe(np.full(len(ANGLES), math.inf), ANGLES, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     guard.report_blocked(True)
     assert guard.subgoal(0.0, (0.0, 0.0), 0.0, (3.0, 0.0)) is not None
@@ -308,3 +308,14 @@ def test_stuck_places_close_the_way():
 def test_bad_coarsening_is_refused():
     with pytest.raises(ValueError):
         PlannerParams(inflation=0.2, coarsening=3)
+
+
+def test_blocked_alone_does_not_engage_by_default():
+    """VPH+ blocked in the U with the goal ahead: by default the guard leaves it to the recovery and the stuck marks
+    (no sub-goal), and engages once the goal lies outside VPH+'s window (the UGV turned round)."""
+    guard = SubgoalGuard(PARAMS)
+    drive_into_u(guard)
+    guard.report_blocked(True)
+    assert guard.subgoal(10.0, (0.0, 0.0), 0.0, (5.0, 0.0)) is None
+    assert guard.subgoal(11.0, (0.0, 0.0), math.pi, (5.0, 0.0)) is not None
+    assert guard.trigger == 'goal_outside_window'

@@ -70,6 +70,7 @@ class PlannerParams:
     release_angle: float = 0.35  # [rad] release when the path's end is in this of the goal's bearing
     release_width: float = 0.3  # [m] and the whole path within this of the straight line to its end
     hold_time: float = 3.0  # [s] engaged at least this long
+    engage_blocked: bool = False  # engage when VPH+ is blocked too (else recovery and stuck marks act there first)
     hold_behind: float = 10.0  # [s] a sub-goal outside VPH+'s window is kept (not moved) this long at most
     max_direction_angle: float = math.pi / 2  # [rad] VPH+'s window (VphParams.max_direction_angle)
     goal_tolerance: float = 0.25  # [m] the goal this near P_r is reached: never a sub-goal (VphParams')
@@ -642,7 +643,7 @@ class SubgoalGuard:
         self._blocked = blocked
 
     def _trigger(self, stamp: float, goal_bearing: float, goal_distance: float, driving: bool) -> str:
-        if self._blocked:
+        if self._blocked and self.params.engage_blocked:
             return 'blocked'
         if abs(goal_bearing) > self.params.max_direction_angle:
             return 'goal_outside_window'
