@@ -22,9 +22,11 @@ shuttled inside the U. This guard remembers what the laser has seen and, when VP
   obstacles of radius ``avoid_radius``, as VPH+ sees them: a plan that VPH+ could not follow would leave the UGV
   circling.
 - :func:`subgoal_along`: the point ``lookahead`` metres along that path from the point of the path nearest the UGV.
-- :class:`SubgoalGuard`: when to plan. It engages when VPH+ leads nowhere: no admissible direction (``blocked``),
-  the goal outside VPH+'s window (|bearing| > ``max_direction_angle``), or no progress towards the goal
-  (best goal distance not ``progress_distance`` shorter within ``progress_window``); it replans every
+- :class:`SubgoalGuard`: when to plan. It engages when VPH+ leads nowhere: the goal outside VPH+'s window
+  (|bearing| > ``max_direction_angle``), or no progress towards the goal (best goal distance not
+  ``progress_distance`` shorter within ``progress_window``), or, with ``engage_blocked``, no admissible direction
+  (``blocked``; off by default: at a dead end's base the recovery and the stuck marks turn the UGV round, and a
+  sub-goal behind it drew it into the side on the path's way, u_dead_end_0_005); it replans every
   ``replan_period`` (or when the UGV left the path) and gives the sub-goal; it releases once the path's first
   ``lookahead`` metres point at the goal (within ``release_angle``) with the goal inside VPH+'s window, no sooner
   than ``hold_time`` after engaging.

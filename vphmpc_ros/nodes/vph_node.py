@@ -338,7 +338,7 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
         ParamSpec(
             'local_planner',
             True,
-            'beyond the paper (vphmpc): when VPH+ leads nowhere (blocked, the goal outside its window, no progress), '
+            'beyond the paper (vphmpc): when VPH+ leads nowhere (the goal outside its window, no progress), '
             'plan on the seen map (core/local_planner.py) and give VPH+ a sub-goal on that path instead of the goal',
         ),
         ParamSpec(
