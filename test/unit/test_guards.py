@@ -171,6 +171,25 @@ def test_the_retrace_stops_before_a_remembered_point_in_its_way():
     assert result.source is CommandSource.BRAKE and result.solver_status == 'no_way_back'
 
 
+def test_the_retrace_passes_a_point_within_the_path_clearance_that_the_body_clears():
+    # The trail runs straight back along y = 0, base_link 2 mm left of it at x = 0.73 m: the reverse pursuit of the
+    # trail point 0.3 m behind asks for delta = atan(0.6 * 2 * 0.002 / 0.3^2) = 1.53 deg, so over the checked 0.3 m
+    # the heading turns by at most 0.3 tan(1.53 deg) / 0.6 = 0.0134 rad and the front corner, 0.75 m ahead of the
+    # rear axle, swings at most (0.75 + 0.3) * 0.0134 = 1.4 cm sideways. A point 2.3 cm beside the body's left side
+    # (y = 0.25 m against 0.227 m) lies within the 5 cm path clearance but stays clear of the body: the retrace goes
+    # on. At 1.3 cm (y = 0.24 m) the swing reaches it: refused.
+    for beside, retraces in ((0.25, True), (0.24, False)):
+        controller = guarded(recovery_delay=0.0)
+        for x in np.arange(0.0, 0.75, 0.05):
+            controller.trail.add((float(x), 0.0, 0.0))
+        controller.memory.add(np.array([[1.3, beside]]), (0.73, 0.002))
+        result = controller.step(blocked(1.0, (0.73, 0.002, 0.0)))
+        if retraces:
+            assert result.source is CommandSource.RECOVERY and result.command.speed == -0.3
+        else:
+            assert result.source is CommandSource.BRAKE and result.solver_status == 'no_way_back'
+
+
 def test_without_a_trail_the_recovery_brakes():
     controller = guarded(recovery_delay=0.2)
     results = [controller.step(blocked(t)) for t in np.arange(0.0, 1.0, 0.1)]

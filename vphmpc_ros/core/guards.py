@@ -207,7 +207,10 @@ class GuardedController:
                 ramp[k] = current
                 current = rate_limited_steering(wanted, current, p)
             arc = rollout(pose, ramp, -p.recovery_speed, p.wheelbase, p.sample_time)
-            if not math.isinf(swept_free_length(self.footprint, arc, obstacles, receding=True)):
+            # the bare body: the retrace drives back slowly through the corridor the body swept forward, so the
+            # path clearance (the forward tracking error at speed) would only stop it beside what it passed
+            swept = self.footprint if self.body is None else self.body
+            if not math.isinf(swept_free_length(swept, arc, obstacles, receding=True)):
                 self.recovery.end_reversing()
                 return self.mpc.brake(applied, 'no_way_back')
         command = DriveCommand(
