@@ -248,7 +248,7 @@ class TurningGuard:
         2·r_min + R_s of base_link.
         """
         footprint = vehicle_footprint(vehicle, clearance)
-        r_min = vehicle.wheelbase / math.tan(vehicle.max_steering_angle)  # [m]
+        r_min = vehicle.min_turning_radius  # [m]
         memory = ObstacleMemory(2.0 * r_min + sweep_safety_radius(footprint, r_min)) if with_memory else None
         return cls(footprint, r_min, vehicle.laser_x, origin_offset, memory, beside)
 

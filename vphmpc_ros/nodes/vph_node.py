@@ -467,7 +467,7 @@ def subgoal_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> SubgoalG
     """
     if not (settings.guards and settings.local_planner):
         return None
-    r_min = vehicle.wheelbase / math.tan(vehicle.max_steering_angle)  # [m] eq. (1) at full lock
+    r_min = vehicle.min_turning_radius  # [m] eq. (1) at full lock
     params = PlannerParams(
         inflation=0.5 * vehicle.body_width + settings.planner_clearance,
         lookahead=settings.planner_lookahead or 3.0 * r_min,
