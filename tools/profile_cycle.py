@@ -1,0 +1,381 @@
+#!/usr/bin/env python3
+"""Profile of one lock-step cycle of the ``vphmpc`` stack: the cores and the simulator in one loop, without DDS.
+
+Each episode runs as ``vphmpc-bench --controllers vphmpc`` runs it, but in this thread: the BARN world loaded as the
+bench loads it (the scenario YAML it writes, ``vphmpc_ros.bench.suites``), the simulator as sim_node builds it
+(``config/sim.yaml``, seed 0), vph_node's and mpc_node's steps with their default parameters (``config/vph.yaml``,
+``config/mpc.yaml`` and what ``vphmpc-run`` sets: the vehicle, variant ``ours``, ``guards``), in the order the nodes
+call the cores (``nodes/vph_node.py`` ``_process_scan``, ``nodes/mpc_node.py`` through the input pairing), and every
+value that crosses a topic passed through its ROS message and back (the scan's and the command's float32, the
+status's text), so that the commands are those of the stack's lock-step run. What the lock-step loop does not need
+is left out: timers, diagnostics, visualisation, the episode topic.
+
+Prints, per world, the outcome, the sim time, the cycles and a hash of the commands (each cycle's stamp and the
+four float32 fields of ``/drive``): a change of the code that keeps every hash keeps every trajectory. Then, over
+the cycles of every world, the thread CPU time per stage [ms] (p50, p99, mean; ``time.thread_time``: the waits for
+a core on a shared machine are left out), the sum of the stages' means, and the mean CPU per cycle.
+
+Stages (in cycle order): ``sim.raycast`` (the scan), ``sim.state`` (odometry), ``messages`` (every message built
+and read), ``vph.map`` and ``vph.plan`` (the local planner's map update and sub-goal), ``vph.stuck`` (the stuck
+places), ``vph.turning`` (the turning mask), ``vph.vph`` (VPH+), ``mpc.points`` (the scan's points in the world),
+``mpc.memory`` (the obstacle memory), ``mpc.qp`` (the MPC: linearisation, QP, solve), ``mpc.path`` (the path check:
+the plan's path and its free length, and the retrace's check), ``mpc.rest`` (the rest of the guarded step: pairing,
+recovery, trail), ``sim.physics`` (the command and one laser period of physics).
+
+    .venv/bin/python tools/profile_cycle.py [--worlds barn_163 barn_1 ...] [--limit N] [--max-cycles N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import functools
+import hashlib
+import math
+import struct
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from vphmpc_ros.apps.runner import LOCKSTEP_ODOM_WAIT
+from vphmpc_ros.bench.barn import barn_dir
+from vphmpc_ros.bench.suites import barn_suite, write_scenario
+from vphmpc_ros.core import guards
+from vphmpc_ros.core.angles import wrap_angle
+from vphmpc_ros.core.controllers import build_controller
+from vphmpc_ros.core.pairing import Brake, InputPairing
+from vphmpc_ros.core.paths import config_dir
+from vphmpc_ros.core.registry import GUARDED_CONTROLLERS, family_of, vph_variant_of
+from vphmpc_ros.core.status import VphState, VphStatusReport
+from vphmpc_ros.core.vehicle import load_vehicle
+from vphmpc_ros.core.vph import compute_direction, goal_in_laser_frame, heading_free_distance, recentre_goal
+from vphmpc_ros.nodes import mpc_node, vph_node
+from vphmpc_ros.ros.conversions import (
+    desired_heading_to_msg,
+    drive_command_to_msg,
+    laser_scan_to_arrays,
+    laser_scan_to_polar,
+    msg_to_vph_status,
+    odometry_to_pose2d,
+    pose_stamped_to_xy,
+    pose_stamped_to_yaw,
+    sec_to_stamp,
+    stamp_to_ns,
+    stamp_to_sec,
+    vph_status_to_msg,
+)
+from vphmpc_sim.conversions import drive_msg_to_command, goal_to_msg, sim_scan_to_msg, vehicle_state_to_odometry
+from vphmpc_sim.scenario import load_scenario
+from vphmpc_sim.sim_node import build_config as sim_build_config
+from vphmpc_sim.simulator import Simulator
+
+CONTROLLER = 'vphmpc'
+DEFAULT_WORLDS = ('barn_163', 'barn_1', 'barn_86', 'barn_181', 'barn_117')  # reached fast, recoveries, a timeout
+SEED = 0  # the bench's default --seed: the laser noise's generator
+STAGES = (
+    'sim.raycast',
+    'sim.state',
+    'messages',
+    'vph.map',
+    'vph.plan',
+    'vph.stuck',
+    'vph.turning',
+    'vph.vph',
+    'mpc.points',
+    'mpc.memory',
+    'mpc.qp',
+    'mpc.path',
+    'mpc.rest',
+    'sim.physics',
+)
+
+
+class StageClock:
+    """Thread CPU time [s] per stage within the current cycle; :meth:`cycle_done` keeps the cycle's times."""
+
+    def __init__(self) -> None:
+        self.cycle: dict[str, float] = collections.defaultdict(float)
+        self.cycles: list[dict[str, float]] = []
+
+    def add(self, stage: str, began: float) -> float:
+        """Charge the CPU time since ``began`` to ``stage``; returns now (the next stage's start)."""
+        now = time.thread_time()
+        self.cycle[stage] += now - began
+        return now
+
+    def timed(self, stage: str, fn):
+        """``fn`` wrapped so that each call's CPU time is charged to ``stage``."""
+
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            began = time.thread_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.add(stage, began)
+
+        return wrapper
+
+    def cycle_done(self) -> None:
+        """The current cycle is over: keep its stage times, begin the next."""
+        self.cycles.append(dict(self.cycle))
+        self.cycle = collections.defaultdict(float)
+
+
+def node_values(specs, config_file: str, node: str, overrides: dict) -> dict:
+    """A node's parameter values as the runner starts it: the specs' defaults, its config file, the overrides."""
+    values = {spec.name: spec.default for spec in specs}
+    values.update(yaml.safe_load((config_dir() / config_file).read_text())[node]['ros__parameters'])
+    values.update(overrides)
+    return values
+
+
+def instrument(controller, clock: StageClock) -> None:
+    """Charge the guarded controller's inner steps to their stages: its methods and the functions the guards
+    module calls (timing wrappers only: the values pass through unchanged).
+    """
+    controller.mpc.step = clock.timed('mpc.qp', controller.mpc.step)
+    if controller.memory is not None:
+        controller.memory.add = clock.timed('mpc.memory', controller.memory.add)
+        controller.memory.within = clock.timed('mpc.memory', controller.memory.within)
+
+
+def patch_guards(clock: StageClock) -> None:
+    """Timing wrappers around the path check's functions as :mod:`vphmpc_ros.core.guards` calls them."""
+    for name, stage in (
+        ('scan_points_world', 'mpc.points'),
+        ('plan_path', 'mpc.path'),
+        ('free_length', 'mpc.path'),
+        ('swept_free_length', 'mpc.path'),
+    ):
+        setattr(guards, name, clock.timed(stage, getattr(guards, name)))
+
+
+def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> dict:
+    """One lock-step episode of ``scenario_file``; its outcome, sim time, cycle count and command hash."""
+    scenario = load_scenario(scenario_file)
+    vehicle = load_vehicle(scenario.vehicle)
+    sim_values = node_values(
+        [], 'sim.yaml', 'sim_node', {'scenario': str(scenario_file), 'seed': SEED, 'real_time_factor': 0.0}
+    )
+    sim_cfg = sim_build_config(sim_values)
+    sim = Simulator(scenario, vehicle, sim_cfg.sim, np.random.default_rng(sim_cfg.seed))
+    laser_x = sim.layout.laser[0]  # [m] what /tf_static tells the nodes (base_link -> laser)
+
+    vph_values = node_values(
+        vph_node.param_specs(vehicle),
+        'vph.yaml',
+        'vph_node',
+        {
+            'vehicle': vehicle.name,
+            'variant': vph_variant_of(CONTROLLER),
+            'guards': CONTROLLER in GUARDED_CONTROLLERS,
+            'odom_wait': LOCKSTEP_ODOM_WAIT,
+        },
+    )
+    settings = vph_node.build_settings(vph_values)
+    turning = vph_node.turning_guard(vehicle, settings)
+    stuck = vph_node.stuck_obstacles(vehicle, settings)
+    planner = vph_node.subgoal_guard(vehicle, settings)
+    if planner is not None:
+        planner.observe = clock.timed('vph.map', planner.observe)
+        planner.subgoal = clock.timed('vph.plan', planner.subgoal)
+
+    mpc_values = node_values(
+        mpc_node.SPECS,
+        'mpc.yaml',
+        'mpc_node',
+        {'controller': CONTROLLER, 'vehicle': vehicle.name, 'odom_wait': LOCKSTEP_ODOM_WAIT},
+    )
+    config = mpc_node.build_config(mpc_values, vehicle)
+    if laser_x != vehicle.laser_x:
+        raise RuntimeError(f'the simulated laser at {laser_x} m, the vehicle file says {vehicle.laser_x} m')
+    controller = build_controller(config.controller, config.mpc, vehicle)
+    instrument(controller, clock)
+    pairing = InputPairing(family_of(config.controller), config.watchdog_timeout, config.odom_wait)
+
+    goal_index, goal_xy = -1, None  # vph_node's goal (odom frame) [m]
+    previous_heading: float | None = None  # [rad] vph_node's last chosen direction
+    last_state: VphState | None = None  # vph_node's state of the previous scan
+    steering = 0.0  # [rad] mpc_node's last commanded steering angle
+    digest = hashlib.sha256()
+    cycles = 0
+    while not sim.episode.done and (max_cycles is None or cycles < max_cycles):
+        began = time.thread_time()
+        # sim_node._publish_cycle: the scan, then clock, odometry, tf, the scan message, the goal when it changed
+        stamp = sec_to_stamp(sim.time)
+        ranges = sim.scan()
+        began = clock.add('sim.raycast', began)
+        state = sim.state()
+        began = clock.add('sim.state', began)
+        odom_msg = vehicle_state_to_odometry(state, stamp, 'odom', 'base_link')
+        scan_msg = sim_scan_to_msg(ranges, sim.config.laser, stamp, 'laser')
+        if sim.episode.waypoint != goal_index:
+            goal_index = sim.episode.waypoint
+            goal_xy = pose_stamped_to_xy(goal_to_msg(sim.current_goal.x, sim.current_goal.y, stamp, 'odom'))
+        x, y, yaw, speed = odometry_to_pose2d(odom_msg)
+        scan_stamp, key = stamp_to_sec(scan_msg.header.stamp), stamp_to_ns(scan_msg.header.stamp)
+        scan = laser_scan_to_polar(scan_msg)
+        began = clock.add('messages', began)
+
+        # vph_node._process_scan (the odometry of the scan's stamp is here: lock-step)
+        bearing, distance = goal_in_laser_frame(x, y, yaw, laser_x, *goal_xy)
+        driving = last_state in (VphState.OK, VphState.BLOCKED)
+        subgoal = None
+        vph_ranges = scan.ranges
+        if planner is not None:
+            avoid = () if stuck is None else stuck.points
+            subgoal = vph_node.planned_goal(
+                planner, scan, (x, y, yaw), laser_x, settings.vph.origin_offset, goal_xy, scan_stamp, driving, avoid
+            )
+        began = time.thread_time()
+        if stuck is not None:
+            stuck.observe((x, y, yaw), speed, scan_stamp if driving else None)
+            vph_ranges = stuck.ranges(vph_ranges, scan.angles, vph_node.laser_pose_of(x, y, yaw, laser_x))
+        began = clock.add('vph.stuck', began)
+        previous = None if previous_heading is None else wrap_angle(previous_heading - yaw)
+        limits = None if turning is None else turning.limits(scan.ranges, scan.angles, (x, y, yaw))
+        began = clock.add('vph.turning', began)
+
+        vph_towards = functools.partial(vph_direction, vph_ranges, scan, speed, settings, previous, limits)
+        result = vph_towards(subgoal if subgoal is not None else (bearing, distance))
+        if subgoal is not None and planner is not None and result.status is VphState.GOAL_REACHED:
+            planner.release()
+            subgoal, result = None, vph_towards((bearing, distance))
+        if planner is not None and subgoal is None:
+            planner.report_blocked(result.status is VphState.BLOCKED)
+        began = clock.add('vph.vph', began)
+        vph_state = VphState.STUCK if stuck is not None and stuck.stuck else result.status
+        ok = vph_state is VphState.OK
+        heading = wrap_angle(yaw + result.direction) if ok else math.nan
+        previous_heading = heading if ok else None
+        goal_bearing, goal_distance = result.goal_bearing, result.goal_distance
+        if subgoal is not None:
+            goal_bearing, goal_distance = recentre_goal(bearing, distance, settings.vph.origin_offset)
+        report = VphStatusReport(
+            state=vph_state,
+            stamp=scan_stamp,
+            free_distance=result.free_distance if ok else 0.0,
+            goal_distance=goal_distance,
+            desired_heading=heading,
+            goal_bearing=goal_bearing,
+            heading_free_distance=heading_free_distance(result.reachable, result.angles),
+        )
+        last_state = vph_state
+        if vph_state is VphState.STUCK:  # sim_node ends the episode on a stuck status of its scan
+            sim.controller_gave_up()
+            clock.cycle_done()
+            break
+        began = clock.add('vph.vph', began)
+
+        # mpc_node: the messages of the cycle through the pairing (odometry, scan, heading, status), then the step
+        status = msg_to_vph_status(vph_status_to_msg(report, scan_msg.header.stamp))
+        heading_yaw = pose_stamped_to_yaw(desired_heading_to_msg(x, y, heading, stamp, 'odom')) if ok else None
+        mpc_scan = laser_scan_to_arrays(scan_msg)
+        began = clock.add('messages', began)
+        actions = pairing.odometry(key, ((x, y, yaw), speed, 'odom'), scan_stamp)
+        actions += pairing.scan(key, mpc_scan, scan_stamp, 0.0)
+        if heading_yaw is not None:
+            actions += pairing.heading(key, heading_yaw, scan_stamp, 0.0)
+        actions += pairing.status(key, status, scan_stamp, 0.0)
+        command = None
+        for action in actions:
+            if isinstance(action, Brake):
+                answer = controller.brake(steering, action.reason)
+            else:
+                answer = controller.step(mpc_node.control_inputs(action, steering, None))
+            steering = answer.command.steering_angle
+            command = answer.command
+        if command is None:
+            raise RuntimeError(f'no command for the scan at {scan_stamp} s')
+        inner = sum(clock.cycle[s] for s in ('mpc.points', 'mpc.memory', 'mpc.qp', 'mpc.path'))
+        began = clock.add('mpc.rest', began)
+        clock.cycle['mpc.rest'] -= inner
+        drive = drive_msg_to_command(drive_command_to_msg(command, stamp, 'base_link'))
+        began = clock.add('messages', began)
+        digest.update(
+            struct.pack(
+                '<q4f', key, drive.speed, drive.steering_angle, drive.steering_angle_velocity, drive.acceleration
+            )
+        )
+
+        # sim_node._on_drive -> _advance
+        sim.command(drive)
+        sim.advance_scan_period()
+        clock.add('sim.physics', began)
+        clock.cycle_done()
+        cycles += 1
+    outcome = sim.episode
+    sim.close()
+    return {
+        'outcome': outcome.status.value,
+        'time': round(outcome.time, 2),
+        'cycles': cycles,
+        'hash': digest.hexdigest()[:16],
+    }
+
+
+def vph_direction(ranges, scan, speed: float, settings, previous, limits, target):
+    """vph_node's call of VPH+ (``vph_towards`` in ``_process_scan``) towards ``target`` (bearing [rad], distance
+    [m]) from the laser.
+    """
+    return compute_direction(
+        ranges,
+        scan.angles,
+        target[0],
+        target[1],
+        speed,
+        settings.vph,
+        range_min=scan.range_min,
+        range_max=scan.range_max,
+        previous_direction=previous,
+        concave_fallback=settings.guards and settings.concave_fallback,
+        turning=limits,
+    )
+
+
+def percentiles(values: list[float]) -> tuple[float, float, float]:
+    """p50, p99, mean of ``values`` [s] -> [ms]."""
+    a = 1e3 * np.asarray(values)
+    return float(np.percentile(a, 50)), float(np.percentile(a, 99)), float(a.mean())
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the worlds, print their rows and the stage table."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--worlds', nargs='+', default=list(DEFAULT_WORLDS), help='BARN world names')
+    parser.add_argument('--limit', type=int, help="instead of --worlds: the bench's --suite barn --limit N worlds")
+    parser.add_argument('--max-cycles', type=int, help='stop each episode after this many cycles')
+    args = parser.parse_args(argv)
+    if args.limit is not None:
+        suite = barn_suite(barn_dir(), 'barn', limit=args.limit)
+    else:
+        suite = barn_suite(barn_dir(), 'barn', names=tuple(args.worlds))
+    clock = StageClock()
+    patch_guards(clock)
+    with tempfile.TemporaryDirectory() as tmp:
+        for scenario in suite.scenarios:
+            path = write_scenario(scenario, Path(tmp) / f'{scenario["name"]}.yaml')
+            wall = time.perf_counter()
+            row = episode(path, clock, args.max_cycles)
+            row['wall'] = round(time.perf_counter() - wall, 1)
+            print(scenario['name'], ' '.join(f'{k}={v}' for k, v in row.items()), flush=True)
+    cycles = clock.cycles
+    print(f'\n{len(cycles)} cycles; thread CPU time per cycle [ms]:')
+    print(f'{"stage":<12} {"p50":>7} {"p99":>7} {"mean":>7}')
+    total = 0.0
+    for stage in STAGES:
+        p50, p99, mean = percentiles([c.get(stage, 0.0) for c in cycles])
+        total += mean
+        print(f'{stage:<12} {p50:7.3f} {p99:7.3f} {mean:7.3f}')
+    p50, p99, mean = percentiles([sum(c.values()) for c in cycles])
+    print(f'{"cycle":<12} {p50:7.3f} {p99:7.3f} {mean:7.3f}  (sum of the stage means {total:.3f})')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
