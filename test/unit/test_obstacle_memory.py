@@ -99,6 +99,27 @@ def test_queries_by_radius_and_by_box_and_clear():
     assert memory.within((0.0, 0.0), 5.0).shape == (0, 2)
 
 
+def test_queries_where_the_last_change_was_and_elsewhere_after_adds_and_forgets():
+    # the distances the last add or forget measured answer a query at the same place; any other place, and every
+    # change, measures anew
+    memory = ObstacleMemory(radius=3.0)
+    memory.add([[1.0, 0.0], [2.0, 0.0], [0.0, 2.5]], (0.0, 0.0))
+    assert rows(memory.within((0.0, 0.0), 2.0)) == rows([[1.0, 0.0], [2.0, 0.0]])  # 2.0 m away: inside
+    # from (1, 0): (1, 0) 0 m, (2, 0) 1 m, (2.5, 0) 1.5 m, (0, 2.5) √(1 + 6.25) = 2.69 m (kept, beyond the query)
+    memory.add([[2.5, 0.0]], (1.0, 0.0))
+    assert len(memory) == 4
+    assert rows(memory.within((1.0, 0.0), 1.5)) == rows([[1.0, 0.0], [2.0, 0.0], [2.5, 0.0]])
+    assert rows(memory.within((0.0, 0.0), 1.0)) == rows([[1.0, 0.0]])
+    assert rows(memory.within((1.0, 0.0), 1.5)) == rows([[1.0, 0.0], [2.0, 0.0], [2.5, 0.0]])
+    # from (0, -2.5): (1, 0) 2.69 m kept; (2, 0) 3.20 m, (2.5, 0) 3.54 m, (0, 2.5) 5 m forgotten
+    memory.forget((0.0, -2.5))
+    assert rows(memory.within((0.0, -2.5), 3.0)) == rows([[1.0, 0.0]])
+    assert rows(memory.within((1.0, 0.0), 1.5)) == rows([[1.0, 0.0]])
+    # a re-seen cell seen from where the last add was: its new point, once
+    memory.add([[1.01, 0.01]], (0.0, -2.5))
+    assert rows(memory.within((0.0, -2.5), 3.0)) == rows([[1.01, 0.01]])
+
+
 DEGREES = np.radians(np.arange(-180, 180))  # a 360° virtual scanner, 1° beams, beam k at (k - 180)°
 
 

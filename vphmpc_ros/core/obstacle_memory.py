@@ -58,6 +58,23 @@ def cell_keys(points: np.ndarray, resolution: float) -> np.ndarray:
     return cells[:, 0] * CELL_KEY_SPAN + cells[:, 1]
 
 
+def _distance2(points: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """Squared distances (M,) [m²] of ``points`` (M, 2) [m] from ``position`` (2,) [m]: dx² + dy², the value
+    ``np.sum((points - position) ** 2, axis=1)`` gives, column by column (a quarter of its time on few rows).
+    """
+    dx = points[:, 0] - position[0]
+    dy = points[:, 1] - position[1]
+    return dx * dx + dy * dy
+
+
+def _members(keys: np.ndarray, sorted_keys: np.ndarray) -> np.ndarray:
+    """Which of ``keys`` (N,) are in ``sorted_keys`` (M,) (ascending, unique, M ≥ 1): (N,) bool. A binary search of
+    each key: cheaper than ``np.isin``, which sorts both arrays together.
+    """
+    at = np.minimum(np.searchsorted(sorted_keys, keys), len(sorted_keys) - 1)
+    return sorted_keys[at] == keys
+
+
 def _position(position) -> np.ndarray:
     """(2,) finite position [m]; ValueError otherwise (the memory cannot forget around an unknown place)."""
     position = np.asarray(position, dtype=float).reshape(-1)[:2]
@@ -98,6 +115,8 @@ class ObstacleMemory:
         self._keys: np.ndarray = np.empty(0, dtype=np.int64)  # (N,) cell keys
         self._points: np.ndarray = np.empty((0, 2))  # (N, 2) [m] world frame
         self._seen: np.ndarray = np.empty(0, dtype=np.int64)  # (N,) the scan number in which each cell was last seen
+        self._distance2: np.ndarray | None = None  # (N,) [m²] squared distances of the points from _distance_from
+        self._distance_from: tuple[float, float] | None = None  # (x, y) [m] where _distance2 was measured
         self.scans = 0  # add() calls since the last clear()
 
     def __len__(self) -> int:
@@ -121,36 +140,83 @@ class ObstacleMemory:
         """
         position = _position(position)
         points = finite_points(points)
-        points = points[np.sum((points - position) ** 2, axis=1) <= self.radius * self.radius]
+        radius2 = self.radius * self.radius  # [m²]
+        new_distance2 = _distance2(points, position)
+        near = new_distance2 <= radius2
+        points, new_distance2 = np.compress(near, points, axis=0), new_distance2[near]
         self.scans += 1
+        old_distance2 = self._distance2_from(position)
+        keep = old_distance2 <= radius2  # the old points forget() would keep
         if len(points):
             keys, first = np.unique(cell_keys(points, self.resolution), return_index=True)
-            kept = ~np.isin(self._keys, keys, assume_unique=True)  # refreshed cells leave their old point
-            self._keys = np.concatenate((self._keys[kept], keys))
-            self._points = np.concatenate((self._points[kept], points[first]))
-            self._seen = np.concatenate((self._seen[kept], np.full(len(keys), self.scans, dtype=np.int64)))
-        self.forget(position)
+            refreshed = _members(self._keys, keys)  # refreshed cells leave their old point
+            if np.count_nonzero(keep & ~refreshed) + len(keys) > self.capacity:
+                # the farthest go first, chosen among every point as forget() sees them: the rare case, done in full
+                kept = ~refreshed
+                self._set(
+                    np.concatenate((self._keys[kept], keys)),
+                    np.concatenate((np.compress(kept, self._points, axis=0), points[first])),
+                    np.concatenate((self._seen[kept], np.full(len(keys), self.scans, dtype=np.int64))),
+                )
+                self.forget(position)
+                return
+            # old points kept in their order, then the new ones (all within the radius): as forget() would leave them
+            keep &= ~refreshed
+            self._set(
+                np.concatenate((self._keys[keep], keys)),
+                np.concatenate((np.compress(keep, self._points, axis=0), points[first])),
+                np.concatenate((self._seen[keep], np.full(len(keys), self.scans, dtype=np.int64))),
+                np.concatenate((old_distance2[keep], new_distance2[first])),
+                position,
+            )
+            return
+        self._drop(keep, old_distance2, position)
 
     def forget(self, position) -> None:
         """Drop the points farther than ``radius`` from ``position`` (x, y) [m], then the farthest beyond
         ``capacity``. No time or distance travelled enters: a UGV that stays near a point keeps it.
         """
         position = _position(position)
-        distance2 = np.sum((self._points - position) ** 2, axis=1)
+        distance2 = self._distance2_from(position)
         keep = distance2 <= self.radius * self.radius
         if np.count_nonzero(keep) > self.capacity:
             nearest = np.argpartition(distance2, self.capacity - 1)[: self.capacity]
             keep = np.zeros_like(keep)
             keep[nearest] = True
-        if not keep.all():
-            self._keys, self._points, self._seen = self._keys[keep], self._points[keep], self._seen[keep]
+        self._drop(keep, distance2, position)
 
     def within(self, centre, radius: float) -> np.ndarray:
         """The remembered points within ``radius`` [m] of ``centre`` (x, y) [m], (K, 2) [m]."""
         if not radius >= 0.0:
             raise ValueError(f'query radius must be >= 0, got {radius!r}')
-        offset = self._points - _position(centre)
-        return self._points[np.sum(offset * offset, axis=1) <= radius * radius]
+        return np.compress(self._distance2_from(_position(centre)) <= radius * radius, self._points, axis=0)
+
+    def _distance2_from(self, position: np.ndarray) -> np.ndarray:
+        """Squared distances (N,) [m²] of the points from ``position`` (2,) [m]: those the last change measured
+        when it was at the same place (the guards add a scan, then ask what lies around the same pose), else anew.
+        """
+        if self._distance2 is not None and self._distance_from == (position[0], position[1]):
+            return self._distance2
+        distance2 = _distance2(self._points, position)
+        self._distance2, self._distance_from = distance2, (position[0], position[1])
+        return distance2
+
+    def _drop(self, keep: np.ndarray, distance2: np.ndarray, position: np.ndarray) -> None:
+        """Keep only the points of the mask ``keep`` (N,), whose squared distances from ``position`` are
+        ``distance2`` (N,) [m²].
+        """
+        if not keep.all():
+            self._set(
+                self._keys[keep], np.compress(keep, self._points, axis=0), self._seen[keep], distance2[keep], position
+            )
+
+    def _set(self, keys, points, seen, distance2=None, position=None) -> None:
+        """New contents (N,), (N, 2) [m], (N,), with their squared distances (N,) [m²] from ``position`` (2,) [m]
+        when known (None: measured at the next query).
+        """
+        self._keys, self._points, self._seen = keys, points, seen
+        self._distance2 = distance2
+        self._distance_from = None if position is None else (position[0], position[1])
 
     def in_box(self, pose, x_min: float, x_max: float, y_min: float, y_max: float) -> np.ndarray:
         """The remembered points (K, 2) [m, world frame] inside the box x ∈ [x_min, x_max], y ∈ [y_min, y_max]
