@@ -156,6 +156,20 @@ def test_seen_map_marks_free_and_occupied():
     assert state(1.0) == OCCUPIED
 
 
+def test_seen_map_frees_only_cells_inside_the_grid():
+    """A beam leaving the grid over its corner: samples every cell (0.1 m) along it from half a cell on, those
+    before the edge free, none past it. The laser at (0.2, 0.2) m, the grid's corner at (0, 0), the beam at 135°:
+    samples at s = 0.5, 1.5, 2.5, 3.5 cells lie at (2 − 0.707 s, 2 + 0.707 s) = (1.65, 2.35), (0.94, 3.06),
+    (0.23, 3.77), (−0.47, 4.47) cells: cells (1, 2) and (0, 3); the fourth is off the grid (its floor is −1: not
+    cell (0, 4))."""
+    seen = SeenMap(0.1, 6.0, 5.0)
+    seen.follow((0.0, 0.0))
+    seen.origin = np.array([0.0, 0.0])  # the grid's corner at the world's origin
+    seen.add_scan(np.array([math.inf]), np.array([0.0]), (0.2, 0.2, 0.75 * math.pi))
+    assert sorted(map(tuple, np.argwhere(seen.state == FREE).tolist())) == [(0, 3), (1, 2)]
+    assert seen.known_lo.tolist() == [0, 2] and seen.known_hi.tolist() == [1, 3]
+
+
 def test_seen_map_recentres_and_keeps_what_overlaps():
     """The UGV 2 m from the edge of a 6 m grid: the grid moves, the occupied cell stays at its world position."""
     seen = SeenMap(0.1, 6.0, 5.0)

@@ -131,6 +131,8 @@ class SeenMap:
         inside = distance < self.clearance_range
         self._disc_offsets = np.column_stack((di.reshape(-1), dj.reshape(-1)))[inside]  # (K, 2) [cells]
         self._disc_distance = distance[inside].astype(np.float32)  # (K,) [m]
+        self._free_steps = np.arange(0.5, self.free_range / self.resolution, 1.0)  # [cells] samples along a beam
+        self._free_step_lengths = self._free_steps * self.resolution  # [m] their distances from the laser
         self.clear()
 
     def clear(self) -> None:
@@ -240,16 +242,24 @@ class SeenMap:
             return
         # free up to half a cell before the end (the end's cell is the obstacle's), in cell units throughout
         reach = np.minimum(np.where(np.isfinite(r), r - 0.5 * self.resolution, np.inf), self.free_range)
-        steps = np.arange(0.5, self.free_range / self.resolution, 1.0)  # [cells] along every beam
-        along = steps[None, :] * self.resolution <= reach[:, None]  # (beams, steps)
-        fx = (x - self.origin[0]) / self.resolution + steps[None, :] * c[:, None]  # [cells] (beams, steps)
-        fy = (y - self.origin[1]) / self.resolution + steps[None, :] * s[:, None]
-        i, j = np.floor(fx[along]).astype(np.intp), np.floor(fy[along]).astype(np.intp)
-        inside = (i >= 0) & (i < self.cells) & (j >= 0) & (j < self.cells)
-        cells = np.column_stack((i[inside], j[inside]))
-        if len(cells):
-            self._grow_known(cells)
-            flat = cells[:, 0] * self.cells + cells[:, 1]
+        steps = self._free_steps  # [cells] along every beam
+        along = self._free_step_lengths[None, :] <= reach[:, None]  # (beams, steps)
+        fx = steps[None, :] * c[:, None]  # [cells] (beams, steps)
+        fx += (x - self.origin[0]) / self.resolution
+        fy = steps[None, :] * s[:, None]
+        fy += (y - self.origin[1]) / self.resolution
+        # a sample is in the grid when its floor is: 0 <= f < cells, compared before rounding
+        n = self.cells
+        along &= fx >= 0.0
+        along &= fx < n
+        along &= fy >= 0.0
+        along &= fy < n
+        i, j = fx[along].astype(np.intp), fy[along].astype(np.intp)  # >= 0: truncation is the floor
+        if len(i):
+            lo, hi = np.array((i.min(), j.min())), np.array((i.max(), j.max()))
+            self.known_lo = lo if self.known_lo is None else np.minimum(self.known_lo, lo)
+            self.known_hi = hi if self.known_hi is None else np.maximum(self.known_hi, hi)
+            flat = i * n + j
             state = self.state.reshape(-1)  # a view
             state[flat] = np.maximum(state[flat], FREE)  # OCCUPIED (2) stays, UNKNOWN (0) and FREE become FREE
 
