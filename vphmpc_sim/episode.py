@@ -19,6 +19,8 @@ from vphmpc_sim.geometry import Box, Pose2D, box_clearance, point_to_box_distanc
 from vphmpc_sim.scenario import Waypoint
 
 CLEARANCE_SLACK = 0.5  # [m] measure obstacles up to this much beyond the minimum clearance, then skip steps
+NEAR_MARGIN = 1.0  # [m] the cylinders kept near the body reach this much farther than a measurement needs
+NEAR_ROUNDING = 1e-6  # [m] slack for the rounding of the distances that decide what is near (far above it)
 TIME_LIMIT_SLACK = 1e-9  # [s] the limit counts as reached this early: step_count * dt may land a hair below it
 
 
@@ -97,6 +99,7 @@ class Episode:
         self.vehicle = vehicle
         self._boxes, self._cylinders = boxes, cylinders
         self._has_obstacles = len(boxes) + len(cylinders) > 0
+        self._near: tuple[float, float, float, np.ndarray] | None = None  # (x, y, reach [m], cylinders near there)
         self._body_reach = body_reach(vehicle)  # [m]
         self._status = EpisodeStatus.RUNNING
         self._waypoint = 0
@@ -156,7 +159,29 @@ class Episode:
 
     def _clearance(self, pose: Pose2D, below: float = math.inf) -> float:
         """Body-to-obstacle distance [m] when it may be < ``below``, else +inf (see :func:`box_clearance`)."""
-        return box_clearance(self._footprint(pose), self._boxes, self._cylinders, below)
+        footprint = self._footprint(pose)
+        return box_clearance(footprint, self._boxes, self._near_cylinders(footprint, below), below)
+
+    def _near_cylinders(self, footprint: Box, below: float) -> np.ndarray:
+        """The cylinders that :func:`box_clearance` of ``footprint`` measures with ``below`` [m] (those whose
+        centre lies less than ``below`` + half the footprint's diagonal + their radius from its centre), among
+        others, in their order: the cylinders near where the last were chosen, while that covers them (by the
+        triangle inequality), else those near the footprint now, with :data:`NEAR_MARGIN` to spare. The same
+        measurement on fewer cylinders: one pass over a BARN world's 300 cost as much as the rest.
+        """
+        if not math.isfinite(below) or not len(self._cylinders):
+            return self._cylinders
+        reach = below + 0.5 * math.hypot(footprint.size_x, footprint.size_y)  # [m] as box_clearance's
+        near = self._near
+        if near is not None:
+            x, y, near_reach, cylinders = near
+            if reach + math.hypot(footprint.x - x, footprint.y - y) + NEAR_ROUNDING <= near_reach:
+                return cylinders
+        c = self._cylinders
+        near_reach = reach + NEAR_MARGIN
+        cylinders = c[np.hypot(c[:, 0] - footprint.x, c[:, 1] - footprint.y) - c[:, 2] < near_reach]
+        self._near = (footprint.x, footprint.y, near_reach, cylinders)
+        return cylinders
 
     def _track_clearance(self, pose: Pose2D) -> None:
         """Keep the minimum clearance exact at every physics step without measuring every step: no body point

@@ -106,6 +106,20 @@ def test_min_clearance_is_the_minimum_over_the_steps():
         assert ep.state(t).min_clearance == pytest.approx(expected, abs=1e-12), x
 
 
+def test_min_clearance_along_a_row_of_cylinders_far_beyond_the_near_set():
+    # cylinders of radius 0.1 every 2 m at y = 1.0, and one at (30, -0.6): driving along y = 0, the body's side at
+    # y = 0.25 passes each row cylinder 1.0 - 0.1 - 0.25 = 0.65 m off; the last one, 0.6 - 0.1 - 0.25 = 0.25 m off,
+    # lies 30 m from the start, far beyond the cylinders measured there (the near set is chosen anew on the way)
+    row = [Cylinder(2.0 * k, 1.0, 0.1) for k in range(1, 15)]
+    ep = episode(cylinders=[*row, Cylinder(30.0, -0.6, 0.1)])
+    for step in range(1, 281):  # 0.1 m per step to x = 28
+        ep.update(0.01 * step, at(0.1 * step), None, False)
+    assert ep.state(2.8).min_clearance == pytest.approx(0.65, abs=1e-12)
+    for step in range(281, 321):  # on to x = 32: the body's front passes the last cylinder
+        ep.update(0.01 * step, at(0.1 * step), None, False)
+    assert ep.state(3.2).min_clearance == pytest.approx(0.25, abs=1e-12)
+
+
 def test_no_obstacles_no_clearance():
     ep = episode()
     ep.update(0.1, at(1.0), None, True)
