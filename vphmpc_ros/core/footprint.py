@@ -174,11 +174,11 @@ def signed_distance(footprint: Footprint, pose, points) -> np.ndarray:
 
 def _near_path(footprint: Footprint, poses: np.ndarray, points: np.ndarray) -> np.ndarray:
     """The points inside the path's bounding box grown by the footprint's reach [m]: only they can touch."""
-    low = poses[:, :2].min(axis=0) - footprint.reach
-    high = poses[:, :2].max(axis=0) + footprint.reach
+    reach = footprint.reach
+    px, py = poses[:, 0], poses[:, 1]  # column by column: cheaper than reducing (K, 2) along axis 0
     x, y = points[:, 0], points[:, 1]
-    near = (x >= low[0]) & (x <= high[0]) & (y >= low[1]) & (y <= high[1])
-    return points if near.all() else points[near]
+    near = (x >= px.min() - reach) & (x <= px.max() + reach) & (y >= py.min() - reach) & (y <= py.max() + reach)
+    return points if near.all() else np.compress(near, points, axis=0)
 
 
 def contacts(footprint: Footprint, poses, points, receding: bool = False) -> np.ndarray:

@@ -146,7 +146,8 @@ class SeenMap:
     def _grow_known(self, cells: np.ndarray) -> None:
         if not len(cells):
             return
-        lo, hi = cells.min(axis=0), cells.max(axis=0)
+        i, j = cells[:, 0], cells[:, 1]  # column by column: cheaper than reducing (M, 2) along axis 0
+        lo, hi = np.array((i.min(), j.min())), np.array((i.max(), j.max()))
         self.known_lo = lo if self.known_lo is None else np.minimum(self.known_lo, lo)
         self.known_hi = hi if self.known_hi is None else np.maximum(self.known_hi, hi)
 
@@ -163,7 +164,8 @@ class SeenMap:
         return self.origin + (np.asarray(cells, dtype=float).reshape(-1, 2) + 0.5) * self.resolution
 
     def _inside(self, cells: np.ndarray) -> np.ndarray:
-        return np.asarray(((cells >= 0) & (cells < self.cells)).all(axis=1), dtype=bool)
+        i, j = cells[:, 0], cells[:, 1]
+        return (i >= 0) & (i < self.cells) & (j >= 0) & (j < self.cells)
 
     def follow(self, position) -> None:
         """Place the grid around ``position`` (x, y) [m] at the first call, and re-centre it (whole cells, what falls
@@ -195,7 +197,7 @@ class SeenMap:
     def mark_free(self, points) -> None:
         """Cells of world ``points`` (M, 2) [m] are free unless occupied (the body stands there, a beam passed)."""
         cells = self.cell_of(points)
-        cells = cells[self._inside(cells)]
+        cells = np.compress(self._inside(cells), cells, axis=0)
         self._grow_known(cells)
         state = self.state[cells[:, 0], cells[:, 1]]
         self.state[cells[:, 0], cells[:, 1]] = np.where(state == OCCUPIED, OCCUPIED, FREE)
@@ -203,9 +205,9 @@ class SeenMap:
     def mark_occupied(self, points) -> None:
         """Cells of world ``points`` (M, 2) [m] are occupied (for the episode: a static world)."""
         cells = self.cell_of(points)
-        cells = cells[self._inside(cells)]
+        cells = np.compress(self._inside(cells), cells, axis=0)
         self._grow_known(cells)
-        new = cells[self.state[cells[:, 0], cells[:, 1]] != OCCUPIED]
+        new = np.compress(self.state[cells[:, 0], cells[:, 1]] != OCCUPIED, cells, axis=0)
         self.state[cells[:, 0], cells[:, 1]] = OCCUPIED
         self._stamp_clearance(new)
 
