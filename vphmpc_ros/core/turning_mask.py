@@ -260,18 +260,17 @@ class TurningGuard:
         angles = np.asarray(angles, dtype=float)
         hit = np.isfinite(ranges) & np.isfinite(angles)
         r, a = ranges[hit], angles[hit]
-        points = np.column_stack((self.laser_x + r * np.cos(a), r * np.sin(a)))  # base_link
+        px, py = self.laser_x + r * np.cos(a), r * np.sin(a)  # [m] base_link
         if self.memory is not None and pose is not None:
             x, y, theta = (float(v) for v in pose)
             c, s = math.cos(theta), math.sin(theta)
-            self.memory.add(
-                np.column_stack((x + c * points[:, 0] - s * points[:, 1], y + s * points[:, 0] + c * points[:, 1])),
-                (x, y),
-            )
+            self.memory.add(np.column_stack((x + c * px - s * py, y + s * px + c * py)), (x, y))
             reach = self.min_turning_radius * 2.0 + self.safety_radius
             world = self.memory.within((x, y), reach)
             dx, dy = world[:, 0] - x, world[:, 1] - y
             points = np.column_stack((c * dx + s * dy, -s * dx + c * dy))
+        else:
+            points = np.column_stack((px, py))
         return turning_limits(
             points,
             self.min_turning_radius,
