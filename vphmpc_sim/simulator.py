@@ -126,6 +126,7 @@ class Simulator:
         """
         check_start_clear(scenario, vehicle)
         self.config = config or SimConfig()
+        self._steps_per_scan = self.config.steps_per_scan  # [-] read every physics step: computed once
         world, body = self._build_world(scenario, vehicle)
         self._enter(scenario, vehicle, world, body, rng)
 
@@ -305,10 +306,10 @@ class Simulator:
         pybullet.stepSimulation(physicsClientId=self.world.client)
         self.step_count += 1
         self._pose = pose = self._read_pose()
-        end_of_period = self.step_count % self.config.steps_per_scan == 0
+        end_of_period = self.step_count % self._steps_per_scan == 0
         episode = self._episode
         if episode.running:
-            episode.update(self.time, pose, self.world.obstacle_contact(self._body.body), end_of_period)
+            episode.update(self.step_count * dt, pose, self.world.obstacle_contact(self._body.body), end_of_period)
         if end_of_period:
             self._record()
 
@@ -383,8 +384,11 @@ class Simulator:
         c, body = self.world.client, self._body
         lin, ang = pybullet.getBaseVelocity(body.body, physicsClientId=c)
         r = np.array(pybullet.getMatrixFromQuaternion(self._orientation)).reshape(3, 3)
-        # velocity of base_link = velocity of the centre of mass + omega x (base_link - com)
-        v_base = np.array(lin) + np.cross(np.array(ang), -(r @ np.array(body.inertial_offset)))
+        # velocity of base_link = velocity of the centre of mass + omega x (base_link - com); the cross product of
+        # two 3-vectors in floats, as np.cross computes it (a1·b2 − a2·b1, ...), at a fraction of its cost
+        ox, oy, oz = (-float(v) for v in r @ np.array(body.inertial_offset))
+        wx, wy, wz = ang
+        v_base = (lin[0] + (wy * oz - wz * oy), lin[1] + (wz * ox - wx * oz))
         yaw = self._pose.yaw
         cy, sy = math.cos(yaw), math.sin(yaw)
         left, right = (s[0] for s in pybullet.getJointStates(body.body, body.steering, physicsClientId=c))
