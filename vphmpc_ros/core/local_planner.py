@@ -131,6 +131,8 @@ class SeenMap:
         inside = distance < self.clearance_range
         self._disc_offsets = np.column_stack((di.reshape(-1), dj.reshape(-1)))[inside]  # (K, 2) [cells]
         self._disc_distance = distance[inside].astype(np.float32)  # (K,) [m]
+        self._free_steps = np.arange(0.5, self.free_range / self.resolution, 1.0)  # [cells] samples along a beam
+        self._free_step_lengths = self._free_steps * self.resolution  # [m] their distances from the laser
         self.clear()
 
     def clear(self) -> None:
@@ -144,7 +146,8 @@ class SeenMap:
     def _grow_known(self, cells: np.ndarray) -> None:
         if not len(cells):
             return
-        lo, hi = cells.min(axis=0), cells.max(axis=0)
+        i, j = cells[:, 0], cells[:, 1]  # column by column: cheaper than reducing (M, 2) along axis 0
+        lo, hi = np.array((i.min(), j.min())), np.array((i.max(), j.max()))
         self.known_lo = lo if self.known_lo is None else np.minimum(self.known_lo, lo)
         self.known_hi = hi if self.known_hi is None else np.maximum(self.known_hi, hi)
 
@@ -161,7 +164,8 @@ class SeenMap:
         return self.origin + (np.asarray(cells, dtype=float).reshape(-1, 2) + 0.5) * self.resolution
 
     def _inside(self, cells: np.ndarray) -> np.ndarray:
-        return np.asarray(((cells >= 0) & (cells < self.cells)).all(axis=1), dtype=bool)
+        i, j = cells[:, 0], cells[:, 1]
+        return (i >= 0) & (i < self.cells) & (j >= 0) & (j < self.cells)
 
     def follow(self, position) -> None:
         """Place the grid around ``position`` (x, y) [m] at the first call, and re-centre it (whole cells, what falls
@@ -193,7 +197,7 @@ class SeenMap:
     def mark_free(self, points) -> None:
         """Cells of world ``points`` (M, 2) [m] are free unless occupied (the body stands there, a beam passed)."""
         cells = self.cell_of(points)
-        cells = cells[self._inside(cells)]
+        cells = np.compress(self._inside(cells), cells, axis=0)
         self._grow_known(cells)
         state = self.state[cells[:, 0], cells[:, 1]]
         self.state[cells[:, 0], cells[:, 1]] = np.where(state == OCCUPIED, OCCUPIED, FREE)
@@ -201,9 +205,9 @@ class SeenMap:
     def mark_occupied(self, points) -> None:
         """Cells of world ``points`` (M, 2) [m] are occupied (for the episode: a static world)."""
         cells = self.cell_of(points)
-        cells = cells[self._inside(cells)]
+        cells = np.compress(self._inside(cells), cells, axis=0)
         self._grow_known(cells)
-        new = cells[self.state[cells[:, 0], cells[:, 1]] != OCCUPIED]
+        new = np.compress(self.state[cells[:, 0], cells[:, 1]] != OCCUPIED, cells, axis=0)
         self.state[cells[:, 0], cells[:, 1]] = OCCUPIED
         self._stamp_clearance(new)
 
@@ -240,16 +244,24 @@ class SeenMap:
             return
         # free up to half a cell before the end (the end's cell is the obstacle's), in cell units throughout
         reach = np.minimum(np.where(np.isfinite(r), r - 0.5 * self.resolution, np.inf), self.free_range)
-        steps = np.arange(0.5, self.free_range / self.resolution, 1.0)  # [cells] along every beam
-        along = steps[None, :] * self.resolution <= reach[:, None]  # (beams, steps)
-        fx = (x - self.origin[0]) / self.resolution + steps[None, :] * c[:, None]  # [cells] (beams, steps)
-        fy = (y - self.origin[1]) / self.resolution + steps[None, :] * s[:, None]
-        i, j = np.floor(fx[along]).astype(np.intp), np.floor(fy[along]).astype(np.intp)
-        inside = (i >= 0) & (i < self.cells) & (j >= 0) & (j < self.cells)
-        cells = np.column_stack((i[inside], j[inside]))
-        if len(cells):
-            self._grow_known(cells)
-            flat = cells[:, 0] * self.cells + cells[:, 1]
+        steps = self._free_steps  # [cells] along every beam
+        along = self._free_step_lengths[None, :] <= reach[:, None]  # (beams, steps)
+        fx = steps[None, :] * c[:, None]  # [cells] (beams, steps)
+        fx += (x - self.origin[0]) / self.resolution
+        fy = steps[None, :] * s[:, None]
+        fy += (y - self.origin[1]) / self.resolution
+        # a sample is in the grid when its floor is: 0 <= f < cells, compared before rounding
+        n = self.cells
+        along &= fx >= 0.0
+        along &= fx < n
+        along &= fy >= 0.0
+        along &= fy < n
+        i, j = fx[along].astype(np.intp), fy[along].astype(np.intp)  # >= 0: truncation is the floor
+        if len(i):
+            lo, hi = np.array((i.min(), j.min())), np.array((i.max(), j.max()))
+            self.known_lo = lo if self.known_lo is None else np.minimum(self.known_lo, lo)
+            self.known_hi = hi if self.known_hi is None else np.maximum(self.known_hi, hi)
+            flat = i * n + j
             state = self.state.reshape(-1)  # a view
             state[flat] = np.maximum(state[flat], FREE)  # OCCUPIED (2) stays, UNKNOWN (0) and FREE become FREE
 
