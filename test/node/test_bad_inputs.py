@@ -323,3 +323,14 @@ def test_a_status_round_trip_keeps_the_reason():
     back = msg_to_vph_status(vph_status_to_msg(report, sec_to_stamp(T0)))
     assert back.state is VphState.BAD_SCAN and back.reason == report.reason
     assert stamp_key(sec_to_stamp(back.stamp)) == stamp_key(sec_to_stamp(T0))
+
+
+def test_a_status_round_trip_keeps_the_subgoal_and_the_way_behind():
+    from vphmpc_ros.core.status import VphStatusReport
+    from vphmpc_ros.ros.conversions import vph_status_to_msg
+
+    report = VphStatusReport(VphState.BLOCKED, T0, subgoal_bearing=-2.5, way_behind=True)
+    back = msg_to_vph_status(vph_status_to_msg(report, sec_to_stamp(T0)))
+    assert back.subgoal_bearing == -2.5 and back.way_behind is True
+    plain = msg_to_vph_status(vph_status_to_msg(VphStatusReport(VphState.OK, T0), sec_to_stamp(T0)))
+    assert math.isnan(plain.subgoal_bearing) and plain.way_behind is False

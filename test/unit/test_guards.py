@@ -146,6 +146,32 @@ def test_predicted_contact_stops_the_ugv_then_it_retraces_its_path():
     assert again.source is CommandSource.MPC and again.command.speed > 0.0
 
 
+def test_the_retrace_goes_on_while_the_status_says_the_way_lies_behind():
+    # A straight trail 3 m back along y = 0; the first recovery retraces recovery_distance = 0.5 m, but while the
+    # status says way_behind (the local planner's sub-goal where the UGV cannot drive to forward) it goes on, up
+    # to recovery_behind_distance = 1.5 m from where it began.
+    controller = guarded(recovery_delay=0.5, recovery_distance=0.5, recovery_behind_distance=1.5)
+    for x in np.arange(0.0, 3.0 + 1e-9, 0.05):
+        controller.trail.add((float(x), 0.0, 0.0))
+
+    def status(stamp, x, behind):
+        report = VphStatusReport(VphState.BLOCKED, stamp, way_behind=behind)
+        return ControlInputs(stamp, (x, 0.0, 0.0), -0.3, 0.0, report)
+
+    assert controller.step(status(0.0, 3.0, True)).source is CommandSource.BRAKE  # the delay first
+    assert controller.step(status(0.5, 3.0, True)).source is CommandSource.RECOVERY
+    assert controller.step(status(0.6, 2.3, True)).command.speed == -0.3  # 0.7 m back: past 0.5, the way behind
+    assert controller.step(status(0.7, 1.6, True)).command.speed == -0.3  # 1.4 m
+    assert controller.step(status(0.8, 1.5, True)).source is CommandSource.BRAKE  # 1.5 m: the limit
+    # without way_behind the same retrace ends at 0.5 m
+    plain = guarded(recovery_delay=0.5, recovery_distance=0.5, recovery_behind_distance=1.5)
+    for x in np.arange(0.0, 3.0 + 1e-9, 0.05):
+        plain.trail.add((float(x), 0.0, 0.0))
+    plain.step(status(0.0, 3.0, False))
+    assert plain.step(status(0.5, 3.0, False)).source is CommandSource.RECOVERY
+    assert plain.step(status(0.6, 2.3, False)).source is CommandSource.BRAKE
+
+
 def test_the_retrace_follows_a_curved_trail_back_within_the_rate_limit():
     # The UGV drove a left arc of radius 2 m (centre (0, 2)): reversing along it needs the same curvature, so the
     # pursuit asks for delta = atan(L / R) = atan(0.6 / 2) = 0.2915 rad (a target on the circle: kappa = 1/R

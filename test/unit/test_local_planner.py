@@ -90,6 +90,22 @@ def test_guard_engages_in_u_and_gives_the_way_out():
     assert subgoal is not None and subgoal[0] < 0.0
 
 
+def test_guard_engages_when_the_ugv_reverses():
+    """A recovery (the odometry reversing) in the U: the guard engages, its sub-goal behind the UGV; with
+    ``engage_reversing`` off it does not."""
+    guard = SubgoalGuard(PARAMS)
+    drive_into_u(guard)
+    assert guard.subgoal(10.0, (0.0, 0.0), 0.0, (5.0, 0.0)) is None  # goal ahead, moving forward: no trigger
+    guard.report_reversing(True)
+    subgoal = guard.subgoal(10.05, (0.0, 0.0), 0.0, (5.0, 0.0))
+    assert guard.trigger == 'reversing'
+    assert subgoal is not None and subgoal[0] < 0.0
+    off = SubgoalGuard(dataclasses.replace(PARAMS, engage_reversing=False))
+    drive_into_u(off)
+    off.report_reversing(True)
+    assert off.subgoal(10.05, (0.0, 0.0), 0.0, (5.0, 0.0)) is None
+
+
 def test_free_field_subgoal_is_on_the_straight_line():
     """Nothing seen but free space: the path to a goal 1 m ahead is the straight line, it reaches the goal, and
     the sub-goal 1.5 m along it is the goal itself."""

@@ -13,6 +13,7 @@ from vphmpc_ros.core.recovery import (
     StuckPlaces,
     SweptTrail,
     reverse_pursuit_steering,
+    way_behind,
 )
 
 
@@ -109,6 +110,37 @@ def test_recovery_elsewhere_starts_again_at_the_first_distance_and_can_be_disabl
         RecoveryParams(delay=-1.0, speed=0.3, distance=0.5)
     with pytest.raises(ValueError, match='max_distance'):
         RecoveryParams(delay=1.0, speed=0.3, distance=0.5, max_distance=math.inf)
+
+
+def test_the_way_is_behind_outside_the_window_or_beyond_a_turning_limit():
+    window = math.pi / 2  # VPH+'s ±90°
+    assert not way_behind(math.nan, window)  # no sub-goal
+    assert not way_behind(0.0, window) and not way_behind(math.radians(89.0), window)
+    assert way_behind(math.radians(91.0), window) and way_behind(math.radians(-135.0), window)
+    # the turning mask limits the left turn at 40°: a sub-goal 50° left is beyond it, 50° right is not
+    assert way_behind(math.radians(50.0), window, left=math.radians(40.0))
+    assert not way_behind(math.radians(-50.0), window, left=math.radians(40.0))
+    assert not way_behind(math.radians(30.0), window, left=math.radians(40.0))
+    assert way_behind(math.radians(-50.0), window, right=math.radians(-30.0))
+
+
+def test_a_retrace_goes_on_while_the_way_lies_behind_up_to_its_limit():
+    params = RecoveryParams(delay=0.0, speed=0.3, distance=0.5, max_distance=2.0, behind_distance=3.0)
+    recovery = Recovery(params)
+    assert recovery.update(0.0, (0.0, 0.0), True) is RecoveryPhase.REVERSING
+    assert recovery.update(1.0, (-0.6, 0.0), True, True) is RecoveryPhase.REVERSING  # past 0.5 m, the way behind
+    assert recovery.update(2.0, (-2.9, 0.0), True, True) is RecoveryPhase.REVERSING
+    assert recovery.update(2.1, (-3.0, 0.0), True, True) is RecoveryPhase.FORWARD  # 3 m: behind_distance
+    # the way ahead again: the retrace ends as soon as its own distance is done
+    recovery = Recovery(params)
+    assert recovery.update(0.0, (0.0, 0.0), True) is RecoveryPhase.REVERSING
+    assert recovery.update(1.0, (-0.3, 0.0), True, False) is RecoveryPhase.REVERSING  # 0.3 of 0.5 m
+    assert recovery.update(1.5, (-1.0, 0.0), True, True) is RecoveryPhase.REVERSING
+    assert recovery.update(2.0, (-1.1, 0.0), True, False) is RecoveryPhase.FORWARD
+    # behind_distance 0 (off): the way behind changes nothing
+    recovery = Recovery(RecoveryParams(delay=0.0, speed=0.3, distance=0.5))
+    assert recovery.update(0.0, (0.0, 0.0), True) is RecoveryPhase.REVERSING
+    assert recovery.update(1.0, (-0.6, 0.0), True, True) is RecoveryPhase.FORWARD
 
 
 def test_stuck_obstacles_mark_the_front_when_reversing_begins():

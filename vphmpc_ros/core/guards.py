@@ -40,7 +40,13 @@ from vphmpc_ros.core.footprint import Footprint, free_length, swept_free_length
 from vphmpc_ros.core.mpc import NX, MpcController, acceleration_limit, plan_path, rate_limited_steering, rollout
 from vphmpc_ros.core.obstacle_memory import ObstacleMemory, default_memory_radius
 from vphmpc_ros.core.path_safety import path_speed, scan_points_world
-from vphmpc_ros.core.recovery import Recovery, RecoveryParams, RecoveryPhase, SweptTrail, reverse_pursuit_steering
+from vphmpc_ros.core.recovery import (
+    Recovery,
+    RecoveryParams,
+    RecoveryPhase,
+    SweptTrail,
+    reverse_pursuit_steering,
+)
 
 TRAIL_RETRACES = 5  # [-] longest retraces the trail holds
 PATH_CHECK_MARGIN = 2.0  # [m] beyond the checked path's length: covers the body's length
@@ -78,13 +84,19 @@ class GuardedController:
         self.footprint = footprint
         self.body = _shrunk(footprint, p.path_clearance) if p.path_receding else None
         recovery = RecoveryParams(
-            p.recovery_delay, p.recovery_speed, p.recovery_distance, p.recovery_max_distance, p.stuck_radius
+            p.recovery_delay,
+            p.recovery_speed,
+            p.recovery_distance,
+            p.recovery_max_distance,
+            p.stuck_radius,
+            p.recovery_behind_distance,
         )
         self.recovery = Recovery(recovery)
         longest_retrace = max(p.recovery_distance, p.recovery_max_distance)  # [m]
         # the trail holds several longest retraces: recoveries one after the other back out farther than one
         # (measured: a 1.6 m wide dead end, 4 m deep, took five; a trail of one retrace was used up inside it)
-        self.trail = SweptTrail(TRAIL_RETRACES * max(longest_retrace, 1.0))
+        # and one backing out of a dead end (recovery_behind_distance) must find its trail whole
+        self.trail = SweptTrail(TRAIL_RETRACES * max(longest_retrace, p.recovery_behind_distance, 1.0))
         self._laser_x = laser_x
         radius = p.memory_radius
         if radius == 0.0 and footprint is not None:
@@ -111,7 +123,8 @@ class GuardedController:
         obstacles = self._obstacles(inputs, pose) if valid_pose else NO_POINTS
         applied = held_steering(inputs.steering, self.params.max_steering_angle)
         reversing = self.recovery.phase is RecoveryPhase.REVERSING and valid_pose and math.isfinite(inputs.stamp)
-        if reversing and self.recovery.update(inputs.stamp, pose[:2], True) is RecoveryPhase.REVERSING:
+        behind = inputs.status.way_behind
+        if reversing and self.recovery.update(inputs.stamp, pose[:2], True, behind) is RecoveryPhase.REVERSING:
             return self._retrace(pose, applied, obstacles)
         if valid_pose and inputs.speed > FORWARD_SPEED:
             self.trail.add(pose)

@@ -24,7 +24,9 @@ shuttled inside the U. This guard remembers what the laser has seen and, when VP
 - :func:`subgoal_along`: the point ``lookahead`` metres along that path from the point of the path nearest the UGV.
 - :class:`SubgoalGuard`: when to plan. It engages when VPH+ leads nowhere: the goal outside VPH+'s window
   (|bearing| > ``max_direction_angle``), or no progress towards the goal (best goal distance not
-  ``progress_distance`` shorter within ``progress_window``), or, with ``engage_blocked``, no admissible direction
+  ``progress_distance`` shorter within ``progress_window``), or the UGV reversing (``engage_reversing``: mpc_node's
+  recovery backs out of a place VPH+ led it into; measured: built-in ``u_dead_end_0_001``, 10 s and two recoveries
+  inside the U before the no-progress rule engaged), or, with ``engage_blocked``, no admissible direction
   (``blocked``; off by default: at a dead end's base the recovery and the stuck marks turn the UGV round, and a
   sub-goal behind it drew it into the side on the path's way, u_dead_end_0_005); it replans every
   ``replan_period`` (or when the UGV left the path) and gives the sub-goal; it releases once the path's first
@@ -73,6 +75,7 @@ class PlannerParams:
     release_width: float = 0.3  # [m] and the whole path within this of the straight line to its end
     hold_time: float = 3.0  # [s] engaged at least this long
     engage_blocked: bool = False  # engage when VPH+ is blocked too (else recovery and stuck marks act there first)
+    engage_reversing: bool = True  # engage when the UGV reverses (a recovery: VPH+ led it where it could not go on)
     hold_behind: float = 10.0  # [s] a sub-goal outside VPH+'s window is kept (not moved) this long at most
     max_direction_angle: float = math.pi / 2  # [rad] VPH+'s window (VphParams.max_direction_angle)
     goal_tolerance: float = 0.25  # [m] the goal this near P_r is reached: never a sub-goal (VphParams')
@@ -625,6 +628,7 @@ class SubgoalGuard:
         self.plan: Plan | None = None
         self._plan_stamp = -math.inf  # [s]
         self._blocked = False  # VPH+ had no direction for the goal at the last scan
+        self._reversing = False  # the UGV was reversing at the last scan
         self._held: tuple[float, float, float] | None = None  # (x [m], y [m], since [s]): a sub-goal kept behind
         self.trigger = ''  # why it engaged last
 
@@ -640,6 +644,10 @@ class SubgoalGuard:
         self.map.add_scan(ranges, angles, laser_pose, range_max, free=self._scans % FREE_EVERY == 0)
         self._scans += 1
 
+    def report_reversing(self, reversing: bool) -> None:
+        """What the odometry said on this scan: the UGV is reversing (mpc_node's recovery) or not."""
+        self._reversing = reversing
+
     def report_blocked(self, blocked: bool) -> None:
         """What VPH+ said for the goal on this scan: no admissible direction (``blocked``) or one."""
         self._blocked = blocked
@@ -647,6 +655,8 @@ class SubgoalGuard:
     def _trigger(self, stamp: float, goal_bearing: float, goal_distance: float, driving: bool) -> str:
         if self._blocked and self.params.engage_blocked:
             return 'blocked'
+        if self._reversing and self.params.engage_reversing:
+            return 'reversing'
         if abs(goal_bearing) > self.params.max_direction_angle:
             return 'goal_outside_window'
         if driving and self.progress.stalled(stamp, goal_distance):

@@ -12,6 +12,11 @@ This recovery:
   within the steering rate limit like any other command;
 - **escalates**: the k-th recovery that starts within ``stuck_radius`` of earlier ones retraces k times
   ``distance`` (:class:`StuckPlaces`), at most ``max_distance``, so that VPH+ sees the place from farther back;
+- **backs out of a dead end**: while vph_node's local planner has its sub-goal where the UGV cannot drive to
+  forward (:func:`way_behind`: behind it, outside VPH+'s ±90° window, or beyond the turning mask's limits), the
+  status says ``way_behind`` and the retrace goes on past its distance, up to ``behind_distance``. Measured: in
+  the built-in ``u_dead_end`` worlds 4.7-4.9 m deep the retraces of 0.5-2 m left the UGV inside the U, VPH+ led it
+  back to the base, and it shuttled until the time limit (``u_dead_end_0_001``: 9 recoveries, a timeout);
 - is **seen by VPH+** in the odometry (:class:`StuckObstacles`, in vph_node): the place becomes a virtual obstacle,
   so VPH+ leads elsewhere, and after ``stuck_attempts`` recoveries near one place vph_node reports ``stuck``: the UGV
   stops and says so, instead of shuttling until the time limit.
@@ -49,9 +54,10 @@ class RecoveryParams:
     distance: float  # [m] retraced by the first recovery at a place; the k-th near it retraces k·distance
     max_distance: float = 2.0  # [m] the most one recovery retraces
     stuck_radius: float = 0.5  # [m] recoveries starting within this of each other are at one place
+    behind_distance: float = 0.0  # [m] a retrace goes on up to this while the way lies behind; 0 = never
 
     def __post_init__(self) -> None:
-        for name in ('delay', 'speed', 'distance', 'max_distance', 'stuck_radius'):
+        for name in ('delay', 'speed', 'distance', 'max_distance', 'stuck_radius', 'behind_distance'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'parameter {name!r} of the recovery: must be a finite number >= 0, got {value!r}')
@@ -186,16 +192,18 @@ class Recovery:
             self.phase = RecoveryPhase.FORWARD
         self._stuck_since, self._start = None, None
 
-    def update(self, stamp: float, position, blocked: bool) -> RecoveryPhase:
-        """One step at ``stamp`` [s] and ``position`` (x, y) [m]; ``blocked`` = no way forward now. Returns the
-        phase to act on: REVERSING while the retrace goes on, else FORWARD.
+    def update(self, stamp: float, position, blocked: bool, way_behind: bool = False) -> RecoveryPhase:
+        """One step at ``stamp`` [s] and ``position`` (x, y) [m]; ``blocked`` = no way forward now; ``way_behind``
+        = the way to go lies behind the UGV (:func:`way_behind`). Returns the phase to act on: REVERSING while the
+        retrace goes on, else FORWARD.
         """
         if not self.params.enabled:
             return self.phase
         if self.phase is RecoveryPhase.REVERSING:
             if self._start is None:  # set together with the phase below; None only if someone broke that
                 raise RuntimeError('recovery: reversing without the position where it began')
-            if math.dist(position, self._start) < self.target_distance:
+            retraced = math.dist(position, self._start)  # [m]
+            if retraced < self.target_distance or (way_behind and retraced < self.params.behind_distance):
                 return self.phase
             self.end_reversing()
             return self.phase
@@ -211,6 +219,17 @@ class Recovery:
         self.level = self.places.add(start)
         self.phase, self._start = RecoveryPhase.REVERSING, start
         return self.phase
+
+
+def way_behind(subgoal_bearing: float, window: float, left: float = math.pi, right: float = -math.pi) -> bool:
+    """True when the local planner's sub-goal, at ``subgoal_bearing`` [rad] from P_r (vehicle frame; NaN: none),
+    is no direction the UGV can drive to forward: outside VPH+'s window (±``window`` [rad], eq. 14's candidates)
+    or beyond the turning mask's limits ``left`` ∈ [0, π] and ``right`` ∈ [−π, 0] [rad] (VFH+'s φ_l, φ_r,
+    :mod:`vphmpc_ros.core.turning_mask`: reaching it would take a turn tighter than full lock past an obstacle).
+    """
+    if not math.isfinite(subgoal_bearing):
+        return False
+    return not max(-window, right) <= subgoal_bearing <= min(window, left)
 
 
 REVERSING_SPEED = 0.05  # [m/s] measured speed below −this: the UGV is reversing (a recovery)

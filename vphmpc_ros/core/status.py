@@ -33,4 +33,6 @@ class VphStatusReport:
     desired_heading: float = math.nan  # [rad] odom frame
     goal_bearing: float = math.nan  # [rad] vehicle frame, seen from P_r
     heading_free_distance: float = math.inf  # [m] D straight ahead (where the UGV goes until it has turned to m)
+    subgoal_bearing: float = math.nan  # [rad] vehicle frame, from P_r: the local planner's sub-goal; NaN without one
+    way_behind: bool = False  # beyond the paper: the sub-goal is no direction to drive to forward (core.recovery)
     reason: str = ''  # why the state (bad_scan: the field of the header that is wrong); '' when it says itself

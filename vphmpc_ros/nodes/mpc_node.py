@@ -249,6 +249,15 @@ CONTROLLER_SPECS = (
         20.0,
     ),
     ParamSpec(
+        'recovery_behind_distance',
+        DEFAULTS.recovery_behind_distance,
+        "vphmpc: a retrace goes on, up to this distance, while vph_node's local planner has its sub-goal behind the "
+        'UGV (|subgoal_bearing| > 90 deg: the way out is back along the path just driven); 0 = off',
+        'm',
+        0.0,
+        20.0,
+    ),
+    ParamSpec(
         'stuck_radius',
         DEFAULTS.stuck_radius,
         'vphmpc: recoveries that start this near each other are at one place',

@@ -56,11 +56,11 @@ from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.laser_pose import LaserPose, LaserPoses
 from vphmpc_ros.core.laser_pose import describe as describe_laser_pose
 from vphmpc_ros.core.local_planner import PlannerParams, SubgoalGuard
-from vphmpc_ros.core.recovery import StuckObstacles
+from vphmpc_ros.core.recovery import REVERSING_SPEED, StuckObstacles, way_behind
 from vphmpc_ros.core.stamp_sync import OdometryWait
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.time_sanity import EpisodeTrigger, EpisodeWatch, stamp_ahead
-from vphmpc_ros.core.turning_mask import TurningGuard
+from vphmpc_ros.core.turning_mask import TurningGuard, TurningLimits
 from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
 from vphmpc_ros.core.vph import (
     VphParams,
@@ -488,14 +488,16 @@ def planned_goal(
     stamp: float,
     driving: bool,
     avoid=(),
+    reversing: bool = False,
 ) -> tuple[float, float] | None:
     """Beyond the paper: the local planner's step on one scan (``scan`` with ``ranges``, ``angles``, ``range_max``,
     laser frame) taken with base_link at ``base_pose`` (x, y, θ) [m, m, rad], the laser ``laser_x`` [m] ahead, P_r
     ``origin_offset`` [m] behind the laser: the scan goes into the seen map, then (bearing [rad], distance [m]) from
     the laser of the sub-goal VPH+ is to steer to instead of ``goal_xy`` (x, y) [m], or None (steer to the goal).
-    ``avoid`` (P, 2) [m]: places the UGV got stuck.
+    ``avoid`` (P, 2) [m]: places the UGV got stuck; ``reversing``: the odometry says the UGV reverses.
     """
     x, y, yaw = base_pose
+    planner.report_reversing(reversing)
     planner.observe(scan.ranges, scan.angles, laser_pose_of(x, y, yaw, laser_x), base_pose, scan.range_max)
     reach = laser_x - origin_offset  # [m] P_r ahead of base_link
     origin = (x + reach * math.cos(yaw), y + reach * math.sin(yaw))
@@ -750,6 +752,7 @@ class VphNode(Node):
         goal = None if laser is None else self._goal_from_laser(odom, laser.x)
         bearing, distance = goal if goal is not None else (None, None)
         subgoal: tuple[float, float] | None = None  # (bearing [rad], distance [m]) from the laser: the local planner's
+        turning: TurningLimits | None = None  # the turning mask's limits on this scan (vphmpc)
 
         start = time.perf_counter()
         result: VphResult | None = None
@@ -771,6 +774,7 @@ class VphNode(Node):
                     scan_stamp,
                     driving,
                     () if self._stuck is None else self._stuck.points,
+                    odom.speed < -REVERSING_SPEED,
                 )
             if self._stuck is not None and odom is not None:
                 self._stuck.observe((odom.x, odom.y, odom.yaw), odom.speed, scan_stamp if driving else None)
@@ -851,9 +855,13 @@ class VphNode(Node):
         self._previous_heading = heading if ok else None
         goal_bearing = math.nan if goal is None or result is None else result.goal_bearing
         goal_distance = math.nan if goal is None or result is None else result.goal_distance
+        subgoal_bearing = math.nan  # [rad] from P_r, as VPH+ saw the sub-goal
         if subgoal is not None and goal is not None and result is not None:
             # VPH+ steered to a sub-goal: the status still tells the goal's bearing and distance (the speed law)
             goal_bearing, goal_distance = recentre_goal(goal[0], goal[1], settings.vph.origin_offset)
+            subgoal_bearing = recentre_goal(subgoal[0], subgoal[1], settings.vph.origin_offset)[0]
+        limits = () if turning is None else (turning.left, turning.right)
+        behind = way_behind(subgoal_bearing, settings.vph.max_direction_angle, *limits)
         self._publish_status(
             VphStatusReport(
                 state=state,
@@ -863,6 +871,8 @@ class VphNode(Node):
                 desired_heading=heading,
                 goal_bearing=goal_bearing,
                 heading_free_distance=0.0 if result is None else heading_free_distance(result.reachable, result.angles),
+                subgoal_bearing=subgoal_bearing,
+                way_behind=behind,
                 reason=bad_scan,
             ),
             msg.header.stamp,

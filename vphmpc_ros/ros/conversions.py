@@ -89,7 +89,14 @@ def quaternion_to_yaw(q: Quaternion, field: str = 'orientation') -> float:
 # --- /vph/status (diagnostic_msgs/DiagnosticArray) ------------------------------------------------------------
 
 VPH_STATUS_NAME = 'vph'
-_VPH_STATUS_FLOATS = ('free_distance', 'goal_distance', 'desired_heading', 'goal_bearing', 'heading_free_distance')
+_VPH_STATUS_FLOATS = (
+    'free_distance',
+    'goal_distance',
+    'desired_heading',
+    'goal_bearing',
+    'heading_free_distance',
+    'subgoal_bearing',
+)
 
 
 def vph_status_to_msg(report, stamp: Time):
@@ -103,7 +110,8 @@ def vph_status_to_msg(report, stamp: Time):
         message=report.state.value,
         hardware_id='vph',
         values=[KeyValue(key=k, value=repr(float(getattr(report, k)))) for k in _VPH_STATUS_FLOATS]
-        + ([KeyValue(key='reason', value=report.reason)] if report.reason else []),
+        + ([KeyValue(key='reason', value=report.reason)] if report.reason else [])
+        + ([KeyValue(key='way_behind', value='true')] if report.way_behind else []),
     )
     msg = DiagnosticArray(status=[status])
     msg.header.stamp = stamp
@@ -123,6 +131,7 @@ def msg_to_vph_status(msg):
                 state=VphState(status.message),
                 stamp=stamp_to_sec(msg.header.stamp),
                 reason=values.get('reason', ''),
+                way_behind=values.get('way_behind', 'false') == 'true',
                 **floats,
             )
     raise ValueError('no status named "vph" in the DiagnosticArray')
