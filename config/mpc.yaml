@@ -30,7 +30,7 @@ mpc_node:
     recovery_speed: 0.3            # [m/s] reversing speed of the recovery
     recovery_distance: 0.5         # [m] retraced by the first recovery at a place, k times by the k-th; 0 = none
     recovery_max_distance: 2.0     # [m] the most one recovery retraces
-    recovery_behind_distance: 5.0  # [m] retrace on, up to this, while the local planner's sub-goal lies behind
+    recovery_behind_distance: 8.0  # [m] retrace on, up to this, while the local planner's sub-goal lies behind
     stuck_radius: 0.5              # [m] recoveries starting this near each other are at one place
     fallback_speed_factor: 0.5     # [-] speed factor while the QP does not solve
     max_iterations: 4000           # [-] OSQP iterations per step

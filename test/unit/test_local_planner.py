@@ -21,7 +21,10 @@ from vphmpc_ros.core.local_planner import (
     coarsen,
     passable_cells,
     plan_path,
+    SeenMap,
+    in_sight,
     subgoal_along,
+    subgoal_in_sight,
     weighted_graph,
 )
 
@@ -335,3 +338,44 @@ def test_blocked_alone_does_not_engage_by_default():
     assert guard.subgoal(10.0, (0.0, 0.0), 0.0, (5.0, 0.0)) is None
     assert guard.subgoal(11.0, (0.0, 0.0), math.pi, (5.0, 0.0)) is not None
     assert guard.trigger == 'goal_outside_window'
+
+
+def wall_end_map() -> SeenMap:
+    """A seen map (0.1 m cells) with one wall along x = 1 m from y = -3 m up to its end at y = 0, points every 2 cm."""
+    seen = SeenMap(0.1, 12.0, 5.0, clearance_range=1.0)
+    seen.follow((0.0, 0.0))
+    seen.mark_occupied(np.column_stack((np.full(151, 1.0), np.linspace(-3.0, 0.0, 151))))
+    return seen
+
+
+def test_in_sight_is_a_straight_line_kept_clear_of_every_occupied_cell():
+    """From the origin: (0, 2) lies along the wall 1 m from it, (2, -1) behind it, (2, 1) past its end: the line
+    crosses x = 1 at y = 0.5, 0.45 m (hand distance from the line y = x/2 to the end's cell centre (1.05, -0.05),
+    less half a cell) from it; (2, 0.1) crosses at y = 0.05, a cell beside the end: hidden with 0.2 m."""
+    seen = wall_end_map()
+    points = np.array([[0.0, 2.0], [2.0, -1.0], [2.0, 1.0], [2.0, 0.1]])
+    assert in_sight(seen, (0.0, 0.0), points, 0.2).tolist() == [True, False, True, False]
+    # from a UGV 0.1 m beside the wall (its cell's centre 0.1 m from the wall's cells): a line along the wall stays
+    # within 0.2 m of it, hidden; a line away from it is in sight, its first 0.2 m (within the clearance) exempt
+    assert in_sight(seen, (0.9, -2.0), np.array([[0.9, -0.5], [0.0, -2.5]]), 0.2).tolist() == [False, True]
+
+
+def test_the_subgoal_is_pulled_back_to_the_last_path_point_in_sight():
+    """A path round the wall's end: up x = 0 to (0, 1), right to (2, 1), down x = 2 to (2, -2), points every
+    0.1 m. 4.5 m along it lies (2, -0.5), behind the wall from the origin; the points down x = 2 stay in sight
+    while the line from the origin to (2, y) passes the end's cell centre (1.05, -0.05) by 0.2 m or more; by hand
+    that distance is |1.05·y/2 + 0.05| / sqrt(1 + y²/4): 0.35 m at y = 0.4, 0.26 m at 0.3, 0.15 m at 0.2, so the
+    sub-goal is (2, y) with y in [0.3, 0.5] (the samples' cells round by up to half a cell)."""
+    seen = wall_end_map()
+    up = np.column_stack((np.zeros(11), np.linspace(0.0, 1.0, 11)))
+    right = np.column_stack((np.linspace(0.1, 2.0, 20), np.ones(20)))
+    down = np.column_stack((np.full(30, 2.0), np.linspace(0.9, -2.0, 30)))
+    path = np.vstack((up, right, down))
+    along, _ = subgoal_along(path, (0.0, 0.0), 4.5)
+    assert along == pytest.approx([2.0, -0.5], abs=1e-9)
+    point, deviation = subgoal_in_sight(seen, path, (0.0, 0.0), (0.0, 0.0), 4.5, 0.2)
+    assert deviation == 0.0 and point[0] == pytest.approx(2.0) and 0.3 - 1e-9 <= point[1] <= 0.5 + 1e-9
+    # in open space nothing is hidden: the point 4.5 m along
+    open_space = SeenMap(0.1, 12.0, 5.0, clearance_range=1.0)
+    open_space.follow((0.0, 0.0))
+    assert subgoal_in_sight(open_space, path, (0.0, 0.0), (0.0, 0.0), 4.5, 0.2)[0] == pytest.approx([2.0, -0.5])

@@ -21,7 +21,12 @@ shuttled inside the U. This guard remembers what the laser has seen and, when VP
   keeps to the middle of a passage. The places where the UGV got stuck (``avoid``, vph_node's stuck marks) are
   obstacles of radius ``avoid_radius``, as VPH+ sees them: a plan that VPH+ could not follow would leave the UGV
   circling.
-- :func:`subgoal_along`: the point ``lookahead`` metres along that path from the point of the path nearest the UGV.
+- :func:`subgoal_along`: the point ``lookahead`` metres along that path from the point of the path nearest the UGV;
+  with ``in_sight`` (:func:`subgoal_in_sight`) no farther than the last path point in sight of P_r before the first
+  one hidden (the straight line to it kept ``inflation`` from every occupied cell), so that the sub-goal is never
+  round a corner from the UGV: VPH+ steers straight at it, and a sub-goal round the corner of a wall drew the UGV
+  past the corner the other way (measured: ``u_dead_end_0_008``, out of the U at its mouth, the sub-goal 65° to
+  the right behind the U's arm; VPH+ found that direction blocked by the arm's end and led back into the U).
 - :class:`SubgoalGuard`: when to plan. It engages when VPH+ leads nowhere: the goal outside VPH+'s window
   (|bearing| > ``max_direction_angle``), or no progress towards the goal (best goal distance not
   ``progress_distance`` shorter within ``progress_window``), or the UGV reversing (``engage_reversing``: mpc_node's
@@ -79,6 +84,7 @@ class PlannerParams:
     hold_behind: float = 10.0  # [s] a sub-goal outside VPH+'s window is kept (not moved) this long at most
     max_direction_angle: float = math.pi / 2  # [rad] VPH+'s window (VphParams.max_direction_angle)
     goal_tolerance: float = 0.25  # [m] the goal this near P_r is reached: never a sub-goal (VphParams')
+    in_sight: bool = True  # the sub-goal no farther along the path than its last point in sight of P_r
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -562,6 +568,52 @@ def _target(distance: np.ndarray, goal_local, shape, centres_i, centres_j, goal,
     return None
 
 
+def in_sight(seen: SeenMap, origin, points, clearance: float) -> np.ndarray:
+    """For each of ``points`` (M, 2) [m]: is the straight segment from ``origin`` (x, y) [m] to it at least
+    ``clearance`` [m] from every occupied cell of ``seen`` (its samples every half cell looked up in the map's
+    clearance; samples within ``clearance`` of the origin exempt, so that a UGV beside a wall still sees along it;
+    samples off the grid count as clear: nothing is known there)? -> (M,) bool.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    if seen.origin is None or not len(points):
+        return np.ones(len(points), dtype=bool)
+    start = np.asarray(origin, dtype=float)
+    offsets = points - start  # (M, 2)
+    lengths = np.hypot(offsets[:, 0], offsets[:, 1])
+    step = 0.5 * seen.resolution  # [m]
+    count = max(2, int(math.ceil(float(lengths.max()) / step)) + 1)
+    fractions = np.linspace(0.0, 1.0, count)  # (S,)
+    samples = start + fractions[None, :, None] * offsets[:, None, :]  # (M, S, 2)
+    cells = seen.cell_of(samples.reshape(-1, 2)).reshape(len(points), count, 2)
+    inside = ((cells >= 0) & (cells < seen.cells)).all(axis=2)
+    ci, cj = np.clip(cells[..., 0], 0, seen.cells - 1), np.clip(cells[..., 1], 0, seen.cells - 1)
+    near = fractions[None, :] * lengths[:, None] < clearance  # (M, S) the exempt samples
+    clear = ~inside | near | (seen.clearance[ci, cj] >= clearance)
+    return np.asarray(clear.all(axis=1), dtype=bool)
+
+
+def subgoal_in_sight(
+    seen: SeenMap, path: np.ndarray, position, origin, lookahead: float, clearance: float
+) -> tuple[np.ndarray, float]:
+    """:func:`subgoal_along`'s point, pulled back along the path to the last of its points (from the one nearest
+    ``position``) in sight of ``origin`` (:func:`in_sight` with ``clearance`` [m]) before the first hidden one; the
+    path's next point when none is. Returns (the point (2,) [m], the distance [m] from ``position`` to the path).
+    """
+    point, deviation = subgoal_along(path, position, lookahead)
+    path = np.asarray(path, dtype=float).reshape(-1, 2)
+    offsets = path - np.asarray(position, dtype=float)
+    nearest = int(np.argmin(np.einsum('ij,ij->i', offsets, offsets)))
+    ahead = path[nearest:]
+    last = int(np.flatnonzero(np.all(ahead == point, axis=1))[0])  # the lookahead point's index in ``ahead``
+    candidates = ahead[: last + 1]
+    seen_ok = in_sight(seen, origin, candidates, clearance)
+    hidden = np.flatnonzero(~seen_ok)
+    if not len(hidden):
+        return point, deviation
+    index = max(int(hidden[0]) - 1, min(1, len(candidates) - 1))
+    return candidates[index].copy(), deviation
+
+
 def subgoal_along(path: np.ndarray, position, lookahead: float) -> tuple[np.ndarray, float]:
     """The point ``lookahead`` [m] along ``path`` (K, 2) [m] from the path point nearest ``position`` (x, y) [m]
     (the path's end when it is shorter), and the distance [m] from ``position`` to that nearest point.
@@ -686,7 +738,7 @@ class SubgoalGuard:
             self.engaged_since, self.plan = stamp, None
         offset, due = None, stamp - self._plan_stamp >= p.replan_period or stamp < self._plan_stamp
         if self.plan is not None:
-            point, deviation = subgoal_along(self.plan.path, (ox, oy), p.lookahead)
+            point, deviation = self._along(self.plan.path, (ox, oy))
             offset = point
             # off the path: replan, but at most four times a replan period (each plan costs tens of ms)
             due = due or (deviation > p.max_deviation and stamp - self._plan_stamp >= 0.25 * p.replan_period)
@@ -694,7 +746,7 @@ class SubgoalGuard:
             self.plan = plan_path(self.map, (ox, oy), (gx, gy), p, avoid)
             self._plan_stamp = stamp
             self.plans += 1
-            offset = None if self.plan is None else subgoal_along(self.plan.path, (ox, oy), p.lookahead)[0]
+            offset = None if self.plan is None else self._along(self.plan.path, (ox, oy))[0]
         if offset is None:
             return None  # no path on the map: VPH+ keeps the goal; the next period replans
         offset = self._hold_behind(stamp, (ox, oy), heading, offset)
@@ -707,6 +759,13 @@ class SubgoalGuard:
             self.release()
             return None
         return float(offset[0]), float(offset[1])
+
+    def _along(self, path: np.ndarray, origin) -> tuple[np.ndarray, float]:
+        """The sub-goal on ``path`` for P_r at ``origin`` and the distance to the path [m]."""
+        p = self.params
+        if p.in_sight:
+            return subgoal_in_sight(self.map, path, origin, origin, p.lookahead, p.inflation)
+        return subgoal_along(path, origin, p.lookahead)
 
     def _hold_behind(self, stamp: float, origin, heading: float, offset) -> np.ndarray:
         """The sub-goal to give: while the one given last lies outside VPH+'s window (behind the UGV, which turns at

@@ -102,7 +102,7 @@ class MpcParams:
     recovery_speed: float = 0.3  # [m/s] reversing speed of the recovery
     recovery_distance: float = 0.5  # [m] retraced by the first recovery at a place (k-th: k times); 0 = none
     recovery_max_distance: float = 2.0  # [m] the most one recovery retraces
-    recovery_behind_distance: float = 5.0  # [m] a retrace goes on this far while the planner's way lies behind
+    recovery_behind_distance: float = 8.0  # [m] a retrace goes on this far while the planner's way lies behind
     stuck_radius: float = 0.5  # [m] recoveries starting this near each other are at one place
     fallback_speed_factor: float = 0.5  # [-] speed factor while the solver fails
     max_iterations: int = 4000  # [-] OSQP iteration limit per step
