@@ -35,6 +35,8 @@ vph_node:
     stuck_obstacles: true        # beyond the paper (vphmpc): a virtual obstacle where the UGV began to reverse
     stuck_obstacle_radius: 0.3   # [m]   its radius
     stuck_attempts: 4            # recoveries begun near one place before the status is stuck (UGV stops); 0 = never
+    stuck_futile: 6              # recoveries begun anywhere without the goal 1 m nearer (stuck_progress) -> stuck; 0 = never
+    stuck_progress: 1.0          # [m]
     stuck_timeout: 20.0          # [s]   stuck too once the UGV has stayed within stuck_radius of one place this long
     stuck_radius: 0.5            # [m]   recoveries begun this near each other are at one place
     local_planner: true          # beyond the paper (vphmpc): VPH+ leads nowhere -> a sub-goal planned on the seen map

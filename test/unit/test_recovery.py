@@ -231,3 +231,34 @@ def test_a_ugv_that_stays_at_one_place_while_meant_to_move_is_stuck_after_the_ti
     never.observe((0.0, 0.0, 0.0), 0.0, 0.0)
     never.observe((0.0, 0.0, 0.0), 0.0, 1e6)
     assert not never.stuck
+
+
+def test_recoveries_that_get_no_nearer_the_goal_end_as_stuck():
+    from vphmpc_ros.core.recovery import StuckObstacles
+
+    def recover(stuck, x, goal_distance):
+        """Drive forward at x (the goal distance given), then begin to reverse there: one recovery."""
+        stuck.observe((x, 0.0, 0.0), 0.5, 1.0, goal_distance)
+        stuck.observe((x, 0.0, 0.0), -0.3, 1.0, goal_distance)
+
+    # recoveries 2 m apart (never 4 at one place), the goal distance 10 m throughout: the third one is stuck
+    stuck = StuckObstacles(front=0.5, radius=0.2, attempts=4, futile=3, progress=1.0)
+    recover(stuck, 0.0, 10.0)
+    recover(stuck, 2.0, 10.0)
+    assert not stuck.stuck and stuck.futile_count == 2
+    recover(stuck, 4.0, 10.0)
+    assert stuck.stuck
+    # 1 m nearer the goal after two recoveries: they were not futile, the count starts again
+    stuck = StuckObstacles(front=0.5, radius=0.2, attempts=4, futile=3, progress=1.0)
+    recover(stuck, 0.0, 10.0)
+    recover(stuck, 2.0, 9.5)  # 0.5 m nearer: not enough
+    assert stuck.futile_count == 2
+    recover(stuck, 4.0, 9.0)  # 1 m nearer than when the first began: the count is this recovery alone
+    assert not stuck.stuck and stuck.futile_count == 1
+    # a new goal forgets the count; futile 0 never says stuck
+    stuck.new_goal()
+    assert stuck.futile_count == 0
+    never = StuckObstacles(front=0.5, radius=0.2, futile=0)
+    for k in range(10):
+        recover(never, 2.0 * k, 10.0)
+    assert not never.stuck

@@ -261,8 +261,11 @@ class StuckObstacles:
     stay for the episode (at most ``capacity``, the oldest dropped first). The UGV is :attr:`stuck` after
     ``attempts`` recoveries that began within ``place_radius`` [m] of one another (base_link positions; 0: never),
     or once it has stayed within ``place_radius`` of one place for ``timeout`` [s] of stamps (0: never; a
-    recovery that finds no way back, or a UGV that creeps in place, reverses too little to be counted); without
-    ``marks`` only these counts are kept (no virtual obstacles).
+    recovery that finds no way back, or a UGV that creeps in place, reverses too little to be counted), or after
+    ``futile`` recoveries begun at any places without the goal distance getting ``progress`` [m] shorter than it
+    was when the first of them began (0: never; measured: BARN, after the retraces backed out of dead ends, the
+    worlds still failed shuttled between places up to 1.5 m apart, 6-12 recoveries until the 100 s limit, while
+    every reached episode needed at most 4); without ``marks`` only these counts are kept (no virtual obstacles).
     """
 
     def __init__(
@@ -274,6 +277,8 @@ class StuckObstacles:
         capacity: int = 32,
         marks: bool = True,
         timeout: float = 0.0,
+        futile: int = 0,
+        progress: float = 1.0,
     ) -> None:
         if not (math.isfinite(front) and math.isfinite(radius) and radius > 0.0):
             raise ValueError(f'stuck obstacles: need a finite front and a radius > 0, got {front!r}, {radius!r}')
@@ -284,6 +289,10 @@ class StuckObstacles:
         self.stuck = False  # given up: the status says so for the rest of the episode
         self.timeout = timeout  # [s]
         self._anchor: tuple[float, float, float] | None = None  # (x [m], y [m], stamp [s]) where the UGV stays
+        self.futile, self.progress = futile, progress  # [-], [m]
+        self.futile_count = 0  # recoveries begun since the goal distance last got ``progress`` shorter
+        self._reference = math.inf  # [m] the goal distance when the first of them began
+        self._closest = math.inf  # [m] the shortest goal distance since
 
     def __len__(self) -> int:
         return len(self._points)
@@ -300,11 +309,21 @@ class StuckObstacles:
         self._reversing = False
         self.stuck = False
         self._anchor = None
+        self.new_goal()
 
-    def observe(self, pose, speed: float, stamp: float | None = None) -> None:
+    def new_goal(self) -> None:
+        """Progress counts towards a new goal: the futile recoveries and the goal distances are forgotten."""
+        self.futile_count, self._reference, self._closest = 0, math.inf, math.inf
+
+    def observe(self, pose, speed: float, stamp: float | None = None, goal_distance: float = math.nan) -> None:
         """The odometry of a scan at ``stamp`` [s]: base_link ``pose`` (x, y, θ) [m, m, rad] and forward ``speed``
-        [m/s]; ``stamp`` None while the UGV is not meant to move (no goal, or at it).
+        [m/s]; ``stamp`` None while the UGV is not meant to move (no goal, or at it); ``goal_distance`` [m] from
+        base_link to the goal (NaN: unknown, no progress counted).
         """
+        if math.isfinite(goal_distance):
+            self._closest = min(self._closest, goal_distance)
+            if self._closest <= self._reference - self.progress:  # progress: the recoveries so far were not futile
+                self.futile_count, self._reference = 0, math.inf
         x, y = float(pose[0]), float(pose[1])
         if stamp is None:  # the UGV is not meant to move (no goal, or at it): no time at one place counts
             self._anchor = None
@@ -320,6 +339,11 @@ class StuckObstacles:
             if self.marks:
                 self._points.append((x + self.front * math.cos(theta), y + self.front * math.sin(theta)))
             if self.places.add((x, y)) > self.attempts > 0:
+                self.stuck = True
+            if self.futile_count == 0:
+                self._reference = self._closest
+            self.futile_count += 1
+            if self.futile_count >= self.futile > 0:
                 self.stuck = True
         self._reversing = reversing
 

@@ -298,6 +298,23 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             1000,
         ),
         ParamSpec(
+            'stuck_futile',
+            6,
+            'beyond the paper (vphmpc): recoveries begun anywhere without the goal distance getting stuck_progress '
+            'shorter, after which the status is stuck for the rest of the episode and the UGV stops; 0 = never',
+            '',
+            0,
+            1000,
+        ),
+        ParamSpec(
+            'stuck_progress',
+            1.0,
+            'beyond the paper: the goal distance must get this much shorter for recoveries to count as not futile',
+            'm',
+            0.0,
+            100.0,
+        ),
+        ParamSpec(
             'stuck_timeout',
             20.0,
             'beyond the paper (vphmpc): the status is stuck once the UGV has stayed within stuck_radius of one '
@@ -396,6 +413,8 @@ class VphNodeSettings:
     stuck_obstacle_radius: float = 0.3  # [m]
     stuck_attempts: int = 4  # [-]
     stuck_timeout: float = 20.0  # [s]
+    stuck_futile: int = 6  # [-]
+    stuck_progress: float = 1.0  # [m]
     stuck_radius: float = 0.5  # [m]
     body_strip: bool = True  # beyond the paper: vph.strip_half_width set, the body's straight sweep
     local_planner: bool = True  # beyond the paper: core/local_planner.SubgoalGuard
@@ -434,6 +453,8 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         stuck_obstacle_radius=values['stuck_obstacle_radius'],
         stuck_attempts=values['stuck_attempts'],
         stuck_timeout=values['stuck_timeout'],
+        stuck_futile=values['stuck_futile'],
+        stuck_progress=values['stuck_progress'],
         stuck_radius=values['stuck_radius'],
         body_strip=body_strip,
         local_planner=values['local_planner'],
@@ -458,7 +479,8 @@ def turning_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> TurningG
 
 def stuck_obstacles(vehicle: VehicleParams, settings: VphNodeSettings) -> StuckObstacles | None:
     """The virtual obstacles of the places the UGV got stuck (None when off)."""
-    if not settings.guards or not (settings.stuck_obstacles or settings.stuck_attempts or settings.stuck_timeout):
+    wanted = settings.stuck_obstacles or settings.stuck_attempts or settings.stuck_timeout or settings.stuck_futile
+    if not settings.guards or not wanted:
         return None
     return StuckObstacles(
         vehicle.body_length - vehicle.body_rear_overhang,
@@ -467,6 +489,8 @@ def stuck_obstacles(vehicle: VehicleParams, settings: VphNodeSettings) -> StuckO
         settings.stuck_radius,
         marks=settings.stuck_obstacles,
         timeout=settings.stuck_timeout,
+        futile=settings.stuck_futile,
+        progress=settings.stuck_progress,
     )
 
 
@@ -711,6 +735,8 @@ class VphNode(Node):
         elif self._goal == (frame_id, x, y):
             return  # the same goal again (a latched publisher republishing it): nothing new to say
         self._goal = (frame_id, x, y)
+        if self._stuck is not None:
+            self._stuck.new_goal()  # progress is towards this goal from now on
         if not frame_id or frame_id == odom_frame:
             self.get_logger().info(f'goal ({x:.2f}, {y:.2f}) in {frame_id or "(no frame: read as odometry frame)"}')
 
@@ -786,7 +812,12 @@ class VphNode(Node):
                     odom.speed < -REVERSING_SPEED,
                 )
             if self._stuck is not None and odom is not None:
-                self._stuck.observe((odom.x, odom.y, odom.yaw), odom.speed, scan_stamp if driving else None)
+                goal_distance = (
+                    math.nan if self._goal is None else math.hypot(self._goal[1] - odom.x, self._goal[2] - odom.y)
+                )
+                self._stuck.observe(
+                    (odom.x, odom.y, odom.yaw), odom.speed, scan_stamp if driving else None, goal_distance
+                )
                 ranges = self._stuck.ranges(ranges, scan.angles, laser_pose_of(odom.x, odom.y, odom.yaw, laser.x))
             previous = (
                 None
