@@ -40,6 +40,5 @@ vph_node:
     stuck_timeout: 20.0          # [s]   stuck too once the UGV has stayed within stuck_radius of one place this long
     stuck_radius: 0.5            # [m]   recoveries begun this near each other are at one place
     local_planner: true          # beyond the paper (vphmpc): VPH+ leads nowhere -> a sub-goal planned on the seen map
-    turn_blocked: true           # beyond the paper (vphmpc): the sub-goal beyond the turning mask -> blocked (back out)
     planner_clearance: 0.05      # [m]   the planned path keeps the body's half width + this from what was seen
     planner_lookahead: 0.0       # [m]   the sub-goal lies this far along the path; 0 = 3 r_min (2.2 m F1TENTH)

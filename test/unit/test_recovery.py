@@ -12,7 +12,6 @@ from vphmpc_ros.core.recovery import (
     RecoveryPhase,
     StuckPlaces,
     SweptTrail,
-    beyond_turning_limit,
     reverse_pursuit_steering,
     way_behind,
 )
@@ -123,16 +122,6 @@ def test_the_way_is_behind_outside_the_window_or_beyond_a_turning_limit():
     assert not way_behind(math.radians(-50.0), window, left=math.radians(40.0))
     assert not way_behind(math.radians(30.0), window, left=math.radians(40.0))
     assert way_behind(math.radians(-50.0), window, right=math.radians(-30.0))
-
-
-def test_a_subgoal_beyond_an_obstacles_turning_limit_is_no_way_forward():
-    left, right = math.radians(40.0), -math.pi  # an obstacle limits the left turn at 40°; nothing on the right
-    assert beyond_turning_limit(math.radians(50.0), left, right)
-    assert not beyond_turning_limit(math.radians(30.0), left, right)
-    assert not beyond_turning_limit(math.radians(-120.0), left, right)  # behind on the right: open, turn round
-    assert beyond_turning_limit(math.radians(-60.0), math.pi, math.radians(-45.0))
-    assert not beyond_turning_limit(math.nan, left, right)  # no sub-goal
-    assert not beyond_turning_limit(math.radians(170.0), math.pi, -math.pi)  # open space: never
 
 
 def test_a_retrace_goes_on_while_the_way_lies_behind_up_to_its_limit():

@@ -232,19 +232,6 @@ def way_behind(subgoal_bearing: float, window: float, left: float = math.pi, rig
     return not max(-window, right) <= subgoal_bearing <= min(window, left)
 
 
-def beyond_turning_limit(subgoal_bearing: float, left: float, right: float) -> bool:
-    """True when the sub-goal at ``subgoal_bearing`` [rad] from P_r (NaN: none) lies beyond the turning mask's limit
-    on its side, and that limit is set by an obstacle (``left`` < π, ``right`` > −π; :mod:`~vphmpc_ros.core.
-    turning_mask`): even a full-lock turn towards it meets something, so driving forward cannot lead there. A
-    sub-goal merely outside VPH+'s window is not (in open space the UGV turns round forward).
-    """
-    if not math.isfinite(subgoal_bearing):
-        return False
-    if subgoal_bearing >= 0.0:
-        return left < math.pi and subgoal_bearing > left
-    return right > -math.pi and subgoal_bearing < right
-
-
 REVERSING_SPEED = 0.05  # [m/s] measured speed below −this: the UGV is reversing (a recovery)
 
 

@@ -56,7 +56,7 @@ from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.laser_pose import LaserPose, LaserPoses
 from vphmpc_ros.core.laser_pose import describe as describe_laser_pose
 from vphmpc_ros.core.local_planner import PlannerParams, SubgoalGuard
-from vphmpc_ros.core.recovery import REVERSING_SPEED, StuckObstacles, beyond_turning_limit, way_behind
+from vphmpc_ros.core.recovery import REVERSING_SPEED, StuckObstacles, way_behind
 from vphmpc_ros.core.stamp_sync import OdometryWait
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.time_sanity import EpisodeTrigger, EpisodeWatch, stamp_ahead
@@ -359,13 +359,6 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             'plan on the seen map (core/local_planner.py) and give VPH+ a sub-goal on that path instead of the goal',
         ),
         ParamSpec(
-            'turn_blocked',
-            True,
-            "beyond the paper (vphmpc): the local planner's sub-goal beyond the turning mask's limit on its side (an "
-            'obstacle in the way of the tightest turn towards it) makes the status blocked, so that the recovery '
-            'backs out instead of VPH+ driving on the other way',
-        ),
-        ParamSpec(
             'planner_clearance',
             0.05,
             "beyond the paper: the local planner keeps its path this far beyond the body's half width from what the "
@@ -418,7 +411,6 @@ class VphNodeSettings:
     stuck_radius: float = 0.5  # [m]
     body_strip: bool = True  # beyond the paper: vph.strip_half_width set, the body's straight sweep
     local_planner: bool = True  # beyond the paper: core/local_planner.SubgoalGuard
-    turn_blocked: bool = True  # beyond the paper: core/recovery.beyond_turning_limit -> blocked
     planner_clearance: float = 0.05  # [m]
     planner_lookahead: float = 0.0  # [m] 0: 3·r_min
 
@@ -458,7 +450,6 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         stuck_radius=values['stuck_radius'],
         body_strip=body_strip,
         local_planner=values['local_planner'],
-        turn_blocked=values['turn_blocked'],
         planner_clearance=values['planner_clearance'],
         planner_lookahead=values['planner_lookahead'],
     )
@@ -883,14 +874,6 @@ class VphNode(Node):
         else:
             state = result.status
 
-        subgoal_bearing = math.nan  # [rad] from P_r, as VPH+ saw the sub-goal
-        if subgoal is not None and goal is not None and result is not None:
-            subgoal_bearing = recentre_goal(subgoal[0], subgoal[1], settings.vph.origin_offset)[0]
-        limits = () if turning is None else (turning.left, turning.right)
-        behind = way_behind(subgoal_bearing, settings.vph.max_direction_angle, *limits)
-        blocked_turn = turning is not None and beyond_turning_limit(subgoal_bearing, turning.left, turning.right)
-        if state is VphState.OK and settings.turn_blocked and blocked_turn:
-            state = VphState.BLOCKED  # no way forward to the planned way: the recovery backs out (while way_behind)
         ok = state is VphState.OK
         heading, free_distance = math.nan, 0.0  # [rad], [m]: only an ok status has a direction
         heading_msg: PoseStamped | None = None  # /vph/desired_heading, published after the status
@@ -903,9 +886,13 @@ class VphNode(Node):
         self._previous_heading = heading if ok else None
         goal_bearing = math.nan if goal is None or result is None else result.goal_bearing
         goal_distance = math.nan if goal is None or result is None else result.goal_distance
+        subgoal_bearing = math.nan  # [rad] from P_r, as VPH+ saw the sub-goal
         if subgoal is not None and goal is not None and result is not None:
             # VPH+ steered to a sub-goal: the status still tells the goal's bearing and distance (the speed law)
             goal_bearing, goal_distance = recentre_goal(goal[0], goal[1], settings.vph.origin_offset)
+            subgoal_bearing = recentre_goal(subgoal[0], subgoal[1], settings.vph.origin_offset)[0]
+        limits = () if turning is None else (turning.left, turning.right)
+        behind = way_behind(subgoal_bearing, settings.vph.max_direction_angle, *limits)
         self._publish_status(
             VphStatusReport(
                 state=state,
