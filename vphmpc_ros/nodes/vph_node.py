@@ -56,11 +56,11 @@ from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.laser_pose import LaserPose, LaserPoses
 from vphmpc_ros.core.laser_pose import describe as describe_laser_pose
 from vphmpc_ros.core.local_planner import PlannerParams, SubgoalGuard
-from vphmpc_ros.core.recovery import StuckObstacles
+from vphmpc_ros.core.recovery import REVERSING_SPEED, StuckObstacles, way_behind
 from vphmpc_ros.core.stamp_sync import OdometryWait
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.time_sanity import EpisodeTrigger, EpisodeWatch, stamp_ahead
-from vphmpc_ros.core.turning_mask import TurningGuard
+from vphmpc_ros.core.turning_mask import TurningGuard, TurningLimits
 from vphmpc_ros.core.vehicle import VehicleParams, load_vehicle
 from vphmpc_ros.core.vph import (
     VphParams,
@@ -298,6 +298,23 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             1000,
         ),
         ParamSpec(
+            'stuck_futile',
+            6,
+            'beyond the paper (vphmpc): recoveries begun anywhere without the goal distance getting stuck_progress '
+            'shorter, after which the status is stuck for the rest of the episode and the UGV stops; 0 = never',
+            '',
+            0,
+            1000,
+        ),
+        ParamSpec(
+            'stuck_progress',
+            1.0,
+            'beyond the paper: the goal distance must get this much shorter for recoveries to count as not futile',
+            'm',
+            0.0,
+            100.0,
+        ),
+        ParamSpec(
             'stuck_timeout',
             20.0,
             'beyond the paper (vphmpc): the status is stuck once the UGV has stayed within stuck_radius of one '
@@ -389,6 +406,8 @@ class VphNodeSettings:
     stuck_obstacle_radius: float = 0.3  # [m]
     stuck_attempts: int = 4  # [-]
     stuck_timeout: float = 20.0  # [s]
+    stuck_futile: int = 6  # [-]
+    stuck_progress: float = 1.0  # [m]
     stuck_radius: float = 0.5  # [m]
     body_strip: bool = True  # beyond the paper: vph.strip_half_width set, the body's straight sweep
     local_planner: bool = True  # beyond the paper: core/local_planner.SubgoalGuard
@@ -426,6 +445,8 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         stuck_obstacle_radius=values['stuck_obstacle_radius'],
         stuck_attempts=values['stuck_attempts'],
         stuck_timeout=values['stuck_timeout'],
+        stuck_futile=values['stuck_futile'],
+        stuck_progress=values['stuck_progress'],
         stuck_radius=values['stuck_radius'],
         body_strip=body_strip,
         local_planner=values['local_planner'],
@@ -449,7 +470,8 @@ def turning_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> TurningG
 
 def stuck_obstacles(vehicle: VehicleParams, settings: VphNodeSettings) -> StuckObstacles | None:
     """The virtual obstacles of the places the UGV got stuck (None when off)."""
-    if not settings.guards or not (settings.stuck_obstacles or settings.stuck_attempts or settings.stuck_timeout):
+    wanted = settings.stuck_obstacles or settings.stuck_attempts or settings.stuck_timeout or settings.stuck_futile
+    if not settings.guards or not wanted:
         return None
     return StuckObstacles(
         vehicle.body_length - vehicle.body_rear_overhang,
@@ -458,6 +480,8 @@ def stuck_obstacles(vehicle: VehicleParams, settings: VphNodeSettings) -> StuckO
         settings.stuck_radius,
         marks=settings.stuck_obstacles,
         timeout=settings.stuck_timeout,
+        futile=settings.stuck_futile,
+        progress=settings.stuck_progress,
     )
 
 
@@ -488,14 +512,16 @@ def planned_goal(
     stamp: float,
     driving: bool,
     avoid=(),
+    reversing: bool = False,
 ) -> tuple[float, float] | None:
     """Beyond the paper: the local planner's step on one scan (``scan`` with ``ranges``, ``angles``, ``range_max``,
     laser frame) taken with base_link at ``base_pose`` (x, y, θ) [m, m, rad], the laser ``laser_x`` [m] ahead, P_r
     ``origin_offset`` [m] behind the laser: the scan goes into the seen map, then (bearing [rad], distance [m]) from
     the laser of the sub-goal VPH+ is to steer to instead of ``goal_xy`` (x, y) [m], or None (steer to the goal).
-    ``avoid`` (P, 2) [m]: places the UGV got stuck.
+    ``avoid`` (P, 2) [m]: places the UGV got stuck; ``reversing``: the odometry says the UGV reverses.
     """
     x, y, yaw = base_pose
+    planner.report_reversing(reversing)
     planner.observe(scan.ranges, scan.angles, laser_pose_of(x, y, yaw, laser_x), base_pose, scan.range_max)
     reach = laser_x - origin_offset  # [m] P_r ahead of base_link
     origin = (x + reach * math.cos(yaw), y + reach * math.sin(yaw))
@@ -700,6 +726,8 @@ class VphNode(Node):
         elif self._goal == (frame_id, x, y):
             return  # the same goal again (a latched publisher republishing it): nothing new to say
         self._goal = (frame_id, x, y)
+        if self._stuck is not None:
+            self._stuck.new_goal()  # progress is towards this goal from now on
         if not frame_id or frame_id == odom_frame:
             self.get_logger().info(f'goal ({x:.2f}, {y:.2f}) in {frame_id or "(no frame: read as odometry frame)"}')
 
@@ -750,6 +778,7 @@ class VphNode(Node):
         goal = None if laser is None else self._goal_from_laser(odom, laser.x)
         bearing, distance = goal if goal is not None else (None, None)
         subgoal: tuple[float, float] | None = None  # (bearing [rad], distance [m]) from the laser: the local planner's
+        turning: TurningLimits | None = None  # the turning mask's limits on this scan (vphmpc)
 
         start = time.perf_counter()
         result: VphResult | None = None
@@ -771,9 +800,15 @@ class VphNode(Node):
                     scan_stamp,
                     driving,
                     () if self._stuck is None else self._stuck.points,
+                    odom.speed < -REVERSING_SPEED,
                 )
             if self._stuck is not None and odom is not None:
-                self._stuck.observe((odom.x, odom.y, odom.yaw), odom.speed, scan_stamp if driving else None)
+                goal_distance = (
+                    math.nan if self._goal is None else math.hypot(self._goal[1] - odom.x, self._goal[2] - odom.y)
+                )
+                self._stuck.observe(
+                    (odom.x, odom.y, odom.yaw), odom.speed, scan_stamp if driving else None, goal_distance
+                )
                 ranges = self._stuck.ranges(ranges, scan.angles, laser_pose_of(odom.x, odom.y, odom.yaw, laser.x))
             previous = (
                 None
@@ -851,9 +886,13 @@ class VphNode(Node):
         self._previous_heading = heading if ok else None
         goal_bearing = math.nan if goal is None or result is None else result.goal_bearing
         goal_distance = math.nan if goal is None or result is None else result.goal_distance
+        subgoal_bearing = math.nan  # [rad] from P_r, as VPH+ saw the sub-goal
         if subgoal is not None and goal is not None and result is not None:
             # VPH+ steered to a sub-goal: the status still tells the goal's bearing and distance (the speed law)
             goal_bearing, goal_distance = recentre_goal(goal[0], goal[1], settings.vph.origin_offset)
+            subgoal_bearing = recentre_goal(subgoal[0], subgoal[1], settings.vph.origin_offset)[0]
+        limits = () if turning is None else (turning.left, turning.right)
+        behind = way_behind(subgoal_bearing, settings.vph.max_direction_angle, *limits)
         self._publish_status(
             VphStatusReport(
                 state=state,
@@ -863,6 +902,8 @@ class VphNode(Node):
                 desired_heading=heading,
                 goal_bearing=goal_bearing,
                 heading_free_distance=0.0 if result is None else heading_free_distance(result.reachable, result.angles),
+                subgoal_bearing=subgoal_bearing,
+                way_behind=behind,
                 reason=bad_scan,
             ),
             msg.header.stamp,
