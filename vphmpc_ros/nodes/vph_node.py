@@ -359,6 +359,18 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             'plan on the seen map (core/local_planner.py) and give VPH+ a sub-goal on that path instead of the goal',
         ),
         ParamSpec(
+            'planner_in_sight',
+            True,
+            "beyond the paper (vphmpc): the local planner's sub-goal no farther along its path than the last point in "
+            'sight of P_r (core/local_planner.subgoal_in_sight)',
+        ),
+        ParamSpec(
+            'planner_on_reversing',
+            True,
+            'beyond the paper (vphmpc): the local planner engages when the odometry shows the UGV reversing (a '
+            'recovery began)',
+        ),
+        ParamSpec(
             'planner_clearance',
             0.05,
             "beyond the paper: the local planner keeps its path this far beyond the body's half width from what the "
@@ -411,6 +423,8 @@ class VphNodeSettings:
     stuck_radius: float = 0.5  # [m]
     body_strip: bool = True  # beyond the paper: vph.strip_half_width set, the body's straight sweep
     local_planner: bool = True  # beyond the paper: core/local_planner.SubgoalGuard
+    planner_in_sight: bool = True  # beyond the paper: core/local_planner.subgoal_in_sight
+    planner_on_reversing: bool = True  # beyond the paper: PlannerParams.engage_reversing
     planner_clearance: float = 0.05  # [m]
     planner_lookahead: float = 0.0  # [m] 0: 3·r_min
 
@@ -450,6 +464,8 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         stuck_radius=values['stuck_radius'],
         body_strip=body_strip,
         local_planner=values['local_planner'],
+        planner_in_sight=values['planner_in_sight'],
+        planner_on_reversing=values['planner_on_reversing'],
         planner_clearance=values['planner_clearance'],
         planner_lookahead=values['planner_lookahead'],
     )
@@ -498,6 +514,8 @@ def subgoal_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> SubgoalG
         max_direction_angle=settings.vph.max_direction_angle,
         goal_tolerance=settings.vph.goal_tolerance,
         avoid_radius=settings.stuck_obstacle_radius,  # the stuck marks as VPH+ sees them
+        in_sight=settings.planner_in_sight,
+        engage_reversing=settings.planner_on_reversing,
     )
     return SubgoalGuard(params, -vehicle.body_rear_overhang, vehicle.body_length - vehicle.body_rear_overhang)
 
