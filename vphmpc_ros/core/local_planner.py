@@ -622,7 +622,12 @@ def subgoal_in_sight(
     hidden = np.flatnonzero(~seen_ok)
     if not len(hidden):
         return point, deviation
-    index = max(int(hidden[0]) - 1, min(1, len(candidates) - 1))
+    steps = np.hypot(*np.diff(candidates, axis=0).T) if len(candidates) > 1 else np.empty(0)
+    travelled = np.concatenate(([0.0], np.cumsum(steps)))  # [m] along the path from the nearest point
+    # never nearer than a third of the lookahead: a sub-goal at the UGV's feet is reached at once and releases
+    # the planner (measured: BARN clutter, cylinders hiding the path's next points, the UGV shuttled)
+    floor = int(min(np.searchsorted(travelled, lookahead / 3.0), len(candidates) - 1))
+    index = max(int(hidden[0]) - 1, floor, min(1, len(candidates) - 1))
     return candidates[index].copy(), deviation
 
 
