@@ -626,7 +626,7 @@ def subgoal_in_sight(
     travelled = np.concatenate(([0.0], np.cumsum(steps)))  # [m] along the path from the nearest point
     # never nearer than a third of the lookahead: a sub-goal at the UGV's feet is reached at once and releases
     # the planner (measured: BARN clutter, cylinders hiding the path's next points, the UGV shuttled)
-    floor = int(min(np.searchsorted(travelled, lookahead / 3.0), len(candidates) - 1))
+    floor = min(int(np.searchsorted(travelled, lookahead / 3.0)), len(candidates) - 1)
     index = max(int(hidden[0]) - 1, floor, min(1, len(candidates) - 1))
     return candidates[index].copy(), deviation
 
