@@ -49,10 +49,11 @@ from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.controllers import build_controller
 from vphmpc_ros.core.pairing import Brake, InputPairing
 from vphmpc_ros.core.paths import config_dir
+from vphmpc_ros.core.recovery import REVERSING_SPEED
 from vphmpc_ros.core.registry import GUARDED_CONTROLLERS, family_of, vph_variant_of
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.vehicle import load_vehicle
-from vphmpc_ros.core.vph import compute_direction, goal_in_laser_frame, heading_free_distance, recentre_goal
+from vphmpc_ros.core.vph import goal_in_laser_frame, heading_free_distance, recentre_goal
 from vphmpc_ros.nodes import mpc_node, vph_node
 from vphmpc_ros.ros.conversions import (
     desired_heading_to_msg,
@@ -230,18 +231,28 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
         if planner is not None:
             avoid = () if stuck is None else stuck.points
             subgoal = vph_node.planned_goal(
-                planner, scan, (x, y, yaw), laser_x, settings.vph.origin_offset, goal_xy, scan_stamp, driving, avoid
+                planner,
+                scan,
+                (x, y, yaw),
+                laser_x,
+                settings.vph.origin_offset,
+                goal_xy,
+                scan_stamp,
+                driving,
+                avoid,
+                speed < -REVERSING_SPEED,
             )
         began = time.thread_time()
         if stuck is not None:
-            stuck.observe((x, y, yaw), speed, scan_stamp if driving else None)
+            goal_distance = math.hypot(goal_xy[0] - x, goal_xy[1] - y)
+            stuck.observe((x, y, yaw), speed, scan_stamp if driving else None, goal_distance)
             vph_ranges = stuck.ranges(vph_ranges, scan.angles, vph_node.laser_pose_of(x, y, yaw, laser_x))
         began = clock.add('vph.stuck', began)
         previous = None if previous_heading is None else wrap_angle(previous_heading - yaw)
         limits = None if turning is None else turning.limits(scan.ranges, scan.angles, (x, y, yaw))
         began = clock.add('vph.turning', began)
 
-        vph_towards = functools.partial(vph_direction, vph_ranges, scan, speed, settings, previous, limits)
+        vph_towards = functools.partial(vph_node.vph_direction, vph_ranges, scan, speed, settings, previous, limits)
         result = vph_towards(subgoal if subgoal is not None else (bearing, distance))
         if subgoal is not None and planner is not None and result.status is VphState.GOAL_REACHED:
             planner.release()
@@ -256,6 +267,7 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
         goal_bearing, goal_distance = result.goal_bearing, result.goal_distance
         if subgoal is not None:
             goal_bearing, goal_distance = recentre_goal(bearing, distance, settings.vph.origin_offset)
+        subgoal_bearing, behind = vph_node.subgoal_status(subgoal, limits, settings)
         report = VphStatusReport(
             state=vph_state,
             stamp=scan_stamp,
@@ -264,6 +276,8 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
             desired_heading=heading,
             goal_bearing=goal_bearing,
             heading_free_distance=heading_free_distance(result.reachable, result.angles),
+            subgoal_bearing=subgoal_bearing,
+            way_behind=behind,
         )
         last_state = vph_state
         if vph_state is VphState.STUCK:  # sim_node ends the episode on a stuck status of its scan
@@ -317,25 +331,6 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
         'cycles': cycles,
         'hash': digest.hexdigest()[:16],
     }
-
-
-def vph_direction(ranges, scan, speed: float, settings, previous, limits, target):
-    """vph_node's call of VPH+ (``vph_towards`` in ``_process_scan``) towards ``target`` (bearing [rad], distance
-    [m]) from the laser.
-    """
-    return compute_direction(
-        ranges,
-        scan.angles,
-        target[0],
-        target[1],
-        speed,
-        settings.vph,
-        range_min=scan.range_min,
-        range_max=scan.range_max,
-        previous_direction=previous,
-        concave_fallback=settings.guards and settings.concave_fallback,
-        turning=limits,
-    )
 
 
 def percentiles(values: list[float]) -> tuple[float, float, float]:

@@ -549,6 +549,39 @@ def planned_goal(
     return goal_in_laser_frame(x, y, yaw, laser_x, subgoal[0], subgoal[1])
 
 
+def vph_direction(ranges, scan, speed: float, settings: VphNodeSettings, previous, turning, target) -> VphResult:
+    """VPH+ on one scan as vph_node runs it: ``ranges`` (the stuck marks' shortened ones) of ``scan`` (with
+    ``angles``, ``range_min``, ``range_max``), the UGV's ``speed`` [m/s], the ``previous`` direction [rad, laser
+    frame] or None, the turning mask's limits (or None), towards ``target`` (bearing [rad], distance [m]) from the
+    laser.
+    """
+    return compute_direction(
+        ranges,
+        scan.angles,
+        target[0],
+        target[1],
+        speed,
+        settings.vph,
+        range_min=scan.range_min,
+        range_max=scan.range_max,
+        previous_direction=previous,
+        concave_fallback=settings.guards and settings.concave_fallback,
+        turning=turning,
+    )
+
+
+def subgoal_status(subgoal, turning, settings: VphNodeSettings) -> tuple[float, bool]:
+    """The status's ``subgoal_bearing`` [rad, from P_r; NaN without a sub-goal] and ``way_behind`` for the
+    ``subgoal`` (bearing [rad], distance [m]) from the laser that VPH+ steered to (None: the goal), with the turning
+    mask's limits ``turning`` (None without the mask).
+    """
+    if subgoal is None:
+        return math.nan, False
+    bearing = recentre_goal(subgoal[0], subgoal[1], settings.vph.origin_offset)[0]
+    limits = () if turning is None else (turning.left, turning.right)
+    return bearing, way_behind(bearing, settings.vph.max_direction_angle, *limits)
+
+
 def laser_pose_of(x: float, y: float, yaw: float, laser_x: float) -> tuple[float, float, float]:
     """The laser's pose (world) for base_link at (x, y, yaw) [m, m, rad], the laser ``laser_x`` [m] ahead."""
     return x + laser_x * math.cos(yaw), y + laser_x * math.sin(yaw), yaw
@@ -842,19 +875,8 @@ class VphNode(Node):
             )
 
             def vph_towards(target: tuple[float | None, float | None]) -> VphResult:
-                return compute_direction(
-                    ranges,
-                    scan.angles,
-                    target[0],
-                    target[1],
-                    odom.speed if odom is not None else 0.0,
-                    settings.vph,
-                    range_min=scan.range_min,
-                    range_max=scan.range_max,
-                    previous_direction=previous,
-                    concave_fallback=settings.guards and settings.concave_fallback,
-                    turning=turning,
-                )
+                speed = odom.speed if odom is not None else 0.0
+                return vph_direction(ranges, scan, speed, settings, previous, turning, target)
 
             result = vph_towards(subgoal if subgoal is not None else (bearing, distance))
             if subgoal is not None and self._planner is not None and result.status is VphState.GOAL_REACHED:
@@ -904,13 +926,11 @@ class VphNode(Node):
         self._previous_heading = heading if ok else None
         goal_bearing = math.nan if goal is None or result is None else result.goal_bearing
         goal_distance = math.nan if goal is None or result is None else result.goal_distance
-        subgoal_bearing = math.nan  # [rad] from P_r, as VPH+ saw the sub-goal
-        if subgoal is not None and goal is not None and result is not None:
+        steered_to_subgoal = subgoal is not None and goal is not None and result is not None
+        if steered_to_subgoal and goal is not None:
             # VPH+ steered to a sub-goal: the status still tells the goal's bearing and distance (the speed law)
             goal_bearing, goal_distance = recentre_goal(goal[0], goal[1], settings.vph.origin_offset)
-            subgoal_bearing = recentre_goal(subgoal[0], subgoal[1], settings.vph.origin_offset)[0]
-        limits = () if turning is None else (turning.left, turning.right)
-        behind = way_behind(subgoal_bearing, settings.vph.max_direction_angle, *limits)
+        subgoal_bearing, behind = subgoal_status(subgoal if steered_to_subgoal else None, turning, settings)
         self._publish_status(
             VphStatusReport(
                 state=state,
