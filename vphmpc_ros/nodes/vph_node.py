@@ -53,9 +53,11 @@ from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import MarkerArray
 
 from vphmpc_ros.core.angles import wrap_angle
+from vphmpc_ros.core.gap_approach import GapApproach, GapParams
 from vphmpc_ros.core.laser_pose import LaserPose, LaserPoses
 from vphmpc_ros.core.laser_pose import describe as describe_laser_pose
 from vphmpc_ros.core.local_planner import PlannerParams, SubgoalGuard
+from vphmpc_ros.core.path_safety import scan_points_world
 from vphmpc_ros.core.recovery import REVERSING_SPEED, StuckObstacles, way_behind
 from vphmpc_ros.core.stamp_sync import OdometryWait
 from vphmpc_ros.core.status import VphState, VphStatusReport
@@ -389,6 +391,30 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             20.0,
         ),
         ParamSpec(
+            'gap_approach',
+            True,
+            'beyond the paper (vphmpc): a passage narrower than twice (strip_half_width + gap_margin) that the UGV '
+            'heads at more than gap_align_angle off its axis is entered along the axis: VPH+ is given sub-goals on '
+            'the axis line first (core/gap_approach.py)',
+        ),
+        ParamSpec(
+            'gap_margin',
+            0.2,
+            "beyond the paper: a passage is tight (lined up for) when narrower than twice VPH+'s strip half width "
+            'plus this',
+            'm',
+            0.0,
+            2.0,
+        ),
+        ParamSpec(
+            'gap_align_angle',
+            0.2,
+            "beyond the paper: the heading more than this off a tight passage's axis: line up first",
+            'rad',
+            0.01,
+            1.5,
+        ),
+        ParamSpec(
             'turning_memory',
             True,
             'beyond the paper: the turning mask also uses the points of earlier scans still near the UGV '
@@ -427,6 +453,9 @@ class VphNodeSettings:
     planner_on_reversing: bool = True  # beyond the paper: PlannerParams.engage_reversing
     planner_clearance: float = 0.05  # [m]
     planner_lookahead: float = 0.0  # [m] 0: 3·r_min
+    gap_approach: bool = True  # beyond the paper: core/gap_approach.GapApproach
+    gap_margin: float = 0.2  # [m]
+    gap_align_angle: float = 0.2  # [rad]
 
 
 _CORE_FIELDS = tuple(f.name for f in dataclasses.fields(VphParams))
@@ -468,6 +497,9 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         planner_on_reversing=values['planner_on_reversing'],
         planner_clearance=values['planner_clearance'],
         planner_lookahead=values['planner_lookahead'],
+        gap_approach=values['gap_approach'],
+        gap_margin=values['gap_margin'],
+        gap_align_angle=values['gap_align_angle'],
     )
 
 
@@ -518,6 +550,54 @@ def subgoal_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> SubgoalG
         engage_reversing=settings.planner_on_reversing,
     )
     return SubgoalGuard(params, -vehicle.body_rear_overhang, vehicle.body_length - vehicle.body_rear_overhang)
+
+
+def gap_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> GapApproach | None:
+    """The passage approach of ``settings`` for ``vehicle`` (None when off): tight below twice VPH+'s strip half
+    width (R without ``body_strip``) plus ``gap_margin``; the sub-goal 1.2 minimum turning radii along the axis (a
+    pure-pursuit target the car can turn onto), released a body length beyond the passage's centre.
+    """
+    if not (settings.guards and settings.gap_approach):
+        return None
+    half_width = settings.vph.strip_half_width or settings.vph.robot_radius  # [m]
+    params = GapParams(
+        tight_width=2.0 * (half_width + settings.gap_margin),
+        align_angle=settings.gap_align_angle,
+        lookahead=1.2 * vehicle.min_turning_radius,
+        reach=settings.vph.window_radius,
+        through=vehicle.body_length,
+    )
+    return GapApproach(params)
+
+
+def gap_goal(
+    gap: GapApproach,
+    result: VphResult,
+    ranges,
+    scan,
+    base_pose: tuple[float, float, float],
+    laser_x: float,
+    origin_offset: float,
+    stamp: float,
+    forward: bool,
+) -> tuple[float, float] | None:
+    """Beyond the paper: the passage approach's step on one scan, after VPH+ chose ``result`` on ``ranges`` of
+    ``scan`` (base_link at ``base_pose`` (x, y, θ) [m, m, rad], the laser ``laser_x`` [m] ahead, P_r
+    ``origin_offset`` [m] behind it): (bearing [rad], distance [m]) from the laser of the point on a tight
+    passage's axis VPH+ is to steer to instead, or None (VPH+'s own way). A passage is looked for only along an ok
+    direction while the UGV is not reversing (``forward``).
+    """
+    x, y, yaw = base_pose
+    reach = laser_x - origin_offset  # [m] P_r ahead of base_link
+    origin = (x + reach * math.cos(yaw), y + reach * math.sin(yaw))
+    if not gap.engaged and forward and result.status is VphState.OK and result.direction is not None:
+        # the points within reach of P_r: those of the window beyond P_r, seen from the laser ahead of it
+        points = scan_points_world(ranges, scan.angles, base_pose, laser_x, gap.params.reach + laser_x)
+        gap.consider(stamp, origin, yaw, points, yaw + result.direction, result.free_distance)
+    point = gap.subgoal(stamp, origin)
+    if point is None:
+        return None
+    return goal_in_laser_frame(x, y, yaw, laser_x, point[0], point[1])
 
 
 def planned_goal(
@@ -681,6 +761,7 @@ class VphNode(Node):
         self._turning = turning_guard(self._vehicle, settings)
         self._stuck = stuck_obstacles(self._vehicle, settings)
         self._planner = subgoal_guard(self._vehicle, settings)
+        self._gap = gap_guard(self._vehicle, settings)
         if retime:
             self._start_timers()
 
@@ -705,6 +786,7 @@ class VphNode(Node):
         self._turning = turning_guard(self._vehicle, self._settings)  # its memory of earlier scans
         self._stuck = stuck_obstacles(self._vehicle, self._settings)  # the places the UGV got stuck
         self._planner = subgoal_guard(self._vehicle, self._settings)  # its map of what the laser has seen
+        self._gap = gap_guard(self._vehicle, self._settings)  # the passage it lines up for
         self._counters = _Counters()
         self._last_scan_time: Time | None = None  # node clock time of the last scan; set at the first stale check too
         if trigger is not None:
@@ -885,6 +967,17 @@ class VphNode(Node):
                 subgoal, result = None, vph_towards((bearing, distance))
             if self._planner is not None and subgoal is None:
                 self._planner.report_blocked(result.status is VphState.BLOCKED)
+            if self._gap is not None and odom is not None and goal is not None:
+                pose = (odom.x, odom.y, odom.yaw)
+                forward = odom.speed >= -REVERSING_SPEED
+                origin_offset = settings.vph.origin_offset
+                aligning = gap_goal(self._gap, result, ranges, scan, pose, laser.x, origin_offset, scan_stamp, forward)
+                if aligning is not None:
+                    lined_up = vph_towards(aligning)
+                    if lined_up.status is VphState.GOAL_REACHED:  # never goal_reached for a point on the axis
+                        self._gap.release()
+                    else:
+                        subgoal, result = aligning, lined_up
         except _UnknownFrameError:
             pass
         except ValueError as exc:  # a malformed scan (InputError: its header): no direction, the vehicle brakes
