@@ -39,6 +39,7 @@ class GapParams:
     """Settings of the passage approach (all beyond the paper), validated on construction."""
 
     tight_width: float  # [m] passages narrower than this are entered along their axis
+    min_width: float  # [m] and at least this wide (VPH+'s strip: a narrower one is closed to it anyway)
     align_angle: float = 0.2  # [rad] heading more than this off the passage's axis: line up first
     lookahead: float = 1.2  # [m] the sub-goal this far along the axis beyond P_r's projection on it
     reach: float = 5.0  # [m] passages no farther than this along VPH+'s direction (its window L)
@@ -49,6 +50,8 @@ class GapParams:
         for name, value in vars(self).items():
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
                 raise ValueError(f'gap approach: {name!r} must be a finite number > 0, got {value!r}')
+        if self.min_width >= self.tight_width:
+            raise ValueError('gap approach: min_width must be less than tight_width')
         if self.align_angle >= math.pi / 2:
             raise ValueError(f'gap approach: align_angle must be < pi/2 rad, got {self.align_angle!r}')
 
@@ -94,6 +97,17 @@ def passage_along(points, origin, direction: float, reach: float, search_width: 
     if axis[0] * c + axis[1] * s < 0.0:
         axis = -axis
     return Passage((float(centre[0]), float(centre[1])), (float(axis[0]), float(axis[1])), width)
+
+
+def is_open(points, passage: Passage, share: float = 0.8) -> bool:
+    """No point of ``points`` (N, 2) [m] within ``share`` × half the width of ``passage``'s centre: the passage is
+    open between its edges (two points of one wall with others between them are no passage).
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if not len(pts):
+        return True
+    gaps = np.hypot(pts[:, 0] - passage.centre[0], pts[:, 1] - passage.centre[1])
+    return bool(gaps.min() >= share * 0.5 * passage.width)
 
 
 def axis_offset(passage: Passage, position) -> tuple[float, float]:
@@ -142,23 +156,19 @@ class GapApproach:
         """Back to VPH+'s own way."""
         self.passage = None
 
-    def consider(
-        self, stamp: float, origin, heading: float, points, direction: float, free_distance: float = math.inf
-    ) -> bool:
+    def consider(self, stamp: float, origin, heading: float, points, direction: float) -> bool:
         """Not engaged: look along VPH+'s ``direction`` [rad, world] from P_r at ``origin`` (x, y) [m] among the scan's
-        obstacle ``points`` (N, 2) [m, world] for a passage to line up for (tight, the ``heading`` [rad] off its
-        axis, far enough ahead); engage when there is one. Only passages the direction's strip goes through and
-        ``through`` beyond count: within its ``free_distance`` [m] (VPH+'s D) less ``through`` (two points of the
-        wall the strip ends at are no passage). Returns whether engaged.
+        obstacle ``points`` (N, 2) [m, world] for a passage to line up for (open, at least ``min_width`` and less
+        than ``tight_width`` wide, the ``heading`` [rad] off its axis, far enough ahead); engage when there is one.
+        Returns whether engaged.
         """
         p = self.params
         if self.engaged:
             return True
-        reach = min(p.reach, free_distance - p.through)  # [m]
-        if not reach > 0.0:
+        passage = passage_along(points, origin, direction, p.reach, p.tight_width)
+        if passage is None or not p.min_width <= passage.width < p.tight_width:
             return False
-        passage = passage_along(points, origin, direction, reach, p.tight_width)
-        if passage is None or passage.width >= p.tight_width:
+        if not is_open(points, passage):
             return False
         if misalignment(passage, heading) <= p.align_angle:
             return False

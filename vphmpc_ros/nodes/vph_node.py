@@ -562,6 +562,7 @@ def gap_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> GapApproach 
     half_width = settings.vph.strip_half_width or settings.vph.robot_radius  # [m]
     params = GapParams(
         tight_width=2.0 * (half_width + settings.gap_margin),
+        min_width=2.0 * half_width,
         align_angle=settings.gap_align_angle,
         lookahead=1.2 * vehicle.min_turning_radius,
         reach=settings.vph.window_radius,
@@ -593,7 +594,7 @@ def gap_goal(
     if not gap.engaged and forward and result.status is VphState.OK and result.direction is not None:
         # the points within reach of P_r: those of the window beyond P_r, seen from the laser ahead of it
         points = scan_points_world(ranges, scan.angles, base_pose, laser_x, gap.params.reach + laser_x)
-        gap.consider(stamp, origin, yaw, points, yaw + result.direction, result.free_distance)
+        gap.consider(stamp, origin, yaw, points, yaw + result.direction)
     point = gap.subgoal(stamp, origin)
     if point is None:
         return None
