@@ -44,3 +44,6 @@ vph_node:
     planner_on_reversing: true   # beyond the paper (vphmpc): the planner engages when the UGV reverses (a recovery)
     planner_clearance: 0.05      # [m]   the planned path keeps the body's half width + this from what was seen
     planner_lookahead: 0.0       # [m]   the sub-goal lies this far along the path; 0 = 3 r_min (2.2 m F1TENTH)
+    gap_approach: true           # beyond the paper (vphmpc): a tight passage met at an angle is entered along its axis
+    gap_margin: 0.2              # [m]   tight: narrower than 2 (strip_half_width + this), 0.95 m on the manta
+    gap_align_angle: 0.2         # [rad] the heading more than this off the passage's axis: line up first

@@ -615,3 +615,51 @@ def test_a_scan_in_an_unknown_frame_gets_unknown_frame_until_tf_static_names_it(
     harness.scan_pub.publish(msg)
     harness.spin(lambda: harness.statuses_at(T0 + 0.02), 'the status of the next scan')
     assert harness.statuses_at(T0 + 0.02)[0].state is VphState.OK
+
+
+def slot_scan(centre, axis_angle, width, half_length=10.0):
+    """Ranges (181,) of the laser (at the origin of its frame, beams −90°…90° every 1°) at a straight wall through
+    ``centre`` (x, y) [m, laser frame] whose normal is at ``axis_angle`` [rad], open ``width`` [m] about the centre
+    and ``half_length`` [m] long each way: each beam's first crossing of the wall's line, inf through the opening.
+    """
+    normal = np.array((math.cos(axis_angle), math.sin(axis_angle)))
+    along = np.array((-normal[1], normal[0]))
+    c = np.asarray(centre, dtype=float)
+    ranges = np.full(181, np.inf)
+    for i, theta in enumerate(np.radians(np.arange(-90.0, 90.5, 1.0))):
+        d = np.array((math.cos(theta), math.sin(theta)))
+        facing = float(d @ normal)
+        if facing <= 1e-9:
+            continue
+        r = float(c @ normal) / facing
+        t = float((r * d - c) @ along)
+        if 0.5 * width <= abs(t) <= half_length:
+            ranges[i] = r
+    return ranges
+
+
+@pytest.mark.parametrize('enabled', [True, False])
+def test_a_tight_passage_met_at_an_angle_is_entered_along_its_axis(ros_context, executor, enabled):
+    # beyond the paper (core/gap_approach.py): a 0.8 m opening (tight for the manta: < 2·(0.275 + 0.2) m) 3.5 m
+    # ahead of the laser (P_r here), its axis 25° off the heading (> gap_align_angle 0.2 rad), the goal 3 m beyond
+    # it along the axis. VPH+'s way goes straight through the opening; lined up, VPH+ is given the point on the
+    # axis line lookahead = 1.2·r_min beyond P_r's projection on it instead: with C = (3.5, 0) and the axis
+    # n = (cos 25°, sin 25°), P_r's projection lies 3.5·cos 25° = 3.172 m before C, so the point is C − (3.172 −
+    # 1.2·0.6/tan 30°)·n, at a bearing of −24.9° (the opening's edges are the scan's nearest hits, a beam's width
+    # from the true ones: ±0.1 rad). Without the guard no sub-goal is given (the goal is in VPH+'s window).
+    harness = Harness(ros_context, executor, gap_approach=enabled)
+    axis_angle, centre = math.radians(25.0), np.array((3.5, 0.0))
+    normal = np.array((math.cos(axis_angle), math.sin(axis_angle)))
+    goal = centre + 3.0 * normal
+    harness.send_odom(t=T0)
+    harness.send_goal(*goal_at(math.atan2(goal[1], goal[0]), float(np.hypot(*goal))))
+    report = harness.scan(T0 + 0.05, slot_scan(centre, axis_angle, 0.8))
+    assert report.state is VphState.OK
+    if not enabled:
+        assert math.isnan(report.subgoal_bearing) and report.way_behind is False
+        return
+    r_min = 0.6 / math.tan(math.radians(30.0))  # [m] manta
+    point = centre - (3.5 * math.cos(axis_angle) - 1.2 * r_min) * normal
+    assert report.subgoal_bearing == pytest.approx(math.atan2(point[1], point[0]), abs=0.1)
+    assert report.subgoal_bearing == pytest.approx(math.radians(-24.9), abs=0.1)
+    assert report.way_behind is False
