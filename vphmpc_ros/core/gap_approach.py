@@ -14,12 +14,12 @@ A driver lines up first. This guard does:
   each side of the strip's centre line within ``search_width`` of it and within ``reach`` ahead, nearest each other:
   the passage's edges; its centre, its width and its axis (perpendicular to the edges' segment, along the
   direction).
-- :class:`GapApproach`: when that passage is narrower than ``tight_width`` and the UGV's heading more than
-  ``align_angle`` off its axis, with at least ``lookahead`` to go to the passage's centre, VPH+ is given sub-goals on
-  the axis line (pure pursuit of a line: the point ``lookahead`` beyond P_r's projection on it, at most
-  ``through`` + ``lookahead`` beyond the centre), so the UGV is on the axis and along it when it enters; released once P_r is
-  ``through`` beyond the centre, after ``timeout``, or when P_r is farther than ``reach`` + ``lookahead`` from the
-  centre (it went elsewhere, a recovery).
+- :class:`GapApproach`: when that passage is open, narrower than ``tight_width`` (and at least ``min_width``) and
+  the UGV's heading more than ``align_angle`` off its axis, with at least ``lookahead`` to go to the passage's
+  centre, VPH+ is given sub-goals on the axis line (pure pursuit of a line: the point ``lookahead`` beyond P_r's
+  projection on it, at most ``through`` + ``lookahead`` beyond the centre), so the UGV is on the axis and along it
+  when it enters; released once P_r is ``through`` beyond the centre, after ``timeout``, or when P_r is farther
+  than ``reach`` + ``lookahead`` from the centre (it went elsewhere, a recovery).
 
 The passage is kept in the world frame while the guard is engaged (the world is static). VPH+ still decides among
 its admissible directions towards the sub-goal, and mpc_node's path check still guards the body. Pure numpy. Frames:
@@ -121,7 +121,8 @@ def axis_offset(passage: Passage, position) -> tuple[float, float]:
 
 def axis_subgoal(passage: Passage, position, lookahead: float, through: float) -> tuple[float, float]:
     """The point on ``passage``'s axis line ``lookahead`` [m] beyond ``position``'s projection on it, at most
-    ``through`` [m] beyond the centre (pure pursuit of the axis line: the UGV converges on it)."""
+    ``through`` [m] beyond the centre (pure pursuit of the axis line: the UGV converges on it).
+    """
     along = min(axis_offset(passage, position)[0] + lookahead, through)
     return passage.centre[0] + along * passage.axis[0], passage.centre[1] + along * passage.axis[1]
 
