@@ -862,6 +862,8 @@ class VphNode(Node):
         self._goal = (frame_id, x, y)
         if self._stuck is not None:
             self._stuck.new_goal()  # progress is towards this goal from now on
+        if self._gap is not None:
+            self._gap.reset()  # a passage lined up for on the way to the previous goal
         if not frame_id or frame_id == odom_frame:
             self.get_logger().info(f'goal ({x:.2f}, {y:.2f}) in {frame_id or "(no frame: read as odometry frame)"}')
 
