@@ -586,11 +586,13 @@ def gap_goal(
     ``scan`` (base_link at ``base_pose`` (x, y, θ) [m, m, rad], the laser ``laser_x`` [m] ahead, P_r
     ``origin_offset`` [m] behind it): (bearing [rad], distance [m]) from the laser of the point on a tight
     passage's axis VPH+ is to steer to instead, or None (VPH+'s own way). A passage is looked for only along an ok
-    direction while the UGV is not reversing (``forward``).
+    direction while the UGV is not reversing (``forward``); reversing (a recovery) releases it.
     """
     x, y, yaw = base_pose
     reach = laser_x - origin_offset  # [m] P_r ahead of base_link
     origin = (x + reach * math.cos(yaw), y + reach * math.sin(yaw))
+    if gap.engaged and not forward:
+        gap.release()  # a recovery backs out: the passage is not being entered
     if not gap.engaged and forward and result.status is VphState.OK and result.direction is not None:
         # the points within reach of P_r: those of the window beyond P_r, seen from the laser ahead of it
         points = scan_points_world(ranges, scan.angles, base_pose, laser_x, gap.params.reach + laser_x)
@@ -978,6 +980,9 @@ class VphNode(Node):
                 if aligning is not None:
                     lined_up = vph_towards(aligning)
                     if lined_up.status is VphState.GOAL_REACHED:  # never goal_reached for a point on the axis
+                        self._gap.release()
+                    elif lined_up.status is VphState.BLOCKED and result.status is VphState.OK:
+                        # no way along the axis but one of VPH+'s own: the passage is closed beyond, VPH+ leads on
                         self._gap.release()
                     else:
                         subgoal, result = aligning, lined_up
