@@ -589,22 +589,21 @@ class SimNode(Node):
             self._arm_deadline()
 
     def _state_messages(self) -> list[tuple[Any, Any]]:
-        """(publisher, message) of clock, odometry and tf, stamped with the simulated time now."""
+        """(publisher, message) of clock, odometry and tf, stamped with the simulated time now. The tf message is
+        built only while /tf has a subscriber (RViz, the live view, the recorder; none of the stack's nodes reads it):
+        volatile, it reaches only the readers matched when it is sent, so nobody misses one.
+        """
         stamp, state = self._stamp(), self.sim.state()
-        return [
+        messages = [
             (self._clock_pub, clock_to_msg(self.sim.time)),
             (self._odom_pub, vehicle_state_to_odometry(state, stamp, ODOM_FRAME, BASE_FRAME)),
-            (
-                self._tf_pub,
-                transforms_to_tf_message(
-                    [
-                        planar_transform_to_msg(
-                            state.pose.x, state.pose.y, state.z, state.pose.yaw, stamp, ODOM_FRAME, BASE_FRAME
-                        ),
-                    ]
-                ),
-            ),
         ]
+        if self._tf_pub.get_subscription_count() > 0:
+            transform = planar_transform_to_msg(
+                state.pose.x, state.pose.y, state.z, state.pose.yaw, stamp, ODOM_FRAME, BASE_FRAME
+            )
+            messages.append((self._tf_pub, transforms_to_tf_message([transform])))
+        return messages
 
     def _publish_state(self) -> None:
         """Clock, odometry and tf, stamped with the simulated time now."""

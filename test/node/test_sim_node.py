@@ -203,6 +203,24 @@ def test_lockstep_streams_share_stamps_and_frames(ros_context, executor, tmp_pat
     assert last.pose.pose.position.x > 0.1 and last.twist.twist.linear.x > 0.5  # the answers drive it
 
 
+def test_tf_is_built_and_sent_only_while_someone_subscribes_it(ros_context, executor, tmp_path):
+    driver = Driver(ros_context, executor)
+    (tf_subscription,) = [s for s in driver.node.subscriptions if s.topic_name == '/tf']
+    driver.node.destroy_subscription(tf_subscription)
+    sim = start_sim(ros_context, executor, scenario=write_scenario(tmp_path))
+    sent = []
+    publish = sim._tf_pub.publish
+    sim._tf_pub.publish = lambda msg: (sent.append(msg), publish(msg))
+    spin_until(executor, lambda: len(driver.scans) >= 10, 10.0, '10 scans')
+    assert sent == []  # no reader: not even built
+    tfs = []
+    driver.node.create_subscription(TFMessage, '/tf', tfs.append, 100)
+    spin_until(executor, lambda: len(tfs) >= 3, 10.0, '/tf once it has a reader')
+    scans = {stamp_key(s.header.stamp) for s in driver.scans}
+    assert {stamp_key(t.transforms[0].header.stamp) for t in tfs} <= scans  # each stamped like a scan
+    assert len(sent) >= len(tfs)
+
+
 def test_goal_waypoints_episode_and_result(ros_context, executor, tmp_path):
     result_path = tmp_path / 'result.json'
     waypoints = [{'x': 3.0, 'y': 0.0, 'tolerance': 0.5}, {'x': 6.0, 'y': 0.0, 'tolerance': 0.5}]
