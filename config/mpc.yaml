@@ -32,6 +32,9 @@ mpc_node:
     recovery_max_distance: 2.0     # [m] the most one recovery retraces
     recovery_behind_distance: 8.0  # [m] retrace on, up to this, while the local planner's sub-goal lies behind
     stuck_radius: 0.5              # [m] recoveries starting this near each other are at one place
+    recovery_turn_round: true      # way behind: a k-point turn planned on the memory before retracing (beyond the paper)
+    turn_round_segments: 7         # [-] the most full-lock segments of one turn-round
+    turn_round_tolerance: 0.35     # [rad] the turn-round ends with the sub-goal this near straight ahead
     fallback_speed_factor: 0.5     # [-] speed factor while the QP does not solve
     max_iterations: 4000           # [-] OSQP iterations per step
     solver_tolerance: 1.0e-4       # [-] OSQP eps_abs = eps_rel

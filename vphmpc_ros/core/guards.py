@@ -23,6 +23,11 @@ The guards, each switchable by parameter:
   (:class:`~vphmpc_ros.core.recovery.Recovery`); vph_node sees the recoveries in the odometry, avoids their places
   and, after ``stuck_attempts``, reports ``stuck``, on which this controller brakes like on any status without a
   direction.
+- **turn-round** (``recovery_turn_round``): where vph_node says the way lies behind (``way_behind``), a recovery
+  first tries a k-point turn (:mod:`vphmpc_ros.core.turn_round`) planned on the memory and on the space the laser
+  or the body has seen, and drives it segment by segment (stopping to steer at rest, replanning from the pose
+  reached after each segment) until the sub-goal's bearing is within ``turn_round_tolerance``; without a plan it
+  retraces, trying again every :data:`TURN_RETRY_DISTANCE` of the retrace.
 
 Pure: numpy only; frames: world (the odometry's) for poses and points.
 """
@@ -34,6 +39,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.command import DriveCommand
 from vphmpc_ros.core.control import CommandSource, ControlInputs, ControlResult, held_steering
 from vphmpc_ros.core.footprint import Footprint, free_length, swept_free_length
@@ -47,11 +53,27 @@ from vphmpc_ros.core.recovery import (
     SweptTrail,
     reverse_pursuit_steering,
 )
+from vphmpc_ros.core.turn_round import (
+    SeenScans,
+    Segment,
+    TurnRoundParams,
+    covered_by_bodies,
+    drivable_length,
+    plan_turn_round,
+)
 
 TRAIL_RETRACES = 5  # [-] longest retraces the trail holds
 PATH_CHECK_MARGIN = 2.0  # [m] beyond the checked path's length: covers the body's length
 FORWARD_SPEED = 0.02  # [m/s] measured speed above which the UGV drives forward (its poses join the trail)
 RETRACE_CHECK_LENGTH = 0.3  # [m] of the reverse arc ahead checked against the memory at each retrace step
+SEEN_EVERY = 4  # [scans] every 4th scan is kept for the turn-round's seen space (the UGV moves <= 0.2 m between)
+SEEN_SCANS = 100  # [scans] kept: 20 s of driving at 20 Hz
+SEEN_BODY_RADIUS = 4.0  # [m] trail poses this near base_link count as body-covered space for the turn-round
+TURN_RETRY_DISTANCE = 0.25  # [m] of a retrace with the way behind between two attempts to plan a turn-round
+TURN_STEERING_TOLERANCE = 0.01  # [rad] a segment drives once the applied steering is this near its full lock
+TURN_SETTLED_SPEED = 0.02  # [m/s] measured speed below which the UGV is at rest between two segments
+TURN_CREEP_SPEED = 0.05  # [m/s] the least speed of a segment while it has length left
+TURN_END_TOLERANCE = 0.01  # [m] a segment with less than this left is done
 NO_POINTS = np.empty((0, 2))  # [m] the obstacles without a path check (never looked at: there is no check)
 NO_POINTS.flags.writeable = False
 
@@ -104,6 +126,19 @@ class GuardedController:
                 footprint, min_turning_radius(p.wheelbase, p.max_steering_angle), longest_retrace
             )
         self.memory = ObstacleMemory(radius) if radius > 0.0 else None
+        self.bare_body = _shrunk(footprint, p.path_clearance) or footprint
+        self.turn_params = None
+        if p.recovery_turn_round and footprint is not None and self.recovery.params.enabled:
+            self.turn_params = TurnRoundParams(
+                p.wheelbase,
+                p.max_steering_angle,
+                max_segments=p.turn_round_segments,
+                heading_tolerance=p.turn_round_tolerance,
+            )
+        self.seen_scans = SeenScans(SEEN_SCANS)
+        self._scans = 0  # scans given since the controller was built
+        self.turn: _Turn | None = None  # the turn-round under way
+        self._turn_tried_at: np.ndarray | None = None  # [m] where the last turn-round plan was tried in a retrace
 
     @property
     def params(self):
@@ -111,7 +146,8 @@ class GuardedController:
         return self.mpc.params
 
     def brake(self, applied_steering: float, reason: str) -> ControlResult:
-        """The MPC's brake (its plan forgotten)."""
+        """The MPC's brake (its plan forgotten); a turn-round under way ends."""
+        self.turn = None
         return self.mpc.brake(applied_steering, reason)
 
     def step(self, inputs: ControlInputs) -> ControlResult:
@@ -122,10 +158,18 @@ class GuardedController:
         valid_pose = pose.shape == (NX,) and bool(np.all(np.isfinite(pose)))
         obstacles = self._obstacles(inputs, pose) if valid_pose else NO_POINTS
         applied = held_steering(inputs.steering, self.params.max_steering_angle)
+        if valid_pose and inputs.scan is not None:
+            self._keep_seen(inputs.scan, pose)
+        if self.turn is not None:
+            if valid_pose and math.isfinite(inputs.stamp):
+                turned = self._turn_step(inputs, pose, applied, obstacles)
+                if turned is not None:
+                    return turned
+            self.turn = None
         reversing = self.recovery.phase is RecoveryPhase.REVERSING and valid_pose and math.isfinite(inputs.stamp)
         behind = inputs.status.way_behind
         if reversing and self.recovery.update(inputs.stamp, pose[:2], True, behind) is RecoveryPhase.REVERSING:
-            return self._retrace(pose, applied, obstacles)
+            return self._retrace(pose, applied, obstacles, inputs)
         if valid_pose and inputs.speed > FORWARD_SPEED:
             self.trail.add(pose)
         heading = inputs.desired_heading
@@ -178,7 +222,7 @@ class GuardedController:
             self.recovery.update(inputs.stamp, state[:2], speed <= 0.0) is RecoveryPhase.REVERSING
         )
         if reverse:
-            return self._retrace(state, held_steering(inputs.steering, p.max_steering_angle), obstacles)
+            return self._retrace(state, held_steering(inputs.steering, p.max_steering_angle), obstacles, inputs)
         # the path the UGV is predicted to drive: the plan at the speed commanded (after the path check's limit)
         predicted = result.predicted
         if speed != result.command.speed:
@@ -194,10 +238,131 @@ class GuardedController:
         """
         reverse = math.isfinite(inputs.stamp) and valid_pose
         if reverse and self.recovery.update(inputs.stamp, pose[:2], True) is RecoveryPhase.REVERSING:
-            return self._retrace(pose, applied, obstacles)
+            return self._retrace(pose, applied, obstacles, inputs)
         return self.mpc.brake(applied, 'blocked')
 
-    def _retrace(self, pose: np.ndarray, applied: float, obstacles: np.ndarray) -> ControlResult:
+    def _keep_seen(self, scan: tuple[np.ndarray, np.ndarray], pose: np.ndarray) -> None:
+        """Every :data:`SEEN_EVERY`-th scan into the turn-round's seen space (nothing without the turn-round)."""
+        if self.turn_params is None:
+            return
+        self._scans += 1
+        if (self._scans - 1) % SEEN_EVERY:
+            return
+        ranges, angles = scan
+        theta = float(pose[2])
+        laser = (pose[0] + self._laser_x * math.cos(theta), pose[1] + self._laser_x * math.sin(theta), theta)
+        self.seen_scans.add(ranges, angles, laser)
+
+    def _seen_from(self, pose: np.ndarray):
+        """The turn-round's test of seen space: points (N, 2) [m] -> (N,) bool, True where a kept scan saw free space
+        or the bare body stood (a trail pose within :data:`SEEN_BODY_RADIUS` of ``pose``, or ``pose`` itself).
+        """
+        trail = self.trail.poses
+        near = trail[np.hypot(trail[:, 0] - pose[0], trail[:, 1] - pose[1]) <= SEEN_BODY_RADIUS]
+        bodies = np.vstack((near, pose.reshape(1, 3)))
+        body = self.bare_body
+
+        def seen(points: np.ndarray) -> np.ndarray:
+            covered = self.seen_scans.covered(points)
+            rest = ~covered
+            if rest.any() and body is not None:
+                covered[rest] = covered_by_bodies(body, bodies, points[rest])
+            return covered
+
+        return seen
+
+    def _start_turn(self, inputs: ControlInputs, pose: np.ndarray, obstacles: np.ndarray) -> bool:
+        """Begin a turn-round when the status says the way lies behind and a k-point turn to the sub-goal's
+        direction is planned (at most one attempt per :data:`TURN_RETRY_DISTANCE` of travel); True when begun.
+        """
+        if self.turn_params is None or self.footprint is None or not inputs.status.way_behind:
+            return False
+        if self._turn_tried_at is not None and math.dist(pose[:2], self._turn_tried_at) < TURN_RETRY_DISTANCE:
+            return False
+        self._turn_tried_at = pose[:2].copy()
+        target = sub_goal_heading(pose, inputs.status)
+        if not math.isfinite(target):
+            return False
+        plan = plan_turn_round(pose, target, self.footprint, obstacles, self._seen_from(pose), self.turn_params)
+        if plan is None or not plan.segments:
+            return False
+        self.turn = _Turn(target)
+        self.recovery.end_reversing()
+        return True
+
+    def _turn_step(
+        self, inputs: ControlInputs, pose: np.ndarray, applied: float, obstacles: np.ndarray
+    ) -> ControlResult | None:
+        """One command of the turn-round under way; None when it is over (the heading within
+        ``turn_round_tolerance`` of the sub-goal's direction, no segment can be planned, or all are used): the UGV
+        drives on as without it. Between two segments it brakes to rest and plans the next from the pose reached;
+        before a segment it steers at rest to the segment's full lock (within the rate limit); along it it drives at
+        most ``recovery_speed``, slowing to stop at the segment's end or before the bare body would touch a point
+        within :data:`RETRACE_CHECK_LENGTH`.
+        """
+        turn, p, tp = self.turn, self.params, self.turn_params
+        if turn is None or tp is None or self.footprint is None:
+            return None
+        target = sub_goal_heading(pose, inputs.status)
+        if math.isfinite(target):
+            turn.target = target
+        if abs(wrap_angle(turn.target - pose[2])) <= tp.heading_tolerance:
+            self._end_turn(done=True)
+            return None
+        if turn.last is not None:
+            turn.travelled += math.dist(pose[:2], turn.last)
+        turn.last = pose[:2].copy()
+        segment = turn.segment
+        if segment is not None and segment.length - turn.travelled <= TURN_END_TOLERANCE:
+            turn.segment = segment = None
+        if segment is None:
+            if abs(inputs.speed) > TURN_SETTLED_SPEED:
+                return self._turn_command(0.0, applied, 'turning round: stopping')
+            if turn.begun >= tp.max_segments:
+                self._end_turn(done=False)
+                return None
+            remaining = replace(tp, max_segments=tp.max_segments - turn.begun)
+            plan = plan_turn_round(pose, turn.target, self.footprint, obstacles, self._seen_from(pose), remaining)
+            if plan is None or not plan.segments:
+                self._end_turn(done=plan is not None)
+                return None
+            turn.segment = segment = plan.segments[0]
+            turn.begun, turn.travelled = turn.begun + 1, 0.0
+        steering = rate_limited_steering(segment.steering, applied, p)
+        if abs(steering - segment.steering) > TURN_STEERING_TOLERANCE:
+            return self._turn_command(0.0, steering, f'turning round ({turn.begun}): steering')
+        left = segment.length - turn.travelled  # [m]
+        curvature = math.tan(segment.steering) / p.wheelbase
+        body = self.bare_body if self.bare_body is not None else self.footprint
+        free = drivable_length(
+            pose, segment.gear, curvature, body, obstacles, None, tp, min(left, RETRACE_CHECK_LENGTH)
+        )
+        if free < TURN_END_TOLERANCE:  # something in the way: the segment ends here, the next is planned
+            turn.segment = None
+            return self._turn_command(0.0, steering, f'turning round ({turn.begun}): blocked')
+        speed = max(TURN_CREEP_SPEED, min(p.recovery_speed, math.sqrt(2.0 * p.path_deceleration * min(left, free))))
+        return self._turn_command(segment.gear * speed, steering, f'turning round ({turn.begun})')
+
+    def _turn_command(self, speed: float, steering: float, status: str) -> ControlResult:
+        """A turn-round command: ``speed`` [m/s] (signed) with ``steering`` [rad] (already rate limited)."""
+        p = self.params
+        command = DriveCommand(
+            speed=speed,
+            steering_angle=steering,
+            steering_angle_velocity=p.max_steering_rate,
+            acceleration=p.max_acceleration if speed != 0.0 else p.max_deceleration,
+        )
+        return ControlResult(command, CommandSource.RECOVERY, status)
+
+    def _end_turn(self, done: bool) -> None:
+        """The turn-round is over; ``done`` (the heading reached): the trail, now behind a turned body, is dropped."""
+        self.turn = None
+        if done:
+            self.trail.clear()
+
+    def _retrace(
+        self, pose: np.ndarray, applied: float, obstacles: np.ndarray, inputs: ControlInputs | None = None
+    ) -> ControlResult:
         """The recovery's command: −recovery_speed, steering by reverse pure pursuit of the trail
         (:func:`~vphmpc_ros.core.recovery.reverse_pursuit_steering`) within the rate limit. The retrace ends (a
         brake, and forward driving next) when the trail is used up or the next ``RETRACE_CHECK_LENGTH`` of the
@@ -206,6 +371,11 @@ class GuardedController:
         """
         p = self.params
         self.mpc.reset()
+        if inputs is not None and self._start_turn(inputs, pose, obstacles):
+            turned = self._turn_step(inputs, pose, applied, obstacles)
+            if turned is not None:
+                return turned
+            self.turn = None
         target = self.trail.pursuit_target(pose)
         if target is None:
             self.recovery.end_reversing()
@@ -233,3 +403,24 @@ class GuardedController:
             acceleration=p.max_acceleration,
         )
         return ControlResult(command, CommandSource.RECOVERY, f'retracing ({self.recovery.count})')
+
+
+def sub_goal_heading(pose: np.ndarray, status) -> float:
+    """The world direction [rad] from the UGV to the local planner's sub-goal (the goal without one): θ plus the
+    status's ``subgoal_bearing`` (else ``goal_bearing``, both from P_r); NaN when neither is known.
+    """
+    bearing = status.subgoal_bearing if math.isfinite(status.subgoal_bearing) else status.goal_bearing
+    return float(pose[2] + bearing) if math.isfinite(bearing) else math.nan
+
+
+class _Turn:
+    """A turn-round under way: the target heading [rad, world], the segment driven (None between two), the
+    distance [m] driven in it, the position [m] of the last step and the segments begun.
+    """
+
+    def __init__(self, target: float) -> None:
+        self.target = target
+        self.segment: Segment | None = None
+        self.travelled = 0.0
+        self.last: np.ndarray | None = None
+        self.begun = 0

@@ -104,6 +104,9 @@ class MpcParams:
     recovery_max_distance: float = 2.0  # [m] the most one recovery retraces
     recovery_behind_distance: float = 8.0  # [m] a retrace goes on this far while the planner's way lies behind
     stuck_radius: float = 0.5  # [m] recoveries starting this near each other are at one place
+    recovery_turn_round: bool = True  # vphmpc: a k-point turn where the way lies behind (core/turn_round.py)
+    turn_round_segments: int = 7  # [-] the most segments of one turn-round
+    turn_round_tolerance: float = 0.35  # [rad] a turn-round is done with the sub-goal this near straight ahead
     fallback_speed_factor: float = 0.5  # [-] speed factor while the solver fails
     max_iterations: int = 4000  # [-] OSQP iteration limit per step
     solver_tolerance: float = 1e-4  # [-] OSQP eps_abs = eps_rel
@@ -140,6 +143,7 @@ class MpcParams:
             'recovery_delay',
             'recovery_speed',
             'recovery_distance',
+            'turn_round_tolerance',
         )
         for f in fields(self):
             value = getattr(self, f.name)
@@ -151,7 +155,7 @@ class MpcParams:
                 raise ValueError(f'parameter {f.name!r}: must be > 0, got {value}')
             if f.name in non_negative and value < 0.0:
                 raise ValueError(f'parameter {f.name!r}: must be >= 0, got {value}')
-        for name in ('prediction_horizon', 'control_horizon', 'max_iterations'):
+        for name in ('prediction_horizon', 'control_horizon', 'max_iterations', 'turn_round_segments'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f'parameter {name!r}: must be an integer >= 1, got {value!r}')
@@ -160,7 +164,7 @@ class MpcParams:
                 f"parameter 'control_horizon': must be <= prediction_horizon "
                 f'({self.prediction_horizon}), got {self.control_horizon}'
             )
-        for name in ('relinearize', 'path_check'):
+        for name in ('relinearize', 'path_check', 'recovery_turn_round'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'parameter {name!r}: must be a bool, got {getattr(self, name)!r}')
         if self.max_steering_angle >= math.pi / 2:

@@ -266,6 +266,29 @@ CONTROLLER_SPECS = (
         10.0,
     ),
     ParamSpec(
+        'recovery_turn_round',
+        DEFAULTS.recovery_turn_round,
+        'vphmpc: where vph_node says the way lies behind (way_behind), the recovery turns the car round by a '
+        'k-point turn planned on the obstacle memory and seen space (core/turn_round.py) before it retraces; '
+        'false = retrace only',
+    ),
+    ParamSpec(
+        'turn_round_segments',
+        DEFAULTS.turn_round_segments,
+        'vphmpc: the most forward/reverse full-lock segments of one turn-round',
+        '',
+        1,
+        30,
+    ),
+    ParamSpec(
+        'turn_round_tolerance',
+        DEFAULTS.turn_round_tolerance,
+        "vphmpc: a turn-round ends when the local planner's sub-goal bearing is within this of straight ahead",
+        'rad',
+        0.05,
+        1.5,
+    ),
+    ParamSpec(
         'fallback_speed_factor',
         DEFAULTS.fallback_speed_factor,
         'speed factor of the fallback command when the QP does not solve',

@@ -1,0 +1,315 @@
+"""Beyond the paper: turning the car round where the way lies behind it, by a k-point turn planned on what it has seen.
+
+Why: in indoor corridors (MRPB office, room, maze) the local planner's sub-goal ends up behind the UGV (it drove
+past a side door, or into a pocket). VPH+ looks within ±90° of the heading only, and the recovery
+(:mod:`vphmpc_ros.core.recovery`) can only back out along the trail and try forward again, which turns the car the
+way it came or into the same wall (MRPB with the global path, 1962579: 7/25 reached, the failures 30-67 % of the
+steps reversing). A car-like UGV in a corridor narrower than its turning circle turns round by a k-point turn:
+forward at full lock one way, reverse at full lock the other way, and so on, each segment turning the heading the
+same way (eq. 1: θ̇ = v·tan δ/L keeps its sign when v and δ both change sign).
+
+- :func:`plan_turn_round`: the greedy k-point turn from a pose to a target heading, tried for both turning senses
+  and both first gears; each segment drives its full-lock arc as far as the swept body (the exact footprint,
+  :func:`~vphmpc_ros.core.footprint.swept_free_length`) stays clear of the obstacle points and inside space the
+  laser or the body has seen (``seen``, :class:`SeenScans`), and no farther than the heading needs. The plan with
+  the fewest segments wins (then the shortest); None when no candidate reaches the heading within
+  ``max_segments`` (a dead end with no room).
+- :class:`SeenScans`: the last scans (laser pose and ranges), to tell whether a point lay in front of a beam's
+  return: space the laser saw free. With :func:`covered_by_bodies` (where the body itself stood), the manoeuvre
+  never sweeps unseen space.
+
+The guards (:mod:`vphmpc_ros.core.guards`) execute the first segment of a plan, replan from the pose reached, and
+stop when the heading is within tolerance of the sub-goal's bearing. Pure numpy. Frames: world (the odometry's);
+poses (x, y, θ) [m, m, rad] of base_link, points (x, y) [m].
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from vphmpc_ros.core.angles import wrap_angle
+from vphmpc_ros.core.footprint import Footprint, arc_poses, box_norms, swept_free_length
+
+SEEN_RANGE = 5.0  # [m] a beam without return (+inf) counts as seeing free space up to this far
+SEEN_MARGIN = 0.05  # [m] a point counts as seen only this far in front of the return (the return's own cell)
+SAMPLE_SPACING = 0.1  # [m] spacing of the body points tested for being seen, and of the poses along an arc
+HEADING_EPSILON = 1e-6  # [rad] a heading need below this is reached
+
+
+@dataclass(frozen=True)
+class TurnRoundParams:
+    """Settings of the k-point turn (all beyond the paper), validated on construction."""
+
+    wheelbase: float  # [m] L
+    max_steering_angle: float  # [rad] δ_max: every segment is driven at full lock, ±δ_max
+    max_segments: int = 7  # [-] the most segments of one turn
+    max_segment_length: float = 1.5  # [m] the longest segment (arc length of base_link)
+    min_segment_length: float = 0.1  # [m] a segment shorter than this cannot be driven usefully: no room
+    stop_margin: float = 0.05  # [m] each segment ends this far (arc length) before the body would touch
+    heading_tolerance: float = 0.35  # [rad] the turn is done when the heading is within this of the target
+
+    def __post_init__(self) -> None:
+        for name in ('wheelbase', 'max_steering_angle', 'max_segment_length', 'heading_tolerance'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+                raise ValueError(f'parameter {name!r} of the turn-round: must be a finite number > 0, got {value!r}')
+        for name in ('min_segment_length', 'stop_margin'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'parameter {name!r} of the turn-round: must be a finite number >= 0, got {value!r}')
+        if isinstance(self.max_segments, bool) or not isinstance(self.max_segments, int) or self.max_segments < 1:
+            raise ValueError(
+                f"parameter 'max_segments' of the turn-round: must be an integer >= 1, got {self.max_segments!r}"
+            )
+        if self.max_steering_angle >= math.pi / 2:
+            raise ValueError(f"parameter 'max_steering_angle': must be < pi/2 rad, got {self.max_steering_angle}")
+        if self.min_segment_length > self.max_segment_length:
+            raise ValueError('parameter min_segment_length of the turn-round: must be <= max_segment_length')
+
+    @property
+    def min_turning_radius(self) -> float:
+        """r_min = L / tan δ_max [m] (eq. 1 at full lock)."""
+        return self.wheelbase / math.tan(self.max_steering_angle)
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One arc of a turn: ``gear`` +1 forward / −1 reverse, ``steering`` δ [rad] held, ``length`` [m] ≥ 0 of
+    base_link's path.
+    """
+
+    gear: int
+    steering: float
+    length: float
+
+
+@dataclass(frozen=True)
+class TurnPlan:
+    """A k-point turn: its segments and the poses (k+1, 3) at their ends (the start first)."""
+
+    segments: tuple[Segment, ...]
+    poses: np.ndarray
+
+    @property
+    def length(self) -> float:
+        """Total arc length [m] driven."""
+        return float(sum(s.length for s in self.segments))
+
+
+def heading_need(heading: float, target: float, sense: int) -> float:
+    """How far [rad] ∈ [0, 2π) the heading must turn in ``sense`` (+1 counter-clockwise, −1 clockwise) to reach
+    ``target`` [rad].
+    """
+    return float((sense * (target - heading)) % (2.0 * math.pi))
+
+
+def segment_curvature(gear: int, sense: int, params: TurnRoundParams) -> tuple[float, float]:
+    """(δ [rad], κ [1/m]) of a full-lock segment in ``gear`` (±1) that turns the heading in ``sense`` (±1): the
+    heading changes by κ·s along the signed arc length s = gear·|s| (eq. 1), so δ = gear·sense·δ_max.
+    """
+    steering = gear * sense * params.max_steering_angle
+    return steering, math.tan(steering) / params.wheelbase
+
+
+def body_samples(footprint: Footprint, spacing: float = SAMPLE_SPACING) -> np.ndarray:
+    """Points (M, 2) [m] in base_link on the footprint's outline and centre line, at most ``spacing`` apart: the
+    points tested for lying in seen space (unseen space inside a seen outline cannot come from one laser).
+    """
+    nx = max(2, math.ceil((footprint.front - footprint.rear) / spacing) + 1)
+    ny = max(2, math.ceil(2.0 * footprint.half_width / spacing) + 1)
+    xs = np.linspace(footprint.rear, footprint.front, nx)
+    ys = np.linspace(-footprint.half_width, footprint.half_width, ny)
+    outline = np.vstack(
+        (
+            np.column_stack((xs, np.full(nx, -footprint.half_width))),
+            np.column_stack((xs, np.full(nx, footprint.half_width))),
+            np.column_stack((xs, np.zeros(nx))),
+            np.column_stack((np.full(ny, footprint.rear), ys)),
+            np.column_stack((np.full(ny, footprint.front), ys)),
+        )
+    )
+    return outline
+
+
+def to_world(poses: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """Body points ``local`` (M, 2) [m, base_link] placed at each of ``poses`` (K, 3): (K, M, 2) [m, world]."""
+    c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+    x = poses[:, 0:1] + c * local[None, :, 0] - s * local[None, :, 1]
+    y = poses[:, 1:2] + s * local[None, :, 0] + c * local[None, :, 1]
+    return np.stack((x, y), axis=-1)
+
+
+def seen_length(poses: np.ndarray, local: np.ndarray, seen: Callable[[np.ndarray], np.ndarray] | None) -> float:
+    """Arc length [m] along ``poses`` (K, 3) up to the last pose before the first one at which a body point of
+    ``local`` (M, 2) lies outside seen space (``seen``: points (N, 2) -> (N,) bool; None: everything is seen);
+    inf when the body stays in seen space at every pose.
+    """
+    if seen is None or len(poses) == 0:
+        return math.inf
+    world = to_world(poses, local)  # (K, M, 2)
+    ok = seen(world.reshape(-1, 2)).reshape(world.shape[:2]).all(axis=1)  # (K,)
+    if ok.all():
+        return math.inf
+    first = int(np.argmin(ok))
+    if first == 0:
+        return 0.0
+    return float(np.hypot(*np.diff(poses[:first, :2], axis=0).T).sum())
+
+
+def drivable_length(
+    pose,
+    gear: int,
+    curvature: float,
+    footprint: Footprint,
+    obstacles: np.ndarray,
+    seen: Callable[[np.ndarray], np.ndarray] | None,
+    params: TurnRoundParams,
+    limit: float,
+) -> float:
+    """How far [m] (arc length, ≤ ``limit``) base_link can drive from ``pose`` in ``gear`` at ``curvature`` κ [1/m]
+    with the footprint's continuous sweep touching none of ``obstacles`` (M, 2) [m] (a point it touches at the start
+    counts only where it gets deeper: the car may back away from what it touches) and the body in seen space,
+    ``stop_margin`` short of the first contact. 0 when it cannot move.
+    """
+    if limit <= 0.0:
+        return 0.0
+    reach = limit + params.stop_margin  # [m] checked a margin farther than driven
+    count = max(2, math.ceil(reach / SAMPLE_SPACING) + 1)
+    arc = arc_poses(pose, curvature, gear * reach, count)
+    free = swept_free_length(footprint, arc, obstacles, receding=True)
+    free = min(free, seen_length(arc, body_samples(footprint), seen))
+    return float(max(0.0, min(limit, free - params.stop_margin)))
+
+
+def greedy_turn(
+    pose,
+    target: float,
+    sense: int,
+    first_gear: int,
+    footprint: Footprint,
+    obstacles: np.ndarray,
+    seen: Callable[[np.ndarray], np.ndarray] | None,
+    params: TurnRoundParams,
+) -> TurnPlan | None:
+    """The k-point turn from ``pose`` to the heading ``target`` [rad] turning in ``sense`` (±1), the first segment
+    in ``first_gear`` (±1), the gears alternating: each segment as long as :func:`drivable_length` allows and the
+    heading needs (|Δθ| = |κ|·s). None when a segment cannot drive ``min_segment_length`` before the heading is
+    within ``heading_tolerance`` of the target, or after ``max_segments`` segments.
+    """
+    current = np.asarray(pose, dtype=float).copy()
+    poses, segments = [current.copy()], []
+    gear = first_gear
+    for _ in range(params.max_segments):
+        need = heading_need(float(current[2]), target, sense)
+        if need <= params.heading_tolerance:
+            break
+        steering, curvature = segment_curvature(gear, sense, params)
+        needed = need / abs(curvature)  # [m] the arc that turns the heading onto the target
+        length = drivable_length(
+            current, gear, curvature, footprint, obstacles, seen, params, min(needed, params.max_segment_length)
+        )
+        if length < params.min_segment_length:
+            return None
+        current = arc_poses(current, curvature, gear * length, 2)[-1]
+        segments.append(Segment(gear, steering, length))
+        poses.append(current.copy())
+        gear = -gear
+    if heading_need(float(current[2]), target, sense) > params.heading_tolerance + HEADING_EPSILON:
+        return None
+    return TurnPlan(tuple(segments), np.array(poses))
+
+
+def plan_turn_round(
+    pose,
+    target: float,
+    footprint: Footprint,
+    obstacles,
+    seen: Callable[[np.ndarray], np.ndarray] | None,
+    params: TurnRoundParams,
+) -> TurnPlan | None:
+    """The k-point turn that brings base_link at ``pose`` (x, y, θ) to within ``heading_tolerance`` of the heading
+    ``target`` [rad, world]: :func:`greedy_turn` for both senses and both first gears, the one with the fewest
+    segments (then the shortest); an empty plan when the heading is already within tolerance; None when none
+    reaches it. ``obstacles`` (M, 2) [m]; ``seen`` as in :func:`seen_length`.
+    """
+    pose = np.asarray(pose, dtype=float).reshape(-1)
+    if pose.shape != (3,) or not np.isfinite(pose).all() or not math.isfinite(target):
+        raise ValueError(f'turn-round: need a finite pose (x, y, theta) and target heading, got {pose!r}, {target!r}')
+    if abs(wrap_angle(target - pose[2])) <= params.heading_tolerance:
+        return TurnPlan((), pose.reshape(1, 3).copy())
+    points = np.asarray(obstacles, dtype=float).reshape(-1, 2)
+    plans = [
+        plan
+        for sense in (1, -1)
+        for first_gear in (1, -1)
+        if (plan := greedy_turn(pose, target, sense, first_gear, footprint, points, seen, params)) is not None
+    ]
+    if not plans:
+        return None
+    return min(plans, key=lambda p: (len(p.segments), p.length))
+
+
+class SeenScans:
+    """The last ``capacity`` scans (laser pose (x, y, θ) [m, m, rad, world], beam angles [rad, laser frame] and
+    ranges [m]) kept to answer whether a point lay in free space one of them saw: in front of its beam's return.
+    """
+
+    def __init__(self, capacity: int) -> None:
+        if isinstance(capacity, bool) or not isinstance(capacity, int) or capacity < 1:
+            raise ValueError(f'seen scans: capacity must be an integer >= 1, got {capacity!r}')
+        self._scans: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=capacity)
+
+    def __len__(self) -> int:
+        return len(self._scans)
+
+    def clear(self) -> None:
+        """Forget every scan (a new episode)."""
+        self._scans.clear()
+
+    def add(self, ranges, angles, laser_pose) -> None:
+        """Keep one scan (angles increasing); NaN ranges see nothing, +inf ones see :data:`SEEN_RANGE` free."""
+        ranges = np.asarray(ranges, dtype=float).reshape(-1)
+        angles = np.asarray(angles, dtype=float).reshape(-1)
+        pose = np.asarray(laser_pose, dtype=float).reshape(-1)
+        if ranges.shape != angles.shape or len(ranges) < 2 or pose.shape != (3,) or not np.isfinite(pose).all():
+            raise ValueError('seen scans: need ranges and angles of one shape (>= 2 beams) and a finite laser pose')
+        free = np.where(np.isnan(ranges), 0.0, np.minimum(ranges, SEEN_RANGE)) - SEEN_MARGIN  # [m]
+        # a point between two beams is seen only in front of both returns: an edge between them is not missed
+        between = np.minimum(free[:-1], free[1:])
+        self._scans.append((pose.copy(), angles.copy(), between))
+
+    def covered(self, points) -> np.ndarray:
+        """Which of ``points`` (N, 2) [m] lie in space a kept scan saw free: within its field of view and nearer
+        the laser than the returns of the two beams either side of the point's bearing. (N,) bool.
+        """
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        seen = np.zeros(len(points), dtype=bool)
+        for pose, angles, between in self._scans:
+            todo = ~seen
+            if not todo.any():
+                break
+            dx, dy = points[todo, 0] - pose[0], points[todo, 1] - pose[1]
+            bearing = wrap_angle(np.arctan2(dy, dx) - pose[2])
+            distance = np.hypot(dx, dy)
+            index = np.searchsorted(angles, bearing) - 1  # the beam pair (index, index + 1) around the bearing
+            inside = (index >= 0) & (index < len(between))
+            ok = np.zeros(len(distance), dtype=bool)
+            ok[inside] = distance[inside] < between[index[inside]]
+            seen[np.flatnonzero(todo)[ok]] = True
+        return seen
+
+
+def covered_by_bodies(footprint: Footprint, poses, points) -> np.ndarray:
+    """Which of ``points`` (N, 2) [m] lie inside the footprint at one of ``poses`` (K, 3): space the body itself
+    stood on (free in a static world). (N,) bool.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+    if len(points) == 0 or len(poses) == 0:
+        return np.zeros(len(points), dtype=bool)
+    return (box_norms(footprint, poses, points) <= 1.0).any(axis=0)
