@@ -138,7 +138,8 @@ class GuardedController:
         self.seen_scans = SeenScans(SEEN_SCANS)
         self._scans = 0  # scans given since the controller was built
         self.turn: _Turn | None = None  # the turn-round under way
-        self._turn_tried_at: np.ndarray | None = None  # [m] where the last turn-round plan was tried in a retrace
+        self._turn_tried_at: np.ndarray | None = None  # [m] where the last turn-round plan was tried
+        self._behind_since: float | None = None  # [s] stamp since when the status says the way lies behind
 
     @property
     def params(self):
@@ -227,8 +228,22 @@ class GuardedController:
         predicted = result.predicted
         if speed != result.command.speed:
             predicted = plan_path(p, state, heading, plan, speed)
+        if self._behind_long(inputs) and self._start_turn(inputs, state, obstacles):
+            turned = self._turn_step(inputs, state, held_steering(inputs.steering, p.max_steering_angle), obstacles)
+            if turned is not None:
+                return turned
+            self.turn = None
         command = replace(result.command, speed=speed, acceleration=acceleration)
         return replace(result, command=command, predicted=predicted, path_free_length=free)
+
+    def _behind_long(self, inputs: ControlInputs) -> bool:
+        """Whether the status has said the way lies behind for ``turn_round_delay`` of stamps (driving forward)."""
+        if not inputs.status.way_behind or not math.isfinite(inputs.stamp):
+            self._behind_since = None
+            return False
+        if self._behind_since is None or inputs.stamp < self._behind_since:
+            self._behind_since = inputs.stamp
+        return inputs.stamp - self._behind_since >= self.params.turn_round_delay
 
     def _no_direction(
         self, inputs: ControlInputs, pose: np.ndarray, valid_pose: bool, applied: float, obstacles: np.ndarray
