@@ -37,7 +37,9 @@ from vphmpc_ros.core.footprint import Footprint, arc_poses, box_norms, swept_fre
 
 SEEN_RANGE = 5.0  # [m] a beam without return (+inf) counts as seeing free space up to this far
 SEEN_MARGIN = 0.05  # [m] a point counts as seen only this far in front of the return (the return's own cell)
-SAMPLE_SPACING = 0.1  # [m] spacing of the body points tested for being seen, and of the poses along an arc
+SAMPLE_SPACING = 0.1  # [m] spacing of the body points tested for being seen
+SEEN_STEP = 0.025  # [m] arc length between the poses at which the body is tested for being seen (a corner moves
+# at most 0.025·(1 + reach/r_min) between two: under 0.05 m for the cars of config/vehicles)
 HEADING_EPSILON = 1e-6  # [rad] a heading need below this is reached
 
 
@@ -179,8 +181,7 @@ def drivable_length(
     if limit <= 0.0:
         return 0.0
     reach = limit + params.stop_margin  # [m] checked a margin farther than driven
-    count = max(2, math.ceil(reach / SAMPLE_SPACING) + 1)
-    arc = arc_poses(pose, curvature, gear * reach, count)
+    arc = arc_poses(pose, curvature, gear * reach, max(2, math.ceil(reach / SEEN_STEP) + 1))
     free = swept_free_length(footprint, arc, obstacles, receding=True)
     free = min(free, seen_length(arc, body_samples(footprint), seen))
     return float(max(0.0, min(limit, free - params.stop_margin)))

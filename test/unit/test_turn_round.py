@@ -1,0 +1,224 @@
+"""The turn-round beyond the paper (vphmpc_ros/core/turn_round.py and its use in core/guards.py): a k-point turn
+planned with the car's kinematics against obstacle points and seen space. Geometry by hand: the F1TENTH car
+(wheelbase L = 0.3302 m, δ_max = 0.4189 rad, so r_min = L / tan δ_max = 0.7416 m and a turning circle 1.48 m across;
+body 0.58 m x 0.31 m, 0.125 m behind the rear axle); with the 0.05 m clearance the footprint is x in
+[-0.175, 0.505], |y| <= 0.205 m in base_link."""
+
+import math
+
+import numpy as np
+import pytest
+
+from vphmpc_ros.core.control import CommandSource, ControlInputs
+from vphmpc_ros.core.controllers import build_controller
+from vphmpc_ros.core.footprint import arc_poses, points_inside, vehicle_footprint
+from vphmpc_ros.core.mpc import params_for_vehicle
+from vphmpc_ros.core.status import VphState, VphStatusReport
+from vphmpc_ros.core.turn_round import (
+    SeenScans,
+    TurnRoundParams,
+    body_samples,
+    covered_by_bodies,
+    heading_need,
+    plan_turn_round,
+    segment_curvature,
+)
+from vphmpc_ros.core.vehicle import load_vehicle
+
+CAR = load_vehicle('f1tenth')
+FOOTPRINT = vehicle_footprint(CAR, 0.05)
+PARAMS = TurnRoundParams(CAR.wheelbase, CAR.max_steering_angle)
+
+
+def corridor(width, x_min=-4.0, x_max=4.0, spacing=0.02):
+    """Two walls along x at y = ±width/2 [m], points every ``spacing`` [m]."""
+    xs = np.arange(x_min, x_max, spacing)
+    return np.vstack([np.column_stack((xs, np.full_like(xs, side * width / 2))) for side in (1, -1)])
+
+
+def driven_poses(plan, step=0.005):
+    """Every pose of the plan's arcs, ``step`` [m] apart (independent of the planner's own sampling)."""
+    poses, current = [], plan.poses[0]
+    for segment in plan.segments:
+        count = max(2, math.ceil(segment.length / step) + 1)
+        arc = arc_poses(current, math.tan(segment.steering) / CAR.wheelbase, segment.gear * segment.length, count)
+        poses.append(arc)
+        current = arc[-1]
+    return np.vstack(poses)
+
+
+def test_the_minimum_turning_radius_is_that_of_full_lock():
+    assert PARAMS.min_turning_radius == pytest.approx(0.3302 / math.tan(0.4189), rel=1e-12)
+    assert PARAMS.min_turning_radius == pytest.approx(0.7416, abs=1e-4)
+
+
+def test_forward_and_reverse_segments_of_opposite_lock_turn_the_heading_the_same_way():
+    # eq. 1: dθ/ds = tan δ / L along the signed arc length s; forward (s > 0) at +δ_max and reverse (s < 0) at −δ_max
+    # both make θ grow (counter-clockwise).
+    for gear in (1, -1):
+        steering, curvature = segment_curvature(gear, 1, PARAMS)
+        assert steering == pytest.approx(gear * CAR.max_steering_angle)
+        end = arc_poses((0.0, 0.0, 0.0), curvature, gear * 0.2, 2)[-1]
+        assert end[2] == pytest.approx(0.2 / PARAMS.min_turning_radius, rel=1e-9)
+
+
+def test_the_heading_need_counts_the_way_round_in_the_given_sense():
+    assert heading_need(0.0, math.pi / 2, 1) == pytest.approx(math.pi / 2)
+    assert heading_need(0.0, math.pi / 2, -1) == pytest.approx(3 * math.pi / 2)
+    assert heading_need(3.0, -3.0, 1) == pytest.approx(2 * math.pi - 6.0)
+
+
+def test_in_a_corridor_narrower_than_the_turning_circle_the_car_turns_round_in_k_segments_touching_nothing():
+    # The corridor is 1.1 m wide, less than the 1.48 m turning circle: a U-turn forward at full lock would leave it
+    # (base_link alone swings 2 r_min = 1.48 m sideways), so it takes at least three segments.
+    walls = corridor(1.1)
+    plan = plan_turn_round((0.0, 0.0, 0.0), math.pi, FOOTPRINT, walls, None, PARAMS)
+    assert plan is not None
+    assert 3 <= len(plan.segments) <= PARAMS.max_segments
+    gears = [s.gear for s in plan.segments]
+    assert all(a == -b for a, b in zip(gears, gears[1:]))  # the gears alternate
+    assert all(abs(s.steering) == pytest.approx(CAR.max_steering_angle) for s in plan.segments)
+    assert all(s.length >= PARAMS.min_segment_length for s in plan.segments)
+    assert abs(math.remainder(plan.poses[-1, 2] - math.pi, 2 * math.pi)) <= PARAMS.heading_tolerance + 1e-9
+    # no pose of the driven arcs (every 5 mm) has a wall point inside the footprint, clearance included
+    for pose in driven_poses(plan):
+        assert not points_inside(FOOTPRINT, pose, walls).any()
+
+
+def test_in_a_dead_end_with_no_room_there_is_no_manoeuvre():
+    # Walls 1 cm outside the footprint on all four sides: any arc of 0.1 m (the shortest segment) swings a corner
+    # or an end into one of them.
+    margin = 0.01
+    x0, x1 = FOOTPRINT.rear - margin, FOOTPRINT.front + margin
+    y = FOOTPRINT.half_width + margin
+    xs, ys = np.arange(x0, x1, 0.01), np.arange(-y, y, 0.01)
+    box = np.vstack(
+        (
+            np.column_stack((xs, np.full_like(xs, y))),
+            np.column_stack((xs, np.full_like(xs, -y))),
+            np.column_stack((np.full_like(ys, x0), ys)),
+            np.column_stack((np.full_like(ys, x1), ys)),
+        )
+    )
+    assert plan_turn_round((0.0, 0.0, 0.0), math.pi, FOOTPRINT, box, None, PARAMS) is None
+
+
+def test_a_corridor_narrower_than_the_body_turning_in_place_allows_no_manoeuvre():
+    # 0.75 m: less than the footprint's diagonal sqrt(0.68^2 + 0.41^2) = 0.79 m, so no sequence of motions turns it
+    # across the corridor.
+    assert plan_turn_round((0.0, 0.0, 0.0), math.pi, FOOTPRINT, corridor(0.75), None, PARAMS) is None
+
+
+def test_a_heading_within_tolerance_needs_no_segment():
+    plan = plan_turn_round((1.0, 2.0, 0.1), 0.1 + 0.3, FOOTPRINT, corridor(1.1), None, PARAMS)
+    assert plan is not None and plan.segments == ()
+
+
+def test_the_manoeuvre_never_sweeps_unseen_space():
+    # Open ground, but only the strip |y| <= 0.55 m has been seen: the plan must keep the whole body inside it
+    # (the corridor of the earlier test without its walls).
+    def seen(points):
+        return np.abs(points[:, 1]) <= 0.55
+
+    plan = plan_turn_round((0.0, 0.0, 0.0), math.pi, FOOTPRINT, np.empty((0, 2)), seen, PARAMS)
+    assert plan is not None and len(plan.segments) >= 3
+    samples = body_samples(FOOTPRINT)
+    for pose in driven_poses(plan, step=0.02):
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        y = pose[1] + s * samples[:, 0] + c * samples[:, 1]
+        assert np.all(np.abs(y) <= 0.55 + 1e-9)
+
+
+def test_seen_scans_see_free_space_in_front_of_returns_only():
+    # One scan from the origin facing +x: beams at -90..90 deg, all returning at 2 m except +inf at 0 deg.
+    angles = np.radians(np.arange(-90.0, 91.0))
+    ranges = np.full(angles.size, 2.0)
+    ranges[90] = np.inf
+    scans = SeenScans(4)
+    scans.add(ranges, angles, (0.0, 0.0, 0.0))
+    points = np.array(
+        [
+            [1.5, 1.0],  # 1.80 m away at 33.7 deg: in front of the 2 m returns
+            [1.8, 1.0],  # 2.06 m: behind them
+            [-0.5, 0.0],  # behind the laser: outside its field of view
+            [0.5, 0.001],  # between the +inf beam and its 2 m neighbour: only up to the nearer return
+            [3.0, 0.0],  # along the +inf beam, but between beams whose neighbours return at 2 m
+        ]
+    )
+    np.testing.assert_array_equal(scans.covered(points), [True, False, False, True, False])
+
+
+def test_space_the_body_stood_on_counts_as_seen():
+    poses = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, math.pi / 2]])
+    points = np.array([[0.4, 0.1], [1.1, 0.4], [1.1, -0.3], [0.6, 0.0]])
+    # (1.1, 0.4) is 0.4 m along and 0.1 m right of the second pose (heading +y): inside; (1.1, -0.3) is behind it
+    # by 0.3 m > 0.175 m; (0.6, 0.0) is 0.1 m beyond the first pose's front (0.505 m): outside both.
+    np.testing.assert_array_equal(covered_by_bodies(FOOTPRINT, poses, points), [True, True, False, False])
+
+
+def test_the_params_are_validated():
+    with pytest.raises(ValueError, match='max_segments'):
+        TurnRoundParams(0.33, 0.4, max_segments=0)
+    with pytest.raises(ValueError, match='heading_tolerance'):
+        TurnRoundParams(0.33, 0.4, heading_tolerance=math.nan)
+    with pytest.raises(ValueError, match='finite pose'):
+        plan_turn_round((0.0, math.nan, 0.0), 1.0, FOOTPRINT, np.empty((0, 2)), None, PARAMS)
+
+
+# --- the turn-round in the guarded controller --------------------------------------------------------------------
+
+ANGLES = np.radians(np.arange(-90.0, 91.0))
+
+
+SUBGOAL_DIRECTION = math.pi - 0.2  # [rad] world: where the sub-goal lies, seen from far away
+
+
+def behind_inputs(stamp, pose, speed, steering):
+    """An ok status with the sub-goal in :data:`SUBGOAL_DIRECTION` (way_behind while its bearing exceeds 90 deg),
+    heading straight on, with a scan that sees nothing within 80 m (all +inf: free space up to 5 m ahead, nothing
+    behind)."""
+    bearing = math.remainder(SUBGOAL_DIRECTION - pose[2], 2 * math.pi)
+    status = VphStatusReport(
+        VphState.OK,
+        stamp,
+        free_distance=10.0,
+        goal_distance=20.0,
+        subgoal_bearing=bearing,
+        way_behind=abs(bearing) > math.pi / 2,
+    )
+    scan = (np.full(ANGLES.size, np.inf), ANGLES)
+    return ControlInputs(stamp, pose, speed, steering, status, pose[2], scan)
+
+
+def drive(controller, steps, pose=(0.0, 0.0, 0.0), speed=0.0):
+    """Close the loop by the kinematics (eq. 1, steering as commanded, speed reached at once) for ``steps``."""
+    pose, steering, results = np.array(pose, dtype=float), 0.0, []
+    for k in range(steps):
+        result = controller.step(behind_inputs(0.05 * k, tuple(pose), speed, steering))
+        results.append(result)
+        steering, speed = result.command.steering_angle, result.command.speed
+        pose = arc_poses(pose, math.tan(steering) / CAR.wheelbase, speed * 0.05, 2)[-1]
+    return results, pose
+
+
+def test_with_the_way_behind_the_car_stops_steers_at_rest_within_the_rate_limit_and_turns_forward_first():
+    controller = build_controller('vphmpc', params_for_vehicle(CAR), CAR)
+    results, pose = drive(controller, 200)
+    steering = np.array([0.0] + [r.command.steering_angle for r in results])
+    step = CAR.max_steering_rate * 0.05  # [rad] per command
+    assert np.all(np.abs(np.diff(steering)) <= step + 1e-12)
+    turning = [r for r in results if r.source is CommandSource.RECOVERY]
+    assert turning, 'no turn-round'
+    # nothing behind the car was seen: the first segment drives forward (reversing would sweep unseen space), and
+    # the wheels reach full lock before the car moves
+    moving = [r for r in turning if r.command.speed != 0.0]
+    assert moving[0].command.speed > 0.0
+    assert abs(moving[0].command.steering_angle) == pytest.approx(CAR.max_steering_angle)
+    # and it ends facing the sub-goal (the status no longer says the way lies behind)
+    assert abs(math.remainder(pose[2] - SUBGOAL_DIRECTION, 2 * math.pi)) <= math.pi / 2
+
+
+def test_without_the_switch_there_is_no_turn_round():
+    controller = build_controller('vphmpc', params_for_vehicle(CAR, recovery_turn_round=False), CAR)
+    results, _ = drive(controller, 40)
+    assert all(r.source is not CommandSource.RECOVERY for r in results)
