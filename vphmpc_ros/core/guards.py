@@ -171,6 +171,8 @@ class GuardedController:
         behind = inputs.status.way_behind
         if reversing and self.recovery.update(inputs.stamp, pose[:2], True, behind) is RecoveryPhase.REVERSING:
             return self._retrace(pose, applied, obstacles, inputs)
+        if reversing and (turned := self._try_turn(inputs, pose, applied, obstacles, force=True)) is not None:
+            return turned  # the retrace is over with the way still behind: backing out did not bring it ahead
         if valid_pose and inputs.speed > FORWARD_SPEED:
             self.trail.add(pose)
         heading = inputs.desired_heading
@@ -228,11 +230,10 @@ class GuardedController:
         predicted = result.predicted
         if speed != result.command.speed:
             predicted = plan_path(p, state, heading, plan, speed)
-        if self._behind_long(inputs) and self._start_turn(inputs, state, obstacles):
-            turned = self._turn_step(inputs, state, held_steering(inputs.steering, p.max_steering_angle), obstacles)
-            if turned is not None:
+        if self._behind_long(inputs):
+            applied = held_steering(inputs.steering, p.max_steering_angle)
+            if (turned := self._try_turn(inputs, state, applied, obstacles)) is not None:
                 return turned
-            self.turn = None
         command = replace(result.command, speed=speed, acceleration=acceleration)
         return replace(result, command=command, predicted=predicted, path_free_length=free)
 
@@ -286,13 +287,34 @@ class GuardedController:
 
         return seen
 
-    def _start_turn(self, inputs: ControlInputs, pose: np.ndarray, obstacles: np.ndarray) -> bool:
+    def _no_way_back(
+        self, inputs: ControlInputs | None, pose: np.ndarray, applied: float, obstacles: np.ndarray
+    ) -> ControlResult:
+        """The retrace cannot go on: a turn-round if the way lies behind and one is planned, else a brake."""
+        if inputs is not None and (turned := self._try_turn(inputs, pose, applied, obstacles, force=True)) is not None:
+            return turned
+        return self.mpc.brake(applied, 'no_way_back')
+
+    def _try_turn(
+        self, inputs: ControlInputs, pose: np.ndarray, applied: float, obstacles: np.ndarray, force: bool = False
+    ) -> ControlResult | None:
+        """The first command of a turn-round if one begins here (:meth:`_start_turn`), else None."""
+        if not self._start_turn(inputs, pose, obstacles, force):
+            return None
+        turned = self._turn_step(inputs, pose, applied, obstacles)
+        if turned is None:
+            self.turn = None
+        return turned
+
+    def _start_turn(self, inputs: ControlInputs, pose: np.ndarray, obstacles: np.ndarray, force: bool = False) -> bool:
         """Begin a turn-round when the status says the way lies behind and a k-point turn to the sub-goal's
-        direction is planned (at most one attempt per :data:`TURN_RETRY_DISTANCE` of travel); True when begun.
+        direction is planned (at most one attempt per :data:`TURN_RETRY_DISTANCE` of travel unless ``force``: the
+        retrace is over); True when begun.
         """
         if self.turn_params is None or self.footprint is None or not inputs.status.way_behind:
             return False
-        if self._turn_tried_at is not None and math.dist(pose[:2], self._turn_tried_at) < TURN_RETRY_DISTANCE:
+        tried = self._turn_tried_at
+        if not force and tried is not None and math.dist(pose[:2], tried) < TURN_RETRY_DISTANCE:
             return False
         self._turn_tried_at = pose[:2].copy()
         target = sub_goal_heading(pose, inputs.status)
@@ -386,15 +408,12 @@ class GuardedController:
         """
         p = self.params
         self.mpc.reset()
-        if inputs is not None and self._start_turn(inputs, pose, obstacles):
-            turned = self._turn_step(inputs, pose, applied, obstacles)
-            if turned is not None:
-                return turned
-            self.turn = None
+        if inputs is not None and (turned := self._try_turn(inputs, pose, applied, obstacles)) is not None:
+            return turned
         target = self.trail.pursuit_target(pose)
         if target is None:
             self.recovery.end_reversing()
-            return self.mpc.brake(applied, 'no_way_back')
+            return self._no_way_back(inputs, pose, applied, obstacles)
         wanted = reverse_pursuit_steering(pose, target, p.wheelbase, p.max_steering_angle)
         steering = rate_limited_steering(wanted, applied, p)
         if self.footprint is not None:
@@ -410,7 +429,7 @@ class GuardedController:
             swept = self.footprint if self.body is None else self.body
             if not math.isinf(swept_free_length(swept, arc, obstacles, receding=True)):
                 self.recovery.end_reversing()
-                return self.mpc.brake(applied, 'no_way_back')
+                return self._no_way_back(inputs, pose, applied, obstacles)
         command = DriveCommand(
             speed=-p.recovery_speed,
             steering_angle=steering,

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -41,6 +41,7 @@ SAMPLE_SPACING = 0.1  # [m] spacing of the body points tested for being seen
 SEEN_STEP = 0.025  # [m] arc length between the poses at which the body is tested for being seen (a corner moves
 # at most 0.025·(1 + reach/r_min) between two: under 0.05 m for the cars of config/vehicles)
 HEADING_EPSILON = 1e-6  # [rad] a heading need below this is reached
+STRAIGHT_LENGTHS = (0.4, 0.8, 1.2)  # [m] straight first segments tried when the turn cannot begin where the car is
 
 
 @dataclass(frozen=True)
@@ -250,9 +251,41 @@ def plan_turn_round(
         for first_gear in (1, -1)
         if (plan := greedy_turn(pose, target, sense, first_gear, footprint, points, seen, params)) is not None
     ]
+    if not plans and params.max_segments > 1:
+        plans = straight_first(pose, target, footprint, points, seen, params)
     if not plans:
         return None
     return min(plans, key=lambda p: (len(p.segments), p.length))
+
+
+def straight_first(
+    pose: np.ndarray,
+    target: float,
+    footprint: Footprint,
+    obstacles: np.ndarray,
+    seen: Callable[[np.ndarray], np.ndarray] | None,
+    params: TurnRoundParams,
+) -> list[TurnPlan]:
+    """The k-point turns that begin with a straight segment (δ = 0) of :data:`STRAIGHT_LENGTHS` in either gear (out
+    of a corridor too narrow to turn in, into the junction behind or ahead), the shortest straight that lets
+    :func:`greedy_turn` reach the heading with the segments left; [] when none does.
+    """
+    rest = replace(params, max_segments=params.max_segments - 1)
+    for length in STRAIGHT_LENGTHS:
+        plans = []
+        for gear in (-1, 1):
+            if drivable_length(pose, gear, 0.0, footprint, obstacles, seen, params, length) < length:
+                continue
+            start = arc_poses(pose, 0.0, gear * length, 2)[-1]
+            for sense in (1, -1):
+                for first_gear in (1, -1):
+                    plan = greedy_turn(start, target, sense, first_gear, footprint, obstacles, seen, rest)
+                    if plan is not None:
+                        segments = (Segment(gear, 0.0, length), *plan.segments)
+                        plans.append(TurnPlan(segments, np.vstack((pose.reshape(1, 3), plan.poses))))
+        if plans:
+            return plans
+    return []
 
 
 class SeenScans:
