@@ -161,6 +161,8 @@ class GuardedController:
         applied = held_steering(inputs.steering, self.params.max_steering_angle)
         if valid_pose and inputs.scan is not None:
             self._keep_seen(inputs.scan, pose)
+        if valid_pose and inputs.speed > FORWARD_SPEED:  # the turn-round's forward segments too: swept space
+            self.trail.add(pose)
         if self.turn is not None:
             if valid_pose and math.isfinite(inputs.stamp):
                 turned = self._turn_step(inputs, pose, applied, obstacles)
@@ -173,8 +175,6 @@ class GuardedController:
             return self._retrace(pose, applied, obstacles, inputs)
         if reversing and (turned := self._try_turn(inputs, pose, applied, obstacles, force=True)) is not None:
             return turned  # the retrace is over with the way still behind: backing out did not bring it ahead
-        if valid_pose and inputs.speed > FORWARD_SPEED:
-            self.trail.add(pose)
         heading = inputs.desired_heading
         if heading is None:
             return self._no_direction(inputs, pose, valid_pose, applied, obstacles)
@@ -344,7 +344,7 @@ class GuardedController:
         if math.isfinite(target):
             turn.target = target
         if abs(wrap_angle(turn.target - pose[2])) <= tp.heading_tolerance:
-            self._end_turn(done=True)
+            self._end_turn()
             return None
         if turn.last is not None:
             turn.travelled += math.dist(pose[:2], turn.last)
@@ -356,12 +356,12 @@ class GuardedController:
             if abs(inputs.speed) > TURN_SETTLED_SPEED:
                 return self._turn_command(0.0, applied, 'turning round: stopping')
             if turn.begun >= tp.max_segments:
-                self._end_turn(done=False)
+                self._end_turn()
                 return None
             remaining = replace(tp, max_segments=tp.max_segments - turn.begun)
             plan = plan_turn_round(pose, turn.target, self.footprint, obstacles, self._seen_from(pose), remaining)
             if plan is None or not plan.segments:
-                self._end_turn(done=plan is not None)
+                self._end_turn()
                 return None
             turn.segment = segment = plan.segments[0]
             turn.begun, turn.travelled = turn.begun + 1, 0.0
@@ -391,11 +391,9 @@ class GuardedController:
         )
         return ControlResult(command, CommandSource.RECOVERY, status)
 
-    def _end_turn(self, done: bool) -> None:
-        """The turn-round is over; ``done`` (the heading reached): the trail, now behind a turned body, is dropped."""
+    def _end_turn(self) -> None:
+        """The turn-round is over (the trail keeps its forward segments: a later retrace backs along the last)."""
         self.turn = None
-        if done:
-            self.trail.clear()
 
     def _retrace(
         self, pose: np.ndarray, applied: float, obstacles: np.ndarray, inputs: ControlInputs | None = None
