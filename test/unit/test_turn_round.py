@@ -222,3 +222,13 @@ def test_without_the_switch_there_is_no_turn_round():
     controller = build_controller('vphmpc', params_for_vehicle(CAR, recovery_turn_round=False), CAR)
     results, _ = drive(controller, 40)
     assert all(r.source is not CommandSource.RECOVERY for r in results)
+
+
+def test_a_brake_ends_the_turn_round():
+    # a status that says stop (stuck, goal reached, the watchdog) ends the manoeuvre: the next step is driven as
+    # without it
+    controller = build_controller('vphmpc', params_for_vehicle(CAR), CAR)
+    results, _ = drive(controller, 20)
+    assert controller.turn is not None and results[-1].source is CommandSource.RECOVERY
+    assert controller.brake(0.0, 'stuck').command.speed == 0.0
+    assert controller.turn is None
