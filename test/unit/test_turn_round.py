@@ -15,6 +15,7 @@ from vphmpc_ros.core.footprint import arc_poses, points_inside, vehicle_footprin
 from vphmpc_ros.core.mpc import params_for_vehicle
 from vphmpc_ros.core.status import VphState, VphStatusReport
 from vphmpc_ros.core.turn_round import (
+    SeenGrid,
     SeenScans,
     TurnRoundParams,
     body_samples,
@@ -146,6 +147,16 @@ def test_seen_scans_see_free_space_in_front_of_returns_only():
         ]
     )
     np.testing.assert_array_equal(scans.covered(points), [True, False, False, True, False])
+
+
+def test_the_seen_grid_rasterises_seen_space_eroded_by_one_cell():
+    # Seen: the half plane x >= 0, on 0.1 m cells round the origin (cells [0, 0.1), [0.1, 0.2), ... in x). The cell
+    # [0, 0.1) has its centre (0.05) seen but its left neighbour's (-0.05) not: eroded. The cell [0.1, 0.2) and its
+    # neighbours have their centres at x >= 0.05: seen.
+    grid = SeenGrid(lambda p: p[:, 0] >= 0.0, (0.0, 0.0), 1.0, 0.1)
+    points = np.array([[0.05, 0.0], [0.15, 0.0], [0.85, 0.3], [-0.3, 0.0], [1.5, 0.0], [0.5, 0.95]])
+    # (0.85, 0.3): a cell inside; (1.5, 0): outside the 2 m square; (0.5, 0.95): the square's border row, eroded
+    np.testing.assert_array_equal(grid(points), [False, True, True, False, False, False])
 
 
 def test_space_the_body_stood_on_counts_as_seen():

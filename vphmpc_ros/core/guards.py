@@ -54,6 +54,7 @@ from vphmpc_ros.core.recovery import (
     reverse_pursuit_steering,
 )
 from vphmpc_ros.core.turn_round import (
+    SeenGrid,
     SeenScans,
     Segment,
     TurnRoundParams,
@@ -67,8 +68,10 @@ PATH_CHECK_MARGIN = 2.0  # [m] beyond the checked path's length: covers the body
 FORWARD_SPEED = 0.02  # [m/s] measured speed above which the UGV drives forward (its poses join the trail)
 RETRACE_CHECK_LENGTH = 0.3  # [m] of the reverse arc ahead checked against the memory at each retrace step
 SEEN_EVERY = 4  # [scans] every 4th scan is kept for the turn-round's seen space (the UGV moves <= 0.2 m between)
-SEEN_SCANS = 100  # [scans] kept: 20 s of driving at 20 Hz
+SEEN_SCANS = 60  # [scans] kept: the last 12 s at 20 Hz
 SEEN_BODY_RADIUS = 4.0  # [m] trail poses this near base_link count as body-covered space for the turn-round
+SEEN_GRID_RADIUS = 2.5  # [m] half side of the square of seen space rasterised for a turn-round plan
+SEEN_RESOLUTION = 0.05  # [m] its cells (the obstacle memory's)
 TURN_RETRY_DISTANCE = 0.25  # [m] of a retrace with the way behind between two attempts to plan a turn-round
 TURN_STEERING_TOLERANCE = 0.01  # [rad] a segment drives once the applied steering is this near its full lock
 TURN_SETTLED_SPEED = 0.02  # [m/s] measured speed below which the UGV is at rest between two segments
@@ -269,9 +272,10 @@ class GuardedController:
         laser = (pose[0] + self._laser_x * math.cos(theta), pose[1] + self._laser_x * math.sin(theta), theta)
         self.seen_scans.add(ranges, angles, laser)
 
-    def _seen_from(self, pose: np.ndarray):
-        """The turn-round's test of seen space: points (N, 2) [m] -> (N,) bool, True where a kept scan saw free space
-        or the bare body stood (a trail pose within :data:`SEEN_BODY_RADIUS` of ``pose``, or ``pose`` itself).
+    def _seen_from(self, pose: np.ndarray) -> SeenGrid:
+        """The turn-round's seen space around ``pose``, rasterised once for a plan (:class:`SeenGrid`, cells of
+        :data:`SEEN_RESOLUTION` within :data:`SEEN_GRID_RADIUS`): where a kept scan saw free space or the bare body
+        stood (a trail pose within :data:`SEEN_BODY_RADIUS` of ``pose``, or ``pose`` itself).
         """
         trail = self.trail.poses
         near = trail[np.hypot(trail[:, 0] - pose[0], trail[:, 1] - pose[1]) <= SEEN_BODY_RADIUS]
@@ -285,7 +289,7 @@ class GuardedController:
                 covered[rest] = covered_by_bodies(body, bodies, points[rest])
             return covered
 
-        return seen
+        return SeenGrid(seen, pose[:2], SEEN_GRID_RADIUS, SEEN_RESOLUTION)
 
     def _no_way_back(
         self, inputs: ControlInputs | None, pose: np.ndarray, applied: float, obstacles: np.ndarray
@@ -320,7 +324,8 @@ class GuardedController:
         target = sub_goal_heading(pose, inputs.status)
         if not math.isfinite(target):
             return False
-        plan = plan_turn_round(pose, target, self.footprint, obstacles, self._seen_from(pose), self.turn_params)
+        seen = self._seen_from(pose)
+        plan = plan_turn_round(pose, target, self.footprint, obstacles, seen, self.turn_params, straight=force)
         if plan is None or not plan.segments:
             return False
         self.turn = _Turn(target)

@@ -31,6 +31,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy import ndimage
 
 from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.footprint import Footprint, arc_poses, box_norms, swept_free_length
@@ -233,11 +234,13 @@ def plan_turn_round(
     obstacles,
     seen: Callable[[np.ndarray], np.ndarray] | None,
     params: TurnRoundParams,
+    straight: bool = True,
 ) -> TurnPlan | None:
     """The k-point turn that brings base_link at ``pose`` (x, y, θ) to within ``heading_tolerance`` of the heading
     ``target`` [rad, world]: :func:`greedy_turn` for both senses and both first gears, the one with the fewest
-    segments (then the shortest); an empty plan when the heading is already within tolerance; None when none
-    reaches it. ``obstacles`` (M, 2) [m]; ``seen`` as in :func:`seen_length`.
+    segments (then the shortest), and when none reaches it and ``straight``, those beginning with a straight segment
+    (:func:`straight_first`, six times the work); an empty plan when the heading is already within tolerance; None
+    when none reaches it. ``obstacles`` (M, 2) [m]; ``seen`` as in :func:`seen_length`.
     """
     pose = np.asarray(pose, dtype=float).reshape(-1)
     if pose.shape != (3,) or not np.isfinite(pose).all() or not math.isfinite(target):
@@ -251,7 +254,7 @@ def plan_turn_round(
         for first_gear in (1, -1)
         if (plan := greedy_turn(pose, target, sense, first_gear, footprint, points, seen, params)) is not None
     ]
-    if not plans and params.max_segments > 1:
+    if not plans and straight and params.max_segments > 1:
         plans = straight_first(pose, target, footprint, points, seen, params)
     if not plans:
         return None
@@ -323,19 +326,47 @@ class SeenScans:
         """
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         seen = np.zeros(len(points), dtype=bool)
-        for pose, angles, between in self._scans:
-            todo = ~seen
-            if not todo.any():
+        for pose, angles, between in reversed(self._scans):  # the newest first: they see most of what is near
+            todo = np.flatnonzero(~seen)
+            if not len(todo):
                 break
             dx, dy = points[todo, 0] - pose[0], points[todo, 1] - pose[1]
-            bearing = wrap_angle(np.arctan2(dy, dx) - pose[2])
-            distance = np.hypot(dx, dy)
+            c, s = math.cos(pose[2]), math.sin(pose[2])
+            bearing = np.arctan2(c * dy - s * dx, c * dx + s * dy)  # [rad] in the laser frame, (−π, π]
             index = np.searchsorted(angles, bearing) - 1  # the beam pair (index, index + 1) around the bearing
             inside = (index >= 0) & (index < len(between))
-            ok = np.zeros(len(distance), dtype=bool)
-            ok[inside] = distance[inside] < between[index[inside]]
-            seen[np.flatnonzero(todo)[ok]] = True
+            ok = np.zeros(len(todo), dtype=bool)
+            ok[inside] = dx[inside] * dx[inside] + dy[inside] * dy[inside] < between[index[inside]] ** 2
+            seen[todo[ok]] = True
         return seen
+
+
+class SeenGrid:
+    """Seen space rasterised once for a plan: cells of ``resolution`` [m] in the square of half side ``radius`` [m]
+    around ``centre`` (x, y) [m], a cell seen when ``seen`` (points (N, 2) -> (N,) bool) holds for its centre and
+    the centres of its 8 neighbours (the erosion makes every point of a seen cell lie within one cell of seen
+    centres on all sides); :meth:`__call__` looks points up, False outside the square.
+    """
+
+    def __init__(self, seen: Callable[[np.ndarray], np.ndarray], centre, radius: float, resolution: float) -> None:
+        if not (radius > 0.0 and resolution > 0.0):
+            raise ValueError(f'seen grid: radius and resolution must be > 0, got {radius!r}, {resolution!r}')
+        self.resolution = float(resolution)
+        self.cells = max(3, math.ceil(2.0 * radius / resolution))
+        self.origin = np.asarray(centre, dtype=float).reshape(-1)[:2] - 0.5 * self.cells * self.resolution
+        i, j = np.meshgrid(np.arange(self.cells), np.arange(self.cells), indexing='ij')
+        centres = self.origin + (np.column_stack((i.ravel(), j.ravel())) + 0.5) * self.resolution
+        grid = seen(centres).reshape(self.cells, self.cells)
+        self.grid = ndimage.binary_erosion(grid, structure=np.ones((3, 3), dtype=bool), border_value=0)
+
+    def __call__(self, points) -> np.ndarray:
+        """Whether each of ``points`` (N, 2) [m] lies in a seen cell: (N,) bool."""
+        cells = np.floor((np.asarray(points, dtype=float).reshape(-1, 2) - self.origin) / self.resolution)
+        inside = ((cells >= 0) & (cells < self.cells)).all(axis=1)
+        result = np.zeros(len(cells), dtype=bool)
+        index = cells[inside].astype(np.intp)
+        result[inside] = self.grid[index[:, 0], index[:, 1]]
+        return result
 
 
 def covered_by_bodies(footprint: Footprint, poses, points) -> np.ndarray:
