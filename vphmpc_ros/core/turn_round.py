@@ -31,7 +31,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import ndimage
 
 from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.footprint import Footprint, arc_poses, box_norms, swept_free_length
@@ -300,6 +299,7 @@ class SeenScans:
         if isinstance(capacity, bool) or not isinstance(capacity, int) or capacity < 1:
             raise ValueError(f'seen scans: capacity must be an integer >= 1, got {capacity!r}')
         self._scans: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=capacity)
+        self._stack: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # see _stacked
 
     def __len__(self) -> int:
         return len(self._scans)
@@ -307,6 +307,7 @@ class SeenScans:
     def clear(self) -> None:
         """Forget every scan (a new episode)."""
         self._scans.clear()
+        self._stack = None
 
     def add(self, ranges, angles, laser_pose) -> None:
         """Keep one scan (angles increasing); NaN ranges see nothing, +inf ones see :data:`SEEN_RANGE` free."""
@@ -319,53 +320,86 @@ class SeenScans:
         # a point between two beams is seen only in front of both returns: an edge between them is not missed
         between = np.minimum(free[:-1], free[1:])
         self._scans.append((pose.copy(), angles.copy(), between))
+        self._stack = None
+
+    def _stacked(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The kept scans as (poses (S, 3), angles (B,), between (S, B − 1)) when they share their beam angles (one
+        laser), else None; cached until the next :meth:`add`.
+        """
+        if self._stack is None and self._scans:
+            angles = self._scans[0][1]
+            if all(a.shape == angles.shape and np.array_equal(a, angles) for _, a, _ in self._scans):
+                poses = np.array([pose for pose, _, _ in self._scans])
+                between = np.array([b for _, _, b in self._scans])
+                self._stack = (poses, angles, between)
+        return self._stack
 
     def covered(self, points) -> np.ndarray:
         """Which of ``points`` (N, 2) [m] lie in space a kept scan saw free: within its field of view and nearer
         the laser than the returns of the two beams either side of the point's bearing. (N,) bool.
         """
         points = np.asarray(points, dtype=float).reshape(-1, 2)
+        if not self._scans or not len(points):
+            return np.zeros(len(points), dtype=bool)
+        stack = self._stacked()
+        scans = (
+            [stack]
+            if stack is not None
+            else [(pose.reshape(1, 3), angles, between.reshape(1, -1)) for pose, angles, between in self._scans]
+        )
         seen = np.zeros(len(points), dtype=bool)
-        for pose, angles, between in reversed(self._scans):  # the newest first: they see most of what is near
-            todo = np.flatnonzero(~seen)
-            if not len(todo):
-                break
-            dx, dy = points[todo, 0] - pose[0], points[todo, 1] - pose[1]
-            c, s = math.cos(pose[2]), math.sin(pose[2])
-            bearing = np.arctan2(c * dy - s * dx, c * dx + s * dy)  # [rad] in the laser frame, (−π, π]
+        for poses, angles, between in scans:
+            dx = points[None, :, 0] - poses[:, 0:1]  # (S, N) [m]
+            dy = points[None, :, 1] - poses[:, 1:2]
+            c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+            bearing = np.arctan2(c * dy - s * dx, c * dx + s * dy)  # [rad] in each laser's frame, (−π, π]
             index = np.searchsorted(angles, bearing) - 1  # the beam pair (index, index + 1) around the bearing
-            inside = (index >= 0) & (index < len(between))
-            ok = np.zeros(len(todo), dtype=bool)
-            ok[inside] = dx[inside] * dx[inside] + dy[inside] * dy[inside] < between[index[inside]] ** 2
-            seen[todo[ok]] = True
+            inside = (index >= 0) & (index < between.shape[1])
+            limit = np.take_along_axis(between, np.clip(index, 0, between.shape[1] - 1), axis=1)  # (S, N) [m]
+            seen |= (inside & (dx * dx + dy * dy < limit * np.abs(limit)) & (limit > 0.0)).any(axis=0)
         return seen
 
 
 class SeenGrid:
-    """Seen space rasterised once for a plan: cells of ``resolution`` [m] in the square of half side ``radius`` [m]
-    around ``centre`` (x, y) [m], a cell seen when ``seen`` (points (N, 2) -> (N,) bool) holds for its centre and
-    the centres of its 8 neighbours (the erosion makes every point of a seen cell lie within one cell of seen
-    centres on all sides); :meth:`__call__` looks points up, False outside the square.
+    """Seen space rasterised for a plan, lazily: cells of ``resolution`` [m] in the square of half side ``radius``
+    [m] around ``centre`` (x, y) [m]. A cell centre is evaluated by ``seen`` (points (N, 2) -> (N,) bool) the first
+    time a query needs it; a point counts as seen when the centres of its cell and of the cell's 8 neighbours are
+    (an erosion by one cell: every point of a seen cell lies within one cell of seen centres on all sides).
+    :meth:`__call__` looks points up, False outside the square (its border cells included).
     """
 
     def __init__(self, seen: Callable[[np.ndarray], np.ndarray], centre, radius: float, resolution: float) -> None:
         if not (radius > 0.0 and resolution > 0.0):
             raise ValueError(f'seen grid: radius and resolution must be > 0, got {radius!r}, {resolution!r}')
+        self._seen = seen
         self.resolution = float(resolution)
         self.cells = max(3, math.ceil(2.0 * radius / resolution))
         self.origin = np.asarray(centre, dtype=float).reshape(-1)[:2] - 0.5 * self.cells * self.resolution
-        i, j = np.meshgrid(np.arange(self.cells), np.arange(self.cells), indexing='ij')
-        centres = self.origin + (np.column_stack((i.ravel(), j.ravel())) + 0.5) * self.resolution
-        grid = seen(centres).reshape(self.cells, self.cells)
-        self.grid = ndimage.binary_erosion(grid, structure=np.ones((3, 3), dtype=bool), border_value=0)
+        self._state = np.full((self.cells, self.cells), -1, dtype=np.int8)  # −1 not evaluated, 0 unseen, 1 seen
+
+    def _evaluate(self, flat: np.ndarray) -> None:
+        """Evaluate the cells of flat indices ``flat`` not evaluated yet."""
+        state = self._state.reshape(-1)
+        todo = np.unique(flat[state[flat] < 0])
+        if len(todo):
+            i, j = np.divmod(todo, self.cells)
+            centres = self.origin + (np.column_stack((i, j)) + 0.5) * self.resolution
+            state[todo] = self._seen(centres).astype(np.int8)
 
     def __call__(self, points) -> np.ndarray:
         """Whether each of ``points`` (N, 2) [m] lies in a seen cell: (N,) bool."""
         cells = np.floor((np.asarray(points, dtype=float).reshape(-1, 2) - self.origin) / self.resolution)
-        inside = ((cells >= 0) & (cells < self.cells)).all(axis=1)
+        inner = ((cells >= 1) & (cells < self.cells - 1)).all(axis=1)  # the border's cells lack neighbours
         result = np.zeros(len(cells), dtype=bool)
-        index = cells[inside].astype(np.intp)
-        result[inside] = self.grid[index[:, 0], index[:, 1]]
+        if not inner.any():
+            return result
+        index = cells[inner].astype(np.intp)
+        unique, inverse = np.unique(index[:, 0] * self.cells + index[:, 1], return_inverse=True)
+        offsets = (np.arange(-1, 2)[:, None] * self.cells + np.arange(-1, 2)[None, :]).reshape(-1)  # (9,)
+        neighbourhood = unique[:, None] + offsets[None, :]  # (U, 9)
+        self._evaluate(neighbourhood.reshape(-1))
+        seen = (self._state.reshape(-1)[neighbourhood] == 1).all(axis=1)  # (U,)
+        result[inner] = seen[inverse.reshape(-1)]
         return result
 
 
