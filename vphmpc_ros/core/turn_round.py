@@ -40,6 +40,7 @@ SEEN_MARGIN = 0.05  # [m] a point counts as seen only this far in front of the r
 SAMPLE_SPACING = 0.1  # [m] spacing of the body points tested for being seen
 SEEN_STEP = 0.025  # [m] arc length between the poses at which the body is tested for being seen (a corner moves
 # at most 0.025·(1 + reach/r_min) between two: under 0.05 m for the cars of config/vehicles)
+SEEN_CHUNK = 8  # [scans] tested together by SeenScans.covered (the newest first, stopping once all points are seen)
 HEADING_EPSILON = 1e-6  # [rad] a heading need below this is reached
 STRAIGHT_LENGTHS = (0.4, 0.8, 1.2)  # [m] straight first segments tried when the turn cannot begin where the car is
 
@@ -342,21 +343,27 @@ class SeenScans:
         if not self._scans or not len(points):
             return np.zeros(len(points), dtype=bool)
         stack = self._stacked()
-        scans = (
-            [stack]
-            if stack is not None
-            else [(pose.reshape(1, 3), angles, between.reshape(1, -1)) for pose, angles, between in self._scans]
-        )
+        if stack is not None:  # the newest scans first, a chunk at a time, on the points none has seen yet
+            poses, angles, between = stack
+            chunks = [
+                (poses[max(0, k - SEEN_CHUNK) : k], angles, between[max(0, k - SEEN_CHUNK) : k])
+                for k in range(len(poses), 0, -SEEN_CHUNK)
+            ]
+        else:
+            chunks = [(pose.reshape(1, 3), angles, b.reshape(1, -1)) for pose, angles, b in reversed(self._scans)]
         seen = np.zeros(len(points), dtype=bool)
-        for poses, angles, between in scans:
-            dx = points[None, :, 0] - poses[:, 0:1]  # (S, N) [m]
-            dy = points[None, :, 1] - poses[:, 1:2]
+        for poses, angles, between in chunks:
+            todo = np.flatnonzero(~seen)
+            if not len(todo):
+                break
+            dx = points[None, todo, 0] - poses[:, 0:1]  # (S, n) [m]
+            dy = points[None, todo, 1] - poses[:, 1:2]
             c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
             bearing = np.arctan2(c * dy - s * dx, c * dx + s * dy)  # [rad] in each laser's frame, (−π, π]
             index = np.searchsorted(angles, bearing) - 1  # the beam pair (index, index + 1) around the bearing
             inside = (index >= 0) & (index < between.shape[1])
-            limit = np.take_along_axis(between, np.clip(index, 0, between.shape[1] - 1), axis=1)  # (S, N) [m]
-            seen |= (inside & (dx * dx + dy * dy < limit * np.abs(limit)) & (limit > 0.0)).any(axis=0)
+            limit = np.take_along_axis(between, np.clip(index, 0, between.shape[1] - 1), axis=1)  # (S, n) [m]
+            seen[todo] = (inside & (limit > 0.0) & (dx * dx + dy * dy < limit * limit)).any(axis=0)
         return seen
 
 
