@@ -443,10 +443,12 @@ class GuardedController:
 
 
 def sub_goal_heading(pose: np.ndarray, status) -> float:
-    """The world direction [rad] from the UGV to the local planner's sub-goal (the goal without one): θ plus the
-    status's ``subgoal_bearing`` (else ``goal_bearing``, both from P_r); NaN when neither is known.
+    """The world direction [rad] from the UGV to the local planner's sub-goal: θ plus the status's
+    ``subgoal_bearing`` (from P_r); NaN without a sub-goal. Not the goal's bearing: a single status without a
+    sub-goal (the planner between two plans) ended a turn-round, the goal lying straight ahead beyond a dead end's
+    wall (``mrpb_maze_1``, 19.9 s).
     """
-    bearing = status.subgoal_bearing if math.isfinite(status.subgoal_bearing) else status.goal_bearing
+    bearing = status.subgoal_bearing
     return float(pose[2] + bearing) if math.isfinite(bearing) else math.nan
 
 
