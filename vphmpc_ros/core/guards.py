@@ -27,7 +27,8 @@ The guards, each switchable by parameter:
   first tries a k-point turn (:mod:`vphmpc_ros.core.turn_round`) planned on the memory and on the space the laser
   or the body has seen, and drives it segment by segment (stopping to steer at rest, replanning from the pose
   reached after each segment) until the sub-goal's bearing is within ``turn_round_tolerance``; without a plan it
-  retraces, trying again every :data:`TURN_RETRY_DISTANCE` of the retrace.
+  retraces, trying again every :data:`TURN_RETRY_DISTANCE`, and once more (straight first segments included) when
+  the retrace is over. A UGV driving forward with the way behind for ``turn_round_delay`` tries one too.
 
 Pure: numpy only; frames: world (the odometry's) for poses and points.
 """
@@ -72,7 +73,7 @@ SEEN_SCANS = 60  # [scans] kept: the last 12 s at 20 Hz
 SEEN_BODY_RADIUS = 4.0  # [m] trail poses this near base_link count as body-covered space for the turn-round
 SEEN_GRID_RADIUS = 2.5  # [m] half side of the square of seen space rasterised for a turn-round plan
 SEEN_RESOLUTION = 0.05  # [m] its cells (the obstacle memory's)
-TURN_RETRY_DISTANCE = 0.25  # [m] of a retrace with the way behind between two attempts to plan a turn-round
+TURN_RETRY_DISTANCE = 0.25  # [m] travelled with the way behind between two attempts to plan a turn-round
 TURN_STEERING_TOLERANCE = 0.01  # [rad] a segment drives once the applied steering is this near its full lock
 TURN_SETTLED_SPEED = 0.02  # [m/s] measured speed below which the UGV is at rest between two segments
 TURN_CREEP_SPEED = 0.05  # [m/s] the least speed of a segment while it has length left
@@ -273,9 +274,10 @@ class GuardedController:
         self.seen_scans.add(ranges, angles, laser)
 
     def _seen_from(self, pose: np.ndarray) -> SeenGrid:
-        """The turn-round's seen space around ``pose``, rasterised once for a plan (:class:`SeenGrid`, cells of
-        :data:`SEEN_RESOLUTION` within :data:`SEEN_GRID_RADIUS`): where a kept scan saw free space or the bare body
-        stood (a trail pose within :data:`SEEN_BODY_RADIUS` of ``pose``, or ``pose`` itself).
+        """The turn-round's seen space around ``pose`` for one plan (:class:`SeenGrid`, cells of
+        :data:`SEEN_RESOLUTION` within :data:`SEEN_GRID_RADIUS`, evaluated as the plan needs them): where a kept
+        scan saw free space or the bare body stood (a trail pose within :data:`SEEN_BODY_RADIUS` of ``pose``, or
+        ``pose`` itself).
         """
         trail = self.trail.poses
         near = trail[np.hypot(trail[:, 0] - pose[0], trail[:, 1] - pose[1]) <= SEEN_BODY_RADIUS]

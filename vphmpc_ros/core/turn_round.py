@@ -15,8 +15,9 @@ same way (eq. 1: θ̇ = v·tan δ/L keeps its sign when v and δ both change sig
   the fewest segments wins (then the shortest); None when no candidate reaches the heading within
   ``max_segments`` (a dead end with no room).
 - :class:`SeenScans`: the last scans (laser pose and ranges), to tell whether a point lay in front of a beam's
-  return: space the laser saw free. With :func:`covered_by_bodies` (where the body itself stood), the manoeuvre
-  never sweeps unseen space.
+  return: space the laser saw free. With :func:`covered_by_bodies` (where the body itself stood) and
+  :class:`SeenGrid` (that test on 5 cm cells, eroded by one), the manoeuvre does not sweep unseen space: the body's
+  outline is tested every :data:`SAMPLE_SPACING` along it, every :data:`SEEN_STEP` of arc.
 
 The guards (:mod:`vphmpc_ros.core.guards`) execute the first segment of a plan, replan from the pose reached, and
 stop when the heading is within tolerance of the sub-goal's bearing. Pure numpy. Frames: world (the odometry's);
