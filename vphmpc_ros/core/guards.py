@@ -269,6 +269,8 @@ class GuardedController:
         if (self._scans - 1) % SEEN_EVERY:
             return
         ranges, angles = scan
+        if len(angles) < 2 or np.shape(ranges) != np.shape(angles):  # one beam sees no sector: not kept
+            return
         theta = float(pose[2])
         laser = (pose[0] + self._laser_x * math.cos(theta), pose[1] + self._laser_x * math.sin(theta), theta)
         self.seen_scans.add(ranges, angles, laser)

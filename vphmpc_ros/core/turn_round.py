@@ -419,4 +419,4 @@ def covered_by_bodies(footprint: Footprint, poses, points) -> np.ndarray:
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     if len(points) == 0 or len(poses) == 0:
         return np.zeros(len(points), dtype=bool)
-    return (box_norms(footprint, poses, points) <= 1.0).any(axis=0)
+    return np.asarray((box_norms(footprint, poses, points) <= 1.0).any(axis=0), dtype=bool)
