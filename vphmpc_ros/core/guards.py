@@ -73,6 +73,9 @@ SEEN_SCANS = 60  # [scans] kept: the last 12 s at 20 Hz
 SEEN_BODY_RADIUS = 4.0  # [m] trail poses this near base_link count as body-covered space for the turn-round
 SEEN_GRID_RADIUS = 2.5  # [m] half side of the square of seen space rasterised for a turn-round plan
 SEEN_RESOLUTION = 0.05  # [m] its cells (the obstacle memory's)
+QUICK_TURN_SEGMENTS = 3  # [-] the most segments of a turn-round begun while the retrace could go on: a three-point
+# turn; a longer one only once backing out is over (the stack's dead_end, manta in 1.6 m: a k-point turn inside
+# shuttled until stuck where main backed out and reached)
 TURN_RETRY_DISTANCE = 0.25  # [m] travelled with the way behind between two attempts to plan a turn-round
 TURN_STEERING_TOLERANCE = 0.01  # [rad] a segment drives once the applied steering is this near its full lock
 TURN_SETTLED_SPEED = 0.02  # [m/s] measured speed below which the UGV is at rest between two segments
@@ -329,10 +332,13 @@ class GuardedController:
         if not math.isfinite(target):
             return False
         seen = self._seen_from(pose)
-        plan = plan_turn_round(pose, target, self.footprint, obstacles, seen, self.turn_params, straight=force)
+        params = self.turn_params
+        if not force:
+            params = replace(params, max_segments=min(params.max_segments, QUICK_TURN_SEGMENTS))
+        plan = plan_turn_round(pose, target, self.footprint, obstacles, seen, params, straight=force)
         if plan is None or not plan.segments:
             return False
-        self.turn = _Turn(target)
+        self.turn = _Turn(target, params.max_segments)
         self.recovery.end_reversing()
         return True
 
@@ -364,10 +370,10 @@ class GuardedController:
         if segment is None:
             if abs(inputs.speed) > TURN_SETTLED_SPEED:
                 return self._turn_command(0.0, applied, 'turning round: stopping')
-            if turn.begun >= tp.max_segments:
+            if turn.begun >= turn.budget:
                 self._end_turn()
                 return None
-            remaining = replace(tp, max_segments=tp.max_segments - turn.begun)
+            remaining = replace(tp, max_segments=turn.budget - turn.begun)
             plan = plan_turn_round(pose, turn.target, self.footprint, obstacles, self._seen_from(pose), remaining)
             if plan is None or not plan.segments:
                 self._end_turn()
@@ -457,12 +463,13 @@ def sub_goal_heading(pose: np.ndarray, status) -> float:
 
 
 class _Turn:
-    """A turn-round under way: the target heading [rad, world], the segment driven (None between two), the
-    distance [m] driven in it, the position [m] of the last step and the segments begun.
+    """A turn-round under way: the target heading [rad, world], its budget of segments, the segment driven (None
+    between two), the distance [m] driven in it, the position [m] of the last step and the segments begun.
     """
 
-    def __init__(self, target: float) -> None:
+    def __init__(self, target: float, budget: int) -> None:
         self.target = target
+        self.budget = budget
         self.segment: Segment | None = None
         self.travelled = 0.0
         self.last: np.ndarray | None = None
