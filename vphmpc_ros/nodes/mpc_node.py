@@ -275,7 +275,7 @@ CONTROLLER_SPECS = (
     ParamSpec(
         'turn_round_segments',
         DEFAULTS.turn_round_segments,
-        'vphmpc: the most forward/reverse full-lock segments of one turn-round',
+        'vphmpc: the most forward/reverse full-lock segments of one turn-round (at most 3 while a retrace could go on)',
         '',
         1,
         30,
