@@ -17,10 +17,11 @@ a core on a shared machine are left out), the sum of the stages' means, and the 
 
 Stages (in cycle order): ``sim.raycast`` (the scan), ``sim.state`` (odometry), ``messages`` (every message built
 and read), ``vph.map`` and ``vph.plan`` (the local planner's map update and sub-goal), ``vph.stuck`` (the stuck
-places), ``vph.turning`` (the turning mask), ``vph.vph`` (VPH+), ``mpc.points`` (the scan's points in the world),
-``mpc.memory`` (the obstacle memory), ``mpc.qp`` (the MPC: linearisation, QP, solve), ``mpc.path`` (the path check:
-the plan's path and its free length, and the retrace's check), ``mpc.rest`` (the rest of the guarded step: pairing,
-recovery, trail), ``sim.physics`` (the command and one laser period of physics).
+places), ``vph.turning`` (the turning mask), ``vph.vph`` (VPH+ and the gap approach's line-up), ``mpc.points``
+(the scan's points in the world), ``mpc.memory`` (the obstacle memory), ``mpc.qp`` (the MPC: linearisation, QP,
+solve), ``mpc.path`` (the path check: the plan's path and its free length, and the retrace's check), ``mpc.rest``
+(the rest of the guarded step: pairing, recovery, trail), ``sim.physics`` (the command and one laser period of
+physics).
 
     .venv/bin/python tools/profile_cycle.py [--worlds barn_163 barn_1 ...] [--limit N] [--max-cycles N]
 """
@@ -182,6 +183,7 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
     turning = vph_node.turning_guard(vehicle, settings)
     stuck = vph_node.stuck_obstacles(vehicle, settings)
     planner = vph_node.subgoal_guard(vehicle, settings)
+    gap = vph_node.gap_guard(vehicle, settings)
     if planner is not None:
         planner.observe = clock.timed('vph.map', planner.observe)
         planner.subgoal = clock.timed('vph.plan', planner.subgoal)
@@ -259,6 +261,20 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
             subgoal, result = None, vph_towards((bearing, distance))
         if planner is not None and subgoal is None:
             planner.report_blocked(result.status is VphState.BLOCKED)
+        if gap is not None:
+            aligning = vph_node.gap_goal(
+                gap,
+                result,
+                vph_ranges,
+                scan,
+                (x, y, yaw),
+                laser_x,
+                settings.vph.origin_offset,
+                scan_stamp,
+                speed >= -REVERSING_SPEED,
+            )
+            axis_point, result = vph_node.lined_up(gap, aligning, result, vph_towards)
+            subgoal = axis_point if axis_point is not None else subgoal
         began = clock.add('vph.vph', began)
         vph_state = VphState.STUCK if stuck is not None and stuck.stuck else result.status
         ok = vph_state is VphState.OK

@@ -589,8 +589,7 @@ def gap_goal(
     direction while the UGV is not reversing (``forward``); reversing (a recovery) releases it.
     """
     x, y, yaw = base_pose
-    reach = laser_x - origin_offset  # [m] P_r ahead of base_link
-    origin = (x + reach * math.cos(yaw), y + reach * math.sin(yaw))
+    origin = origin_position(base_pose, laser_x, origin_offset)
     if gap.engaged and not forward:
         gap.release()  # a recovery backs out: the passage is not being entered
     if not gap.engaged and forward and result.status is VphState.OK and result.direction is not None:
@@ -601,6 +600,33 @@ def gap_goal(
     if point is None:
         return None
     return goal_in_laser_frame(x, y, yaw, laser_x, point[0], point[1])
+
+
+def origin_position(base_pose: tuple[float, float, float], laser_x: float, origin_offset: float) -> tuple[float, float]:
+    """P_r (x, y) [m, world]: ``origin_offset`` [m] behind the laser, which sits ``laser_x`` [m] ahead of base_link
+    at ``base_pose`` (x, y, θ) [m, m, rad].
+    """
+    x, y, yaw = base_pose
+    ahead = laser_x - origin_offset  # [m] P_r ahead of base_link
+    return x + ahead * math.cos(yaw), y + ahead * math.sin(yaw)
+
+
+def lined_up(
+    gap: GapApproach, aligning, result: VphResult, vph_towards
+) -> tuple[tuple[float, float] | None, VphResult]:
+    """Beyond the paper: VPH+ towards the passage's axis point ``aligning`` (bearing [rad], distance [m] from the
+    laser; None: no passage) instead of ``result``, its own way, by ``vph_towards`` (target -> VphResult). Returns
+    (the sub-goal VPH+ steered to, or None, and the result to act on). The passage is released, and VPH+'s own way
+    kept, at the axis point (never goal_reached for it) and when the axis has no way but VPH+'s own way has one
+    (the passage is closed beyond).
+    """
+    if aligning is None:
+        return None, result
+    along = vph_towards(aligning)
+    if along.status is VphState.GOAL_REACHED or (along.status is VphState.BLOCKED and result.status is VphState.OK):
+        gap.release()
+        return None, result
+    return aligning, along
 
 
 def planned_goal(
@@ -624,8 +650,7 @@ def planned_goal(
     x, y, yaw = base_pose
     planner.report_reversing(reversing)
     planner.observe(scan.ranges, scan.angles, laser_pose_of(x, y, yaw, laser_x), base_pose, scan.range_max)
-    reach = laser_x - origin_offset  # [m] P_r ahead of base_link
-    origin = (x + reach * math.cos(yaw), y + reach * math.sin(yaw))
+    origin = origin_position(base_pose, laser_x, origin_offset)
     subgoal = planner.subgoal(stamp, origin, yaw, goal_xy, driving, avoid)
     if subgoal is None:
         return None
@@ -977,15 +1002,8 @@ class VphNode(Node):
                 forward = odom.speed >= -REVERSING_SPEED
                 origin_offset = settings.vph.origin_offset
                 aligning = gap_goal(self._gap, result, ranges, scan, pose, laser.x, origin_offset, scan_stamp, forward)
-                if aligning is not None:
-                    lined_up = vph_towards(aligning)
-                    if lined_up.status is VphState.GOAL_REACHED:  # never goal_reached for a point on the axis
-                        self._gap.release()
-                    elif lined_up.status is VphState.BLOCKED and result.status is VphState.OK:
-                        # no way along the axis but one of VPH+'s own: the passage is closed beyond, VPH+ leads on
-                        self._gap.release()
-                    else:
-                        subgoal, result = aligning, lined_up
+                axis_point, result = lined_up(self._gap, aligning, result, vph_towards)
+                subgoal = axis_point if axis_point is not None else subgoal
         except _UnknownFrameError:
             pass
         except ValueError as exc:  # a malformed scan (InputError: its header): no direction, the vehicle brakes
