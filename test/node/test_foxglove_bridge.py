@@ -1,5 +1,6 @@
 """The Foxglove live view over DDS: a WebSocket client subscribes the scan channel of a bridge fed by a small
-publisher and decodes the CDR it receives into a LaserScan; topics are subscribed only while watched; messages and
+publisher and decodes the CDR it receives into a LaserScan; /scan is read from the start (the simulator counts the
+bridge among its readers), other topics only while watched; messages and
 the server's clock carry the sim time; ``vphmpc-run`` refuses a port in use before a node starts.
 """
 
@@ -99,7 +100,7 @@ def test_a_watched_scan_reaches_a_websocket_client_as_cdr_that_decodes_into_the_
     assert k == int(k) and math.isinf(got.ranges[7])
     assert np.array_equal(np.delete(np.array(got.ranges), 7), np.full(BEAMS - 1, k + 0.5, dtype=np.float32))
     assert (got.angle_min, got.angle_max) == pytest.approx((-math.pi / 2, math.pi / 2))
-    assert received.log_time in (0, 12_500_000_000)  # the sim time, once the bridge has seen a clock
+    assert received.log_time in (0, 12_500_000_000)  # the sim time, or 0 before the bridge has seen a clock
 
 
 def publish_clock(pubs) -> None:
@@ -108,26 +109,24 @@ def publish_clock(pubs) -> None:
     pubs['/clock'].publish(clock)
 
 
-def test_a_topic_is_subscribed_only_while_a_client_watches_it_and_once_the_clock_runs(executor, source, bridge):
+def test_the_scan_is_read_from_the_start_and_other_topics_only_while_a_client_watches_them(executor, source, bridge):
     _, pubs = source
+    # the simulator counts the live view among the scan's readers (runner.scan_subscribers): read unwatched too
+    spin_until(executor, lambda: pubs['/scan'].get_subscription_count() == 1, 20.0, 'the bridge to read /scan')
     time.sleep(3 * bridge.poll_period)
     executor.spin_once(timeout_sec=0.1)
-    assert pubs['/scan'].get_subscription_count() == 0  # served, nobody watching: no subscription
-    viewer = FoxgloveViewer(bridge.url, ['/scan']).start()
+    assert bridge.subscribed_topics() == ['/scan']
+    assert pubs['/odom'].get_subscription_count() == 0  # served, nobody watching: no subscription
+    viewer = FoxgloveViewer(bridge.url, ['/odom']).start()
     try:
-        deadline = time.monotonic() + 10 * bridge.poll_period
-        while time.monotonic() < deadline:  # watched, but no clock yet: the simulator would still count readers
-            executor.spin_once(timeout_sec=0.02)
-            assert pubs['/scan'].get_subscription_count() == 0
-        assert '/scan' in viewer.channels  # the client had subscribed meanwhile
-        publish_clock(pubs)
-        spin_until(executor, lambda: pubs['/scan'].get_subscription_count() == 1, 20.0, 'the bridge to subscribe')
-        assert bridge.subscribed_topics() == ['/scan']
-        assert pubs['/odom'].get_subscription_count() == 0  # advertised but not watched
+        # no clock is published: a watched topic is subscribed whether or not the simulator has started
+        spin_until(executor, lambda: pubs['/odom'].get_subscription_count() == 1, 20.0, 'the bridge to subscribe')
+        assert bridge.subscribed_topics() == ['/scan', '/odom']
     finally:
         viewer.close()
-    spin_until(executor, lambda: pubs['/scan'].get_subscription_count() == 0, 20.0, 'the bridge to unsubscribe')
-    assert bridge.subscribed_topics() == []
+    spin_until(executor, lambda: pubs['/odom'].get_subscription_count() == 0, 20.0, 'the bridge to unsubscribe')
+    assert bridge.subscribed_topics() == ['/scan']
+    assert pubs['/scan'].get_subscription_count() == 1
 
 
 def test_vphmpc_run_refuses_a_port_in_use_before_any_node_starts(tmp_path, capsys):

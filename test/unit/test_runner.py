@@ -102,27 +102,36 @@ def test_vph_node_runs_the_paper_literal_variant_only_for_the_paper_controller()
 
 
 def test_the_simulator_waits_for_every_scan_subscriber():
-    # vph_node and mpc_node (the path check and the scan baselines read /scan) always; the recorder when recording
-    for controller, record, expected in (
-        ('vphmpc', '', 2),
-        ('vph_only', '/tmp/bag', 3),
-        ('ftg', '', 2),
-        ('dwa', '/tmp/bag', 3),
+    # vph_node and mpc_node (the path check and the scan baselines read /scan) always; the recorder when recording;
+    # the live view when served (it reads /scan from its start)
+    for controller, record, foxglove_port, expected in (
+        ('vphmpc', '', None, 2),
+        ('vph_only', '/tmp/bag', None, 3),
+        ('ftg', '', None, 2),
+        ('dwa', '/tmp/bag', None, 3),
+        ('vphmpc', '', 0, 3),
+        ('dwa', '/tmp/bag', 8765, 4),
     ):
-        cfg = EpisodeConfig(scenario='/x/s.yaml', controller=controller, vehicle='manta', record=record)
+        cfg = EpisodeConfig(
+            scenario='/x/s.yaml', controller=controller, vehicle='manta', record=record, foxglove_port=foxglove_port
+        )
         assert f'min_scan_subscribers:={expected}' in node_command('sim_node', cfg, sim_result_path='/tmp/r.json')
 
 
 def test_the_simulator_waits_for_every_goal_subscriber():
     # vph_node always; mpc_node in the scan baselines, which steer towards the goal (each node two subscriptions:
-    # latched and volatile); the recorder's one when recording
-    for controller, record, expected in (
-        ('vphmpc', '', 2),
-        ('vph_only', '/tmp/bag', 3),
-        ('ftg', '', 4),
-        ('dwa', '/tmp/bag', 5),
+    # latched and volatile); the recorder's one when recording; the live view's one when served
+    for controller, record, foxglove_port, expected in (
+        ('vphmpc', '', None, 2),
+        ('vph_only', '/tmp/bag', None, 3),
+        ('ftg', '', None, 4),
+        ('dwa', '/tmp/bag', None, 5),
+        ('vphmpc', '', 0, 3),
+        ('ftg', '/tmp/bag', 8765, 6),
     ):
-        cfg = EpisodeConfig(scenario='/x/s.yaml', controller=controller, vehicle='manta', record=record)
+        cfg = EpisodeConfig(
+            scenario='/x/s.yaml', controller=controller, vehicle='manta', record=record, foxglove_port=foxglove_port
+        )
         assert f'min_goal_subscribers:={expected}' in node_command('sim_node', cfg, sim_result_path='/tmp/r.json')
 
 

@@ -8,14 +8,17 @@ the run's DDS domain and in a thread of the runner's process, forwards the messa
 
 - **Raw bytes**: its subscriptions take the serialised CDR (``raw=True``, as recorder_node does) and hand them to
   the server unchanged: nothing is deserialised.
-- **Only what is watched**: a topic is subscribed only while a client subscribes its channel. vph_node and
-  mpc_node build the histogram, the markers and the predicted path only while someone subscribes them, so a
-  server that nobody watches costs the stack nothing but the DDS discovery of one more participant.
-- **Not before the first /clock**: in lock-step the simulator counts the subscribers of ``/scan`` and
-  ``/goal_pose`` before its first scan (``runner.scan_subscribers``) and publishes its first ``/clock`` once they
-  are there. Counted there, a viewer's subscription let it start before mpc_node was ready: a missed lock-step
-  deadline, and a watched run that differed from an unwatched one. So the bridge subscribes nothing before it has
-  seen a clock.
+- **Only what is watched**, but for the simulator's gate: a topic is subscribed while a client subscribes its
+  channel. vph_node and mpc_node build the histogram, the markers and the predicted path only while someone
+  subscribes them, so a server that nobody watches costs the stack little more than the DDS discovery of one more
+  participant. The exception is :data:`GATE_TOPICS`.
+- **Counted by the simulator**: in lock-step the simulator waits for the readers of ``/scan`` and ``/goal_pose``
+  (``runner.scan_subscribers``, ``runner.goal_subscribers``) before its first scan. The bridge reads both from
+  its start, watched or not, and the runner counts it among them. So an episode starts only once the live view
+  has matched, and a client connected before it sees its first scan. Before this, the bridge subscribed nothing
+  until it had seen a clock (its reader, counted in place of mpc_node's, had let the simulator start early). An
+  empty-scenario episode (18.8 s of sim time, well under a second of wall time) then often ended before the
+  bridge had even discovered the simulator, about 3.5 s after the bridge's start: the client saw nothing.
 - **Polling**: every :data:`POLL_PERIOD` of wall time the thread takes the newest message of each subscribed topic
   (readers keep one, see :func:`reader_depth`) straight from its reader, with no executor and no wait set
   (:func:`take_newest`), and forwards it: the view refreshes at 20 Hz whatever the real-time factor, and the
@@ -47,6 +50,9 @@ SERVER_NAME = 'vphmpc_ros'
 #: Readers keep the newest message per poll, except where several publishers share a topic (every node reports on
 #: /diagnostics once a second): there, one report per node and poll.
 READER_DEPTHS = {'/diagnostics': 10}  # [messages]
+#: Read from the bridge's start, watched or not: the simulator counts the live view among their readers (module
+#: docstring).
+GATE_TOPICS = ('/scan', '/goal_pose')
 
 
 class LiveViewError(RuntimeError):
@@ -116,7 +122,6 @@ class FoxgloveBridge:
         self._thread: threading.Thread | None = None
         self._closed = False
         self._sim_time_ns = 0  # [ns] of the newest /clock
-        self._clock_seen = False  # the simulator has started (module docstring)
         self._time_sent_ns = -1  # [ns] the server time last broadcast
         self.forwarded = 0  # messages handed to the server
         self.error = ''  # why the polling thread stopped early, if it did
@@ -169,6 +174,9 @@ class FoxgloveBridge:
         # no executor spins this node (see take_newest), and it has no parameters: no parameter services
         self.node = rclpy.create_node('foxglove_bridge', context=self._ros_context, start_parameter_services=False)
         self._clock = _polled_subscription(self.node, Clock, '/clock', 1, raw=False)
+        for bridged in self._bridged:
+            if bridged.spec.name in GATE_TOPICS:
+                bridged.subscription = self._subscribe(bridged)
 
     @property
     def port(self) -> int:
@@ -196,9 +204,10 @@ class FoxgloveBridge:
                 return
 
     def poll(self) -> None:
-        """Take the messages of the watched topics, then the sim time; once a clock has come, subscribe the topics
-        clients watch (and unsubscribe the others); forward the messages, logged at the sim time, then send the sim
-        time. Called by the polling thread; call it directly only when the thread is not running.
+        """Take the messages of the subscribed topics, then the sim time; subscribe the topics clients watch (and
+        unsubscribe the others but :data:`GATE_TOPICS`); forward the messages, logged at the sim time (0 before the
+        first clock), then send the sim time. Called by the polling thread; call it directly only when the thread is
+        not running.
 
         The clock is taken after the messages: the simulator publishes the clock of each step before its other
         messages, so a message taken has its clock published already, and is logged no earlier than its stamp
@@ -213,9 +222,7 @@ class FoxgloveBridge:
         clock = take_newest(self._clock)
         if clock is not None:
             self._sim_time_ns = clock.clock.sec * 1_000_000_000 + clock.clock.nanosec
-            self._clock_seen = True
-        if self._clock_seen:
-            self._follow_clients()
+        self._follow_clients()
         for bridged, data in taken:
             bridged.channel.log(data, log_time=self._sim_time_ns)
             self.forwarded += 1
@@ -224,8 +231,10 @@ class FoxgloveBridge:
             self._time_sent_ns = self._sim_time_ns
 
     def _follow_clients(self) -> None:
-        """A ROS subscription for each channel that a client subscribes, none for the others."""
+        """A ROS subscription for each channel that a client subscribes, none for the others (but the gate's)."""
         for bridged in self._bridged:
+            if bridged.spec.name in GATE_TOPICS:
+                continue
             watched = bridged.channel.has_sinks()
             if watched and bridged.subscription is None:
                 bridged.subscription = self._subscribe(bridged)
@@ -246,7 +255,7 @@ class FoxgloveBridge:
         return _polled_subscription(self.node, _message_class(spec.msgtype), spec.name, qos, raw=True)
 
     def subscribed_topics(self) -> list[str]:
-        """The topics the bridge subscribes now (those some client watches), in contract order."""
+        """The topics the bridge subscribes now (the gate's and those some client watches), in contract order."""
         return [b.spec.name for b in self._bridged if b.subscription is not None]
 
     def close(self) -> None:

@@ -211,21 +211,26 @@ def percentiles_ms(samples_s: list[float]) -> dict[str, float]:
 
 def scan_subscribers(cfg: EpisodeConfig) -> int:
     """How many ``/scan`` subscribers the simulator waits for before its first scan: vph_node, mpc_node (every mode:
-    the scan baselines decide on it, vphmpc checks its predicted path against it) and the recorder when recording,
-    so that no node misses the first scans. Counting one too few let the first scan go out before vph_node matched:
-    it was lost, the simulator waited a whole ``lockstep_timeout`` (a missed deadline) and the run differed from the
-    next one.
+    the scan baselines decide on it, vphmpc checks its predicted path against it), the recorder when recording and
+    the live view when served (``foxglove_bridge.GATE_TOPICS``), so that no reader misses the first scans.
+    Counting one too few let the first scan go out before vph_node matched: it was lost, the simulator waited a
+    whole ``lockstep_timeout`` (a missed deadline) and the run differed from the next one.
     """
-    return 2 + bool(cfg.record)
+    return 2 + bool(cfg.record) + (cfg.foxglove_port is not None)
 
 
 def goal_subscribers(cfg: EpisodeConfig) -> int:
     """How many ``/goal_pose`` subscriptions the simulator waits for before its first scan: vph_node's and, in the
     scan baselines (they steer towards the goal), mpc_node's, :data:`~vphmpc_ros.ros.goals.GOAL_SUBSCRIPTIONS` each
-    (latched and volatile), and the recorder's when recording. Each topic is matched on its own: waiting for the
-    scan's subscribers alone can let the first scans reach vph_node before the latched goal.
+    (latched and volatile), the recorder's when recording and the live view's when served. Each topic is matched
+    on its own: waiting for the scan's subscribers alone can let the first scans reach vph_node before the latched
+    goal.
     """
-    return GOAL_SUBSCRIPTIONS * (1 + (family_of(cfg.controller) is Family.SCAN)) + bool(cfg.record)
+    return (
+        GOAL_SUBSCRIPTIONS * (1 + (family_of(cfg.controller) is Family.SCAN))
+        + bool(cfg.record)
+        + (cfg.foxglove_port is not None)
+    )
 
 
 def node_args(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
