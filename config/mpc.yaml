@@ -34,7 +34,6 @@ mpc_node:
     stuck_radius: 0.5              # [m] recoveries starting this near each other are at one place
     recovery_turn_round: true      # way behind: a k-point turn planned on the memory before retracing (beyond the paper)
     turn_round_segments: 7         # [-] the most full-lock segments of one turn-round
-    turn_round_delay: 0.5          # [s] the way behind this long while driving forward: try a turn-round
     turn_round_tolerance: 0.35     # [rad] the turn-round ends with the sub-goal this near straight ahead
     fallback_speed_factor: 0.5     # [-] speed factor while the QP does not solve
     max_iterations: 4000           # [-] OSQP iterations per step

@@ -184,37 +184,45 @@ ANGLES = np.radians(np.arange(-90.0, 91.0))
 SUBGOAL_DIRECTION = math.pi - 0.2  # [rad] world: where the sub-goal lies, seen from far away
 
 
-def behind_inputs(stamp, pose, speed, steering):
-    """An ok status with the sub-goal in :data:`SUBGOAL_DIRECTION` (way_behind while its bearing exceeds 90 deg),
-    heading straight on, with a scan that sees nothing within 80 m (all +inf: free space up to 5 m ahead, nothing
-    behind)."""
-    bearing = math.remainder(SUBGOAL_DIRECTION - pose[2], 2 * math.pi)
+BEHIND_FROM = 1.5  # [s] the sub-goal straight ahead before (the car drives on and sees), in SUBGOAL_DIRECTION after
+
+
+def behind_inputs(stamp, pose, speed, steering, blocked_while_behind=True):
+    """A status with the sub-goal straight ahead before :data:`BEHIND_FROM`, then in :data:`SUBGOAL_DIRECTION`
+    (way_behind while its bearing exceeds 90 deg): VPH+ ``blocked`` (no direction) while the way lies behind when
+    ``blocked_while_behind``, else ``ok`` straight on; with a scan that sees nothing within 80 m (all +inf: free
+    space up to 5 m ahead, nothing behind)."""
+    bearing = math.remainder(SUBGOAL_DIRECTION - pose[2], 2 * math.pi) if stamp >= BEHIND_FROM else 0.0
+    behind = abs(bearing) > math.pi / 2
+    blocked = behind and blocked_while_behind
     status = VphStatusReport(
-        VphState.OK,
+        VphState.BLOCKED if blocked else VphState.OK,
         stamp,
-        free_distance=10.0,
+        free_distance=0.0 if blocked else 10.0,
         goal_distance=20.0,
         subgoal_bearing=bearing,
-        way_behind=abs(bearing) > math.pi / 2,
+        way_behind=behind,
     )
     scan = (np.full(ANGLES.size, np.inf), ANGLES)
-    return ControlInputs(stamp, pose, speed, steering, status, pose[2], scan)
+    return ControlInputs(stamp, pose, speed, steering, status, None if blocked else pose[2], scan)
 
 
-def drive(controller, steps, pose=(0.0, 0.0, 0.0), speed=0.0):
+def drive(controller, steps, pose=(0.0, 0.0, 0.0), speed=0.0, blocked_while_behind=True):
     """Close the loop by the kinematics (eq. 1, steering as commanded, speed reached at once) for ``steps``."""
     pose, steering, results = np.array(pose, dtype=float), 0.0, []
     for k in range(steps):
-        result = controller.step(behind_inputs(0.05 * k, tuple(pose), speed, steering))
+        inputs = behind_inputs(0.05 * k, tuple(pose), speed, steering, blocked_while_behind)
+        result = controller.step(inputs)
         results.append(result)
         steering, speed = result.command.steering_angle, result.command.speed
         pose = arc_poses(pose, math.tan(steering) / CAR.wheelbase, speed * 0.05, 2)[-1]
     return results, pose
 
 
-def test_with_the_way_behind_the_car_stops_steers_at_rest_within_the_rate_limit_and_turns_forward_first():
+def test_blocked_with_the_way_behind_the_car_steers_at_rest_within_the_rate_limit_and_turns_forward_first():
+    # blocked for recovery_delay (1 s) once the way lies behind: the recovery begins and turns round first
     controller = build_controller('vphmpc', params_for_vehicle(CAR), CAR)
-    results, pose = drive(controller, 200)
+    results, pose = drive(controller, 300)
     steering = np.array([0.0] + [r.command.steering_angle for r in results])
     step = CAR.max_steering_rate * 0.05  # [rad] per command
     assert np.all(np.abs(np.diff(steering)) <= step + 1e-12)
@@ -229,6 +237,14 @@ def test_with_the_way_behind_the_car_stops_steers_at_rest_within_the_rate_limit_
     assert abs(math.remainder(pose[2] - SUBGOAL_DIRECTION, 2 * math.pi)) <= math.pi / 2
 
 
+def test_driving_forward_on_a_direction_of_vph_the_car_never_turns_round_though_the_way_lies_behind():
+    # the local planner's sub-goal behind the car while VPH+ leads on ahead (BARN's clutter): no turn-round, on
+    controller = build_controller('vphmpc', params_for_vehicle(CAR), CAR)
+    results, pose = drive(controller, 100, blocked_while_behind=False)
+    assert all(r.source is CommandSource.MPC for r in results)
+    assert pose[0] > 3.0  # 5 s, 3.5 of them with the way behind: on forward
+
+
 def test_without_the_switch_there_is_no_turn_round():
     controller = build_controller('vphmpc', params_for_vehicle(CAR, recovery_turn_round=False), CAR)
     results, _ = drive(controller, 40)
@@ -239,7 +255,7 @@ def test_a_brake_ends_the_turn_round():
     # a status that says stop (stuck, goal reached, the watchdog) ends the manoeuvre: the next step is driven as
     # without it
     controller = build_controller('vphmpc', params_for_vehicle(CAR), CAR)
-    results, _ = drive(controller, 20)
+    results, _ = drive(controller, 60)
     assert controller.turn is not None and results[-1].source is CommandSource.RECOVERY
     assert controller.brake(0.0, 'stuck').command.speed == 0.0
     assert controller.turn is None

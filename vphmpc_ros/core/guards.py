@@ -28,7 +28,8 @@ The guards, each switchable by parameter:
   or the body has seen, and drives it segment by segment (stopping to steer at rest, replanning from the pose
   reached after each segment) until the sub-goal's bearing is within ``turn_round_tolerance``; without a plan it
   retraces, trying again every :data:`TURN_RETRY_DISTANCE`, and once more (straight first segments included) when
-  the retrace is over. A UGV driving forward with the way behind for ``turn_round_delay`` tries one too.
+  the retrace is over. A UGV that drives forward on a direction of VPH+ tries none, even with the way behind: the
+  local planner's sub-goal swings behind the car in clutter that VPH+ drives through (BARN).
 
 Pure: numpy only; frames: world (the odometry's) for poses and points.
 """
@@ -146,7 +147,6 @@ class GuardedController:
         self._scans = 0  # scans given since the controller was built
         self.turn: _Turn | None = None  # the turn-round under way
         self._turn_tried_at: np.ndarray | None = None  # [m] where the last turn-round plan was tried
-        self._behind_since: float | None = None  # [s] stamp since when the status says the way lies behind
 
     @property
     def params(self):
@@ -237,21 +237,8 @@ class GuardedController:
         predicted = result.predicted
         if speed != result.command.speed:
             predicted = plan_path(p, state, heading, plan, speed)
-        if self._behind_long(inputs):
-            applied = held_steering(inputs.steering, p.max_steering_angle)
-            if (turned := self._try_turn(inputs, state, applied, obstacles)) is not None:
-                return turned
         command = replace(result.command, speed=speed, acceleration=acceleration)
         return replace(result, command=command, predicted=predicted, path_free_length=free)
-
-    def _behind_long(self, inputs: ControlInputs) -> bool:
-        """Whether the status has said the way lies behind for ``turn_round_delay`` of stamps (driving forward)."""
-        if not inputs.status.way_behind or not math.isfinite(inputs.stamp):
-            self._behind_since = None
-            return False
-        if self._behind_since is None or inputs.stamp < self._behind_since:
-            self._behind_since = inputs.stamp
-        return inputs.stamp - self._behind_since >= self.params.turn_round_delay
 
     def _no_direction(
         self, inputs: ControlInputs, pose: np.ndarray, valid_pose: bool, applied: float, obstacles: np.ndarray

@@ -106,7 +106,6 @@ class MpcParams:
     stuck_radius: float = 0.5  # [m] recoveries starting this near each other are at one place
     recovery_turn_round: bool = True  # vphmpc: a k-point turn where the way lies behind (core/turn_round.py)
     turn_round_segments: int = 7  # [-] the most segments of one turn-round
-    turn_round_delay: float = 0.5  # [s] the way behind this long while driving forward: a turn-round is tried
     turn_round_tolerance: float = 0.35  # [rad] a turn-round is done with the sub-goal this near straight ahead
     fallback_speed_factor: float = 0.5  # [-] speed factor while the solver fails
     max_iterations: int = 4000  # [-] OSQP iteration limit per step
@@ -145,7 +144,6 @@ class MpcParams:
             'recovery_speed',
             'recovery_distance',
             'turn_round_tolerance',
-            'turn_round_delay',
         )
         for f in fields(self):
             value = getattr(self, f.name)

@@ -281,15 +281,6 @@ CONTROLLER_SPECS = (
         30,
     ),
     ParamSpec(
-        'turn_round_delay',
-        DEFAULTS.turn_round_delay,
-        'vphmpc: the way behind (way_behind) this long while driving forward: the car stops and tries a turn-round '
-        '(a recovery with the way behind tries one at once)',
-        's',
-        0.0,
-        10.0,
-    ),
-    ParamSpec(
         'turn_round_tolerance',
         DEFAULTS.turn_round_tolerance,
         "vphmpc: a turn-round ends when the local planner's sub-goal bearing is within this of straight ahead",
