@@ -7,8 +7,10 @@ bench loads it (the scenario YAML it writes, ``vphmpc_ros.bench.suites``), the s
 ``config/mpc.yaml`` and what ``vphmpc-run`` sets: the vehicle, variant ``ours``, ``guards``), in the order the nodes
 call the cores (``nodes/vph_node.py`` ``_process_scan``, ``nodes/mpc_node.py`` through the input pairing), and every
 value that crosses a topic passed through its ROS message and back (the scan's and the command's float32, the
-status's text), so that the commands are those of the stack's lock-step run. What the lock-step loop does not need
-is left out: timers, diagnostics, visualisation, the episode topic.
+status's text), so that the commands are meant to be those of the stack's lock-step run. They are not always: on
+``barn_206`` (main ``7ed4d60``) the loop's status equals the stack's recorded one up to 0.45 s, then the gap approach
+engages a scan earlier than in vph_node and the episode ends otherwise (an open divergence, not yet found). What
+the lock-step loop does not need is left out: timers, diagnostics, visualisation, the episode topic.
 
 Prints, per world, the outcome, the sim time, the cycles and a hash of the commands (each cycle's stamp and the
 four float32 fields of ``/drive``): a change of the code that keeps every hash keeps every trajectory. Then, over
