@@ -7,10 +7,9 @@ bench loads it (the scenario YAML it writes, ``vphmpc_ros.bench.suites``), the s
 ``config/mpc.yaml`` and what ``vphmpc-run`` sets: the vehicle, variant ``ours``, ``guards``), in the order the nodes
 call the cores (``nodes/vph_node.py`` ``_process_scan``, ``nodes/mpc_node.py`` through the input pairing), and every
 value that crosses a topic passed through its ROS message and back (the scan's and the command's float32, the
-status's text), so that the commands are meant to be those of the stack's lock-step run. They are not always: on
-``barn_206`` (main ``7ed4d60``) the loop's status equals the stack's recorded one up to 0.45 s, then the gap approach
-engages a scan earlier than in vph_node and the episode ends otherwise (an open divergence, not yet found). What
-the lock-step loop does not need is left out: timers, diagnostics, visualisation, the episode topic.
+status's text; each message serialised to CDR and back, :func:`wire`), so that the commands are those of the
+stack's lock-step run. What the lock-step loop does not need is left out: timers, diagnostics, visualisation, the
+episode topic.
 
 Prints, per world, the outcome, the sim time, the cycles and a hash of the commands (each cycle's stamp and the
 four float32 fields of ``/drive``): a change of the code that keeps every hash keeps every trajectory. Then, over
@@ -43,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from rclpy.serialization import deserialize_message, serialize_message
 
 from vphmpc_ros.apps.runner import LOCKSTEP_ODOM_WAIT
 from vphmpc_ros.bench.barn import barn_dir
@@ -159,6 +159,15 @@ def patch_guards(clock: StageClock) -> None:
         setattr(guards, name, clock.timed(stage, getattr(guards, name)))
 
 
+def wire(msg):
+    """``msg`` as a subscriber receives it: serialised to CDR and back. rclpy keeps the Python float given to a
+    float32 field (the LaserScan's angles, every AckermannDrive field) until it serialises it; without this the loop's
+    simulator drove the unrounded command and, ~1e-8 m off after 0.45 s of ``barn_206``, the gap approach's decision
+    flipped a scan earlier than in the stack (reached in 8.8 s against the stack's stuck at 79.5 s).
+    """
+    return deserialize_message(serialize_message(msg), type(msg))
+
+
 def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> dict:
     """One lock-step episode of ``scenario_file``; its outcome, sim time, cycle count and command hash."""
     scenario = load_scenario(scenario_file)
@@ -217,11 +226,11 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
         began = clock.add('sim.raycast', began)
         state = sim.state()
         began = clock.add('sim.state', began)
-        odom_msg = vehicle_state_to_odometry(state, stamp, 'odom', 'base_link')
-        scan_msg = sim_scan_to_msg(ranges, sim.config.laser, stamp, 'laser')
+        odom_msg = wire(vehicle_state_to_odometry(state, stamp, 'odom', 'base_link'))
+        scan_msg = wire(sim_scan_to_msg(ranges, sim.config.laser, stamp, 'laser'))
         if sim.episode.waypoint != goal_index:
             goal_index = sim.episode.waypoint
-            goal_xy = pose_stamped_to_xy(goal_to_msg(sim.current_goal.x, sim.current_goal.y, stamp, 'odom'))
+            goal_xy = pose_stamped_to_xy(wire(goal_to_msg(sim.current_goal.x, sim.current_goal.y, stamp, 'odom')))
         x, y, yaw, speed = odometry_to_pose2d(odom_msg)
         scan_stamp, key = stamp_to_sec(scan_msg.header.stamp), stamp_to_ns(scan_msg.header.stamp)
         scan = laser_scan_to_polar(scan_msg)
@@ -305,8 +314,8 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
         began = clock.add('vph.vph', began)
 
         # mpc_node: the messages of the cycle through the pairing (odometry, scan, heading, status), then the step
-        status = msg_to_vph_status(vph_status_to_msg(report, scan_msg.header.stamp))
-        heading_yaw = pose_stamped_to_yaw(desired_heading_to_msg(x, y, heading, stamp, 'odom')) if ok else None
+        status = msg_to_vph_status(wire(vph_status_to_msg(report, scan_msg.header.stamp)))
+        heading_yaw = pose_stamped_to_yaw(wire(desired_heading_to_msg(x, y, heading, stamp, 'odom'))) if ok else None
         mpc_scan = laser_scan_to_arrays(scan_msg)
         began = clock.add('messages', began)
         actions = pairing.odometry(key, ((x, y, yaw), speed, 'odom'), scan_stamp)
@@ -327,7 +336,7 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
         inner = sum(clock.cycle[s] for s in ('mpc.points', 'mpc.memory', 'mpc.qp', 'mpc.path'))
         began = clock.add('mpc.rest', began)
         clock.cycle['mpc.rest'] -= inner
-        drive = drive_msg_to_command(drive_command_to_msg(command, stamp, 'base_link'))
+        drive = drive_msg_to_command(wire(drive_command_to_msg(command, stamp, 'base_link')))
         began = clock.add('messages', began)
         digest.update(
             struct.pack(

@@ -1,0 +1,43 @@
+"""``tools/profile_cycle.py``'s in-process loop drives the episode the stack drives over DDS: on a shipped BARN world
+whose outcome hangs on the float32 rounding of the messages, the loop ends as ``vphmpc-run``'s lock-step run does, at
+the same sim time.
+
+``barn_286``: with the commands left unrounded (rclpy keeps the Python float of a float32 field until it serialises
+it) the loop's car was ~1e-8 m off the stack's after 0.45 s, its gap approach decided otherwise on a later scan, and
+the loop reached the goal in 9.43 s where the stack ends ``stuck`` (main ``7ed4d60``).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from vphmpc_ros.apps.runner import EpisodeConfig, run_episode
+from vphmpc_ros.bench.barn import barn_dir
+from vphmpc_ros.bench.suites import barn_suite, write_scenario
+
+pytestmark = pytest.mark.stack
+ROOT = Path(__file__).resolve().parents[2]
+WORLD = 'barn_286'
+
+
+def profile_cycle():
+    """The tool as a module (``tools/`` is no package)."""
+    spec = importlib.util.spec_from_file_location('profile_cycle', ROOT / 'tools' / 'profile_cycle.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_in_process_loop_ends_the_episode_as_the_stack_does(tmp_path):
+    (scenario,) = barn_suite(barn_dir(), 'barn', names=(WORLD,)).scenarios
+    path = write_scenario(scenario, tmp_path / f'{WORLD}.yaml')
+    tool = profile_cycle()
+    loop = tool.episode(path, tool.StageClock(), None)
+    stack = run_episode(
+        EpisodeConfig(scenario=str(path), controller='vphmpc', log_dir=str(tmp_path / 'run'), wall_timeout=240.0)
+    )
+    assert stack.missed_deadlines == 0, 'a missed lock-step deadline changes the stack run'
+    assert (loop['outcome'], loop['time']) == (stack.outcome, stack.time), (loop, stack.error)
