@@ -96,7 +96,7 @@ from vphmpc_sim.simulator import SimConfig, Simulator
 from vphmpc_sim.world import SimulatorError
 
 ODOM_FRAME, BASE_FRAME, LASER_FRAME = 'odom', 'base_link', 'laser'
-STARTUP_SETTLE = 0.3  # [s] wall time from seeing the peers (and sending them the pose) to the first scan
+STARTUP_SETTLE = 0.3  # [s] wall time from seeing the peers (and sending them the pose) to the first scan, at most
 STARTUP_POLL = 0.01  # [s] wall time between looks for the peers before the first scan
 DIAGNOSTICS_PERIOD = 1.0  # [s] wall time between /diagnostics reports
 EPISODE_PERIOD = 1.0  # [s] sim time between /sim/episode messages while nothing but time and path change
@@ -519,7 +519,9 @@ class SimNode(Node):
                 if self._peers_seen_at is None:
                     self._peers_seen_at = now
                     self._publish_state()  # so that the controller knows the pose before the first scan
-                if now - self._peers_seen_at >= STARTUP_SETTLE:
+                # every reader holds the pose (reliable odometry, acknowledged): the first scan needs no more wait
+                held = self._odom_pub.wait_for_all_acked(Duration(seconds=0))
+                if held or now - self._peers_seen_at >= STARTUP_SETTLE:
                     self._start()
             elif now - self._waiting_since > self.cfg.startup_timeout:
                 self.get_logger().warning(
