@@ -163,7 +163,8 @@ def wire(msg):
     """``msg`` as a subscriber receives it: serialised to CDR and back. rclpy keeps the Python float given to a
     float32 field (the LaserScan's angles, every AckermannDrive field) until it serialises it; without this the loop's
     simulator drove the unrounded command and, ~1e-8 m off after 0.45 s of ``barn_206``, the gap approach's decision
-    flipped a scan earlier than in the stack (reached in 8.8 s against the stack's stuck at 79.5 s).
+    flipped a scan earlier than in the stack (reached in 8.8 s against the stack's stuck at 73.85 s, main
+    ``7ed4d60``).
     """
     return deserialize_message(serialize_message(msg), type(msg))
 
