@@ -89,11 +89,18 @@ def reader_depth(topic: str) -> int:
 
 @dataclass
 class _Bridged:
-    """One bridged topic: its contract entry, its Foxglove channel and, while watched, its ROS subscription."""
+    """One bridged topic: its contract entry, its Foxglove channel and, while watched (always, for a topic of
+    :data:`GATE_TOPICS`), its ROS subscription.
+    """
 
     spec: TopicSpec
     channel: Channel
     subscription: Subscription | None = None
+
+    @property
+    def gate(self) -> bool:
+        """Read from the bridge's start, watched or not (:data:`GATE_TOPICS`)."""
+        return self.spec.name in GATE_TOPICS
 
 
 class FoxgloveBridge:
@@ -175,7 +182,7 @@ class FoxgloveBridge:
         self.node = rclpy.create_node('foxglove_bridge', context=self._ros_context, start_parameter_services=False)
         self._clock = _polled_subscription(self.node, Clock, '/clock', 1, raw=False)
         for bridged in self._bridged:
-            if bridged.spec.name in GATE_TOPICS:
+            if bridged.gate:
                 bridged.subscription = self._subscribe(bridged)
 
     @property
@@ -233,7 +240,7 @@ class FoxgloveBridge:
     def _follow_clients(self) -> None:
         """A ROS subscription for each channel that a client subscribes, none for the others (but the gate's)."""
         for bridged in self._bridged:
-            if bridged.spec.name in GATE_TOPICS:
+            if bridged.gate:
                 continue
             watched = bridged.channel.has_sinks()
             if watched and bridged.subscription is None:

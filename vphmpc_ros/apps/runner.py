@@ -100,6 +100,11 @@ class EpisodeConfig:
     params: dict[str, dict[str, str]] = field(default_factory=dict)
     params_files: dict[str, list[str]] = field(default_factory=dict)  # --params-file: node -> files, in order
 
+    @property
+    def live_view(self) -> bool:
+        """Whether the run serves the Foxglove live view (``--foxglove``)."""
+        return self.foxglove_port is not None
+
 
 @dataclass
 class SteeringStats:
@@ -216,7 +221,7 @@ def scan_subscribers(cfg: EpisodeConfig) -> int:
     Counting one too few let the first scan go out before vph_node matched: it was lost, the simulator waited a
     whole ``lockstep_timeout`` (a missed deadline) and the run differed from the next one.
     """
-    return 2 + bool(cfg.record) + (cfg.foxglove_port is not None)
+    return 2 + bool(cfg.record) + cfg.live_view
 
 
 def goal_subscribers(cfg: EpisodeConfig) -> int:
@@ -226,11 +231,7 @@ def goal_subscribers(cfg: EpisodeConfig) -> int:
     on its own: waiting for the scan's subscribers alone can let the first scans reach vph_node before the latched
     goal.
     """
-    return (
-        GOAL_SUBSCRIPTIONS * (1 + (family_of(cfg.controller) is Family.SCAN))
-        + bool(cfg.record)
-        + (cfg.foxglove_port is not None)
-    )
+    return GOAL_SUBSCRIPTIONS * (1 + (family_of(cfg.controller) is Family.SCAN)) + bool(cfg.record) + cfg.live_view
 
 
 def node_args(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
