@@ -31,12 +31,12 @@ def ros_context():
 
 @pytest.fixture
 def executor(ros_context):
-    """The nodes' executor (:class:`~vphmpc_ros.ros.executor.SingleThreadedNoWakeExecutor`) on the test's own
-    context; its nodes are destroyed afterwards.
+    """The nodes' executor (:func:`~vphmpc_ros.ros.executor.node_executor`) on the test's own context; its nodes
+    are destroyed afterwards.
     """
-    from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+    from vphmpc_ros.ros.executor import node_executor
 
-    ex = SingleThreadedNoWakeExecutor(context=ros_context)
+    ex = node_executor(context=ros_context)
     try:
         yield ex
     finally:

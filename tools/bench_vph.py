@@ -313,7 +313,7 @@ def bench_node(
     from sensor_msgs.msg import LaserScan
 
     from vphmpc_ros.ros.conversions import msg_to_vph_status, stamp_key
-    from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+    from vphmpc_ros.ros.executor import node_executor
     from vphmpc_ros.ros.processes import NodeProcess, python_module_command, spin_until
 
     log_dir = tempfile.TemporaryDirectory(prefix='bench_vph_')
@@ -326,7 +326,7 @@ def bench_node(
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node('bench_vph', context=context)
-    executor = SingleThreadedNoWakeExecutor(context=context)  # what the nodes spin in: less overhead per message
+    executor = node_executor(context=context)  # what the nodes spin in
     executor.add_node(node)
     try:
         latched = QoSProfile(
@@ -437,7 +437,7 @@ def run_responder() -> int:
 
     from vphmpc_ros.core.status import VphStatusReport
     from vphmpc_ros.ros.conversions import desired_heading_to_msg, stamp_to_sec, vph_status_to_msg
-    from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+    from vphmpc_ros.ros.executor import node_executor, spin_until_shutdown
 
     rclpy.init()
     node = rclpy.create_node('vph_node')
@@ -452,9 +452,10 @@ def run_responder() -> int:
     node.create_subscription(LaserScan, 'scan', answer, qos_profile_sensor_data)
     node.create_subscription(Odometry, 'odom', lambda _msg: None, 10)
     node.create_subscription(PoseStamped, 'goal_pose', lambda _msg: None, 10)
-    executor = SingleThreadedNoWakeExecutor()
+    executor = node_executor()
+    executor.add_node(node)
     with contextlib.suppress(KeyboardInterrupt, ExternalShutdownException):  # how a stop ends the spin
-        rclpy.spin(node, executor=executor)
+        spin_until_shutdown(executor)
     return 0
 
 

@@ -50,7 +50,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import rclpy
 from ackermann_msgs.msg import AckermannDriveStamped
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
@@ -76,6 +75,7 @@ from vphmpc_ros.ros.conversions import (
     stamp_to_sec,
 )
 from vphmpc_ros.ros.events import advertise, subscribe
+from vphmpc_ros.ros.executor import spin_until_done
 from vphmpc_ros.ros.node_main import CONFIGURATION_ERRORS, run_node
 from vphmpc_ros.ros.params import ParameterError, ParamSpec, declare_params, install_validating_callback
 from vphmpc_ros.ros.tf_static import TF_STATIC_QOS
@@ -793,6 +793,12 @@ class SimNode(Node):
         super().destroy_node()
 
 
+def spin_until_finished(node: SimNode, executor) -> None:
+    """Spin the simulator alone until its episode ends (``shutdown_on_done``) or the context shuts down."""
+    executor.add_node(node)
+    spin_until_done(executor, node.finished)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point (``ros2 run vphmpc_ros sim_node``); exit code 2 for bad parameters, scenario or vehicle files,
     or a simulator that cannot start. It returns when the episode ends (``shutdown_on_done``) or at shutdown.
@@ -802,7 +808,7 @@ def main(args: list[str] | None = None) -> int:
         SimNode,
         args,
         configuration_errors=(*CONFIGURATION_ERRORS, SimulatorError),
-        spin=lambda node, executor: rclpy.spin_until_future_complete(node, node.finished, executor=executor),
+        spin=spin_until_finished,
     )
 
 

@@ -1,5 +1,8 @@
-"""The nodes' rclpy plumbing: the executor without a wasted wake-up per callback (vphmpc_ros/ros/executor.py) and the
+"""The nodes' rclpy plumbing: the executor (vphmpc_ros/ros/executor.py: rclpy's EventsExecutor, polled) and the
 QoS event handlers kept only where they can tell something (vphmpc_ros/ros/events.py)."""
+
+import threading
+import time
 
 import rclpy
 import rclpy.executors
@@ -8,6 +11,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profi
 from std_msgs.msg import Header
 
 from vphmpc_ros.ros.events import can_meet_incompatible_publisher, publisher_events, subscription_events
+from vphmpc_ros.ros.executor import spin_until_shutdown
 from vphmpc_ros.ros.processes import spin_until
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -16,24 +20,21 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability
 
 
 def counting_wait_sets(monkeypatch):
-    """Patch rclpy's WaitSet so that every wait is recorded as (subscriptions, guard conditions, timers) ready."""
-    waits = []
+    """Patch rclpy's WaitSet so that every wait set built is recorded."""
+    built = []
     base = rclpy.executors._rclpy.WaitSet
 
     class CountingWaitSet(base):
-        def wait(self, timeout):
-            result = super().wait(timeout)
-            waits.append(
-                tuple(len(self.get_ready_entities(kind)) for kind in ('subscription', 'guard_condition', 'timer'))
-            )
-            return result
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            built.append(self)
 
     monkeypatch.setattr(rclpy.executors._rclpy, 'WaitSet', CountingWaitSet)
-    return waits
+    return built
 
 
-def test_a_message_wakes_the_executor_once_and_timers_and_services_still_run(ros_context, executor, monkeypatch):
-    waits = counting_wait_sets(monkeypatch)
+def test_messages_timers_and_services_run_without_a_wait_set(ros_context, executor, monkeypatch):
+    built = counting_wait_sets(monkeypatch)
     node = rclpy.create_node('plumbing', context=ros_context)
     peer = rclpy.create_node('plumbing_peer', context=ros_context)
     executor.add_node(node)
@@ -42,16 +43,10 @@ def test_a_message_wakes_the_executor_once_and_timers_and_services_still_run(ros
     node.create_subscription(Header, '/plumbing', received.append, RELIABLE)
     publisher = peer.create_publisher(Header, '/plumbing', RELIABLE)
     spin_until(executor, lambda: publisher.get_subscription_count() == 1, 5.0, 'the subscription to match')
-    waits.clear()
     for k in range(30):
         publisher.publish(Header(frame_id=str(k)))
         spin_until(executor, lambda k=k: len(received) == k + 1, 5.0, f'message {k}')
-        executor.spin_once(timeout_sec=0.01)  # nothing is due: this wait should end by its timeout
     assert [m.frame_id for m in received] == [str(k) for k in range(30)]
-    # rclpy's own single-threaded executor wakes once more after each callback, for its guard condition alone
-    # (30 such waits here); this one does not
-    guard_only = [w for w in waits if w[1] > 0 and w[0] == 0 and w[2] == 0]
-    assert len(guard_only) <= 2, waits
 
     node.create_timer(0.01, lambda: ticks.append(1))
     spin_until(executor, lambda: len(ticks) >= 5, 5.0, 'five timer ticks')
@@ -61,6 +56,23 @@ def test_a_message_wakes_the_executor_once_and_timers_and_services_still_run(ros
     future = client.call_async(GetParameters.Request(names=['answer']))
     spin_until(executor, future.done, 5.0, 'the parameter service to answer')
     assert future.result().values[0].integer_value == 42
+    # rclpy's wait-set executors build a wait set per message taken (about ten per lock-step cycle); this one none
+    assert built == []
+
+
+def test_spinning_until_shutdown_sleeps_while_nothing_happens(ros_context, executor):
+    # the EventsExecutor's own spin() keeps a core busy while idle (a second of CPU per second); the nodes' loop
+    # waits for events instead: over 1 s of an idle node it uses a small fraction of that
+    node = rclpy.create_node('plumbing_idle', context=ros_context)
+    node.create_subscription(Header, '/plumbing_idle', lambda msg: None, RELIABLE)
+    executor.add_node(node)
+    stop = threading.Timer(1.0, lambda: rclpy.try_shutdown(context=ros_context))
+    cpu = time.thread_time()
+    stop.start()
+    spin_until_shutdown(executor)
+    used = time.thread_time() - cpu
+    assert not ros_context.ok()
+    assert used < 0.3, f'{used:.2f} s of CPU in 1 s of an idle spin'
 
 
 def test_only_subscriptions_that_can_meet_an_incompatible_publisher_get_an_event_handler(ros_context):

@@ -31,6 +31,7 @@ from vphmpc_ros.ros.conversions import (
     vph_status_to_msg,
     yaw_to_quaternion,
 )
+from vphmpc_ros.ros.executor import node_executor
 from vphmpc_ros.ros.params import ParameterError
 from vphmpc_ros.ros.processes import python_module_command, spin_until
 from vphmpc_ros.ros.tf_static import TF_STATIC_QOS
@@ -216,8 +217,13 @@ def test_tf_is_built_and_sent_only_while_someone_subscribes_it(ros_context, exec
     tfs = []
     driver.node.create_subscription(TFMessage, '/tf', tfs.append, 100)
     spin_until(executor, lambda: len(tfs) >= 3, 10.0, '/tf once it has a reader')
-    scans = {stamp_key(s.header.stamp) for s in driver.scans}
-    assert {stamp_key(t.transforms[0].header.stamp) for t in tfs} <= scans  # each stamped like a scan
+    stamps = {stamp_key(t.transforms[0].header.stamp) for t in tfs[:3]}
+
+    def scans():
+        return {stamp_key(s.header.stamp) for s in driver.scans}
+
+    # each stamped like a scan (the executor takes messages as they come: a cycle's scan may follow its /tf)
+    spin_until(executor, lambda: stamps <= scans(), 5.0, f'scans stamped {sorted(stamps - scans())}')
     assert len(sent) >= len(tfs)
 
 
@@ -325,7 +331,20 @@ def test_in_real_time_the_episode_clock_starts_when_the_controller_is_connected(
     assert stamp_to_sec(driver.scans[0].header.stamp) == 0.0  # the episode began with it, at sim time 0
 
 
-def deterministic_run(context, executor, scenario):
+def destroy_with_executor(executor, nodes):
+    """Shut ``executor`` down, then destroy ``nodes``: the EventsExecutor would still run queued callbacks of a
+    destroyed node (``InvalidHandle``), so a run whose nodes go away gets an executor of its own.
+    """
+    for node in nodes:
+        executor.remove_node(node)
+    executor.shutdown()
+    for node in nodes:
+        node.destroy_node()
+
+
+def deterministic_run(context, _executor, scenario):
+    executor = node_executor(context=context)
+
     def policy(scan):  # steer towards the more open side: the trajectory depends on every scan
         ranges = np.nan_to_num(np.array(scan.ranges), posinf=80.0)
         return 1.0, 0.4 * math.tanh(ranges[91:].mean() - ranges[:90].mean())
@@ -337,9 +356,7 @@ def deterministic_run(context, executor, scenario):
         (stamp_to_sec(o.header.stamp), o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.orientation.z)
         for o in driver.odoms[:60]
     ]
-    for node in (sim, driver.node):
-        executor.remove_node(node)
-        node.destroy_node()
+    destroy_with_executor(executor, (sim, driver.node))
     return poses
 
 
@@ -409,8 +426,9 @@ NOISY_RUN = dict(laser_noise_std=0.05, seed=5)
 CYCLES = 60  # compared laser periods: 3 s of sim time, /sim/episode at 0, 1 and 2 s
 
 
-def record_first_episode(context, executor, scenario):
+def record_first_episode(context, _executor, scenario):
     """A fresh sim_node's first CYCLES scans, their odometry and its /sim/episode values; the nodes destroyed."""
+    executor = node_executor(context=context)
     driver = Driver(context, executor, policy=steer_to_the_open_side)
     sim = start_sim(context, executor, scenario=scenario, **NOISY_RUN)
     spin_until(executor, lambda: len(driver.scans) >= CYCLES, 15.0, f'{CYCLES} scans')
@@ -419,9 +437,7 @@ def record_first_episode(context, executor, scenario):
     spin_until(executor, lambda: set(keys) <= set(odometry_values(driver.odoms)), 5.0, 'their odometry')
     odometry = odometry_values(driver.odoms)
     episodes = episode_values(driver.episodes, 0, (CYCLES - 1) * PERIOD)
-    for node in (sim, driver.node):
-        executor.remove_node(node)
-        node.destroy_node()
+    destroy_with_executor(executor, (sim, driver.node))
     return scans, [odometry[k] for k in keys], episodes
 
 

@@ -282,10 +282,10 @@ def test_a_goal_sent_once_by_a_volatile_or_a_latched_publisher_is_followed(harne
 
 def test_a_latched_goal_reaches_both_subscriptions_and_is_taken_once(harness):
     harness.send_goal(*goal_at(0.0, 6.0))
-    samples = harness.vph._goal_samples
+    samples = harness.vph._goal_copies
     harness.spin(lambda: samples.duplicates == 1, 'the second copy of the latched goal')
     harness.spin_for(0.2)
-    assert samples.duplicates == 1 and samples.stale == 0
+    assert samples.duplicates == 1
 
 
 def test_a_goal_latched_before_the_node_started_is_taken(ros_context, executor):

@@ -19,7 +19,7 @@ from rclpy.parameter_client import AsyncParameterClient
 
 from vphmpc_ros.apps.runner import EpisodeConfig, node_command, resolve_config
 from vphmpc_ros.core.registry import CONTROLLER_NAMES
-from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+from vphmpc_ros.ros.executor import node_executor
 from vphmpc_ros.ros.processes import spin_until
 
 pytestmark = pytest.mark.stack
@@ -98,7 +98,7 @@ def test_an_episode_after_another_drives_as_on_fresh_processes(tmp_path, node_pr
     result_path = tmp_path / 'sim_result.json'
     procs = [node_processes(name, node_command(name, cfg, result_path)) for name in ('mpc_node', 'vph_node')]
     node = rclpy.create_node('episode_switcher', context=ros_context)
-    executor = SingleThreadedNoWakeExecutor(context=ros_context)
+    executor = node_executor(context=ros_context)
     executor.add_node(node)
     try:
         # as vphmpc-run: the simulator once the controller's topics are up (it waits for its own subscribers, not for

@@ -1,40 +1,53 @@
-"""Which goal samples vph_node and mpc_node handle (:class:`vphmpc_ros.ros.goals.GoalSamples`): every sample once,
-never a late copy of an older one. Samples are (source timestamp [ns], publication sequence number)."""
+"""Which goals vph_node and mpc_node handle (:class:`vphmpc_ros.ros.goals.GoalCopies`): each sample of a latched
+publisher once, although it arrives on both goal subscriptions (0: transient local, 1: volatile)."""
 
-from vphmpc_ros.ros.goals import GoalSamples
+from geometry_msgs.msg import PoseStamped
 
+from vphmpc_ros.ros.goals import GoalCopies, goal_key
 
-def test_the_second_copy_of_a_sample_is_dropped():
-    # a latched publisher's sample reaches the transient-local and the volatile subscription
-    samples = GoalSamples()
-    assert samples.take(1_000, 1)
-    assert not samples.take(1_000, 1)
-    assert samples.take(2_000, 2)
-    assert not samples.take(2_000, 2)
-    assert (samples.duplicates, samples.stale) == (2, 0)
+LATCHED, VOLATILE = 0, 1
 
 
-def test_a_late_copy_of_an_older_sample_is_dropped():
-    # B (t 2000, #2) came in on the volatile subscription; A (t 1000, #1), resent at the latched one's match,
-    # arrives after it: the goal stays B, and B's own latched copy is a duplicate
-    samples = GoalSamples()
-    assert samples.take(2_000, 2)
-    assert not samples.take(1_000, 1)
-    assert not samples.take(2_000, 2)
-    assert (samples.duplicates, samples.stale) == (1, 1)
+def test_the_copy_on_the_other_subscription_is_dropped_in_either_order():
+    copies = GoalCopies()
+    assert copies.take('A', LATCHED)
+    assert not copies.take('A', VOLATILE)
+    assert copies.take('B', VOLATILE)  # the volatile copy first this time
+    assert not copies.take('B', LATCHED)
+    assert copies.duplicates == 2
 
 
-def test_samples_of_another_publisher_are_taken_whatever_its_clock_or_count():
-    # RViz's third goal (#3) after the simulator's 40th; then a publisher whose clock is behind, with a higher count
-    samples = GoalSamples()
-    assert samples.take(5_000, 40)
-    assert samples.take(6_000, 3)
-    assert samples.take(4_000, 7)
-    assert (samples.duplicates, samples.stale) == (0, 0)
+def test_two_latched_goals_in_flight_are_each_taken_once():
+    # A and B published back to back: both reach the transient-local subscription before their volatile copies
+    copies = GoalCopies()
+    assert [copies.take(k, LATCHED) for k in 'AB'] == [True, True]
+    assert [copies.take(k, VOLATILE) for k in 'AB'] == [False, False]
+    assert copies.duplicates == 2
 
 
-def test_without_sequence_numbers_every_sample_is_taken():
-    # an rmw that gives no sequence numbers: copies cannot be told apart, each is handled (the same goal twice)
-    samples = GoalSamples()
-    assert all(samples.take(0, 0) for _ in range(3))
-    assert samples.take(7, 2**64 - 1) and samples.take(7, 2**64 - 1)
+def test_the_same_goal_sent_again_by_a_volatile_publisher_is_taken_each_time():
+    # `ros2 topic pub --once` A, B, A (no stamp): only the volatile subscription gets them, none is a copy
+    copies = GoalCopies()
+    assert [copies.take(k, VOLATILE) for k in 'ABA'] == [True, True, True]
+    assert copies.duplicates == 0
+
+
+def test_each_goal_is_paired_once():
+    # a latched publisher sends A twice (two samples, four arrivals): each sample is taken once
+    copies = GoalCopies()
+    assert [copies.take('A', s) for s in (LATCHED, VOLATILE, LATCHED, VOLATILE)] == [True, False, True, False]
+    assert copies.duplicates == 2
+
+
+def test_the_key_tells_goals_by_frame_stamp_position_and_orientation():
+    def goal(**change):
+        msg = PoseStamped()
+        msg.header.frame_id = change.get('frame', 'odom')
+        msg.header.stamp.sec = change.get('sec', 3)
+        msg.pose.position.x = change.get('x', 1.0)
+        msg.pose.orientation.w = change.get('w', 1.0)
+        return msg
+
+    assert goal_key(goal()) == goal_key(goal())
+    for change in ({'frame': 'map'}, {'sec': 4}, {'x': 1.5}, {'w': 0.0}):
+        assert goal_key(goal(**change)) != goal_key(goal())

@@ -29,14 +29,14 @@ class EpisodeMonitor:
 
         from vphmpc_ros.ros.conversions import stamp_to_sec
         from vphmpc_ros.ros.events import subscribe
-        from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+        from vphmpc_ros.ros.executor import node_executor
 
         self._stamp_to_sec = stamp_to_sec
         self.context = Context()
         # the runner handles SIGINT itself (it must stop the nodes first), so rclpy installs no handler
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('episode_runner', context=self.context)
-        self.executor = SingleThreadedNoWakeExecutor(context=self.context)
+        self.executor = node_executor(context=self.context)
         self.executor.add_node(self.node)
         latched = QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL

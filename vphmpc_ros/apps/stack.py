@@ -5,8 +5,8 @@ r"""Every node of a stack in one process, on one executor: the ``one-process`` l
 
 Each ``--node NAME ARGS`` builds one node with ``ARGS`` (a JSON list: the ``--ros-args`` of that node alone, as
 ``ros2 run vphmpc_ros NAME ARGS`` would take them) in one rclpy context, and all of them spin in one
-:class:`~vphmpc_ros.ros.executor.SingleThreadedNoWakeExecutor`: a message between two nodes of the stack is one
-callback of the same thread, without a process switch, and the modules (numpy, scipy, osqp, pybullet, rclpy) are
+executor, the nodes' (:func:`~vphmpc_ros.ros.executor.node_executor`): a message between two nodes of the stack is
+one callback of the same thread, without a process switch, and the modules (numpy, scipy, osqp, pybullet, rclpy) are
 loaded once. This is the ROS 2 analogue of a component container, for rclpy nodes. Every node stays runnable alone
 (``ros2 run``); the runner's ``processes`` layout starts them so. What the layout costs and saves is measured in the
 README ("Process layout").
@@ -75,7 +75,7 @@ def run_stack(nodes: list[tuple[str, list[str]]]) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.logging import get_logger
 
-    from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+    from vphmpc_ros.ros.executor import node_executor, spin_until_shutdown
     from vphmpc_ros.ros.node_main import CONFIGURATION_ERRORS
     from vphmpc_ros.ros.params import check_overrides
     from vphmpc_sim.world import SimulatorError
@@ -85,7 +85,7 @@ def run_stack(nodes: list[tuple[str, list[str]]]) -> int:
     built = []
     code = EXIT_OK
     try:
-        executor = SingleThreadedNoWakeExecutor()
+        executor = node_executor()
         for name, args in nodes:
             try:
                 node = node_class(name)(cli_args=args)
@@ -95,7 +95,7 @@ def run_stack(nodes: list[tuple[str, list[str]]]) -> int:
                 get_logger(name).fatal(f'invalid configuration: {name}: {exc}')
                 return EXIT_BAD_CONFIGURATION
             executor.add_node(node)
-        executor.spin()
+        spin_until_shutdown(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (RCLError, RuntimeError):

@@ -579,7 +579,7 @@ class MpcNode(Node):
         if family is Family.HEADING:
             subscribe(self, PoseStamped, 'vph/desired_heading', self._on_heading, QOS_DEPTH)
         else:
-            self._goal_samples = subscribe_goal(self, self._on_goal)
+            self._goal_copies = subscribe_goal(self, self._on_goal)
         subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         install_validating_callback(
             self, SPECS, lambda v: same_family(self.config, build_config(v, self._vehicle)), self._apply

@@ -764,7 +764,7 @@ class VphNode(Node):
         # instead of no_goal, and an odometry and a scan of the same stamp pair at once, without an odom_wait timer
         subscribe(self, DiagnosticArray, 'sim/episode', self._on_episode, LATCHED_GOAL_QOS)
         self._tf_static = static_transform_reader(self)
-        self._goal_samples = subscribe_goal(self, self._on_goal)
+        self._goal_copies = subscribe_goal(self, self._on_goal)
         subscribe(self, Odometry, 'odom', self._on_odom, reliable)
         subscribe(self, LaserScan, 'scan', self._on_scan, qos_profile_sensor_data)
         self._stale_timer: Timer | None = None

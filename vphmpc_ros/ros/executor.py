@@ -1,44 +1,43 @@
-"""The executor the project's nodes spin in: rclpy's single-threaded executor without a wasted wake-up per callback.
+"""The executor every node of the project spins in: rclpy's ``EventsExecutor``, polled.
 
-rclpy's executors wrap each callback in a handler that triggers the executor's guard condition when the message
-has been taken and again when the callback has run, so that other threads of a multi-threaded executor re-add the
-entity to their wait sets. In a single-threaded executor nobody else waits: the next ``spin_once`` builds a new wait
-set anyway, which then returns at once for the guard alone: every message costs two wait-set builds, one of them
-for nothing (``test/node/test_ros_plumbing.py`` counts them: 200 messages, 401 waits with rclpy's executor, 201 with
-this one), and a lock-step cycle has about ten callbacks over the three nodes.
+rclpy's wait-set executors (``SingleThreadedExecutor`` and the like) rebuild a wait set of every subscription,
+timer, service and guard condition of their nodes, in Python, for each message they take: in a lock-step cycle
+(about ten callbacks over the three nodes of a stack) that was a quarter of the stack's CPU (README, "Process layout
+and start-up"). ``rclpy.experimental.EventsExecutor`` (in rclpy since Jazzy's 7.1.4, C++) queues each entity as the
+middleware reports it ready and runs the callbacks in that order, without a wait set.
 
-:class:`SingleThreadedNoWakeExecutor` gives the handlers a guard condition whose trigger does nothing; everything
-else, the wait set with the executor's own guard condition included, is rclpy's. It is only valid where no
-callback awaits (an awaiting task is resumed by that trigger), as in this project's nodes. When rclpy's internals
-differ from those it was written for (``_make_handler`` and ``_guard``), it behaves exactly as
-:class:`rclpy.executors.SingleThreadedExecutor`.
+Two of its limits in rclpy 7.1.5, both measured here, shape how the project uses it:
+- its ``spin()`` keeps a core busy while there is nothing to do (3.0 s of CPU in 3 s of an idle node), while
+  ``spin_once(timeout)`` sleeps until an event or the timeout: :func:`spin_until_shutdown` loops on the latter;
+- a subscription callback that takes a ``MessageInfo`` fails (``SystemError: null argument to internal routine``
+  on the first message), so no callback of the project takes one (:mod:`vphmpc_ros.ros.goals`).
 """
 
 from __future__ import annotations
 
-from rclpy.executors import SingleThreadedExecutor
+import contextlib
+
+import rclpy
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+
+POLL = 0.1  # [s] of wall time: how long one spin_once waits for an event before the shutdown check
 
 
-class _NoWake:
-    """Stands in for the executor's guard condition inside callback handlers: triggering it wakes no one."""
-
-    def trigger(self) -> None:
-        """Nothing to wake: the single thread that would wait is the one running the callback."""
+def node_executor(context: rclpy.context.Context | None = None) -> Executor:
+    """A new executor of the nodes' kind (module docstring) on ``context`` (default: rclpy's)."""
+    return EventsExecutor(context=context)
 
 
-_NO_WAKE = _NoWake()
+def spin_until_shutdown(executor: Executor) -> None:
+    """Run ``executor``'s callbacks until its context shuts down (Ctrl-C, SIGTERM, ``rclpy.shutdown``)."""
+    with contextlib.suppress(ExternalShutdownException):  # the shutdown came while it waited
+        while executor.context.ok():
+            executor.spin_once(timeout_sec=POLL)
 
 
-class SingleThreadedNoWakeExecutor(SingleThreadedExecutor):
-    """A single-threaded executor whose callback handlers do not wake it again (see the module docstring)."""
-
-    _patchable = hasattr(SingleThreadedExecutor, '_make_handler')
-
-    def _make_handler(self, entity, node, take_from_wait_list):
-        if not self._patchable or not hasattr(self, '_guard'):
-            return super()._make_handler(entity, node, take_from_wait_list)
-        guard, self._guard = self._guard, _NO_WAKE  # the handler captures the guard it is created with
-        try:
-            return super()._make_handler(entity, node, take_from_wait_list)
-        finally:
-            self._guard = guard
+def spin_until_done(executor: Executor, future) -> None:
+    """Run ``executor``'s callbacks until ``future`` is done or the context shuts down."""
+    with contextlib.suppress(ExternalShutdownException):
+        while executor.context.ok() and not future.done():
+            executor.spin_once(timeout_sec=POLL)

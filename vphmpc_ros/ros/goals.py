@@ -6,12 +6,18 @@ both: a transient-local one is incompatible with a volatile publisher (DDS deliv
 a latched goal published before it matched. So :func:`subscribe_goal` makes two, transient local first (the
 executor takes ready messages in the order of creation, so a latched goal is handled as before), then volatile.
 
-A sample of a latched publisher reaches both. :class:`GoalSamples` keeps the second copy out by the sample's
-identity, (source timestamp, publication sequence number) of its ``MessageInfo``, the same for the copies of one
-sample; so every goal is handled once, in the order it arrives, and a lock-step run gives the same goals in the
-same order as with one subscription. It also drops a late copy of an older sample (both its source timestamp and
-its sequence number below those of the goal in use): a latched sample resent at a match after a newer goal came
-in on the other subscription.
+A sample of a latched publisher reaches both, once each. :class:`GoalCopies` keeps the second copy out: a goal that
+arrives on one subscription equal, field for field, to a goal taken from the other one and not yet paired is that
+goal's copy (each of the latched publisher's samples has one copy per subscription, so each is paired once). A
+volatile publisher's goal reaches the volatile subscription alone and a latched goal resent at a match the
+transient-local one alone, so neither is mistaken for a copy of a goal of the same subscription: the same goal sent
+twice by ``ros2 topic pub --once`` is taken twice. So every goal is handled once, in the order it arrives, and a
+lock-step run gives the same goals in the same order as with one subscription.
+
+The copies are told apart by their content, not by the samples' ``MessageInfo`` (source timestamp, sequence
+number), because the stack's executor, rclpy's ``EventsExecutor`` (:mod:`vphmpc_ros.ros.executor`), cannot deliver
+a ``MessageInfo`` (rclpy 7.1.5: ``SystemError`` on the first message). What that costs: a goal resent by a latched
+publisher at a late match (after a newer goal came from elsewhere) is taken, as any goal that arrives later.
 """
 
 from __future__ import annotations
@@ -34,48 +40,51 @@ LATCHED_GOAL_QOS = QoSProfile(
 VOLATILE_GOAL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 #: how many goal subscriptions :func:`subscribe_goal` makes (the simulator's lock-step start waits for all)
 GOAL_SUBSCRIPTIONS = 2
-_REMEMBERED = 16  # sample identities kept: far more than the copies that can be in flight at once
-_UNSUPPORTED = (0, 2**64 - 1)  # sequence numbers of an rmw that gives none (RMW_MESSAGE_INFO_SEQUENCE_NUMBER_...)
+_REMEMBERED = 16  # unpaired goals kept per subscription: far more than the copies that can be in flight at once
 
 
-class GoalSamples:
-    """Which goal samples to handle: each sample once, never a late copy of an older one (module docstring).
+def goal_key(msg) -> tuple:
+    """What tells two goal messages apart: frame, stamp, position and orientation (equal for the copies of a sample)."""
+    p, q, stamp = msg.pose.position, msg.pose.orientation, msg.header.stamp
+    return (msg.header.frame_id, stamp.sec, stamp.nanosec, p.x, p.y, p.z, q.x, q.y, q.z, q.w)
 
-    Pure (no ROS): :meth:`take` gets the ``MessageInfo`` fields of each sample as they arrive.
+
+class GoalCopies:
+    """Which goals to handle: each of a latched publisher's samples once (module docstring).
+
+    Pure (no ROS): :meth:`take` gets each goal's :func:`goal_key` and the subscription (0 or 1) it arrived on.
     """
 
     def __init__(self) -> None:
-        self._seen: deque[tuple[int, int]] = deque(maxlen=_REMEMBERED)
-        self._current: tuple[int, int] | None = None  # (source timestamp [ns], sequence number) of the goal in use
+        self._unpaired: tuple[deque[tuple], deque[tuple]] = (deque(maxlen=_REMEMBERED), deque(maxlen=_REMEMBERED))
         self.duplicates = 0  # copies dropped (a latched publisher reaches both subscriptions)
-        self.stale = 0  # late copies of an older sample dropped
 
-    def take(self, source_timestamp: int, sequence_number: int) -> bool:
-        """Whether to handle the sample published at ``source_timestamp`` [ns] with ``sequence_number``."""
-        if sequence_number in _UNSUPPORTED:  # no identity to tell copies apart: handle every one
-            return True
-        key = (source_timestamp, sequence_number)
-        if key in self._seen:
+    def take(self, key: tuple, subscription: int) -> bool:
+        """Whether to handle the goal ``key`` that arrived on ``subscription``: not when it is the copy of an unpaired
+        goal taken from the other subscription (which is then paired).
+        """
+        other = self._unpaired[1 - subscription]
+        if key in other:
+            other.remove(key)
             self.duplicates += 1
             return False
-        self._seen.append(key)
-        if self._current is not None and key[0] < self._current[0] and key[1] < self._current[1]:
-            self.stale += 1
-            return False
-        self._current = key
+        self._unpaired[subscription].append(key)
         return True
 
 
-def subscribe_goal(node, callback: Callable[[Any], None]) -> GoalSamples:
+def subscribe_goal(node, callback: Callable[[Any], None]) -> GoalCopies:
     """Subscribe ``node`` to ``goal_pose`` (``geometry_msgs/PoseStamped``) twice, transient local then volatile;
-    ``callback(msg)`` gets every goal once. Returns the filter (its counters tell the copies it dropped).
+    ``callback(msg)`` gets every goal once. Returns the filter (its counter tells the copies it dropped).
     """
-    samples = GoalSamples()
+    copies = GoalCopies()
 
-    def on_goal(msg, info) -> None:
-        if samples.take(int(info['source_timestamp']), int(info['publication_sequence_number'])):
-            callback(msg)
+    def on_goal_of(subscription: int) -> Callable[[Any], None]:
+        def on_goal(msg) -> None:
+            if copies.take(goal_key(msg), subscription):
+                callback(msg)
 
-    for qos in (LATCHED_GOAL_QOS, VOLATILE_GOAL_QOS):
-        subscribe(node, PoseStamped, GOAL_TOPIC, on_goal, qos)
-    return samples
+        return on_goal
+
+    for index, qos in enumerate((LATCHED_GOAL_QOS, VOLATILE_GOAL_QOS)):
+        subscribe(node, PoseStamped, GOAL_TOPIC, on_goal_of(index), qos)
+    return copies

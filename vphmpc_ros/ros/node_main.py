@@ -18,7 +18,7 @@ from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.node import Node
 
-from vphmpc_ros.ros.executor import SingleThreadedNoWakeExecutor
+from vphmpc_ros.ros.executor import node_executor, spin_until_shutdown
 from vphmpc_ros.ros.params import check_overrides
 
 EXIT_OK = 0
@@ -32,7 +32,8 @@ NodeT = TypeVar('NodeT', bound=Node)
 
 def spin_forever(node: Node, executor: Executor) -> None:
     """Spin ``node`` until shutdown (the default of :func:`run_node`)."""
-    rclpy.spin(node, executor=executor)
+    executor.add_node(node)
+    spin_until_shutdown(executor)
 
 
 def run_node(
@@ -44,7 +45,7 @@ def run_node(
     spin: Callable[[NodeT, Executor], None] = spin_forever,
     finish: Callable[[NodeT], int] | None = None,
 ) -> int:
-    """Run one node in :class:`~vphmpc_ros.ros.executor.SingleThreadedNoWakeExecutor` and return its exit code.
+    """Run one node in the nodes' executor (:func:`~vphmpc_ros.ros.executor.node_executor`) and return its exit code.
 
     ``make_node`` raising one of ``configuration_errors`` logs ``invalid configuration: <message>`` as fatal and
     returns :data:`EXIT_BAD_CONFIGURATION`; ``finish`` (called before the node is destroyed) gives the exit code of a
@@ -60,7 +61,7 @@ def run_node(
         except configuration_errors as exc:
             get_logger(name).fatal(f'invalid configuration: {exc}')
             return EXIT_BAD_CONFIGURATION
-        spin(node, SingleThreadedNoWakeExecutor())
+        spin(node, node_executor())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:
