@@ -23,20 +23,24 @@ class EpisodeMonitor:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
 
         from vphmpc_ros.ros.conversions import stamp_to_sec
         from vphmpc_ros.ros.events import subscribe
-        from vphmpc_ros.ros.executor import node_executor
 
         self._stamp_to_sec = stamp_to_sec
         self.context = Context()
         # the runner handles SIGINT itself (it must stop the nodes first), so rclpy installs no handler
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('episode_runner', context=self.context)
-        self.executor = node_executor(context=self.context)
+        # rclpy's wait-set executor, not the nodes' (ros/executor.py): a poll spins until a spin_once(0) takes no
+        # message, and the EventsExecutor's spin_once(0) runs one queued event, which may be no message: polls then
+        # ended early, and sim_node outlived its episode by 0.5-2.3 s in all of 6 runs (vphmpc-run and
+        # tools/bench_stack.py, empty scenario); with this executor by 0.03-0.04 s in 5 of 6 (once 2.2 s)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         latched = QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL

@@ -11,6 +11,8 @@ Two of its limits in rclpy 7.1.5, both measured here, shape how the project uses
   ``spin_once(timeout)`` sleeps until an event or the timeout: :func:`spin_until_shutdown` loops on the latter;
 - a subscription callback that takes a ``MessageInfo`` fails (``SystemError: null argument to internal routine``
   on the first message), so no callback of the project takes one (:mod:`vphmpc_ros.ros.goals`).
+
+The runner's own node, which polls rather than spins, keeps rclpy's wait-set executor (:mod:`vphmpc_ros.apps.monitor`).
 """
 
 from __future__ import annotations
