@@ -570,9 +570,10 @@ class MpcNode(Node):
         self.config = config  # then replaced by _apply at each valid parameter change
         self._begin_episode(None)
         self._timer: Timer = self.create_timer(config.mpc.sample_time, self._on_timer)
-        # episode, laser pose, odometry, heading (goal), scan, status: the executor takes ready messages in this
-        # order, the order of creation, so a new episode id is acted on before the data of that episode, and the
-        # odometry and the goal that come with a status are there when it is answered
+        # the executor (ros/executor.py) runs callbacks in the order the messages arrive: sim_node has the new
+        # episode's id acknowledged before its first scan, and a cycle's odometry goes out before its scan, so a new
+        # episode id is acted on before the data of that episode, and the odometry and the goal that come with a
+        # status are there when it is answered
         subscribe(self, DiagnosticArray, 'sim/episode', self._on_episode, LATCHED_GOAL_QOS)
         self._tf_static = static_transform_reader(self)
         subscribe(self, Odometry, 'odom', self._on_odom, QOS_DEPTH)

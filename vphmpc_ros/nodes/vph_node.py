@@ -758,10 +758,10 @@ class VphNode(Node):
         self._histogram_pub = advertise(self, LaserScan, 'vph/histogram', qos_profile_sensor_data)
         self._markers_pub = advertise(self, MarkerArray, 'vph/markers', reliable)
         self._diagnostics_pub = advertise(self, DiagnosticArray, '/diagnostics', reliable)
-        # episode, the laser pose, goal, then odometry, then scans: the executor takes ready messages in the order
-        # their subscriptions were created, so a new episode id is acted on before the data of that episode, a goal
-        # and the first scan that arrive together (a loaded machine at the start of a lock-step run) give a direction
-        # instead of no_goal, and an odometry and a scan of the same stamp pair at once, without an odom_wait timer
+        # the executor (ros/executor.py) runs callbacks in the order the messages arrive, and sim_node sends them
+        # so: an episode's goal and id are acknowledged before its first scan, and a cycle's odometry goes out
+        # before its scan, so a new episode id is acted on before the data of that episode, the first scan finds the
+        # goal (a direction, not no_goal), and an odometry and a scan of the same stamp pair without an odom_wait
         subscribe(self, DiagnosticArray, 'sim/episode', self._on_episode, LATCHED_GOAL_QOS)
         self._tf_static = static_transform_reader(self)
         self._goal_copies = subscribe_goal(self, self._on_goal)

@@ -3,8 +3,7 @@
 RViz's "2D Goal Pose" and ``ros2 topic pub --once`` publish reliable and volatile; the simulator latches its goal
 (reliable, transient local, depth 1) so that a node that starts later still gets it. No single subscription takes
 both: a transient-local one is incompatible with a volatile publisher (DDS delivers nothing), a volatile one misses
-a latched goal published before it matched. So :func:`subscribe_goal` makes two, transient local first (the
-executor takes ready messages in the order of creation, so a latched goal is handled as before), then volatile.
+a latched goal published before it matched. So :func:`subscribe_goal` makes two, transient local and volatile.
 
 A sample of a latched publisher reaches both, once each. :class:`GoalCopies` keeps the second copy out: a goal that
 arrives on one subscription equal, field for field, to a goal taken from the other one and not yet paired is that

@@ -5,7 +5,8 @@ read it, as every ROS tool does. Without it (the standalone venv has no tf2_ros 
 is the minimal reader: one subscription to ``/tf_static`` (reliable, transient local, as static broadcasters
 publish; depth 100, so that the latched messages of several broadcasters all arrive), each message's transforms
 into a :class:`~vphmpc_ros.core.laser_pose.StaticTree`. Either way the subscription is on the node, served by its
-executor in the order of creation, so a lock-step run stays deterministic.
+executor with its other messages in the order they arrive (the simulator latches its transform before any scan), so a
+lock-step run stays deterministic.
 """
 
 from __future__ import annotations
