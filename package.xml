@@ -8,7 +8,7 @@
   <maintainer email="vphmpc-ros@example.com">vphmpc_ros developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
+  <exec_depend version_gte="7.1.4">rclpy</exec_depend>  <!-- rclpy.experimental.EventsExecutor -->
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
