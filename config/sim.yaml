@@ -15,6 +15,7 @@ sim_node:
     lockstep_timeout: 1.0       # [s] wall time to wait for /drive before advancing (a missed deadline)
     min_scan_subscribers: 1     # lock-step: /scan subscribers to wait for (vphmpc-run: vph_node, mpc_node, recorder)
     min_goal_subscribers: 0     # lock-step: /goal_pose subscribers to wait for (vphmpc-run: vph_node, baselines, recorder)
+    min_episode_subscribers: 0  # /sim/episode subscribers to wait for (vphmpc-run: vph_node, mpc_node, itself, recorder)
     startup_timeout: 10.0       # [s] wall time to wait for the controller before the first scan
     actuation_delay: 0.0        # [s] sim time from command to action
     result_path: ""             # JSON result at the episode's end and at exit; empty = none

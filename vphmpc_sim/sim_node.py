@@ -12,8 +12,9 @@ Time: ``real_time_factor`` > 0 advances one laser period every period / factor o
 fast as the controller answers: after the scan stamped t the simulation waits until a ``/drive`` stamped >= t
 arrives (or ``lockstep_timeout`` of wall time passes: a missed deadline), then advances one laser period. Before
 the first scan, in both modes (the episode clock starts when the controller is connected), it waits (up to
-``startup_timeout``) for ``/scan`` subscribers, a ``/drive`` publisher and ``/goal_pose`` subscribers that have
-acknowledged the goal (``min_scan_subscribers``, ``min_goal_subscribers``).
+``startup_timeout``) for ``/scan`` subscribers, a ``/drive`` publisher, ``/goal_pose`` subscribers that have
+acknowledged the goal and ``/sim/episode`` subscribers (``min_scan_subscribers``, ``min_goal_subscribers``,
+``min_episode_subscribers``).
 Commands act ``actuation_delay`` after they arrive (in simulated time). A non-finite command still answers its scan
 but is ignored (the previous command stays in force) and counted. When the episode ends the simulation stops; the result
 JSON (``result_path``) is written then and again at exit, with the episode's wall time (first scan to end) and, in
@@ -180,6 +181,17 @@ SPECS = (
         read_only=True,
     ),
     ParamSpec(
+        'min_episode_subscribers',
+        0,
+        '/sim/episode subscribers to wait for before the first scan (the episode runner counts vph_node, '
+        'mpc_node, its own monitor and the recorder: a monitor that matched only after a short episode ended '
+        'learnt of the end 1.3-2.6 s late, from the latched sample resent at the match)',
+        '-',
+        0,
+        100,
+        read_only=True,
+    ),
+    ParamSpec(
         'actuation_delay',
         0.0,
         'simulated time from receiving a command to acting on it (whole physics steps)',
@@ -207,6 +219,7 @@ class SimNodeConfig:
     startup_timeout: float  # [s] wall
     min_scan_subscribers: int
     min_goal_subscribers: int
+    min_episode_subscribers: int
     result_path: str
     shutdown_on_done: bool
 
@@ -244,6 +257,7 @@ def build_config(v: dict[str, Any]) -> SimNodeConfig:
         startup_timeout=v['startup_timeout'],
         min_scan_subscribers=v['min_scan_subscribers'],
         min_goal_subscribers=v['min_goal_subscribers'],
+        min_episode_subscribers=v['min_episode_subscribers'],
         result_path=v['result_path'],
         shutdown_on_done=v['shutdown_on_done'],
     )
@@ -502,6 +516,7 @@ class SimNode(Node):
             self._scan_pub.get_subscription_count() >= max(1, self.cfg.min_scan_subscribers)
             and self._goal_pub.get_subscription_count() >= self.cfg.min_goal_subscribers
             and self._goal_pub.wait_for_all_acked(Duration(seconds=0))
+            and self._episode_pub.get_subscription_count() >= self.cfg.min_episode_subscribers
             and (self.episode_id == 0 or self._episode_pub.wait_for_all_acked(Duration(seconds=0)))
             and self.count_publishers(self._drive_sub.topic_name) > 0  # resolved: remaps count
         )

@@ -577,6 +577,21 @@ def test_initialpose_in_another_frame_or_in_an_obstacle_is_rejected_and_counted(
     assert (sim.sim.start.x, sim.sim.start.y, sim.episode_id) == (2.0, 1.0, 2)
 
 
+def test_the_first_scan_waits_for_the_episode_subscribers(ros_context, executor, tmp_path):
+    # the runner's monitor must have matched /sim/episode before the episode runs, or it learns of a short
+    # episode's end late: with 2 subscribers required, the driver's alone holds the start
+    driver = Driver(ros_context, executor)
+    start_sim(ros_context, executor, scenario=write_scenario(tmp_path), min_episode_subscribers=2)
+    spin_until(executor, lambda: driver.drive_pub.get_subscription_count() > 0, 5.0, 'the /drive reader')
+    deadline = time.monotonic() + 1.0
+    spin_until(executor, lambda: time.monotonic() > deadline, 2.0)
+    assert driver.scans == []
+    monitor = rclpy.create_node('episode_monitor', context=ros_context)
+    executor.add_node(monitor)
+    monitor.create_subscription(DiagnosticArray, '/sim/episode', lambda msg: None, EPISODES)
+    spin_until(executor, lambda: len(driver.scans) >= 3, 5.0, 'scans once the second subscriber matched')
+
+
 def test_drive_commands_before_an_episodes_first_scan_are_dropped(ros_context, executor, tmp_path):
     driver = Driver(ros_context, executor, answer=False)
     # waits for 5 scan readers that never come, then starts after startup_timeout

@@ -109,6 +109,7 @@ def test_an_episode_after_another_drives_as_on_fresh_processes(tmp_path, node_pr
         spin_until(executor, lambda: time.monotonic() > settled, 5.0)
         # a deadline far beyond any step: on a loaded machine a missed one would change the run by itself
         sim = node_command('sim_node', cfg, result_path) + ['-p', f'lockstep_timeout:={LOCKSTEP_TIMEOUT}']
+        sim += ['-p', 'min_episode_subscribers:=2']  # vph_node's and mpc_node's: no runner's monitor here
         procs.append(node_processes('sim_node', sim))
         client = AsyncParameterClient(node, 'sim_node')
         fresh = wait_for_episode(result_path, 0, procs)

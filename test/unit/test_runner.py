@@ -135,6 +135,20 @@ def test_the_simulator_waits_for_every_goal_subscriber():
         assert f'min_goal_subscribers:={expected}' in node_command('sim_node', cfg, sim_result_path='/tmp/r.json')
 
 
+def test_the_simulator_waits_for_every_episode_subscriber():
+    # vph_node, mpc_node and the runner's monitor always; the recorder when recording; not the live view (it
+    # subscribes /sim/episode only while a client watches it)
+    for controller, record, foxglove_port, expected in (
+        ('vphmpc', '', None, 3),
+        ('dwa', '/tmp/bag', None, 4),
+        ('ftg', '', 8765, 3),
+    ):
+        cfg = EpisodeConfig(
+            scenario='/x/s.yaml', controller=controller, vehicle='manta', record=record, foxglove_port=foxglove_port
+        )
+        assert f'min_episode_subscribers:={expected}' in node_command('sim_node', cfg, sim_result_path='/tmp/r.json')
+
+
 def test_kill_option_is_parsed_and_checked():
     args = build_parser().parse_args(['--scenario', 'x', '--kill', 'vph_node@5.5'])
     assert config_from_args(args).kill == {'vph_node': 5.5}

@@ -234,6 +234,16 @@ def goal_subscribers(cfg: EpisodeConfig) -> int:
     return GOAL_SUBSCRIPTIONS * (1 + (family_of(cfg.controller) is Family.SCAN)) + bool(cfg.record) + cfg.live_view
 
 
+def episode_subscribers(cfg: EpisodeConfig) -> int:
+    """How many ``/sim/episode`` subscriptions the simulator waits for before its first scan: vph_node's,
+    mpc_node's, the runner's own monitor's (it learns the end of the episode and waits for mpc_node's final report
+    by it) and the recorder's when recording. The live view's is not counted: it subscribes only while watched. With
+    the monitor unmatched at a short episode's end, the runner learnt of it 1.3-2.6 s late (in 2 of 8
+    ``vphmpc-run`` of a BARN world, from the latched sample resent at the match) and stopped the stack that late.
+    """
+    return 3 + bool(cfg.record)
+
+
 def node_args(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]:
     """The ``--ros-args`` of one node: its parameter file from ``config/``, the ``--params-file`` and ``--param``
     overrides, and what the runner sets itself.
@@ -250,6 +260,7 @@ def node_args(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]
             startup_timeout=float(cfg.startup_timeout),
             min_scan_subscribers=scan_subscribers(cfg),
             min_goal_subscribers=goal_subscribers(cfg),
+            min_episode_subscribers=episode_subscribers(cfg),
         )
         if cfg.vehicle:
             overrides['vehicle'] = cfg.vehicle
@@ -314,6 +325,7 @@ RUNNER_PARAMETERS = {
         'startup_timeout': '(the runner)',
         'min_scan_subscribers': '(the runner)',
         'min_goal_subscribers': '(the runner)',
+        'min_episode_subscribers': '(the runner)',
     },
     'vph_node': {'vehicle': '--vehicle'},
     'mpc_node': {'vehicle': '--vehicle', 'controller': '--controller'},
