@@ -37,9 +37,9 @@ class EpisodeMonitor:
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('episode_runner', context=self.context)
         # rclpy's wait-set executor, not the nodes' (ros/executor.py): a poll spins until a spin_once(0) takes no
-        # message, and the EventsExecutor's spin_once(0) runs one queued event, which may be no message: polls then
-        # ended early, and sim_node outlived its episode by 0.5-2.3 s in all of 6 runs (vphmpc-run and
-        # tools/bench_stack.py, empty scenario); with this executor by 0.03-0.04 s in 5 of 6 (once 2.2 s)
+        # message, and the EventsExecutor's spin_once(0) runs one queued event, which may be no message: polls
+        # end early. With it here the runner stopped the stack 0.20-0.49 s after the episode's end (6 of 6
+        # vphmpc-run of a BARN world, 80a8157), with this executor 0.02-0.04 s (10 of 10)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         latched = QoSProfile(
