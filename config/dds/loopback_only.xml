@@ -29,6 +29,17 @@
     <participant profile_name="vphmpc_loopback_only" is_default_profile="true">
       <rtps>
         <builtin>
+          <!-- Participants announce themselves every 0.2 s, not every 3 s (Fast DDS's default): a participant that
+               missed another's first announcements (seen: the runner's monitor and a stack started together) found
+               it only at the next periodic one, up to 2.9 s later; with 0.2 s the simulator's wait for the
+               runner's match was 0.013-0.134 s in 10 of 10 runs of tools/bench_stack.py (before: 2.6-2.9 s in 2
+               of 6). On loopback the extra announcements cost nothing measurable. -->
+          <discovery_config>
+            <leaseAnnouncement>
+              <sec>0</sec>
+              <nanosec>200000000</nanosec>
+            </leaseAnnouncement>
+          </discovery_config>
           <!-- An explicit unicast discovery locator: with none, Fast DDS also listens for discovery on the
                multicast group 239.255.0.1 (a socket bound to that group, not to loopback). -->
           <metatrafficUnicastLocatorList>
