@@ -359,6 +359,11 @@ def test_diagnostics_report_state_and_compute_time(ros_context, executor):
     assert values['state'] == 'ok' and int(values['scans']) == 1 and int(values['reports_ok']) == 1
     assert int(values['beams']) == 181
     assert 0.0 < float(values['compute_time_mean_ms']) < 1000.0
+    # the episode's percentiles, under mpc_node's keys: one scan, so its time is the last, the p50 and the p99
+    assert int(values['compute_samples']) == 1 and values['episode_state'] == 'running'
+    last = float(values['compute_time_ms'])
+    assert float(values['compute_time_p50_ms']) == float(values['compute_time_p99_ms']) == last
+    assert last == pytest.approx(float(values['compute_time_mean_ms']), rel=1e-6)
 
 
 def test_run_time_parameters_are_validated_and_applied(harness):
@@ -492,12 +497,30 @@ def test_directions_are_planned_from_the_body_centre_by_default(ros_context, exe
 # --- time sanity and episodes (core/time_sanity.py) ---------------------------------------------------------------
 
 
-def episode_msg(episode_id):
-    """/sim/episode as sim_node builds it, for a running episode."""
+def episode_msg(episode_id, status='RUNNING'):
+    """/sim/episode as sim_node builds it (``status``: an EpisodeStatus name)."""
     from vphmpc_sim.conversions import episode_to_msg
     from vphmpc_sim.episode import EpisodeState, EpisodeStatus
 
-    return episode_to_msg(EpisodeState(EpisodeStatus.RUNNING, 0.0, 0.0, 0, math.inf), sec_to_stamp(0.0), episode_id)
+    state = EpisodeState(EpisodeStatus[status], 0.0, 0.0, 0, math.inf)
+    return episode_to_msg(state, sec_to_stamp(0.0), episode_id)
+
+
+def test_the_end_of_an_episode_is_reported_at_once_with_its_compute_times(ros_context, executor):
+    # the runner waits for this report (and mpc_node's): an episode can end before the periodic one (here 60 s)
+    h = Harness(ros_context, executor, diagnostic_period=60.0)
+    episode_pub = h.node.create_publisher(DiagnosticArray, '/sim/episode', LATCHED)
+    episode_pub.publish(episode_msg(3))
+    h.spin(lambda: h.vph._episodes.episode_id == 3, 'episode 3 seen')
+    h.send_odom(t=T0)
+    h.send_goal(*goal_at(0.0, 5.0))
+    assert h.scan(T0).state is VphState.OK and h.scan(T0 + 0.05).state is VphState.OK
+    h.diagnostics.clear()
+    episode_pub.publish(episode_msg(3, 'REACHED'))
+    h.spin(lambda: h.diagnostics, 'a report at the end')
+    values = {kv.key: kv.value for kv in h.diagnostics[-1].status[0].values}
+    assert (values['episode'], values['episode_state'], values['compute_samples']) == ('3', 'reached', '2')
+    assert float(values['compute_time_p50_ms']) <= float(values['compute_time_p99_ms'])
 
 
 @pytest.mark.parametrize('ahead', [5.0, 3600.0])  # [s]

@@ -79,11 +79,11 @@ class EpisodeMonitor:
                 continue
             node = status.hardware_id or status.name.split(':')[0].strip()
             with contextlib.suppress(ValueError):
-                if 'compute_time_p99_ms' in values:  # percentiles over every command (mpc_node): the newest wins
+                if 'compute_time_p99_ms' in values:  # percentiles over the episode (vph_node, mpc_node): newest wins
                     self.latency_percentiles[node] = {
                         'p50': float(values['compute_time_p50_ms']),
                         'p99': float(values['compute_time_p99_ms']),
-                        'n': int(values.get('commands', 0)),
+                        'n': int(values.get('compute_samples', values.get('commands', 0))),  # vph_node's, mpc_node's
                     }
                     self.latency_episode[node] = (values.get('episode', ''), values.get('episode_state', ''))
                 else:

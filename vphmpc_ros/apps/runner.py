@@ -686,16 +686,16 @@ class StackSession:
             self.complete(result)
         return result
 
-    def _wait_for_final_report(self, node: str = 'mpc_node', timeout: float = 2.0) -> None:
-        """Spin until ``node`` has reported its compute-time percentiles of the episode after its end (mpc_node
-        does so when sim/episode says it ended), at most ``timeout`` [s] wall: on a long-lived stack no shutdown
+    def _wait_for_final_report(self, nodes: tuple[str, ...] = ('vph_node', 'mpc_node'), timeout: float = 2.0) -> None:
+        """Spin until each of ``nodes`` has reported its compute-time percentiles of the episode after its end
+        (both do so when sim/episode says it ended), at most ``timeout`` [s] wall: on a long-lived stack no shutdown
         report follows, and an episode can end before the first periodic one.
         """
         assert self.monitor is not None
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            episode, state = self.monitor.latency_episode.get(node, ('', ''))
-            if episode == str(self.episode_id) and state in TERMINAL_STATES:
+            reports = [self.monitor.latency_episode.get(node, ('', '')) for node in nodes]
+            if all(episode == str(self.episode_id) and state in TERMINAL_STATES for episode, state in reports):
                 return
             self.monitor.spin_for(0.002)
 

@@ -65,6 +65,7 @@ from vphmpc_ros.core.status import VphStatusReport
 from vphmpc_ros.core.time_sanity import EpisodeTrigger, EpisodeWatch, stamp_ahead
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.conversions import (
+    EPISODE_RUNNING,
     InputError,
     diagnostics_to_msg,
     drive_command_to_msg,
@@ -92,7 +93,6 @@ QOS_DEPTH = 10
 ODOM_FRAME = 'odom'  # the frame of goals while no odometry has told its frame
 PERIOD_WINDOW = 20  # statuses over which the scan period is measured
 COMPUTE_WINDOW = 20000  # commands over which /diagnostics gives the compute-time percentiles (16 min at 20 Hz)
-EPISODE_RUNNING = 'running'  # sim/episode's state while an episode runs (every other state: it ended)
 DIAGNOSTIC_PERIOD = 1.0  # [s] wall (steady clock, so that reports go on while sim time stands still)
 DEFAULTS = MpcParams()
 

@@ -37,9 +37,11 @@ import dataclasses
 import math
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
@@ -73,11 +75,13 @@ from vphmpc_ros.core.vph import (
     recentre_goal,
 )
 from vphmpc_ros.ros.conversions import (
+    EPISODE_RUNNING,
     InputError,
     desired_heading_to_msg,
     diagnostics_to_msg,
     laser_scan_to_polar,
     msg_to_episode_id,
+    msg_to_episode_state,
     odometry_to_pose2d,
     pose_stamped_to_xy,
     stamp_to_ns,
@@ -96,6 +100,7 @@ from vphmpc_ros.ros.timers import DeadlineTimer
 NODE_NAME = 'vph_node'
 ODOM_FRAME = 'odom'  # the frame of goals while no odometry has told its frame
 _LOG_THROTTLE = 5.0  # [s] (steady clock) at most one repeated warning per this long
+COMPUTE_WINDOW = 20000  # scans over which /diagnostics gives the compute-time percentiles (16 min at 20 Hz)
 
 VEHICLE_SPEC = ParamSpec(
     'vehicle',
@@ -724,6 +729,8 @@ class _Counters:
     unknown_frame_scans: int = 0
     laser_pose: str = 'no scan yet'  # where the laser pose of the last scan came from (core.laser_pose.describe)
     compute_times: list = dataclasses.field(default_factory=list)  # [s] this period
+    # [ms] of the last COMPUTE_WINDOW scans of the episode, for its percentiles (bounded: nodes run for hours)
+    episode_compute_ms: deque = dataclasses.field(default_factory=lambda: deque(maxlen=COMPUTE_WINDOW))
     last_state: VphState | None = None
     last_bad_scan: str = ''  # why the last scan could not be used, '' when it could
     last_beams: int = 0
@@ -816,6 +823,7 @@ class VphNode(Node):
         self._planner = subgoal_guard(self._vehicle, self._settings)  # its map of what the laser has seen
         self._gap = gap_guard(self._vehicle, self._settings)  # the passage it lines up for
         self._counters = _Counters()
+        self._episode_state = EPISODE_RUNNING  # how sim/episode says the episode stands (a real robot: running)
         self._last_scan_time: Time | None = None  # node clock time of the last scan; set at the first stale check too
         if trigger is not None:
             self.get_logger().info(
@@ -850,6 +858,11 @@ class VphNode(Node):
             return
         if self._episodes.episode(episode_id):
             self._begin_episode(EpisodeTrigger.NEW_EPISODE)
+        state = msg_to_episode_state(msg)
+        if state != self._episode_state:
+            self._episode_state = state
+            if state != EPISODE_RUNNING:  # the episode ended: its final report, which the runner waits for
+                self._publish_diagnostics()
 
     # --- inputs -------------------------------------------------------------------------------------------------
 
@@ -1010,7 +1023,9 @@ class VphNode(Node):
             bad_scan = str(exc)
             self.get_logger().warning(f'bad scan: {bad_scan}; braking', throttle_duration_sec=_LOG_THROTTLE)
         if laser is not None:
-            self._counters.compute_times.append(time.perf_counter() - start)
+            elapsed = time.perf_counter() - start  # [s]
+            self._counters.compute_times.append(elapsed)
+            self._counters.episode_compute_ms.append(1e3 * elapsed)
 
         age = now.nanoseconds * 1e-9 - scan_stamp
         if bad_scan:
@@ -1159,13 +1174,30 @@ class VphNode(Node):
             ('compute_time_mean_ms', sum(times_ms) / len(times_ms) if times_ms else math.nan),
             ('compute_time_max_ms', times_ms[-1] if times_ms else math.nan),
             ('compute_scans_in_period', len(times_ms)),
+            *compute_percentiles(c.episode_compute_ms),
+            ('episode_state', self._episode_state),
         ]
         if state is VphState.UNKNOWN_FRAME:
             level = 'error'
         message = f'bad scan: {c.last_bad_scan}' if c.last_bad_scan else (state.value if state else 'no scan yet')
         self._diagnostics_pub.publish(
-            diagnostics_to_msg(f'{NODE_NAME}: VPH+', level, message, values, self.get_clock().now().to_msg(), 'vph')
+            diagnostics_to_msg(f'{NODE_NAME}: VPH+', level, message, values, self.get_clock().now().to_msg(), NODE_NAME)
         )
+
+
+def compute_percentiles(compute_ms) -> list[tuple[str, object]]:
+    """/diagnostics values of the scans' compute times ``compute_ms`` [ms] of the episode: the last, p50 and p99
+    (the keys of mpc_node's report, which the episode runner reads), and how many; none before the first scan.
+    """
+    if not compute_ms:
+        return []
+    times = np.asarray(compute_ms)
+    return [
+        ('compute_time_ms', float(times[-1])),
+        ('compute_time_p50_ms', float(np.percentile(times, 50))),
+        ('compute_time_p99_ms', float(np.percentile(times, 99))),
+        ('compute_samples', len(times)),
+    ]
 
 
 def main(args: list[str] | None = None) -> int:

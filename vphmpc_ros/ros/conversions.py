@@ -154,6 +154,9 @@ def msg_to_episode_id(msg) -> int:
     raise ValueError('no status named "episode" in the DiagnosticArray')
 
 
+EPISODE_RUNNING = 'running'  # sim/episode's state while an episode runs (every other state: it ended)
+
+
 def msg_to_episode_state(msg) -> str:
     """How the episode of a ``/sim/episode`` message stands: the ``message`` of its status named ``episode``
     (``running``, or how it ended: ``reached``, ``collision``, ``timeout``, ``stuck``); '' without that status.
