@@ -689,9 +689,11 @@ class StackSession:
     def _wait_for_final_report(self, nodes: tuple[str, ...] = ('vph_node', 'mpc_node'), timeout: float = 2.0) -> None:
         """Spin until each of ``nodes`` has reported its compute-time percentiles of the episode after its end
         (both do so when sim/episode says it ended), at most ``timeout`` [s] wall: on a long-lived stack no shutdown
-        report follows, and an episode can end before the first periodic one.
+        report follows, and an episode can end before the first periodic one. A node whose process has exited (a
+        ``--kill``) is not waited for.
         """
         assert self.monitor is not None
+        nodes = tuple(n for n in nodes if n not in self.procs or self.procs[n].returncode is None)
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             reports = [self.monitor.latency_episode.get(node, ('', '')) for node in nodes]
