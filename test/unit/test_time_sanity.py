@@ -59,3 +59,14 @@ def test_the_diagnostic_values_name_the_episode_and_count_the_triggers():
     values = dict(watch.diagnostic_values())
     assert (values['episode'], values['episode_resets']) == (1, 2)
     assert (values['episode_resets_clock_back'], values['episode_resets_new_episode']) == (1, 1)
+
+
+def test_the_end_of_an_episode_is_told_once_and_a_new_episode_runs_again():
+    watch = EpisodeWatch()
+    assert not watch.ended('running')
+    assert watch.ended('reached') and not watch.ended('reached')  # the latched end seen again: once
+    assert not watch.episode(0) and watch.state == 'reached'  # the first id seen begins nothing
+    assert watch.episode(1) and watch.state == 'running'  # a new episode runs
+    assert watch.ended('collision')
+    watch.clock(5)
+    assert watch.clock(1) and watch.state == 'running'  # so does one after a clock jump back

@@ -83,7 +83,7 @@ class EpisodeMonitor:
                     self.latency_percentiles[node] = {
                         'p50': float(values['compute_time_p50_ms']),
                         'p99': float(values['compute_time_p99_ms']),
-                        'n': int(values.get('compute_samples', values.get('commands', 0))),  # vph_node's, mpc_node's
+                        'n': int(values.get('compute_samples', 0)),
                     }
                     self.latency_episode[node] = (values.get('episode', ''), values.get('episode_state', ''))
                 else:

@@ -22,6 +22,9 @@ def stamp_ahead(stamp, now, tolerance) -> bool:
     return stamp - now > tolerance
 
 
+EPISODE_RUNNING = 'running'  # sim/episode's state while an episode runs (every other state: it ended)
+
+
 class EpisodeTrigger(enum.Enum):
     """Why a node begins a new episode."""
 
@@ -35,13 +38,15 @@ class EpisodeWatch:
     Feed it every clock reading of the node (:meth:`clock`, before the reading is used) and every episode id
     (:meth:`episode`); a true answer means: drop every piece of state now. A simulator reset usually trips both,
     the id first (it is published before the clock of the new episode), then the clock: two resets, of which the
-    second finds nothing to drop.
+    second finds nothing to drop. It also follows how sim/episode says the episode stands (:meth:`ended`), so that a
+    node reports once at its end.
     """
 
     def __init__(self) -> None:
         self.episode_id: int | None = None  # the last id seen on sim/episode; None: none yet (a real robot)
         self.last_now = None  # the latest clock reading fed in
         self.triggers = dict.fromkeys(EpisodeTrigger, 0)  # how many times each began an episode
+        self.state = EPISODE_RUNNING  # how sim/episode says the episode stands (a real robot: running throughout)
 
     def clock(self, now) -> bool:
         """A clock reading; True when it is earlier than the latest one: the clock went back."""
@@ -49,6 +54,7 @@ class EpisodeWatch:
         self.last_now = now
         if went_back:
             self.triggers[EpisodeTrigger.CLOCK_BACK] += 1
+            self.state = EPISODE_RUNNING
         return went_back
 
     def episode(self, episode_id: int) -> bool:
@@ -57,7 +63,13 @@ class EpisodeWatch:
         self.episode_id = episode_id
         if new:
             self.triggers[EpisodeTrigger.NEW_EPISODE] += 1
+            self.state = EPISODE_RUNNING
         return new
+
+    def ended(self, state: str) -> bool:
+        """A state from ``sim/episode``; True when it changed to an end (any state but running): the final report."""
+        changed, self.state = state != self.state, state
+        return changed and state != EPISODE_RUNNING
 
     def diagnostic_values(self) -> list[tuple[str, object]]:
         """The /diagnostics key-value pairs: the episode id ('none' without sim/episode) and the triggers."""

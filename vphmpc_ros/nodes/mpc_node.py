@@ -65,8 +65,9 @@ from vphmpc_ros.core.status import VphStatusReport
 from vphmpc_ros.core.time_sanity import EpisodeTrigger, EpisodeWatch, stamp_ahead
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.conversions import (
-    EPISODE_RUNNING,
+    COMPUTE_WINDOW,
     InputError,
+    compute_time_values,
     diagnostics_to_msg,
     drive_command_to_msg,
     laser_scan_to_arrays,
@@ -92,7 +93,6 @@ NODE_NAME = 'mpc_node'
 QOS_DEPTH = 10
 ODOM_FRAME = 'odom'  # the frame of goals while no odometry has told its frame
 PERIOD_WINDOW = 20  # statuses over which the scan period is measured
-COMPUTE_WINDOW = 20000  # commands over which /diagnostics gives the compute-time percentiles (16 min at 20 Hz)
 DIAGNOSTIC_PERIOD = 1.0  # [s] wall (steady clock, so that reports go on while sim time stands still)
 DEFAULTS = MpcParams()
 
@@ -521,15 +521,12 @@ def diagnostic_values(
     if result is None:
         raise ValueError('diagnostic_values: no command yet (log.last is None)')
     times = np.array(stats.solve_times) * 1e3 if stats.solve_times else np.array([math.nan])
-    compute = np.array(log.compute_times)
     return [
         ('controller', controller),
         ('vehicle', vehicle),
         ('command_source', result.source.value),
         ('solver_status', result.solver_status or '-'),
-        ('compute_time_ms', float(compute[-1])),
-        ('compute_time_p50_ms', float(np.percentile(compute, 50))),
-        ('compute_time_p99_ms', float(np.percentile(compute, 99))),
+        *compute_time_values(log.compute_times),
         ('solve_time_ms', result.solve_time * 1e3),
         ('solve_time_p50_ms', float(np.percentile(times, 50))),
         ('solve_time_p99_ms', float(np.percentile(times, 99))),
@@ -644,7 +641,6 @@ class MpcNode(Node):
         self._steering = 0.0  # [rad] the last commanded steering angle (held when braking)
         self._base_frame = 'base_link'  # child frame of the newest odometry: the frame of /drive
         self._reported: tuple[CommandSource, str, str] | None = None  # (source, level, message) last reported
-        self._episode_state = EPISODE_RUNNING  # how sim/episode says the episode stands (a real robot: running)
         self._odom_timer.follow(None)
         if trigger is not None:
             self.get_logger().info(
@@ -684,11 +680,8 @@ class MpcNode(Node):
             return
         if self._episodes.episode(episode_id):
             self._begin_episode(EpisodeTrigger.NEW_EPISODE)
-        state = msg_to_episode_state(msg)
-        if state != self._episode_state:
-            self._episode_state = state
-            if state != EPISODE_RUNNING:  # the episode ended: its final report, which a benchmark waits for
-                self._publish_diagnostics()
+        if self._episodes.ended(msg_to_episode_state(msg)):  # its final report, which a benchmark waits for
+            self._publish_diagnostics()
 
     # --- messages and timers in: events of the pairing -------------------------------------------------------
 
@@ -818,8 +811,7 @@ class MpcNode(Node):
         values = diagnostic_values(
             self.log, self.config.controller, self._vehicle.name, self._controller.stats, self._laser_pose
         )
-        values += self._episodes.diagnostic_values()
-        values.append(('episode_state', self._episode_state))
+        values += [*self._episodes.diagnostic_values(), ('episode_state', self._episodes.state)]
         stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(diagnostics_to_msg(f'{NODE_NAME}: MPC', level, message, values, stamp, NODE_NAME))
 

@@ -41,7 +41,6 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
@@ -75,8 +74,9 @@ from vphmpc_ros.core.vph import (
     recentre_goal,
 )
 from vphmpc_ros.ros.conversions import (
-    EPISODE_RUNNING,
+    COMPUTE_WINDOW,
     InputError,
+    compute_time_values,
     desired_heading_to_msg,
     diagnostics_to_msg,
     laser_scan_to_polar,
@@ -100,7 +100,6 @@ from vphmpc_ros.ros.timers import DeadlineTimer
 NODE_NAME = 'vph_node'
 ODOM_FRAME = 'odom'  # the frame of goals while no odometry has told its frame
 _LOG_THROTTLE = 5.0  # [s] (steady clock) at most one repeated warning per this long
-COMPUTE_WINDOW = 20000  # scans over which /diagnostics gives the compute-time percentiles (16 min at 20 Hz)
 
 VEHICLE_SPEC = ParamSpec(
     'vehicle',
@@ -823,7 +822,6 @@ class VphNode(Node):
         self._planner = subgoal_guard(self._vehicle, self._settings)  # its map of what the laser has seen
         self._gap = gap_guard(self._vehicle, self._settings)  # the passage it lines up for
         self._counters = _Counters()
-        self._episode_state = EPISODE_RUNNING  # how sim/episode says the episode stands (a real robot: running)
         self._last_scan_time: Time | None = None  # node clock time of the last scan; set at the first stale check too
         if trigger is not None:
             self.get_logger().info(
@@ -858,11 +856,8 @@ class VphNode(Node):
             return
         if self._episodes.episode(episode_id):
             self._begin_episode(EpisodeTrigger.NEW_EPISODE)
-        state = msg_to_episode_state(msg)
-        if state != self._episode_state:
-            self._episode_state = state
-            if state != EPISODE_RUNNING:  # the episode ended: its final report, which the runner waits for
-                self._publish_diagnostics()
+        if self._episodes.ended(msg_to_episode_state(msg)):  # its final report, which the runner waits for
+            self._publish_diagnostics()
 
     # --- inputs -------------------------------------------------------------------------------------------------
 
@@ -1174,8 +1169,8 @@ class VphNode(Node):
             ('compute_time_mean_ms', sum(times_ms) / len(times_ms) if times_ms else math.nan),
             ('compute_time_max_ms', times_ms[-1] if times_ms else math.nan),
             ('compute_scans_in_period', len(times_ms)),
-            *compute_percentiles(c.episode_compute_ms),
-            ('episode_state', self._episode_state),
+            *compute_time_values(c.episode_compute_ms),
+            ('episode_state', self._episodes.state),
         ]
         if state is VphState.UNKNOWN_FRAME:
             level = 'error'
@@ -1183,21 +1178,6 @@ class VphNode(Node):
         self._diagnostics_pub.publish(
             diagnostics_to_msg(f'{NODE_NAME}: VPH+', level, message, values, self.get_clock().now().to_msg(), NODE_NAME)
         )
-
-
-def compute_percentiles(compute_ms) -> list[tuple[str, object]]:
-    """/diagnostics values of the scans' compute times ``compute_ms`` [ms] of the episode: the last, p50 and p99
-    (the keys of mpc_node's report, which the episode runner reads), and how many; none before the first scan.
-    """
-    if not compute_ms:
-        return []
-    times = np.asarray(compute_ms)
-    return [
-        ('compute_time_ms', float(times[-1])),
-        ('compute_time_p50_ms', float(np.percentile(times, 50))),
-        ('compute_time_p99_ms', float(np.percentile(times, 99))),
-        ('compute_samples', len(times)),
-    ]
 
 
 def main(args: list[str] | None = None) -> int:

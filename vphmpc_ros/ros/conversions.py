@@ -154,9 +154,6 @@ def msg_to_episode_id(msg) -> int:
     raise ValueError('no status named "episode" in the DiagnosticArray')
 
 
-EPISODE_RUNNING = 'running'  # sim/episode's state while an episode runs (every other state: it ended)
-
-
 def msg_to_episode_state(msg) -> str:
     """How the episode of a ``/sim/episode`` message stands: the ``message`` of its status named ``episode``
     (``running``, or how it ended: ``reached``, ``collision``, ``timeout``, ``stuck``); '' without that status.
@@ -329,6 +326,25 @@ def vph_markers_to_msg(result, angles, header, window_radius: float):
             line_marker(VPH_MARKER_DIRECTION, 0, Marker.ARROW, ColorRGBA(r=0.1, g=0.8, b=0.1, a=1.0), [Point(), tip])
         )
     return MarkerArray(markers=markers)
+
+
+#: compute times kept for a node's /diagnostics percentiles (16 min at 20 Hz; bounded: nodes run for hours)
+COMPUTE_WINDOW = 20000
+
+
+def compute_time_values(compute_ms) -> list[tuple[str, object]]:
+    """The /diagnostics values of a node's compute times ``compute_ms`` [ms] (its last :data:`COMPUTE_WINDOW`): the
+    last, p50, p99 and how many, the keys the episode runner reads; none before the first.
+    """
+    if not compute_ms:
+        return []
+    times = np.asarray(compute_ms)
+    return [
+        ('compute_time_ms', float(times[-1])),
+        ('compute_time_p50_ms', float(np.percentile(times, 50))),
+        ('compute_time_p99_ms', float(np.percentile(times, 99))),
+        ('compute_samples', len(times)),
+    ]
 
 
 def diagnostics_to_msg(name: str, level: str, message: str, values, stamp: Time, hardware_id: str):
