@@ -161,3 +161,23 @@ def test_release_on_timeout_and_when_gone_elsewhere():
 def test_invalid_params_are_rejected(overrides):
     with pytest.raises(ValueError):
         params(**overrides)
+
+
+def test_the_wall_that_ends_the_way_is_no_passage():
+    # a 0.8 m slot at x = 3 and a solid wall at x = 5 behind it, both within reach (5 m): VPH+'s way from (0, -1)
+    # through the slot's middle meets the wall at x = 5, so its free part ends short of it (D = 4.4 m, say)
+    slot, behind = slot_wall(3.0, -0.4, 0.4), slot_wall(5.0, 10.0, 10.0)
+    points = np.vstack((slot, behind))
+    origin = (0.0, -1.0)
+    direction = math.atan2(1.0, 3.0)  # 18.4° off the slot's axis
+    # along the whole reach, the narrowest crossing is two neighbouring points of the far wall, 5 cm apart
+    end = passage_along(points, origin, direction, 5.0 / math.cos(direction) + 0.5, 0.95)
+    assert end is not None and end.width == pytest.approx(0.05, abs=1e-9)
+    # along the free part of the way, the slot's edges
+    gap = GapApproach(params(reach=6.0))
+    assert gap.consider(0.0, origin, direction, points, direction, free_distance=4.4)
+    assert gap.passage is not None
+    assert gap.passage.centre == pytest.approx((3.0, 0.0), abs=1e-9)
+    assert gap.passage.width == pytest.approx(0.8, abs=1e-9)
+    # without the free distance the far wall's pair is taken, narrower than min_width: no engagement
+    assert not GapApproach(params(reach=6.0)).consider(0.0, origin, direction, points, direction)

@@ -157,16 +157,27 @@ class GapApproach:
         """Back to VPH+'s own way."""
         self.passage = None
 
-    def consider(self, stamp: float, origin, heading: float, points, direction: float) -> bool:
+    def consider(
+        self,
+        stamp: float,
+        origin,
+        heading: float,
+        points,
+        direction: float,
+        free_distance: float = math.inf,
+    ) -> bool:
         """Not engaged: look along VPH+'s ``direction`` [rad, world] from P_r at ``origin`` (x, y) [m] among the scan's
         obstacle ``points`` (N, 2) [m, world] for a passage to line up for (open, at least ``min_width`` and less
         than ``tight_width`` wide, the ``heading`` [rad] off its axis, far enough ahead); engage when there is one.
-        Returns whether engaged.
+        Only the way's free part counts, its first ``free_distance`` [m] (VPH+'s D of ``direction``): beyond it
+        lies the obstacle that ends the way, whose neighbouring points are no passage (measured: MRPB
+        ``office02_1``, a 0.9 m door with a wall 2 m behind it; the "narrowest crossing" was two points of that
+        wall 5 cm apart, and the door was never lined up for). Returns whether engaged.
         """
         p = self.params
         if self.engaged:
             return True
-        passage = passage_along(points, origin, direction, p.reach, p.tight_width)
+        passage = passage_along(points, origin, direction, min(p.reach, free_distance), p.tight_width)
         if passage is None or not p.min_width <= passage.width < p.tight_width:
             return False
         if not is_open(points, passage):

@@ -599,7 +599,7 @@ def gap_goal(
     if not gap.engaged and forward and result.status is VphState.OK and result.direction is not None:
         # the points within reach of P_r: those of the window beyond P_r, seen from the laser ahead of it
         points = scan_points_world(ranges, scan.angles, base_pose, laser_x, gap.params.reach + laser_x)
-        gap.consider(stamp, origin, yaw, points, yaw + result.direction)
+        gap.consider(stamp, origin, yaw, points, yaw + result.direction, result.free_distance)
     point = gap.subgoal(stamp, origin)
     if point is None:
         return None
