@@ -181,3 +181,17 @@ def test_the_wall_that_ends_the_way_is_no_passage():
     assert gap.passage.width == pytest.approx(0.8, abs=1e-9)
     # without the free distance the far wall's pair is taken, narrower than min_width: no engagement
     assert not GapApproach(params(reach=6.0)).consider(0.0, origin, direction, points, direction)
+
+
+def test_no_engagement_while_the_target_lies_beyond_the_window():
+    wall = slot_wall(5.0, -0.4, 0.4)
+    origin, direction = (1.0, -1.5), math.atan2(1.5, 4.0)  # as in the engaging case above
+    heading = direction
+    # VPH+'s target 100° to the right of the heading: outside the 90° window, no lining up
+    assert not GapApproach(params()).consider(0.0, origin, heading, wall, direction, target_bearing=math.radians(-100))
+    assert not GapApproach(params()).consider(0.0, origin, heading, wall, direction, target_bearing=math.nan)
+    # 80° off: inside it
+    assert GapApproach(params()).consider(0.0, origin, heading, wall, direction, target_bearing=math.radians(80))
+    # a narrower window of 60° excludes 80°
+    narrow = GapApproach(params(target_window=math.radians(60)))
+    assert not narrow.consider(0.0, origin, heading, wall, direction, target_bearing=math.radians(80))

@@ -45,6 +45,7 @@ class GapParams:
     reach: float = 5.0  # [m] passages no farther than this along VPH+'s direction (its window L)
     through: float = 1.0  # [m] the axis line ends this far beyond the passage's centre; released there
     timeout: float = 15.0  # [s] engaged this long at most
+    target_window: float = 0.5 * math.pi  # [rad] line up only with VPH+'s target (goal, sub-goal) within this
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -165,6 +166,7 @@ class GapApproach:
         points,
         direction: float,
         free_distance: float = math.inf,
+        target_bearing: float = 0.0,
     ) -> bool:
         """Not engaged: look along VPH+'s ``direction`` [rad, world] from P_r at ``origin`` (x, y) [m] among the scan's
         obstacle ``points`` (N, 2) [m, world] for a passage to line up for (open, at least ``min_width`` and less
@@ -172,11 +174,18 @@ class GapApproach:
         Only the way's free part counts, its first ``free_distance`` [m] (VPH+'s D of ``direction``): beyond it
         lies the obstacle that ends the way, whose neighbouring points are no passage (measured: MRPB
         ``office02_1``, a 0.9 m door with a wall 2 m behind it; the "narrowest crossing" was two points of that
-        wall 5 cm apart, and the door was never lined up for). Returns whether engaged.
+        wall 5 cm apart, and the door was never lined up for). And only while VPH+'s target lies within
+        ``target_window`` of the heading (``target_bearing`` [rad], from P_r, relative to the heading): with the
+        target beyond it, VPH+'s direction is the admissible one nearest a target it cannot head for, and lining up
+        would commit the UGV to a passage that leads away (measured: MRPB ``office02_3``, the target 138° off, a
+        door lined up for and driven through southwards, away from the goal, until the time limit). Returns
+        whether engaged.
         """
         p = self.params
         if self.engaged:
             return True
+        if not abs(target_bearing) <= p.target_window:  # NaN (no target): no passage either
+            return False
         passage = passage_along(points, origin, direction, min(p.reach, free_distance), p.tight_width)
         if passage is None or not p.min_width <= passage.width < p.tight_width:
             return False

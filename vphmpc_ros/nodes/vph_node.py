@@ -571,6 +571,7 @@ def gap_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> GapApproach 
         lookahead=1.2 * vehicle.min_turning_radius,
         reach=settings.vph.window_radius,
         through=vehicle.body_length,
+        target_window=settings.vph.max_direction_angle,
     )
     return GapApproach(params)
 
@@ -599,7 +600,7 @@ def gap_goal(
     if not gap.engaged and forward and result.status is VphState.OK and result.direction is not None:
         # the points within reach of P_r: those of the window beyond P_r, seen from the laser ahead of it
         points = scan_points_world(ranges, scan.angles, base_pose, laser_x, gap.params.reach + laser_x)
-        gap.consider(stamp, origin, yaw, points, yaw + result.direction, result.free_distance)
+        gap.consider(stamp, origin, yaw, points, yaw + result.direction, result.free_distance, result.goal_bearing)
     point = gap.subgoal(stamp, origin)
     if point is None:
         return None
