@@ -177,9 +177,9 @@ class GapApproach:
         wall 5 cm apart, and the door was never lined up for). And only while VPH+'s target lies within
         ``target_window`` of the heading (``target_bearing`` [rad], from P_r, relative to the heading): with the
         target beyond it, VPH+'s direction is the admissible one nearest a target it cannot head for, and lining up
-        would commit the UGV to a passage that leads away (measured: MRPB ``office02_3``, the target 138° off, a
-        door lined up for and driven through southwards, away from the goal, until the time limit). Returns
-        whether engaged.
+        would commit the UGV to a passage that leads away (measured: BARN ``barn_286``, lined up with a 0.5 m
+        passage with the planner's sub-goal 110° off, then again and again, stuck at 20.2 s; reached in 18.7 s
+        with this rule, and 249 of the 250 BARN worlds against 245). Returns whether engaged.
         """
         p = self.params
         if self.engaged:
