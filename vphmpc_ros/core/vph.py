@@ -285,10 +285,18 @@ class _BeamGeometry:
             self.band_cost[0] = 0.0
 
     @functools.cached_property
-    def unit(self) -> tuple[np.ndarray, np.ndarray]:
-        """(cos θ_i, sin θ_i), each (n,) float64 [1]: the unit vector of each beam (NaN for a non-finite angle)."""
+    def unit_rows(self) -> np.ndarray:
+        """(2, n) float64 [1]: cos θ_i, then sin θ_i, the unit vector of each beam (NaN for a non-finite angle)."""
+        rows = np.empty((2, self.size))
         with contextlib.nullcontext() if self.all_finite else np.errstate(invalid='ignore'):
-            return np.cos(self._angles), np.sin(self._angles)
+            np.cos(self._angles, out=rows[0])
+            np.sin(self._angles, out=rows[1])
+        return rows
+
+    @property
+    def unit(self) -> tuple[np.ndarray, np.ndarray]:
+        """(cos θ_i, sin θ_i), each (n,) float64 [1]: the rows of :attr:`unit_rows`."""
+        return self.unit_rows[0], self.unit_rows[1]
 
     def dense(self) -> tuple[np.ndarray, np.ndarray]:
         """(n, n) float32 matrices [j, i] of sin|α_ij| where |α_ij| < 90° (+inf elsewhere and for unknown angles,
@@ -418,12 +426,11 @@ def strip_distances(
     reach it either (a gap, not the side of a single obstacle). There D_i = max(D_i(w) − (R − w), 0): the w-strip's
     obstacles block it, and the margin kept at its end stays R (eq. 10). None or w ≥ R: the paper's D.
     """
-    wide = reachable_distances(d, is_hit, angles, robot_radius)
-    if strip_half_width is None or strip_half_width >= robot_radius or wide.size < 3:
-        return wide
-    narrow = np.maximum(
-        reachable_distances(d, is_hit, angles, strip_half_width) - (robot_radius - strip_half_width), 0.0
-    )
+    if strip_half_width is None or strip_half_width >= robot_radius or d.size < 3:
+        return reachable_distances(d, is_hit, angles, robot_radius)
+    # both strips from one evaluation of the pairs (the narrow strip's blocking pairs are among the wide one's)
+    wide, narrow_w = _reachable(d, is_hit, angles, (robot_radius, strip_half_width))
+    narrow = np.maximum(narrow_w - (robot_radius - strip_half_width), 0.0)
     with np.errstate(invalid='ignore'):
         opens = narrow >= reach  # NaN (unknown): False
         only_narrow = opens & ~(wide >= reach)
@@ -450,18 +457,29 @@ def reachable_distances(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, r
     neighbouring directions, the others against every direction: the same pairs as eq. (8), far less work when
     the obstacles are not all close. On evenly spaced beams spanning at most 270° (a ``LaserScan`` seen from the
     laser) the band is one of index offsets, with the trigonometry of the offsets computed once per scanner
-    (:func:`_uniform_nearest`); otherwise (beams recentred on P_r, a 360° scanner) the band runs over the beams
-    sorted by angle, circularly (:func:`_sorted_nearest`).
+    (:func:`_uniform_nearest`); otherwise (beams recentred on P_r, a 360° scanner) every pair at once when they are
+    few (:func:`_all_pairs_nearest`), else the band runs over the beams sorted by angle, circularly
+    (:func:`_sorted_nearest`).
+    """
+    return _reachable(d, is_hit, angles, (robot_radius,))[0]
+
+
+def _reachable(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, radii: tuple[float, ...]) -> list[np.ndarray]:
+    """:func:`reachable_distances` for each strip half-width R of ``radii`` [m], the widest first: one D (n,) [m]
+    per radius. Seen from P_r, one evaluation of the pairs serves every radius: a pair that blocks a narrower strip
+    blocks the widest one too, so the widest strip's pairs hold them all, and each pair's projection is computed
+    once and compared with one bound per radius (:func:`_strip_bounds`).
     """
     geometry = _geometry(angles)
-    d32 = _to_float32(d)
     if geometry.band_complete:
-        nearest = _uniform_nearest(d, d32, is_hit, geometry, robot_radius)
+        d32 = _to_float32(d)
+        nearests = [_uniform_nearest(d, d32, is_hit, geometry, radius) for radius in radii]
     else:
-        nearest = _sorted_nearest(d, d32, is_hit, angles, geometry, robot_radius)
-    if nearest is None:
-        return np.maximum(d - robot_radius, 0.0)
-    return np.maximum(np.minimum(d, nearest) - robot_radius, 0.0)
+        nearests = _sorted_nearest(d, is_hit, angles, geometry, radii)
+    return [
+        np.maximum(d - radius, 0.0) if nearest is None else np.maximum(np.minimum(d, nearest) - radius, 0.0)
+        for nearest, radius in zip(nearests, radii, strict=True)
+    ]
 
 
 def _uniform_nearest(
@@ -574,64 +592,123 @@ def _dense_nearest(d32: np.ndarray, points: np.ndarray, geometry: _BeamGeometry,
 
 
 def _sorted_nearest(
-    d: np.ndarray, d32: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, geometry: _BeamGeometry, robot_radius: float
-) -> np.ndarray | None:
-    """§A on any beam angles (recentred on P_r, unevenly spaced, a 360° scanner): for every beam i, the nearest
-    projection d_j·cos α_ij [m] of the points j that block it; (n,) float32, +inf where none does (and on unknown
-    beams), None when there is no point.
+    d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, geometry: _BeamGeometry, radii: tuple[float, ...]
+) -> list[np.ndarray | None]:
+    """§A on any beam angles (recentred on P_r, unevenly spaced, a 360° scanner): for every beam i and each strip
+    half-width R of ``radii`` [m] (the widest first), the nearest projection d_j·cos α_ij [m] of the points j that
+    block it; one (n,) float64 per radius, +inf where none does (and on unknown beams), None when there is no point.
 
-    The known beams are sorted by their angle wrapped to [−π, π); "positions" below are indices in that order, taken
-    circularly (the last beam's neighbour is the first, so a 360° scanner's seam is no edge). Which pairs are looked
-    at, and why no other pair can matter:
+    Few pairs (the paper's 181 beams): all of them at once (:func:`_all_pairs_nearest`). Otherwise the known beams
+    are sorted by their angle wrapped to [−π, π); "positions" below are indices in that order, taken circularly
+    (the last beam's neighbour is the first, so a 360° scanner's seam is no edge). Which pairs are looked at, and
+    why no other pair can matter:
 
     - O_j blocks direction i only if cos α_ij > 0 and s_ij = d_j·sin|α_ij| ≤ R, i.e. only if |α_ij| ≤ w_j =
       asin(min(1, R/d_j)) [rad] (R, d_j [m]). The directions within w_j of θ_j are one circular run of positions,
       at most ``span_j`` positions each side of j's own (:func:`_sorted_reach`; w_j is widened to cover the float
       rounding of the test).
-    - Points with span_j ≤ K are evaluated in a band of K positions each side of every direction
-      (:func:`_circular_band_nearest`): it holds every pair they can block.
+    - Every point is evaluated in a band of K positions each side of every direction
+      (:func:`_circular_band_nearest`): it holds every pair of the points with span_j ≤ K.
     - The others (near points: wide strips) are evaluated against every direction (:func:`_rows_nearest`), or, when
       they are many, by tiles of ``_TILE`` consecutive directions, only on the tiles their run touches and only
       where they can still lower the result (:func:`_tiled_nearest`): a point cannot give direction i less than
       d_j·cos(max |α_ij| over the tile) [m], and direction i's result cannot exceed its own d_i, what the band
       found, nor d_j of a point that surely blocks the whole tile.
 
-    The pair test itself is the same everywhere and the same as eq. (8) (:func:`_strip_projections`); K is chosen
-    per scan to minimise the work (:func:`_sorted_plan`).
+    The pair test itself is the same everywhere and the same as eq. (8) (:func:`_strip_bounds`); K is chosen per
+    scan to minimise the work (:func:`_sorted_plan`). The runs, the band and the tiles are those of the widest strip.
     """
-    cos_theta, sin_theta = geometry.unit
     known = ~np.isnan(d)
     if not geometry.all_finite:
         known &= np.isfinite(angles)
+    hits = (is_hit & known).nonzero()[0]
+    if hits.size == 0:
+        return [None] * len(radii)
+    if hits.size * d.size <= _ALL_PAIRS_MAX:
+        return _all_pairs_nearest(d, hits, geometry, radii)
+    cos_theta, sin_theta = geometry.unit
     directions = known.nonzero()[0]
     hit = is_hit[directions]
-    if not hit.any():
-        return None
     wrapped = np.mod(angles[directions] + math.pi, 2.0 * math.pi) - math.pi  # [−π, π): one turn, any start
     order = np.argsort(wrapped, kind='stable')
     beams = directions[order]  # (m,) the beam at each sorted position
     sorted_angles = wrapped[order]  # (m,) [rad], ascending
     points = hit[order].nonzero()[0]  # (p,) sorted positions of the obstacle points
     c, s = cos_theta[beams], sin_theta[beams]  # (m,) unit vector of each direction
-    d_sorted = d32[beams]  # (m,) [m] float32
-    reach = _sorted_reach(sorted_angles, points, d[beams[points]], robot_radius)
+    d_points = _clip_distance(d[beams[points]])  # (p,) [m]
+    # at each sorted position: the point's x, y [m] in the frame of P_r, then its bound q_j [m] for each radius;
+    # 0, 0 and +inf where there is no point (no projection reaches +inf: it blocks nothing)
+    table = np.zeros((2 + len(radii), beams.size))
+    table[2:] = np.inf
+    table[0, points] = d_points * c[points]
+    table[1, points] = d_points * s[points]
+    table[2:, points] = _strip_bounds(d_points, radii)
+    reach = _sorted_reach(sorted_angles, points, d_points, radii[0])
     band, tiled = _sorted_plan(reach.span, beams.size)
     wide = reach.span > band
     if band > 0:
-        nearest = _circular_band_nearest(c, s, d_sorted, points[~wide], band, robot_radius)  # by sorted position
+        nearests = _circular_band_nearest(c, s, table, band)  # by sorted position
     else:
-        nearest = np.full(beams.size, np.inf, dtype=np.float32)
+        nearests = list(np.full((len(radii), beams.size), np.inf))
     if wide.any() and tiled:
-        upper = np.minimum(d[beams], nearest)  # [m] no result exceeds it: the own range, what the band found
-        np.minimum(nearest, _tiled_nearest(c, s, d_sorted, upper, reach.subset(wide), robot_radius), out=nearest)
+        # [m] no result exceeds it: the own range, what the band found for the narrowest strip (the largest)
+        upper = np.minimum(d[beams], nearests[-1])
+        more = _tiled_nearest(c, s, table, upper, reach.subset(wide), radii)
     elif wide.any():
-        np.minimum(nearest, _rows_nearest(c, s, d_sorted, points[wide], robot_radius), out=nearest)
-    by_beam = np.full(d.size, np.inf, dtype=np.float32)
-    by_beam[beams] = nearest
-    return by_beam
+        more = _rows_nearest(c, s, table[:, points[wide]])
+    else:
+        more = []
+    for nearest, found in zip(nearests, more, strict=False):
+        np.minimum(nearest, found, out=nearest)
+    by_beam = np.full((len(radii), d.size), np.inf)
+    by_beam[:, beams] = nearests
+    return list(by_beam)
 
 
-_SIN_SLACK = 1e-6  # [1] relative widening (narrowing) of R/d_j: covers the float32 rounding of the strip test
+def _clip_distance(d: np.ndarray) -> np.ndarray:
+    """Distances [m] clipped to float32's maximum, so that their squares stay finite in float64."""
+    return np.minimum(d, _FLOAT32_MAX)
+
+
+def _strip_bounds(d_points: np.ndarray, radii: tuple[float, ...]) -> np.ndarray:
+    """Eq. (8)'s pair test as one comparison: O_j blocks direction i exactly when its projection d_j·cos α_ij [m]
+    is at least q_j [m], for each strip half-width R of ``radii`` [m]; (len(radii), p) float64 for the distances
+    ``d_points`` (p,) [m].
+
+    The projection and s_ij = d_j·sin|α_ij| [m] (eq. 9) are the legs of a right triangle with hypotenuse d_j, so
+    s_ij ≤ R with the point ahead (cos α_ij > 0) holds exactly when d_j·cos α_ij ≥ q_j = √(max(d_j² − R², 0)); q_j
+    is at least 1e-12·d_j, so that a point beside the direction (cos α_ij ≈ 0) or behind it stays out. No
+    trigonometry per pair, and in float64 the test's rounding is ~1e-15 relative.
+    """
+    squared = np.square(d_points)
+    bounds = np.empty((len(radii), d_points.size))
+    for row, radius in zip(bounds, radii, strict=True):
+        np.sqrt(np.maximum(squared - radius * radius, 0.0), out=row)
+        np.maximum(row, 1e-12 * d_points, out=row)
+    return bounds
+
+
+def _all_pairs_nearest(
+    d: np.ndarray, hits: np.ndarray, geometry: _BeamGeometry, radii: tuple[float, ...]
+) -> list[np.ndarray | None]:
+    """§A with every pair at once, for scans with few pairs: for every beam i and each strip half-width R of
+    ``radii`` [m], the nearest projection d_j·cos α_ij [m] of the obstacle points j (beam indices ``hits`` (p,))
+    that block i; one (n,) float64 per radius, +inf where none does.
+
+    The points in the frame of P_r, (x_j, y_j) = d_j (cos θ_j, sin θ_j) [m], times the directions' unit vectors:
+    the (p, n) projections d_j·cos α_ij = x_j cos θ_i + y_j sin θ_i [m] are one matrix product, and each radius
+    one comparison with q_j (:func:`_strip_bounds`) and one masked minimum per pair.
+    """
+    unit = geometry.unit_rows  # (2, n): cos θ_i, sin θ_i (NaN for a non-finite angle: NaN compares False)
+    d_points = _clip_distance(d[hits])
+    projection = (unit[:, hits] * d_points).T @ unit  # (p, n) [m]
+    return [
+        np.min(projection, axis=0, where=projection >= bound[:, None], initial=np.inf)
+        for bound in _strip_bounds(d_points, radii)
+    ]
+
+
+_SIN_SLACK = 1e-6  # [1] relative widening (narrowing) of R/d_j: covers the rounding of the strip test
 _ANGLE_SLACK = 1e-9  # [rad] widening (narrowing) of w_j: covers the float64 rounding of angles, their wrap and asin
 _TILE = 32  # [directions] consecutive sorted positions per tile of _tiled_nearest
 _TILE_KEPT = 0.5  # [1] work model: share of a wide point's tile pairs that survive the bounds of _tiled_nearest
@@ -639,6 +716,7 @@ _TILE_COST = 1.4  # [1] work model: cost of a tile pair against a band pair (the
 _TILE_FIXED_PAIRS = 15000  # work model: the fixed cost of _tiled_nearest, in band pairs (its bookkeeping)
 _WHOLE_BAND_PAIRS = 32000  # a band holding every point is used up to this many pairs (all of the paper's laser:
 #   181², the fastest there in tools/bench_vph.py)
+_ALL_PAIRS_MAX = 40000  # at most this many pairs (points x directions): every pair at once (181 beams: 181²)
 _CHUNK_PAIRS = 12288  # pairs per evaluation chunk: float64 temporaries of 96 kB stay in the cache and on the heap
 #   (larger ones are mapped fresh by malloc at every call, and their page faults cost more than the arithmetic)
 
@@ -670,8 +748,8 @@ def _sorted_reach(sorted_angles: np.ndarray, points: np.ndarray, d_points: np.nd
 
     The positions are indices into the angles repeated over three turns (θ − 2π, θ, θ + 2π), so that a run across
     ±π is one range of indices; the point itself is at its position + m. w_j is widened by a relative 1e-6 on R/d_j
-    and by 1e-9 rad, far more than the rounding of the float32 strip test (a few 2^-24 relative) and of the float64
-    angles, so a pair that the test finds blocking is never outside the run.
+    and by 1e-9 rad, far more than the rounding of the strip test (~1e-15 relative) and of the float64 angles, so a
+    pair that the test finds blocking is never outside the run.
     """
     m = sorted_angles.size
     ratio = robot_radius / np.maximum(d_points, 1e-12)  # d_j ≈ 0: huge, w_j = 90°: it blocks a half-plane
@@ -710,78 +788,64 @@ def _sorted_plan(span: np.ndarray, size: int) -> tuple[int, bool]:
     return band, bool(tile_pairs[band] < dense_pairs[band])
 
 
-def _strip_sin(d32: np.ndarray, robot_radius: float) -> np.ndarray:
-    """R/d_j as float32 [1]: s_ij ≤ R ⇔ sin|α_ij| ≤ R/d_j (finite for d_j = 0, so that pairs behind stay out)."""
-    return np.float32(robot_radius) / np.maximum(d32, np.float32(1e-6))
-
-
-def _rows_nearest(c: np.ndarray, s: np.ndarray, d32: np.ndarray, points: np.ndarray, robot_radius: float) -> np.ndarray:
-    """For every sorted position i, the nearest projection d_j·cos α_ij [m] of the ``points`` j (sorted positions)
-    that block i, each against every direction; (m,) float32, +inf where none does. ``c``, ``s`` (m,) the unit
-    vectors of the directions, ``d32`` (m,) [m] float32.
+def _rows_nearest(c: np.ndarray, s: np.ndarray, table: np.ndarray) -> list[np.ndarray]:
+    """For every sorted position i and each radius, the nearest projection d_j·cos α_ij [m] of the points j of
+    ``table`` (2 + radii, q) (x_j, y_j [m], then q_j [m] per radius, see :func:`_sorted_nearest`) that block i,
+    each against every direction; one (m,) float64 per radius, +inf where none does. ``c``, ``s`` (m,) the unit
+    vectors of the directions.
     """
-    d_points = d32[points][:, None]
-    cj, sj, mj = c[points][:, None], s[points][:, None], _strip_sin(d_points, robot_radius)
-    nearest = np.full(c.size, np.inf, dtype=np.float32)
+    unit = np.stack((c, s))  # (2, m)
+    xy = np.ascontiguousarray(table[:2].T)  # (q, 2) [m]
+    nearests = list(np.full((table.shape[0] - 2, c.size), np.inf))
     rows = max(1, _CHUNK_PAIRS // c.size)
-    for first in range(0, points.size, rows):
-        part = slice(first, first + rows)
-        projections = _strip_projections(cj[part], sj[part], d_points[part], mj[part], c, s)
-        np.minimum(nearest, projections.min(axis=0), out=nearest)
-    return nearest
+    for first in range(0, xy.shape[0], rows):
+        projection = xy[first : first + rows] @ unit  # (rows, m) [m] d_j cos α_ij
+        for nearest, bound in zip(nearests, table[2:, first : first + rows], strict=True):
+            blocking = projection >= bound[:, None]
+            np.minimum(nearest, np.min(projection, axis=0, where=blocking, initial=np.inf), out=nearest)
+    return nearests
 
 
-def _circular_band_nearest(
-    c: np.ndarray, s: np.ndarray, d32: np.ndarray, points: np.ndarray, band: int, robot_radius: float
-) -> np.ndarray:
-    """For every sorted position i, the nearest projection d_j·cos α_ij [m] of the ``points`` j (sorted positions)
-    within ``band`` positions of i, circularly, that block i; (m,) float32, +inf where none does. ``c``, ``s``
-    (m,) the unit vectors of the directions, ``d32`` (m,) [m] float32.
+def _circular_band_nearest(c: np.ndarray, s: np.ndarray, table: np.ndarray, band: int) -> list[np.ndarray]:
+    """For every sorted position i and each radius, the nearest projection d_j·cos α_ij [m] of the points j within
+    ``band`` positions of i, circularly, that block i; one (m,) float64 per radius, +inf where none does. ``c``,
+    ``s`` (m,) the unit vectors of the directions, ``table`` (2 + radii, m) the points by sorted position (see
+    :func:`_sorted_nearest`).
     """
     m = c.size
-    d_points = d32[points]
-    point = np.zeros(2 * m, dtype=np.float32)  # d_j [m], then R/d_j [1], at each position
-    point[m:] = -1.0  # no point of the band: no |sin| is below it, blocks nothing
-    point[points] = d_points
-    point[m + points] = _strip_sin(d_points, robot_radius)
-    circular = _circular_index(m, band)  # both halves, each padded circularly to m + 2K
-    unit = np.concatenate((c, s))[circular]
-    point = point[circular]
-    padded = circular.size // 2
-    nearest = np.full(m, np.inf, dtype=np.float32)
+    padded = table.take(_circular_index(m, band), axis=1)  # (2 + radii, m + 2K): each row padded circularly
+    nearests = list(np.full((table.shape[0] - 2, m), np.inf))
     rows = max(1, _CHUNK_PAIRS // m)
-    cj: np.ndarray
-    sj: np.ndarray
-    dj: np.ndarray
-    mj: np.ndarray
     for first in range(0, 2 * band + 1, rows):
         count = min(rows, 2 * band + 1 - first)
-        # (count, m) overlapping views: row k holds the value at position i + first + k - band (mod m)
-        cj, sj, dj, mj = (
+        # (count, m) overlapping views: row k holds the point at position i + first + k - band (mod m)
+        x, y, *bounds = (
             np.ndarray((count, m), dtype=row.dtype, buffer=row[first:], strides=(row.itemsize, row.itemsize))
-            for row in (unit[:padded], unit[padded:], point[:padded], point[padded:])
+            for row in padded
         )
-        np.minimum(nearest, _strip_projections(cj, sj, dj, mj, c, s).min(axis=0), out=nearest)
-    return nearest
+        projection = x * c  # (count, m) [m] d_j cos α_ij = x_j cos θ_i + y_j sin θ_i
+        projection += y * s
+        for nearest, bound in zip(nearests, bounds, strict=True):
+            np.minimum(nearest, np.min(projection, axis=0, where=projection >= bound, initial=np.inf), out=nearest)
+    return nearests
 
 
 @functools.lru_cache(maxsize=64)
 def _circular_index(size: int, band: int) -> np.ndarray:
-    """Positions −K … size − 1 + K modulo ``size`` (the circular padding of a band of half-width K = ``band``), then
-    the same + ``size``: the index that pads both halves of a (2·size,) array at once.
-    """
-    circular = np.arange(-band, size + band) % size
-    index = np.concatenate((circular, circular + size))
+    """Positions −K … size − 1 + K modulo ``size``: the circular padding of a band of half-width K = ``band``."""
+    index = np.arange(-band, size + band) % size
     index.flags.writeable = False  # shared by every caller
     return index
 
 
 def _tiled_nearest(
-    c: np.ndarray, s: np.ndarray, d32: np.ndarray, upper: np.ndarray, reach: _Reach, robot_radius: float
-) -> np.ndarray:
-    """For every sorted position i, the nearest projection d_j·cos α_ij [m] of the points j of ``reach`` that block
-    i, wherever it can be below ``upper`` (m,) [m] (a bound of the final result: larger values do not matter);
-    (m,) float32, +inf where none is.
+    c: np.ndarray, s: np.ndarray, table: np.ndarray, upper: np.ndarray, reach: _Reach, radii: tuple[float, ...]
+) -> list[np.ndarray]:
+    """For every sorted position i and each strip half-width of ``radii`` [m] (the widest first, that of
+    ``reach``), the nearest projection d_j·cos α_ij [m] of the points j of ``reach`` that block i, wherever it can
+    be below ``upper`` (m,) [m] (a bound of the final result of every radius: larger values do not matter); one
+    (m,) float64 per radius, +inf where none is. ``table`` (2 + radii, m): the points by sorted position (see
+    :func:`_sorted_nearest`).
 
     Directions are grouped in tiles of ``_TILE`` consecutive positions on the three-turn circle of ``reach``. A point
     is evaluated on the tiles its run touches, where it may lower the result: its projection on any direction i of
@@ -789,7 +853,8 @@ def _tiled_nearest(
     here bounded below by d_j·max(1 − x²/2, cos w_j) less a rounding margin (cos x ≥ 1 − x²/2). The tile's result
     cannot exceed the largest ``upper`` over its directions, nor d_j (with a margin) of a point whose strip surely
     covers the whole tile (the run of w_j narrowed by the slack). A point whose bound is not below the tile's is
-    skipped there: it can lower no direction of the tile.
+    skipped there: it can lower no direction of the tile. The lowest projection is bounded with the widest strip's
+    w_j and the covering with the narrowest one's, so that both bounds hold for every radius.
     """
     m = c.size
     turns = 3 * m
@@ -800,7 +865,8 @@ def _tiled_nearest(
 
     # per point: w_j narrowed by the slack (within it every direction surely passes the strip test), the tile
     # bound it gives a tile it covers whole [m], and the lowest projection it can give any direction [m]
-    width_in = np.arcsin(np.minimum(reach.ratio * (1.0 - _SIN_SLACK), 1.0)) - _ANGLE_SLACK
+    narrowest_ratio = radii[-1] / np.maximum(reach.d, 1e-12)  # [1] R/d_j of the narrowest strip
+    width_in = np.arcsin(np.minimum(narrowest_ratio * (1.0 - _SIN_SLACK), 1.0)) - _ANGLE_SLACK
     cover = reach.d * (1.0 + _SIN_SLACK)
     d_low = reach.d * (1.0 - _SIN_SLACK)
     floor = d_low * (np.sqrt(1.0 - np.square(np.minimum(reach.ratio * (1.0 + _SIN_SLACK), 1.0))) - _ANGLE_SLACK)
@@ -821,79 +887,50 @@ def _tiled_nearest(
     x = np.minimum(farthest, reach.width[j])
     lowest = np.maximum(d_low[j] * (1.0 - 0.5 * x * x), floor[j])
     keep = (lowest < tile_bound[tile]).nonzero()[0]
-    nearest = np.full(tiles * _TILE, np.inf, dtype=np.float32)  # by position on the circle
+    nearest = np.full((len(radii), tiles * _TILE), np.inf)  # by radius, by position on the circle
     if keep.size == 0:
-        return nearest[:m]
+        return list(nearest[:, :m])
     c_all, s_all = np.concatenate((c, c, c, padding)), np.concatenate((s, s, s, padding))
     # the kept pairs by tile (a radix sort of small integers), so that each tile's minimum is one reduction
     keep = keep[np.argsort(tile[keep].astype(np.uint16 if tiles <= 0xFFFF else np.intp), kind='stable')]
-    _evaluate_tile_pairs(nearest, c_all, s_all, c, s, d32, robot_radius, reach.position[j[keep]], tile[keep])
-    return nearest[:turns].reshape(3, m).min(axis=0)
+    _evaluate_tile_pairs(nearest, c_all, s_all, table[:, reach.position[j[keep]]], tile[keep])
+    return list(nearest[:, :turns].reshape(len(radii), 3, m).min(axis=1))
 
 
 def _evaluate_tile_pairs(
-    nearest: np.ndarray,
-    c_all: np.ndarray,
-    s_all: np.ndarray,
-    c: np.ndarray,
-    s: np.ndarray,
-    d32: np.ndarray,
-    robot_radius: float,
-    own: np.ndarray,
-    tile: np.ndarray,
+    nearest: np.ndarray, c_all: np.ndarray, s_all: np.ndarray, pair_points: np.ndarray, tile: np.ndarray
 ) -> None:
-    """Lower ``nearest`` (circle positions,) [m] float32 in place by the projections of the points at sorted
-    positions ``own`` (q,) on the _TILE directions of their ``tile`` (q,) of the circle, sorted by tile (unit
-    vectors ``c_all``, ``s_all`` over the circle; ``c``, ``s`` (m,) of the directions, ``d32`` (m,) [m] float32).
+    """Lower ``nearest`` (radii, circle positions) [m] in place, one row per strip half-width, by the projections of
+    the points of ``pair_points`` (2 + radii, q) (x_j, y_j [m], q_j [m] per radius, see :func:`_sorted_nearest`) on
+    the _TILE directions of their ``tile`` (q,) of the circle, sorted by tile (unit vectors ``c_all``, ``s_all``
+    over the circle).
 
     One row per pair, the tile's directions along it: the directions' unit vectors are gathered a tile (a row) at a
     time, and as the pairs of one tile are consecutive rows, each chunk's minimum per tile is one
     ``minimum.reduceat`` over its rows (a scatter with ``minimum.at`` costs several times more per pair); the tiles
     of a chunk are distinct, so one assignment stores them.
     """
-    cj, sj, dj = c[own][:, None], s[own][:, None], d32[own][:, None]
-    mj = _strip_sin(dj, robot_radius)
-    by_tile = nearest.reshape(-1, _TILE)  # views: row t holds the directions of tile t
+    x, y = pair_points[0][:, None], pair_points[1][:, None]
+    bounds = pair_points[2:, :, None]
+    by_tile = nearest.reshape(nearest.shape[0], -1, _TILE)  # views: [r, t] holds the directions of tile t
     c_tiles, s_tiles = c_all.reshape(-1, _TILE), s_all.reshape(-1, _TILE)
     new_tile = np.empty(tile.size, dtype=bool)  # the first pair of each tile
     new_tile[0] = True
     np.not_equal(tile[1:], tile[:-1], out=new_tile[1:])
     rows = max(1, _CHUNK_PAIRS // _TILE)
-    for first in range(0, own.size, rows):
+    for first in range(0, tile.size, rows):
         part = slice(first, first + rows)
         tiles = tile[part]
-        # (pairs, _TILE): row k holds pair k's point against each direction of its tile
-        projections = _strip_projections(cj[part], sj[part], dj[part], mj[part], c_tiles[tiles], s_tiles[tiles])
+        # (pairs, _TILE): row k holds pair k's point against each direction of its tile, d_j cos α_ij [m]
+        projection = x[part] * c_tiles[tiles]
+        projection += y[part] * s_tiles[tiles]
         starts = new_tile[part]  # a view
         starts[0] = True  # the chunk's first tile may continue from the previous chunk
         group = starts.nonzero()[0]
         touched = tiles[group]
-        by_tile[touched] = np.minimum(by_tile[touched], np.minimum.reduceat(projections, group, axis=0))
-
-
-def _strip_projections(
-    cos_j: np.ndarray, sin_j: np.ndarray, d_j: np.ndarray, max_sin_j: np.ndarray, cos_i: np.ndarray, sin_i: np.ndarray
-) -> np.ndarray:
-    """Eq. (8) pair by pair: the projection d_j·cos α_ij [m] of point j on direction i where O_j blocks i, +inf
-    elsewhere; float32, of the broadcast shape of the arguments. Point j: unit vector (``cos_j``, ``sin_j``),
-    distance ``d_j`` [m] float32 and strip bound ``max_sin_j`` = R/d_j float32 (negative: not a point); direction i:
-    unit vector (``cos_i``, ``sin_i``).
-
-    α_ij = θ_j − θ_i [rad] through its cosine and sine from the unit vectors (float64, no trigonometry per pair):
-    cos α = cos θ_j cos θ_i + sin θ_j sin θ_i, sin α = sin θ_j cos θ_i − cos θ_j sin θ_i. O_j blocks i when it is
-    ahead, cos α_ij > 1e-12 (a point exactly beside stays out despite rounding), and on the strip,
-    sin|α_ij| ≤ R/d_j (s_ij ≤ R, in float32); its projection d_j·cos α_ij is then taken in float32.
-    """
-    cos_alpha = cos_j * cos_i
-    cos_alpha += sin_j * sin_i
-    sin_alpha = sin_j * cos_i
-    sin_alpha -= cos_j * sin_i
-    off_strip = np.abs(sin_alpha, out=sin_alpha).astype(np.float32) > max_sin_j
-    off_strip |= cos_alpha <= 1e-12
-    projection = cos_alpha.astype(np.float32)
-    projection *= d_j
-    np.putmask(projection, off_strip, np.inf)
-    return projection
+        for of_radius, bound in zip(by_tile, bounds[:, part], strict=True):
+            blocking = np.where(projection >= bound, projection, np.inf)
+            of_radius[touched] = np.minimum(of_radius[touched], np.minimum.reduceat(blocking, group, axis=0))
 
 
 # --- §B: obstacle clustering and environment modelling -----------------------------------------------------------
