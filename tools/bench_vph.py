@@ -238,7 +238,8 @@ def bench_core(
 def stage_times(n_beams: int, scans_count: int, seed: int, params: VphParams) -> dict[str, float]:
     """Mean thread CPU time [s] per scan of each step of ``compute_direction`` on ``scans_count`` scenes, the steps
     called one after the other as ``compute_direction`` calls them (without its input checks, the turning mask and
-    the concave fallback).
+    the concave fallback): §A is ``strip_distances``, both strips when ``strip_half_width`` is set (the node's
+    default, the body strip).
     """
     from vphmpc_ros.core import vph
     from vphmpc_ros.core.angles import wrap_angle
@@ -262,8 +263,9 @@ def stage_times(n_beams: int, scans_count: int, seed: int, params: VphParams) ->
         d, recentred = vph.recentre(d, angles, params.origin_offset)
         bearing, distance = vph.recentre_goal(goal, 20.0, params.origin_offset)
         t = step('recentring on P_r', t)
-        reachable = vph.reachable_distances(d, is_hit, recentred, params.robot_radius)
-        t = step('§A eq. 8-10 (reachable_distances)', t)
+        reach = min(params.window_radius, distance)
+        reachable = vph.strip_distances(d, is_hit, recentred, params.robot_radius, params.strip_half_width, reach)
+        t = step('§A eq. 8-10 (strip_distances)', t)
         _, symbol = vph.symbol_blocks(d, is_hit, reachable, recentred, params, distance)
         t = step('§B-§C (symbol_blocks)', t)
         d_safe = vph.safe_distance(speed, params.brake_deceleration, params.reaction_time, params.safety_margin)
