@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from vphmpc_ros.core.footprint import arc_poses, body_footprint, first_contact
-from vphmpc_ros.core.obstacle_memory import ObstacleMemory
 from vphmpc_ros.core.turning_mask import (
     TurningLimits,
     admissible_turns,
@@ -254,54 +253,3 @@ def test_a_point_beside_the_body_outside_the_sweep_or_behind_the_axle_keeps_vfh_
     assert beside_limits((-0.1, -0.33)).right == pytest.approx(-math.pi + math.atan2(0.33, 0.4), abs=1e-9)
     # ahead of the front edge it is rule 4's or VFH+'s business, not rule 5's
     assert beside_limits((0.9, -0.33)).right == pytest.approx(math.atan2(-0.33, 0.6))
-
-
-def every_point_limits(guard, memory, ranges, angles, pose):
-    """The guard's limits with every finite return taken (the memory fed all of them, beyond its radius too)."""
-    hit = np.isfinite(ranges) & np.isfinite(angles)
-    px = guard.laser_x + ranges[hit] * np.cos(angles[hit])
-    py = ranges[hit] * np.sin(angles[hit])
-    x, y, theta = pose
-    c, s = math.cos(theta), math.sin(theta)
-    reach = 2.0 * guard.min_turning_radius + guard.safety_radius
-    if memory is None:
-        points = np.column_stack((px, py))
-    else:
-        memory.add(np.column_stack((x + c * px - s * py, y + s * px + c * py)), (x, y))
-        world = memory.within((x, y), reach)
-        dx, dy = world[:, 0] - x, world[:, 1] - y
-        points = np.column_stack((c * dx + s * dy, -s * dx + c * dy))
-    return turning_limits(
-        points,
-        guard.min_turning_radius,
-        guard.safety_radius,
-        guard.origin_x,
-        guard.footprint.front,
-        guard.footprint.half_width if guard.beside else None,
-    )
-
-
-@pytest.mark.parametrize('with_memory', [False, True])
-def test_the_guard_takes_the_points_beyond_its_reach_into_account_as_if_all_were_taken(with_memory):
-    # the guard drops the returns too far to block a turning circle (or to be remembered) before its tests: the
-    # limits must be those of every return. Clutter at 0.3-8 m (many beyond the 3.4 m reach), misses, NaN and
-    # -inf, the UGV driving a curve through it; many points lie just around the reach, where rounding decides
-    rng = np.random.default_rng(3)
-    guard = manta_guard(with_memory=with_memory)
-    memory = ObstacleMemory(guard.memory.radius) if with_memory else None
-    angles = np.radians(np.linspace(-135.0, 135.0, 1081))
-    limited = 0
-    for step in range(40):
-        ranges = rng.uniform(0.3, 8.0, angles.size)
-        edge = rng.random(angles.size) < 0.2
-        reach = 2.0 * guard.min_turning_radius + guard.safety_radius  # [m] from base_link
-        ranges[edge] = guard.laser_x + reach + rng.normal(0.0, 1e-3, edge.sum())
-        ranges[rng.random(angles.size) < 0.2] = np.inf
-        ranges[rng.random(angles.size) < 0.05] = np.nan
-        ranges[rng.random(angles.size) < 0.02] = -np.inf
-        ranges[rng.random(angles.size) < 0.9] = np.inf  # sparse clutter: the limits are not all 0
-        pose = (0.1 * step, 0.02 * step * step, 0.05 * step)
-        expected = every_point_limits(guard, memory, ranges, angles, pose)
-        assert guard.limits(ranges, angles, pose) == expected
-        limited += (0.0 < expected.left < math.pi) + (-math.pi < expected.right < 0.0)
-    assert limited > 10  # the limits were set by points, not all free or all blocked

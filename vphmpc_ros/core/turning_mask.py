@@ -141,9 +141,6 @@ def turning_limits(
     if not math.isfinite(origin_x) or (front is not None and not math.isfinite(front)):
         raise ValueError(f'origin_x and front must be finite, got {origin_x!r}, {front!r}')
     blocks_left, blocks_right = _blocking(points, min_turning_radius, safety_radius)
-    # only the points that block a circle take part: the others (most of a scan) are dropped first
-    blocking = (blocks_left | blocks_right).nonzero()[0]
-    points, blocks_left, blocks_right = points[blocking], blocks_left[blocking], blocks_right[blocking]
     x, y = points[:, 0], points[:, 1]
     # |bearing| from P_r: atan2 gives -0.0 or -π for y = -0.0, so the sign of y, not of atan2, decides the side
     off_axis = np.abs(np.arctan2(y, x - origin_x))  # [rad] in [0, π]
@@ -261,19 +258,14 @@ class TurningGuard:
         """
         ranges = np.asarray(ranges, dtype=float)
         angles = np.asarray(angles, dtype=float)
-        # only the returns that can matter: within the reach of a turn (no point beyond it blocks a turning circle)
-        # or, with a memory, within its radius (it keeps no point beyond); a margin over the triangle inequality,
-        # so that the exact tests downstream see every point they would keep (the others change nothing)
-        reach = 2.0 * self.min_turning_radius + self.safety_radius  # [m] from base_link
-        kept = reach if self.memory is None else max(reach, self.memory.radius)  # [m] from base_link
-        near_range = (kept + abs(self.laser_x)) * (1.0 + 1e-9) + 1e-6  # [m] from the laser
-        hit = (ranges <= near_range) & np.isfinite(ranges) & np.isfinite(angles)
+        hit = np.isfinite(ranges) & np.isfinite(angles)
         r, a = ranges[hit], angles[hit]
         px, py = self.laser_x + r * np.cos(a), r * np.sin(a)  # [m] base_link
         if self.memory is not None and pose is not None:
             x, y, theta = (float(v) for v in pose)
             c, s = math.cos(theta), math.sin(theta)
             self.memory.add(np.column_stack((x + c * px - s * py, y + s * px + c * py)), (x, y))
+            reach = self.min_turning_radius * 2.0 + self.safety_radius
             world = self.memory.within((x, y), reach)
             dx, dy = world[:, 0] - x, world[:, 1] - y
             points = np.column_stack((c * dx + s * dy, -s * dx + c * dy))
