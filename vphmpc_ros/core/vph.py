@@ -660,6 +660,12 @@ def _sorted_nearest(
         more = []
     for nearest, found in zip(nearests, more, strict=False):
         np.minimum(nearest, found, out=nearest)
+    # every point blocks its own direction (its projection on it is ~d_j >= q_j), whichever evaluation holds it:
+    # counted here once more, so that the result does not depend on the plan (a point whose run is its own
+    # position alone is in no evaluation when the band is empty)
+    own = _projections(table[0, points], table[1, points], c[points], s[points])
+    for nearest in nearests:
+        nearest[points] = np.minimum(nearest[points], own)
     by_beam = np.full((len(radii), d.size), np.inf)
     by_beam[:, beams] = nearests
     return list(by_beam)
@@ -695,17 +701,27 @@ def _all_pairs_nearest(
     ``radii`` [m], the nearest projection d_j·cos α_ij [m] of the obstacle points j (beam indices ``hits`` (p,))
     that block i; one (n,) float64 per radius, +inf where none does.
 
-    The points in the frame of P_r, (x_j, y_j) = d_j (cos θ_j, sin θ_j) [m], times the directions' unit vectors:
-    the (p, n) projections d_j·cos α_ij = x_j cos θ_i + y_j sin θ_i [m] are one matrix product, and each radius
-    one comparison with q_j (:func:`_strip_bounds`) and one masked minimum per pair.
+    The (p, n) projections (:func:`_projections`), then for each radius one comparison with q_j
+    (:func:`_strip_bounds`) and one masked minimum per pair.
     """
-    unit = geometry.unit_rows  # (2, n): cos θ_i, sin θ_i (NaN for a non-finite angle: NaN compares False)
+    c, s = geometry.unit  # (n,) each; NaN for a non-finite angle (NaN compares False: it blocks nothing)
     d_points = _clip_distance(d[hits])
-    projection = (unit[:, hits] * d_points).T @ unit  # (p, n) [m]
+    projection = _projections((d_points * c[hits])[:, None], (d_points * s[hits])[:, None], c, s)  # (p, n) [m]
     return [
         np.min(projection, axis=0, where=projection >= bound[:, None], initial=np.inf)
         for bound in _strip_bounds(d_points, radii)
     ]
+
+
+def _projections(x: np.ndarray, y: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Eq. (8)'s d_j·cos α_ij [m] = x_j cos θ_i + y_j sin θ_i: the projection of the point (x_j, y_j) = d_j (cos θ_j,
+    sin θ_j) [m] (frame of P_r) on direction i, unit vector (``c``, ``s``); float64, of the broadcast shape. The
+    same two products and sum, element by element, in every evaluation (all pairs, the band, the rows, the
+    tiles): a pair's value does not depend on which evaluation holds it, nor on the plan.
+    """
+    projection = x * c
+    projection += y * s
+    return projection
 
 
 _SIN_SLACK = 1e-6  # [1] relative widening (narrowing) of R/d_j: covers the rounding of the strip test
@@ -794,12 +810,11 @@ def _rows_nearest(c: np.ndarray, s: np.ndarray, table: np.ndarray) -> list[np.nd
     each against every direction; one (m,) float64 per radius, +inf where none does. ``c``, ``s`` (m,) the unit
     vectors of the directions.
     """
-    unit = np.stack((c, s))  # (2, m)
-    xy = np.ascontiguousarray(table[:2].T)  # (q, 2) [m]
+    x, y = table[0][:, None], table[1][:, None]  # (q, 1) [m]
     nearests = list(np.full((table.shape[0] - 2, c.size), np.inf))
     rows = max(1, _CHUNK_PAIRS // c.size)
-    for first in range(0, xy.shape[0], rows):
-        projection = xy[first : first + rows] @ unit  # (rows, m) [m] d_j cos α_ij
+    for first in range(0, x.shape[0], rows):
+        projection = _projections(x[first : first + rows], y[first : first + rows], c, s)  # (rows, m) [m]
         for nearest, bound in zip(nearests, table[2:, first : first + rows], strict=True):
             blocking = projection >= bound[:, None]
             np.minimum(nearest, np.min(projection, axis=0, where=blocking, initial=np.inf), out=nearest)
@@ -823,8 +838,7 @@ def _circular_band_nearest(c: np.ndarray, s: np.ndarray, table: np.ndarray, band
             np.ndarray((count, m), dtype=row.dtype, buffer=row[first:], strides=(row.itemsize, row.itemsize))
             for row in padded
         )
-        projection = x * c  # (count, m) [m] d_j cos α_ij = x_j cos θ_i + y_j sin θ_i
-        projection += y * s
+        projection = _projections(x, y, c, s)  # (count, m) [m]
         for nearest, bound in zip(nearests, bounds, strict=True):
             np.minimum(nearest, np.min(projection, axis=0, where=projection >= bound, initial=np.inf), out=nearest)
     return nearests
@@ -922,8 +936,7 @@ def _evaluate_tile_pairs(
         part = slice(first, first + rows)
         tiles = tile[part]
         # (pairs, _TILE): row k holds pair k's point against each direction of its tile, d_j cos α_ij [m]
-        projection = x[part] * c_tiles[tiles]
-        projection += y[part] * s_tiles[tiles]
+        projection = _projections(x[part], y[part], c_tiles[tiles], s_tiles[tiles])
         starts = new_tile[part]  # a view
         starts[0] = True  # the chunk's first tile may continue from the previous chunk
         group = starts.nonzero()[0]
