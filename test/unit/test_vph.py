@@ -819,3 +819,100 @@ def test_strip_half_width_is_checked():
         VphParams(robot_radius=0.503, strip_half_width=0.6)
     with pytest.raises(ValueError, match='strip_half_width'):
         VphParams(robot_radius=0.503, strip_half_width=0.0)
+
+
+# --- §A's evaluations of the pairs, each against the literal double loop ---------------------------------------
+
+
+def test_the_strip_test_is_one_comparison_of_the_projection():
+    # a point 2 m away, R = 0.5 m: s = 2 sin|α| <= 0.5 for |α| <= asin(0.25) = 14.4775°, where the projection
+    # 2 cos α >= 2 cos(14.4775°) = √(4 − 0.25) = 1.93649 m: the bound q_j is √(d_j² − R²); a point within R of
+    # P_r (0.3 m) blocks the whole half-plane ahead, q_j = 1e-12·d_j (projection > 0)
+    bounds = vph._strip_bounds(np.array([2.0, 0.3]), (0.5, 0.25))
+    assert bounds[0, 0] == pytest.approx(math.sqrt(3.75), rel=1e-15)
+    assert bounds[1, 0] == pytest.approx(math.sqrt(4.0 - 0.0625), rel=1e-15)
+    assert bounds[0, 1] == pytest.approx(3e-13)
+    for alpha_deg, blocks in ((14.47, True), (14.49, False), (-14.47, True), (-14.49, False)):
+        projection = 2.0 * math.cos(math.radians(alpha_deg))
+        assert bool(projection >= bounds[0, 0]) is blocks
+
+
+def random_recentred_scan(rng, angles, near_share):
+    """``recentred_scan`` with far returns (30-90 m: strips a beam wide or less), NaN and -inf beams too (unknown;
+    too close, at range_min 0.05 m), range_max 100 m."""
+    ranges = rng.uniform(1.0, 12.0, angles.size)
+    near = rng.random(angles.size) < near_share
+    ranges[near] = rng.uniform(0.3, 1.2, near.sum())
+    far = rng.random(angles.size) < 0.1
+    ranges[far] = rng.uniform(30.0, 90.0, far.sum())
+    ranges[rng.random(angles.size) < 0.25] = np.inf
+    ranges[rng.random(angles.size) < 0.05] = np.nan
+    ranges[rng.random(angles.size) < 0.02] = -np.inf
+    d, is_hit, _ = interpret_ranges(ranges, angles, 0.05, 100.0)
+    d, angles = recentre(d, angles, 0.45)
+    return d, is_hit, angles
+
+
+EVALUATIONS = {  # how _sorted_nearest evaluates the pairs, forced: (every pair at once up to, plan)
+    'every pair at once': (10**9, None),
+    **{name: (0, plan) for name, plan in PLANS.items()},
+}
+
+
+@pytest.mark.parametrize('evaluation', list(EVALUATIONS))
+@pytest.mark.parametrize('scanner', list(SCANNERS))
+def test_both_strips_from_one_evaluation_match_eq8_pair_by_pair(scanner, evaluation, monkeypatch):
+    # strip_distances evaluates the wide strip (R) and the narrow one (w) from one evaluation of the pairs: each
+    # must be the literal double loop's D with its own radius, on recentred scans with unknown, missed and
+    # too-close beams, whichever evaluation (every pair at once, the band, every direction, the tiles) holds them
+    all_pairs_max, plan = EVALUATIONS[evaluation]
+    monkeypatch.setattr(vph, '_ALL_PAIRS_MAX', all_pairs_max)
+    if plan is not None:
+        monkeypatch.setattr(vph, '_sorted_plan', plan)
+    rng = np.random.default_rng(sum(map(ord, scanner + evaluation)))
+    angles = SCANNERS[scanner]
+    cut = 0
+    for near_share in (0.0, 0.05, 0.3):
+        d, is_hit, recentred_angles = random_recentred_scan(rng, angles, near_share)
+        wide, narrow = vph._reachable(d, is_hit, recentred_angles, (0.503, 0.275))
+        for found, radius in ((wide, 0.503), (narrow, 0.275)):
+            expected = literal_reachable(d, is_hit, recentred_angles, radius)
+            np.testing.assert_allclose(found, expected, rtol=0.0, atol=1e-9)
+            cut += np.sum((expected > 0.0) & (expected < d - radius - 1e-3))  # cut by another point, not 0
+    assert cut > angles.size // 4
+
+
+def test_strip_distances_takes_the_narrow_strip_from_the_shared_evaluation(monkeypatch):
+    # the gap of test_the_body_strip_opens_a_gap_the_paper_strip_closes, 0.7 m wide, seen from P_r 0.45 m behind
+    # the laser on 181 beams (the shared evaluation of every pair): strip_distances must give what it gives from
+    # the literal double loop's D of each strip, and the narrow strip must open the gap
+    ranges = wall_with_gap(3.0, 0.35)
+    d, is_hit, _ = interpret_ranges(ranges, STRIP_BEAMS, 0.0, 30.0)
+    d, angles = recentre(d, STRIP_BEAMS, 0.45)
+    got = vph.strip_distances(d, is_hit, angles, 0.503, 0.275, 5.0)
+    wide = literal_reachable(d, is_hit, angles, 0.503)
+    monkeypatch.setattr(vph, '_reachable', lambda d, h, a, radii: [literal_reachable(d, h, a, r) for r in radii])
+    expected = vph.strip_distances(d, is_hit, angles, 0.503, 0.275, 5.0)
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-9)
+    opened = expected > wide + 1e-3  # through the gap
+    assert 1 <= opened.sum() <= 9 and np.all(expected[opened] >= 5.0)
+
+
+@pytest.mark.parametrize('scanner', list(SCANNERS))
+def test_d_does_not_depend_on_the_evaluation_to_the_last_bit(scanner, monkeypatch):
+    # every evaluation computes a pair's projection by the same arithmetic and counts each point's own pair, so
+    # D is the same float whichever evaluation the plan picks (a retuned plan cannot change a trajectory)
+    rng = np.random.default_rng(sum(map(ord, scanner)) + 1)
+    angles = SCANNERS[scanner]
+    scans = [random_recentred_scan(rng, angles, near_share) for near_share in (0.0, 0.05, 0.3)]
+    results = {}
+    for name, (all_pairs_max, plan) in EVALUATIONS.items():
+        monkeypatch.setattr(vph, '_ALL_PAIRS_MAX', all_pairs_max)
+        if plan is not None:
+            monkeypatch.setattr(vph, '_sorted_plan', plan)
+        results[name] = [vph._reachable(d, is_hit, a, (0.503, 0.275)) for d, is_hit, a in scans]
+    reference = results.pop('every pair at once')
+    for name, found in results.items():
+        for got, expected in zip(found, reference, strict=True):
+            for got_r, expected_r in zip(got, expected, strict=True):
+                np.testing.assert_array_equal(got_r, expected_r, err_msg=name)
