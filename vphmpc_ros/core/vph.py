@@ -468,8 +468,10 @@ def _reachable(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, radii: tup
     """:func:`reachable_distances` for each strip half-width R of ``radii`` [m], the widest first: one D (n,) [m]
     per radius. Seen from P_r, one evaluation of the pairs serves every radius: a pair that blocks a narrower strip
     blocks the widest one too, so the widest strip's pairs hold them all, and each pair's projection is computed
-    once and compared with one bound per radius (:func:`_strip_bounds`).
+    once and compared with one bound per radius (:func:`_strip_bounds`). ValueError unless the radii decrease.
     """
+    if any(wider < narrower for wider, narrower in zip(radii, radii[1:])):
+        raise ValueError(f'strip half-widths must be given widest first, got {radii}')
     geometry = _geometry(angles)
     if geometry.band_complete:
         d32 = _to_float32(d)
@@ -701,16 +703,28 @@ def _all_pairs_nearest(
     ``radii`` [m], the nearest projection d_j·cos α_ij [m] of the obstacle points j (beam indices ``hits`` (p,))
     that block i; one (n,) float64 per radius, +inf where none does.
 
-    The (p, n) projections (:func:`_projections`), then for each radius one comparison with q_j
-    (:func:`_strip_bounds`) and one masked minimum per pair.
+    The (p, n) projections (:func:`_projections`), then for each radius the pairs off its strip set to +inf
+    (:func:`_off_strip_to_inf`) and the minimum over the points.
     """
-    c, s = geometry.unit  # (n,) each; NaN for a non-finite angle (NaN compares False: it blocks nothing)
+    c, s = geometry.unit  # (n,) each
+    if not geometry.all_finite:  # a direction of unknown angle is blocked by nothing: unit vector 0
+        c, s = np.nan_to_num(c, nan=0.0), np.nan_to_num(s, nan=0.0)
     d_points = _clip_distance(d[hits])
     projection = _projections((d_points * c[hits])[:, None], (d_points * s[hits])[:, None], c, s)  # (p, n) [m]
-    return [
-        np.min(projection, axis=0, where=projection >= bound[:, None], initial=np.inf)
-        for bound in _strip_bounds(d_points, radii)
-    ]
+    nearests: list[np.ndarray | None] = []
+    for bound in _strip_bounds(d_points, radii):
+        _off_strip_to_inf(projection, bound[:, None])
+        nearests.append(projection.min(axis=0))
+    return nearests
+
+
+def _off_strip_to_inf(projection: np.ndarray, bound: np.ndarray) -> None:
+    """Set to +inf, in place, the ``projection`` [m] of every pair whose point does not block the direction:
+    below its bound q_j [m] (``bound``, broadcast; :func:`_strip_bounds`). Done for the radii widest first on
+    one array, each pass leaves exactly the pairs that block its strip: those of a narrower strip are among those
+    of a wider one (q_j grows as R shrinks), and the +inf of an earlier pass stays.
+    """
+    np.putmask(projection, projection < bound, np.inf)
 
 
 def _projections(x: np.ndarray, y: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -816,8 +830,8 @@ def _rows_nearest(c: np.ndarray, s: np.ndarray, table: np.ndarray) -> list[np.nd
     for first in range(0, x.shape[0], rows):
         projection = _projections(x[first : first + rows], y[first : first + rows], c, s)  # (rows, m) [m]
         for nearest, bound in zip(nearests, table[2:, first : first + rows], strict=True):
-            blocking = projection >= bound[:, None]
-            np.minimum(nearest, np.min(projection, axis=0, where=blocking, initial=np.inf), out=nearest)
+            _off_strip_to_inf(projection, bound[:, None])
+            np.minimum(nearest, projection.min(axis=0), out=nearest)
     return nearests
 
 
@@ -840,7 +854,8 @@ def _circular_band_nearest(c: np.ndarray, s: np.ndarray, table: np.ndarray, band
         )
         projection = _projections(x, y, c, s)  # (count, m) [m]
         for nearest, bound in zip(nearests, bounds, strict=True):
-            np.minimum(nearest, np.min(projection, axis=0, where=projection >= bound, initial=np.inf), out=nearest)
+            _off_strip_to_inf(projection, bound)
+            np.minimum(nearest, projection.min(axis=0), out=nearest)
     return nearests
 
 
@@ -942,8 +957,8 @@ def _evaluate_tile_pairs(
         group = starts.nonzero()[0]
         touched = tiles[group]
         for of_radius, bound in zip(by_tile, bounds[:, part], strict=True):
-            blocking = np.where(projection >= bound, projection, np.inf)
-            of_radius[touched] = np.minimum(of_radius[touched], np.minimum.reduceat(blocking, group, axis=0))
+            _off_strip_to_inf(projection, bound)
+            of_radius[touched] = np.minimum(of_radius[touched], np.minimum.reduceat(projection, group, axis=0))
 
 
 # --- §B: obstacle clustering and environment modelling -----------------------------------------------------------
