@@ -900,8 +900,9 @@ def test_strip_distances_takes_the_narrow_strip_from_the_shared_evaluation(monke
 
 @pytest.mark.parametrize('scanner', list(SCANNERS))
 def test_d_does_not_depend_on_the_evaluation_to_the_last_bit(scanner, monkeypatch):
-    # every evaluation computes a pair's projection by the same arithmetic and counts each point's own pair, so
-    # D is the same float whichever evaluation the plan picks (a retuned plan cannot change a trajectory)
+    # every evaluation of the sorted directions computes a pair's projection by the same arithmetic and counts
+    # each point's own pair, so D is the same float whichever of them the plan picks (a retuned plan cannot
+    # change a trajectory); every pair at once (a matrix product) agrees to its rounding
     rng = np.random.default_rng(sum(map(ord, scanner)) + 1)
     angles = SCANNERS[scanner]
     scans = [random_recentred_scan(rng, angles, near_share) for near_share in (0.0, 0.05, 0.3)]
@@ -911,8 +912,10 @@ def test_d_does_not_depend_on_the_evaluation_to_the_last_bit(scanner, monkeypatc
         if plan is not None:
             monkeypatch.setattr(vph, '_sorted_plan', plan)
         results[name] = [vph._reachable(d, is_hit, a, (0.503, 0.275)) for d, is_hit, a in scans]
-    reference = results.pop('every pair at once')
+    every_pair = results.pop('every pair at once')  # one matrix product: its rounding differs in the last bit
+    reference = results.pop('all in the band')
     for name, found in results.items():
-        for got, expected in zip(found, reference, strict=True):
-            for got_r, expected_r in zip(got, expected, strict=True):
+        for got, expected, product in zip(found, reference, every_pair, strict=True):
+            for got_r, expected_r, product_r in zip(got, expected, product, strict=True):
                 np.testing.assert_array_equal(got_r, expected_r, err_msg=name)
+                np.testing.assert_allclose(product_r, expected_r, rtol=1e-14, atol=1e-12)

@@ -703,14 +703,16 @@ def _all_pairs_nearest(
     ``radii`` [m], the nearest projection d_j·cos α_ij [m] of the obstacle points j (beam indices ``hits`` (p,))
     that block i; one (n,) float64 per radius, +inf where none does.
 
-    The (p, n) projections (:func:`_projections`), then for each radius the pairs off its strip set to +inf
-    (:func:`_off_strip_to_inf`) and the minimum over the points.
+    The (p, n) projections d_j·cos α_ij = x_j cos θ_i + y_j sin θ_i [m] are one matrix product of the points in
+    the frame of P_r, (x_j, y_j) = d_j (cos θ_j, sin θ_j) [m], and the directions' unit vectors (its fused
+    multiply-adds round the last bit otherwise than :func:`_projections`); then for each radius the pairs off
+    its strip set to +inf (:func:`_off_strip_to_inf`) and the minimum over the points.
     """
-    c, s = geometry.unit  # (n,) each
+    unit = geometry.unit_rows  # (2, n)
     if not geometry.all_finite:  # a direction of unknown angle is blocked by nothing: unit vector 0
-        c, s = np.nan_to_num(c, nan=0.0), np.nan_to_num(s, nan=0.0)
+        unit = np.nan_to_num(unit, nan=0.0)
     d_points = _clip_distance(d[hits])
-    projection = _projections((d_points * c[hits])[:, None], (d_points * s[hits])[:, None], c, s)  # (p, n) [m]
+    projection = (unit[:, hits] * d_points).T @ unit  # (p, n) [m]
     nearests: list[np.ndarray | None] = []
     for bound in _strip_bounds(d_points, radii):
         _off_strip_to_inf(projection, bound[:, None])
@@ -730,8 +732,8 @@ def _off_strip_to_inf(projection: np.ndarray, bound: np.ndarray) -> None:
 def _projections(x: np.ndarray, y: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Eq. (8)'s d_j·cos α_ij [m] = x_j cos θ_i + y_j sin θ_i: the projection of the point (x_j, y_j) = d_j (cos θ_j,
     sin θ_j) [m] (frame of P_r) on direction i, unit vector (``c``, ``s``); float64, of the broadcast shape. The
-    same two products and sum, element by element, in every evaluation (all pairs, the band, the rows, the
-    tiles): a pair's value does not depend on which evaluation holds it, nor on the plan.
+    same two products and sum, element by element, in every evaluation of the sorted directions (the band, the
+    rows, the tiles): a pair's value does not depend on which of them holds it, nor on the plan.
     """
     projection = x * c
     projection += y * s
