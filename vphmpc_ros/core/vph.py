@@ -850,10 +850,11 @@ def _circular_band_nearest(c: np.ndarray, s: np.ndarray, table: np.ndarray, band
     for first in range(0, 2 * band + 1, rows):
         count = min(rows, 2 * band + 1 - first)
         # (count, m) overlapping views: row k holds the point at position i + first + k - band (mod m)
-        x, y, *bounds = (
+        views: list[np.ndarray] = [
             np.ndarray((count, m), dtype=row.dtype, buffer=row[first:], strides=(row.itemsize, row.itemsize))
             for row in padded
-        )
+        ]
+        x, y, bounds = views[0], views[1], views[2:]
         projection = _projections(x, y, c, s)  # (count, m) [m]
         for nearest, bound in zip(nearests, bounds, strict=True):
             _off_strip_to_inf(projection, bound)
