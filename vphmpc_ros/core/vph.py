@@ -103,15 +103,18 @@ Smaller readings.
     says (not from the previously chosen direction, as in some VPH variants).
 
 Speed.
-    §A is vectorised over beam pairs, never looping over beams in Python, and never over all n² pairs unless every
-    point is near. A point O_j can only block the directions within asin(R/d_j) of its own, so far points are
-    evaluated in a band of neighbouring directions and near ones over the few tiles of directions where they can
-    still shorten D (:func:`_sorted_nearest` explains the bounds); the pair test is the same everywhere, so
-    the result is that of the literal double loop over (i, j). Seen from the laser (``origin_offset`` 0) the beams
-    are evenly spaced and the band's trigonometry is computed once per scanner; seen from P_r behind it they are
-    not, and the band runs over the beams sorted by angle. The pair arithmetic runs in float32 (relative error
-    ~1e-7, far below laser noise) and in chunks whose temporaries stay small (freshly mapped memory costs more
-    page faults than arithmetic). ``tools/bench_vph.py`` (``make bench-vph``) times it with vph_node's defaults.
+    §A is vectorised over beam pairs, never looping over beams in Python. Seen from P_r behind the laser (the
+    node's default), the strip test s_ij ≤ R is one comparison of the projection d_j·cos α_ij, computed from the
+    points' coordinates without trigonometry, with √(d_j² − R²) (:func:`_strip_bounds`), in float64; the wide and
+    the narrow strip of :func:`strip_distances` share one evaluation of the pairs. Few pairs (the paper's 181
+    beams) are one matrix product (:func:`_all_pairs_nearest`); otherwise a point O_j can only block the directions
+    within asin(R/d_j) of its own, so far points are evaluated in a band of neighbouring directions and near ones
+    over the few tiles of directions where they can still shorten D (:func:`_sorted_nearest` explains the bounds),
+    over the beams sorted by angle. Seen from the laser (``origin_offset`` 0) the beams are evenly spaced and the
+    band's trigonometry is computed once per scanner (float32 pair arithmetic, relative error ~1e-7). Every
+    evaluation gives the literal double loop's result over (i, j); chunks keep temporaries small (freshly mapped
+    memory costs more page faults than arithmetic). ``tools/bench_vph.py`` (``make bench-vph``) times it with
+    vph_node's defaults.
 """
 
 from __future__ import annotations
