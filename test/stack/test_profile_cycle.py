@@ -40,4 +40,5 @@ def test_the_in_process_loop_ends_the_episode_as_the_stack_does(tmp_path):
         EpisodeConfig(scenario=str(path), controller='vphmpc', log_dir=str(tmp_path / 'run'), wall_timeout=240.0)
     )
     assert stack.missed_deadlines == 0, 'a missed lock-step deadline changes the stack run'
-    assert (loop['outcome'], loop['time']) == (stack.outcome, stack.time), (loop, stack.error)
+    # the times to rounding: the loop counts cycles, the stack sums its clock (20.9 against 20.900000000000002 s)
+    assert (loop['outcome'], loop['time']) == (stack.outcome, pytest.approx(stack.time, abs=1e-9)), (loop, stack.error)
