@@ -273,3 +273,24 @@ def test_a_point_already_within_the_clearance_stops_a_ugv_that_turns_towards_it(
     result = beside().step(ok(1.0, pose=BESIDE_POSE, heading=-math.radians(60)))
     assert result.path_free_length < 1.0
     assert result.command.speed < beside().step(ok(1.0, pose=BESIDE_POSE)).command.speed
+
+
+def test_the_retrace_stops_before_the_body_leaves_seen_space():
+    # The body stood on a straight trail along y = 0 from x = 0 to 2 m; the one kept scan looked forward (+x) from
+    # base_link at (2, 0): every beam without a return, free space ahead of the laser only. Beside the trail, behind
+    # the laser, nothing was seen: the far side of an obstacle whose seen face lies elsewhere may be there.
+    controller = guarded()
+    assert isinstance(controller, GuardedController)
+    for x in np.arange(0.0, 2.0 + 1e-9, 0.05):
+        controller.trail.add((float(x), 0.0, 0.0))
+    controller.seen_scans.add(FREE, ANGLES, (2.0 + MANTA.laser_x, 0.0, 0.0))
+    body = controller.bare_body
+    back = np.array([(1.9 - s, 0.0, 0.0) for s in np.arange(0.0, 0.3 + 1e-9, 0.015)])
+    assert not controller._leaves_seen(back, body)  # straight back along the trail: inside the swept corridor
+    # swinging 0.3 m to the side over the same 0.3 m: the body's side leaves the corridor (half width ~0.3 m) at once
+    swing = np.array([(1.9 - s, -s, 0.0) for s in np.arange(0.0, 0.3 + 1e-9, 0.015)])
+    assert controller._leaves_seen(swing, body)
+    # ... unless the laser saw that side: a scan from behind the trail's start, the laser at x = -1 facing +x, free
+    # up to turn_round.SEEN_RANGE (5 m) over ±90°, covers the swing's poses
+    controller.seen_scans.add(FREE, ANGLES, (-1.0, 0.0, 0.0))
+    assert not controller._leaves_seen(swing, body)

@@ -60,15 +60,19 @@ from vphmpc_ros.core.turn_round import (
     SeenScans,
     Segment,
     TurnRoundParams,
+    body_samples,
     covered_by_bodies,
     drivable_length,
     plan_turn_round,
+    seen_length,
 )
 
 TRAIL_RETRACES = 5  # [-] longest retraces the trail holds
 PATH_CHECK_MARGIN = 2.0  # [m] beyond the checked path's length: covers the body's length
 FORWARD_SPEED = 0.02  # [m/s] measured speed above which the UGV drives forward (its poses join the trail)
 RETRACE_CHECK_LENGTH = 0.3  # [m] of the reverse arc ahead checked against the memory at each retrace step
+RETRACE_SEEN_TOLERANCE = 0.02  # [m] the body's outline tested for seen space lies this far inside it: retracing the
+# trail exactly, the outline runs on the edge of the corridor the body swept (and the pursuit wobbles by mm)
 SEEN_EVERY = 4  # [scans] every 4th scan is kept for the turn-round's seen space (the UGV moves <= 0.2 m between)
 SEEN_SCANS = 60  # [scans] kept: the last 12 s at 20 Hz
 SEEN_BODY_RADIUS = 4.0  # [m] trail poses this near base_link count as body-covered space for the turn-round
@@ -267,9 +271,14 @@ class GuardedController:
 
     def _seen_from(self, pose: np.ndarray) -> SeenGrid:
         """The turn-round's seen space around ``pose`` for one plan (:class:`SeenGrid`, cells of
-        :data:`SEEN_RESOLUTION` within :data:`SEEN_GRID_RADIUS`, evaluated as the plan needs them): where a kept
-        scan saw free space or the bare body stood (a trail pose within :data:`SEEN_BODY_RADIUS` of ``pose``, or
-        ``pose`` itself).
+        :data:`SEEN_RESOLUTION` within :data:`SEEN_GRID_RADIUS`, evaluated as the plan needs them) of
+        :meth:`_seen_points`.
+        """
+        return SeenGrid(self._seen_points(pose), pose[:2], SEEN_GRID_RADIUS, SEEN_RESOLUTION)
+
+    def _seen_points(self, pose: np.ndarray):
+        """Which points (N, 2) [m] lie in seen space, (N,) bool: where a kept scan saw free space or the bare body
+        stood (a trail pose within :data:`SEEN_BODY_RADIUS` of ``pose``, or ``pose`` itself).
         """
         trail = self.trail.poses
         near = trail[np.hypot(trail[:, 0] - pose[0], trail[:, 1] - pose[1]) <= SEEN_BODY_RADIUS]
@@ -283,7 +292,7 @@ class GuardedController:
                 covered[rest] = covered_by_bodies(body, bodies, points[rest])
             return covered
 
-        return SeenGrid(seen, pose[:2], SEEN_GRID_RADIUS, SEEN_RESOLUTION)
+        return seen
 
     def _no_way_back(
         self, inputs: ControlInputs | None, pose: np.ndarray, applied: float, obstacles: np.ndarray
@@ -427,7 +436,7 @@ class GuardedController:
             # the bare body: the retrace drives back slowly through the corridor the body swept forward, so the
             # path clearance (the forward tracking error at speed) would only stop it beside what it passed
             swept = self.footprint if self.body is None else self.body
-            if not math.isinf(swept_free_length(swept, arc, obstacles, receding=True)):
+            if not math.isinf(swept_free_length(swept, arc, obstacles, receding=True)) or self._leaves_seen(arc, swept):
                 self.recovery.end_reversing()
                 return self._no_way_back(inputs, pose, applied, obstacles)
         command = DriveCommand(
@@ -437,6 +446,20 @@ class GuardedController:
             acceleration=p.max_acceleration,
         )
         return ControlResult(command, CommandSource.RECOVERY, f'retracing ({self.recovery.count})')
+
+    def _leaves_seen(self, arc: np.ndarray, body: Footprint) -> bool:
+        """The retrace's next poses ``arc`` (K, 3) put a point of ``body``'s outline in space neither a kept scan saw
+        free nor the body stood on (only while the turn-round keeps scans: its seen space). Why: the obstacle
+        points are the faces the laser saw; an obstacle's far side lies deeper, unseen, and the reverse pursuit
+        cuts inside the trail's curves, out of the corridor the body swept (measured: ``barn_286`` with §A's last
+        digits changed, ``6421059``'s arithmetic on ``00b0fbe``: the retrace backed the rear corner into the unseen
+        north side of a 0.15 m trunk whose seen points lay on its south side, ``no_way_back`` 1 cm from it, a
+        collision).
+        """
+        outline = _shrunk(body, RETRACE_SEEN_TOLERANCE)
+        if self.turn_params is None or not len(self.seen_scans) or outline is None:
+            return False
+        return not math.isinf(seen_length(arc, body_samples(outline), self._seen_points(arc[0])))
 
 
 def sub_goal_heading(pose: np.ndarray, status) -> float:
