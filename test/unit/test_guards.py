@@ -284,13 +284,12 @@ def test_the_retrace_stops_before_the_body_leaves_seen_space():
     for x in np.arange(0.0, 2.0 + 1e-9, 0.05):
         controller.trail.add((float(x), 0.0, 0.0))
     controller.seen_scans.add(FREE, ANGLES, (2.0 + MANTA.laser_x, 0.0, 0.0))
-    body = controller.bare_body
     back = np.array([(1.9 - s, 0.0, 0.0) for s in np.arange(0.0, 0.3 + 1e-9, 0.015)])
-    assert not controller._leaves_seen(back, body)  # straight back along the trail: inside the swept corridor
+    assert not controller._leaves_seen(back)  # straight back along the trail: inside the swept corridor
     # swinging 0.3 m to the side over the same 0.3 m: the body's side leaves the corridor (half width ~0.3 m) at once
     swing = np.array([(1.9 - s, -s, 0.0) for s in np.arange(0.0, 0.3 + 1e-9, 0.015)])
-    assert controller._leaves_seen(swing, body)
+    assert controller._leaves_seen(swing)
     # ... unless the laser saw that side: a scan from behind the trail's start, the laser at x = -1 facing +x, free
     # up to turn_round.SEEN_RANGE (5 m) over ±90°, covers the swing's poses
     controller.seen_scans.add(FREE, ANGLES, (-1.0, 0.0, 0.0))
-    assert not controller._leaves_seen(swing, body)
+    assert not controller._leaves_seen(swing)

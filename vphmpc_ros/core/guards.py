@@ -148,6 +148,9 @@ class GuardedController:
                 heading_tolerance=p.turn_round_tolerance,
             )
         self.seen_scans = SeenScans(SEEN_SCANS)
+        # the outline points the retrace tests for seen space (_leaves_seen), base_link; None without a footprint
+        outline = _shrunk(footprint if self.body is None else self.body, RETRACE_SEEN_TOLERANCE)
+        self._retrace_outline = None if outline is None else body_samples(outline)
         self._scans = 0  # scans given since the controller was built
         self.turn: _Turn | None = None  # the turn-round under way
         self._turn_tried_at: np.ndarray | None = None  # [m] where the last turn-round plan was tried
@@ -436,7 +439,7 @@ class GuardedController:
             # the bare body: the retrace drives back slowly through the corridor the body swept forward, so the
             # path clearance (the forward tracking error at speed) would only stop it beside what it passed
             swept = self.footprint if self.body is None else self.body
-            if not math.isinf(swept_free_length(swept, arc, obstacles, receding=True)) or self._leaves_seen(arc, swept):
+            if not math.isinf(swept_free_length(swept, arc, obstacles, receding=True)) or self._leaves_seen(arc):
                 self.recovery.end_reversing()
                 return self._no_way_back(inputs, pose, applied, obstacles)
         command = DriveCommand(
@@ -447,19 +450,18 @@ class GuardedController:
         )
         return ControlResult(command, CommandSource.RECOVERY, f'retracing ({self.recovery.count})')
 
-    def _leaves_seen(self, arc: np.ndarray, body: Footprint) -> bool:
-        """The retrace's next poses ``arc`` (K, 3) put a point of ``body``'s outline in space neither a kept scan saw
-        free nor the body stood on (only while the turn-round keeps scans: its seen space). Why: the obstacle
-        points are the faces the laser saw; an obstacle's far side lies deeper, unseen, and the reverse pursuit
-        cuts inside the trail's curves, out of the corridor the body swept (measured: ``barn_286`` with §A's last
-        digits changed, ``6421059``'s arithmetic on ``00b0fbe``: the retrace backed the rear corner into the unseen
-        north side of a 0.15 m trunk whose seen points lay on its south side, ``no_way_back`` 1 cm from it, a
-        collision).
+    def _leaves_seen(self, arc: np.ndarray) -> bool:
+        """The retrace's next poses ``arc`` (K, 3) put a point of the retraced body's outline (the bare body,
+        :data:`RETRACE_SEEN_TOLERANCE` inside it) in space neither a kept scan saw free nor the body stood on (only
+        while the turn-round keeps scans: its seen space). Why: the obstacle points are the faces the laser saw;
+        an obstacle's far side lies deeper, unseen, and the reverse pursuit cuts inside the trail's curves, out of
+        the corridor the body swept (measured: ``barn_286`` with §A's last digits changed, ``6421059``'s
+        arithmetic on ``00b0fbe``: the retrace backed the rear corner into the unseen north side of a 0.15 m trunk
+        whose seen points lay on its south side, ``no_way_back`` 1 cm from it, a collision).
         """
-        outline = _shrunk(body, RETRACE_SEEN_TOLERANCE)
-        if self.turn_params is None or not len(self.seen_scans) or outline is None:
+        if self.turn_params is None or not len(self.seen_scans) or self._retrace_outline is None:
             return False
-        return not math.isinf(seen_length(arc, body_samples(outline), self._seen_points(arc[0])))
+        return not math.isinf(seen_length(arc, self._retrace_outline, self._seen_points(arc[0])))
 
 
 def sub_goal_heading(pose: np.ndarray, status) -> float:
