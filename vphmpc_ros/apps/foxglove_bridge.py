@@ -4,7 +4,8 @@ A Foxglove WebSocket server (``foxglove-sdk``, bound to 127.0.0.1 only) advertis
 README's topic table, each with its ROS 2 schema (schema encoding ``ros2msg``: the ``.msg`` text with the
 definitions it depends on appended, as rosbag2 writes it into MCAP; taken from the bag typestore,
 :func:`vphmpc_ros.recording.bag_io.typestore`) and message encoding ``cdr``. One rclpy node, in its own context on
-the run's DDS domain and in a thread of the runner's process, forwards the messages:
+the run's DDS domain and in a thread of the runner's process, forwards the messages (the node and its polled readers
+are :class:`vphmpc_ros.ros.polled_reader.PolledReader`; this module touches no rclpy):
 
 - **Raw bytes**: its subscriptions take the serialised CDR (``raw=True``, as recorder_node does) and hand them to
   the server unchanged: nothing is deserialised.
@@ -21,7 +22,7 @@ the run's DDS domain and in a thread of the runner's process, forwards the messa
   bridge had even discovered the simulator, about 3.5 s after the bridge's start: the client saw nothing.
 - **Polling**: every :data:`POLL_PERIOD` of wall time the thread takes the newest message of each subscribed topic
   (readers keep one, see :func:`reader_depth`) straight from its reader, with no executor and no wait set
-  (:func:`take_newest`), and forwards it: the view refreshes at 20 Hz whatever the real-time factor, and the
+  (``PolledReader.take_newest``), and forwards it: the view refreshes at 20 Hz whatever the real-time factor, and the
   thread wakes 20 times a second rather than at every message of a lock-step run.
 - **Time**: messages are stamped with the sim time of ``/clock``, which is also sent as the server's time (the
   protocol's ``time`` capability), so that the app's clock and the messages' header stamps agree.
@@ -37,9 +38,8 @@ import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # for the annotations only: rclpy and foxglove load when a bridge is made (see FoxgloveBridge)
+if TYPE_CHECKING:  # for the annotations only: foxglove (and rclpy) load when a bridge is made (see FoxgloveBridge)
     from foxglove import Channel
-    from rclpy.subscription import Subscription
 
     from vphmpc_ros.recording.bag_io import TopicSpec
 
@@ -95,7 +95,7 @@ class _Bridged:
 
     spec: TopicSpec
     channel: Channel
-    subscription: Subscription | None = None
+    subscription: object | None = None  # a PolledReader subscription
 
     @property
     def gate(self) -> bool:
@@ -163,27 +163,20 @@ class FoxgloveBridge:
             self._init_ros(domain_id)
         except BaseException:
             self.server.stop()
-            if hasattr(self, '_ros_context'):
-                import rclpy
-
-                rclpy.try_shutdown(context=self._ros_context)
             raise
 
     def _init_ros(self, domain_id: int) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.signals import SignalHandlerOptions
-        from rosgraph_msgs.msg import Clock
+        from vphmpc_ros.ros.polled_reader import PolledReader
 
-        self._ros_context = Context()
-        # the runner handles SIGINT itself (it stops the nodes first), so rclpy installs no handler
-        rclpy.init(context=self._ros_context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        # no executor spins this node (see take_newest), and it has no parameters: no parameter services
-        self.node = rclpy.create_node('foxglove_bridge', context=self._ros_context, start_parameter_services=False)
-        self._clock = _polled_subscription(self.node, Clock, '/clock', 1, raw=False)
-        for bridged in self._bridged:
-            if bridged.gate:
-                bridged.subscription = self._subscribe(bridged)
+        self.reader = PolledReader('foxglove_bridge', domain_id)
+        try:
+            self._clock = self.reader.subscribe('rosgraph_msgs/msg/Clock', '/clock', 1, True, False, raw=False)
+            for bridged in self._bridged:
+                if bridged.gate:
+                    bridged.subscription = self._subscribe(bridged)
+        except BaseException:
+            self.reader.close()
+            raise
 
     @property
     def port(self) -> int:
@@ -224,9 +217,9 @@ class FoxgloveBridge:
         for bridged in self._bridged:
             if bridged.subscription is None:
                 continue
-            while (data := take_newest(bridged.subscription)) is not None:
+            while (data := self.reader.take_newest(bridged.subscription)) is not None:
                 taken.append((bridged, data))
-        clock = take_newest(self._clock)
+        clock = self.reader.take_newest(self._clock)
         if clock is not None:
             self._sim_time_ns = clock.clock.sec * 1_000_000_000 + clock.clock.nanosec
         self._follow_clients()
@@ -246,20 +239,14 @@ class FoxgloveBridge:
             if watched and bridged.subscription is None:
                 bridged.subscription = self._subscribe(bridged)
             elif not watched and bridged.subscription is not None:
-                self.node.destroy_subscription(bridged.subscription)
+                self.reader.unsubscribe(bridged.subscription)
                 bridged.subscription = None
 
     def _subscribe(self, bridged: _Bridged):
         """A raw (CDR) subscription to ``bridged``'s topic with a QoS that matches its publishers' (README table)."""
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
         spec = bridged.spec
-        qos = QoSProfile(
-            depth=reader_depth(spec.name),
-            reliability=ReliabilityPolicy.RELIABLE if spec.qos.reliable else ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.qos.transient_local else DurabilityPolicy.VOLATILE,
-        )
-        return _polled_subscription(self.node, _message_class(spec.msgtype), spec.name, qos, raw=True)
+        depth = reader_depth(spec.name)
+        return self.reader.subscribe(spec.msgtype, spec.name, depth, spec.qos.reliable, spec.qos.transient_local, True)
 
     def subscribed_topics(self) -> list[str]:
         """The topics the bridge subscribes now (the gate's and those some client watches), in contract order."""
@@ -267,8 +254,6 @@ class FoxgloveBridge:
 
     def close(self) -> None:
         """Stop the thread and the server, destroy the node and shut its context down. Idempotent."""
-        import rclpy  # loaded by __init__ already
-
         if self._closed:
             return
         self._closed = True
@@ -276,44 +261,4 @@ class FoxgloveBridge:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
         self.server.stop()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self._ros_context)
-
-
-def take_newest(subscription):
-    """The message waiting in ``subscription``'s reader (the oldest of those it keeps; it keeps one on most topics,
-    see :func:`reader_depth`), or None: the bytes of a raw subscription, nothing deserialised. The call is the one
-    rclpy's executor makes (``Executor._take_subscription``), without the wait set it builds first: a poll takes
-    from every watched reader in turn, and a reader with nothing yet simply gives None.
-    """
-    with subscription.handle:
-        taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
-    return None if taken is None else taken[0]
-
-
-def _polled_subscription(node, msg_type, topic: str, qos, raw: bool):
-    """A subscription of ``node`` that :func:`take_newest` takes from. No executor spins the node, so it has no
-    callback to run and no QoS event handlers (nothing would ever check them).
-    """
-    from rclpy.event_handler import SubscriptionEventCallbacks
-
-    return node.create_subscription(
-        msg_type,
-        topic,
-        _never_called,
-        qos,
-        raw=raw,
-        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
-    )
-
-
-def _never_called(_msg) -> None:
-    """The callback rclpy requires of a subscription (see :func:`_polled_subscription`)."""
-
-
-def _message_class(msgtype: str):
-    """``'pkg/msg/Name'`` -> the rclpy message class (every contract type is installed in the venv)."""
-    import importlib
-
-    package, _, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{package}.msg'), name)
+        self.reader.close()

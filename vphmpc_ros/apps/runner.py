@@ -6,7 +6,7 @@ from ``config/`` (``--layout``: all three in one process on one executor, the de
 and, on request, ``recorder_node`` (always a process of its own), watches the episode on ``/sim/episode`` and the sim
 time on ``/clock``, and stops every process when the episode ends, when a node dies, on a wall-clock
 timeout or on Ctrl-C. It writes a JSON result (see :class:`EpisodeResult`). The process handling and the
-statistics are plain Python; only :class:`~vphmpc_ros.apps.monitor.EpisodeMonitor` touches rclpy (in its own context).
+statistics are plain Python; only :class:`~vphmpc_ros.ros.monitor.EpisodeMonitor` touches rclpy (in its own context).
 
 Exit code 0 when the episode ran, whatever its outcome (``wall_timeout`` included); 2 when it could not run (bad
 scenario, an output path that cannot be written, nodes that never came up), with a message naming the cause, before
@@ -33,13 +33,13 @@ import numpy as np
 import yaml
 
 from vphmpc_ros.apps.foxglove_bridge import DEFAULT_PORT, FoxgloveBridge, LiveViewError, port_argument
-from vphmpc_ros.apps.monitor import EpisodeMonitor
 from vphmpc_ros.core.paths import config_dir
 from vphmpc_ros.core.registry import CONTROLLER_NAMES as CONTROLLERS
 from vphmpc_ros.core.registry import GUARDED_CONTROLLERS, Family, family_of, vph_variant_of
 from vphmpc_ros.core.vehicle import load_vehicle
 from vphmpc_ros.ros.env import configure_process_dds, dds_env, domain_for_run, isolated_env
 from vphmpc_ros.ros.goals import GOAL_SUBSCRIPTIONS
+from vphmpc_ros.ros.monitor import EpisodeMonitor
 from vphmpc_ros.ros.node_main import EXIT_BAD_CONFIGURATION
 from vphmpc_ros.ros.processes import NodeProcess, python_module_command
 from vphmpc_sim.episode import EpisodeStatus
@@ -703,47 +703,20 @@ class StackSession:
 
     def _begin(self, scenario: str, seed: int) -> None:
         """A new episode on the running stack (class docstring)."""
-        from rclpy.parameter import Parameter
-
-        values = [Parameter('result_path', value=str(self.result_path)), Parameter('seed', value=int(seed))]
+        values: dict[str, object] = {'result_path': str(self.result_path), 'seed': int(seed)}
         if scenario != self.scenario:
-            values.append(Parameter('scenario', value=scenario))
-        self._set_sim_parameters(values)
-        if scenario == self.scenario:
-            self._reset_sim()
-
-    def _call(self, client, request, what: str):
-        """Call a service of the running stack from the monitor's node; :class:`RunnerError` on a timeout."""
+            values['scenario'] = scenario
         assert self.monitor is not None
-        deadline = time.monotonic() + self.cfg.startup_timeout
-        while not client.service_is_ready():
-            if time.monotonic() > deadline or not self.alive():
-                raise RunnerError(f'{what}: the service is not available')
-            self.monitor.spin_for(0.005)
-        future = client.call_async(request)
-        while not future.done():
-            if time.monotonic() > deadline or not self.alive():
-                raise RunnerError(f'{what}: no answer within {self.cfg.startup_timeout:.0f} s')
-            self.monitor.spin_for(0.002)
-        return future.result()
-
-    def _set_sim_parameters(self, values) -> None:
-        from rcl_interfaces.srv import SetParametersAtomically
-
-        assert self.monitor is not None
-        client = self.monitor.client(SetParametersAtomically, '/sim_node/set_parameters_atomically')
-        request = SetParametersAtomically.Request(parameters=[v.to_parameter_msg() for v in values])
-        answer = self._call(client, request, 'sim_node set_parameters_atomically').result
-        if not answer.successful:
-            raise RunnerError(f'sim_node rejected the episode: {answer.reason}')
-
-    def _reset_sim(self) -> None:
-        from std_srvs.srv import Trigger
-
-        assert self.monitor is not None
-        answer = self._call(self.monitor.client(Trigger, '/sim/reset'), Trigger.Request(), 'sim/reset')
-        if not answer.success:
-            raise RunnerError(f'sim/reset failed: {answer.message}')
+        try:
+            answer = self.monitor.set_parameters('sim_node', values, self.cfg.startup_timeout, self.alive)
+            if not answer.successful:
+                raise RunnerError(f'sim_node rejected the episode: {answer.reason}')
+            if scenario == self.scenario:
+                reset = self.monitor.trigger('/sim/reset', self.cfg.startup_timeout, self.alive)
+                if not reset.success:
+                    raise RunnerError(f'sim/reset failed: {reset.message}')
+        except TimeoutError as exc:
+            raise RunnerError(str(exc)) from None
 
     def _wait_for_result_file(self, timeout: float = 5.0) -> bool:
         """Wait until sim_node has written this episode's ended result (it writes it just after the episode's last

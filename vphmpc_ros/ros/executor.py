@@ -12,7 +12,7 @@ Two of its limits in rclpy 7.1.5, both measured here, shape how the project uses
 - a subscription callback that takes a ``MessageInfo`` fails (``SystemError: null argument to internal routine``
   on the first message), so no callback of the project takes one (:mod:`vphmpc_ros.ros.goals`).
 
-The runner's own node, which polls rather than spins, keeps rclpy's wait-set executor (:mod:`vphmpc_ros.apps.monitor`).
+The runner's own node, which polls rather than spins, keeps rclpy's wait-set executor (:mod:`vphmpc_ros.ros.monitor`).
 """
 
 from __future__ import annotations

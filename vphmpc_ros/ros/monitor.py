@@ -1,6 +1,8 @@
 """The episode runner's own rclpy node: episode state, clock and diagnostics.
 
-It runs in the runner's process, in its own rclpy context on the run's isolated domain (``vphmpc_ros/apps/runner.py``).
+It runs in the runner's process, in its own rclpy context on the run's isolated domain (``vphmpc_ros/apps/runner.py``),
+and makes the runner's service calls to the stack (a new episode through sim_node's parameters, a reset): the
+runner itself touches no rclpy.
 It polls: it sleeps, then takes what came meanwhile, rather than waking at every message. The runner shares the
 machine's cores with the nodes, and each wake-up of an rclpy executor costs CPU: woken by the clock, the scans and
 the commands, the monitor took a sizeable share of each lock-step cycle (the A/B with ``tools/bench_stack.py`` is in
@@ -94,6 +96,42 @@ class EpisodeMonitor:
         if name not in self._clients:
             self._clients[name] = self.node.create_client(srv_type, name)
         return self._clients[name]
+
+    def call(self, srv_type, name: str, request, timeout: float, alive):
+        """Call the service ``name`` with ``request`` and return its answer; :class:`TimeoutError` naming what is
+        missing when the service is not there or does not answer within ``timeout`` [s] wall, or once ``alive()``
+        is false (the stack died).
+        """
+        client = self.client(srv_type, name)
+        deadline = time.monotonic() + timeout
+        while not client.service_is_ready():
+            if time.monotonic() > deadline or not alive():
+                raise TimeoutError(f'{name}: the service is not available')
+            self.spin_for(0.005)
+        future = client.call_async(request)
+        while not future.done():
+            if time.monotonic() > deadline or not alive():
+                raise TimeoutError(f'{name}: no answer within {timeout:.0f} s')
+            self.spin_for(0.002)
+        return future.result()
+
+    def set_parameters(self, node: str, values: dict, timeout: float, alive):
+        """Set ``values`` (name -> value) on ``node`` at once (``set_parameters_atomically``); the
+        ``SetParametersResult`` (see :meth:`call` for the timeout).
+        """
+        from rcl_interfaces.srv import SetParametersAtomically
+        from rclpy.parameter import Parameter
+
+        request = SetParametersAtomically.Request(
+            parameters=[Parameter(name, value=value).to_parameter_msg() for name, value in values.items()]
+        )
+        return self.call(SetParametersAtomically, f'/{node}/set_parameters_atomically', request, timeout, alive).result
+
+    def trigger(self, name: str, timeout: float, alive):
+        """Call the ``std_srvs/Trigger`` service ``name``; its answer (see :meth:`call` for the timeout)."""
+        from std_srvs.srv import Trigger
+
+        return self.call(Trigger, name, Trigger.Request(), timeout, alive)
 
     def spin_for(self, seconds: float) -> None:
         """Sleep ``seconds`` of wall time, then take every message that came meanwhile (see the module docstring)."""
