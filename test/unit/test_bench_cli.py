@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from vphmpc_ros.bench import BenchmarkDataError
+from vphmpc_ros.bench import BenchmarkDataError, benchmarks_dir
 from vphmpc_ros.bench.barn import PUBLISHED_DWA
 from vphmpc_ros.bench.cli import (
     EpisodeFiles,
@@ -55,7 +55,7 @@ from vphmpc_ros.bench.suites import (
 from vphmpc_ros.bench.summary import RunInfo, aggregate, family_success, summary_markdown
 from vphmpc_sim.scenario import load_scenario
 
-DATA = Path(__file__).resolve().parents[3] / 'shared' / 'benchmarks'
+DATA = benchmarks_dir()  # $VPHMPC_BENCHMARKS_DIR, else <repo>/../shared/benchmarks, as the bench reads it
 
 
 def spec(

@@ -14,13 +14,18 @@ from vphmpc_ros.bench.rasterize import parse_scenario
 from vphmpc_ros.bench.scenarios import BENCHMARK_KEY, reference_length, sim_scenario
 
 REPO = Path(__file__).resolve().parents[2]
-DATA = REPO.parent / 'shared' / 'benchmarks'
+DATA = benchmarks_dir()  # where the loaders look: $VPHMPC_BENCHMARKS_DIR, else <repo>/../shared/benchmarks
 
 
 @pytest.fixture
-def shared_data():
-    """The shared data must be there (CI has it next to the clone): a missing folder fails, it never skips."""
-    assert (DATA / 'barn').is_dir() and (DATA / 'mrpb').is_dir(), f'shared benchmark data not found at {DATA}'
+def shared_data(monkeypatch):
+    """The shared data must be there (CI has it next to the clone): a missing folder fails, it never skips. The
+    loaders read it where it is (the autouse fixture below unsets the variable for the tests of the default).
+    """
+    monkeypatch.setenv(BENCHMARKS_ENV, str(DATA))
+    assert (DATA / 'barn').is_dir() and (DATA / 'mrpb').is_dir(), (
+        f'shared benchmark data not found at {DATA}: put shared/benchmarks next to the clone or set ${BENCHMARKS_ENV}'
+    )
 
 
 needs_data = pytest.mark.usefixtures('shared_data')
