@@ -24,7 +24,8 @@ solve), ``mpc.path`` (the path check: the plan's path and its free length, and t
 (the rest of the guarded step: pairing, recovery, trail), ``sim.physics`` (the command and one laser period of
 physics).
 
-    .venv/bin/python tools/profile_cycle.py [--worlds barn_163 barn_1 ...] [--limit N] [--max-cycles N]
+    .venv/bin/python tools/profile_cycle.py [--worlds barn_163 barn_1 ... | --limit N | --scenarios empty ...]
+        [--max-cycles N]
 """
 
 from __future__ import annotations
@@ -372,21 +373,37 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--worlds', nargs='+', default=list(DEFAULT_WORLDS), help='BARN world names')
     parser.add_argument('--limit', type=int, help="instead of --worlds: the bench's --suite barn --limit N worlds")
+    parser.add_argument(
+        '--scenarios', nargs='+', help='instead of --worlds: scenario names in config/scenarios or YAML paths'
+    )
     parser.add_argument('--max-cycles', type=int, help='stop each episode after this many cycles')
     args = parser.parse_args(argv)
+    if args.scenarios:
+        return profile([scenario_path(name) for name in args.scenarios], args.max_cycles)
     if args.limit is not None:
         suite = barn_suite(barn_dir(), 'barn', limit=args.limit)
     else:
         suite = barn_suite(barn_dir(), 'barn', names=tuple(args.worlds))
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = [write_scenario(s, Path(tmp) / f'{s["name"]}.yaml') for s in suite.scenarios]
+        return profile(paths, args.max_cycles)
+
+
+def scenario_path(name: str) -> Path:
+    """A scenario of ``config/scenarios`` by name, or a YAML path as given."""
+    named = config_dir() / 'scenarios' / f'{name}.yaml'
+    return named if named.is_file() else Path(name)
+
+
+def profile(paths: list[Path], max_cycles: int | None) -> int:
+    """Run the scenario files one after another, print their rows and the stage table."""
     clock = StageClock()
     patch_guards(clock)
-    with tempfile.TemporaryDirectory() as tmp:
-        for scenario in suite.scenarios:
-            path = write_scenario(scenario, Path(tmp) / f'{scenario["name"]}.yaml')
-            wall = time.perf_counter()
-            row = episode(path, clock, args.max_cycles)
-            row['wall'] = round(time.perf_counter() - wall, 1)
-            print(scenario['name'], ' '.join(f'{k}={v}' for k, v in row.items()), flush=True)
+    for path in paths:
+        wall = time.perf_counter()
+        row = episode(path, clock, max_cycles)
+        row['wall'] = round(time.perf_counter() - wall, 1)
+        print(path.stem, ' '.join(f'{k}={v}' for k, v in row.items()), flush=True)
     cycles = clock.cycles
     print(f'\n{len(cycles)} cycles; thread CPU time per cycle [ms]:')
     print(f'{"stage":<12} {"p50":>7} {"p99":>7} {"mean":>7}')
