@@ -5,8 +5,10 @@ the rear edge, so the front edge is f = l - o = 0.455 m ahead of it; wheelbase L
 minimum turning radius R = L / tan(δ_max) = 0.7416 m. Every expected value below is derived from these numbers.
 """
 
+import contextlib
 import dataclasses
 import math
+import os
 
 import numpy as np
 import pytest
@@ -367,3 +369,73 @@ def test_the_by_hand_command_prints_the_verdict(tmp_path, capsys):
     assert capsys.readouterr().out.startswith('gap: yes (goal reached); path 1.')
     assert (tmp_path / 'gap.png').read_bytes()[:4] == b'\x89PNG'
     assert main([str(tmp_path / 'missing.yaml')]) == 2
+
+
+INTERRUPTED_JUDGE = """
+import signal, sys, time
+from vphmpc_ros.bench import oracle
+
+def interrupt(signum, frame):
+    raise KeyboardInterrupt  # as vphmpc-bench turns its SIGTERM
+
+def search_for_minutes(scenario_file, params, cache_dir):
+    time.sleep(300.0)  # a search of a large map with a large budget
+    return scenario_file, 'never'
+
+oracle.scenario_file_feasibility = search_for_minutes  # the workers are forked: they see it too
+signal.signal(signal.SIGTERM, interrupt)
+try:
+    oracle.judge_files(['a.yaml', 'b.yaml', 'c.yaml'], oracle.OracleParams(), None, jobs=2)
+except KeyboardInterrupt:
+    sys.exit(130)
+sys.exit(0)
+"""
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        with open(f'/proc/{pid}/task/{pid}/children') as handle:
+            return [int(p) for p in handle.read().split()]
+    except FileNotFoundError:
+        return []
+
+
+def _running(pid: int) -> bool:
+    """The process exists and is no zombie (a reparented zombie may wait for a reaper that never comes)."""
+    try:
+        with open(f'/proc/{pid}/stat') as handle:
+            return handle.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except FileNotFoundError:
+        return False
+
+
+def test_an_interrupt_stops_the_parallel_oracle_and_its_workers():
+    """SIGTERM to the judging process alone (as a job runner or ``kill`` sends it) ends it and its workers at once,
+    though each worker is in a search of minutes (stood in for by a sleep). Before, the parent waited for every
+    search its workers had begun, and a worker took the next file after its own interrupt.
+    """
+    import subprocess
+    import sys
+    import time
+
+    judge = subprocess.Popen([sys.executable, '-c', INTERRUPTED_JUDGE])
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 60.0
+        while len(_children(judge.pid)) < 2 and judge.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        workers = _children(judge.pid)
+        assert len(workers) >= 2, 'the two workers did not start'
+        time.sleep(1.0)  # both searches under way
+        judge.send_signal(15)
+        assert judge.wait(timeout=20.0) == 130
+        deadline = time.monotonic() + 5.0
+        while any(_running(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert [pid for pid in workers if _running(pid)] == []
+    finally:
+        if judge.poll() is None:
+            judge.kill()
+        for pid in workers:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, 9)

@@ -45,13 +45,14 @@ Units: lengths [m], angles [rad], times [s]. Poses are of base_link, world frame
 
 from __future__ import annotations
 
-import concurrent.futures
 import csv
 import dataclasses
+import functools
 import hashlib
 import heapq
 import json
 import math
+import multiprocessing
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -1040,15 +1041,13 @@ def judge_files(
         for file in unique:
             done(*scenario_file_feasibility(file, params, cache_dir))
         return results
-    with concurrent.futures.ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(scenario_file_feasibility, file, params, cache_dir) for file in unique]
-        try:
-            for future in concurrent.futures.as_completed(futures):
-                done(*future.result())
-        except BaseException:  # Ctrl-C: drop what has not started, then let the interrupt go on
-            for future in futures:
-                future.cancel()
-            raise
+    judge = functools.partial(scenario_file_feasibility, params=params, cache_dir=cache_dir)
+    # a Pool, not a ProcessPoolExecutor: leaving the block on an interrupt (Ctrl-C, the bench's SIGTERM) terminates
+    # the workers. The executor's exit waited for every search already handed to a worker, minutes on MRPB maps,
+    # and a worker's own KeyboardInterrupt only failed its task, then it took the next one.
+    with multiprocessing.Pool(processes=min(jobs, len(unique))) as pool:
+        for result in pool.imap_unordered(judge, unique):
+            done(*result)
     return results
 
 
