@@ -169,6 +169,21 @@ def test_a_bad_dds_variable_stops_the_runner_before_any_node(monkeypatch, capsys
     assert message in capsys.readouterr().err
 
 
+def test_a_lock_step_deadline_is_for_a_hung_controller_not_a_slow_step(tmp_path):
+    """The runner's lock-step runs wait up to 30 s of wall time for each /drive (a step advanced without it changes
+    the run), but under fault injection, where the simulator must go on after a kill, and in real time."""
+
+    def sim_args(**changes):
+        cfg = EpisodeConfig(scenario='/x/s.yaml', vehicle='manta', **changes)
+        return node_command('sim_node', cfg, sim_result_path=tmp_path / 'r.json')
+
+    assert 'lockstep_timeout:=30.0' in sim_args()
+    assert not any('lockstep_timeout' in a for a in sim_args(kill={'vph_node': 5.0}))
+    assert not any('lockstep_timeout' in a for a in sim_args(real_time_factor=1.0))
+    mine = sim_args(params={'sim_node': {'lockstep_timeout': '2.0'}})  # the user's still wins: it comes last
+    assert mine.index('lockstep_timeout:=30.0') < mine.index('lockstep_timeout:=2.0')
+
+
 # --- parameter overrides: --param NODE:NAME=VALUE, --params-file NODE=FILE -----------------------------------
 
 

@@ -55,7 +55,8 @@ TERMINAL_STATES = tuple(s.value for s in EpisodeStatus if s is not EpisodeStatus
 #: the runner's own outcomes of an episode it ended: --timeout of wall clock (not the scenario's ``timeout`` of sim
 #: time, which is the controller's failure), and a signal (Ctrl-C, SIGTERM)
 WALL_TIMEOUT, INTERRUPTED = 'wall_timeout', 'interrupted'
-LOCKSTEP_ODOM_WAIT = 1.0  # [s] wall, see node_command
+LOCKSTEP_ODOM_WAIT = 1.0  # [s] wall, see node_args
+LOCKSTEP_DEADLINE = 30.0  # [s] wall: sim_node's lockstep_timeout in the runner's lock-step runs, see node_args
 RATE_LIMIT_TOLERANCE = 1e-3  # [-] relative slack on the steering-rate check (float32 commands)
 PROCESS_SETTLE = 0.2  # [s] wall, a process per node: from the controllers' topics seen to sim_node's start
 WATCH_PERIOD = 0.02  # [s] wall between two looks of the runner at the episode (the monitor polls, see there)
@@ -278,6 +279,13 @@ def node_args(name: str, cfg: EpisodeConfig, sim_result_path: Path) -> list[str]
         # lock-step: the odometry of each scan's stamp always comes, and waiting for it costs no sim time; a long
         # wait keeps runs identical even on a loaded machine (the 0.05 s default suits a real robot)
         overrides['odom_wait'] = LOCKSTEP_ODOM_WAIT
+    if name == 'sim_node' and cfg.real_time_factor == 0.0 and not cfg.kill:
+        # lock-step: a step advanced without its /drive (a missed deadline) changes the run, so the deadline is
+        # for a controller that hangs, far beyond any step of a live one. With config/sim.yaml's 1 s, a stack
+        # starved for a second on a loaded machine went on without the answer: MRPB maze_2, the first episode
+        # of a bench stack while make demo ran, got stuck at 44.9 s where every other run reaches it in 47.5 s.
+        # Fault injection keeps the file's deadline: after a kill the simulator must go on without answers.
+        overrides['lockstep_timeout'] = LOCKSTEP_DEADLINE
     for file in cfg.params_files.get(name, []):
         args += ['--params-file', file]
     for key, value in overrides.items():
