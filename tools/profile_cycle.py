@@ -230,9 +230,14 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
         began = clock.add('sim.state', began)
         odom_msg = wire(vehicle_state_to_odometry(state, stamp, 'odom', 'base_link'))
         scan_msg = wire(sim_scan_to_msg(ranges, sim.config.laser, stamp, 'laser'))
+        # sim_node sends a new waypoint's goal after the cycle's scan (the episode's first before its first scan):
+        # vph_node answers the scan with the goal it has, then takes the new one (vph_node._on_goal)
+        new_goal = None
         if sim.episode.waypoint != goal_index:
             goal_index = sim.episode.waypoint
-            goal_xy = pose_stamped_to_xy(wire(goal_to_msg(sim.current_goal.x, sim.current_goal.y, stamp, 'odom')))
+            new_goal = pose_stamped_to_xy(wire(goal_to_msg(sim.current_goal.x, sim.current_goal.y, stamp, 'odom')))
+            if goal_xy is None:
+                goal_xy, new_goal = new_goal, None
         x, y, yaw, speed = odometry_to_pose2d(odom_msg)
         scan_stamp, key = stamp_to_sec(scan_msg.header.stamp), stamp_to_ns(scan_msg.header.stamp)
         scan = laser_scan_to_polar(scan_msg)
@@ -309,6 +314,12 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
             way_behind=behind,
         )
         last_state = vph_state
+        if new_goal is not None and new_goal != goal_xy:  # vph_node._on_goal, after this scan
+            goal_xy = new_goal
+            if stuck is not None:
+                stuck.new_goal()
+            if gap is not None:
+                gap.reset()
         if vph_state is VphState.STUCK:  # sim_node ends the episode on a stuck status of its scan
             sim.controller_gave_up()
             clock.cycle_done()

@@ -1,10 +1,15 @@
 """``tools/profile_cycle.py``'s in-process loop drives the episode the stack drives over DDS: on a shipped BARN world
-whose outcome hangs on the float32 rounding of the messages, the loop ends as ``vphmpc-run``'s lock-step run does, at
-the same sim time.
+whose outcome hangs on the float32 rounding of the messages, and on an MRPB test following its global path (a new
+goal at each waypoint), the loop ends as ``vphmpc-run``'s lock-step run does, at the same sim time.
 
 ``barn_286``: with the commands left unrounded (rclpy keeps the Python float of a float32 field until it serialises
 it) the loop's car was ~1e-8 m off the stack's after 0.45 s, its gap approach decided otherwise on a later scan, and
 the loop reached the goal in 9.43 s where the stack ends ``stuck`` (main ``7ed4d60``).
+
+``mrpb_office01add_3``, waypoints every 3 m: sim_node sends a new waypoint's goal after the scan of its cycle, and
+vph_node answers that scan with the goal it has, then takes the new one (its stuck places and gap approach begin
+anew). The loop gave the new goal to the scan of its cycle, without that reset, and reached the goal in 47.42 s
+where the stack ends ``stuck`` at 44.75 s (main ``44b603c``).
 """
 
 from __future__ import annotations
@@ -16,11 +21,11 @@ import pytest
 
 from vphmpc_ros.apps.runner import EpisodeConfig, run_episode
 from vphmpc_ros.bench.barn import barn_dir
-from vphmpc_ros.bench.suites import barn_suite, write_scenario
+from vphmpc_ros.bench.mrpb import mrpb_dir
+from vphmpc_ros.bench.suites import barn_suite, mrpb_suite, write_scenario
 
 pytestmark = pytest.mark.stack
 ROOT = Path(__file__).resolve().parents[2]
-WORLD = 'barn_286'
 
 
 def profile_cycle():
@@ -31,9 +36,20 @@ def profile_cycle():
     return module
 
 
-def test_the_in_process_loop_ends_the_episode_as_the_stack_does(tmp_path):
-    (scenario,) = barn_suite(barn_dir(), 'barn', names=(WORLD,)).scenarios
-    path = write_scenario(scenario, tmp_path / f'{WORLD}.yaml')
+def scenario_of(kind: str, name: str) -> dict:
+    """A BARN world as the bench runs it, or an MRPB test following its global path every 3 m (the bench's
+    ``--mrpb-global-path 3``)."""
+    if kind == 'barn':
+        (scenario,) = barn_suite(barn_dir(), 'barn', names=(name,)).scenarios
+    else:
+        (scenario,) = mrpb_suite(mrpb_dir(), 'mrpb', names=(name,), global_path=3.0).scenarios
+        assert len(scenario['waypoints']) > 2, 'the test follows no global path'
+    return scenario
+
+
+@pytest.mark.parametrize(('kind', 'name'), [('barn', 'barn_286'), ('mrpb', 'mrpb_office01add_3')])
+def test_the_in_process_loop_ends_the_episode_as_the_stack_does(tmp_path, kind, name):
+    path = write_scenario(scenario_of(kind, name), tmp_path / f'{name}.yaml')
     tool = profile_cycle()
     loop = tool.episode(path, tool.StageClock(), None)
     stack = run_episode(
