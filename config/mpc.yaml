@@ -13,7 +13,7 @@ mpc_node:
     q_along: 0.1                   # [1/m^2] Q: along-track error to the reference points
     q_cross: 0.1                   # [1/m^2] Q: cross-track error to the reference points
     q_heading: 1.0                 # [1/rad^2] Q: heading error to the desired direction
-    r_steering_rate: 8.0           # [1/rad^2] R: each change of the steering angle (the first from the angle applied now); 8 by measurement (README)
+    r_steering_rate: 8.0           # [1/rad^2] R: each change of the steering angle (the first from the angle applied now); 8 by the suites (docs/benchmarks)
     s_steering: 0.05               # [1/rad^2] S: steering angle (U_ref = 0)
     terminal_weight: 0.0           # [-] Q_f = terminal_weight * Q on the last state; 0 by measurement (tools/mpc_option_study.py)
     relinearize: true              # linearise about the previous solution; true by measurement (tools/mpc_option_study.py)

@@ -85,7 +85,7 @@ class MpcParams:
     q_along: float = 0.1  # [1/m^2] Q, along-track error
     q_cross: float = 0.1  # [1/m^2] Q, cross-track error
     q_heading: float = 1.0  # [1/rad^2] Q, heading error
-    r_steering_rate: float = 8.0  # [1/rad^2] R, per change of δ between steps (8 by the suites, README "MPC weights")
+    r_steering_rate: float = 8.0  # [1/rad^2] R, per change of δ between steps (8 by the suites: docs/benchmarks)
     s_steering: float = 0.05  # [1/rad^2] S, on δ − δ_ref
     terminal_weight: float = 0.0  # [-] Q_f = terminal_weight·Q on the last predicted state
     relinearize: bool = True  # linearise about the previous solution instead of the reference
