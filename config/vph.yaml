@@ -32,7 +32,7 @@ vph_node:
     # strip_half_width: 0.275    # [m]   default: half the body width + 0.05 m (robot_radius stays the paper's R)
     turning_memory: true         # the turning mask also uses earlier scans' points still near the UGV
     turning_beside: true         # beyond the paper (vphmpc): a point beside the body blocks turns that way (mask rule 5)
-    stuck_obstacles: false       # beyond the paper (vphmpc): a virtual obstacle where the UGV began to reverse (off: README)
+    stuck_obstacles: true        # beyond the paper (vphmpc): a virtual obstacle where the UGV began to reverse
     stuck_obstacle_radius: 0.3   # [m]   its radius
     stuck_attempts: 4            # recoveries begun near one place before the status is stuck (UGV stops); 0 = never
     stuck_futile: 6              # recoveries begun anywhere without the goal 1 m nearer (stuck_progress) -> stuck; 0 = never

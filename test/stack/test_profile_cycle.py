@@ -9,8 +9,7 @@ the loop reached the goal in 9.43 s where the stack ends ``stuck`` (main ``7ed4d
 ``mrpb_office01add_3``, waypoints every 3 m: sim_node sends a new waypoint's goal after the scan of its cycle, and
 vph_node answers that scan with the goal it has, then takes the new one (its stuck places and gap approach begin
 anew). The loop gave the new goal to the scan of its cycle, without that reset, and reached the goal in 47.42 s
-where the stack ends ``stuck`` at 44.75 s (main ``44b603c``; with the stuck marks off since, the stack reaches it in
-49.25 s, and that loop still in 47.42 s).
+where the stack ends ``stuck`` at 44.75 s (main ``44b603c``).
 """
 
 from __future__ import annotations

@@ -282,7 +282,7 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
         ),
         ParamSpec(
             'stuck_obstacles',
-            False,
+            True,
             'beyond the paper (vphmpc): where the UGV began to reverse (a recovery), a virtual obstacle at the '
             'front of its body, so that VPH+ does not lead it back there',
         ),
