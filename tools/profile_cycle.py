@@ -316,10 +316,7 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> d
         last_state = vph_state
         if new_goal is not None and new_goal != goal_xy:  # vph_node._on_goal, after this scan
             goal_xy = new_goal
-            if stuck is not None:
-                stuck.new_goal()
-            if gap is not None:
-                gap.reset()
+            vph_node.begin_goal(stuck, gap)
         if vph_state is VphState.STUCK:  # sim_node ends the episode on a stuck status of its scan
             sim.controller_gave_up()
             clock.cycle_done()

@@ -48,7 +48,6 @@ world:
     - {type: wall, x1: 2.5, y1: -1.5, x2: 2.5, y2: 3.0, thickness: 0.2}
     - {type: cylinder, x: 1.2, y: 1.0, radius: 0.3}
 """
-LOCKSTEP_TIMEOUT = 10.0  # [s] wall (config/sim.yaml: 1 s)
 EPISODE_TIMEOUT = 60.0  # [s] wall, per episode (start-up included), far beyond the few seconds one takes
 
 
@@ -107,8 +106,8 @@ def test_an_episode_after_another_drives_as_on_fresh_processes(tmp_path, node_pr
         spin_until(executor, lambda: all(node.count_publishers(t) for t in topics), 60.0, 'the controller nodes')
         settled = time.monotonic() + 0.5
         spin_until(executor, lambda: time.monotonic() > settled, 5.0)
-        # a deadline far beyond any step: on a loaded machine a missed one would change the run by itself
-        sim = node_command('sim_node', cfg, result_path) + ['-p', f'lockstep_timeout:={LOCKSTEP_TIMEOUT}']
+        # node_command gives the runner's lock-step deadline, far beyond any step (a missed one changes the run)
+        sim = node_command('sim_node', cfg, result_path)
         sim += ['-p', 'min_episode_subscribers:=2']  # vph_node's and mpc_node's: no runner's monitor here
         procs.append(node_processes('sim_node', sim))
         client = AsyncParameterClient(node, 'sim_node')

@@ -12,6 +12,7 @@ import os
 
 import numpy as np
 import pytest
+from proc_sockets import descendants
 
 from vphmpc_ros.bench.oracle import (
     GRID_EXCESS,
@@ -392,14 +393,6 @@ sys.exit(0)
 """
 
 
-def _children(pid: int) -> list[int]:
-    try:
-        with open(f'/proc/{pid}/task/{pid}/children') as handle:
-            return [int(p) for p in handle.read().split()]
-    except FileNotFoundError:
-        return []
-
-
 def _running(pid: int) -> bool:
     """The process exists and is no zombie (a reparented zombie may wait for a reaper that never comes)."""
     try:
@@ -422,9 +415,9 @@ def test_an_interrupt_stops_the_parallel_oracle_and_its_workers():
     workers: list[int] = []
     try:
         deadline = time.monotonic() + 60.0
-        while len(_children(judge.pid)) < 2 and judge.poll() is None and time.monotonic() < deadline:
+        while len(descendants(judge.pid)) < 2 and judge.poll() is None and time.monotonic() < deadline:
             time.sleep(0.1)
-        workers = _children(judge.pid)
+        workers = sorted(descendants(judge.pid))
         assert len(workers) >= 2, 'the two workers did not start'
         time.sleep(1.0)  # both searches under way
         judge.send_signal(15)

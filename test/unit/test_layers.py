@@ -8,9 +8,9 @@ Layers, lowest first; each may import itself and the layers listed for it, never
 - ``vphmpc_ros.recording``: bag I/O with rosbags: core.
 - ``vphmpc_ros.nodes``: core, ros, recording.
 - ``vphmpc_sim``: core and ros only; of its modules only ``sim_node`` and ``conversions`` touch ROS.
-- ``vphmpc_ros.apps``: core, ros, recording, vphmpc_sim (the runner starts nodes as processes, by module name); of
-  its modules only ``stack`` (the one-process container) touches rclpy or message types: the others' nodes live in
-  ``vphmpc_ros.ros`` (``monitor``, ``polled_reader``).
+- ``vphmpc_ros.apps``: core, ros, recording, vphmpc_sim (the runner starts nodes as processes, by module name); none
+  of its modules touches rclpy or message types: their nodes and the one-process stack's run live in
+  ``vphmpc_ros.ros`` (``monitor``, ``polled_reader``, ``node_main.run_nodes``).
 - ``vphmpc_ros.bench``: everything but the nodes.
 """
 
@@ -48,7 +48,6 @@ CORE_THIRD_PARTY = {'numpy', 'scipy', 'osqp', 'yaml', 'ament_index_python'}
 #: third-party packages that mean "ROS or a simulator": never in the core, nor in the simulator's pure modules
 ROS_OR_SIM = {'rclpy', 'rosbags', 'pybullet', 'launch', 'launch_ros', 'rosidl_runtime_py', 'builtin_interfaces'}
 SIM_ROS_MODULES = {'vphmpc_sim.sim_node', 'vphmpc_sim.conversions'}
-APPS_ROS_MODULES = {'vphmpc_ros.apps.stack'}
 PROJECT = ('vphmpc_ros', 'vphmpc_sim')
 
 
@@ -104,7 +103,7 @@ def violations(path: Path) -> list[str]:
             found.append(f'{where}: {module} is pure (no ROS)')
         if (layer == CORE or pure_sim) and is_message_package(imported):
             found.append(f'{where}: {module} is pure (no message types)')
-        if layer == APPS and module not in APPS_ROS_MODULES and (top == 'rclpy' or is_message_package(imported)):
+        if layer == APPS and (top == 'rclpy' or is_message_package(imported)):
             found.append(f'{where}: {module} leaves rclpy to vphmpc_ros.ros')
     return found
 

@@ -68,47 +68,26 @@ def node_class(name: str):
 
 def run_stack(nodes: list[tuple[str, list[str]]]) -> int:
     """Build every node of ``nodes`` in one context, spin them in one executor until shutdown (SIGINT, SIGTERM) and
-    return the exit code (module docstring). The nodes are destroyed in reverse order (the recorder, built first, last).
+    return the exit code (module docstring; :func:`vphmpc_ros.ros.node_main.run_nodes`). The nodes are destroyed in
+    reverse order (the recorder, built first, last).
     """
-    import rclpy
-    from rclpy._rclpy_pybind11 import RCLError
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.logging import get_logger
-
-    from vphmpc_ros.ros.executor import node_executor, spin_until_shutdown
-    from vphmpc_ros.ros.node_main import CONFIGURATION_ERRORS
-    from vphmpc_ros.ros.params import check_overrides
+    from vphmpc_ros.ros.node_main import CONFIGURATION_ERRORS, run_nodes
     from vphmpc_sim.world import SimulatorError
 
-    refused: tuple[type[BaseException], ...] = (*CONFIGURATION_ERRORS, SimulatorError)
-    rclpy.init(args=[])
-    built = []
-    code = EXIT_OK
-    try:
-        executor = node_executor()
-        for name, args in nodes:
-            try:
-                node = node_class(name)(cli_args=args)
-                built.append(node)
-                check_overrides(node)  # as run_node: a misspelt parameter is an error, not ignored
-            except refused as exc:
-                get_logger(name).fatal(f'invalid configuration: {name}: {exc}')
-                return EXIT_BAD_CONFIGURATION
-            executor.add_node(node)
-        spin_until_shutdown(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (RCLError, RuntimeError):
-        if rclpy.ok():
-            raise
-        # a signal shut the context down while the executor waited or took a message: a normal shutdown
-    finally:
-        for node in reversed(built):
-            if hasattr(node, 'close_bag') and node.close_bag().error:  # the recorder's exit code, as in its main
-                code = EXIT_CRASH
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    def maker(name: str, args: list[str]):
+        return lambda: node_class(name)(cli_args=args)
+
+    def close_bags(built) -> int:  # the recorder's exit code, as in its main
+        failed = [n for n in built if hasattr(n, 'close_bag') and n.close_bag().error]
+        return EXIT_CRASH if failed else EXIT_OK
+
+    return run_nodes(
+        [(name, maker(name, args)) for name, args in nodes],
+        [],
+        configuration_errors=(*CONFIGURATION_ERRORS, SimulatorError),
+        finish=close_bags,
+        name_errors=True,
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -607,6 +607,16 @@ def gap_goal(
     return goal_in_laser_frame(x, y, yaw, laser_x, point[0], point[1])
 
 
+def begin_goal(stuck: StuckObstacles | None, gap: GapApproach | None) -> None:
+    """A new goal: progress counts towards it from now on (``stuck``), and a passage lined up for on the way to the
+    previous one is dropped (``gap``).
+    """
+    if stuck is not None:
+        stuck.new_goal()
+    if gap is not None:
+        gap.reset()
+
+
 def origin_position(base_pose: tuple[float, float, float], laser_x: float, origin_offset: float) -> tuple[float, float]:
     """P_r (x, y) [m, world]: ``origin_offset`` [m] behind the laser, which sits ``laser_x`` [m] ahead of base_link
     at ``base_pose`` (x, y, θ) [m, m, rad].
@@ -896,10 +906,7 @@ class VphNode(Node):
         elif self._goal == (frame_id, x, y):
             return  # the same goal again (a latched publisher republishing it): nothing new to say
         self._goal = (frame_id, x, y)
-        if self._stuck is not None:
-            self._stuck.new_goal()  # progress is towards this goal from now on
-        if self._gap is not None:
-            self._gap.reset()  # a passage lined up for on the way to the previous goal
+        begin_goal(self._stuck, self._gap)
         if not frame_id or frame_id == odom_frame:
             self.get_logger().info(f'goal ({x:.2f}, {y:.2f}) in {frame_id or "(no frame: read as odometry frame)"}')
 
