@@ -35,6 +35,7 @@ mpc_node:
     recovery_turn_round: true      # way behind: a k-point turn planned on the memory before retracing (beyond the paper)
     turn_round_segments: 7         # [-] the most full-lock segments of one turn-round
     turn_round_tolerance: 0.35     # [rad] the turn-round ends with the sub-goal this near straight ahead
+    turn_round_away: 0.5           # [m] straight on with the way behind and the goal this much farther: turn round
     fallback_speed_factor: 0.5     # [-] speed factor while the QP does not solve
     max_iterations: 4000           # [-] OSQP iterations per step
     solver_tolerance: 1.0e-4       # [-] OSQP eps_abs = eps_rel

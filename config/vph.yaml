@@ -42,6 +42,7 @@ vph_node:
     local_planner: true          # beyond the paper (vphmpc): VPH+ leads nowhere -> a sub-goal planned on the seen map
     planner_in_sight: true       # beyond the paper (vphmpc): the sub-goal no farther than the path's last point in sight
     planner_on_reversing: true   # beyond the paper (vphmpc): the planner engages when the UGV reverses (a recovery)
+    planner_on_hidden: true      # beyond the paper (vphmpc): and when a seen obstacle hides a goal within window_radius
     planner_clearance: 0.05      # [m]   the planned path keeps the body's half width + this from what was seen
     planner_lookahead: 0.0       # [m]   the sub-goal lies this far along the path; 0 = 3 r_min (2.2 m F1TENTH)
     gap_approach: true           # beyond the paper (vphmpc): a tight passage met at an angle is entered along its axis

@@ -392,3 +392,41 @@ def test_the_subgoal_is_pulled_back_to_the_last_path_point_in_sight():
     open_space = SeenMap(0.1, 12.0, 5.0, clearance_range=1.0)
     open_space.follow((0.0, 0.0))
     assert subgoal_in_sight(open_space, path, (0.0, 0.0), (0.0, 0.0), 4.5, 0.2)[0] == pytest.approx([2.0, -0.5])
+
+
+# a wall across the way, x = 2 m from y = −1.5 to 1.5 m, seen from the origin heading +x
+CROSS_WALL = [(2.0, -1.5, 2.0, 1.5)]
+
+
+def seen_cross_wall(params: PlannerParams) -> SubgoalGuard:
+    guard = SubgoalGuard(params)
+    pose = (0.0, 0.0, 0.0)
+    for _ in range(2):  # the free cells of every second scan (FREE_EVERY)
+        guard.observe(cast(pose, CROSS_WALL), ANGLES, pose, pose)
+    return guard
+
+
+def test_a_goal_hidden_by_a_seen_wall_within_the_window_engages_the_planner():
+    """Behind the wall, 4 m away (within ``hidden_range`` 5 m): the straight line to it meets the wall, the guard
+    engages (``goal_hidden``) and leads round one of the wall's ends (|y| > 1.5 m + 0.2 m inflation on the path);
+    without ``engage_hidden`` nothing engages."""
+    guard = seen_cross_wall(dataclasses.replace(PARAMS, engage_hidden=True))
+    subgoal = guard.subgoal(1.0, (0.0, 0.0), 0.0, (4.0, 0.0))
+    assert guard.trigger == 'goal_hidden'
+    assert subgoal is not None and guard.plan is not None
+    assert np.abs(guard.plan.path[:, 1]).max() > 1.5 + PARAMS.inflation - PARAMS.resolution
+    off = seen_cross_wall(PARAMS)
+    assert off.subgoal(1.0, (0.0, 0.0), 0.0, (4.0, 0.0)) is None and off.trigger == ''
+
+
+def test_a_goal_in_sight_or_beyond_the_hidden_range_does_not_engage_the_planner():
+    """(3, 3): the line to it passes x = 2 m at y = 2 m, 0.5 m beyond the wall's end (more than the 0.2 m
+    inflation): in sight. (8, 0): behind the wall but 8 m away, beyond ``hidden_range`` (5 m)."""
+    params = dataclasses.replace(PARAMS, engage_hidden=True)
+    for goal in ((3.0, 3.0), (8.0, 0.0)):
+        guard = seen_cross_wall(params)
+        assert guard.subgoal(1.0, (0.0, 0.0), 0.0, goal) is None, goal
+        assert guard.trigger == ''
+    # a UGV not meant to move (driving False) is not engaged by it either
+    guard = seen_cross_wall(params)
+    assert guard.subgoal(1.0, (0.0, 0.0), 0.0, (4.0, 0.0), driving=False) is None

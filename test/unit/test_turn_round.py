@@ -187,11 +187,12 @@ SUBGOAL_DIRECTION = math.pi - 0.2  # [rad] world: where the sub-goal lies, seen 
 BEHIND_FROM = 1.5  # [s] the sub-goal straight ahead before (the car drives on and sees), in SUBGOAL_DIRECTION after
 
 
-def behind_inputs(stamp, pose, speed, steering, blocked_while_behind=True):
+def behind_inputs(stamp, pose, speed, steering, blocked_while_behind=True, goal=None, turn=0.0):
     """A status with the sub-goal straight ahead before :data:`BEHIND_FROM`, then in :data:`SUBGOAL_DIRECTION`
     (way_behind while its bearing exceeds 90 deg): VPH+ ``blocked`` (no direction) while the way lies behind when
-    ``blocked_while_behind``, else ``ok`` straight on; with a scan that sees nothing within 80 m (all +inf: free
-    space up to 5 m ahead, nothing behind)."""
+    ``blocked_while_behind``, else ``ok`` on the heading + ``turn`` [rad]; the goal 20 m away, or as far as
+    ``goal`` (x, y) [m]; with a scan that sees nothing within 80 m (all +inf: free space up to 5 m ahead, nothing
+    behind)."""
     bearing = math.remainder(SUBGOAL_DIRECTION - pose[2], 2 * math.pi) if stamp >= BEHIND_FROM else 0.0
     behind = abs(bearing) > math.pi / 2
     blocked = behind and blocked_while_behind
@@ -199,19 +200,22 @@ def behind_inputs(stamp, pose, speed, steering, blocked_while_behind=True):
         VphState.BLOCKED if blocked else VphState.OK,
         stamp,
         free_distance=0.0 if blocked else 10.0,
-        goal_distance=20.0,
+        goal_distance=20.0 if goal is None else math.dist(pose[:2], goal),
         subgoal_bearing=bearing,
         way_behind=behind,
     )
     scan = (np.full(ANGLES.size, np.inf), ANGLES)
-    return ControlInputs(stamp, pose, speed, steering, status, None if blocked else pose[2], scan)
+    return ControlInputs(stamp, pose, speed, steering, status, None if blocked else pose[2] + turn, scan)
 
 
-def drive(controller, steps, pose=(0.0, 0.0, 0.0), speed=0.0, blocked_while_behind=True):
-    """Close the loop by the kinematics (eq. 1, steering as commanded, speed reached at once) for ``steps``."""
+def drive(controller, steps, pose=(0.0, 0.0, 0.0), speed=0.0, blocked_while_behind=True, goal=None, turn=0.0):
+    """Close the loop by the kinematics (eq. 1, steering as commanded, speed reached at once) for ``steps``; the
+    poses before each step in ``controller.poses``."""
     pose, steering, results = np.array(pose, dtype=float), 0.0, []
+    controller.poses = []
     for k in range(steps):
-        inputs = behind_inputs(0.05 * k, tuple(pose), speed, steering, blocked_while_behind)
+        controller.poses.append(pose.copy())
+        inputs = behind_inputs(0.05 * k, tuple(pose), speed, steering, blocked_while_behind, goal, turn)
         result = controller.step(inputs)
         results.append(result)
         steering, speed = result.command.steering_angle, result.command.speed
@@ -238,11 +242,45 @@ def test_blocked_with_the_way_behind_the_car_steers_at_rest_within_the_rate_limi
 
 
 def test_driving_forward_on_a_direction_of_vph_the_car_never_turns_round_though_the_way_lies_behind():
-    # the local planner's sub-goal behind the car while VPH+ leads on ahead (BARN's clutter): no turn-round, on
+    # the local planner's sub-goal behind the car while VPH+ leads on ahead (BARN's clutter) and the goal comes no
+    # farther: no turn-round, on
     controller = build_controller('vphmpc', params_for_vehicle(CAR), CAR)
     results, pose = drive(controller, 100, blocked_while_behind=False)
     assert all(r.source is CommandSource.MPC for r in results)
     assert pose[0] > 3.0  # 5 s, 3.5 of them with the way behind: on forward
+
+
+def test_driving_straight_on_away_from_the_goal_with_the_way_behind_the_car_turns_round():
+    # the goal 3 m behind the start (x = -3): driving on along +x takes the car away from it. The way lies behind
+    # from 1.5 s on; the turn-round begins once the goal is turn_round_away (0.5 m) farther than it was at 1.5 s
+    # (the nearest since: the car only moves away) -- at x >= x(1.5 s) + 0.5 m, and no later than one step on.
+    params = params_for_vehicle(CAR)
+    assert params.turn_round_away == pytest.approx(0.5)
+    controller = build_controller('vphmpc', params, CAR)
+    results, _ = drive(controller, 100, blocked_while_behind=False, goal=(-3.0, 0.0))
+    poses = np.array(controller.poses)
+    first = next(k for k, r in enumerate(results) if r.source is CommandSource.RECOVERY)
+    assert results[first].solver_status.startswith('turning round')
+    behind_from = round(BEHIND_FROM / 0.05)
+    distance = poses[:, 0] + 3.0  # [m] to the goal, along the x axis (the car drives straight: y and yaw stay 0)
+    assert np.abs(poses[:first, 1]).max() < 1e-9
+    assert distance[first] - distance[behind_from] >= 0.5
+    assert distance[first - 1] - distance[behind_from] < 0.5 + 0.05 * CAR.max_speed
+    # with turn_round_away 0 it drives on
+    off = build_controller('vphmpc', params_for_vehicle(CAR, turn_round_away=0.0), CAR)
+    results, pose = drive(off, 100, blocked_while_behind=False, goal=(-3.0, 0.0))
+    assert all(r.source is CommandSource.MPC for r in results) and pose[0] > 3.0
+
+
+def test_a_car_that_vph_steers_round_is_not_turned_round_however_far_the_goal():
+    # VPH+'s direction 0.6 rad off the heading (more than turn_round_tolerance, 0.35 rad): the car is turning on
+    # its own (a forward U-turn) and its goal distance swings as it circles; no turn-round
+    controller = build_controller('vphmpc', params_for_vehicle(CAR), CAR)
+    results, _ = drive(controller, 200, blocked_while_behind=False, goal=(-3.0, 0.0), turn=0.6)
+    poses = np.array(controller.poses)
+    distance = np.hypot(poses[:, 0] + 3.0, poses[:, 1])
+    assert distance[40:].max() - distance[40:].min() > 1.0  # it would have triggered on the distance alone
+    assert all(r.source is CommandSource.MPC for r in results)
 
 
 def test_without_the_switch_there_is_no_turn_round():

@@ -28,8 +28,11 @@ The guards, each switchable by parameter:
   or the body has seen, and drives it segment by segment (stopping to steer at rest, replanning from the pose
   reached after each segment) until the sub-goal's bearing is within ``turn_round_tolerance``; without a plan it
   retraces, trying again every :data:`TURN_RETRY_DISTANCE`, and once more (straight first segments included) when
-  the retrace is over. A UGV that drives forward on a direction of VPH+ tries none, even with the way behind: the
-  local planner's sub-goal swings behind the car in clutter that VPH+ drives through (BARN).
+  the retrace is over. A UGV that drives forward on a direction of VPH+ tries one only when that drive leads away
+  (``turn_round_away``, :meth:`GuardedController._leads_away`): straight on with the way behind and the goal that
+  much farther than at its nearest since; with the goal coming no farther it tries none: the local planner's
+  sub-goal swings behind the car in clutter that VPH+ drives through (BARN), while past a door the drive takes the
+  car away from its goal (MRPB).
 
 Pure: numpy only; frames: world (the odometry's) for poses and points.
 """
@@ -81,6 +84,7 @@ SEEN_RESOLUTION = 0.05  # [m] its cells (the obstacle memory's)
 QUICK_TURN_SEGMENTS = 3  # [-] the most segments of a turn-round begun while the retrace could go on: a three-point
 # turn; a longer one only once backing out is over (the stack's dead_end, manta in 1.6 m: a k-point turn inside
 # shuttled until stuck where main backed out and reached)
+GOAL_JUMP = 0.5  # [m] the goal distance grown more than this in one status (5 steps at 2 m/s): a new goal
 TURN_RETRY_DISTANCE = 0.25  # [m] travelled with the way behind between two attempts to plan a turn-round
 TURN_STEERING_TOLERANCE = 0.01  # [rad] a segment drives once the applied steering is this near its full lock
 TURN_SETTLED_SPEED = 0.02  # [m/s] measured speed below which the UGV is at rest between two segments
@@ -154,6 +158,8 @@ class GuardedController:
         self._scans = 0  # scans given since the controller was built
         self.turn: _Turn | None = None  # the turn-round under way
         self._turn_tried_at: np.ndarray | None = None  # [m] where the last turn-round plan was tried
+        self._behind_nearest: float | None = None  # [m] the goal distance's least since the way lies behind
+        self._behind_last: float | None = None  # [m] the goal distance of the last status with the way behind
 
     @property
     def params(self):
@@ -244,8 +250,30 @@ class GuardedController:
         predicted = result.predicted
         if speed != result.command.speed:
             predicted = plan_path(p, state, heading, plan, speed)
+        # straight on only: a car VPH+ steers round is turning round by itself (built-in wall_gap_0_009)
+        if self._leads_away(inputs) and abs(wrap_angle(heading - state[2])) <= p.turn_round_tolerance:
+            applied = held_steering(inputs.steering, p.max_steering_angle)
+            if (turned := self._try_turn(inputs, state, applied, obstacles)) is not None:
+                return turned
         command = replace(result.command, speed=speed, acceleration=acceleration)
         return replace(result, command=command, predicted=predicted, path_free_length=free)
+
+    def _leads_away(self, inputs: ControlInputs) -> bool:
+        """Whether driving forward with the way behind has taken the UGV ``turn_round_away`` farther from its goal
+        than it was at the nearest since the way lies behind (a new goal, farther by more than a step could take
+        it, starts the count anew).
+        """
+        away = self.params.turn_round_away
+        distance = inputs.status.goal_distance
+        last, nearest = self._behind_last, self._behind_nearest
+        if away <= 0.0 or not inputs.status.way_behind or not math.isfinite(distance):
+            self._behind_nearest = self._behind_last = None
+            return False
+        if nearest is None or last is None or distance > last + GOAL_JUMP:
+            nearest = distance
+        self._behind_last = distance
+        self._behind_nearest = nearest = min(nearest, distance)
+        return distance - nearest >= away
 
     def _no_direction(
         self, inputs: ControlInputs, pose: np.ndarray, valid_pose: bool, applied: float, obstacles: np.ndarray

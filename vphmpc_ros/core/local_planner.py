@@ -33,7 +33,11 @@ shuttled inside the U. This guard remembers what the laser has seen and, when VP
   recovery backs out of a place VPH+ led it into; measured: built-in ``u_dead_end_0_001``, 10 s and two recoveries
   inside the U before the no-progress rule engaged), or, with ``engage_blocked``, no admissible direction
   (``blocked``; off by default: at a dead end's base the recovery and the stuck marks turn the UGV round, and a
-  sub-goal behind it drew it into the side on the path's way, u_dead_end_0_005); it replans every
+  sub-goal behind it drew it into the side on the path's way, u_dead_end_0_005), or, with ``engage_hidden``, the
+  goal no farther than ``hidden_range`` (VPH+'s window radius) and the straight line to it within ``inflation`` of
+  an occupied cell (:func:`in_sight`: a door round a corner, which VPH+ alone drives past, MRPB ``office01add_1``;
+  farther goals are left out: in BARN the planner then engaged at the start and led into pockets VPH+ drives
+  round); it replans every
   ``replan_period`` (or when the UGV left the path) and gives the sub-goal; it releases once the path's first
   ``lookahead`` metres point at the goal (within ``release_angle``) with the goal inside VPH+'s window, no sooner
   than ``hold_time`` after engaging.
@@ -85,6 +89,8 @@ class PlannerParams:
     max_direction_angle: float = math.pi / 2  # [rad] VPH+'s window (VphParams.max_direction_angle)
     goal_tolerance: float = 0.25  # [m] the goal this near P_r is reached: never a sub-goal (VphParams')
     in_sight: bool = True  # the sub-goal no farther along the path than its last point in sight of P_r
+    engage_hidden: bool = False  # engage when the straight line to the goal passes within inflation of a seen cell
+    hidden_range: float = 5.0  # [m] (engage_hidden) and the goal no farther than this (VPH+'s window radius L)
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -721,7 +727,14 @@ class SubgoalGuard:
         """What VPH+ said for the goal on this scan: no admissible direction (``blocked``) or one."""
         self._blocked = blocked
 
-    def _trigger(self, stamp: float, goal_bearing: float, goal_distance: float, driving: bool) -> str:
+    def _trigger(self, stamp: float, goal_bearing: float, goal_distance: float, driving: bool, origin, goal) -> str:
+        if (
+            self.params.engage_hidden
+            and driving
+            and goal_distance <= self.params.hidden_range
+            and not in_sight(self.map, origin, [goal], self.params.inflation)[0]
+        ):
+            return 'goal_hidden'
         if self._blocked and self.params.engage_blocked:
             return 'blocked'
         if self._reversing and self.params.engage_reversing:
@@ -749,7 +762,7 @@ class SubgoalGuard:
             self.release()
             return None
         if self.engaged_since is None:
-            self.trigger = self._trigger(stamp, goal_bearing, goal_distance, driving)
+            self.trigger = self._trigger(stamp, goal_bearing, goal_distance, driving, (ox, oy), (gx, gy))
             if not self.trigger:
                 return None
             self.engaged_since, self.plan = stamp, None

@@ -107,6 +107,7 @@ class MpcParams:
     recovery_turn_round: bool = True  # vphmpc: a k-point turn where the way lies behind (core/turn_round.py)
     turn_round_segments: int = 7  # [-] the most segments of one turn-round
     turn_round_tolerance: float = 0.35  # [rad] a turn-round is done with the sub-goal this near straight ahead
+    turn_round_away: float = 0.5  # [m] driving forward with the way behind, the goal this much farther: turn round
     fallback_speed_factor: float = 0.5  # [-] speed factor while the solver fails
     max_iterations: int = 4000  # [-] OSQP iteration limit per step
     solver_tolerance: float = 1e-4  # [-] OSQP eps_abs = eps_rel
@@ -144,6 +145,7 @@ class MpcParams:
             'recovery_speed',
             'recovery_distance',
             'turn_round_tolerance',
+            'turn_round_away',
         )
         for f in fields(self):
             value = getattr(self, f.name)

@@ -289,6 +289,15 @@ CONTROLLER_SPECS = (
         1.5,
     ),
     ParamSpec(
+        'turn_round_away',
+        DEFAULTS.turn_round_away,
+        'vphmpc: driving forward with the way behind (way_behind), the goal this much farther than at the nearest '
+        'since: the forward drive leads away, a turn-round begins; 0 = never while driving forward',
+        'm',
+        0.0,
+        10.0,
+    ),
+    ParamSpec(
         'fallback_speed_factor',
         DEFAULTS.fallback_speed_factor,
         'speed factor of the fallback command when the QP does not solve',

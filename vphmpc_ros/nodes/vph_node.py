@@ -377,6 +377,12 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             'recovery began)',
         ),
         ParamSpec(
+            'planner_on_hidden',
+            True,
+            'beyond the paper (vphmpc): the local planner engages when the straight line to the goal passes nearer '
+            'than the path clearance to what the laser has seen (the goal is round a corner)',
+        ),
+        ParamSpec(
             'planner_clearance',
             0.05,
             "beyond the paper: the local planner keeps its path this far beyond the body's half width from what the "
@@ -455,6 +461,7 @@ class VphNodeSettings:
     local_planner: bool = True  # beyond the paper: core/local_planner.SubgoalGuard
     planner_in_sight: bool = True  # beyond the paper: core/local_planner.subgoal_in_sight
     planner_on_reversing: bool = True  # beyond the paper: PlannerParams.engage_reversing
+    planner_on_hidden: bool = True  # beyond the paper: PlannerParams.engage_hidden
     planner_clearance: float = 0.05  # [m]
     planner_lookahead: float = 0.0  # [m] 0: 3·r_min
     gap_approach: bool = True  # beyond the paper: core/gap_approach.GapApproach
@@ -499,6 +506,7 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         local_planner=values['local_planner'],
         planner_in_sight=values['planner_in_sight'],
         planner_on_reversing=values['planner_on_reversing'],
+        planner_on_hidden=values['planner_on_hidden'],
         planner_clearance=values['planner_clearance'],
         planner_lookahead=values['planner_lookahead'],
         gap_approach=values['gap_approach'],
@@ -552,6 +560,8 @@ def subgoal_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> SubgoalG
         avoid_radius=settings.stuck_obstacle_radius,  # the stuck marks as VPH+ sees them
         in_sight=settings.planner_in_sight,
         engage_reversing=settings.planner_on_reversing,
+        engage_hidden=settings.planner_on_hidden,
+        hidden_range=settings.vph.window_radius,  # VPH+ weighs what it sees within L: a goal beyond is not 'hidden'
     )
     return SubgoalGuard(params, -vehicle.body_rear_overhang, vehicle.body_length - vehicle.body_rear_overhang)
 
