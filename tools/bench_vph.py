@@ -21,15 +21,15 @@ repetitions, and pooled; then, as a yardstick of the machine's speed at the mome
 is not what the node runs.
 
 Node: ``--node-runs`` times, starts ``python -m vphmpc_ros.nodes.vph_node --ros-args --params-file
-config/vph.yaml`` as a separate process in an isolated DDS domain (localhost only), sends it odometry, a goal and
-then ``--node-scans`` scans from the ``scenes`` family at the scanner's rate from a driver-like publisher node in
-this process (``ranges`` filled from a float32 buffer as an ``array('f')``, as a driver fills its message), and
-times each scan from just before ``publish`` to the arrival of the ``vph/desired_heading`` with the scan's stamp
-(scans that are not ``ok`` are counted, not timed). Each scan is of another world, so the odometry puts it
-``PLACE_SPACING`` from the previous scan's place (alternately x = 0 and 10 m, the goal ahead of both): the turning
-mask's memory (on by default) then holds the points of the scan's own world, as a real UGV's holds those of the one
-world it drives through, instead of piling up those of every earlier world at one place (thousands of points, up
-to twice the mask's time). Prints p50/p99 per run and their medians. Asserts nothing.
+config/vph.yaml`` as a separate process in an isolated DDS domain (localhost only), sends it a goal and then, at the
+scanner's rate, the odometry and the scan of each step of a drive (:func:`drive_scans`: base_link along a 2 m lane
+through a forest at DRIVE_SPEED, as vph_node's UGV drives at mpc_node's reference speed; the goal GOAL_AHEAD beyond
+the drive's end) from a driver-like publisher node in this process (``ranges`` filled from a float32 buffer as an
+``array('f')``, as a driver fills its message), and times each scan from just before ``publish`` to the arrival of
+the ``vph/desired_heading`` with the scan's stamp (scans that are not ``ok`` are counted, not timed). A drive, not
+scans of unrelated worlds (the former harness, its odometry jumping 10 m between scans so that the turning mask's
+memory held one world's points): the scans and odometry a driving UGV's node gets, its seen map, memory and local
+planner working as on a drive. Prints p50/p99 per run and their medians. Asserts nothing.
 
 Floor (with the node): the same harness, scans and rates against a *responder* instead of vph_node
 (``tools/bench_vph.py --responder``, a separate process spinning the nodes' executor) that answers each scan at
@@ -72,9 +72,11 @@ SCAN_RATES = {181: 20.0, 1081: 40.0}  # beams -> [Hz] the paper's laser; a Hokuy
 RANGE_MAX = 80.0  # [m] the paper's laser
 NOISE = 0.01  # [m] range noise, standard deviation
 NAN_SHARE = 0.01  # share of NaN beams
-PLACE_SPACING = 10.0  # [m] between the places of consecutive scans sent to vph_node: more than the reach of the
-#   turning mask's memory (3.42 m on the manta), which forgets by place
-GOAL_X = 30.0  # [m] the goal of the node benchmark in odom, ahead of both places
+DRIVE_SPEED = 1.0  # [m/s] the node benchmark's drive: vph_node's UGV at mpc_node's reference speed v_r
+LANE = 1.0  # [m] half width of the drive's lane, kept clear of trees (the manta is 0.45 m wide)
+FOREST_DENSITY = 0.05  # [trees / m^2] beside the lane, radii 0.1-0.6 m (the scenes' forest: 0.012-0.074)
+FOREST_WIDTH = 12.0  # [m] trees up to this far beside the lane's centre line
+GOAL_AHEAD = 20.0  # [m] the goal lies this far beyond the drive's end, on the lane
 
 
 # --- synthetic scans ---------------------------------------------------------------------------------------------
@@ -144,6 +146,32 @@ def scene_scans(n_beams: int, count: int, rng: np.random.Generator) -> list[np.n
         ranges[rng.random(n_beams) < NAN_SHARE] = np.nan
         scans.append(ranges)
     return scans
+
+
+def drive_scans(n_beams: int, count: int, rate: float, laser_x: float, rng: np.random.Generator):
+    """A drive along a lane through a forest: base_link at x_k = DRIVE_SPEED * k / rate [m] (y = 0, heading +x),
+    the laser ``laser_x`` [m] ahead of it, for k < ``count``; returns (x_k (count,) [m], the ``count`` scans
+    (n_beams,) [m] from there, with noise, NaN beams and misses beyond RANGE_MAX) and the drive's length [m].
+    """
+    length = DRIVE_SPEED * count / rate
+    x_lo, x_hi = -5.0, length + GOAL_AHEAD + 5.0
+    trees = rng.poisson(FOREST_DENSITY * (x_hi - x_lo) * 2.0 * (FOREST_WIDTH - LANE))
+    side = rng.choice((-1.0, 1.0), trees)
+    radius = rng.uniform(0.1, 0.6, trees)
+    circles = np.column_stack(
+        (rng.uniform(x_lo, x_hi, trees), side * (LANE + radius + rng.uniform(0.0, FOREST_WIDTH - LANE, trees)), radius)
+    )
+    angles = beam_angles(n_beams)
+    xs = DRIVE_SPEED * np.arange(count) / rate
+    scans = []
+    for x in xs:
+        seen = circles - (x + laser_x, 0.0, 0.0)
+        ranges = ray_cast(angles, seen[np.hypot(seen[:, 0], seen[:, 1]) < RANGE_MAX + 1.0], np.empty((0, 4)))
+        ranges = ranges + rng.normal(0.0, NOISE, n_beams)
+        ranges[ranges > RANGE_MAX] = np.inf
+        ranges[rng.random(n_beams) < NAN_SHARE] = np.nan
+        scans.append(ranges)
+    return xs, scans, length
 
 
 def random_scans(n_beams: int, count: int, rng: np.random.Generator) -> list[np.ndarray]:
@@ -314,10 +342,13 @@ def bench_node(
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
     from sensor_msgs.msg import LaserScan
 
+    from vphmpc_ros.core.vehicle import load_vehicle
     from vphmpc_ros.ros.conversions import msg_to_vph_status, stamp_key
     from vphmpc_ros.ros.executor import node_executor
     from vphmpc_ros.ros.processes import NodeProcess, python_module_command, spin_until
 
+    values = yaml.safe_load(node_config_file().read_text())['vph_node']['ros__parameters']
+    laser_x = load_vehicle(values['vehicle']).laser_x  # [m] where vph_node places the laser (no /tf_static here)
     log_dir = tempfile.TemporaryDirectory(prefix='bench_vph_')
     args = ['--ros-args', '--params-file', str(node_config_file())]
     if responder:
@@ -359,26 +390,25 @@ def bench_node(
             60.0,
             'vph_node to start',
         )
+        rng = np.random.default_rng(seed)
+        xs, scans, length = drive_scans(n_beams, count, rate, laser_x, rng)
         goal = PoseStamped()
         goal.header.frame_id = 'odom'
-        goal.pose.position.x = GOAL_X
+        goal.pose.position.x = length + GOAL_AHEAD
         goal.pose.orientation.w = 1.0
         goal_pub.publish(goal)
-
-        rng = np.random.default_rng(seed)
-        scans = scene_scans(n_beams, count, rng)
         fov = SCANNERS[n_beams]
         sent, lost = {}, 0
         period = 1.0 / rate
         warm_up = 10  # scans sent before timing starts (the first ones may meet an unmatched reader)
         next_time = time.perf_counter()
-        for k, ranges in enumerate([scans[0]] * warm_up + scans):
+        for k, (x, ranges) in enumerate(zip([xs[0]] * warm_up + list(xs), [scans[0]] * warm_up + scans)):
             stamp = node.get_clock().now().to_msg()
             odom = Odometry()
             odom.header.stamp, odom.header.frame_id = stamp, 'odom'
-            odom.pose.pose.position.x = PLACE_SPACING * (k % 2)  # a new world: away from the last one's points
+            odom.pose.pose.position.x = float(x)
             odom.pose.pose.orientation.w = 1.0
-            odom.twist.twist.linear.x = 1.0
+            odom.twist.twist.linear.x = DRIVE_SPEED
             odom_pub.publish(odom)
             msg = LaserScan()
             msg.header.stamp, msg.header.frame_id = stamp, 'laser'
