@@ -14,10 +14,8 @@ where the stack ends ``stuck`` at 44.75 s (main ``44b603c``).
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
+from project_tools import load_tool
 
 from vphmpc_ros.apps.runner import EpisodeConfig, run_episode
 from vphmpc_ros.bench.barn import barn_dir
@@ -25,15 +23,11 @@ from vphmpc_ros.bench.mrpb import mrpb_dir
 from vphmpc_ros.bench.suites import barn_suite, mrpb_suite, write_scenario
 
 pytestmark = pytest.mark.stack
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def profile_cycle():
-    """The tool as a module (``tools/`` is no package)."""
-    spec = importlib.util.spec_from_file_location('profile_cycle', ROOT / 'tools' / 'profile_cycle.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    """The tool as a module."""
+    return load_tool('profile_cycle')
 
 
 def scenario_of(kind: str, name: str) -> dict:

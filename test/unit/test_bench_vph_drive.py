@@ -2,24 +2,12 @@
 at least LANE from the lane's centre line, so a beam at angle a from the laser on that line meets one no nearer than
 LANE / |sin a| >= LANE (less the range noise), and the beam straight ahead meets none."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def load_tool():
-    """The tool as a module (``tools/`` is no package)."""
-    spec = importlib.util.spec_from_file_location('bench_vph', ROOT / 'tools' / 'bench_vph.py')
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
-    return tool
+from project_tools import load_tool
 
 
 def test_the_drive_keeps_its_lane_clear_and_moves_at_the_drive_speed():
-    tool = load_tool()
+    tool = load_tool('bench_vph')
     rate, count = 20.0, 60
     xs, scans, length = tool.drive_scans(181, count, rate, 0.3, np.random.default_rng(3))
     assert np.allclose(np.diff(xs), tool.DRIVE_SPEED / rate)  # 5 cm per scan at 1 m/s and 20 Hz
