@@ -891,7 +891,9 @@ def test_strip_distances_takes_the_narrow_strip_from_the_shared_evaluation(monke
     d, angles = recentre(d, STRIP_BEAMS, 0.45)
     got = vph.strip_distances(d, is_hit, angles, 0.503, 0.275, 5.0)
     wide = literal_reachable(d, is_hit, angles, 0.503)
-    monkeypatch.setattr(vph, '_reachable', lambda d, h, a, radii: [literal_reachable(d, h, a, r) for r in radii])
+    monkeypatch.setattr(
+        vph, '_reachable', lambda d, h, a, radii, needed=None: [literal_reachable(d, h, a, r) for r in radii]
+    )
     expected = vph.strip_distances(d, is_hit, angles, 0.503, 0.275, 5.0)
     np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-9)
     opened = expected > wide + 1e-3  # through the gap
@@ -919,3 +921,82 @@ def test_d_does_not_depend_on_the_evaluation_to_the_last_bit(scanner, monkeypatc
             for got_r, expected_r, product_r in zip(got, expected, product, strict=True):
                 np.testing.assert_array_equal(got_r, expected_r, err_msg=name)
                 np.testing.assert_allclose(product_r, expected_r, rtol=1e-14, atol=1e-12)
+
+
+# --- strip_distances evaluates the narrow strip only where it can decide something (vph._NarrowNeed) -----------
+
+NARROW_PASSES = {  # (_TWO_PASS_SHARE, _GATHER_SHARE): when the narrow strip is restricted to the needed beams
+    'always restricted': (1.0, 1.0),
+    'never restricted': (-1.0, -1.0),
+}
+
+
+def adversarial_strip_scan(rng, angles, reach):
+    """(d, is_hit, angles) seen from P_r 0.45 m behind the laser, then distances set at and next to the bounds of
+    _NarrowNeed: reach + R, reach + R ± 1 ulp, and the same for the narrow strip's expression, plus +inf and NaN."""
+    d, is_hit, angles = random_recentred_scan(rng, angles, 0.05)
+    edge = reach + 0.503
+    special = np.array([edge, np.nextafter(edge, 0.0), np.nextafter(edge, np.inf), reach + 0.275 + 0.228, np.inf])
+    pick = rng.random(d.size) < 0.3
+    d = d.copy()
+    d[pick] = rng.choice(special, pick.sum())
+    is_hit = is_hit & np.isfinite(d)
+    return d, is_hit, angles
+
+
+@pytest.mark.parametrize('evaluation', list(EVALUATIONS))
+@pytest.mark.parametrize('scanner', list(SCANNERS))
+def test_the_narrow_strip_where_needed_only_gives_the_same_d_to_the_last_bit(scanner, evaluation, monkeypatch):
+    # strip_distances asks for the narrow strip only on the beams where it may open and the wide one surely does not
+    # decide: whether it is restricted so or evaluated everywhere, and whichever evaluation holds the pairs, D must
+    # be the same float, on random scans and on distances at the bounds of _NarrowNeed; on the random ones the
+    # literal double loop's D of each strip must give it too (to its rounding: at the bounds a last bit flips
+    # whether the narrow strip reaches, so there only the fast evaluations can be compared)
+    all_pairs_max, plan = EVALUATIONS[evaluation]
+    monkeypatch.setattr(vph, '_ALL_PAIRS_MAX', all_pairs_max)
+    if plan is not None:
+        monkeypatch.setattr(vph, '_sorted_plan', plan)
+    rng = np.random.default_rng(sum(map(ord, scanner + evaluation)) + 2)
+    angles = SCANNERS[scanner]
+    for reach in (0.0, 0.4, 2.0, 5.0, math.inf):
+        for adversarial in (False, True):
+            scan = (
+                adversarial_strip_scan(rng, angles, reach) if adversarial else random_recentred_scan(rng, angles, 0.05)
+            )
+            found = {}
+            for name, (two_pass, gather) in NARROW_PASSES.items():
+                monkeypatch.setattr(vph, '_TWO_PASS_SHARE', two_pass)
+                monkeypatch.setattr(vph, '_GATHER_SHARE', gather)
+                found[name] = vph.strip_distances(*scan, 0.503, 0.275, reach)
+            np.testing.assert_array_equal(found['always restricted'], found['never restricted'])
+            if adversarial:
+                continue
+            with monkeypatch.context() as literal:
+                literal.setattr(
+                    vph, '_reachable', lambda d, h, a, radii, need=None: [literal_reachable(d, h, a, r) for r in radii]
+                )
+                expected = vph.strip_distances(*scan, 0.503, 0.275, reach)
+            np.testing.assert_allclose(found['always restricted'], expected, rtol=0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize('scanner', ['paper 181 / 180 deg', '1081 / 270 deg'])
+def test_the_narrow_strip_is_exact_where_needed_and_the_wide_one_elsewhere(scanner, monkeypatch):
+    # _reachable with a _NarrowNeed: the narrow strip's D is the one evaluated everywhere on the needed beams, and
+    # elsewhere the wide strip's min(d_i, min_j d'_ij) less w (which decides the same in strip_distances)
+    monkeypatch.setattr(vph, '_TWO_PASS_SHARE', 1.0)
+    monkeypatch.setattr(vph, '_GATHER_SHARE', 1.0)
+    rng = np.random.default_rng(sum(map(ord, scanner)) + 3)
+    restricted = 0
+    for _ in range(4):
+        d, is_hit, angles = random_recentred_scan(rng, SCANNERS[scanner], 0.05)
+        need = vph._NarrowNeed(d, 0.503, 0.275, 5.0)
+        wide, narrow = vph._reachable(d, is_hit, angles, (0.503, 0.275), need)
+        full_wide, full_narrow = vph._reachable(d, is_hit, angles, (0.503, 0.275))
+        np.testing.assert_array_equal(wide, full_wide)
+        # the wide strip's min(d_i, min_j d'_ij), from the wide strip's nearest projections
+        wide_nearest = vph._sorted_nearest(d, is_hit, angles, vph._geometry(angles), (0.503,))[0]
+        mask = need.given(wide_nearest)
+        expected = np.where(mask, full_narrow, np.maximum(np.minimum(d, wide_nearest) - 0.275, 0.0))
+        np.testing.assert_array_equal(narrow, expected)
+        restricted += np.sum(~mask & ~np.isnan(d))
+    assert restricted > 0

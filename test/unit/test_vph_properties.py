@@ -5,9 +5,11 @@ chooses is admissible: D > D_safe, a known beam, within max_direction_angle, wit
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from vphmpc_ros.core import vph
 from vphmpc_ros.core.status import VphState
 from vphmpc_ros.core.vph import VphParams, compute_direction, interpret_ranges, reachable_distances, recentre
 
@@ -157,3 +159,28 @@ def test_a_mirrored_scan_gives_the_mirrored_histogram(seed, n, p):
     mirrored = compute_direction(ranges[::-1], angles, 0.0, 10.0, 0.0, p)
     np.testing.assert_allclose(mirrored.reachable, result.reachable[::-1], atol=1e-5)
     np.testing.assert_array_equal(mirrored.symbol, result.symbol[::-1])
+
+
+@PROPERTY_SETTINGS
+@given(
+    scans(max_beams=300),
+    st.floats(0.05, 1.0),
+    st.floats(0.05, 1.0),
+    st.sampled_from([0.0, 1e-9, math.inf]) | st.floats(0.0, 20.0),
+    st.sampled_from([0.45, 0.0, 1.0]),
+)
+def test_the_narrow_strip_where_needed_only_gives_the_same_d(scan, radius, share, reach, offset):
+    # strip_distances evaluates the narrow strip only where it can decide something (vph._NarrowNeed): restricted
+    # or evaluated everywhere, on any scan, D must be the same float
+    ranges, angles = scan
+    half_width = radius * share
+    d, is_hit, _ = interpret_ranges(ranges, angles, 0.0, 30.0)
+    d, directions = recentre(d, angles, offset)
+    found = []
+    for two_pass, gather in ((1.0, 1.0), (-1.0, -1.0)):
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(vph, '_TWO_PASS_SHARE', two_pass)
+            patch.setattr(vph, '_GATHER_SHARE', gather)
+            patch.setattr(vph, '_ALL_PAIRS_MAX', 20000 if d.size % 2 else 0)  # both evaluations of §A
+            found.append(vph.strip_distances(d, is_hit, directions, radius, half_width, reach))
+    np.testing.assert_array_equal(found[0], found[1])

@@ -431,8 +431,10 @@ def strip_distances(
     """
     if strip_half_width is None or strip_half_width >= robot_radius or d.size < 3:
         return reachable_distances(d, is_hit, angles, robot_radius)
-    # both strips from one evaluation of the pairs (the narrow strip's blocking pairs are among the wide one's)
-    wide, narrow_w = _reachable(d, is_hit, angles, (robot_radius, strip_half_width))
+    # both strips from one evaluation of the pairs (the narrow strip's blocking pairs are among the wide one's), the
+    # narrow one exactly only where it can decide something (_NarrowNeed)
+    need = _NarrowNeed(d, robot_radius, strip_half_width, reach)
+    wide, narrow_w = _reachable(d, is_hit, angles, (robot_radius, strip_half_width), need)
     narrow = np.maximum(narrow_w - (robot_radius - strip_half_width), 0.0)
     with np.errstate(invalid='ignore'):
         opens = narrow >= reach  # NaN (unknown): False
@@ -446,6 +448,46 @@ def strip_distances(
         if bounded:
             result[first:end] = narrow[first:end]
     return result
+
+
+@dataclass(frozen=True)
+class _NarrowNeed:
+    """Where :func:`strip_distances` needs the narrow strip's x_i = min(d_i, min_j d'_ij) [m] (eq. 8) exactly.
+
+    The narrow strip's blocking pairs are among the wide one's, with the same projections, so its x_i lies between
+    the wide strip's and d_i. The narrow D that strip_distances compares with ``reach`` [m], max(max(x − w, 0) −
+    (R − w), 0) [m], is computed by operations that never decrease as x grows, so it lies between the same
+    expression of the wide strip's x and that of d_i, to the last bit. Where the one of d_i is below ``reach`` the
+    narrow strip surely does not open; where the one of the wide strip's x reaches it and the wide strip's D does
+    too, it surely opens and is not the only one to. There the wide strip's x in place of the narrow one's decides
+    the same (it opens, or not), and the narrow strip's value is not used.
+    """
+
+    d: np.ndarray  # (n,) [m] the beams' own distances
+    robot_radius: float  # [m] R, the wide strip's half-width
+    half_width: float  # [m] w, the narrow strip's
+    reach: float  # [m]
+
+    def _opens(self, x: np.ndarray) -> np.ndarray:
+        """(n,) bool: the narrow D of x (n,) [m] reaches ``reach`` (as strip_distances computes it; NaN: False)."""
+        return np.maximum(np.maximum(x - self.half_width, 0.0) - (self.robot_radius - self.half_width), 0.0) >= (
+            self.reach
+        )
+
+    @functools.cached_property
+    def possible(self) -> np.ndarray:
+        """(n,) bool: the beams where the narrow strip may be needed, whatever the wide strip's result."""
+        return self._opens(self.d)
+
+    @functools.cached_property
+    def possible_share(self) -> float:
+        """[1] The share of the beams in :attr:`possible`."""
+        return float(np.count_nonzero(self.possible)) / max(self.d.size, 1)
+
+    def given(self, wide_nearest: np.ndarray) -> np.ndarray:
+        """(n,) bool: the beams where it is needed, given the wide strip's nearest projection (n,) [m] (+inf: none)."""
+        x = np.minimum(self.d, wide_nearest)
+        return self.possible & ~(self._opens(x) & (np.maximum(x - self.robot_radius, 0.0) >= self.reach))
 
 
 def reachable_distances(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, robot_radius: float) -> np.ndarray:
@@ -467,24 +509,37 @@ def reachable_distances(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, r
     return _reachable(d, is_hit, angles, (robot_radius,))[0]
 
 
-def _reachable(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, radii: tuple[float, ...]) -> list[np.ndarray]:
+def _reachable(
+    d: np.ndarray,
+    is_hit: np.ndarray,
+    angles: np.ndarray,
+    radii: tuple[float, ...],
+    need: _NarrowNeed | None = None,
+) -> list[np.ndarray]:
     """:func:`reachable_distances` for each strip half-width R of ``radii`` [m], the widest first: one D (n,) [m]
     per radius. Seen from P_r, one evaluation of the pairs serves every radius: a pair that blocks a narrower strip
     blocks the widest one too, so the widest strip's pairs hold them all, and each pair's projection is computed
     once and compared with one bound per radius (:func:`_strip_bounds`). ValueError unless the radii decrease.
+
+    ``need`` (two radii, beams seen from P_r): the narrow strip's D is exact only where ``need`` says it is needed,
+    and elsewhere that of the wide strip's min(d_i, min_j d'_ij), which decides the same in strip_distances.
     """
     if any(wider < narrower for wider, narrower in zip(radii, radii[1:])):
         raise ValueError(f'strip half-widths must be given widest first, got {radii}')
     geometry = _geometry(angles)
-    if geometry.band_complete:
+    if geometry.band_complete:  # every radius everywhere: cheap on evenly spaced beams
         d32 = _to_float32(d)
         nearests = [_uniform_nearest(d, d32, is_hit, geometry, radius) for radius in radii]
     else:
-        nearests = _sorted_nearest(d, is_hit, angles, geometry, radii)
-    return [
-        np.maximum(d - radius, 0.0) if nearest is None else np.maximum(np.minimum(d, nearest) - radius, 0.0)
-        for nearest, radius in zip(nearests, radii, strict=True)
-    ]
+        nearests = _sorted_nearest(d, is_hit, angles, geometry, radii, need)
+    return [_strip_end(d, nearest, radius) for nearest, radius in zip(nearests, radii, strict=True)]
+
+
+def _strip_end(d: np.ndarray, nearest: np.ndarray | None, radius: float) -> np.ndarray:
+    """Eq. (10): D_i = max(min(d_i, nearest_i) − R, 0) [m], (n,), from the nearest blocking projection (n,) [m]
+    (None: no point).
+    """
+    return np.maximum(d - radius, 0.0) if nearest is None else np.maximum(np.minimum(d, nearest) - radius, 0.0)
 
 
 def _uniform_nearest(
@@ -597,11 +652,18 @@ def _dense_nearest(d32: np.ndarray, points: np.ndarray, geometry: _BeamGeometry,
 
 
 def _sorted_nearest(
-    d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, geometry: _BeamGeometry, radii: tuple[float, ...]
+    d: np.ndarray,
+    is_hit: np.ndarray,
+    angles: np.ndarray,
+    geometry: _BeamGeometry,
+    radii: tuple[float, ...],
+    need: _NarrowNeed | None = None,
 ) -> list[np.ndarray | None]:
     """§A on any beam angles (recentred on P_r, unevenly spaced, a 360° scanner): for every beam i and each strip
     half-width R of ``radii`` [m] (the widest first), the nearest projection d_j·cos α_ij [m] of the points j that
     block it; one (n,) float64 per radius, +inf where none does (and on unknown beams), None when there is no point.
+    ``need`` (two radii): the narrow strip's result is exact only where it is needed (the same pairs and
+    arithmetic) and the wide one's elsewhere; evaluated in a second pass when it may be needed in few places.
 
     Few pairs (the paper's 181 beams): all of them at once (:func:`_all_pairs_nearest`). Otherwise the known beams
     are sorted by their angle wrapped to [−π, π); "positions" below are indices in that order, taken circularly
@@ -630,7 +692,7 @@ def _sorted_nearest(
     if hits.size == 0:
         return [None] * len(radii)
     if hits.size * d.size <= _ALL_PAIRS_MAX:
-        return _all_pairs_nearest(d, hits, geometry, radii)
+        return _all_pairs_nearest(d, hits, geometry, radii, need)
     cos_theta, sin_theta = geometry.unit
     directions = known.nonzero()[0]
     hit = is_hit[directions]
@@ -655,16 +717,6 @@ def _sorted_nearest(
         nearests = _circular_band_nearest(c, s, table, band)  # by sorted position
     else:
         nearests = list(np.full((len(radii), beams.size), np.inf))
-    if wide.any() and tiled:
-        # [m] no result exceeds it: the own range, what the band found for the narrowest strip (the largest)
-        upper = np.minimum(d[beams], nearests[-1])
-        more = _tiled_nearest(c, s, table, upper, reach.subset(wide), radii)
-    elif wide.any():
-        more = _rows_nearest(c, s, table[:, points[wide]])
-    else:
-        more = []
-    for nearest, found in zip(nearests, more, strict=False):
-        np.minimum(nearest, found, out=nearest)
     # every point blocks its own direction (its projection on it is ~d_j >= q_j), whichever evaluation holds it:
     # counted here once more, so that the result does not depend on the plan (a point whose run is its own
     # position alone is in no evaluation when the band is empty)
@@ -672,7 +724,36 @@ def _sorted_nearest(
     for nearest in nearests:
         nearest[points] = np.minimum(nearest[points], own)
     by_beam = np.full((len(radii), d.size), np.inf)
+    mask = None
+    if wide.any():
+        # [m] no result exceeds it: the own range, what the band found for the narrowest strip (the largest)
+        pairs = _tile_pairs(np.minimum(d[beams], nearests[-1]), reach.subset(wide), radii) if tiled else None
+
+        def lower(rows: list[int], positions: np.ndarray | None = None) -> None:  # the wide points, in place
+            sub = table[[0, 1, *(2 + row for row in rows)]]
+            if pairs is not None:
+                found = _tiled_nearest(c, s, sub, pairs, positions)
+            elif positions is None:
+                found = _rows_nearest(c, s, sub[:, points[wide]])
+            else:
+                found = [np.full(beams.size, np.inf) for _ in rows]
+                for full, part in zip(found, _rows_nearest(c[positions], s[positions], sub[:, points[wide]])):
+                    full[positions] = part
+            for row, more in zip(rows, found, strict=True):
+                np.minimum(nearests[row], more, out=nearests[row])
+
+        if need is None or len(radii) != 2 or need.possible_share > _TWO_PASS_SHARE:
+            lower(list(range(len(radii))))
+        else:  # the wide strip first, then the narrow one where it is needed
+            lower([0])
+            by_beam[0, beams] = nearests[0]
+            mask = need.given(by_beam[0])
+            positions = mask[beams].nonzero()[0]
+            if positions.size:
+                lower([1], positions)
     by_beam[:, beams] = nearests
+    if mask is not None:
+        by_beam[1, ~mask] = by_beam[0, ~mask]
     return list(by_beam)
 
 
@@ -700,11 +781,16 @@ def _strip_bounds(d_points: np.ndarray, radii: tuple[float, ...]) -> np.ndarray:
 
 
 def _all_pairs_nearest(
-    d: np.ndarray, hits: np.ndarray, geometry: _BeamGeometry, radii: tuple[float, ...]
+    d: np.ndarray,
+    hits: np.ndarray,
+    geometry: _BeamGeometry,
+    radii: tuple[float, ...],
+    need: _NarrowNeed | None = None,
 ) -> list[np.ndarray | None]:
     """§A with every pair at once, for scans with few pairs: for every beam i and each strip half-width R of
     ``radii`` [m], the nearest projection d_j·cos α_ij [m] of the obstacle points j (beam indices ``hits`` (p,))
-    that block i; one (n,) float64 per radius, +inf where none does.
+    that block i; one (n,) float64 per radius, +inf where none does. ``need``: see :func:`_sorted_nearest` (the
+    narrow strip on the needed beams' columns only, when they are few).
 
     The (p, n) projections d_j·cos α_ij = x_j cos θ_i + y_j sin θ_i [m] are one matrix product of the points in
     the frame of P_r, (x_j, y_j) = d_j (cos θ_j, sin θ_j) [m], and the directions' unit vectors (its fused
@@ -716,10 +802,25 @@ def _all_pairs_nearest(
         unit = np.nan_to_num(unit, nan=0.0)
     d_points = _clip_distance(d[hits])
     projection = (unit[:, hits] * d_points).T @ unit  # (p, n) [m]
-    nearests: list[np.ndarray | None] = []
-    for bound in _strip_bounds(d_points, radii):
+    bounds = _strip_bounds(d_points, radii)
+    _off_strip_to_inf(projection, bounds[0][:, None])
+    widest = projection.min(axis=0)
+    nearests: list[np.ndarray | None] = [widest]
+    columns = None
+    if need is not None and len(radii) == 2 and need.possible_share <= _GATHER_SHARE:
+        columns = need.given(widest).nonzero()[0]
+        if columns.size > _GATHER_SHARE * d.size:
+            columns = None  # many: all of them, without the gather
+        else:
+            projection = projection[:, columns]  # the same projections, on the needed beams only
+    for bound in bounds[1:]:
         _off_strip_to_inf(projection, bound[:, None])
-        nearests.append(projection.min(axis=0))
+        if columns is None:
+            nearests.append(projection.min(axis=0))
+        else:
+            nearest = widest.copy()
+            nearest[columns] = projection.min(axis=0)
+            nearests.append(nearest)
     return nearests
 
 
@@ -752,6 +853,8 @@ _TILE_FIXED_PAIRS = 15000  # work model: the fixed cost of _tiled_nearest, in ba
 _WHOLE_BAND_PAIRS = 32000  # a band holding every point is used up to this many pairs (all of the paper's laser:
 #   181², the fastest there in tools/bench_vph.py)
 _ALL_PAIRS_MAX = 40000  # at most this many pairs (points x directions): every pair at once (181 beams: 181²)
+_TWO_PASS_SHARE = 0.5  # [1] the tiles' narrow strip gets a pass of its own when it may be needed on fewer beams
+_GATHER_SHARE = 0.6  # [1] every pair at once: the narrow strip on the needed beams' columns when fewer than this
 _CHUNK_PAIRS = 12288  # pairs per evaluation chunk: float64 temporaries of 96 kB stay in the cache and on the heap
 #   (larger ones are mapped fresh by malloc at every call, and their page faults cost more than the arithmetic)
 
@@ -873,14 +976,20 @@ def _circular_index(size: int, band: int) -> np.ndarray:
     return index
 
 
-def _tiled_nearest(
-    c: np.ndarray, s: np.ndarray, table: np.ndarray, upper: np.ndarray, reach: _Reach, radii: tuple[float, ...]
-) -> list[np.ndarray]:
-    """For every sorted position i and each strip half-width of ``radii`` [m] (the widest first, that of
-    ``reach``), the nearest projection d_j·cos α_ij [m] of the points j of ``reach`` that block i, wherever it can
-    be below ``upper`` (m,) [m] (a bound of the final result of every radius: larger values do not matter); one
-    (m,) float64 per radius, +inf where none is. ``table`` (2 + radii, m): the points by sorted position (see
-    :func:`_sorted_nearest`).
+@dataclass(frozen=True)
+class _TilePairs:
+    """The (point, tile) pairs :func:`_tiled_nearest` evaluates, sorted by tile (see :func:`_tile_pairs`)."""
+
+    position: np.ndarray  # (q,) int, sorted position of each pair's point
+    tile: np.ndarray  # (q,) int, its tile on the three-turn circle, ascending
+    tiles: int  # tiles on the circle
+    size: int  # m, sorted positions (directions) per turn
+
+
+def _tile_pairs(upper: np.ndarray, reach: _Reach, radii: tuple[float, ...]) -> _TilePairs:
+    """The (point, tile) pairs of the points of ``reach`` where they may lower the nearest projection of some
+    direction below ``upper`` (m,) [m] (a bound of the final result of every radius of ``radii`` [m], the widest
+    first, that of ``reach``: larger values do not matter), for :func:`_tiled_nearest`.
 
     Directions are grouped in tiles of ``_TILE`` consecutive positions on the three-turn circle of ``reach``. A point
     is evaluated on the tiles its run touches, where it may lower the result: its projection on any direction i of
@@ -891,7 +1000,7 @@ def _tiled_nearest(
     skipped there: it can lower no direction of the tile. The lowest projection is bounded with the widest strip's
     w_j and the covering with the narrowest one's, so that both bounds hold for every radius.
     """
-    m = c.size
+    m = upper.size
     turns = 3 * m
     tiles = -(-turns // _TILE)
     padding = np.zeros(tiles * _TILE - turns)  # directions that are not there: unit vector 0 (blocked by nothing)
@@ -922,14 +1031,35 @@ def _tiled_nearest(
     x = np.minimum(farthest, reach.width[j])
     lowest = np.maximum(d_low[j] * (1.0 - 0.5 * x * x), floor[j])
     keep = (lowest < tile_bound[tile]).nonzero()[0]
-    nearest = np.full((len(radii), tiles * _TILE), np.inf)  # by radius, by position on the circle
-    if keep.size == 0:
-        return list(nearest[:, :m])
-    c_all, s_all = np.concatenate((c, c, c, padding)), np.concatenate((s, s, s, padding))
     # the kept pairs by tile (a radix sort of small integers), so that each tile's minimum is one reduction
     keep = keep[np.argsort(tile[keep].astype(np.uint16 if tiles <= 0xFFFF else np.intp), kind='stable')]
-    _evaluate_tile_pairs(nearest, c_all, s_all, table[:, reach.position[j[keep]]], tile[keep])
-    return list(nearest[:, :turns].reshape(len(radii), 3, m).min(axis=1))
+    return _TilePairs(reach.position[j[keep]], tile[keep], tiles, m)
+
+
+def _tiled_nearest(
+    c: np.ndarray, s: np.ndarray, table: np.ndarray, pairs: _TilePairs, positions: np.ndarray | None = None
+) -> list[np.ndarray]:
+    """For every sorted position i and each bound row of ``table`` (2 + radii, m) (x_j, y_j [m], then q_j [m] per
+    radius: the points by sorted position, see :func:`_sorted_nearest`), the nearest projection d_j·cos α_ij [m] of
+    the points of the (point, tile) ``pairs`` (:func:`_tile_pairs`) that block i, wherever it can be below the
+    bound the pairs were chosen with; one (m,) float64 per radius, +inf where none is. ``positions`` (k,): only
+    the tiles that hold one of these sorted positions are evaluated (the others' directions are left +inf).
+    """
+    m, tiles = pairs.size, pairs.tiles
+    turns = 3 * m
+    nearest = np.full((table.shape[0] - 2, tiles * _TILE), np.inf)  # by radius, by position on the circle
+    position, tile = pairs.position, pairs.tile
+    if positions is not None and tile.size:
+        wanted = np.zeros(tiles * _TILE, dtype=bool)
+        wanted[positions] = wanted[positions + m] = wanted[positions + 2 * m] = True
+        keep = np.any(wanted.reshape(tiles, _TILE), axis=1)[tile]  # still sorted by tile
+        position, tile = position[keep], tile[keep]
+    if tile.size == 0:
+        return list(nearest[:, :m])
+    padding = np.zeros(tiles * _TILE - turns)
+    c_all, s_all = np.concatenate((c, c, c, padding)), np.concatenate((s, s, s, padding))
+    _evaluate_tile_pairs(nearest, c_all, s_all, table[:, position], tile)
+    return list(nearest[:, :turns].reshape(table.shape[0] - 2, 3, m).min(axis=1))
 
 
 def _evaluate_tile_pairs(
