@@ -450,7 +450,6 @@ def strip_distances(
     return result
 
 
-@dataclass(frozen=True)
 class _NarrowNeed:
     """Where :func:`strip_distances` needs the narrow strip's x_i = min(d_i, min_j d'_ij) [m] (eq. 8) exactly.
 
@@ -463,26 +462,19 @@ class _NarrowNeed:
     the same (it opens, or not), and the narrow strip's value is not used.
     """
 
-    d: np.ndarray  # (n,) [m] the beams' own distances
-    robot_radius: float  # [m] R, the wide strip's half-width
-    half_width: float  # [m] w, the narrow strip's
-    reach: float  # [m]
+    def __init__(self, d: np.ndarray, robot_radius: float, half_width: float, reach: float) -> None:
+        self.d = d  # (n,) [m] the beams' own distances
+        self.robot_radius = robot_radius  # [m] R, the wide strip's half-width
+        self.half_width = half_width  # [m] w, the narrow strip's
+        self.reach = reach  # [m]
+        self.possible = self._opens(d)  # (n,) bool: where it may be needed, whatever the wide strip's result
+        self.possible_share = float(np.count_nonzero(self.possible)) / max(d.size, 1)  # [1]
 
     def _opens(self, x: np.ndarray) -> np.ndarray:
         """(n,) bool: the narrow D of x (n,) [m] reaches ``reach`` (as strip_distances computes it; NaN: False)."""
-        return np.maximum(np.maximum(x - self.half_width, 0.0) - (self.robot_radius - self.half_width), 0.0) >= (
-            self.reach
-        )
-
-    @functools.cached_property
-    def possible(self) -> np.ndarray:
-        """(n,) bool: the beams where the narrow strip may be needed, whatever the wide strip's result."""
-        return self._opens(self.d)
-
-    @functools.cached_property
-    def possible_share(self) -> float:
-        """[1] The share of the beams in :attr:`possible`."""
-        return float(np.count_nonzero(self.possible)) / max(self.d.size, 1)
+        narrow = np.maximum(x - self.half_width, 0.0)
+        narrow -= self.robot_radius - self.half_width
+        return np.maximum(narrow, 0.0, out=narrow) >= self.reach
 
     def given(self, wide_nearest: np.ndarray) -> np.ndarray:
         """(n,) bool: the beams where it is needed, given the wide strip's nearest projection (n,) [m] (+inf: none)."""
@@ -726,13 +718,15 @@ def _sorted_nearest(
     by_beam = np.full((len(radii), d.size), np.inf)
     mask = None
     if wide.any():
-        # [m] no result exceeds it: the own range, what the band found for the narrowest strip (the largest)
-        pairs = _tile_pairs(np.minimum(d[beams], nearests[-1]), reach.subset(wide), radii) if tiled else None
+        wide_reach = reach.subset(wide)
 
         def lower(rows: list[int], positions: np.ndarray | None = None) -> None:  # the wide points, in place
             sub = table[[0, 1, *(2 + row for row in rows)]]
-            if pairs is not None:
-                found = _tiled_nearest(c, s, sub, pairs, positions)
+            if tiled:
+                # [m] no result exceeds it: the own range, what the band found for the narrowest strip (the largest)
+                upper = np.minimum(d[beams], nearests[rows[-1]])
+                pairs = _tile_pairs(upper, wide_reach, tuple(radii[row] for row in rows), positions)
+                found = _tiled_nearest(c, s, sub, pairs)
             elif positions is None:
                 found = _rows_nearest(c, s, sub[:, points[wide]])
             else:
@@ -986,10 +980,13 @@ class _TilePairs:
     size: int  # m, sorted positions (directions) per turn
 
 
-def _tile_pairs(upper: np.ndarray, reach: _Reach, radii: tuple[float, ...]) -> _TilePairs:
+def _tile_pairs(
+    upper: np.ndarray, reach: _Reach, radii: tuple[float, ...], positions: np.ndarray | None = None
+) -> _TilePairs:
     """The (point, tile) pairs of the points of ``reach`` where they may lower the nearest projection of some
     direction below ``upper`` (m,) [m] (a bound of the final result of every radius of ``radii`` [m], the widest
-    first, that of ``reach``: larger values do not matter), for :func:`_tiled_nearest`.
+    first, none wider than that of ``reach``: larger values do not matter), for :func:`_tiled_nearest`;
+    ``positions`` (k,): only on the tiles that hold one of these sorted positions.
 
     Directions are grouped in tiles of ``_TILE`` consecutive positions on the three-turn circle of ``reach``. A point
     is evaluated on the tiles its run touches, where it may lower the result: its projection on any direction i of
@@ -997,8 +994,8 @@ def _tile_pairs(upper: np.ndarray, reach: _Reach, radii: tuple[float, ...]) -> _
     here bounded below by d_j·max(1 − x²/2, cos w_j) less a rounding margin (cos x ≥ 1 − x²/2). The tile's result
     cannot exceed the largest ``upper`` over its directions, nor d_j (with a margin) of a point whose strip surely
     covers the whole tile (the run of w_j narrowed by the slack). A point whose bound is not below the tile's is
-    skipped there: it can lower no direction of the tile. The lowest projection is bounded with the widest strip's
-    w_j and the covering with the narrowest one's, so that both bounds hold for every radius.
+    skipped there: it can lower no direction of the tile. The lowest projection is bounded with the w_j of
+    ``reach`` and the covering with the narrowest strip's, so that both bounds hold for every radius.
     """
     m = upper.size
     turns = 3 * m
@@ -1020,6 +1017,11 @@ def _tile_pairs(upper: np.ndarray, reach: _Reach, radii: tuple[float, ...]) -> _
     count = reach.last // _TILE - first_tile + 1
     j = np.repeat(np.arange(count.size), count)
     tile = np.arange(j.size) - np.repeat(np.cumsum(count) - count - first_tile, count)
+    if positions is not None:
+        wanted = np.zeros(tiles * _TILE, dtype=bool)
+        wanted[positions] = wanted[positions + m] = wanted[positions + 2 * m] = True
+        on_wanted = np.any(wanted.reshape(tiles, _TILE), axis=1)[tile]
+        j, tile = j[on_wanted], tile[on_wanted]
     start = tile * _TILE
 
     # the largest |α| [rad] between the point and the tile's directions: at one of its ends (they are sorted)
@@ -1036,29 +1038,20 @@ def _tile_pairs(upper: np.ndarray, reach: _Reach, radii: tuple[float, ...]) -> _
     return _TilePairs(reach.position[j[keep]], tile[keep], tiles, m)
 
 
-def _tiled_nearest(
-    c: np.ndarray, s: np.ndarray, table: np.ndarray, pairs: _TilePairs, positions: np.ndarray | None = None
-) -> list[np.ndarray]:
+def _tiled_nearest(c: np.ndarray, s: np.ndarray, table: np.ndarray, pairs: _TilePairs) -> list[np.ndarray]:
     """For every sorted position i and each bound row of ``table`` (2 + radii, m) (x_j, y_j [m], then q_j [m] per
     radius: the points by sorted position, see :func:`_sorted_nearest`), the nearest projection d_j·cos α_ij [m] of
     the points of the (point, tile) ``pairs`` (:func:`_tile_pairs`) that block i, wherever it can be below the
-    bound the pairs were chosen with; one (m,) float64 per radius, +inf where none is. ``positions`` (k,): only
-    the tiles that hold one of these sorted positions are evaluated (the others' directions are left +inf).
+    bound the pairs were chosen with; one (m,) float64 per radius, +inf where none is.
     """
     m, tiles = pairs.size, pairs.tiles
     turns = 3 * m
     nearest = np.full((table.shape[0] - 2, tiles * _TILE), np.inf)  # by radius, by position on the circle
-    position, tile = pairs.position, pairs.tile
-    if positions is not None and tile.size:
-        wanted = np.zeros(tiles * _TILE, dtype=bool)
-        wanted[positions] = wanted[positions + m] = wanted[positions + 2 * m] = True
-        keep = np.any(wanted.reshape(tiles, _TILE), axis=1)[tile]  # still sorted by tile
-        position, tile = position[keep], tile[keep]
-    if tile.size == 0:
+    if pairs.tile.size == 0:
         return list(nearest[:, :m])
     padding = np.zeros(tiles * _TILE - turns)
     c_all, s_all = np.concatenate((c, c, c, padding)), np.concatenate((s, s, s, padding))
-    _evaluate_tile_pairs(nearest, c_all, s_all, table[:, position], tile)
+    _evaluate_tile_pairs(nearest, c_all, s_all, table[:, pairs.position], pairs.tile)
     return list(nearest[:, :turns].reshape(table.shape[0] - 2, 3, m).min(axis=1))
 
 
