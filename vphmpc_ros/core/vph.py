@@ -722,17 +722,14 @@ def _sorted_nearest(
 
         def lower(rows: list[int], positions: np.ndarray | None = None) -> None:  # the wide points, in place
             sub = table[[0, 1, *(2 + row for row in rows)]]
-            if tiled:
+            if positions is not None:  # a few directions: each pair of a point and a direction of its run
+                found = _run_pairs_nearest(c, s, sub, wide_reach, positions)
+            elif tiled:
                 # [m] no result exceeds it: the own range, what the band found for the narrowest strip (the largest)
                 upper = np.minimum(d[beams], nearests[rows[-1]])
-                pairs = _tile_pairs(upper, wide_reach, tuple(radii[row] for row in rows), positions)
-                found = _tiled_nearest(c, s, sub, pairs)
-            elif positions is None:
-                found = _rows_nearest(c, s, sub[:, points[wide]])
+                found = _tiled_nearest(c, s, sub, _tile_pairs(upper, wide_reach, tuple(radii[row] for row in rows)))
             else:
-                found = [np.full(beams.size, np.inf) for _ in rows]
-                for full, part in zip(found, _rows_nearest(c[positions], s[positions], sub[:, points[wide]])):
-                    full[positions] = part
+                found = _rows_nearest(c, s, sub[:, points[wide]])
             for row, more in zip(rows, found, strict=True):
                 np.minimum(nearests[row], more, out=nearests[row])
 
@@ -980,13 +977,10 @@ class _TilePairs:
     size: int  # m, sorted positions (directions) per turn
 
 
-def _tile_pairs(
-    upper: np.ndarray, reach: _Reach, radii: tuple[float, ...], positions: np.ndarray | None = None
-) -> _TilePairs:
+def _tile_pairs(upper: np.ndarray, reach: _Reach, radii: tuple[float, ...]) -> _TilePairs:
     """The (point, tile) pairs of the points of ``reach`` where they may lower the nearest projection of some
     direction below ``upper`` (m,) [m] (a bound of the final result of every radius of ``radii`` [m], the widest
-    first, none wider than that of ``reach``: larger values do not matter), for :func:`_tiled_nearest`;
-    ``positions`` (k,): only on the tiles that hold one of these sorted positions.
+    first, none wider than that of ``reach``: larger values do not matter), for :func:`_tiled_nearest`.
 
     Directions are grouped in tiles of ``_TILE`` consecutive positions on the three-turn circle of ``reach``. A point
     is evaluated on the tiles its run touches, where it may lower the result: its projection on any direction i of
@@ -1017,11 +1011,6 @@ def _tile_pairs(
     count = reach.last // _TILE - first_tile + 1
     j = np.repeat(np.arange(count.size), count)
     tile = np.arange(j.size) - np.repeat(np.cumsum(count) - count - first_tile, count)
-    if positions is not None:
-        wanted = np.zeros(tiles * _TILE, dtype=bool)
-        wanted[positions] = wanted[positions + m] = wanted[positions + 2 * m] = True
-        on_wanted = np.any(wanted.reshape(tiles, _TILE), axis=1)[tile]
-        j, tile = j[on_wanted], tile[on_wanted]
     start = tile * _TILE
 
     # the largest |α| [rad] between the point and the tile's directions: at one of its ends (they are sorted)
@@ -1053,6 +1042,32 @@ def _tiled_nearest(c: np.ndarray, s: np.ndarray, table: np.ndarray, pairs: _Tile
     c_all, s_all = np.concatenate((c, c, c, padding)), np.concatenate((s, s, s, padding))
     _evaluate_tile_pairs(nearest, c_all, s_all, table[:, pairs.position], pairs.tile)
     return list(nearest[:, :turns].reshape(table.shape[0] - 2, 3, m).min(axis=1))
+
+
+def _run_pairs_nearest(
+    c: np.ndarray, s: np.ndarray, table: np.ndarray, reach: _Reach, positions: np.ndarray
+) -> list[np.ndarray]:
+    """For the sorted positions ``positions`` (k,) (ascending) and each bound row of ``table`` (2 + radii, m) (the
+    points by sorted position, see :func:`_sorted_nearest`), the nearest projection d_j·cos α_ij [m] of the points
+    of ``reach`` that block i; one (m,) float64 per radius, +inf where none does and at the other positions.
+
+    Every pair of a point and a direction of ``positions`` inside the point's run (:func:`_sorted_reach`) is
+    evaluated, one by one, and the minima are a scatter (``minimum.at``): for a few directions scattered over the
+    scan (the narrow strip where it is needed), where the tiles' 32 directions a pair would be mostly others.
+    """
+    m = c.size
+    circle = np.concatenate((positions, positions + m, positions + 2 * m))  # on the three-turn circle, ascending
+    first = np.searchsorted(circle, reach.first, side='left')  # each point's first direction there
+    count = np.searchsorted(circle, reach.last, side='right') - first
+    point = np.repeat(reach.position, count)  # (q,) sorted position of each pair's point
+    direction = np.tile(positions, 3)[np.arange(point.size) - np.repeat(np.cumsum(count) - count - first, count)]
+    projection = _projections(table[0, point], table[1, point], c[direction], s[direction])  # (q,) [m]
+    nearests = []
+    for bound in table[2:]:
+        nearest = np.full(m, np.inf)
+        np.minimum.at(nearest, direction, np.where(projection >= bound[point], projection, np.inf))
+        nearests.append(nearest)
+    return nearests
 
 
 def _evaluate_tile_pairs(
