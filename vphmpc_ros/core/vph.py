@@ -385,9 +385,8 @@ def recentre(d: np.ndarray, angles: np.ndarray, offset: float) -> tuple[np.ndarr
     with contextlib.nullcontext() if finite.all() else np.errstate(invalid='ignore'):  # inf·0
         x = d * cos_theta + offset
         y = d * sin_theta
-    d_new = np.where(finite, np.hypot(x, y), d)
-    angles_new = np.where(finite, np.arctan2(y, x), angles)
-    return d_new, angles_new
+    # hypot keeps +inf (hypot(±inf, NaN) is +inf) and NaN: no selection needed
+    return np.hypot(x, y), np.where(finite, np.arctan2(y, x), angles)
 
 
 def heading_free_distance(reachable: np.ndarray, angles: np.ndarray, half_width: float = math.radians(5.0)) -> float:
@@ -436,12 +435,13 @@ def strip_distances(
     need = _NarrowNeed(d, robot_radius, strip_half_width, reach)
     wide, narrow_w = _reachable(d, is_hit, angles, (robot_radius, strip_half_width), need)
     narrow = np.maximum(narrow_w - (robot_radius - strip_half_width), 0.0)
-    with np.errstate(invalid='ignore'):
-        opens = narrow >= reach  # NaN (unknown): False
-        only_narrow = opens & ~(wide >= reach)
+    opens = narrow >= reach  # NaN (unknown): False
+    only_narrow = opens & ~(wide >= reach)
     if not only_narrow.any():
         return wide
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], only_narrow.view(np.int8), [0]))))
+    padded = np.zeros(wide.size + 2, dtype=np.int8)  # the runs' edges: where the padded flags change
+    padded[1:-1] = only_narrow
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
     result = wide.copy()
     for first, end in zip(edges[::2], edges[1::2], strict=True):  # runs [first, end) of narrow-only beams
         bounded = first > 0 and end < wide.size and not opens[first - 1] and not opens[end]
@@ -1135,12 +1135,15 @@ def cluster_points(
     beam that is not an obstacle point always ends a block.
     """
     r = np.where(is_obstacle, distances, 0.0)
-    gap2 = _distance_squared(r[:-1], r[1:], _geometry(angles).cos_step)
-    linked = (gap2 < cluster_threshold * cluster_threshold) & is_obstacle[:-1] & is_obstacle[1:]
+    squared = r * r
+    # d_{i,i+1}² as _distance_squared computes it, the squares shared by the two gaps of each beam
+    gap2 = squared[:-1] + squared[1:]
+    gap2 -= 2.0 * r[:-1] * r[1:] * _geometry(angles).cos_step
+    unlinked = ~((gap2 < cluster_threshold * cluster_threshold) & is_obstacle[:-1] & is_obstacle[1:])
     starts = is_obstacle.copy()
-    starts[1:] &= ~linked
+    starts[1:] &= unlinked
     ends = is_obstacle.copy()
-    ends[:-1] &= ~linked
+    ends[:-1] &= unlinked
     return _index_pairs(starts.nonzero()[0], ends.nonzero()[0])
 
 
@@ -1336,8 +1339,8 @@ def cost_function(
             s = s + params.k_previous * _angle_magnitude(angles - previous_direction)
     gain = (symbol & threshold).view(bool) & admissible
     distance = reachable if params.variant == 'paper' else np.fmin(reachable, params.window_radius)
-    with np.errstate(invalid='ignore'):  # NaN (unknown) beams are not admissible
-        return np.where(gain, distance / s, 0.0)
+    # S > 0; NaN (unknown) beams are not admissible
+    return np.divide(distance, s, out=np.zeros(distance.shape), where=gain)
 
 
 def concave_fallback_cost(
