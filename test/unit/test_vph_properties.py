@@ -184,3 +184,35 @@ def test_the_narrow_strip_where_needed_only_gives_the_same_d(scan, radius, share
             patch.setattr(vph, '_ALL_PAIRS_MAX', 20000 if d.size % 2 else 0)  # both evaluations of §A
             found.append(vph.strip_distances(d, is_hit, directions, radius, half_width, reach))
     np.testing.assert_array_equal(found[0], found[1])
+
+
+@st.composite
+def blocked_scans(draw):
+    """(D (n,) [m], angles (n,) [rad], blocks (k, 2)): D near and beyond L = 5 m, NaN and +inf among them, and the
+    blocks of eq. (11) with R_Thr drawn too (often many, so that both sides of _FEW_BLOCKS are exercised)."""
+    n = draw(st.integers(1, 200))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    reachable = rng.uniform(0.0, 6.0, n)
+    reachable[rng.random(n) < 0.05] = 5.0
+    reachable[rng.random(n) < 0.05] = math.nan
+    reachable[rng.random(n) < 0.05] = math.inf
+    angles = np.sort(rng.uniform(-math.pi, math.pi, n))
+    threshold = draw(st.floats(0.05, 3.0))
+    return reachable, angles, vph.cluster_blocks(reachable, angles, 5.0, threshold), threshold
+
+
+@PROPERTY_SETTINGS
+@given(blocked_scans(), st.sampled_from([math.inf, 1.0, 4.0]))
+def test_few_blocks_merge_and_symbol_as_many_do(scan, goal_distance):
+    # up to _FEW_BLOCKS blocks, §B's merge and §C's concave test loop over the blocks in Python: the same blocks
+    # and the same B as the vectorised evaluation, on any scan
+    reachable, angles, blocks, threshold = scan
+    found = []
+    for few in (10**9, 0):
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(vph, '_FEW_BLOCKS', few)
+            merged = vph.merge_blocks(blocks, reachable, angles, threshold)
+            found.append((merged, vph.symbol_function(reachable, merged, 5.0, goal_distance)))
+    np.testing.assert_array_equal(found[0][0], found[1][0])
+    np.testing.assert_array_equal(found[0][1], found[1][1])

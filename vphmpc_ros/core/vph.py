@@ -1178,6 +1178,8 @@ def merge_blocks(blocks: np.ndarray, reachable: np.ndarray, angles: np.ndarray, 
     if k < 2:
         return blocks
     first, last = blocks[:, 0], blocks[:, 1]
+    if k <= _FEW_BLOCKS:
+        return _merge_few_blocks(first, last, reachable, angles, cluster_threshold)
     gap2 = _distance_squared(
         reachable[last][:, None], reachable[first][None, :], np.cos(angles[first][None, :] - angles[last][:, None])
     )
@@ -1188,6 +1190,38 @@ def merge_blocks(blocks: np.ndarray, reachable: np.ndarray, angles: np.ndarray, 
     group_first = np.empty_like(group_last)
     group_first[0] = 0
     group_first[1:] = group_last[:-1] + 1
+    return _index_pairs(first[group_first], last[group_last])
+
+
+_FEW_BLOCKS = 16  # up to this many blocks, §B's merge and §C's concave test loop over them in Python: cheaper
+#   than a dozen numpy calls on tiny arrays (the paper's laser sees a few blocks)
+
+
+def _merge_few_blocks(
+    first: np.ndarray, last: np.ndarray, reachable: np.ndarray, angles: np.ndarray, cluster_threshold: float
+) -> np.ndarray:
+    """:func:`merge_blocks` for few blocks (first and last beam indices (k,) each), by a loop over the pairs of
+    blocks: the same gaps (law of cosines, the cosines from numpy, the products and sums in the order of
+    :func:`_distance_squared`), so the same merged blocks (k', 2).
+    """
+    k = first.size
+    r_last, r_first = reachable[last].tolist(), reachable[first].tolist()
+    cos_gap = np.cos(angles[first][None, :] - angles[last][:, None]).tolist()  # [a][b]: γ between a's end, b's start
+    threshold2 = cluster_threshold * cluster_threshold
+    group_first, group_last = [0], []
+    spans_to = 0  # the last block the current group reaches so far
+    for a in range(k):
+        r1, cos_row = r_last[a], cos_gap[a]
+        for b in range(k - 1, max(a, spans_to), -1):  # the farthest block a merges with, beyond the group's reach
+            r2 = r_first[b]
+            if r1 * r1 + r2 * r2 - 2.0 * r1 * r2 * cos_row[b] < threshold2:
+                spans_to = b
+                break
+        if spans_to <= a:  # no merge spans on: the group ends with a
+            group_last.append(a)
+            if a + 1 < k:
+                group_first.append(a + 1)
+            spans_to = a + 1
     return _index_pairs(first[group_first], last[group_last])
 
 
@@ -1215,6 +1249,14 @@ def symbol_function(
     symbol = np.ones(n, dtype=np.uint8)
     if len(blocks) == 0:
         return symbol
+    if len(blocks) <= _FEW_BLOCKS:  # a loop over the blocks: the same comparisons, on their end beams only
+        for first_beam, last_beam in blocks.tolist():
+            left = window_radius if first_beam == 0 else _capped(float(reachable[first_beam - 1]), window_radius)
+            right = window_radius if last_beam == n - 1 else _capped(float(reachable[last_beam + 1]), window_radius)
+            if reachable[first_beam] < left and reachable[last_beam] < right:
+                inside = reachable[first_beam : last_beam + 1]
+                symbol[first_beam : last_beam + 1][(inside < window_radius) & ~(inside >= goal_distance)] = 0
+        return symbol
     first, last = blocks[:, 0], blocks[:, 1]
     # neighbour distance: D capped at L, and L for unknown beams (fmin skips NaN) and beyond the scan's edges
     neighbour = np.empty(n + 2)
@@ -1230,6 +1272,11 @@ def symbol_function(
         in_concave = np.cumsum(edges[:-1]) > 0
         symbol[in_concave & obstacle_points(reachable, window_radius) & ~(reachable >= goal_distance)] = 0
     return symbol
+
+
+def _capped(value: float, window_radius: float) -> float:
+    """A neighbour's distance [m] for §C's concave test: D capped at L, and L for an unknown beam (NaN)."""
+    return window_radius if not value < window_radius else value
 
 
 def paper_symbol_function(distances: np.ndarray, blocks: np.ndarray) -> np.ndarray:
