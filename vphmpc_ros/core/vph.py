@@ -106,15 +106,17 @@ Speed.
     §A is vectorised over beam pairs, never looping over beams in Python. Seen from P_r behind the laser (the
     node's default), the strip test s_ij ≤ R is one comparison of the projection d_j·cos α_ij, computed from the
     points' coordinates without trigonometry, with √(d_j² − R²) (:func:`_strip_bounds`), in float64; the wide and
-    the narrow strip of :func:`strip_distances` share one evaluation of the pairs. Few pairs (the paper's 181
+    the narrow strip of :func:`strip_distances` share one evaluation of the pairs, the narrow one only on the
+    beams where it can decide something (:class:`_NarrowNeed`, about a tenth of them). Few pairs (the paper's 181
     beams) are one matrix product (:func:`_all_pairs_nearest`); otherwise a point O_j can only block the directions
     within asin(R/d_j) of its own, so far points are evaluated in a band of neighbouring directions and near ones
     over the few tiles of directions where they can still shorten D (:func:`_sorted_nearest` explains the bounds),
     over the beams sorted by angle. Seen from the laser (``origin_offset`` 0) the beams are evenly spaced and the
     band's trigonometry is computed once per scanner (float32 pair arithmetic, relative error ~1e-7). Every
     evaluation gives the literal double loop's result over (i, j); chunks keep temporaries small (freshly mapped
-    memory costs more page faults than arithmetic). ``tools/bench_vph.py`` (``make bench-vph``) times it with
-    vph_node's defaults.
+    memory costs more page faults than arithmetic). §B's merge and §C's concave test loop over the blocks in
+    Python when they are few (numpy's call overhead dominates tiny arrays). ``tools/bench_vph.py``
+    (``make bench-vph``) times it with vph_node's defaults.
 """
 
 from __future__ import annotations
@@ -670,7 +672,7 @@ def _sorted_nearest(
       (:func:`_circular_band_nearest`): it holds every pair of the points with span_j ≤ K.
     - The others (near points: wide strips) are evaluated against every direction (:func:`_rows_nearest`), or, when
       they are many, by tiles of ``_TILE`` consecutive directions, only on the tiles their run touches and only
-      where they can still lower the result (:func:`_tiled_nearest`): a point cannot give direction i less than
+      where they can still lower the result (:func:`_tile_pairs`): a point cannot give direction i less than
       d_j·cos(max |α_ij| over the tile) [m], and direction i's result cannot exceed its own d_i, what the band
       found, nor d_j of a point that surely blocks the whole tile.
 
