@@ -720,7 +720,7 @@ def _sorted_nearest(
     by_beam = np.full((len(radii), d.size), np.inf)
     mask = None
     if wide.any():
-        wide_reach = reach.subset(wide)
+        wide_reach = reach if wide.all() else reach.subset(wide)
 
         def lower(rows: list[int], positions: np.ndarray | None = None) -> None:  # the wide points, in place
             sub = table[[0, 1, *(2 + row for row in rows)]]
