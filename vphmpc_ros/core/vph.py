@@ -106,15 +106,17 @@ Speed.
     §A is vectorised over beam pairs, never looping over beams in Python. Seen from P_r behind the laser (the
     node's default), the strip test s_ij ≤ R is one comparison of the projection d_j·cos α_ij, computed from the
     points' coordinates without trigonometry, with √(d_j² − R²) (:func:`_strip_bounds`), in float64; the wide and
-    the narrow strip of :func:`strip_distances` share one evaluation of the pairs. Few pairs (the paper's 181
+    the narrow strip of :func:`strip_distances` share one evaluation of the pairs, the narrow one only on the
+    beams where it can decide something (:class:`_NarrowNeed`, about a tenth of them). Few pairs (the paper's 181
     beams) are one matrix product (:func:`_all_pairs_nearest`); otherwise a point O_j can only block the directions
     within asin(R/d_j) of its own, so far points are evaluated in a band of neighbouring directions and near ones
     over the few tiles of directions where they can still shorten D (:func:`_sorted_nearest` explains the bounds),
     over the beams sorted by angle. Seen from the laser (``origin_offset`` 0) the beams are evenly spaced and the
     band's trigonometry is computed once per scanner (float32 pair arithmetic, relative error ~1e-7). Every
     evaluation gives the literal double loop's result over (i, j); chunks keep temporaries small (freshly mapped
-    memory costs more page faults than arithmetic). ``tools/bench_vph.py`` (``make bench-vph``) times it with
-    vph_node's defaults.
+    memory costs more page faults than arithmetic). §B's merge and §C's concave test loop over the blocks in
+    Python when they are few (numpy's call overhead dominates tiny arrays). ``tools/bench_vph.py``
+    (``make bench-vph``) times it with vph_node's defaults.
 """
 
 from __future__ import annotations
@@ -385,9 +387,8 @@ def recentre(d: np.ndarray, angles: np.ndarray, offset: float) -> tuple[np.ndarr
     with contextlib.nullcontext() if finite.all() else np.errstate(invalid='ignore'):  # inf·0
         x = d * cos_theta + offset
         y = d * sin_theta
-    d_new = np.where(finite, np.hypot(x, y), d)
-    angles_new = np.where(finite, np.arctan2(y, x), angles)
-    return d_new, angles_new
+    # hypot keeps +inf (hypot(±inf, NaN) is +inf) and NaN: no selection needed
+    return np.hypot(x, y), np.where(finite, np.arctan2(y, x), angles)
 
 
 def heading_free_distance(reachable: np.ndarray, angles: np.ndarray, half_width: float = math.radians(5.0)) -> float:
@@ -431,21 +432,56 @@ def strip_distances(
     """
     if strip_half_width is None or strip_half_width >= robot_radius or d.size < 3:
         return reachable_distances(d, is_hit, angles, robot_radius)
-    # both strips from one evaluation of the pairs (the narrow strip's blocking pairs are among the wide one's)
-    wide, narrow_w = _reachable(d, is_hit, angles, (robot_radius, strip_half_width))
+    # both strips from one evaluation of the pairs (the narrow strip's blocking pairs are among the wide one's), the
+    # narrow one exactly only where it can decide something (_NarrowNeed)
+    need = _NarrowNeed(d, robot_radius, strip_half_width, reach)
+    wide, narrow_w = _reachable(d, is_hit, angles, (robot_radius, strip_half_width), need)
     narrow = np.maximum(narrow_w - (robot_radius - strip_half_width), 0.0)
-    with np.errstate(invalid='ignore'):
-        opens = narrow >= reach  # NaN (unknown): False
-        only_narrow = opens & ~(wide >= reach)
+    opens = narrow >= reach  # NaN (unknown): False
+    only_narrow = opens & ~(wide >= reach)
     if not only_narrow.any():
         return wide
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], only_narrow.view(np.int8), [0]))))
+    padded = np.zeros(wide.size + 2, dtype=np.int8)  # the runs' edges: where the padded flags change
+    padded[1:-1] = only_narrow
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
     result = wide.copy()
     for first, end in zip(edges[::2], edges[1::2], strict=True):  # runs [first, end) of narrow-only beams
         bounded = first > 0 and end < wide.size and not opens[first - 1] and not opens[end]
         if bounded:
             result[first:end] = narrow[first:end]
     return result
+
+
+class _NarrowNeed:
+    """Where :func:`strip_distances` needs the narrow strip's x_i = min(d_i, min_j d'_ij) [m] (eq. 8) exactly.
+
+    The narrow strip's blocking pairs are among the wide one's, with the same projections, so its x_i lies between
+    the wide strip's and d_i. The narrow D that strip_distances compares with ``reach`` [m], max(max(x − w, 0) −
+    (R − w), 0) [m], is computed by operations that never decrease as x grows, so it lies between the same
+    expression of the wide strip's x and that of d_i, to the last bit. Where the one of d_i is below ``reach`` the
+    narrow strip surely does not open; where the one of the wide strip's x reaches it and the wide strip's D does
+    too, it surely opens and is not the only one to. There the wide strip's x in place of the narrow one's decides
+    the same (it opens, or not), and the narrow strip's value is not used.
+    """
+
+    def __init__(self, d: np.ndarray, robot_radius: float, half_width: float, reach: float) -> None:
+        self.d = d  # (n,) [m] the beams' own distances
+        self.robot_radius = robot_radius  # [m] R, the wide strip's half-width
+        self.half_width = half_width  # [m] w, the narrow strip's
+        self.reach = reach  # [m]
+        self.possible = self._opens(d)  # (n,) bool: where it may be needed, whatever the wide strip's result
+        self.possible_share = float(np.count_nonzero(self.possible)) / max(d.size, 1)  # [1]
+
+    def _opens(self, x: np.ndarray) -> np.ndarray:
+        """(n,) bool: the narrow D of x (n,) [m] reaches ``reach`` (as strip_distances computes it; NaN: False)."""
+        narrow = np.maximum(x - self.half_width, 0.0)
+        narrow -= self.robot_radius - self.half_width
+        return np.maximum(narrow, 0.0, out=narrow) >= self.reach
+
+    def given(self, wide_nearest: np.ndarray) -> np.ndarray:
+        """(n,) bool: the beams where it is needed, given the wide strip's nearest projection (n,) [m] (+inf: none)."""
+        x = np.minimum(self.d, wide_nearest)
+        return self.possible & ~(self._opens(x) & (np.maximum(x - self.robot_radius, 0.0) >= self.reach))
 
 
 def reachable_distances(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, robot_radius: float) -> np.ndarray:
@@ -467,24 +503,37 @@ def reachable_distances(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, r
     return _reachable(d, is_hit, angles, (robot_radius,))[0]
 
 
-def _reachable(d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, radii: tuple[float, ...]) -> list[np.ndarray]:
+def _reachable(
+    d: np.ndarray,
+    is_hit: np.ndarray,
+    angles: np.ndarray,
+    radii: tuple[float, ...],
+    need: _NarrowNeed | None = None,
+) -> list[np.ndarray]:
     """:func:`reachable_distances` for each strip half-width R of ``radii`` [m], the widest first: one D (n,) [m]
     per radius. Seen from P_r, one evaluation of the pairs serves every radius: a pair that blocks a narrower strip
     blocks the widest one too, so the widest strip's pairs hold them all, and each pair's projection is computed
     once and compared with one bound per radius (:func:`_strip_bounds`). ValueError unless the radii decrease.
+
+    ``need`` (two radii, beams seen from P_r): the narrow strip's D is exact only where ``need`` says it is needed,
+    and elsewhere that of the wide strip's min(d_i, min_j d'_ij), which decides the same in strip_distances.
     """
     if any(wider < narrower for wider, narrower in zip(radii, radii[1:])):
         raise ValueError(f'strip half-widths must be given widest first, got {radii}')
     geometry = _geometry(angles)
-    if geometry.band_complete:
+    if geometry.band_complete:  # every radius everywhere: cheap on evenly spaced beams
         d32 = _to_float32(d)
         nearests = [_uniform_nearest(d, d32, is_hit, geometry, radius) for radius in radii]
     else:
-        nearests = _sorted_nearest(d, is_hit, angles, geometry, radii)
-    return [
-        np.maximum(d - radius, 0.0) if nearest is None else np.maximum(np.minimum(d, nearest) - radius, 0.0)
-        for nearest, radius in zip(nearests, radii, strict=True)
-    ]
+        nearests = _sorted_nearest(d, is_hit, angles, geometry, radii, need)
+    return [_strip_end(d, nearest, radius) for nearest, radius in zip(nearests, radii, strict=True)]
+
+
+def _strip_end(d: np.ndarray, nearest: np.ndarray | None, radius: float) -> np.ndarray:
+    """Eq. (10): D_i = max(min(d_i, nearest_i) − R, 0) [m], (n,), from the nearest blocking projection (n,) [m]
+    (None: no point).
+    """
+    return np.maximum(d - radius, 0.0) if nearest is None else np.maximum(np.minimum(d, nearest) - radius, 0.0)
 
 
 def _uniform_nearest(
@@ -597,11 +646,18 @@ def _dense_nearest(d32: np.ndarray, points: np.ndarray, geometry: _BeamGeometry,
 
 
 def _sorted_nearest(
-    d: np.ndarray, is_hit: np.ndarray, angles: np.ndarray, geometry: _BeamGeometry, radii: tuple[float, ...]
+    d: np.ndarray,
+    is_hit: np.ndarray,
+    angles: np.ndarray,
+    geometry: _BeamGeometry,
+    radii: tuple[float, ...],
+    need: _NarrowNeed | None = None,
 ) -> list[np.ndarray | None]:
     """§A on any beam angles (recentred on P_r, unevenly spaced, a 360° scanner): for every beam i and each strip
     half-width R of ``radii`` [m] (the widest first), the nearest projection d_j·cos α_ij [m] of the points j that
     block it; one (n,) float64 per radius, +inf where none does (and on unknown beams), None when there is no point.
+    ``need`` (two radii): the narrow strip's result is exact only where it is needed (the same pairs and
+    arithmetic) and the wide one's elsewhere; evaluated in a second pass when it may be needed in few places.
 
     Few pairs (the paper's 181 beams): all of them at once (:func:`_all_pairs_nearest`). Otherwise the known beams
     are sorted by their angle wrapped to [−π, π); "positions" below are indices in that order, taken circularly
@@ -616,7 +672,7 @@ def _sorted_nearest(
       (:func:`_circular_band_nearest`): it holds every pair of the points with span_j ≤ K.
     - The others (near points: wide strips) are evaluated against every direction (:func:`_rows_nearest`), or, when
       they are many, by tiles of ``_TILE`` consecutive directions, only on the tiles their run touches and only
-      where they can still lower the result (:func:`_tiled_nearest`): a point cannot give direction i less than
+      where they can still lower the result (:func:`_tile_pairs`): a point cannot give direction i less than
       d_j·cos(max |α_ij| over the tile) [m], and direction i's result cannot exceed its own d_i, what the band
       found, nor d_j of a point that surely blocks the whole tile.
 
@@ -630,7 +686,7 @@ def _sorted_nearest(
     if hits.size == 0:
         return [None] * len(radii)
     if hits.size * d.size <= _ALL_PAIRS_MAX:
-        return _all_pairs_nearest(d, hits, geometry, radii)
+        return _all_pairs_nearest(d, hits, geometry, radii, need)
     cos_theta, sin_theta = geometry.unit
     directions = known.nonzero()[0]
     hit = is_hit[directions]
@@ -655,16 +711,6 @@ def _sorted_nearest(
         nearests = _circular_band_nearest(c, s, table, band)  # by sorted position
     else:
         nearests = list(np.full((len(radii), beams.size), np.inf))
-    if wide.any() and tiled:
-        # [m] no result exceeds it: the own range, what the band found for the narrowest strip (the largest)
-        upper = np.minimum(d[beams], nearests[-1])
-        more = _tiled_nearest(c, s, table, upper, reach.subset(wide), radii)
-    elif wide.any():
-        more = _rows_nearest(c, s, table[:, points[wide]])
-    else:
-        more = []
-    for nearest, found in zip(nearests, more, strict=False):
-        np.minimum(nearest, found, out=nearest)
     # every point blocks its own direction (its projection on it is ~d_j >= q_j), whichever evaluation holds it:
     # counted here once more, so that the result does not depend on the plan (a point whose run is its own
     # position alone is in no evaluation when the band is empty)
@@ -672,7 +718,35 @@ def _sorted_nearest(
     for nearest in nearests:
         nearest[points] = np.minimum(nearest[points], own)
     by_beam = np.full((len(radii), d.size), np.inf)
+    mask = None
+    if wide.any():
+        wide_reach = reach if wide.all() else reach.subset(wide)
+
+        def lower(rows: list[int], positions: np.ndarray | None = None) -> None:  # the wide points, in place
+            sub = table[[0, 1, *(2 + row for row in rows)]]
+            if positions is not None:  # a few directions: each pair of a point and a direction of its run
+                found = _run_pairs_nearest(c, s, sub, wide_reach, positions)
+            elif tiled:
+                # [m] no result exceeds it: the own range, what the band found for the narrowest strip (the largest)
+                upper = np.minimum(d[beams], nearests[rows[-1]])
+                found = _tiled_nearest(c, s, sub, _tile_pairs(upper, wide_reach, tuple(radii[row] for row in rows)))
+            else:
+                found = _rows_nearest(c, s, sub[:, points[wide]])
+            for row, more in zip(rows, found, strict=True):
+                np.minimum(nearests[row], more, out=nearests[row])
+
+        if need is None or len(radii) != 2 or need.possible_share > _TWO_PASS_SHARE:
+            lower(list(range(len(radii))))
+        else:  # the wide strip first, then the narrow one where it is needed
+            lower([0])
+            by_beam[0, beams] = nearests[0]
+            mask = need.given(by_beam[0])
+            positions = mask[beams].nonzero()[0]
+            if positions.size:
+                lower([1], positions)
     by_beam[:, beams] = nearests
+    if mask is not None:
+        by_beam[1, ~mask] = by_beam[0, ~mask]
     return list(by_beam)
 
 
@@ -700,11 +774,16 @@ def _strip_bounds(d_points: np.ndarray, radii: tuple[float, ...]) -> np.ndarray:
 
 
 def _all_pairs_nearest(
-    d: np.ndarray, hits: np.ndarray, geometry: _BeamGeometry, radii: tuple[float, ...]
+    d: np.ndarray,
+    hits: np.ndarray,
+    geometry: _BeamGeometry,
+    radii: tuple[float, ...],
+    need: _NarrowNeed | None = None,
 ) -> list[np.ndarray | None]:
     """§A with every pair at once, for scans with few pairs: for every beam i and each strip half-width R of
     ``radii`` [m], the nearest projection d_j·cos α_ij [m] of the obstacle points j (beam indices ``hits`` (p,))
-    that block i; one (n,) float64 per radius, +inf where none does.
+    that block i; one (n,) float64 per radius, +inf where none does. ``need``: see :func:`_sorted_nearest` (the
+    narrow strip on the needed beams' columns only, when they are few).
 
     The (p, n) projections d_j·cos α_ij = x_j cos θ_i + y_j sin θ_i [m] are one matrix product of the points in
     the frame of P_r, (x_j, y_j) = d_j (cos θ_j, sin θ_j) [m], and the directions' unit vectors (its fused
@@ -716,10 +795,25 @@ def _all_pairs_nearest(
         unit = np.nan_to_num(unit, nan=0.0)
     d_points = _clip_distance(d[hits])
     projection = (unit[:, hits] * d_points).T @ unit  # (p, n) [m]
-    nearests: list[np.ndarray | None] = []
-    for bound in _strip_bounds(d_points, radii):
+    bounds = _strip_bounds(d_points, radii)
+    _off_strip_to_inf(projection, bounds[0][:, None])
+    widest = projection.min(axis=0)
+    nearests: list[np.ndarray | None] = [widest]
+    columns = None
+    if need is not None and len(radii) == 2 and need.possible_share <= _GATHER_SHARE:
+        columns = need.given(widest).nonzero()[0]
+        if columns.size > _GATHER_SHARE * d.size:
+            columns = None  # many: all of them, without the gather
+        else:
+            projection = projection[:, columns]  # the same projections, on the needed beams only
+    for bound in bounds[1:]:
         _off_strip_to_inf(projection, bound[:, None])
-        nearests.append(projection.min(axis=0))
+        if columns is None:
+            nearests.append(projection.min(axis=0))
+        else:
+            nearest = widest.copy()
+            nearest[columns] = projection.min(axis=0)
+            nearests.append(nearest)
     return nearests
 
 
@@ -752,6 +846,8 @@ _TILE_FIXED_PAIRS = 15000  # work model: the fixed cost of _tiled_nearest, in ba
 _WHOLE_BAND_PAIRS = 32000  # a band holding every point is used up to this many pairs (all of the paper's laser:
 #   181², the fastest there in tools/bench_vph.py)
 _ALL_PAIRS_MAX = 40000  # at most this many pairs (points x directions): every pair at once (181 beams: 181²)
+_TWO_PASS_SHARE = 0.5  # [1] the tiles' narrow strip gets a pass of its own when it may be needed on fewer beams
+_GATHER_SHARE = 0.6  # [1] every pair at once: the narrow strip on the needed beams' columns when fewer than this
 _CHUNK_PAIRS = 12288  # pairs per evaluation chunk: float64 temporaries of 96 kB stay in the cache and on the heap
 #   (larger ones are mapped fresh by malloc at every call, and their page faults cost more than the arithmetic)
 
@@ -873,14 +969,20 @@ def _circular_index(size: int, band: int) -> np.ndarray:
     return index
 
 
-def _tiled_nearest(
-    c: np.ndarray, s: np.ndarray, table: np.ndarray, upper: np.ndarray, reach: _Reach, radii: tuple[float, ...]
-) -> list[np.ndarray]:
-    """For every sorted position i and each strip half-width of ``radii`` [m] (the widest first, that of
-    ``reach``), the nearest projection d_j·cos α_ij [m] of the points j of ``reach`` that block i, wherever it can
-    be below ``upper`` (m,) [m] (a bound of the final result of every radius: larger values do not matter); one
-    (m,) float64 per radius, +inf where none is. ``table`` (2 + radii, m): the points by sorted position (see
-    :func:`_sorted_nearest`).
+@dataclass(frozen=True)
+class _TilePairs:
+    """The (point, tile) pairs :func:`_tiled_nearest` evaluates, sorted by tile (see :func:`_tile_pairs`)."""
+
+    position: np.ndarray  # (q,) int, sorted position of each pair's point
+    tile: np.ndarray  # (q,) int, its tile on the three-turn circle, ascending
+    tiles: int  # tiles on the circle
+    size: int  # m, sorted positions (directions) per turn
+
+
+def _tile_pairs(upper: np.ndarray, reach: _Reach, radii: tuple[float, ...]) -> _TilePairs:
+    """The (point, tile) pairs of the points of ``reach`` where they may lower the nearest projection of some
+    direction below ``upper`` (m,) [m] (a bound of the final result of every radius of ``radii`` [m], the widest
+    first, none wider than that of ``reach``: larger values do not matter), for :func:`_tiled_nearest`.
 
     Directions are grouped in tiles of ``_TILE`` consecutive positions on the three-turn circle of ``reach``. A point
     is evaluated on the tiles its run touches, where it may lower the result: its projection on any direction i of
@@ -888,10 +990,10 @@ def _tiled_nearest(
     here bounded below by d_j·max(1 − x²/2, cos w_j) less a rounding margin (cos x ≥ 1 − x²/2). The tile's result
     cannot exceed the largest ``upper`` over its directions, nor d_j (with a margin) of a point whose strip surely
     covers the whole tile (the run of w_j narrowed by the slack). A point whose bound is not below the tile's is
-    skipped there: it can lower no direction of the tile. The lowest projection is bounded with the widest strip's
-    w_j and the covering with the narrowest one's, so that both bounds hold for every radius.
+    skipped there: it can lower no direction of the tile. The lowest projection is bounded with the w_j of
+    ``reach`` and the covering with the narrowest strip's, so that both bounds hold for every radius.
     """
-    m = c.size
+    m = upper.size
     turns = 3 * m
     tiles = -(-turns // _TILE)
     padding = np.zeros(tiles * _TILE - turns)  # directions that are not there: unit vector 0 (blocked by nothing)
@@ -922,14 +1024,52 @@ def _tiled_nearest(
     x = np.minimum(farthest, reach.width[j])
     lowest = np.maximum(d_low[j] * (1.0 - 0.5 * x * x), floor[j])
     keep = (lowest < tile_bound[tile]).nonzero()[0]
-    nearest = np.full((len(radii), tiles * _TILE), np.inf)  # by radius, by position on the circle
-    if keep.size == 0:
-        return list(nearest[:, :m])
-    c_all, s_all = np.concatenate((c, c, c, padding)), np.concatenate((s, s, s, padding))
     # the kept pairs by tile (a radix sort of small integers), so that each tile's minimum is one reduction
     keep = keep[np.argsort(tile[keep].astype(np.uint16 if tiles <= 0xFFFF else np.intp), kind='stable')]
-    _evaluate_tile_pairs(nearest, c_all, s_all, table[:, reach.position[j[keep]]], tile[keep])
-    return list(nearest[:, :turns].reshape(len(radii), 3, m).min(axis=1))
+    return _TilePairs(reach.position[j[keep]], tile[keep], tiles, m)
+
+
+def _tiled_nearest(c: np.ndarray, s: np.ndarray, table: np.ndarray, pairs: _TilePairs) -> list[np.ndarray]:
+    """For every sorted position i and each bound row of ``table`` (2 + radii, m) (x_j, y_j [m], then q_j [m] per
+    radius: the points by sorted position, see :func:`_sorted_nearest`), the nearest projection d_j·cos α_ij [m] of
+    the points of the (point, tile) ``pairs`` (:func:`_tile_pairs`) that block i, wherever it can be below the
+    bound the pairs were chosen with; one (m,) float64 per radius, +inf where none is.
+    """
+    m, tiles = pairs.size, pairs.tiles
+    turns = 3 * m
+    nearest = np.full((table.shape[0] - 2, tiles * _TILE), np.inf)  # by radius, by position on the circle
+    if pairs.tile.size == 0:
+        return list(nearest[:, :m])
+    padding = np.zeros(tiles * _TILE - turns)
+    c_all, s_all = np.concatenate((c, c, c, padding)), np.concatenate((s, s, s, padding))
+    _evaluate_tile_pairs(nearest, c_all, s_all, table[:, pairs.position], pairs.tile)
+    return list(nearest[:, :turns].reshape(table.shape[0] - 2, 3, m).min(axis=1))
+
+
+def _run_pairs_nearest(
+    c: np.ndarray, s: np.ndarray, table: np.ndarray, reach: _Reach, positions: np.ndarray
+) -> list[np.ndarray]:
+    """For the sorted positions ``positions`` (k,) (ascending) and each bound row of ``table`` (2 + radii, m) (the
+    points by sorted position, see :func:`_sorted_nearest`), the nearest projection d_j·cos α_ij [m] of the points
+    of ``reach`` that block i; one (m,) float64 per radius, +inf where none does and at the other positions.
+
+    Every pair of a point and a direction of ``positions`` inside the point's run (:func:`_sorted_reach`) is
+    evaluated, one by one, and the minima are a scatter (``minimum.at``): for a few directions scattered over the
+    scan (the narrow strip where it is needed), where the tiles' 32 directions a pair would be mostly others.
+    """
+    m = c.size
+    circle = np.concatenate((positions, positions + m, positions + 2 * m))  # on the three-turn circle, ascending
+    first = np.searchsorted(circle, reach.first, side='left')  # each point's first direction there
+    count = np.searchsorted(circle, reach.last, side='right') - first
+    point = np.repeat(reach.position, count)  # (q,) sorted position of each pair's point
+    direction = np.tile(positions, 3)[np.arange(point.size) - np.repeat(np.cumsum(count) - count - first, count)]
+    projection = _projections(table[0, point], table[1, point], c[direction], s[direction])  # (q,) [m]
+    nearests = []
+    for bound in table[2:]:
+        nearest = np.full(m, np.inf)
+        np.minimum.at(nearest, direction, np.where(projection >= bound[point], projection, np.inf))
+        nearests.append(nearest)
+    return nearests
 
 
 def _evaluate_tile_pairs(
@@ -997,12 +1137,15 @@ def cluster_points(
     beam that is not an obstacle point always ends a block.
     """
     r = np.where(is_obstacle, distances, 0.0)
-    gap2 = _distance_squared(r[:-1], r[1:], _geometry(angles).cos_step)
-    linked = (gap2 < cluster_threshold * cluster_threshold) & is_obstacle[:-1] & is_obstacle[1:]
+    squared = r * r
+    # d_{i,i+1}² as _distance_squared computes it, the squares shared by the two gaps of each beam
+    gap2 = squared[:-1] + squared[1:]
+    gap2 -= 2.0 * r[:-1] * r[1:] * _geometry(angles).cos_step
+    unlinked = ~((gap2 < cluster_threshold * cluster_threshold) & is_obstacle[:-1] & is_obstacle[1:])
     starts = is_obstacle.copy()
-    starts[1:] &= ~linked
+    starts[1:] &= unlinked
     ends = is_obstacle.copy()
-    ends[:-1] &= ~linked
+    ends[:-1] &= unlinked
     return _index_pairs(starts.nonzero()[0], ends.nonzero()[0])
 
 
@@ -1037,6 +1180,8 @@ def merge_blocks(blocks: np.ndarray, reachable: np.ndarray, angles: np.ndarray, 
     if k < 2:
         return blocks
     first, last = blocks[:, 0], blocks[:, 1]
+    if k <= _FEW_BLOCKS:
+        return _merge_few_blocks(first, last, reachable, angles, cluster_threshold)
     gap2 = _distance_squared(
         reachable[last][:, None], reachable[first][None, :], np.cos(angles[first][None, :] - angles[last][:, None])
     )
@@ -1047,6 +1192,38 @@ def merge_blocks(blocks: np.ndarray, reachable: np.ndarray, angles: np.ndarray, 
     group_first = np.empty_like(group_last)
     group_first[0] = 0
     group_first[1:] = group_last[:-1] + 1
+    return _index_pairs(first[group_first], last[group_last])
+
+
+_FEW_BLOCKS = 16  # up to this many blocks, §B's merge and §C's concave test loop over them in Python: cheaper
+#   than a dozen numpy calls on tiny arrays (the paper's laser sees a few blocks)
+
+
+def _merge_few_blocks(
+    first: np.ndarray, last: np.ndarray, reachable: np.ndarray, angles: np.ndarray, cluster_threshold: float
+) -> np.ndarray:
+    """:func:`merge_blocks` for few blocks (first and last beam indices (k,) each), by a loop over the pairs of
+    blocks: the same gaps (law of cosines, the cosines from numpy, the products and sums in the order of
+    :func:`_distance_squared`), so the same merged blocks (k', 2).
+    """
+    k = first.size
+    r_last, r_first = reachable[last].tolist(), reachable[first].tolist()
+    cos_gap = np.cos(angles[first][None, :] - angles[last][:, None]).tolist()  # [a][b]: γ between a's end, b's start
+    threshold2 = cluster_threshold * cluster_threshold
+    group_first, group_last = [0], []
+    spans_to = 0  # the last block the current group reaches so far
+    for a in range(k):
+        r1, cos_row = r_last[a], cos_gap[a]
+        for b in range(k - 1, max(a, spans_to), -1):  # the farthest block a merges with, beyond the group's reach
+            r2 = r_first[b]
+            if r1 * r1 + r2 * r2 - 2.0 * r1 * r2 * cos_row[b] < threshold2:
+                spans_to = b
+                break
+        if spans_to <= a:  # no merge spans on: the group ends with a
+            group_last.append(a)
+            if a + 1 < k:
+                group_first.append(a + 1)
+            spans_to = a + 1
     return _index_pairs(first[group_first], last[group_last])
 
 
@@ -1074,6 +1251,14 @@ def symbol_function(
     symbol = np.ones(n, dtype=np.uint8)
     if len(blocks) == 0:
         return symbol
+    if len(blocks) <= _FEW_BLOCKS:  # a loop over the blocks: the same comparisons, on their end beams only
+        for first_beam, last_beam in blocks.tolist():
+            left = window_radius if first_beam == 0 else _capped(float(reachable[first_beam - 1]), window_radius)
+            right = window_radius if last_beam == n - 1 else _capped(float(reachable[last_beam + 1]), window_radius)
+            if reachable[first_beam] < left and reachable[last_beam] < right:
+                inside = reachable[first_beam : last_beam + 1]
+                symbol[first_beam : last_beam + 1][(inside < window_radius) & ~(inside >= goal_distance)] = 0
+        return symbol
     first, last = blocks[:, 0], blocks[:, 1]
     # neighbour distance: D capped at L, and L for unknown beams (fmin skips NaN) and beyond the scan's edges
     neighbour = np.empty(n + 2)
@@ -1089,6 +1274,11 @@ def symbol_function(
         in_concave = np.cumsum(edges[:-1]) > 0
         symbol[in_concave & obstacle_points(reachable, window_radius) & ~(reachable >= goal_distance)] = 0
     return symbol
+
+
+def _capped(value: float, window_radius: float) -> float:
+    """A neighbour's distance [m] for §C's concave test: D capped at L, and L for an unknown beam (NaN)."""
+    return window_radius if not value < window_radius else value
 
 
 def paper_symbol_function(distances: np.ndarray, blocks: np.ndarray) -> np.ndarray:
@@ -1198,8 +1388,8 @@ def cost_function(
             s = s + params.k_previous * _angle_magnitude(angles - previous_direction)
     gain = (symbol & threshold).view(bool) & admissible
     distance = reachable if params.variant == 'paper' else np.fmin(reachable, params.window_radius)
-    with np.errstate(invalid='ignore'):  # NaN (unknown) beams are not admissible
-        return np.where(gain, distance / s, 0.0)
+    # S > 0; NaN (unknown) beams are not admissible
+    return np.divide(distance, s, out=np.zeros(distance.shape), where=gain)
 
 
 def concave_fallback_cost(
