@@ -859,16 +859,21 @@ EVALUATIONS = {  # how _sorted_nearest evaluates the pairs, forced: (every pair 
 }
 
 
+def force_evaluation(monkeypatch, evaluation: str) -> None:
+    """Make _sorted_nearest evaluate the pairs as ``evaluation`` of :data:`EVALUATIONS` says."""
+    all_pairs_max, plan = EVALUATIONS[evaluation]
+    monkeypatch.setattr(vph, '_ALL_PAIRS_MAX', all_pairs_max)
+    if plan is not None:
+        monkeypatch.setattr(vph, '_sorted_plan', plan)
+
+
 @pytest.mark.parametrize('evaluation', list(EVALUATIONS))
 @pytest.mark.parametrize('scanner', list(SCANNERS))
 def test_both_strips_from_one_evaluation_match_eq8_pair_by_pair(scanner, evaluation, monkeypatch):
     # strip_distances evaluates the wide strip (R) and the narrow one (w) from one evaluation of the pairs: each
     # must be the literal double loop's D with its own radius, on recentred scans with unknown, missed and
     # too-close beams, whichever evaluation (every pair at once, the band, every direction, the tiles) holds them
-    all_pairs_max, plan = EVALUATIONS[evaluation]
-    monkeypatch.setattr(vph, '_ALL_PAIRS_MAX', all_pairs_max)
-    if plan is not None:
-        monkeypatch.setattr(vph, '_sorted_plan', plan)
+    force_evaluation(monkeypatch, evaluation)
     rng = np.random.default_rng(sum(map(ord, scanner + evaluation)))
     angles = SCANNERS[scanner]
     cut = 0
@@ -952,10 +957,7 @@ def test_the_narrow_strip_where_needed_only_gives_the_same_d_to_the_last_bit(sca
     # be the same float, on random scans and on distances at the bounds of _NarrowNeed; on the random ones the
     # literal double loop's D of each strip must give it too (to its rounding: at the bounds a last bit flips
     # whether the narrow strip reaches, so there only the fast evaluations can be compared)
-    all_pairs_max, plan = EVALUATIONS[evaluation]
-    monkeypatch.setattr(vph, '_ALL_PAIRS_MAX', all_pairs_max)
-    if plan is not None:
-        monkeypatch.setattr(vph, '_sorted_plan', plan)
+    force_evaluation(monkeypatch, evaluation)
     rng = np.random.default_rng(sum(map(ord, scanner + evaluation)) + 2)
     angles = SCANNERS[scanner]
     for reach in (0.0, 0.4, 2.0, 5.0, math.inf):
