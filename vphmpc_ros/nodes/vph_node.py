@@ -379,8 +379,9 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
         ParamSpec(
             'planner_on_hidden',
             True,
-            'beyond the paper (vphmpc): the local planner engages when the straight line to the goal passes nearer '
-            'than the path clearance to what the laser has seen (the goal is round a corner)',
+            'beyond the paper (vphmpc): the local planner engages when the goal lies within window_radius and the '
+            "straight line to it passes nearer than the body's half width + planner_clearance to what the laser has "
+            'seen (the goal is round a corner)',
         ),
         ParamSpec(
             'planner_clearance',
