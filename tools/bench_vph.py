@@ -198,15 +198,24 @@ def node_config_file() -> Path:
     return config_dir() / 'vph.yaml'
 
 
+def node_vehicle():
+    """vph_node's vehicle as ``config/vph.yaml`` names it (the node's default when it names none), and the file's
+    vph_node values.
+    """
+    from vphmpc_ros.core.vehicle import load_vehicle
+    from vphmpc_ros.nodes.vph_node import VEHICLE_SPEC  # rclpy: imported, not started
+
+    values = yaml.safe_load(node_config_file().read_text())['vph_node']['ros__parameters']
+    return load_vehicle(values.get(VEHICLE_SPEC.name, VEHICLE_SPEC.default)), values
+
+
 def node_default_params() -> VphParams:
     """The core's parameters as vph_node runs them by default: the node's defaults for the vehicle named in
     ``config/vph.yaml`` (R, a_brake and origin_offset from the vehicle file), with the file's values on top.
     """
-    from vphmpc_ros.core.vehicle import load_vehicle
-    from vphmpc_ros.nodes.vph_node import VEHICLE_SPEC, build_settings, param_specs  # rclpy: imported, not started
+    from vphmpc_ros.nodes.vph_node import build_settings, param_specs  # rclpy: imported, not started
 
-    values = yaml.safe_load(node_config_file().read_text())['vph_node']['ros__parameters']
-    vehicle = load_vehicle(values.get(VEHICLE_SPEC.name, VEHICLE_SPEC.default))
+    vehicle, values = node_vehicle()
     defaults = {spec.name: spec.default for spec in param_specs(vehicle)}
     return build_settings({**defaults, **{k: v for k, v in values.items() if k in defaults}}).vph
 
@@ -342,13 +351,11 @@ def bench_node(
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
     from sensor_msgs.msg import LaserScan
 
-    from vphmpc_ros.core.vehicle import load_vehicle
     from vphmpc_ros.ros.conversions import msg_to_vph_status, stamp_key
     from vphmpc_ros.ros.executor import node_executor
     from vphmpc_ros.ros.processes import NodeProcess, python_module_command, spin_until
 
-    values = yaml.safe_load(node_config_file().read_text())['vph_node']['ros__parameters']
-    laser_x = load_vehicle(values['vehicle']).laser_x  # [m] where vph_node places the laser (no /tf_static here)
+    laser_x = node_vehicle()[0].laser_x  # [m] where vph_node places the laser (no /tf_static here)
     log_dir = tempfile.TemporaryDirectory(prefix='bench_vph_')
     args = ['--ros-args', '--params-file', str(node_config_file())]
     if responder:

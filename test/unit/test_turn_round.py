@@ -208,13 +208,15 @@ def behind_inputs(stamp, pose, speed, steering, blocked_while_behind=True, goal=
     return ControlInputs(stamp, pose, speed, steering, status, None if blocked else pose[2] + turn, scan)
 
 
-def drive(controller, steps, pose=(0.0, 0.0, 0.0), speed=0.0, blocked_while_behind=True, goal=None, turn=0.0):
+def drive(
+    controller, steps, pose=(0.0, 0.0, 0.0), speed=0.0, blocked_while_behind=True, goal=None, turn=0.0, poses=None
+):
     """Close the loop by the kinematics (eq. 1, steering as commanded, speed reached at once) for ``steps``; the
-    poses before each step in ``controller.poses``."""
+    pose before each step appended to ``poses`` when given."""
     pose, steering, results = np.array(pose, dtype=float), 0.0, []
-    controller.poses = []
     for k in range(steps):
-        controller.poses.append(pose.copy())
+        if poses is not None:
+            poses.append(pose.copy())
         inputs = behind_inputs(0.05 * k, tuple(pose), speed, steering, blocked_while_behind, goal, turn)
         result = controller.step(inputs)
         results.append(result)
@@ -257,8 +259,9 @@ def test_driving_straight_on_away_from_the_goal_with_the_way_behind_the_car_turn
     params = params_for_vehicle(CAR)
     assert params.turn_round_away == pytest.approx(0.5)
     controller = build_controller('vphmpc', params, CAR)
-    results, _ = drive(controller, 100, blocked_while_behind=False, goal=(-3.0, 0.0))
-    poses = np.array(controller.poses)
+    driven = []
+    results, _ = drive(controller, 100, blocked_while_behind=False, goal=(-3.0, 0.0), poses=driven)
+    poses = np.array(driven)
     first = next(k for k, r in enumerate(results) if r.source is CommandSource.RECOVERY)
     assert results[first].solver_status.startswith('turning round')
     behind_from = round(BEHIND_FROM / 0.05)
@@ -276,8 +279,9 @@ def test_a_car_that_vph_steers_round_is_not_turned_round_however_far_the_goal():
     # VPH+'s direction 0.6 rad off the heading (more than turn_round_tolerance, 0.35 rad): the car is turning on
     # its own (a forward U-turn) and its goal distance swings as it circles; no turn-round
     controller = build_controller('vphmpc', params_for_vehicle(CAR), CAR)
-    results, _ = drive(controller, 200, blocked_while_behind=False, goal=(-3.0, 0.0), turn=0.6)
-    poses = np.array(controller.poses)
+    driven = []
+    results, _ = drive(controller, 200, blocked_while_behind=False, goal=(-3.0, 0.0), turn=0.6, poses=driven)
+    poses = np.array(driven)
     distance = np.hypot(poses[:, 0] + 3.0, poses[:, 1])
     assert distance[40:].max() - distance[40:].min() > 1.0  # it would have triggered on the distance alone
     assert all(r.source is CommandSource.MPC for r in results)
