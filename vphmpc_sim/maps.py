@@ -82,18 +82,31 @@ def read_map_image(path: Path) -> np.ndarray:
 
 
 def blocked_cells(
-    grey: np.ndarray, negate: bool, occupied_thresh: float, free_thresh: float, mode: str = 'trinary'
+    grey: np.ndarray,
+    negate: bool,
+    occupied_thresh: float,
+    free_thresh: float,
+    mode: str = 'trinary',
+    unknown_blocks: bool = True,
 ) -> np.ndarray:
     """Grey image (H, W) in [0, 1] -> blocked mask (H, W), True for occupied or unknown (map_server semantics).
 
-    ``trinary``/``scale``: occupancy p = (1 - grey) (or grey when ``negate``); free iff p < free_thresh.
-    ``raw``: the pixel value (0..255) is the occupancy in percent; free iff value < free_thresh * 100.
+    ``trinary``/``scale``: occupancy p = (1 - grey) (or grey when ``negate``); free iff p < free_thresh, occupied
+    iff p > occupied_thresh, unknown between. ``raw``: the pixel value (0..255) is the occupancy in percent; free
+    iff value < free_thresh * 100, occupied iff occupied_thresh * 100 < value <= 100, unknown otherwise (255 is
+    map_server's -1). With ``unknown_blocks`` False only the occupied cells block: what a global planner that may
+    plan through unknown space sees (ROS navigation's ``allow_unknown``).
     """
     if mode == 'raw':
-        return np.rint(grey * 255.0) >= free_thresh * 100.0
+        value = np.rint(grey * 255.0)
+        if unknown_blocks:
+            return value >= free_thresh * 100.0
+        return (value > occupied_thresh * 100.0) & (value <= 100.0)
     p = grey if negate else 1.0 - grey
-    # occupied (p > occupied_thresh) and unknown (between the thresholds) both block
-    return ~(p < free_thresh)
+    if unknown_blocks:
+        # occupied (p > occupied_thresh) and unknown (between the thresholds) both block
+        return ~(p < free_thresh)
+    return p > occupied_thresh
 
 
 def merge_cells(blocked: np.ndarray) -> list[tuple[int, int, int, int]]:
@@ -145,8 +158,10 @@ def _number(data: dict, key: str, source: str, default=None) -> float:
     return float(value)
 
 
-def load_map(path: str | Path) -> OccupancyGrid:
-    """Load a map_server YAML file (image path relative to the YAML file) into an :class:`OccupancyGrid`."""
+def load_map(path: str | Path, unknown_blocks: bool = True) -> OccupancyGrid:
+    """Load a map_server YAML file (image path relative to the YAML file) into an :class:`OccupancyGrid`; its
+    unknown cells block unless ``unknown_blocks`` is False (:func:`blocked_cells`).
+    """
     path = Path(path)
     source = str(path)
     try:
@@ -185,7 +200,7 @@ def load_map(path: str | Path) -> OccupancyGrid:
         grey = read_map_image(image_path)
     except (OSError, ValueError, SyntaxError) as exc:
         raise MapError(f"{source}: field 'image': cannot read {image_path}: {exc}") from exc
-    blocked = blocked_cells(grey, bool(negate), occupied, free, mode)[::-1]  # image row 0 is the top
+    blocked = blocked_cells(grey, bool(negate), occupied, free, mode, unknown_blocks)[::-1]  # image row 0 is the top
     return OccupancyGrid(
         blocked=np.ascontiguousarray(blocked),
         resolution=resolution,

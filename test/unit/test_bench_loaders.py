@@ -237,9 +237,12 @@ def test_points_along_a_polyline_by_hand():
 
 @needs_data
 def test_mrpb_with_a_global_path_follows_waypoints_on_the_tests_map():
+    from vphmpc_ros.bench.astar import inflate
     from vphmpc_ros.bench.mrpb import GLOBAL_PATH_TOLERANCE
     from vphmpc_ros.bench.rasterize import rasterize, world_to_cell
     from vphmpc_ros.bench.suites import mrpb_suite
+    from vphmpc_ros.core.vehicle import load_vehicle
+    from vphmpc_sim.maps import load_map
 
     plain = mrpb_suite(DATA / 'mrpb', 'mrpb', names=('mrpb_maze_1',)).scenarios[0]
     (followed,) = mrpb_suite(DATA / 'mrpb', 'mrpb', names=('mrpb_maze_1',), global_path=3.0).scenarios
@@ -258,11 +261,17 @@ def test_mrpb_with_a_global_path_follows_waypoints_on_the_tests_map():
     # few per cent by which a shortcut A* polyline through them differs
     assert followed['world'] == plain['world']
     assert reference_length(followed) == pytest.approx(reference_length(plain), rel=0.05)
-    # the partially unknown office: its goal lies in a part of the test's map that is not free, so there is no
-    # global path (unknown cells block, as everywhere): the goal is kept, and the scenario says so
+    # the partially unknown office: its goal lies in a part of the test's map that is unknown; the global planner
+    # plans through unknown cells (ROS navigation's allow_unknown), so the test gets waypoints, each free of the true
+    # world's obstacles (inflated by the half width) though the test map did not show them all
     (unknown,) = mrpb_suite(
         DATA / 'mrpb', 'mrpb', names=('mrpb_office02_partially_unknown_1',), global_path=3.0
     ).scenarios
-    assert 'goal' in unknown and unknown[BENCHMARK_KEY]['global_path'] == 'none'
+    assert 'goal' not in unknown and unknown[BENCHMARK_KEY]['global_path'] == 3.0
+    test_grid = load_map(unknown[BENCHMARK_KEY]['test_map'])  # unknown blocks: what the test map does not show
+    goal = unknown['waypoints'][-1]
+    assert test_grid.blocked[world_to_cell(test_grid, goal['x'], goal['y'])]  # the goal is in the unknown part
+    world = inflate(load_map(unknown['world']['map']), load_vehicle('f1tenth').half_width)
+    assert not any(world[world_to_cell(test_grid, w['x'], w['y'])] for w in unknown['waypoints'])
     with pytest.raises(ValueError, match='mrpb-global-path'):
         mrpb_suite(DATA / 'mrpb', 'mrpb', names=('mrpb_maze_1',), global_path=-1.0)

@@ -65,6 +65,21 @@ def test_trinary_semantics_unknown_blocks():
     assert blocked_cells(grey, True, 0.65, 0.196).tolist() == [[True, True, False]]
 
 
+def test_unknown_cells_can_be_left_traversable():
+    # a global planner that may plan through unknown space: only the occupied cell blocks
+    grey = np.array([[FREE, UNKNOWN, OCCUPIED]]) / 255.0
+    assert blocked_cells(grey, False, 0.65, 0.196, unknown_blocks=False).tolist() == [[False, False, True]]
+    # negate: p = grey, so 254 -> 0.996 and 205 -> 0.804 are both occupied (> 0.65), 0 free
+    assert blocked_cells(grey, True, 0.65, 0.196, unknown_blocks=False).tolist() == [[True, True, False]]
+    between = np.array([[0.5]])  # p = 0.5 either way: unknown
+    assert not blocked_cells(between, True, 0.65, 0.196, unknown_blocks=False).any()
+    assert blocked_cells(between, True, 0.65, 0.196).all()
+    # raw: the value is the occupancy in percent, 255 is unknown (-1): 10 % free, 50 % between, 90 % occupied
+    raw = np.array([[10, 50, 90, 255]]) / 255.0
+    assert blocked_cells(raw, False, 0.65, 0.196, 'raw').tolist() == [[False, True, True, True]]
+    assert blocked_cells(raw, False, 0.65, 0.196, 'raw', unknown_blocks=False).tolist() == [[False, False, True, False]]
+
+
 def test_map_rows_flipped_and_origin_applied(tmp_path):
     pixels = np.full((4, 6), FREE)
     pixels[0, 5] = OCCUPIED  # image top-right pixel = highest row of the map, last column

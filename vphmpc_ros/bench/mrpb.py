@@ -15,9 +15,9 @@ plus ``margin`` (:func:`vphmpc_ros.bench.astar.reference_path`) and the time lim
 
 MRPB's protocol (a local planner that follows a global path): with ``global_path`` > 0 [m] the scenario's goal
 becomes waypoints every ``global_path`` metres along the A* path on the *test's* map (what a map-based global
-planner is given: a partially unknown test's map lacks some obstacles), the goal last with its own tolerance
-(:func:`with_global_path`). The controllers are unchanged: they drive to each waypoint the simulator publishes on
-``goal_pose`` in turn.
+planner is given: a partially unknown test's map lacks some obstacles; its unknown cells are traversable), the goal
+last with its own tolerance (:func:`with_global_path`). The controllers are unchanged: they drive to each waypoint
+the simulator publishes on ``goal_pose`` in turn.
 """
 
 from __future__ import annotations
@@ -29,10 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from vphmpc_ros.bench import BenchmarkDataError, benchmarks_dir
-from vphmpc_ros.bench.astar import reference_path
+from vphmpc_ros.bench.astar import inflate, plan_path, reference_path
+from vphmpc_ros.bench.rasterize import world_to_cell
 from vphmpc_ros.bench.scenarios import BENCHMARK_KEY, make_scenario, time_limit_for
 from vphmpc_ros.core.vehicle import load_vehicle
-from vphmpc_sim.scenario import ScenarioError
+from vphmpc_sim.maps import load_map
 
 MRPB_VEHICLE = 'f1tenth'
 GLOBAL_PATH_TOLERANCE = 1.0  # [m] an intermediate waypoint of the global path is passed this near (the goal's own)
@@ -92,26 +93,42 @@ def points_along(path: np.ndarray, spacing: float) -> np.ndarray:
     return np.vstack((np.column_stack((x, y)), path[-1:]))
 
 
+def global_path(scenario: dict, half_width: float, margin: float = 0.05) -> np.ndarray | None:
+    """The global path (M, 2) [m] of an MRPB scenario dict: A* from its start to its goal on its test's map
+    (``benchmark.test_map``) inflated by ``half_width + margin`` [m], or None when there is none. Unknown cells of
+    the test map are traversable, as for ROS navigation's global planners (``allow_unknown``, their default): a
+    partially unknown test's map is mostly unknown around its goal, and the local planner is what must find the way
+    there (MRPB's premise). The goal is not checked against the true world here; :func:`mrpb_test_scenario` does.
+    """
+    test_map = load_map(scenario[BENCHMARK_KEY]['test_map'], unknown_blocks=False)
+    start, goal = scenario['start'], scenario['goal']
+    planned = plan_path(test_map, (start['x'], start['y']), (goal['x'], goal['y']), half_width + margin)
+    return planned.path if planned.feasible else None
+
+
 def with_global_path(scenario: dict, spacing: float, half_width: float, margin: float = 0.05) -> dict:
-    """``scenario`` (an MRPB scenario dict) with its goal replaced by waypoints every ``spacing`` [m] along the A*
-    path from the start on its test's map (``benchmark.test_map``), inflated by ``half_width + margin`` [m]; the
-    intermediate ones with :data:`GLOBAL_PATH_TOLERANCE`, the goal last with its own tolerance. Without an A* path
-    on the test map (also when its start or goal lies on a blocked cell of it: the loader refuses such a
-    scenario) the goal is kept (``benchmark.global_path`` says so).
+    """``scenario`` (an MRPB scenario dict) with its goal replaced by waypoints every ``spacing`` [m] along its
+    :func:`global_path`; the intermediate ones with :data:`GLOBAL_PATH_TOLERANCE`, the goal last with its own
+    tolerance. An intermediate waypoint on an obstacle of the true world (the test map did not show it; inflated
+    like the path) is left out: the simulator cannot place a goal there, and the next waypoint guides on. Without a
+    global path (also when its start or goal lies on an occupied cell of the test's map, with the inflation) the goal
+    is kept (``benchmark.global_path`` says so).
     """
     bench = scenario[BENCHMARK_KEY]
-    on_test_map = {**scenario, 'world': {'map': bench['test_map']}}
-    try:
-        planned = reference_path(on_test_map, half_width, margin)
-        feasible, path = planned.feasible, planned.path
-    except ScenarioError:  # the goal (or start) on a blocked cell of the test's map
-        feasible, path = False, np.empty((0, 2))
-    result = {**scenario, BENCHMARK_KEY: {**bench, 'global_path': spacing if feasible else 'none'}}
-    if not feasible:
+    path = global_path(scenario, half_width, margin)
+    result = {**scenario, BENCHMARK_KEY: {**bench, 'global_path': spacing if path is not None else 'none'}}
+    if path is None:
         return result
     goal = scenario['goal']
-    points = points_along(path, spacing)
-    waypoints = [{'x': float(x), 'y': float(y), 'tolerance': GLOBAL_PATH_TOLERANCE} for x, y in points[:-1]]
+    points = points_along(path, spacing)[:-1]
+    world = load_map(scenario['world']['map'])
+    blocked = inflate(world, half_width + margin)
+    h, w = blocked.shape
+    waypoints = []
+    for x, y in points:
+        iy, ix = world_to_cell(world, x, y)
+        if not (0 <= iy < h and 0 <= ix < w) or not blocked[iy, ix]:
+            waypoints.append({'x': float(x), 'y': float(y), 'tolerance': GLOBAL_PATH_TOLERANCE})
     waypoints.append(dict(goal))
     del result['goal']
     result['waypoints'] = waypoints
