@@ -275,3 +275,46 @@ def test_mrpb_with_a_global_path_follows_waypoints_on_the_tests_map():
     assert not any(world[world_to_cell(test_grid, w['x'], w['y'])] for w in unknown['waypoints'])
     with pytest.raises(ValueError, match='mrpb-global-path'):
         mrpb_suite(DATA / 'mrpb', 'mrpb', names=('mrpb_maze_1',), global_path=-1.0)
+
+
+def _map_files(folder: Path, name: str, pixels: np.ndarray) -> str:
+    """A map_server map (0.1 m cells, origin (0, 0)) of ``pixels`` (row 0 the top) -> its YAML path."""
+    h, w = pixels.shape
+    (folder / f'{name}.pgm').write_bytes(b'P5\n%d %d\n255\n' % (w, h) + pixels.astype(np.uint8).tobytes())
+    (folder / f'{name}.yaml').write_text(
+        f'image: {name}.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n'
+        'occupied_thresh: 0.65\nfree_thresh: 0.196\n'
+    )
+    return str(folder / f'{name}.yaml')
+
+
+def test_global_path_runs_through_unknown_cells_and_skips_waypoints_on_true_obstacles(tmp_path):
+    from vphmpc_ros.bench.mrpb import GLOBAL_PATH_TOLERANCE, with_global_path
+
+    # 4 m x 2 m; the test map knows x < 2 m only (the rest unknown, 205); the true world is free but for a wall
+    # x in [2.9, 3.1] m, y in [0, 1.4] m (rows 6..19 from the top, 20 rows of 0.1 m)
+    known = np.full((20, 40), 254)
+    known[:, 20:] = 205
+    world = np.full((20, 40), 254)
+    world[6:, 29:31] = 0
+    scenario = {
+        'start': {'x': 0.5, 'y': 1.0, 'yaw': 0.0},
+        'goal': {'x': 3.6, 'y': 1.0, 'tolerance': 0.3},
+        'world': {'map': _map_files(tmp_path, 'world', world)},
+        BENCHMARK_KEY: {'test_map': _map_files(tmp_path, 'test', known)},
+    }
+    half_width = 0.155  # [m] inflated by 0.205 m in all: the 2 m wide test map's straight line y = 1 m stays free
+    # every 2.5 m along the straight 3.1 m path: (3.0, 1.0), on the true wall: left out, the goal alone remains
+    sparse = with_global_path(scenario, 2.5, half_width)
+    assert sparse[BENCHMARK_KEY]['global_path'] == 2.5 and sparse['waypoints'] == [scenario['goal']]
+    # every 1 m: (1.5, 1), (2.5, 1), (3.5, 1): 0.4 m from the wall (more than 0.205 m), all kept, then the goal
+    dense = with_global_path(scenario, 1.0, half_width)
+    points = [(w['x'], w['y']) for w in dense['waypoints'][:-1]]
+    np.testing.assert_allclose(points, [(1.5, 1.0), (2.5, 1.0), (3.5, 1.0)], atol=1e-9)
+    assert all(w['tolerance'] == GLOBAL_PATH_TOLERANCE for w in dense['waypoints'][:-1])
+    assert dense['waypoints'][-1] == scenario['goal'] and 'goal' not in dense
+    # the goal on an occupied cell of the test map: no global path, the goal is kept
+    known[6:, 35:38] = 0
+    scenario[BENCHMARK_KEY]['test_map'] = _map_files(tmp_path, 'test2', known)
+    none = with_global_path(scenario, 1.0, half_width)
+    assert none[BENCHMARK_KEY]['global_path'] == 'none' and none['goal'] == scenario['goal']
