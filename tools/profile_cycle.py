@@ -25,7 +25,7 @@ solve), ``mpc.path`` (the path check: the plan's path and its free length, and t
 physics).
 
     .venv/bin/python tools/profile_cycle.py [--worlds barn_163 barn_1 ... | --limit N | --scenarios empty ...]
-        [--max-cycles N]
+        [--max-cycles N] [--seed K]
 """
 
 from __future__ import annotations
@@ -170,12 +170,14 @@ def wire(msg):
     return deserialize_message(serialize_message(msg), type(msg))
 
 
-def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None) -> dict:
-    """One lock-step episode of ``scenario_file``; its outcome, sim time, cycle count and command hash."""
+def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None, seed: int = SEED) -> dict:
+    """One lock-step episode of ``scenario_file`` with the laser noise of ``seed`` (the bench's ``--seed``); its
+    outcome, sim time, cycle count and command hash.
+    """
     scenario = load_scenario(scenario_file)
     vehicle = load_vehicle(scenario.vehicle)
     sim_values = node_values(
-        [], 'sim.yaml', 'sim_node', {'scenario': str(scenario_file), 'seed': SEED, 'real_time_factor': 0.0}
+        [], 'sim.yaml', 'sim_node', {'scenario': str(scenario_file), 'seed': seed, 'real_time_factor': 0.0}
     )
     sim_cfg = sim_build_config(sim_values)
     sim = Simulator(scenario, vehicle, sim_cfg.sim, np.random.default_rng(sim_cfg.seed))
@@ -385,16 +387,17 @@ def main(argv: list[str] | None = None) -> int:
         '--scenarios', nargs='+', help='instead of --worlds: scenario names in config/scenarios or YAML paths'
     )
     parser.add_argument('--max-cycles', type=int, help='stop each episode after this many cycles')
+    parser.add_argument('--seed', type=int, default=SEED, help="the laser noise's seed, as the bench's --seed")
     args = parser.parse_args(argv)
     if args.scenarios:
-        return profile([scenario_path(name) for name in args.scenarios], args.max_cycles)
+        return profile([scenario_path(name) for name in args.scenarios], args.max_cycles, args.seed)
     if args.limit is not None:
         suite = barn_suite(barn_dir(), 'barn', limit=args.limit)
     else:
         suite = barn_suite(barn_dir(), 'barn', names=tuple(args.worlds))
     with tempfile.TemporaryDirectory() as tmp:
         paths = [write_scenario(s, Path(tmp) / f'{s["name"]}.yaml') for s in suite.scenarios]
-        return profile(paths, args.max_cycles)
+        return profile(paths, args.max_cycles, args.seed)
 
 
 def scenario_path(name: str) -> Path:
@@ -403,13 +406,13 @@ def scenario_path(name: str) -> Path:
     return named if named.is_file() else Path(name)
 
 
-def profile(paths: list[Path], max_cycles: int | None) -> int:
-    """Run the scenario files one after another, print their rows and the stage table."""
+def profile(paths: list[Path], max_cycles: int | None, seed: int = SEED) -> int:
+    """Run the scenario files one after another (laser noise ``seed``), print their rows and the stage table."""
     clock = StageClock()
     patch_guards(clock)
     for path in paths:
         wall = time.perf_counter()
-        row = episode(path, clock, max_cycles)
+        row = episode(path, clock, max_cycles, seed)
         row['wall'] = round(time.perf_counter() - wall, 1)
         print(path.stem, ' '.join(f'{k}={v}' for k, v in row.items()), flush=True)
     cycles = clock.cycles

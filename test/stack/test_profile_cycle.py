@@ -10,6 +10,9 @@ the loop reached the goal in 9.43 s where the stack ends ``stuck`` (main ``7ed4d
 vph_node answers that scan with the goal it has, then takes the new one (its stuck places and gap approach begin
 anew). The loop gave the new goal to the scan of its cycle, without that reset, and reached the goal in 47.42 s
 where the stack ends ``stuck`` at 44.75 s (main ``44b603c``).
+
+``mrpb_room02_3`` with ``--seed 2``: the laser noise of another seed changes the episode (a timeout at 46 s where
+seeds 0 and 1 reach in 24 s); the loop takes the seed as the bench does.
 """
 
 from __future__ import annotations
@@ -41,13 +44,19 @@ def scenario_of(kind: str, name: str) -> dict:
     return scenario
 
 
-@pytest.mark.parametrize(('kind', 'name'), [('barn', 'barn_286'), ('mrpb', 'mrpb_office01add_3')])
-def test_the_in_process_loop_ends_the_episode_as_the_stack_does(tmp_path, kind, name):
+# room02_3 with the laser noise of seed 2 times out (46 s) where seeds 0 and 1 reach in 24 s: the loop must use
+# the seed it is given
+@pytest.mark.parametrize(
+    ('kind', 'name', 'seed'), [('barn', 'barn_286', 0), ('mrpb', 'mrpb_office01add_3', 0), ('mrpb', 'mrpb_room02_3', 2)]
+)
+def test_the_in_process_loop_ends_the_episode_as_the_stack_does(tmp_path, kind, name, seed):
     path = write_scenario(scenario_of(kind, name), tmp_path / f'{name}.yaml')
     tool = profile_cycle()
-    loop = tool.episode(path, tool.StageClock(), None)
+    loop = tool.episode(path, tool.StageClock(), None, seed)
     stack = run_episode(
-        EpisodeConfig(scenario=str(path), controller='vphmpc', log_dir=str(tmp_path / 'run'), wall_timeout=240.0)
+        EpisodeConfig(
+            scenario=str(path), controller='vphmpc', log_dir=str(tmp_path / 'run'), wall_timeout=240.0, seed=seed
+        )
     )
     assert stack.missed_deadlines == 0, 'a missed lock-step deadline changes the stack run'
     # the times to rounding: the loop counts cycles, the stack sums its clock (20.9 against 20.900000000000002 s)
