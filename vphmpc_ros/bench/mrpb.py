@@ -98,7 +98,7 @@ def global_path(scenario: dict, half_width: float, margin: float = 0.05) -> np.n
     (``benchmark.test_map``) inflated by ``half_width + margin`` [m], or None when there is none. Unknown cells of
     the test map are traversable, as for ROS navigation's global planners (``allow_unknown``, their default): a
     partially unknown test's map is mostly unknown around its goal, and the local planner is what must find the way
-    there (MRPB's premise). The goal is not checked against the true world here; :func:`mrpb_test_scenario` does.
+    there (MRPB's premise). The goal is not checked against the true world here (the scenario reader does that).
     """
     test_map = load_map(scenario[BENCHMARK_KEY]['test_map'], unknown_blocks=False)
     start, goal = scenario['start'], scenario['goal']

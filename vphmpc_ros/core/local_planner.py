@@ -728,6 +728,14 @@ class SubgoalGuard:
         self._blocked = blocked
 
     def _trigger(self, stamp: float, goal_bearing: float, goal_distance: float, driving: bool, origin, goal) -> str:
+        if self._blocked and self.params.engage_blocked:
+            return 'blocked'
+        if self._reversing and self.params.engage_reversing:
+            return 'reversing'
+        if abs(goal_bearing) > self.params.max_direction_angle:
+            return 'goal_outside_window'
+        # the ray test on the map after the flags and the bearing, which cost nothing (it runs on every scan while
+        # the planner is not engaged); before the progress watch, whose state a call updates
         if (
             self.params.engage_hidden
             and driving
@@ -735,12 +743,6 @@ class SubgoalGuard:
             and not in_sight(self.map, origin, [goal], self.params.inflation)[0]
         ):
             return 'goal_hidden'
-        if self._blocked and self.params.engage_blocked:
-            return 'blocked'
-        if self._reversing and self.params.engage_reversing:
-            return 'reversing'
-        if abs(goal_bearing) > self.params.max_direction_angle:
-            return 'goal_outside_window'
         if driving and self.progress.stalled(stamp, goal_distance):
             return 'no_progress'
         if not driving:
