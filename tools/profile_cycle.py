@@ -24,8 +24,11 @@ solve), ``mpc.path`` (the path check: the plan's path and its free length, and t
 (the rest of the guarded step: pairing, recovery, trail), ``sim.physics`` (the command and one laser period of
 physics).
 
+With ``--trace DIR`` each episode's cycles are also written to ``DIR/<scenario>.tsv``, one row per cycle with the
+columns of :data:`TRACE_COLUMNS` (what the nodes decided; ``tools/steering_breakdown.py`` reads them).
+
     .venv/bin/python tools/profile_cycle.py [--worlds barn_163 barn_1 ... | --limit N | --scenarios empty ...]
-        [--max-cycles N] [--seed K]
+        [--max-cycles N] [--seed K] [--trace DIR]
 """
 
 from __future__ import annotations
@@ -96,6 +99,26 @@ STAGES = (
     'mpc.path',
     'mpc.rest',
     'sim.physics',
+)
+
+
+TRACE_COLUMNS = (
+    'time',  # [s] sim time of the cycle's scan
+    'x',  # [m] base_link, odom frame
+    'y',  # [m]
+    'yaw',  # [rad]
+    'speed',  # [m/s] odometry
+    'vph_state',  # vph_node's status
+    'planner',  # 1 while the local planner gives VPH+ a sub-goal, else 0
+    'subgoal_bearing',  # [rad] the status's (NaN without a sub-goal)
+    'way_behind',  # 1 when the status says the way lies behind
+    'direction',  # [rad] VPH+'s chosen direction from the heading (NaN when not ok)
+    'source',  # mpc_node's command source (mpc, brake, recovery, ...)
+    'detail',  # its solver status or the recovery's phase text
+    'turn_round',  # 1 while a turn-round is under way
+    'command_speed',  # [m/s] /drive as sim_node reads it
+    'command_steering',  # [rad]
+    'waypoint',  # index of the goal being driven to
 )
 
 
@@ -170,9 +193,12 @@ def wire(msg):
     return deserialize_message(serialize_message(msg), type(msg))
 
 
-def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None, seed: int = SEED) -> dict:
+def episode(
+    scenario_file: Path, clock: StageClock, max_cycles: int | None, seed: int = SEED, trace: list | None = None
+) -> dict:
     """One lock-step episode of ``scenario_file`` with the laser noise of ``seed`` (the bench's ``--seed``); its
-    outcome, sim time, cycle count and command hash.
+    outcome, sim time, cycle count and command hash. With ``trace`` a list, one tuple of :data:`TRACE_COLUMNS` per
+    cycle that sent a command is appended to it.
     """
     scenario = load_scenario(scenario_file)
     vehicle = load_vehicle(scenario.vehicle)
@@ -335,7 +361,7 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None, seed
         if heading_yaw is not None:
             actions += pairing.heading(key, heading_yaw, scan_stamp, 0.0)
         actions += pairing.status(key, status, scan_stamp, 0.0)
-        command = None
+        command, source, detail = None, '', ''
         for action in actions:
             if isinstance(action, Brake):
                 answer = controller.brake(steering, action.reason)
@@ -343,6 +369,7 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None, seed
                 answer = controller.step(mpc_node.control_inputs(action, steering, None))
             steering = answer.command.steering_angle
             command = answer.command
+            source, detail = answer.source.value, answer.solver_status
         if command is None:
             raise RuntimeError(f'no command for the scan at {scan_stamp} s')
         inner = sum(clock.cycle[s] for s in ('mpc.points', 'mpc.memory', 'mpc.qp', 'mpc.path'))
@@ -350,6 +377,27 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None, seed
         clock.cycle['mpc.rest'] -= inner
         drive = drive_msg_to_command(wire(drive_command_to_msg(command, stamp, 'base_link')))
         began = clock.add('messages', began)
+        if trace is not None:
+            trace.append(
+                (
+                    round(sim.time, 3),
+                    x,
+                    y,
+                    yaw,
+                    speed,
+                    vph_state.value,
+                    int(subgoal is not None),
+                    status.subgoal_bearing,
+                    int(status.way_behind),
+                    float(result.direction) if ok else math.nan,
+                    source,
+                    detail,
+                    int(getattr(controller, 'turn', None) is not None),
+                    drive.speed,
+                    drive.steering_angle,
+                    goal_index,
+                )
+            )
         digest.update(
             struct.pack(
                 '<q4f', key, drive.speed, drive.steering_angle, drive.steering_angle_velocity, drive.acceleration
@@ -372,6 +420,14 @@ def episode(scenario_file: Path, clock: StageClock, max_cycles: int | None, seed
     }
 
 
+def write_trace(path: Path, rows: list) -> None:
+    """``rows`` of :data:`TRACE_COLUMNS` as a tab-separated file with a header line (floats in full: repr)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = ['\t'.join(TRACE_COLUMNS)]
+    lines += ['\t'.join(repr(v) if isinstance(v, float) else str(v) for v in row) for row in rows]
+    path.write_text('\n'.join(lines) + '\n')
+
+
 def percentiles(values: list[float]) -> tuple[float, float, float]:
     """p50, p99, mean of ``values`` [s] -> [ms]."""
     a = 1e3 * np.asarray(values)
@@ -388,16 +444,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument('--max-cycles', type=int, help='stop each episode after this many cycles')
     parser.add_argument('--seed', type=int, default=SEED, help="the laser noise's seed, as the bench's --seed")
+    parser.add_argument('--trace', type=Path, help="write each episode's cycles to DIR/<scenario>.tsv")
     args = parser.parse_args(argv)
     if args.scenarios:
-        return profile([scenario_path(name) for name in args.scenarios], args.max_cycles, args.seed)
+        return profile([scenario_path(name) for name in args.scenarios], args.max_cycles, args.seed, args.trace)
     if args.limit is not None:
         suite = barn_suite(barn_dir(), 'barn', limit=args.limit)
     else:
         suite = barn_suite(barn_dir(), 'barn', names=tuple(args.worlds))
     with tempfile.TemporaryDirectory() as tmp:
         paths = [write_scenario(s, Path(tmp) / f'{s["name"]}.yaml') for s in suite.scenarios]
-        return profile(paths, args.max_cycles, args.seed)
+        return profile(paths, args.max_cycles, args.seed, args.trace)
 
 
 def scenario_path(name: str) -> Path:
@@ -406,13 +463,18 @@ def scenario_path(name: str) -> Path:
     return named if named.is_file() else Path(name)
 
 
-def profile(paths: list[Path], max_cycles: int | None, seed: int = SEED) -> int:
-    """Run the scenario files one after another (laser noise ``seed``), print their rows and the stage table."""
+def profile(paths: list[Path], max_cycles: int | None, seed: int = SEED, trace_dir: Path | None = None) -> int:
+    """Run the scenario files one after another (laser noise ``seed``), print their rows and the stage table;
+    with ``trace_dir``, write each episode's trace there (:func:`write_trace`).
+    """
     clock = StageClock()
     patch_guards(clock)
     for path in paths:
         wall = time.perf_counter()
-        row = episode(path, clock, max_cycles, seed)
+        trace: list | None = None if trace_dir is None else []
+        row = episode(path, clock, max_cycles, seed, trace)
+        if trace_dir is not None and trace is not None:
+            write_trace(trace_dir / f'{path.stem}.tsv', trace)
         row['wall'] = round(time.perf_counter() - wall, 1)
         print(path.stem, ' '.join(f'{k}={v}' for k, v in row.items()), flush=True)
     cycles = clock.cycles

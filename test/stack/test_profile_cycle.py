@@ -52,7 +52,8 @@ def scenario_of(kind: str, name: str) -> dict:
 def test_the_in_process_loop_ends_the_episode_as_the_stack_does(tmp_path, kind, name, seed):
     path = write_scenario(scenario_of(kind, name), tmp_path / f'{name}.yaml')
     tool = profile_cycle()
-    loop = tool.episode(path, tool.StageClock(), None, seed)
+    trace: list = []
+    loop = tool.episode(path, tool.StageClock(), None, seed, trace)
     stack = run_episode(
         EpisodeConfig(
             scenario=str(path), controller='vphmpc', log_dir=str(tmp_path / 'run'), wall_timeout=240.0, seed=seed
@@ -61,3 +62,10 @@ def test_the_in_process_loop_ends_the_episode_as_the_stack_does(tmp_path, kind, 
     assert stack.missed_deadlines == 0, 'a missed lock-step deadline changes the stack run'
     # the times to rounding: the loop counts cycles, the stack sums its clock (20.9 against 20.900000000000002 s)
     assert (loop['outcome'], loop['time']) == (stack.outcome, pytest.approx(stack.time, abs=1e-9)), (loop, stack.error)
+    # the trace: one row per cycle that sent a command, as --trace writes it and steering_breakdown reads it
+    assert len(trace) == loop['cycles'] and all(len(row) == len(tool.TRACE_COLUMNS) for row in trace)
+    tool.write_trace(tmp_path / 'trace.tsv', trace)
+    speed, steering, _ = load_tool('steering_breakdown').read_trace(tmp_path / 'trace.tsv')
+    column = tool.TRACE_COLUMNS.index
+    assert speed.tolist() == [row[column('command_speed')] for row in trace]
+    assert steering.tolist() == [row[column('command_steering')] for row in trace]
