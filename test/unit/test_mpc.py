@@ -9,6 +9,7 @@ from scipy.optimize import minimize
 
 from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.control import CommandSource, ControlInputs
+from vphmpc_ros.core.controllers import paper_params
 from vphmpc_ros.core.mpc import (
     MpcController,
     MpcParams,
@@ -285,6 +286,29 @@ def test_mpc_moves_one_rate_step_where_vph_only_jumps_to_the_limit():
     assert baseline.predicted is None
 
 
+def test_towards_a_sub_goal_the_first_move_is_the_fraction_of_a_rate_step():
+    # F1TENTH: δ̇_max·T = 3.2 rad/s · 0.05 s = 0.16 rad; towards the planner's sub-goal at half the rate: 0.08 rad.
+    # A 45° error asks for more than both, so the move is the bound itself (to the solver's tolerance, 1e-4).
+    params = params_for_vehicle(F1TENTH)
+    assert params.subgoal_steering_rate == 0.5
+    state = np.array([0.0, 0.0, 0.0])
+    free = MpcController(params).follow(state, math.radians(45), 0.0, math.inf).command.steering_angle
+    slow = MpcController(params).follow(state, math.radians(45), 0.0, math.inf, towards_subgoal=True)
+    assert free == pytest.approx(0.16, abs=1e-4) and free <= params.max_steering_step
+    assert slow.command.steering_angle == pytest.approx(0.08, abs=1e-4)
+    assert slow.command.steering_angle <= 0.5 * params.max_steering_step
+    # from a held angle, the other way: δ_now = 0.3 rad, a 45° error to the right: 0.3 − 0.08 = 0.22 rad
+    back = MpcController(params).follow(state, -math.radians(45), 0.3, math.inf, towards_subgoal=True)
+    assert back.command.steering_angle == pytest.approx(0.22, abs=1e-4)
+    assert back.command.steering_angle >= 0.3 - 0.5 * params.max_steering_step
+    # the interface step takes "towards a sub-goal" from the status: a finite subgoal_bearing
+    with_subgoal = VphStatusReport(VphState.OK, 1.0, free_distance=5.0, goal_distance=20.0, subgoal_bearing=0.5)
+    inputs = ControlInputs(1.0, (0.0, 0.0, 0.0), 0.0, 0.0, with_subgoal, desired_heading=math.radians(45))
+    assert MpcController(params).step(inputs).command.steering_angle == pytest.approx(0.08, abs=1e-4)
+    # the paper's MPC keeps the full rate (no guard of ours)
+    assert paper_params(params).subgoal_steering_rate == 1.0
+
+
 def test_controller_is_invariant_to_rotating_and_translating_the_world():
     params = params_for_vehicle(MANTA)
     rng = np.random.default_rng(3)
@@ -445,6 +469,9 @@ def test_the_controller_step_follows_the_status_and_brakes_without_a_direction(m
         ('max_steering_angle', 1.6),
         ('relinearize', 1),
         ('solver_tolerance', 0.0),
+        ('subgoal_steering_rate', 0.0),
+        ('subgoal_steering_rate', 1.5),
+        ('subgoal_steering_rate', math.nan),
     ],
 )
 def test_invalid_parameters_are_rejected_naming_them(name, value):

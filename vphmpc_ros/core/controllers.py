@@ -48,8 +48,14 @@ def build_controller(name: str, params: MpcParams, vehicle) -> Controller:
 
 def paper_params(params: MpcParams) -> MpcParams:
     """``params`` as the ``paper`` controller uses them: linearised about the reference, no turning speed law, no
-    path check, no recovery (the last two are also absent because the ``paper`` MPC has no guard layer).
+    path check, no recovery (the last two are also absent because the ``paper`` MPC has no guard layer), the full
+    steering rate always (``subgoal_steering_rate`` 1; the paper's VPH+ gives no sub-goal anyway).
     """
     return dataclasses.replace(
-        params, relinearize=False, min_turning_speed=params.reference_speed, path_check=False, recovery_distance=0.0
+        params,
+        relinearize=False,
+        min_turning_speed=params.reference_speed,
+        path_check=False,
+        recovery_distance=0.0,
+        subgoal_steering_rate=1.0,
     )

@@ -108,6 +108,8 @@ class MpcParams:
     turn_round_segments: int = 7  # [-] the most segments of one turn-round
     turn_round_tolerance: float = 0.35  # [rad] a turn-round is done with the sub-goal this near straight ahead
     turn_round_away: float = 0.5  # [m] driving forward with the way behind, the goal this much farther: turn round
+    subgoal_steering_rate: float = 0.5  # [-] vphmpc, beyond the paper: the fraction of δ̇_max the steering may
+    #   change by per step while VPH+ steers to a sub-goal (the status's subgoal_bearing finite); 1 = the full rate
     fallback_speed_factor: float = 0.5  # [-] speed factor while the solver fails
     max_iterations: int = 4000  # [-] OSQP iteration limit per step
     solver_tolerance: float = 1e-4  # [-] OSQP eps_abs = eps_rel
@@ -124,6 +126,7 @@ class MpcParams:
             'goal_deceleration',
             'solver_tolerance',
             'path_deceleration',
+            'subgoal_steering_rate',
         )
         non_negative = (
             'q_along',
@@ -176,6 +179,8 @@ class MpcParams:
                 f"parameter 'reference_speed': {self.reference_speed} m/s exceeds the vehicle's "
                 f'max_speed {self.max_speed} m/s'
             )
+        if not (0.0 < self.subgoal_steering_rate <= 1.0):
+            raise ValueError(f"parameter 'subgoal_steering_rate': must be in (0, 1], got {self.subgoal_steering_rate}")
         if self.fallback_speed_factor > 1.0:
             raise ValueError(f"parameter 'fallback_speed_factor': must be <= 1, got {self.fallback_speed_factor}")
         if self.q_heading + self.q_cross + self.q_along <= 0.0:
@@ -353,9 +358,11 @@ def vph_only_steering(heading: float, desired_heading: float, max_steering_angle
     return float(np.clip(wrap_angle(desired_heading - heading), -max_steering_angle, max_steering_angle))
 
 
-def rate_limited_steering(target: float, applied: float, params: MpcParams) -> float:
-    """``target`` [rad] clipped to ±δ_max and to within δ̇_max·T of the ``applied`` angle [rad]."""
-    step = params.max_steering_step
+def rate_limited_steering(target: float, applied: float, params: MpcParams, step: float | None = None) -> float:
+    """``target`` [rad] clipped to ±δ_max and to within ``step`` [rad] (None: δ̇_max·T) of the ``applied`` angle
+    [rad].
+    """
+    step = params.max_steering_step if step is None else step
     low = max(-params.max_steering_angle, applied - step)
     high = min(params.max_steering_angle, applied + step)
     return float(min(max(target, low), high))
@@ -485,19 +492,22 @@ class SteeringQp:
         e0: np.ndarray,
         speed: float,
         applied_steering: float,
+        first_step: float | None = None,
     ):
         """Update the QP for this step and solve it.
 
         nominal (N_p+1, 3): the linearisation trajectory ξ̄ in the reference frame; nominal_inputs (N_p,) δ̄ [rad];
-        reference (N_p+1, 3) ξ_ref; e0 (3,) = ξ(0) − ξ̄(0); speed v_r [m/s]; applied_steering δ_now [rad].
+        reference (N_p+1, 3) ξ_ref; e0 (3,) = ξ(0) − ξ̄(0); speed v_r [m/s]; applied_steering δ_now [rad];
+        first_step [rad] the bound on |δ_0 − δ_now| (None: δ̇_max·T; the later steps keep δ̇_max·T).
         Returns (OSQP result, U = δ_0 … δ_{N_c−1} (N_c,) [rad]).
         """
         offset = nominal[1:] - reference[1:]
         offset[:, 2] = wrap_angle(offset[:, 2])
         hessian, q = self._cost(*self._model(nominal, nominal_inputs, e0, speed), offset, applied_steering)
         n_c = self.params.control_horizon
-        self._lower[n_c] = applied_steering - self.params.max_steering_step
-        self._upper[n_c] = applied_steering + self.params.max_steering_step
+        step = self.params.max_steering_step if first_step is None else first_step
+        self._lower[n_c] = applied_steering - step
+        self._upper[n_c] = applied_steering + step
         p_values = hessian[self._triu_rows, self._triu_cols]
         if self._p_values is not None and np.array_equal(p_values, self._p_values):
             self._solver.update(q=q, l=self._lower, u=self._upper)
@@ -572,6 +582,7 @@ class _HeadingFollower:
             inputs.status.free_distance,
             inputs.status.goal_distance,
             inputs.speed,
+            towards_subgoal=math.isfinite(inputs.status.subgoal_bearing),
         )
 
     def follow(
@@ -582,13 +593,15 @@ class _HeadingFollower:
         free_distance: float,
         goal_distance: float = math.inf,
         measured_speed: float = math.nan,
+        towards_subgoal: bool = False,
     ) -> ControlResult:
         """One control step towards the desired heading.
 
         state (3,) world pose of base_link (x [m], y [m], θ [rad]); desired_heading m [rad] (world); applied_steering
         δ now [rad]; free_distance along m [m] and goal_distance [m] from VPH+; measured_speed [m/s] (sets only the
-        acceleration field). Non-finite state or heading -> a brake (``invalid_input``). The command always satisfies
-        |δ| ≤ δ_max.
+        acceleration field); towards_subgoal: m leads to the local planner's sub-goal, not to the goal (the MPC's
+        steering then changes by at most ``subgoal_steering_rate``·δ̇_max·T per step). Non-finite state or heading
+        -> a brake (``invalid_input``). The command always satisfies |δ| ≤ δ_max.
         """
         started = time.perf_counter()
         self.stats.steps += 1
@@ -600,9 +613,11 @@ class _HeadingFollower:
         speed = commanded_speed(
             self.params, free_distance, goal_distance, float(wrap_angle(desired_heading - state[2]))
         )
-        return self._steer(state, desired_heading, applied, speed, measured_speed, started)
+        return self._steer(state, desired_heading, applied, speed, measured_speed, started, towards_subgoal)
 
-    def _steer(self, state, desired_heading, applied, speed, measured_speed, started) -> ControlResult:
+    def _steer(
+        self, state, desired_heading, applied, speed, measured_speed, started, towards_subgoal=False
+    ) -> ControlResult:
         raise NotImplementedError
 
 
@@ -611,7 +626,9 @@ class VphOnlyController(_HeadingFollower):
     the speed law of :func:`commanded_speed`; no prediction, no rate limit, none of the guards of ``vphmpc``.
     """
 
-    def _steer(self, state, desired_heading, applied, speed, measured_speed, started) -> ControlResult:
+    def _steer(
+        self, state, desired_heading, applied, speed, measured_speed, started, towards_subgoal=False
+    ) -> ControlResult:
         p = self.params
         steering = vph_only_steering(state[2], desired_heading, p.max_steering_angle)
         command = DriveCommand(
@@ -663,13 +680,18 @@ class MpcController(_HeadingFollower):
             reference, rollout(start, nominal_inputs, speed, p.wheelbase, p.sample_time), nominal_inputs, start
         )
 
-    def _steer(self, state, desired_heading, applied, speed, measured_speed, started) -> ControlResult:
-        """The QP's first steering angle, and the path predicted at ``speed``; |δ − δ_now| ≤ δ̇_max·T always."""
+    def _steer(
+        self, state, desired_heading, applied, speed, measured_speed, started, towards_subgoal=False
+    ) -> ControlResult:
+        """The QP's first steering angle, and the path predicted at ``speed``; |δ − δ_now| ≤ δ̇_max·T always, and
+        ≤ ``subgoal_steering_rate``·δ̇_max·T ``towards_subgoal``.
+        """
         p = self.params
         acceleration = acceleration_limit(p, speed, measured_speed)
         lin = self.linearisation(state, desired_heading, applied, speed)
+        first_step = p.subgoal_steering_rate * p.max_steering_step if towards_subgoal else p.max_steering_step
         result, inputs = self._qp.solve(
-            lin.nominal, lin.nominal_inputs, lin.reference, lin.start - lin.nominal[0], speed, applied
+            lin.nominal, lin.nominal_inputs, lin.reference, lin.start - lin.nominal[0], speed, applied, first_step
         )
         solve_time = time.perf_counter() - started  # linearisation, matrix update and solve
         status = result.info.status
@@ -689,7 +711,7 @@ class MpcController(_HeadingFollower):
             return ControlResult(command, CommandSource.FALLBACK, status, solve_time, result.info.iter)
         self.stats.solved += 1
         # OSQP meets the constraints to its tolerance: clip so the command meets them exactly.
-        inputs = np.array([rate_limited_steering(float(inputs[0]), applied, p), *inputs[1:]])
+        inputs = np.array([rate_limited_steering(float(inputs[0]), applied, p, first_step), *inputs[1:]])
         self._previous_inputs = inputs
         command = DriveCommand(
             speed=speed,

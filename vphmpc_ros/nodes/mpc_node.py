@@ -298,6 +298,16 @@ CONTROLLER_SPECS = (
         10.0,
     ),
     ParamSpec(
+        'subgoal_steering_rate',
+        DEFAULTS.subgoal_steering_rate,
+        "vphmpc: while VPH+ steers to the local planner's sub-goal (the status's subgoal_bearing), the MPC's "
+        "steering changes by at most this fraction of the vehicle's max_steering_rate per step; 1 = the full rate "
+        '(beyond the paper)',
+        '',
+        0.01,
+        1.0,
+    ),
+    ParamSpec(
         'fallback_speed_factor',
         DEFAULTS.fallback_speed_factor,
         'speed factor of the fallback command when the QP does not solve',
