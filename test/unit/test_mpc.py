@@ -289,8 +289,8 @@ def test_mpc_moves_one_rate_step_where_vph_only_jumps_to_the_limit():
 def test_towards_a_sub_goal_the_first_move_is_the_fraction_of_a_rate_step():
     # F1TENTH: δ̇_max·T = 3.2 rad/s · 0.05 s = 0.16 rad; towards the planner's sub-goal at half the rate: 0.08 rad.
     # A 45° error asks for more than both, so the move is the bound itself (to the solver's tolerance, 1e-4).
-    params = params_for_vehicle(F1TENTH)
-    assert params.subgoal_steering_rate == 0.5
+    assert params_for_vehicle(F1TENTH).subgoal_steering_rate == 1.0  # off by default: the full rate
+    params = params_for_vehicle(F1TENTH, subgoal_steering_rate=0.5)
     state = np.array([0.0, 0.0, 0.0])
     free = MpcController(params).follow(state, math.radians(45), 0.0, math.inf).command.steering_angle
     slow = MpcController(params).follow(state, math.radians(45), 0.0, math.inf, towards_subgoal=True)
@@ -305,8 +305,10 @@ def test_towards_a_sub_goal_the_first_move_is_the_fraction_of_a_rate_step():
     with_subgoal = VphStatusReport(VphState.OK, 1.0, free_distance=5.0, goal_distance=20.0, subgoal_bearing=0.5)
     inputs = ControlInputs(1.0, (0.0, 0.0, 0.0), 0.0, 0.0, with_subgoal, desired_heading=math.radians(45))
     assert MpcController(params).step(inputs).command.steering_angle == pytest.approx(0.08, abs=1e-4)
-    # the paper's MPC keeps the full rate (no guard of ours)
+    # the paper's MPC keeps the full rate (no guard of ours); so does the default
     assert paper_params(params).subgoal_steering_rate == 1.0
+    default = MpcController(params_for_vehicle(F1TENTH)).step(inputs).command.steering_angle
+    assert default == pytest.approx(0.16, abs=1e-4)
 
 
 def test_controller_is_invariant_to_rotating_and_translating_the_world():

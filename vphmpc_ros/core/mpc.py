@@ -108,8 +108,9 @@ class MpcParams:
     turn_round_segments: int = 7  # [-] the most segments of one turn-round
     turn_round_tolerance: float = 0.35  # [rad] a turn-round is done with the sub-goal this near straight ahead
     turn_round_away: float = 0.5  # [m] driving forward with the way behind, the goal this much farther: turn round
-    subgoal_steering_rate: float = 0.5  # [-] vphmpc, beyond the paper: the fraction of δ̇_max the steering may
+    subgoal_steering_rate: float = 1.0  # [-] vphmpc, beyond the paper: the fraction of δ̇_max the steering may
     #   change by per step while VPH+ steers to a sub-goal (the status's subgoal_bearing finite); 1 = the full rate
+    #   (the default: 0.5 meets MRPB's smoothness target but reaches fewer tests, docs/benchmarks)
     fallback_speed_factor: float = 0.5  # [-] speed factor while the solver fails
     max_iterations: int = 4000  # [-] OSQP iteration limit per step
     solver_tolerance: float = 1e-4  # [-] OSQP eps_abs = eps_rel
