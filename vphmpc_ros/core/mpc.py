@@ -702,7 +702,7 @@ class MpcController(_HeadingFollower):
         if result.info.status_val != osqp.SolverStatus.OSQP_SOLVED or not np.all(np.isfinite(inputs)):
             self.stats.fallbacks += 1
             self.reset()
-            steering = rate_limited_steering(float(wrap_angle(desired_heading - state[2])), applied, p)
+            steering = rate_limited_steering(float(wrap_angle(desired_heading - state[2])), applied, p, first_step)
             command = DriveCommand(
                 speed=speed * p.fallback_speed_factor,
                 steering_angle=steering,
