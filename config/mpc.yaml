@@ -37,6 +37,7 @@ mpc_node:
     turn_round_tolerance: 0.35     # [rad] the turn-round ends with the sub-goal this near straight ahead
     turn_round_away: 0.5           # [m] straight on with the way behind and the goal this much farther: turn round
     subgoal_steering_rate: 1.0     # [-] of max_steering_rate, while steering to the local planner's sub-goal; 0.5: smoother, fewer MRPB tests reached (docs/benchmarks)
+    follow_reference_path: true    # the status's kinematic path (vph_node) as the reference points (beyond the paper)
     fallback_speed_factor: 0.5     # [-] speed factor while the QP does not solve
     max_iterations: 4000           # [-] OSQP iterations per step
     solver_tolerance: 1.0e-4       # [-] OSQP eps_abs = eps_rel

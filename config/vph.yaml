@@ -45,6 +45,10 @@ vph_node:
     planner_on_hidden: true      # beyond the paper (vphmpc): and when a seen obstacle hides a goal within window_radius
     planner_clearance: 0.05      # [m]   the planned path keeps the body's half width + this from what was seen
     planner_lookahead: 0.0       # [m]   the sub-goal lies this far along the path; 0 = 3 r_min (2.2 m F1TENTH)
+    planner_kinematic: true      # beyond the paper (vphmpc): while engaged, follow a forward path the car can drive
+    kinematic_lookahead: 1.0     # [m]   the direction given is to the kinematic path's point this far along
+    kinematic_reach: 3.0         # [m]   the kinematic path ends at the planner's path this far along
+    kinematic_margin: 0.05       # [m]   the kinematic path keeps the body this far from what was seen
     gap_approach: true           # beyond the paper (vphmpc): a tight passage met at an angle is entered along its axis
     gap_margin: 0.2              # [m]   tight: narrower than 2 (strip_half_width + this), 0.95 m on the manta
     gap_align_angle: 0.2         # [rad] the heading more than this off the passage's axis: line up first

@@ -321,6 +321,9 @@ def episode(
             )
             axis_point, result = vph_node.lined_up(gap, aligning, result, vph_towards)
             subgoal = axis_point if axis_point is not None else subgoal
+        reference_path: tuple = ()
+        if planner is not None:
+            result, reference_path = vph_node.followed(planner, result, (x, y, yaw), scan_stamp)
         began = clock.add('vph.vph', began)
         vph_state = VphState.STUCK if stuck is not None and stuck.stuck else result.status
         ok = vph_state is VphState.OK
@@ -340,6 +343,7 @@ def episode(
             heading_free_distance=heading_free_distance(result.reachable, result.angles),
             subgoal_bearing=subgoal_bearing,
             way_behind=behind,
+            reference_path=reference_path if ok else (),
         )
         last_state = vph_state
         if new_goal is not None and new_goal != goal_xy:  # vph_node._on_goal, after this scan

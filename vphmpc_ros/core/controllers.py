@@ -49,7 +49,8 @@ def build_controller(name: str, params: MpcParams, vehicle) -> Controller:
 def paper_params(params: MpcParams) -> MpcParams:
     """``params`` as the ``paper`` controller uses them: linearised about the reference, no turning speed law, no
     path check, no recovery (the last two are also absent because the ``paper`` MPC has no guard layer), the full
-    steering rate always (``subgoal_steering_rate`` 1; the paper's VPH+ gives no sub-goal anyway).
+    steering rate always (``subgoal_steering_rate`` 1; the paper's VPH+ gives no sub-goal anyway) and §III.F's straight
+    reference always (``follow_reference_path`` off).
     """
     return dataclasses.replace(
         params,
@@ -58,4 +59,5 @@ def paper_params(params: MpcParams) -> MpcParams:
         path_check=False,
         recovery_distance=0.0,
         subgoal_steering_rate=1.0,
+        follow_reference_path=False,
     )

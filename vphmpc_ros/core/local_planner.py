@@ -56,6 +56,8 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from vphmpc_ros.core.kinematic_path import PathFollower, PathReference
+
 UNKNOWN, FREE, OCCUPIED = 0, 1, 2  # cell states of SeenMap.state (OCCUPIED > FREE > UNKNOWN: see add_scan)
 FREE_EVERY = 2  # [scans] the free cells of every second scan only (the UGV moves ≤ 0.1 m between two at 20 Hz)
 
@@ -208,6 +210,19 @@ class SeenMap:
         if self.known_lo is not None and self.known_hi is not None:
             self.known_lo = np.clip(self.known_lo - shift, 0, n - 1)
             self.known_hi = np.clip(self.known_hi - shift, 0, n - 1)
+
+    def clearance_at(self, points) -> np.ndarray:
+        """Each point's (N, 2) [m] distance [m] from the nearest occupied cell (:attr:`clearance`, less half a cell:
+        its distances are between cell centres), 0 off the map or before the first scan. Unseen cells count as free.
+        """
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        out = np.zeros(len(points))
+        if self.origin is None:
+            return out
+        cells = self.cell_of(points)
+        inside = ((cells >= 0) & (cells < self.cells)).all(axis=1)
+        out[inside] = self.clearance[cells[inside, 0], cells[inside, 1]] - 0.5 * self.resolution
+        return out
 
     def mark_free(self, points) -> None:
         """Cells of world ``points`` (M, 2) [m] are free unless occupied (the body stands there, a beam passed)."""
@@ -685,8 +700,15 @@ class SubgoalGuard:
     [m, base_link] is marked free wherever the UGV stands (the 180° laser does not see beside and behind it).
     """
 
-    def __init__(self, params: PlannerParams, body_rear: float = 0.0, body_front: float = 0.0) -> None:
+    def __init__(
+        self,
+        params: PlannerParams,
+        body_rear: float = 0.0,
+        body_front: float = 0.0,
+        follower: PathFollower | None = None,
+    ) -> None:
         self.params = params
+        self.follower = follower  # the kinematic path along the plan (core.kinematic_path), None: VPH+ steers
         self.map = SeenMap(params.resolution, params.map_size, params.free_range, params.inflation + params.comfort)
         count = max(2, math.ceil((body_front - body_rear) / params.resolution) + 1)
         self.body_points = np.column_stack((np.linspace(body_rear, body_front, count), np.zeros(count)))
@@ -706,6 +728,8 @@ class SubgoalGuard:
         self._reversing = False  # the UGV was reversing at the last scan
         self._held: tuple[float, float, float] | None = None  # (x [m], y [m], since [s]): a sub-goal kept behind
         self.trigger = ''  # why it engaged last
+        if self.follower is not None:
+            self.follower.reset()
 
     def observe(self, ranges, angles, laser_pose, base_pose, range_max: float = math.inf) -> None:
         """Add a scan taken with the laser at ``laser_pose`` and base_link at ``base_pose`` (x, y, θ) [m, m, rad,
@@ -840,6 +864,19 @@ class SubgoalGuard:
         """Give VPH+ the goal again; the progress window starts anew."""
         self.engaged_since, self.plan, self._plan_stamp, self._held = None, None, -math.inf, None
         self.progress.reset()
+        if self.follower is not None:
+            self.follower.drop()
+
+    def follow(self, stamp: float, base_pose) -> PathReference | None:
+        """Beyond the paper: while engaged, the kinematic path the car can drive along the plan
+        (:class:`~vphmpc_ros.core.kinematic_path.PathFollower`, on this map's clearance) and what to follow on it,
+        for base_link at ``base_pose`` (x, y, θ) [m, m, rad] at ``stamp`` [s]; None: no follower, not engaged, or no
+        such path (VPH+ steers to the sub-goal).
+        """
+        if self.follower is None:
+            return None
+        grid = self.plan.path if self.engaged_since is not None and self.plan is not None else None
+        return self.follower.update(stamp, base_pose, grid, self.map.clearance_at)
 
 
 def _wrap(angle: float) -> float:

@@ -111,6 +111,8 @@ class MpcParams:
     subgoal_steering_rate: float = 1.0  # [-] vphmpc, beyond the paper: the fraction of δ̇_max the steering may
     #   change by per step while VPH+ steers to a sub-goal (the status's subgoal_bearing finite); 1 = the full rate
     #   (the default: 0.5 meets MRPB's smoothness target but reaches fewer tests, docs/benchmarks)
+    follow_reference_path: bool = True  # vphmpc, beyond the paper: where the status carries a kinematic path,
+    #   the reference points lie along it (path_reference), not on §III.F's straight line along m
     fallback_speed_factor: float = 0.5  # [-] speed factor while the solver fails
     max_iterations: int = 4000  # [-] OSQP iteration limit per step
     solver_tolerance: float = 1e-4  # [-] OSQP eps_abs = eps_rel
@@ -170,7 +172,7 @@ class MpcParams:
                 f"parameter 'control_horizon': must be <= prediction_horizon "
                 f'({self.prediction_horizon}), got {self.control_horizon}'
             )
-        for name in ('relinearize', 'path_check', 'recovery_turn_round'):
+        for name in ('relinearize', 'path_check', 'recovery_turn_round', 'follow_reference_path'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'parameter {name!r}: must be a bool, got {getattr(self, name)!r}')
         if self.max_steering_angle >= math.pi / 2:
@@ -293,6 +295,28 @@ def straight_reference(speed: float, sample_time: float, horizon: int) -> np.nda
     """
     reference = np.zeros((horizon + 1, NX))
     reference[:, 0] = speed * sample_time * np.arange(horizon + 1)
+    return reference
+
+
+def path_reference(path, state, desired_heading: float, speed: float, sample_time: float, horizon: int) -> np.ndarray:
+    """Beyond the paper (vphmpc): reference points along a curved ``path`` (K, 3) [m, m, rad] of base_link poses
+    (world, from the vehicle's place on it; vph_node's kinematic path, :mod:`vphmpc_ros.core.kinematic_path`)
+    instead of §III.F's straight line: the poses k·v_r·T along it (k = 0 … ``horizon``, the last pose's beyond its
+    end), in the reference frame of ``state`` (3,) and ``desired_heading`` [rad], shifted so that the first lies at
+    the vehicle, like the straight reference: (horizon+1, 3) [m, m, rad]. The MPC then plans the turn the path
+    takes, and the path check tests that turn, not a straight line into the wall the path turns away from.
+    """
+    path = np.asarray(path, dtype=float).reshape(-1, 3)
+    steps = np.hypot(np.diff(path[:, 0]), np.diff(path[:, 1]))
+    along = np.concatenate(([0.0], np.cumsum(steps)))  # [m]
+    wanted = np.minimum(speed * sample_time * np.arange(horizon + 1), along[-1])
+    x = np.interp(wanted, along, path[:, 0])
+    y = np.interp(wanted, along, path[:, 1])
+    theta = np.interp(wanted, along, np.unwrap(path[:, 2]))
+    c, s = math.cos(desired_heading), math.sin(desired_heading)
+    dx, dy = x - state[0], y - state[1]
+    reference = np.column_stack((c * dx + s * dy, -s * dx + c * dy, wrap_angle(theta - desired_heading)))
+    reference[:, :2] -= reference[0, :2]
     return reference
 
 
@@ -584,6 +608,7 @@ class _HeadingFollower:
             inputs.status.goal_distance,
             inputs.speed,
             towards_subgoal=math.isfinite(inputs.status.subgoal_bearing),
+            reference_path=inputs.status.reference_path or None,
         )
 
     def follow(
@@ -595,14 +620,17 @@ class _HeadingFollower:
         goal_distance: float = math.inf,
         measured_speed: float = math.nan,
         towards_subgoal: bool = False,
+        reference_path=None,
     ) -> ControlResult:
         """One control step towards the desired heading.
 
         state (3,) world pose of base_link (x [m], y [m], θ [rad]); desired_heading m [rad] (world); applied_steering
         δ now [rad]; free_distance along m [m] and goal_distance [m] from VPH+; measured_speed [m/s] (sets only the
         acceleration field); towards_subgoal: m leads to the local planner's sub-goal, not to the goal (the MPC's
-        steering then changes by at most ``subgoal_steering_rate``·δ̇_max·T per step). Non-finite state or heading
-        -> a brake (``invalid_input``). The command always satisfies |δ| ≤ δ_max.
+        steering then changes by at most ``subgoal_steering_rate``·δ̇_max·T per step); reference_path (K, 3) [m, m,
+        rad] world poses to follow (:func:`path_reference`; used with ``follow_reference_path``), None: the straight
+        reference. Non-finite state or heading -> a brake (``invalid_input``). The command always satisfies
+        |δ| ≤ δ_max.
         """
         started = time.perf_counter()
         self.stats.steps += 1
@@ -614,10 +642,24 @@ class _HeadingFollower:
         speed = commanded_speed(
             self.params, free_distance, goal_distance, float(wrap_angle(desired_heading - state[2]))
         )
-        return self._steer(state, desired_heading, applied, speed, measured_speed, started, towards_subgoal)
+        if reference_path is not None:
+            reference_path = np.asarray(reference_path, dtype=float).reshape(-1, NX)
+            if len(reference_path) < 2 or not np.all(np.isfinite(reference_path)):
+                reference_path = None  # nothing to follow: the straight reference
+        return self._steer(
+            state, desired_heading, applied, speed, measured_speed, started, towards_subgoal, reference_path
+        )
 
     def _steer(
-        self, state, desired_heading, applied, speed, measured_speed, started, towards_subgoal=False
+        self,
+        state,
+        desired_heading,
+        applied,
+        speed,
+        measured_speed,
+        started,
+        towards_subgoal=False,
+        reference_path=None,
     ) -> ControlResult:
         raise NotImplementedError
 
@@ -628,7 +670,15 @@ class VphOnlyController(_HeadingFollower):
     """
 
     def _steer(
-        self, state, desired_heading, applied, speed, measured_speed, started, towards_subgoal=False
+        self,
+        state,
+        desired_heading,
+        applied,
+        speed,
+        measured_speed,
+        started,
+        towards_subgoal=False,
+        reference_path=None,
     ) -> ControlResult:
         p = self.params
         steering = vph_only_steering(state[2], desired_heading, p.max_steering_angle)
@@ -663,12 +713,20 @@ class MpcController(_HeadingFollower):
         """Forget the previous solution (after a stop, the old plan is no base for re-linearisation)."""
         self._previous_inputs = None
 
-    def linearisation(self, state, desired_heading: float, applied_steering: float, speed: float) -> Linearisation:
-        """The reference (§III.F) and the trajectory the model is linearised about, in the reference frame of
+    def linearisation(
+        self, state, desired_heading: float, applied_steering: float, speed: float, reference_path=None
+    ) -> Linearisation:
+        """The reference (§III.F; along ``reference_path`` (K, 3) with ``follow_reference_path``: see
+        :func:`path_reference`) and the trajectory the model is linearised about, in the reference frame of
         ``state`` (3,) and ``desired_heading`` [rad], for the steering applied now [rad] and the speed v_r [m/s].
         """
         p = self.params
-        reference = straight_reference(speed, p.sample_time, p.prediction_horizon)
+        if reference_path is not None and p.follow_reference_path:
+            reference = path_reference(
+                reference_path, state, desired_heading, speed, p.sample_time, p.prediction_horizon
+            )
+        else:
+            reference = straight_reference(speed, p.sample_time, p.prediction_horizon)
         start = to_reference_frame(state, desired_heading)
         if not p.relinearize:
             return Linearisation(reference, reference, np.zeros(p.prediction_horizon), start)
@@ -682,14 +740,22 @@ class MpcController(_HeadingFollower):
         )
 
     def _steer(
-        self, state, desired_heading, applied, speed, measured_speed, started, towards_subgoal=False
+        self,
+        state,
+        desired_heading,
+        applied,
+        speed,
+        measured_speed,
+        started,
+        towards_subgoal=False,
+        reference_path=None,
     ) -> ControlResult:
         """The QP's first steering angle, and the path predicted at ``speed``; |δ − δ_now| ≤ δ̇_max·T always, and
         ≤ ``subgoal_steering_rate``·δ̇_max·T ``towards_subgoal``.
         """
         p = self.params
         acceleration = acceleration_limit(p, speed, measured_speed)
-        lin = self.linearisation(state, desired_heading, applied, speed)
+        lin = self.linearisation(state, desired_heading, applied, speed, reference_path)
         first_step = p.subgoal_steering_rate * p.max_steering_step if towards_subgoal else p.max_steering_step
         result, inputs = self._qp.solve(
             lin.nominal, lin.nominal_inputs, lin.reference, lin.start - lin.nominal[0], speed, applied, first_step

@@ -35,4 +35,6 @@ class VphStatusReport:
     heading_free_distance: float = math.inf  # [m] D straight ahead (where the UGV goes until it has turned to m)
     subgoal_bearing: float = math.nan  # [rad] vehicle frame, from P_r: the local planner's sub-goal; NaN without one
     way_behind: bool = False  # beyond the paper: the sub-goal is no direction to drive to forward (core.recovery)
+    reference_path: tuple[tuple[float, float, float], ...] = ()  # beyond the paper: base_link poses (x [m], y [m],
+    #   yaw [rad], odom frame) of the kinematic path to follow from the UGV's place on (core.kinematic_path); () none
     reason: str = ''  # why the state (bad_scan: the field of the header that is wrong); '' when it says itself

@@ -308,6 +308,12 @@ CONTROLLER_SPECS = (
         1.0,
     ),
     ParamSpec(
+        'follow_reference_path',
+        DEFAULTS.follow_reference_path,
+        "vphmpc: where vph_node's status carries a kinematic path (reference_path), the MPC's reference points lie "
+        "along it instead of on the paper's straight line along the desired heading (beyond the paper)",
+    ),
+    ParamSpec(
         'fallback_speed_factor',
         DEFAULTS.fallback_speed_factor,
         'speed factor of the fallback command when the QP does not solve',

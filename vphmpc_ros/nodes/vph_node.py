@@ -41,6 +41,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
@@ -55,6 +56,7 @@ from visualization_msgs.msg import MarkerArray
 
 from vphmpc_ros.core.angles import wrap_angle
 from vphmpc_ros.core.gap_approach import GapApproach, GapParams
+from vphmpc_ros.core.kinematic_path import FollowParams, KinematicParams, PathFollower, body_discs
 from vphmpc_ros.core.laser_pose import LaserPose, LaserPoses
 from vphmpc_ros.core.laser_pose import describe as describe_laser_pose
 from vphmpc_ros.core.local_planner import PlannerParams, SubgoalGuard
@@ -122,6 +124,7 @@ def vehicle_radius(vehicle: VehicleParams) -> float:
     return round(0.5 * math.hypot(vehicle.body_length, vehicle.body_width), 3)
 
 
+KINEMATIC_DISCS = 5  # [-] discs covering the body in the kinematic search (1 cm over the F1TENTH's sides)
 STRIP_CLEARANCE = 0.05  # [m] the default strip's clearance on each side of the body: the path check's (mpc.yaml)
 
 
@@ -402,6 +405,39 @@ def param_specs(vehicle: VehicleParams) -> list[ParamSpec]:
             20.0,
         ),
         ParamSpec(
+            'planner_kinematic',
+            True,
+            'beyond the paper (vphmpc): while the local planner is engaged, a forward path the car can drive '
+            '(Hybrid A*, the body kept kinematic_margin from what was seen) to its path kinematic_reach along; the UGV '
+            'follows it: the direction to its point kinematic_lookahead along, the path itself in the status for '
+            "mpc_node's reference (core/kinematic_path.py)",
+        ),
+        ParamSpec(
+            'kinematic_lookahead',
+            1.0,
+            'beyond the paper: the direction given while following the kinematic path is to its point this far along',
+            'm',
+            0.1,
+            5.0,
+        ),
+        ParamSpec(
+            'kinematic_reach',
+            3.0,
+            "beyond the paper: the kinematic path ends at the local planner's path this far along from the UGV",
+            'm',
+            0.5,
+            10.0,
+        ),
+        ParamSpec(
+            'kinematic_margin',
+            0.05,
+            'beyond the paper: the kinematic path keeps the body (five discs covering it) this far from what the laser '
+            'saw',
+            'm',
+            0.0,
+            0.5,
+        ),
+        ParamSpec(
             'gap_approach',
             True,
             'beyond the paper (vphmpc): a passage narrower than twice (strip_half_width + gap_margin) that the UGV '
@@ -465,6 +501,10 @@ class VphNodeSettings:
     planner_on_hidden: bool = True  # beyond the paper: PlannerParams.engage_hidden
     planner_clearance: float = 0.05  # [m]
     planner_lookahead: float = 0.0  # [m] 0: 3·r_min
+    planner_kinematic: bool = True  # beyond the paper: core/kinematic_path.PathFollower
+    kinematic_lookahead: float = 1.0  # [m]
+    kinematic_reach: float = 3.0  # [m]
+    kinematic_margin: float = 0.05  # [m]
     gap_approach: bool = True  # beyond the paper: core/gap_approach.GapApproach
     gap_margin: float = 0.2  # [m]
     gap_align_angle: float = 0.2  # [rad]
@@ -510,6 +550,10 @@ def build_settings(values: dict[str, Any]) -> VphNodeSettings:
         planner_on_hidden=values['planner_on_hidden'],
         planner_clearance=values['planner_clearance'],
         planner_lookahead=values['planner_lookahead'],
+        planner_kinematic=values['planner_kinematic'],
+        kinematic_lookahead=values['kinematic_lookahead'],
+        kinematic_reach=values['kinematic_reach'],
+        kinematic_margin=values['kinematic_margin'],
         gap_approach=values['gap_approach'],
         gap_margin=values['gap_margin'],
         gap_align_angle=values['gap_align_angle'],
@@ -564,7 +608,38 @@ def subgoal_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> SubgoalG
         engage_hidden=settings.planner_on_hidden,
         hidden_range=settings.vph.window_radius,  # VPH+ weighs what it sees within L: a goal beyond is not 'hidden'
     )
-    return SubgoalGuard(params, -vehicle.body_rear_overhang, vehicle.body_length - vehicle.body_rear_overhang)
+    rear, front = vehicle.body_rear_overhang, vehicle.body_length - vehicle.body_rear_overhang  # [m] from base_link
+    follower = None
+    if settings.planner_kinematic:
+        discs, radius = body_discs(rear, front, 0.5 * vehicle.body_width, KINEMATIC_DISCS)
+        follower = PathFollower(
+            KinematicParams(vehicle.wheelbase, vehicle.max_steering_angle, margin=settings.kinematic_margin),
+            FollowParams(lookahead=settings.kinematic_lookahead, reach=settings.kinematic_reach),
+            discs,
+            radius,
+        )
+    return SubgoalGuard(params, -rear, front, follower)
+
+
+def followed(planner: SubgoalGuard, result: VphResult, base_pose: tuple[float, float, float], stamp: float):
+    """Beyond the paper: ``result`` (VPH+'s on the scan of ``stamp`` [s]) and the kinematic path's poses for the
+    status, with base_link at ``base_pose`` (x, y, θ) [m, m, rad]: while the local planner has a kinematic path
+    (:meth:`SubgoalGuard.follow`), an ok result with the direction to its pure-pursuit point (laser frame: from
+    the heading) and its remaining length as the free distance, and the path's poses from the UGV's place on;
+    else ``result`` unchanged and ``()``. The path was planned with the body clear of what the laser saw, and
+    mpc_node's path check still stops the UGV before any contact; VPH+'s choice is not used while it is followed.
+    """
+    reference = planner.follow(stamp, base_pose)
+    if reference is None:
+        return result, ()
+    direction = wrap_angle(reference.heading - base_pose[2])
+    index = None
+    if len(result.angles):
+        index = int(np.argmin(np.abs(wrap_angle(np.asarray(result.angles) - direction))))
+    ok = dataclasses.replace(
+        result, status=VphState.OK, direction=direction, direction_index=index, free_distance=reference.remaining
+    )
+    return ok, tuple((float(x), float(y), float(yaw)) for x, y, yaw in reference.poses)
 
 
 def gap_guard(vehicle: VehicleParams, settings: VphNodeSettings) -> GapApproach | None:
@@ -972,6 +1047,7 @@ class VphNode(Node):
 
         start = time.perf_counter()
         result: VphResult | None = None
+        reference_path: tuple[tuple[float, float, float], ...] = ()  # the kinematic path followed (vphmpc)
         bad_scan = ''  # why the scan cannot be used (naming the field), '' when it can
         try:
             scan = laser_scan_to_polar(msg)  # the header checked, the beams in increasing order
@@ -1031,6 +1107,8 @@ class VphNode(Node):
                 aligning = gap_goal(self._gap, result, ranges, scan, pose, laser.x, origin_offset, scan_stamp, forward)
                 axis_point, result = lined_up(self._gap, aligning, result, vph_towards)
                 subgoal = axis_point if axis_point is not None else subgoal
+            if self._planner is not None and odom is not None and goal is not None:
+                result, reference_path = followed(self._planner, result, (odom.x, odom.y, odom.yaw), scan_stamp)
         except _UnknownFrameError:
             pass
         except ValueError as exc:  # a malformed scan (InputError: its header): no direction, the vehicle brakes
@@ -1091,6 +1169,7 @@ class VphNode(Node):
                 subgoal_bearing=subgoal_bearing,
                 way_behind=behind,
                 reason=bad_scan,
+                reference_path=reference_path if ok else (),
             ),
             msg.header.stamp,
         )

@@ -111,11 +111,38 @@ def vph_status_to_msg(report, stamp: Time):
         hardware_id='vph',
         values=[KeyValue(key=k, value=repr(float(getattr(report, k)))) for k in _VPH_STATUS_FLOATS]
         + ([KeyValue(key='reason', value=report.reason)] if report.reason else [])
-        + ([KeyValue(key='way_behind', value='true')] if report.way_behind else []),
+        + ([KeyValue(key='way_behind', value='true')] if report.way_behind else [])
+        + (
+            [KeyValue(key='reference_path', value=format_reference_path(report.reference_path))]
+            if report.reference_path
+            else []
+        ),
     )
     msg = DiagnosticArray(status=[status])
     msg.header.stamp = stamp
     return msg
+
+
+def format_reference_path(poses) -> str:
+    """The status's ``reference_path`` poses ((x [m], y [m], yaw [rad]), ...) as text: ``x,y,yaw`` per pose,
+    ``;`` between poses, 4 decimals (0.1 mm, 1e-4 rad).
+    """
+    return ';'.join(f'{x:.4f},{y:.4f},{yaw:.4f}' for x, y, yaw in poses)
+
+
+def parse_reference_path(text: str) -> tuple[tuple[float, float, float], ...]:
+    """Inverse of :func:`format_reference_path` (``''`` -> ``()``); ``ValueError`` for anything else, also for a
+    pose that is not finite.
+    """
+    if not text:
+        return ()
+    poses = []
+    for item in text.split(';'):
+        values = tuple(float(v) for v in item.split(','))
+        if len(values) != 3 or not all(math.isfinite(v) for v in values):
+            raise ValueError(f'reference_path: expected finite x,y,yaw per pose, got {item!r}')
+        poses.append(values)
+    return tuple(poses)
 
 
 def msg_to_vph_status(msg):
@@ -132,6 +159,7 @@ def msg_to_vph_status(msg):
                 stamp=stamp_to_sec(msg.header.stamp),
                 reason=values.get('reason', ''),
                 way_behind=values.get('way_behind', 'false') == 'true',
+                reference_path=parse_reference_path(values.get('reference_path', '')),
                 **floats,
             )
     raise ValueError('no status named "vph" in the DiagnosticArray')
