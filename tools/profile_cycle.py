@@ -18,7 +18,8 @@ a core on a shared machine are left out), the sum of the stages' means, and the 
 
 Stages (in cycle order): ``sim.raycast`` (the scan), ``sim.state`` (odometry), ``messages`` (every message built
 and read), ``vph.map`` and ``vph.plan`` (the local planner's map update and sub-goal), ``vph.stuck`` (the stuck
-places), ``vph.turning`` (the turning mask), ``vph.vph`` (VPH+ and the gap approach's line-up), ``mpc.points``
+places), ``vph.turning`` (the turning mask), ``vph.vph`` (VPH+ and the gap approach's line-up), ``vph.kinematic``
+(the kinematic path's search and its following, while the local planner is engaged), ``mpc.points``
 (the scan's points in the world), ``mpc.memory`` (the obstacle memory), ``mpc.qp`` (the MPC: linearisation, QP,
 solve), ``mpc.path`` (the path check: the plan's path and its free length, and the retrace's check), ``mpc.rest``
 (the rest of the guarded step: pairing, recovery, trail), ``sim.physics`` (the command and one laser period of
@@ -93,6 +94,7 @@ STAGES = (
     'vph.stuck',
     'vph.turning',
     'vph.vph',
+    'vph.kinematic',
     'mpc.points',
     'mpc.memory',
     'mpc.qp',
@@ -321,10 +323,11 @@ def episode(
             )
             axis_point, result = vph_node.lined_up(gap, aligning, result, vph_towards)
             subgoal = axis_point if axis_point is not None else subgoal
+        began = clock.add('vph.vph', began)
         reference_path: tuple = ()
         if planner is not None:
             result, reference_path = vph_node.followed(planner, result, (x, y, yaw), scan_stamp)
-        began = clock.add('vph.vph', began)
+        began = clock.add('vph.kinematic', began)
         vph_state = VphState.STUCK if stuck is not None and stuck.stuck else result.status
         ok = vph_state is VphState.OK
         heading = wrap_angle(yaw + result.direction) if ok else math.nan

@@ -334,3 +334,30 @@ def test_a_status_round_trip_keeps_the_subgoal_and_the_way_behind():
     assert back.subgoal_bearing == -2.5 and back.way_behind is True
     plain = msg_to_vph_status(vph_status_to_msg(VphStatusReport(VphState.OK, T0), sec_to_stamp(T0)))
     assert math.isnan(plain.subgoal_bearing) and plain.way_behind is False
+
+
+def test_a_status_round_trip_keeps_the_reference_path_to_a_tenth_of_a_millimetre():
+    from vphmpc_ros.core.status import VphStatusReport
+    from vphmpc_ros.ros.conversions import vph_status_to_msg
+
+    poses = ((1.23456, -2.0, 0.5), (1.33456, -1.99, math.pi))
+    report = VphStatusReport(VphState.OK, T0, reference_path=poses)
+    back = msg_to_vph_status(vph_status_to_msg(report, sec_to_stamp(T0)))
+    assert len(back.reference_path) == 2
+    for got, sent in zip(back.reference_path, poses):
+        assert got == pytest.approx(sent, abs=5e-5)  # 4 decimals
+    plain = msg_to_vph_status(vph_status_to_msg(VphStatusReport(VphState.OK, T0), sec_to_stamp(T0)))
+    assert plain.reference_path == ()
+
+
+@pytest.mark.parametrize('text', ['1,2', '1,2,3;4,5', '1,2,nan', 'a,b,c', '1,2,3;'])
+def test_a_status_with_a_malformed_reference_path_is_refused(text):
+    from diagnostic_msgs.msg import KeyValue
+
+    from vphmpc_ros.core.status import VphStatusReport
+    from vphmpc_ros.ros.conversions import vph_status_to_msg
+
+    msg = vph_status_to_msg(VphStatusReport(VphState.OK, T0), sec_to_stamp(T0))
+    msg.status[0].values.append(KeyValue(key='reference_path', value=text))
+    with pytest.raises(ValueError):
+        msg_to_vph_status(msg)

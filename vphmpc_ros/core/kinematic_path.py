@@ -52,7 +52,7 @@ class KinematicParams:
     goal_heading_tolerance: float = 0.5  # [rad] with a heading this near the goal's
     margin: float = 0.05  # [m] each body disc keeps this beyond its radius from occupied cells
     steering_change_cost: float = 0.1  # [m] added per unit change of the steering fraction between two arcs
-    max_expansions: int = 1500  # [-] states expanded before giving up
+    max_expansions: int = 600  # [-] states expanded before giving up (a failing search costs 55 ms CPU at p99)
     heuristic_weight: float = (
         2.0  # [-] ε of weighted A*: paths within ε of the shortest, found with far fewer expansions
     )
