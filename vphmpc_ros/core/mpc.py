@@ -577,6 +577,22 @@ class Linearisation:
     start: np.ndarray  # (3,) the vehicle's state ξ(0)
 
 
+@dataclass(frozen=True)
+class SteerStep:
+    """One control step as :meth:`_HeadingFollower.follow` hands it to a controller's steering law, after the
+    input checks and the speed law.
+    """
+
+    state: np.ndarray  # (3,) world pose of base_link (x [m], y [m], θ [rad])
+    desired_heading: float  # [rad] world: m
+    applied: float  # [rad] the steering angle applied now, clipped to δ_max
+    speed: float  # [m/s] the speed law's v_r for this step
+    measured_speed: float  # [m/s] (sets only the acceleration field)
+    started: float  # [s] time.perf_counter() at the step's start (the solve time counts from it)
+    towards_subgoal: bool = False  # m leads to the local planner's sub-goal (subgoal_steering_rate)
+    reference_path: np.ndarray | None = None  # (K, 3) [m, m, rad] world poses to follow (path_reference), or None
+
+
 class _HeadingFollower:
     """What the two heading-following controllers share: the speed law, the input checks, the brake."""
 
@@ -647,20 +663,10 @@ class _HeadingFollower:
             if len(reference_path) < 2 or not np.all(np.isfinite(reference_path)):
                 reference_path = None  # nothing to follow: the straight reference
         return self._steer(
-            state, desired_heading, applied, speed, measured_speed, started, towards_subgoal, reference_path
+            SteerStep(state, desired_heading, applied, speed, measured_speed, started, towards_subgoal, reference_path)
         )
 
-    def _steer(
-        self,
-        state,
-        desired_heading,
-        applied,
-        speed,
-        measured_speed,
-        started,
-        towards_subgoal=False,
-        reference_path=None,
-    ) -> ControlResult:
+    def _steer(self, step: SteerStep) -> ControlResult:
         raise NotImplementedError
 
 
@@ -669,24 +675,14 @@ class VphOnlyController(_HeadingFollower):
     the speed law of :func:`commanded_speed`; no prediction, no rate limit, none of the guards of ``vphmpc``.
     """
 
-    def _steer(
-        self,
-        state,
-        desired_heading,
-        applied,
-        speed,
-        measured_speed,
-        started,
-        towards_subgoal=False,
-        reference_path=None,
-    ) -> ControlResult:
+    def _steer(self, step: SteerStep) -> ControlResult:
         p = self.params
-        steering = vph_only_steering(state[2], desired_heading, p.max_steering_angle)
+        steering = vph_only_steering(step.state[2], step.desired_heading, p.max_steering_angle)
         command = DriveCommand(
-            speed=speed,
+            speed=step.speed,
             steering_angle=steering,
             steering_angle_velocity=0.0,
-            acceleration=acceleration_limit(p, speed, measured_speed),
+            acceleration=acceleration_limit(p, step.speed, step.measured_speed),
         )
         return ControlResult(command, CommandSource.VPH_ONLY)
 
@@ -739,28 +735,19 @@ class MpcController(_HeadingFollower):
             reference, rollout(start, nominal_inputs, speed, p.wheelbase, p.sample_time), nominal_inputs, start
         )
 
-    def _steer(
-        self,
-        state,
-        desired_heading,
-        applied,
-        speed,
-        measured_speed,
-        started,
-        towards_subgoal=False,
-        reference_path=None,
-    ) -> ControlResult:
+    def _steer(self, step: SteerStep) -> ControlResult:
         """The QP's first steering angle, and the path predicted at ``speed``; |δ − δ_now| ≤ δ̇_max·T always, and
         ≤ ``subgoal_steering_rate``·δ̇_max·T ``towards_subgoal``.
         """
         p = self.params
-        acceleration = acceleration_limit(p, speed, measured_speed)
-        lin = self.linearisation(state, desired_heading, applied, speed, reference_path)
-        first_step = p.subgoal_steering_rate * p.max_steering_step if towards_subgoal else p.max_steering_step
+        applied, speed = step.applied, step.speed
+        acceleration = acceleration_limit(p, speed, step.measured_speed)
+        lin = self.linearisation(step.state, step.desired_heading, applied, speed, step.reference_path)
+        first_step = p.subgoal_steering_rate * p.max_steering_step if step.towards_subgoal else p.max_steering_step
         result, inputs = self._qp.solve(
             lin.nominal, lin.nominal_inputs, lin.reference, lin.start - lin.nominal[0], speed, applied, first_step
         )
-        solve_time = time.perf_counter() - started  # linearisation, matrix update and solve
+        solve_time = time.perf_counter() - step.started  # linearisation, matrix update and solve
         status = result.info.status
         self.stats.last_status, self.stats.last_solve_time = status, solve_time
         self.stats.last_iterations = result.info.iter
@@ -768,7 +755,9 @@ class MpcController(_HeadingFollower):
         if result.info.status_val != osqp.SolverStatus.OSQP_SOLVED or not np.all(np.isfinite(inputs)):
             self.stats.fallbacks += 1
             self.reset()
-            steering = rate_limited_steering(float(wrap_angle(desired_heading - state[2])), applied, p, first_step)
+            steering = rate_limited_steering(
+                float(wrap_angle(step.desired_heading - step.state[2])), applied, p, first_step
+            )
             command = DriveCommand(
                 speed=speed * p.fallback_speed_factor,
                 steering_angle=steering,
@@ -786,5 +775,5 @@ class MpcController(_HeadingFollower):
             steering_angle_velocity=p.max_steering_rate,
             acceleration=acceleration,
         )
-        predicted = plan_path(p, state, desired_heading, inputs, speed)
+        predicted = plan_path(p, step.state, step.desired_heading, inputs, speed)
         return ControlResult(command, CommandSource.MPC, status, solve_time, result.info.iter, predicted)
